@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Sets up a fresh Debian/Ubuntu machine for iblkit: system packages only when missing
+# (Python venv support, a Vulkan loader and, when no Vulkan driver is present, Mesa's CPU
+# driver lavapipe), then a virtual environment in .venv with iblkit and its test extras.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+need_apt=()
+python3 -c 'import venv, ensurepip' 2>/dev/null || need_apt+=(python3-venv python3-pip)
+ldconfig -p 2>/dev/null | grep -q 'libvulkan.so.1' || need_apt+=(libvulkan1)
+has_icd=0
+for d in /usr/share/vulkan/icd.d /etc/vulkan/icd.d /usr/local/share/vulkan/icd.d; do
+  compgen -G "$d/*.json" >/dev/null && has_icd=1
+done
+[ -n "${VK_DRIVER_FILES:-}${VK_ICD_FILENAMES:-}" ] && has_icd=1
+[ "$has_icd" = 1 ] || need_apt+=(mesa-vulkan-drivers)
+
+if [ ${#need_apt[@]} -gt 0 ]; then
+  echo "setup: installing system packages: ${need_apt[*]}"
+  sudo=""
+  [ "$(id -u)" = 0 ] || sudo="sudo"
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${need_apt[@]}"
+fi
+
+if [ ! -x .venv/bin/python ]; then
+  echo "setup: creating .venv"
+  python3 -m venv .venv
+fi
+.venv/bin/python -m pip install -q --upgrade pip
+.venv/bin/python -m pip install -q -e ".[test]"
+echo "setup: done ($(.venv/bin/iblkit --version))"

@@ -1,0 +1,5 @@
+import sys
+
+from iblkit.cli import main
+
+sys.exit(main())

@@ -1,0 +1,231 @@
+"""The content-addressed cache: root folder, XXH3-128 content hash, safe names, atomic writes.
+
+Layout: ``<root>/<category>/<key><ext>``. Writers go through :meth:`Cache.put` (atomic: a
+reader sees no file or a whole one). ``put`` also tags the root with a standard
+``CACHEDIR.TAG``; the clearing functions refuse to delete anything under an untagged root, so a
+mistyped ``IBLKIT_CACHE_DIR`` cannot wipe an unrelated folder.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import platformdirs
+import xxhash
+
+from iblkit.atomic import atomic_write_bytes
+from iblkit.errors import CacheError, IblkitError, InputError
+
+ENV_VAR = "IBLKIT_CACHE_DIR"
+TAG_NAME = "CACHEDIR.TAG"
+_TAG_SIGNATURE = b"Signature: 8a477f597d28d172789f06886806bc55"
+_TAG = (
+    _TAG_SIGNATURE + b"\n# This file is a cache directory tag created by iblkit.\n"
+    b"# For information about cache directory tags see https://bford.info/cachedir/\n"
+)
+_CHUNK = 1 << 20
+_CATEGORY = re.compile(r"[a-z0-9_-]+")
+_KEY = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]*")
+_EXT = re.compile(r"(\.[a-z0-9]+)?")
+_NAME_MAX = 255
+
+
+def cache_root() -> Path:
+    """``$IBLKIT_CACHE_DIR`` when set and non-empty, else the platform's user cache folder."""
+    env = os.environ.get(ENV_VAR, "")
+    if env:
+        return Path(env).expanduser().absolute()
+    return Path(platformdirs.user_cache_dir("iblkit"))
+
+
+def content_hash(source: str | os.PathLike[str] | bytes | bytearray | memoryview) -> str:
+    """XXH3-128 (seed 0) as 32 lowercase hex digits of bytes, or of a file read in 1 MiB chunks."""
+    if isinstance(source, (bytes, bytearray, memoryview)):
+        return xxhash.xxh3_128(source).hexdigest()
+    p = Path(source)
+    if p.is_dir():
+        raise InputError(p, "is a directory, not a file")
+    h = xxhash.xxh3_128()
+    buf = bytearray(_CHUNK)
+    view = memoryview(buf)
+    try:
+        with p.open("rb") as fh:
+            while n := fh.readinto(buf):
+                h.update(view[:n])
+    except OSError as exc:
+        raise InputError(p, f"cannot read: {(exc.strerror or str(exc)).lower()}") from exc
+    return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class CacheEntry:
+    """One finished cache file (in-flight temporary files are never listed)."""
+
+    category: str
+    name: str
+    path: Path
+    size: int
+    mtime: float
+
+
+class Cache:
+    """A cache folder; ``root=None`` means :func:`cache_root`."""
+
+    def __init__(self, root: Path | None = None) -> None:
+        self.root = Path(root) if root is not None else cache_root()
+
+    def path(self, category: str, key: str, ext: str) -> Path:
+        """``root/category/key+ext`` after validating each part (no separators, no traversal)."""
+        _check_category(category)
+        if not isinstance(key, str) or not _KEY.fullmatch(key):
+            raise CacheError(f"cache key {key!r}", "must match [A-Za-z0-9_.-]+, not starting '.'")
+        if not isinstance(ext, str) or not _EXT.fullmatch(ext):
+            raise CacheError(f"cache extension {ext!r}", "must be '' or '.' + [a-z0-9]+")
+        if len(key) + len(ext) > _NAME_MAX:
+            raise CacheError(f"cache key {key[:40]!r}...", f"name longer than {_NAME_MAX}")
+        return self.root / category / (key + ext)
+
+    def get(self, category: str, key: str, ext: str) -> Path | None:
+        """The entry's path if it exists as a file, else None."""
+        p = self.path(category, key, ext)
+        return p if p.is_file() else None
+
+    def read(self, category: str, key: str, ext: str) -> bytes | None:
+        """The entry's bytes, or None when it does not exist."""
+        p = self.path(category, key, ext)
+        try:
+            return p.read_bytes()
+        except (FileNotFoundError, IsADirectoryError):
+            return None
+        except OSError as exc:
+            raise CacheError(p, f"cannot read: {(exc.strerror or str(exc)).lower()}") from exc
+
+    def put(self, category: str, key: str, ext: str, data: bytes | memoryview) -> Path:
+        """Write an entry atomically (replacing any previous one) and return its path."""
+        p = self.path(category, key, ext)
+        try:
+            if not (self.root / TAG_NAME).is_file():
+                atomic_write_bytes(self.root / TAG_NAME, _TAG)
+            return atomic_write_bytes(p, data)
+        except IblkitError as exc:
+            raise CacheError(exc.what, exc.why) from exc
+
+    def categories(self) -> list[str]:
+        """Category folders present under the root, sorted."""
+        try:
+            names = sorted(e.name for e in os.scandir(self.root) if e.is_dir())
+        except FileNotFoundError:
+            return []
+        except OSError as exc:
+            raise CacheError(self.root, f"cannot list: {exc.strerror or exc}") from exc
+        return [n for n in names if _CATEGORY.fullmatch(n)]
+
+    def entries(self, category: str | None = None) -> list[CacheEntry]:
+        """Finished entries of one category (or all), sorted by category and name."""
+        if category is not None:
+            _check_category(category)
+        cats = [category] if category is not None else self.categories()
+        out: list[CacheEntry] = []
+        for cat in cats:
+            for e in _scan(self.root / cat, temp=False):
+                try:
+                    st = e.stat()
+                except FileNotFoundError:  # removed since the listing
+                    continue
+                out.append(CacheEntry(cat, e.name, Path(e.path), st.st_size, st.st_mtime))
+        return out
+
+    def total_size(self) -> int:
+        """Bytes held by all finished entries."""
+        return sum(e.size for e in self.entries())
+
+    def clear(self, category: str) -> int:
+        """Remove the finished entries of ``category``; returns how many files were removed.
+
+        In-flight temporary files are left to their writers (see :meth:`remove_stale_temp`).
+        """
+        _check_category(category)
+        folder = self.root / category
+        if not folder.is_dir():
+            return 0
+        self._check_tagged()
+        return _unlink_all(_scan(folder, temp=False))
+
+    def clear_all(self) -> int:
+        """Remove the finished entries of every category; returns how many files were removed."""
+        return sum(self.clear(cat) for cat in self.categories())
+
+    def remove_stale_temp(self, max_age_s: float = 3600) -> int:
+        """Remove temporary files older than ``max_age_s`` (left by killed writers)."""
+        if not self.root.is_dir():
+            return 0
+        self._check_tagged()
+        cutoff = time.time() - max_age_s
+        stale = []
+        for folder in [self.root, *(self.root / c for c in self.categories())]:
+            for e in _scan(folder, temp=True):
+                try:
+                    if e.stat().st_mtime < cutoff:
+                        stale.append(e)
+                except FileNotFoundError:
+                    continue
+        return _unlink_all(stale)
+
+    def _check_tagged(self) -> None:
+        try:
+            tagged = (self.root / TAG_NAME).read_bytes().startswith(_TAG_SIGNATURE)
+        except OSError:
+            tagged = False
+        if not tagged:
+            raise CacheError(
+                self.root, f"not an iblkit cache (no {TAG_NAME}); refusing to delete from it"
+            )
+
+
+def clear_cache(category: str, root: Path | None = None) -> int:
+    """Remove every finished entry of ``category``; returns the number of files removed."""
+    return Cache(root).clear(category)
+
+
+def clear_all_cache(root: Path | None = None) -> int:
+    """Remove every finished entry of every category; returns the number of files removed."""
+    return Cache(root).clear_all()
+
+
+def _check_category(category: str) -> None:
+    if not isinstance(category, str) or not _CATEGORY.fullmatch(category):
+        raise CacheError(f"cache category {category!r}", "must match [a-z0-9_-]+")
+    if len(category) > _NAME_MAX:
+        raise CacheError(f"cache category {category[:40]!r}...", f"longer than {_NAME_MAX}")
+
+
+def _scan(folder: Path, *, temp: bool) -> list[os.DirEntry[str]]:
+    """Plain files in ``folder``: entry names (``temp=False``) or writers' ``.*.tmp`` files."""
+    try:
+        with os.scandir(folder) as it:
+            files = [e for e in it if e.is_file(follow_symlinks=False)]
+    except FileNotFoundError:
+        return []
+    except OSError as exc:
+        raise CacheError(folder, f"cannot list: {exc.strerror or exc}") from exc
+    if temp:
+        return [e for e in files if e.name.startswith(".") and e.name.endswith(".tmp")]
+    # key + ext always matches the key pattern; temporary files start with "." and never do.
+    return [e for e in files if _KEY.fullmatch(e.name)]
+
+
+def _unlink_all(files: list[os.DirEntry[str]]) -> int:
+    removed = 0
+    for e in files:
+        try:
+            os.unlink(e.path)
+        except FileNotFoundError:  # a concurrent clear got there first
+            continue
+        except OSError as exc:
+            raise CacheError(e.path, f"cannot remove: {exc.strerror or exc}") from exc
+        removed += 1
+    return removed

@@ -1,0 +1,80 @@
+"""The ``iblkit`` command. Each subcommand lives in its own module with ``register(subparsers)``.
+
+Errors: an :class:`~iblkit.errors.IblkitError` prints one line ``iblkit: error: <what>: <why>``
+and exits 1 (2 for usage errors); ``--verbose`` adds the traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import os
+import sys
+import traceback
+from collections.abc import Sequence
+
+from iblkit._version import __version__
+from iblkit.errors import IblkitError, UsageError
+
+#: Subcommand modules, in the order ``iblkit --help`` lists them.
+SUBCOMMANDS = (
+    "demo", "bake", "texture", "textures", "preview", "info", "cache", "gpu",
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports usage errors as one ``iblkit: error:`` line with exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.print_usage(sys.stderr)
+        self.exit(2, f"iblkit: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="iblkit",
+        description="Bake image-based lighting and compress textures into KTX2 on the GPU.",
+    )
+    parser.add_argument("--version", action="version", version=f"iblkit {__version__}")
+    parser.add_argument(
+        "--adapter",
+        metavar="NAME",
+        help="GPU adapter to use: a substring of its name, or 'cpu' "
+        "(default: $IBLKIT_ADAPTER, else the best adapter)",
+    )
+    parser.add_argument(
+        "-v", "--verbose", action="store_true", help="show tracebacks and debug logs"
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in SUBCOMMANDS:
+        importlib.import_module(f"iblkit.cli.{name}").register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.WARNING,
+        format="iblkit: %(levelname)s: %(message)s",
+    )
+    if args.adapter:
+        os.environ["IBLKIT_ADAPTER"] = args.adapter
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except IblkitError as exc:
+        if args.verbose:
+            traceback.print_exc()
+        print(f"iblkit: error: {exc}", file=sys.stderr)
+        return 2 if isinstance(exc, UsageError) else 1
+    except KeyboardInterrupt:
+        print("iblkit: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

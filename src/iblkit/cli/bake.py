@@ -1,0 +1,107 @@
+"""``iblkit bake``: the IBL products of an equirect HDR, with a manifest."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from iblkit.cli.progress import stage_progress
+from iblkit.errors import UsageError
+from iblkit.ibl.bake import BC6H_QUALITIES, BakeRecipe, EnvironmentBake, bake_environment
+
+
+def add_recipe_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--samples", type=int, default=1024, help="GGX samples per texel (1024)")
+    p.add_argument("--face-size", type=int, default=None,
+                   help="skybox face size (default min(bit_ceil(W/4), 2048))")
+    p.add_argument("--prefilter-size", type=int, default=512, help="prefiltered base size (512)")
+    p.add_argument("--prefilter-mips", type=int, default=10, help="prefiltered mip count (10)")
+    p.add_argument("--lut-geometry", choices=("smith-schlick", "height-correlated"),
+                   default="smith-schlick", help="geometry term of the BRDF LUT")
+    p.add_argument("--no-compress", action="store_true",
+                   help="keep skybox and prefiltered as RGBA16F instead of BC6H")
+    p.add_argument("--quality", choices=BC6H_QUALITIES, default="default",
+                   help="BC6H encoder effort")
+    p.add_argument("--no-cache", action="store_true", help="ignore cached products")
+    p.add_argument("--json", action="store_true", help="print the manifest as JSON")
+
+
+def recipe_from(args: argparse.Namespace) -> BakeRecipe:
+    return BakeRecipe(face_size=args.face_size, samples=args.samples,
+                      prefilter_size=args.prefilter_size, prefilter_mips=args.prefilter_mips,
+                      lut_geometry=args.lut_geometry, compress=not args.no_compress,
+                      bc6h_quality=args.quality)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bake", help="bake skybox, irradiance, prefiltered, BRDF LUT, alias table",
+                       description="Bake the image-based-lighting products of an equirect HDR "
+                       "(.hdr or .exr) into KTX2 files and a manifest.json.")
+    p.add_argument("env", help="equirectangular HDR environment (.hdr or .exr)")
+    p.add_argument("-o", "--output", type=Path, default=None,
+                   help="output folder (default: ./<name>_ibl)")
+    p.add_argument("--allow-fallback", action="store_true",
+                   help="write 1x1 grey products (and say so) if the HDR cannot be loaded")
+    add_recipe_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    out = args.output or Path(f"{Path(args.env).stem}_ibl")
+    if out.exists() and not out.is_dir():
+        raise UsageError(out, "output exists and is not a folder")
+    with stage_progress(not args.json) as notify:
+        bake = bake_environment(args.env, output_dir=out, recipe=recipe_from(args),
+                                use_cache=not args.no_cache, fallback=args.allow_fallback,
+                                progress=notify)
+    if args.json:
+        print(json.dumps(bake.manifest, indent=2))
+    else:
+        print_summary(bake)
+    return 0
+
+
+def print_summary(bake: EnvironmentBake) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    m = bake.manifest
+    console = Console()
+    if bake.fallback:
+        console.print(f"[bold red]FALLBACK[/]: {m['source'].get('error')} — wrote 1x1 grey "
+                      "environment products")
+    table = Table(title=f"iblkit bake → {bake.manifest_path.parent if bake.manifest_path else ''}",
+                  title_justify="left")
+    for col in ("product", "size", "format", "levels", "bytes", "file"):
+        table.add_column(col, justify="right" if col in ("levels", "bytes") else "left")
+    for name, p in m["products"].items():
+        size = (f"{p['width']}²×{p['faces']}" if p.get("faces") == 6 else
+                f"{p.get('width', '')}×{p.get('height', '')}") if "width" in p else "-"
+        table.add_row(name, size, p.get("format", "alias table"), str(p.get("levels", "-")),
+                      f"{p['bytes']:,}", p["file"])
+    console.print(table)
+    hits = ", ".join(f"{k} {'hit' if v else 'miss'}" for k, v in m["cache_hits"].items())
+    t = m["timings_ms"]
+    stages = ", ".join(f"{k} {v:.0f} ms" for k, v in t["wall"].items())
+    console.print(f"cache: {hits}")
+    console.print(f"wall: {stages}; total {t['total_wall']:.0f} ms")
+    if t["gpu"]:
+        gpu = ", ".join(f"{k} {v:.1f}" for k, v in _grouped(t["gpu"]).items())
+        console.print(f"GPU ms: {gpu}")
+    q = m.get("quality", {})
+    if "rmsle" in q:
+        console.print("BC6H RMSLE: " + ", ".join(f"{k} {v:.4f}" for k, v in q["rmsle"].items()))
+    if q.get("clamped_texels"):
+        console.print(f"[yellow]clamped {q['clamped_texels']} texels above 65504[/]")
+    console.print(f"adapter: {m['adapter']['name']} ({m['adapter']['backend']}, "
+                  f"{m['adapter']['adapter_type']})")
+
+
+def _grouped(gpu: dict[str, float]) -> dict[str, float]:
+    """Sum per-mip pass names such as ``prefilter[3]`` into one figure per stage."""
+    out: dict[str, float] = {}
+    for k, v in gpu.items():
+        base = k.split("[", 1)[0]
+        out[base] = out.get(base, 0.0) + v
+    return out

@@ -1,0 +1,189 @@
+"""GPU BC6H (UF16) encoder: host side of ``shaders/bc6h_encode.wgsl``.
+
+The input is a GPU-resident rgba16float texture (2-D, or a 6-layer cube, any mips). Each mip
+becomes one storage buffer of 16-byte blocks, row-major per layer with the layers back to
+back, which is exactly a KTX2 level. Search strategy and results: docs/bc6h.md.
+"""
+
+from __future__ import annotations
+
+import weakref
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import wgpu
+
+from iblkit.codecs.bc6h_decode import MODES, header_layout
+from iblkit.errors import GpuError, UsageError
+from iblkit.gpu.resources import COPY_SRC, STORAGE, bind, buffer_from, read_buffer, uniform_from
+
+#: Override constants of the kernel per quality setting (see the kernel's header).
+QUALITY: dict[str, dict[str, int]] = {
+    # mode 11, and modes 2 / 6 on the best-ranked partition
+    "fast": {"ONE_MODES": 0x1, "TWO_MODES": 0x22, "PARTS_KEPT": 1, "SCAN_ITERS": 0,
+             "FIT_ITERS": 1, "REFINE": 0},
+    # every mode, the 4 best-ranked partitions, one refit from the quantised indices
+    "default": {"ONE_MODES": 0xF, "TWO_MODES": 0x3FF, "PARTS_KEPT": 4, "SCAN_ITERS": 1,
+                "FIT_ITERS": 2, "REFINE": 1},
+    # every mode on all 32 partitions
+    "best": {"ONE_MODES": 0xF, "TWO_MODES": 0x3FF, "PARTS_KEPT": 32, "SCAN_ITERS": 2,
+             "FIT_ITERS": 3, "REFINE": 1},
+}
+BLOCK_BYTES = 16
+_WORKGROUP = 8
+_layout_buffers: weakref.WeakKeyDictionary[Any, Any] = weakref.WeakKeyDictionary()
+
+
+def layout_table() -> np.ndarray:
+    """(14 * 82,) uint32: per mode and stream bit, endpoint * 48 + channel * 16 + value bit."""
+    table = np.full((14, 82), 0xFFFF, dtype=np.uint32)
+    for mode in MODES:
+        for pos, (e, c, bit) in enumerate(header_layout(mode.code), start=mode.code_bits):
+            table[mode.number - 1, pos] = e * 48 + c * 16 + bit
+    return table.reshape(-1)
+
+
+def _layout_buffer(ctx: Any) -> Any:
+    buf = _layout_buffers.get(ctx)
+    if buf is None:
+        buf = buffer_from(ctx, layout_table())
+        _layout_buffers[ctx] = buf
+    return buf
+
+
+@dataclass
+class Bc6hLevel:
+    """One encoded mip: ``buffer`` holds ``layers`` × ⌈w/4⌉·⌈h/4⌉ blocks."""
+
+    mip: int
+    width: int
+    height: int
+    layers: int
+    buffer: Any
+
+    @property
+    def nbytes(self) -> int:
+        return self.layers * ((self.width + 3) // 4) * ((self.height + 3) // 4) * BLOCK_BYTES
+
+
+@dataclass
+class Bc6hResult:
+    """The BC6H levels of one texture, in GPU buffers (STORAGE | COPY_SRC), base first."""
+
+    levels: list[Bc6hLevel]
+    quality: str
+
+    def read_levels(self, ctx: Any) -> list[bytes]:
+        """Each level's blocks (all layers concatenated, +X..−Z for a cube), base first.
+
+        Call after the encoder that recorded the passes was submitted.
+        """
+        return [read_buffer(ctx, lv.buffer, lv.nbytes) for lv in self.levels]
+
+
+def _check(ctx: Any, texture: Any, quality: str) -> None:
+    if quality not in QUALITY:
+        raise UsageError(f"quality {quality!r}", f"use one of {', '.join(QUALITY)}")
+    if texture.format != "rgba16float":
+        raise GpuError(f"texture {texture.label or ''}".strip(),
+                       f"bc6h input must be rgba16float, not {texture.format}")
+
+
+def encode_bc6h(
+    ctx: Any,
+    texture: Any,
+    *,
+    quality: str = "default",
+    encoder: Any = None,
+    timer: Any = None,
+    mips: Sequence[int] | None = None,
+) -> Bc6hResult:
+    """Encode mips of an rgba16float texture (all by default) to BC6H UF16 blocks on the GPU.
+
+    With ``encoder`` the passes are only recorded into it; otherwise they are submitted and
+    waited for. ``timer`` (a PassTimer) times each pass as ``"bc6h"``.
+    """
+    _check(ctx, texture, quality)
+    pipeline = ctx.pipeline("bc6h_encode", **QUALITY[quality])
+    layout = _layout_buffer(ctx)
+    layers = texture.depth_or_array_layers
+    chosen = range(texture.mip_level_count) if mips is None else sorted(set(mips))
+    own = encoder is None
+    enc = ctx.device.create_command_encoder(label="bc6h") if own else encoder
+    levels: list[Bc6hLevel] = []
+    for mip in chosen:
+        if not 0 <= mip < texture.mip_level_count:
+            raise UsageError(f"mip {mip}", f"texture has {texture.mip_level_count} mips")
+        w, h = max(1, texture.width >> mip), max(1, texture.height >> mip)
+        bw, bh = (w + 3) // 4, (h + 3) // 4
+        level = Bc6hLevel(mip, w, h, layers, None)
+        level.buffer = ctx.device.create_buffer(size=max(16, level.nbytes),
+                                                usage=STORAGE | COPY_SRC)
+        view = texture.create_view(dimension="2d-array", base_mip_level=mip, mip_level_count=1,
+                                   base_array_layer=0, array_layer_count=layers)
+        layer_bytes = bw * bh * BLOCK_BYTES
+        # one dispatch for all layers when the level fits a binding, else one per layer
+        groups = [(0, layers)] if level.nbytes <= ctx.max_storage_binding else [
+            (z, 1) for z in range(layers)
+        ]
+        if len(groups) > 1 and (layer_bytes % 256 or layer_bytes > ctx.max_storage_binding):
+            raise GpuError(ctx.info.label, f"a {w}x{h} bc6h layer does not fit a storage binding")
+        for first, count in groups:
+            size = count * layer_bytes
+            params = uniform_from(ctx, bw, bh, 0, first)
+            bg = ctx.device.create_bind_group(
+                layout=pipeline.get_bind_group_layout(0),
+                entries=[
+                    {"binding": 0, "resource": {"buffer": params, "offset": 0,
+                                                "size": params.size}},
+                    {"binding": 1, "resource": view},
+                    {"binding": 2, "resource": {"buffer": layout, "offset": 0,
+                                                "size": layout.size}},
+                    {"binding": 3, "resource": {"buffer": level.buffer,
+                                                "offset": first * layer_bytes,
+                                                "size": -(-size // 16) * 16}},
+                ],
+            )
+            cpass = enc.begin_compute_pass(
+                timestamp_writes=timer.writes("bc6h") if timer is not None else None
+            )
+            cpass.set_pipeline(pipeline)
+            cpass.set_bind_group(0, bg)
+            cpass.dispatch_workgroups(-(-bw // _WORKGROUP), -(-bh // _WORKGROUP), count)
+            cpass.end()
+        levels.append(level)
+    if own:
+        if timer is not None:
+            timer.resolve(enc)
+        ctx.queue.submit([enc.finish()])
+    return Bc6hResult(levels, quality)
+
+
+def upload_half(ctx: Any, rgb_half: np.ndarray) -> Any:
+    """A 1-mip rgba16float 2-D array texture holding (layers, h, w, 3|4) half data."""
+    arr = np.asarray(rgb_half)
+    if arr.ndim != 4 or arr.shape[-1] not in (3, 4):
+        raise UsageError("bc6h input", f"expected (layers, h, w, 3|4), got {arr.shape}")
+    arr = arr.astype(np.float16, copy=False)
+    if arr.shape[-1] == 3:
+        arr = np.concatenate([arr, np.ones(arr.shape[:-1] + (1,), np.float16)], axis=-1)
+    layers, h, w, _ = arr.shape
+    tex = ctx.device.create_texture(
+        label="bc6h-input", size=(w, h, layers), mip_level_count=1, dimension="2d",
+        format="rgba16float",
+        usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST,
+    )
+    ctx.queue.write_texture(
+        {"texture": tex, "mip_level": 0, "origin": (0, 0, 0)},
+        np.ascontiguousarray(arr), {"offset": 0, "bytes_per_row": w * 8, "rows_per_image": h},
+        (w, h, layers),
+    )
+    return tex
+
+
+def encode_bc6h_array(ctx: Any, rgb_half: np.ndarray, quality: str = "default") -> bytes:
+    """Upload (layers, h, w, 3|4) half data and return its BC6H blocks, layers back to back."""
+    tex = upload_half(ctx, rgb_half)
+    return encode_bc6h(ctx, tex, quality=quality).read_levels(ctx)[0]

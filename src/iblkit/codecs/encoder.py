@@ -1,0 +1,79 @@
+"""The small interface every CPU block encoder implements, plus shared block helpers.
+
+An encoder takes an (H, W, 4) uint8 RGBA level of any size and returns ⌈W/4⌉·⌈H/4⌉ 16-byte
+or 8-byte blocks in row-major order. Texels outside the level are filled by replicating the
+edge texels (not transparent black, which would bleed into the edge texels' endpoints).
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+# Rows of blocks per work item: small enough to balance two to sixteen cores on a 1024² level,
+# large enough that the per-call overhead of the native encoders stays negligible.
+STRIP_BLOCK_ROWS = 16
+
+_pool_lock = threading.Lock()
+_pool: ThreadPoolExecutor | None = None
+
+
+@runtime_checkable
+class BlockEncoder(Protocol):
+    """A CPU block encoder; ``name`` and ``version`` go into cache recipes."""
+
+    name: str
+    version: str
+    block_bytes: int
+
+    def encode(self, rgba_u8: np.ndarray) -> bytes:
+        """Encode an (H, W, 4) uint8 image into row-major 4×4 blocks."""
+        ...
+
+
+def pad_to_blocks(rgba_u8: np.ndarray) -> np.ndarray:
+    """Return a C-contiguous copy padded to multiples of 4 by edge replication."""
+    img = np.asarray(rgba_u8)
+    if img.ndim != 3 or img.dtype != np.uint8:
+        raise ValueError(f"expected (H, W, C) uint8, got {img.shape} {img.dtype}")
+    h, w = img.shape[:2]
+    ph, pw = -h % 4, -w % 4
+    if ph or pw:
+        img = np.pad(img, ((0, ph), (0, pw), (0, 0)), mode="edge")
+    return np.ascontiguousarray(img)
+
+
+def block_count(width: int, height: int) -> int:
+    """Number of 4×4 blocks covering a width×height level."""
+    return ((width + 3) // 4) * ((height + 3) // 4)
+
+
+def _strip_pool() -> ThreadPoolExecutor:
+    # One pool for the whole process: textures processed in parallel share the cores
+    # instead of each starting cpu_count() threads of its own.
+    global _pool
+    with _pool_lock:
+        if _pool is None:
+            _pool = ThreadPoolExecutor(
+                max_workers=os.cpu_count() or 1, thread_name_prefix="iblkit-blocks"
+            )
+        return _pool
+
+
+def encode_in_strips(padded: np.ndarray, encode_strip: Callable[[np.ndarray], bytes]) -> bytes:
+    """Run ``encode_strip`` over horizontal strips of a block-aligned image and join the blocks.
+
+    Row-major block order makes the concatenation of strips identical to one whole-image call.
+    The native encoders release the GIL, so strips run truly in parallel.
+    """
+    rows = STRIP_BLOCK_ROWS * 4
+    h = padded.shape[0]
+    if h <= rows:
+        return encode_strip(padded)
+    strips = [padded[y : y + rows] for y in range(0, h, rows)]
+    return b"".join(_strip_pool().map(encode_strip, strips))

@@ -1,0 +1,216 @@
+"""Adapter selection and the device every kernel runs on.
+
+iblkit never falls back silently: the chosen adapter is recorded in every report and manifest,
+and an adapter request that matches nothing is an error, not a quiet switch to another one.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from iblkit.errors import GpuError
+
+#: Features the kernels use when the adapter has them; none is required.
+OPTIONAL_FEATURES = (
+    "texture-compression-bc",
+    "timestamp-query",
+    "shader-f16",
+    "float32-filterable",
+)
+
+#: Limits raised to the adapter's maximum, because large cubemaps and equirects need them.
+_RAISED_LIMITS = (
+    "max-buffer-size",
+    "max-storage-buffer-binding-size",
+    "max-compute-workgroup-storage-size",
+    "max-compute-invocations-per-workgroup",
+    "max-compute-workgroup-size-x",
+    "max-compute-workgroup-size-y",
+    "max-storage-buffers-per-shader-stage",
+    "max-storage-textures-per-shader-stage",
+    "max-texture-dimension-2d",
+    "max-texture-array-layers",
+)
+
+_NO_ADAPTER_HINT = (
+    "no GPU adapter found; install a Vulkan driver (on headless Debian/Ubuntu: "
+    "`apt-get install mesa-vulkan-drivers` gives the CPU driver lavapipe)"
+)
+
+
+@dataclass(frozen=True)
+class AdapterInfo:
+    """What identifies an adapter in reports and manifests."""
+
+    name: str
+    vendor: str
+    backend: str
+    adapter_type: str
+    driver: str
+    vendor_id: int
+    device_id: int
+
+    @property
+    def label(self) -> str:
+        return f"{self.name} ({self.backend}, {self.adapter_type}, {self.driver})"
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def _info_of(adapter: Any) -> AdapterInfo:
+    info = adapter.info
+    return AdapterInfo(
+        name=str(info.get("device", "") or "unknown"),
+        vendor=str(info.get("vendor", "")),
+        backend=str(info.get("backend_type", "")),
+        adapter_type=str(info.get("adapter_type", "")),
+        driver=str(info.get("description", "")),
+        vendor_id=int(info.get("vendor_id", 0) or 0),
+        device_id=int(info.get("device_id", 0) or 0),
+    )
+
+
+def _enumerate() -> list[Any]:
+    import wgpu
+
+    try:
+        return list(wgpu.gpu.enumerate_adapters_sync())
+    except Exception as exc:  # wgpu-native raises plain Exceptions when no loader exists
+        raise GpuError("gpu", f"{_NO_ADAPTER_HINT} ({exc})") from exc
+
+
+def list_adapters() -> list[AdapterInfo]:
+    """Every adapter wgpu can see, in its order."""
+    return [_info_of(a) for a in _enumerate()]
+
+
+# Compute needs a modern backend; the GL backend is a last resort and only when asked for by name.
+_BACKEND_RANK = {"Vulkan": 0, "Metal": 0, "D3D12": 0, "OpenGL": 2}
+_TYPE_RANK = {"DiscreteGPU": 0, "IntegratedGPU": 1, "VirtualGPU": 2, "CPU": 3}
+
+
+def _pick(adapters: list[Any], spec: str | None) -> Any:
+    infos = [_info_of(a) for a in adapters]
+    if not adapters:
+        raise GpuError("gpu", _NO_ADAPTER_HINT)
+    if spec:
+        wanted = spec.strip().lower()
+        if wanted == "cpu":
+            matches = [i for i, info in enumerate(infos) if info.adapter_type == "CPU"]
+        else:
+            matches = [
+                i
+                for i, info in enumerate(infos)
+                if wanted in f"{info.name} {info.vendor} {info.driver} {info.backend}".lower()
+            ]
+        if not matches:
+            seen = "; ".join(sorted({info.label for info in infos}))
+            raise GpuError(
+                f"adapter {spec!r}",
+                f"no adapter matches (available: {seen}); set IBLKIT_ADAPTER or --adapter "
+                "to a substring of one of them, or to 'cpu'",
+            )
+    else:
+        matches = list(range(len(adapters)))
+    best = min(
+        matches,
+        key=lambda i: (
+            _BACKEND_RANK.get(infos[i].backend, 1),
+            _TYPE_RANK.get(infos[i].adapter_type, 2),
+        ),
+    )
+    if not spec and infos[best].backend == "OpenGL":
+        raise GpuError("gpu", _NO_ADAPTER_HINT + " (only an OpenGL adapter was found)")
+    return adapters[best]
+
+
+class GpuContext:
+    """One wgpu device with the optional features iblkit can use, and its limits.
+
+    Use :func:`get_context` rather than constructing it: contexts are shared per adapter spec.
+    """
+
+    def __init__(self, spec: str | None = None) -> None:
+        adapter = _pick(_enumerate(), spec)
+        self.spec = spec
+        self.adapter = adapter
+        self.info = _info_of(adapter)
+        available = set(adapter.features)
+        self.features = frozenset(f for f in OPTIONAL_FEATURES if f in available)
+        limits = dict(adapter.limits)
+        required = {k: limits[k] for k in _RAISED_LIMITS if k in limits}
+        try:
+            self.device = adapter.request_device_sync(
+                label="iblkit",
+                required_features=sorted(self.features),
+                required_limits=required,
+            )
+        except Exception as exc:
+            raise GpuError(self.info.label, f"cannot create a device: {exc}") from exc
+        self.queue = self.device.queue
+        self.limits = {k: int(v) for k, v in dict(self.device.limits).items() if v is not None}
+        self._pipelines: dict[tuple, Any] = {}
+        self._lock = threading.Lock()
+
+    def has(self, feature: str) -> bool:
+        return feature in self.features
+
+    @property
+    def max_workgroups_per_dimension(self) -> int:
+        return self.limits.get("max-compute-workgroups-per-dimension", 65535)
+
+    @property
+    def max_storage_binding(self) -> int:
+        return self.limits.get("max-storage-buffer-binding-size", 128 << 20)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-ready report: adapter, features used and available, limits."""
+        return {
+            "adapter": self.info.to_dict(),
+            "features_used": sorted(self.features),
+            "features_available": sorted(str(f) for f in self.adapter.features),
+            "limits": dict(sorted(self.limits.items())),
+        }
+
+    def pipeline(self, shader: str, entry_point: str = "main", **constants: float) -> Any:
+        """The compute pipeline for ``shaders/<shader>.wgsl`` (cached, auto layout)."""
+        from iblkit.gpu.kernels import shader_source
+
+        key = (shader, entry_point, tuple(sorted(constants.items())))
+        with self._lock:
+            found = self._pipelines.get(key)
+            if found is None:
+                module = self.device.create_shader_module(
+                    label=shader, code=shader_source(shader)
+                )
+                compute: dict[str, Any] = {"module": module, "entry_point": entry_point}
+                if constants:
+                    compute["constants"] = dict(constants)
+                found = self.device.create_compute_pipeline(
+                    label=f"{shader}:{entry_point}", layout="auto", compute=compute
+                )
+                self._pipelines[key] = found
+        return found
+
+
+_contexts: dict[str | None, GpuContext] = {}
+_contexts_lock = threading.Lock()
+
+
+def get_context(adapter: str | None = None) -> GpuContext:
+    """The shared context for ``adapter`` (a name substring or ``cpu``).
+
+    ``None`` uses the ``IBLKIT_ADAPTER`` environment variable, else the best adapter
+    (a discrete GPU on a Vulkan/Metal/D3D12 backend first, a CPU driver last).
+    """
+    spec = adapter if adapter else (os.environ.get("IBLKIT_ADAPTER") or None)
+    with _contexts_lock:
+        ctx = _contexts.get(spec)
+        if ctx is None:
+            ctx = GpuContext(spec)
+            _contexts[spec] = ctx
+        return ctx

@@ -1,0 +1,51 @@
+"""Small helpers for buffers and bind groups, so kernel modules read as the algorithm."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import wgpu
+
+STORAGE = wgpu.BufferUsage.STORAGE
+COPY_SRC = wgpu.BufferUsage.COPY_SRC
+COPY_DST = wgpu.BufferUsage.COPY_DST
+UNIFORM = wgpu.BufferUsage.UNIFORM
+
+
+def buffer_from(ctx: Any, data: np.ndarray | bytes, usage: int = STORAGE | COPY_DST) -> Any:
+    """A GPU buffer holding ``data`` (padded to a multiple of 16 bytes)."""
+    raw = data.tobytes() if isinstance(data, np.ndarray) else bytes(data)
+    size = max(16, -(-len(raw) // 16) * 16)
+    buf = ctx.device.create_buffer(size=size, usage=usage | COPY_DST)
+    if raw:
+        ctx.queue.write_buffer(buf, 0, raw)
+    return buf
+
+
+def uniform_from(ctx: Any, *values: float | int, dtype: str = "u4") -> Any:
+    """A uniform buffer of scalars (one dtype), padded to 16 bytes."""
+    arr = np.array(values, dtype=dtype)
+    return buffer_from(ctx, arr, UNIFORM | COPY_DST)
+
+
+def empty_buffer(ctx: Any, size: int, usage: int = STORAGE | COPY_SRC) -> Any:
+    return ctx.device.create_buffer(size=max(16, -(-size // 16) * 16), usage=usage)
+
+
+def read_buffer(ctx: Any, buf: Any, size: int | None = None, offset: int = 0) -> bytes:
+    """Copy ``size`` bytes of a COPY_SRC buffer back to the host."""
+    return bytes(ctx.queue.read_buffer(buf, offset, size))
+
+
+def bind(ctx: Any, pipeline: Any, entries: Mapping[int, Any], group: int = 0) -> Any:
+    """A bind group for ``pipeline``'s auto layout; buffers are bound whole, views as given."""
+    out = []
+    for binding, res in sorted(entries.items()):
+        if isinstance(res, wgpu.GPUBuffer):
+            res = {"buffer": res, "offset": 0, "size": res.size}
+        out.append({"binding": binding, "resource": res})
+    return ctx.device.create_bind_group(
+        layout=pipeline.get_bind_group_layout(group), entries=out
+    )

@@ -1,0 +1,434 @@
+// BC6H UF16 encoder: one invocation per 4x4 block of one layer of one mip.
+//
+// Texels are read with textureLoad at exactly the block's own 16 texels, clamped to the level
+// (edge replication). Fitting happens in "half space" (the half-float bit pattern as a number,
+// which BC6H interpolates linearly), with per-texel, per-channel weights w = (d ln(1+x)/dh)^2,
+// so the weighted squared error is the first-order RMSLE of ln(1 + x). See docs/bc6h.md.
+//
+// Search: one-region modes 11-14 from a weighted PCA + least-squares fit; two-region modes
+// 1-10 on the PARTS_KEPT partitions (of 32) whose unquantised fit has the lowest error. Each
+// candidate is quantised, its deltas clamped, indices chosen against the exact decoded palette,
+// and the exact weighted error decides. The anchor orientation is fixed per candidate before
+// quantisation and never fed back into the fit, so the fit's axis keeps its sign.
+
+override ONE_MODES: u32 = 0xFu;     // bit k: mode 11 + k
+override TWO_MODES: u32 = 0x3FFu;   // bit k: mode 1 + k
+override PARTS_KEPT: u32 = 4u;      // partitions given the full two-region mode search
+override SCAN_ITERS: u32 = 1u;      // LS iterations while ranking the 32 partitions
+override FIT_ITERS: u32 = 2u;       // LS iterations for the candidates
+override REFINE: u32 = 1u;          // refit from the quantised indices and retry once
+
+struct Params { bw: u32, bh: u32, out_base: u32, layer_base: u32 }
+
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var src: texture_2d_array<f32>;
+// (mode-1) * 82 + stream bit -> endpoint * 48 + channel * 16 + value bit (0xFFFF: mode bits)
+@group(0) @binding(2) var<storage, read> layout_table: array<u32>;
+@group(0) @binding(3) var<storage, read_write> out: array<vec4<u32>>;
+
+const PART_MASK = array<u32, 32>(
+    0xCCCCu, 0x8888u, 0xEEEEu, 0xECC8u, 0xC880u, 0xFEECu, 0xFEC8u, 0xEC80u,
+    0xC800u, 0xFFECu, 0xFE80u, 0xE800u, 0xFFE8u, 0xFF00u, 0xFFF0u, 0xF000u,
+    0xF710u, 0x008Eu, 0x7100u, 0x08CEu, 0x008Cu, 0x7310u, 0x3100u, 0x8CCEu,
+    0x088Cu, 0x3110u, 0x6666u, 0x366Cu, 0x17E8u, 0x0FF0u, 0x718Eu, 0x399Cu);
+const ANCHOR = array<u32, 32>(
+    15u, 15u, 15u, 15u, 15u, 15u, 15u, 15u, 15u, 15u, 15u, 15u, 15u, 15u, 15u, 15u,
+    15u, 2u, 8u, 2u, 2u, 8u, 8u, 15u, 2u, 8u, 2u, 2u, 8u, 8u, 2u, 2u);
+const W3 = array<i32, 8>(0, 9, 18, 27, 37, 46, 55, 64);
+const W4 = array<i32, 16>(0, 4, 9, 13, 17, 21, 26, 30, 34, 38, 43, 47, 51, 55, 60, 64);
+// Per mode 1..14: mode bits, endpoint bits, delta bits (r | g << 8 | b << 16), transformed.
+const CODE = array<u32, 14>(0u, 1u, 2u, 6u, 10u, 14u, 18u, 22u, 26u, 30u, 3u, 7u, 11u, 15u);
+const EPB = array<u32, 14>(10u, 7u, 11u, 11u, 11u, 9u, 8u, 8u, 8u, 6u, 10u, 11u, 12u, 16u);
+const DBITS = array<u32, 14>(0x050505u, 0x060606u, 0x040405u, 0x040504u, 0x050404u,
+    0x050505u, 0x050506u, 0x050605u, 0x060505u, 0x060606u, 0x0A0A0Au, 0x090909u,
+    0x080808u, 0x040404u);
+const TRANSFORMED = 0x39FFu;        // bit k: mode k+1 stores deltas
+const HALF_MAX_BITS: f32 = 31743.0; // 0x7BFF, the largest finite half
+
+var<private> tx: array<vec3<f32>, 16>;  // texels in half space
+var<private> tw: array<vec3<f32>, 16>;  // metric weights
+var<private> fe: array<vec3<f32>, 4>;   // float endpoints of the candidate (a0, b0, a1, b1)
+var<private> cq: array<vec3<i32>, 4>;   // quantised endpoints of the candidate
+var<private> cidx: array<u32, 16>;      // indices of the candidate
+var<private> best_q: array<vec3<i32>, 4>;
+var<private> best_err: f32;
+var<private> best_mode: u32;            // 0..13 = modes 1..14
+var<private> best_part: u32;
+
+fn is_nan_or_inf(x: f32) -> bool {
+    return (bitcast<u32>(x) & 0x7F800000u) == 0x7F800000u;
+}
+
+fn load_texel(i: u32, p: vec2<i32>, layer: i32, size: vec2<i32>) {
+    let q = clamp(p, vec2<i32>(0), size - 1);
+    let v = textureLoad(src, q, layer, 0).rgb;
+    var h: vec3<f32>;
+    var w: vec3<f32>;
+    for (var c = 0u; c < 3u; c++) {
+        var x = v[c];
+        // NaN -> 0 and +inf -> 65504, by bits so no fast-math assumption can drop the test
+        if is_nan_or_inf(x) { x = select(0.0, 65504.0, bitcast<u32>(x) == 0x7F800000u); }
+        x = clamp(x, 0.0, 65504.0);
+        h[c] = f32(pack2x16float(vec2<f32>(x, 0.0)) & 0xFFFFu);
+        // d ln(1+x) / dh: a half step is x ln2/1024 for normals, 2^-24 for subnormals
+        let d = max(x * 6.7690307e-4, 5.9604645e-8) / (1.0 + x);
+        w[c] = d * d;
+    }
+    tx[i] = h;
+    tw[i] = w;
+}
+
+fn in_subset(mask: u32, s: u32, i: u32) -> bool {
+    return ((mask >> i) & 1u) == s;
+}
+
+// Weighted projection parameter of texel i on the segment a..b (0 at a, 1 at b).
+fn project(i: u32, a: vec3<f32>, b: vec3<f32>) -> f32 {
+    let d = b - a;
+    let w = tw[i];
+    let den = dot(w, d * d);
+    if den <= 1e-30 { return 0.0; }
+    return dot(w, (tx[i] - a) * d) / den;
+}
+
+fn level_weight(levels: u32, k: u32) -> f32 {
+    if levels == 16u { return f32(W4[k]) / 64.0; }
+    return f32(W3[k]) / 64.0;
+}
+
+// Nearest palette level (by projection) of texel i on a..b.
+fn nearest_level(i: u32, a: vec3<f32>, b: vec3<f32>, levels: u32) -> u32 {
+    let t = project(i, a, b);
+    return u32(clamp(round(t * f32(levels - 1u)), 0.0, f32(levels - 1u)));
+}
+
+// Weighted PCA endpoints of one subset, then `iters` rounds of weighted least squares.
+// Returns the fitted pair and writes nothing else; `levels` is 8 or 16.
+fn fit_subset(mask: u32, s: u32, levels: u32, iters: u32) -> array<vec3<f32>, 2> {
+    var wsum = vec3<f32>(0.0);
+    var mean = vec3<f32>(0.0);
+    for (var i = 0u; i < 16u; i++) {
+        if in_subset(mask, s, i) { wsum += tw[i]; mean += tw[i] * tx[i]; }
+    }
+    mean /= max(wsum, vec3<f32>(1e-30));
+    var cxx = vec3<f32>(0.0);  // xx, yy, zz
+    var cxy = vec3<f32>(0.0);  // xy, xz, yz
+    for (var i = 0u; i < 16u; i++) {
+        if in_subset(mask, s, i) {
+            let d = tx[i] - mean;
+            let w = (tw[i].x + tw[i].y + tw[i].z) / 3.0;
+            cxx += w * d * d;
+            cxy += w * vec3<f32>(d.x * d.y, d.x * d.z, d.y * d.z);
+        }
+    }
+    // Power iteration from the dominant diagonal's column keeps the axis sign deterministic.
+    var axis = vec3<f32>(cxx.x, cxy.x, cxy.y);
+    if cxx.y > cxx.x && cxx.y >= cxx.z { axis = vec3<f32>(cxy.x, cxx.y, cxy.z); }
+    if cxx.z > cxx.x && cxx.z > cxx.y { axis = vec3<f32>(cxy.y, cxy.z, cxx.z); }
+    for (var k = 0u; k < 4u; k++) {
+        let n = max(abs(axis.x), max(abs(axis.y), abs(axis.z)));
+        if n <= 1e-30 { break; }
+        axis /= n;
+        axis = vec3<f32>(dot(vec3<f32>(cxx.x, cxy.x, cxy.y), axis),
+                         dot(vec3<f32>(cxy.x, cxx.y, cxy.z), axis),
+                         dot(vec3<f32>(cxy.y, cxy.z, cxx.z), axis));
+    }
+    let len = length(axis);
+    if len > 1e-30 { axis /= len; } else { axis = vec3<f32>(0.57735027); }
+    var tmin = 1e30;
+    var tmax = -1e30;
+    for (var i = 0u; i < 16u; i++) {
+        if in_subset(mask, s, i) {
+            let t = dot(tx[i] - mean, axis);
+            tmin = min(tmin, t);
+            tmax = max(tmax, t);
+        }
+    }
+    var a = clamp(mean + tmin * axis, vec3<f32>(0.0), vec3<f32>(HALF_MAX_BITS));
+    var b = clamp(mean + tmax * axis, vec3<f32>(0.0), vec3<f32>(HALF_MAX_BITS));
+    for (var it = 0u; it < iters; it++) {
+        var a00 = vec3<f32>(0.0);
+        var a01 = vec3<f32>(0.0);
+        var a11 = vec3<f32>(0.0);
+        var b0 = vec3<f32>(0.0);
+        var b1 = vec3<f32>(0.0);
+        for (var i = 0u; i < 16u; i++) {
+            if in_subset(mask, s, i) {
+                let u = level_weight(levels, nearest_level(i, a, b, levels));
+                let w = tw[i];
+                a00 += w * (1.0 - u) * (1.0 - u);
+                a01 += w * (1.0 - u) * u;
+                a11 += w * u * u;
+                b0 += w * (1.0 - u) * tx[i];
+                b1 += w * u * tx[i];
+            }
+        }
+        let det = a00 * a11 - a01 * a01;
+        for (var c = 0u; c < 3u; c++) {
+            // a singular system (all texels on one level) keeps the previous endpoints
+            if det[c] > 1e-6 * a00[c] * a11[c] && det[c] > 0.0 {
+                a[c] = clamp((a11[c] * b0[c] - a01[c] * b1[c]) / det[c], 0.0, HALF_MAX_BITS);
+                b[c] = clamp((a00[c] * b1[c] - a01[c] * b0[c]) / det[c], 0.0, HALF_MAX_BITS);
+            }
+        }
+    }
+    return array<vec3<f32>, 2>(a, b);
+}
+
+// Weighted error of the unquantised fit of one subset (used to rank partitions).
+fn float_error(mask: u32, s: u32, a: vec3<f32>, b: vec3<f32>, levels: u32) -> f32 {
+    var e = 0.0;
+    for (var i = 0u; i < 16u; i++) {
+        if in_subset(mask, s, i) {
+            let u = level_weight(levels, nearest_level(i, a, b, levels));
+            let d = mix(a, b, u) - tx[i];
+            e += dot(tw[i], d * d);
+        }
+    }
+    return e;
+}
+
+fn unquantize(q: i32, bits: u32) -> i32 {
+    if bits >= 15u { return q; }
+    if q == 0 { return 0; }
+    if q == (1 << bits) - 1 { return 0xFFFF; }
+    return ((q << 15u) + 0x4000) >> (bits - 1u);
+}
+
+fn unquantize3(q: vec3<i32>, bits: u32) -> vec3<i32> {
+    return vec3<i32>(unquantize(q.x, bits), unquantize(q.y, bits), unquantize(q.z, bits));
+}
+
+// Half-space value that endpoint q decodes to (its palette entry at weight 0).
+fn endpoint_value(q: i32, bits: u32) -> f32 {
+    return f32((unquantize(q, bits) * 31) >> 6u);
+}
+
+// The endpoint code whose decoded value is nearest to v.
+fn quantize(v: f32, bits: u32) -> i32 {
+    let top = (1 << bits) - 1;
+    var qf = v * (64.0 / 31.0);
+    if bits < 15u { qf = qf * exp2(f32(bits) - 16.0) - 0.5; }
+    let q0 = clamp(i32(floor(qf)), 0, top);
+    let q1 = min(q0 + 1, top);
+    if abs(endpoint_value(q1, bits) - v) < abs(endpoint_value(q0, bits) - v) { return q1; }
+    return q0;
+}
+
+fn quantize3(v: vec3<f32>, bits: u32) -> vec3<i32> {
+    return vec3<i32>(quantize(v.x, bits), quantize(v.y, bits), quantize(v.z, bits));
+}
+
+fn decode_texel(ua: vec3<i32>, ub: vec3<i32>, w: i32) -> vec3<f32> {
+    let mixed = ((64 - w) * ua + w * ub + 32) >> vec3<u32>(6u);
+    return vec3<f32>((mixed * 31) >> vec3<u32>(6u));
+}
+
+fn texel_error(i: u32, v: vec3<f32>) -> f32 {
+    let d = v - tx[i];
+    return dot(tw[i], d * d);
+}
+
+// Indices for the quantised endpoints cq (mode mi, partition mask), written to cidx; returns
+// the exact weighted error, or stops early once it exceeds `limit`.
+fn assign_indices(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
+    let bits = EPB[mi];
+    let two = mi < 10u;
+    let levels = select(16u, 8u, two);
+    var ua: array<vec3<i32>, 4>;
+    for (var k = 0u; k < 4u; k++) { ua[k] = unquantize3(cq[k], bits); }
+    var err = 0.0;
+    for (var i = 0u; i < 16u; i++) {
+        let s = (mask >> i) & 1u;
+        let qa = ua[2u * s];
+        let qb = ua[2u * s + 1u];
+        let fa = vec3<f32>((qa * 31) >> vec3<u32>(6u));
+        let fb = vec3<f32>((qb * 31) >> vec3<u32>(6u));
+        var top = levels - 1u;
+        if i == 0u || (two && s == 1u && i == ANCHOR[part]) { top = levels / 2u - 1u; }
+        let t = project(i, fa, fb) * f32(levels - 1u);
+        let k0 = u32(clamp(floor(t), 0.0, f32(top)));
+        let k1 = min(k0 + 1u, top);
+        var w0: i32;
+        var w1: i32;
+        if two { w0 = W3[k0]; w1 = W3[k1]; } else { w0 = W4[k0]; w1 = W4[k1]; }
+        let e0 = texel_error(i, decode_texel(qa, qb, w0));
+        let e1 = texel_error(i, decode_texel(qa, qb, w1));
+        if e1 < e0 { cidx[i] = k1; err += e1; } else { cidx[i] = k0; err += e0; }
+        if err >= limit { return err; }
+    }
+    return err;
+}
+
+// Quantise the float endpoints fe for mode mi: orient each subset so its anchor texel sits
+// in the lower half, quantise, clamp deltas to the mode's range. Returns the exact error.
+fn quantize_candidate(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
+    let bits = EPB[mi];
+    let regions = select(1u, 2u, mi < 10u);
+    for (var s = 0u; s < regions; s++) {
+        let anchor = select(0u, ANCHOR[part], s == 1u);
+        if project(anchor, fe[2u * s], fe[2u * s + 1u]) > 0.5 {
+            let t = fe[2u * s];
+            fe[2u * s] = fe[2u * s + 1u];
+            fe[2u * s + 1u] = t;
+        }
+    }
+    for (var k = 0u; k < 4u; k++) { cq[k] = quantize3(fe[k], bits); }
+    if regions == 1u { cq[2] = cq[0]; cq[3] = cq[1]; }
+    if ((TRANSFORMED >> mi) & 1u) == 1u {
+        let db = DBITS[mi];
+        let dmax = vec3<i32>(vec3<u32>(1u) << (vec3<u32>(db & 0xFFu, (db >> 8u) & 0xFFu,
+                                                         (db >> 16u) & 0xFFu) - 1u));
+        for (var k = 1u; k < 2u * regions; k++) {
+            cq[k] = cq[0] + clamp(cq[k] - cq[0], -dmax, dmax - 1);
+        }
+    }
+    return assign_indices(mi, mask, part, limit);
+}
+
+fn consider(mi: u32, mask: u32, part: u32) {
+    // a refit needs every index, so the first pass may not stop early when refining
+    var err = quantize_candidate(mi, mask, part, select(best_err, 3.0e38, REFINE == 1u));
+    if err < best_err {
+        best_err = err; best_mode = mi; best_part = part; best_q = cq;
+    }
+    if REFINE == 0u { return; }
+    // Refit each subset (fe is now oriented as cidx expects) to the chosen indices, retry.
+    let regions = select(1u, 2u, mi < 10u);
+    let levels = select(16u, 8u, mi < 10u);
+    for (var s = 0u; s < regions; s++) {
+        var a00 = vec3<f32>(0.0);
+        var a01 = vec3<f32>(0.0);
+        var a11 = vec3<f32>(0.0);
+        var b0 = vec3<f32>(0.0);
+        var b1 = vec3<f32>(0.0);
+        for (var i = 0u; i < 16u; i++) {
+            if in_subset(mask, s, i) {
+                let u = level_weight(levels, cidx[i]);
+                let w = tw[i];
+                a00 += w * (1.0 - u) * (1.0 - u);
+                a01 += w * (1.0 - u) * u;
+                a11 += w * u * u;
+                b0 += w * (1.0 - u) * tx[i];
+                b1 += w * u * tx[i];
+            }
+        }
+        let det = a00 * a11 - a01 * a01;
+        for (var c = 0u; c < 3u; c++) {
+            if det[c] > 1e-6 * a00[c] * a11[c] && det[c] > 0.0 {
+                fe[2u * s][c] = clamp((a11[c] * b0[c] - a01[c] * b1[c]) / det[c], 0.0,
+                                      HALF_MAX_BITS);
+                fe[2u * s + 1u][c] = clamp((a00[c] * b1[c] - a01[c] * b0[c]) / det[c], 0.0,
+                                           HALF_MAX_BITS);
+            }
+        }
+    }
+    err = quantize_candidate(mi, mask, part, best_err);
+    if err < best_err {
+        best_err = err; best_mode = mi; best_part = part; best_q = cq;
+    }
+}
+
+fn set_bits(blk: ptr<function, vec4<u32>>, pos: u32, value: u32, n: u32) {
+    let word = pos >> 5u;
+    let shift = pos & 31u;
+    (*blk)[word] |= value << shift;
+    if shift + n > 32u { (*blk)[word + 1u] |= value >> (32u - shift); }
+}
+
+fn pack_best() -> vec4<u32> {
+    let mi = best_mode;
+    let two = mi < 10u;
+    let mask = select(0u, PART_MASK[best_part], two);
+    cq = best_q;
+    _ = assign_indices(mi, mask, best_part, 1e38);
+    // the values stored in the header: base, then deltas or raw endpoints
+    var field: array<vec3<u32>, 4>;
+    let transformed = ((TRANSFORMED >> mi) & 1u) == 1u;
+    for (var k = 0u; k < 4u; k++) {
+        var v = cq[k];
+        if transformed && k > 0u { v = cq[k] - cq[0]; }
+        field[k] = bitcast<vec3<u32>>(v) & vec3<u32>(0xFFFFu);
+    }
+    var blk = vec4<u32>(0u);
+    let code_bits = select(5u, 2u, mi < 2u);
+    set_bits(&blk, 0u, CODE[mi], code_bits);
+    let header_end = select(65u, 77u, two);
+    for (var p = code_bits; p < header_end; p++) {
+        let entry = layout_table[mi * 82u + p];
+        let e = entry / 48u;
+        let c = (entry / 16u) % 3u;
+        let bit = entry % 16u;
+        set_bits(&blk, p, (field[e][c] >> bit) & 1u, 1u);
+    }
+    var pos = header_end;
+    if two {
+        set_bits(&blk, 77u, best_part, 5u);
+        pos = 82u;
+    }
+    let ib = select(4u, 3u, two);
+    for (var i = 0u; i < 16u; i++) {
+        var n = ib;
+        if i == 0u || (two && i == ANCHOR[best_part]) { n = ib - 1u; }
+        set_bits(&blk, pos, cidx[i], n);
+        pos += n;
+    }
+    return blk;
+}
+
+@compute @workgroup_size(8, 8, 1)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if gid.x >= params.bw || gid.y >= params.bh { return; }
+    let layer = gid.z + params.layer_base;
+    let size = vec2<i32>(textureDimensions(src).xy);
+    let origin = vec2<i32>(gid.xy) * 4;
+    for (var i = 0u; i < 16u; i++) {
+        load_texel(i, origin + vec2<i32>(i32(i & 3u), i32(i >> 2u)), i32(layer), size);
+    }
+    // normalise the weights so the block's largest is 1 (keeps f32 sums well scaled)
+    var wmax = 0.0;
+    for (var i = 0u; i < 16u; i++) { wmax = max(wmax, max(tw[i].x, max(tw[i].y, tw[i].z))); }
+    for (var i = 0u; i < 16u; i++) { tw[i] = max(tw[i] / wmax, vec3<f32>(1e-7)); }
+
+    best_err = 3.0e38;
+    best_mode = 10u;
+    best_part = 0u;
+    let one = fit_subset(0u, 0u, 16u, FIT_ITERS);
+    for (var k = 0u; k < 4u; k++) {
+        if ((ONE_MODES >> k) & 1u) == 1u {
+            fe[0] = one[0]; fe[1] = one[1]; fe[2] = one[0]; fe[3] = one[1];
+            consider(10u + k, 0u, 0u);
+        }
+    }
+    if TWO_MODES != 0u && PARTS_KEPT > 0u && best_err > 0.0 {
+        // rank the partitions by the error of their unquantised fits
+        var perr: array<f32, 32>;
+        for (var p = 0u; p < 32u; p++) {
+            let m = PART_MASK[p];
+            let s0 = fit_subset(m, 0u, 8u, SCAN_ITERS);
+            let s1 = fit_subset(m, 1u, 8u, SCAN_ITERS);
+            perr[p] = float_error(m, 0u, s0[0], s0[1], 8u) + float_error(m, 1u, s1[0], s1[1], 8u);
+        }
+        for (var r = 0u; r < min(PARTS_KEPT, 32u); r++) {
+            var p = r;
+            if PARTS_KEPT < 32u {
+                // r-th best: take the minimum and retire it (ties go to the lower index)
+                var pe = 3.4e38;
+                for (var q = 0u; q < 32u; q++) { if perr[q] < pe { pe = perr[q]; p = q; } }
+                perr[p] = 3.4e38;
+                if pe >= best_err { break; }
+            }
+            let m = PART_MASK[p];
+            let s0 = fit_subset(m, 0u, 8u, FIT_ITERS);
+            let s1 = fit_subset(m, 1u, 8u, FIT_ITERS);
+            for (var k = 0u; k < 10u; k++) {
+                if ((TWO_MODES >> k) & 1u) == 1u {
+                    fe[0] = s0[0]; fe[1] = s0[1]; fe[2] = s1[0]; fe[3] = s1[1];
+                    consider(k, m, p);
+                }
+            }
+        }
+    }
+    let layer_blocks = params.bw * params.bh;
+    out[params.out_base + gid.z * layer_blocks + gid.y * params.bw + gid.x] = pack_best();
+}

@@ -1,0 +1,130 @@
+"""Equirect -> cube (mip 0) with a footprint filter, and the source cube's mip chain.
+
+The equirect is uploaded once as rgba16float; values above the half-float maximum are clamped
+to 65504 on the host and counted (``CubeResult.clamped_texels``). Each cube texel is the
+solid-angle-weighted mean of a grid of bilinear taps over its own area, dense enough that taps
+are at most a third of an equirect pixel apart, so a map denser than the face is area-filtered
+(no aliasing, and a small sun keeps its energy to about a percent) and a constant map stays
+exactly constant. The sampler repeats in u, so the -X seam wraps instead of clamping.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import wgpu
+
+from iblkit.errors import GpuError, InputError
+from iblkit.gpu.resources import UNIFORM, bind, buffer_from
+from iblkit.gpu.textures import create_2d, create_cube, mip_count, storage_view
+
+HALF_MAX = 65504.0
+MAX_FACE_SIZE = 2048
+#: Largest distance, in equirect pixels, between two footprint taps of one cube texel.
+TAP_SPACING = 1.0 / 3.0
+#: Taps per texel edge at most; only texels touching a pole get near it.
+MAX_TAPS_PER_AXIS = 64
+
+_WG = 8
+
+
+@dataclass
+class CubeResult:
+    """The source cube (rgba16float, 6 layers, full mip chain; mip 0 written)."""
+
+    texture: Any
+    face_size: int
+    #: Equirect pixels with a channel above 65504, clamped to 65504 before upload.
+    clamped_texels: int
+
+
+def face_size_for(width: int) -> int:
+    """Cube face size for an equirect of ``width``: min(bit_ceil(W // 4), 2048).
+
+    bit_ceil(0) = 1, so any width below 8 gives a 1x1 face; the height is ignored.
+    """
+    quarter = max(0, int(width)) // 4
+    return min(1 << max(0, quarter - 1).bit_length(), MAX_FACE_SIZE)
+
+
+def _upload_equirect(ctx: Any, rgb: np.ndarray) -> tuple[Any, int]:
+    h, w = rgb.shape[:2]
+    limit = ctx.limits.get("max-texture-dimension-2d", 8192)
+    if w > limit or h > limit:
+        raise GpuError(
+            f"equirect {w}x{h}",
+            f"wider than the adapter's max-texture-dimension-2d ({limit}); downscale it first",
+        )
+    clamped = int(np.count_nonzero((rgb > HALF_MAX).any(axis=-1)))
+    texels = np.empty((h, w, 4), dtype=np.float16)
+    texels[..., :3] = np.minimum(rgb, HALF_MAX)
+    texels[..., 3] = 1.0
+    tex = create_2d(ctx, w, h, "rgba16float", usage=wgpu.TextureUsage.TEXTURE_BINDING
+                    | wgpu.TextureUsage.COPY_DST, label="equirect")
+    ctx.queue.write_texture(
+        {"texture": tex, "mip_level": 0, "origin": (0, 0, 0)},
+        texels, {"offset": 0, "bytes_per_row": w * 8, "rows_per_image": h}, (w, h, 1),
+    )
+    return tex, clamped
+
+
+def _finish(ctx: Any, encoder: Any, own: bool, timer: Any) -> None:
+    if not own:
+        return
+    if timer is not None:
+        timer.resolve(encoder)
+    # read-backs (read_level, PassTimer.results) wait for this submission
+    ctx.queue.submit([encoder.finish()])
+
+
+def equirect_to_cube(
+    ctx: Any, rgb: np.ndarray, face_size: int, *, encoder: Any = None, timer: Any = None
+) -> CubeResult:
+    """Resample an (H, W, 3) float32 equirect into mip 0 of a new full-chain cube texture."""
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or min(rgb.shape[:2]) < 1:
+        raise InputError("equirect", f"expected an (H, W, 3) array, got shape {rgb.shape}")
+    if face_size < 1 or face_size & (face_size - 1):
+        raise InputError("face size", f"{face_size} is not a power of two")
+    h, w = rgb.shape[:2]
+    eq, clamped = _upload_equirect(ctx, rgb)
+    cube = create_cube(ctx, face_size, mips=mip_count(face_size), label="source cube")
+    sampler = ctx.device.create_sampler(
+        mag_filter="linear", min_filter="linear", mipmap_filter="nearest",
+        address_mode_u="repeat", address_mode_v="clamp-to-edge",
+    )
+    params = (np.array([face_size, MAX_TAPS_PER_AXIS], "u4").tobytes()
+              + np.array([w, h, TAP_SPACING], "f4").tobytes())
+    pipe = ctx.pipeline("equirect_to_cube")
+    group = bind(ctx, pipe, {0: buffer_from(ctx, params, UNIFORM), 1: eq.create_view(),
+                             2: sampler, 3: storage_view(cube, 0)})
+    own = encoder is None
+    enc = ctx.device.create_command_encoder() if own else encoder
+    cp = enc.begin_compute_pass(
+        timestamp_writes=timer.writes("equirect_to_cube") if timer else None)
+    cp.set_pipeline(pipe)
+    cp.set_bind_group(0, group)
+    groups = -(-face_size // _WG)
+    cp.dispatch_workgroups(groups, groups, 6)
+    cp.end()
+    _finish(ctx, enc, own, timer)
+    return CubeResult(texture=cube, face_size=face_size, clamped_texels=clamped)
+
+
+def generate_cube_mips(ctx: Any, texture: Any, *, encoder: Any = None, timer: Any = None) -> None:
+    """Fill mips 1.. of a cube from mip 0: each level the per-face 2x2 box average of the last."""
+    pipe = ctx.pipeline("cube_downsample")
+    own = encoder is None
+    enc = ctx.device.create_command_encoder() if own else encoder
+    for level in range(1, texture.mip_level_count):
+        group = bind(ctx, pipe, {0: storage_view(texture, level - 1),
+                                 1: storage_view(texture, level)})
+        cp = enc.begin_compute_pass(
+            timestamp_writes=timer.writes("cube_mips") if timer else None)
+        cp.set_pipeline(pipe)
+        cp.set_bind_group(0, group)
+        groups = -(-max(1, texture.width >> level) // _WG)
+        cp.dispatch_workgroups(groups, groups, 6)
+        cp.end()
+    _finish(ctx, enc, own, timer)

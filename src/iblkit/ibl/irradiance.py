@@ -1,0 +1,68 @@
+"""Diffuse irradiance of a source cube, stored as E/pi, without any firefly clamp.
+
+Source mip 0 is first reduced to 6*m*m clusters (m = min(face size, ``cluster_size``)), each
+holding its exact energy sum(L * solid angle) and the luminance-weighted mean direction of its
+texels. Every output texel then sums E_k * max(0, n . w_k) over all clusters exactly (no
+sampling noise), so suns keep their full energy and their position to well under a texel.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from iblkit.gpu.resources import STORAGE, UNIFORM, bind, empty_buffer, uniform_from
+from iblkit.gpu.textures import create_cube, storage_view
+from iblkit.ibl.cubemap import _finish
+
+#: Cluster face size: 6 * 32^2 clusters summed per output texel (max error 0.8 % on the shared
+#: maps vs 0.7 % at 64, for a quarter of the time).
+CLUSTER_SIZE = 32
+
+_WG = 8
+
+
+def irradiance(
+    ctx: Any,
+    cube_texture: Any,
+    *,
+    size: int = 32,
+    cluster_size: int = CLUSTER_SIZE,
+    encoder: Any = None,
+    timer: Any = None,
+) -> Any:
+    """A new rgba16float 6-layer size x size texture of E/pi from mip 0 of ``cube_texture``."""
+    face = cube_texture.width
+    m = min(face, cluster_size)
+    ratio = face // m
+    count = 6 * m * m
+    clusters = empty_buffer(ctx, count * 32, STORAGE)
+    out = create_cube(ctx, size, label="irradiance")
+    reduce_pipe = ctx.pipeline("irradiance_clusters")
+    reduce_group = bind(ctx, reduce_pipe, {0: uniform_from(ctx, m, ratio, 0, 0),
+                                           1: storage_view(cube_texture, 0), 2: clusters})
+    sum_pipe = ctx.pipeline("irradiance")
+    sum_group = bind(ctx, sum_pipe, {0: uniform_from(ctx, size, count, 0, 0), 1: clusters,
+                                     2: storage_view(out, 0)})
+    own = encoder is None
+    enc = ctx.device.create_command_encoder() if own else encoder
+    # the sum kernel does 2x2 output texels per invocation
+    for name, pipe, group, n in (("irradiance_clusters", reduce_pipe, reduce_group, m),
+                                 ("irradiance", sum_pipe, sum_group, -(-size // 2))):
+        cp = enc.begin_compute_pass(timestamp_writes=timer.writes(name) if timer else None)
+        cp.set_pipeline(pipe)
+        cp.set_bind_group(0, group)
+        groups = -(-n // _WG)
+        cp.dispatch_workgroups(groups, groups, 6)
+        cp.end()
+    _finish(ctx, enc, own, timer)
+    return out
+
+
+def pack_irradiance(level: np.ndarray) -> bytes:
+    """Pack a (6, s, s, 3 or 4) irradiance read-back as B10G11R11_UFLOAT texels (alpha dropped)."""
+    from iblkit.formats import pack_b10g11r11
+
+    rgb = np.asarray(level, dtype=np.float32)[..., :3]
+    return np.ascontiguousarray(pack_b10g11r11(rgb), dtype="<u4").tobytes()

@@ -1,0 +1,129 @@
+"""GGX-prefiltered specular cube (split sum) with PDF-based source-mip selection.
+
+Mip m of M holds roughness r = m / (M - 1) (alpha = r^2) under the split-sum assumption
+n = v = r. Because n = v, every texel uses the same taps in its own tangent frame, so the
+host computes them once per mip in float64: Hammersley points, GGX half vectors,
+L = reflect(-v, h), the N.L weight, and the source lod of Colbert & Krivanek's filtered
+importance sampling. The kernel only rotates the taps and samples the source cube.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from iblkit.errors import UsageError
+from iblkit.gpu.kernels import PassTimer
+from iblkit.gpu.resources import bind, buffer_from, uniform_from
+from iblkit.gpu.textures import create_cube, cube_view, storage_view
+
+#: Source-lod bias added to 1/2 log2(Omega_s / Omega_p); see DEFAULT_MIP_BIAS in the docs.
+DEFAULT_MIP_BIAS = 1.0
+
+
+def mip_roughness(mip: int, mip_count: int) -> float:
+    """Perceptual roughness of prefiltered mip ``mip``: m / (M - 1), 0 when M <= 1."""
+    return mip / (mip_count - 1) if mip_count > 1 else 0.0
+
+
+def hammersley(n: int) -> np.ndarray:
+    """(n, 2) float64 Hammersley points (i / n, base-2 radical inverse of i)."""
+    i = np.arange(n, dtype=np.uint32)
+    rev = i.copy()
+    # reverse the 32 bits by swapping ever smaller halves
+    for shift, mask in ((16, 0x0000FFFF), (8, 0x00FF00FF), (4, 0x0F0F0F0F), (2, 0x33333333),
+                        (1, 0x55555555)):
+        m = np.uint32(mask)
+        rev = ((rev >> np.uint32(shift)) & m) | ((rev & m) << np.uint32(shift))
+    return np.stack([i / n, rev.astype(np.float64) * 2.0**-32], axis=1)
+
+
+def prefilter_taps(
+    roughness: float, samples: int, source_size: int, source_mips: int, face: int, *,
+    mip_bias: float = DEFAULT_MIP_BIAS, mip_select: bool = True,
+) -> np.ndarray:
+    """(n, 4) float32 taps (tangent-space L, source lod) for one output mip.
+
+    r = 0 gives one tap along N at the source mip whose texels match the output texels
+    (a box-filtered resample, not a point sample). Otherwise taps with N.L <= 0 are dropped
+    (they carry no weight) and the rest get lod = 1/2 log2(Omega_s / Omega_p) + bias, with
+    Omega_s = 1 / (n pdf), pdf = D / 4 at n = v, Omega_p = 4 pi / (6 F0^2), clamped to
+    [0, source_mips - 1]; without ``mip_select`` every tap reads mip 0.
+    """
+    top = float(source_mips - 1)
+    if roughness <= 0.0:
+        lod = min(max(math.log2(source_size / face), 0.0), top)
+        return np.array([[0.0, 0.0, 1.0, lod]], dtype=np.float32)
+    alpha = roughness * roughness
+    a2 = alpha * alpha
+    xi = hammersley(samples)
+    phi = 2 * np.pi * xi[:, 0]
+    cos_h = np.sqrt((1 - xi[:, 1]) / (1 + (a2 - 1) * xi[:, 1]))
+    sin_h = np.sqrt(np.maximum(0.0, 1 - cos_h * cos_h))
+    # L = 2 (v.h) h - v with v = (0, 0, 1): polar angle 2 theta_h
+    lz = 2 * cos_h * cos_h - 1
+    keep = lz > 0
+    s2 = 2 * sin_h * cos_h
+    taps = np.stack([s2 * np.cos(phi), s2 * np.sin(phi), lz, np.zeros_like(lz)], axis=1)[keep]
+    if mip_select:
+        d = a2 / (np.pi * ((a2 - 1) * cos_h[keep] ** 2 + 1) ** 2)
+        omega_s = 1.0 / (samples * d / 4.0)
+        omega_p = 4 * np.pi / (6.0 * source_size * source_size)
+        taps[:, 3] = np.clip(0.5 * np.log2(omega_s / omega_p) + mip_bias, 0.0, top)
+    return taps.astype(np.float32)
+
+
+def prefilter(
+    ctx: Any, source_cube: Any, *, size: int = 512, mip_count: int = 10, samples: int = 1024,
+    mip_bias: float = DEFAULT_MIP_BIAS, mip_select: bool = True, encoder: Any = None,
+    timer: PassTimer | None = None,
+) -> Any:
+    """Record (or run) the GGX prefilter of ``source_cube``; returns the rgba16float cube.
+
+    ``source_cube`` is a 6-layer rgba16float texture with a mip chain (the more mips, the
+    better mip selection works). One compute pass per output mip, named ``prefilter[m]``.
+    """
+    if size < 1 or mip_count < 1 or mip_count > size.bit_length() or samples < 1:
+        raise UsageError("prefilter", f"bad size {size}, mip_count {mip_count} or samples "
+                         f"{samples}")
+    dev = ctx.device
+    src_size = source_cube.width
+    src_mips = source_cube.mip_level_count
+    out = create_cube(ctx, size, mips=mip_count, label="prefiltered")
+    sampler = dev.create_sampler(
+        mag_filter="linear", min_filter="linear", mipmap_filter="linear",
+        address_mode_u="clamp-to-edge", address_mode_v="clamp-to-edge",
+        address_mode_w="clamp-to-edge",
+    )
+    src_view = cube_view(source_cube)
+    pipe = ctx.pipeline("prefilter")
+    own = encoder is None
+    enc = dev.create_command_encoder() if own else encoder
+    for m in range(mip_count):
+        face = max(1, size >> m)
+        taps = prefilter_taps(mip_roughness(m, mip_count), samples, src_size, src_mips, face,
+                              mip_bias=mip_bias, mip_select=mip_select)
+        params = np.zeros(4, dtype=np.uint32)
+        params[0], params[1] = face, len(taps)
+        params[2:3] = np.array([1.0 / float(taps[:, 2].sum())], dtype=np.float32).view(np.uint32)
+        group = bind(ctx, pipe, {
+            0: uniform_from(ctx, *params),
+            1: buffer_from(ctx, taps),
+            2: src_view,
+            3: sampler,
+            4: storage_view(out, m),
+        })
+        cp = enc.begin_compute_pass(
+            timestamp_writes=timer.writes(f"prefilter[{m}]") if timer else None)
+        cp.set_pipeline(pipe)
+        cp.set_bind_group(0, group)
+        groups = -(-face // 8)
+        cp.dispatch_workgroups(groups, groups, 6)
+        cp.end()
+    if own:
+        if timer:
+            timer.resolve(enc)
+        ctx.queue.submit([enc.finish()])
+    return out

@@ -1,0 +1,153 @@
+"""Material textures (PNG, JPEG, TGA; 8- and 16-bit) -> uint8/uint16 arrays, channels as stored.
+
+Pillow decodes everything except 16-bit PNG, which it would reduce to 8 bits for RGB(A) and
+grey+alpha; those go through imagecodecs (libpng) to keep full precision. Policies are in
+docs/input.md.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import imagecodecs
+import numpy as np
+from PIL import Image, UnidentifiedImageError
+
+from iblkit.errors import InputError
+
+MAX_SIDE = 32768
+_FORMATS = ("PNG", "JPEG", "TGA")
+# Pillow modes -> the mode we hand out; anything absent is rejected.
+_CONVERT = {
+    "1": "L",
+    "L": "L",
+    "LA": "LA",
+    "La": "LA",
+    "RGB": "RGB",
+    "RGBX": "RGB",
+    "YCbCr": "RGB",
+    "CMYK": "RGB",
+    "RGBA": "RGBA",
+    "RGBa": "RGBA",
+}
+
+
+@dataclass(frozen=True, eq=False)
+class LdrImage:
+    """A decoded texture: ``pixels`` is (H, W, C) uint8 or uint16, C = 1, 2, 3 or 4."""
+
+    pixels: np.ndarray
+    bit_depth: int
+    path: Path
+    has_alpha: bool
+    srgb_hint: bool | None  # True: sRGB/gAMA 1/2.2 chunk; False: gAMA 1.0; None: no statement
+
+
+def load_ldr(path: str | os.PathLike[str]) -> LdrImage:
+    """Decode a PNG, JPEG or TGA file fully (so truncation is caught), keeping its bit depth."""
+    p = Path(path)
+    if p.is_dir():
+        raise InputError(p, "is a directory, not an image file")
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise InputError(p, f"cannot read: {(exc.strerror or str(exc)).lower()}") from exc
+    if not data:
+        raise InputError(p, "empty file")
+    with _own_size_limit():
+        try:
+            im = Image.open(io.BytesIO(data), formats=_FORMATS)
+        except UnidentifiedImageError as exc:
+            raise InputError(p, "not a png, jpeg or tga image") from exc
+        except Exception as exc:  # Pillow raises OSError, SyntaxError, ValueError ...
+            raise InputError(p, f"corrupt image header: {exc}") from exc
+        width, height = im.size
+        if not (0 < width <= MAX_SIDE and 0 < height <= MAX_SIDE):
+            raise InputError(p, f"size {width}x{height} outside 1..{MAX_SIDE} per side")
+        if im.format == "PNG" and data[12:16] == b"IHDR" and data[24] == 16:  # bit depth
+            pixels = _decode_png16(data, p, width, height)
+        else:
+            pixels = _decode_pillow(im, p)
+    channels = pixels.shape[2]
+    return LdrImage(
+        pixels=pixels,
+        bit_depth=8 * pixels.itemsize,
+        path=p,
+        has_alpha=channels in (2, 4),
+        srgb_hint=_srgb_hint(im.info),
+    )
+
+
+def to_rgba(img: LdrImage) -> np.ndarray:
+    """(H, W, 4) copy of the same dtype: grey replicated to RGB, missing alpha set to the max."""
+    px = img.pixels
+    channels = px.shape[2]
+    out = np.empty((*px.shape[:2], 4), px.dtype)
+    out[..., :3] = px[..., :1] if channels <= 2 else px[..., :3]
+    out[..., 3] = px[..., channels - 1] if img.has_alpha else np.iinfo(px.dtype).max
+    return out
+
+
+@contextlib.contextmanager
+def _own_size_limit() -> Iterator[None]:
+    """Replace Pillow's decompression-bomb pixel limit by our per-side limit (checked above).
+
+    Pillow's limit (~179 Mpx) would refuse legitimate 16k textures. The switch is process-wide
+    for the duration of one open and decode.
+    """
+    saved = Image.MAX_IMAGE_PIXELS
+    Image.MAX_IMAGE_PIXELS = None
+    try:
+        yield
+    finally:
+        Image.MAX_IMAGE_PIXELS = saved
+
+
+def _decode_png16(data: bytes, p: Path, width: int, height: int) -> np.ndarray:
+    try:
+        pixels = imagecodecs.png_decode(data)
+    except Exception as exc:  # imagecodecs.PngError and friends
+        raise InputError(p, f"truncated or corrupt png data: {exc}") from exc
+    if pixels.ndim == 2:
+        pixels = pixels[..., None]
+    if pixels.shape[:2] != (height, width) or pixels.dtype != np.uint16:
+        raise InputError(
+            p, f"png decoded to {pixels.shape} {pixels.dtype}, header {width}x{height}"
+        )
+    return np.ascontiguousarray(pixels)
+
+
+def _decode_pillow(im: Image.Image, p: Path) -> np.ndarray:
+    try:
+        im.load()
+    except Exception as exc:  # OSError "image file is truncated", SyntaxError, zlib errors ...
+        raise InputError(p, f"truncated or corrupt image data: {exc}") from exc
+    if im.mode in ("P", "PA"):
+        im = im.convert("RGBA" if im.mode == "PA" or "transparency" in im.info else "RGB")
+    target = _CONVERT.get(im.mode)
+    if target is None:
+        raise InputError(p, f"unsupported pixel mode {im.mode}")
+    if im.mode != target:
+        im = im.convert(target)
+    pixels = np.asarray(im)
+    if pixels.ndim == 2:
+        pixels = pixels[..., None]
+    return np.ascontiguousarray(pixels, dtype=np.uint8)
+
+
+def _srgb_hint(info: dict) -> bool | None:
+    if "srgb" in info:
+        return True
+    gamma = info.get("gamma")
+    if gamma is None:
+        return None
+    if abs(gamma - 1 / 2.2) < 0.005:
+        return True
+    if abs(gamma - 1.0) < 0.005:
+        return False
+    return None

@@ -1,0 +1,217 @@
+"""Many textures at once: folders (role from the file name), glTF assets, parallel processing.
+
+Textures run in a thread pool: the block encoders release the GIL and share one pool of
+strip workers, and numpy releases it in the filters. Entries are de-duplicated by
+(source hash, role) before anything runs, so two entries never write the same cache file
+at the same time; a duplicate gets a copy of its twin's output.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import tempfile
+import time
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from iblkit.atomic import atomic_write_bytes
+from iblkit.cache import Cache, content_hash
+from iblkit.errors import InputError
+from iblkit.texture.gltf import gltf_images
+from iblkit.texture.process import Role, TextureResult, as_role, process_texture
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tga")
+#: Default parallel textures; each 4096² job holds a few hundred MB of float levels.
+MAX_DEFAULT_JOBS = 4
+
+_NAME_ROLES = {
+    Role.COLOR: {"basecolor", "albedo", "diffuse", "emissive", "emission", "color", "colour"},
+    Role.NORMAL: {"normal", "normals", "nrm", "norm"},
+    Role.LINEAR: {
+        "roughness", "rough", "metallic", "metalness", "ao", "occlusion", "orm", "height",
+        "mask", "displacement",
+    },
+}
+
+
+@dataclass(frozen=True)
+class TextureItem:
+    """One texture to process: a file, its role, an output stem and a display label."""
+
+    path: Path
+    role: Role
+    name: str | None = None
+    label: str | None = None
+
+
+def infer_role(filename: str) -> Role | None:
+    """Role from a file name's words, the last recognised word winning
+    (``rock_basecolor.png`` → color, ``rock_ambient_occlusion.png`` → linear)."""
+    stem = Path(filename).stem.lower()
+    words = [w for w in re.split(r"[^a-z0-9]+", stem) if w]
+    joined = "".join(words)
+    for word in reversed(words):
+        for role, names in _NAME_ROLES.items():
+            if word in names:
+                return role
+    if "basecolor" in joined:  # base_color, Base-Color
+        return Role.COLOR
+    return None
+
+
+def folder_items(folder: str | Path) -> tuple[list[TextureItem], list[str]]:
+    """Images directly in ``folder`` with roles from their names; unknown names become notes."""
+    root = Path(folder)
+    items, notes = [], []
+    for file in sorted(root.iterdir()):
+        if not file.is_file() or file.suffix.lower() not in IMAGE_SUFFIXES:
+            continue
+        role = infer_role(file.name)
+        if role is None:
+            notes.append(f"{file.name}: role not recognised from the file name, skipped")
+        else:
+            items.append(TextureItem(file, role))
+    return items, notes
+
+
+def gltf_items(path: str | Path, scratch: Path) -> tuple[list[TextureItem], list[str]]:
+    """Items of a .gltf/.glb; embedded images are written into ``scratch`` first."""
+    p = Path(path)
+    images, notes = gltf_images(p)
+    items = []
+    for img in images:
+        if img.path is not None:
+            items.append(TextureItem(img.path, Role(img.role), img.name))
+        else:
+            file = scratch / f"image{img.image_index}{img.suffix}"
+            if not file.exists():
+                atomic_write_bytes(file, img.data or b"")
+            label = f"{p}#images[{img.image_index}]"
+            items.append(TextureItem(file, Role(img.role), img.name, label))
+    return items, notes
+
+
+def _output_names(items: Sequence[TextureItem]) -> list[str]:
+    """Output stems, made unique: a clash gets the role appended, then an index."""
+    bases = [it.name or it.path.stem for it in items]
+    names = [
+        b if bases.count(b) == 1 else f"{b}_{it.role.value}"
+        for b, it in zip(bases, items, strict=True)
+    ]
+    seen: dict[str, int] = {}
+    unique = []
+    for n in names:
+        k = seen.get(n, 0)
+        seen[n] = k + 1
+        unique.append(n if k == 0 else f"{n}_{k}")
+    return unique
+
+
+def process_textures(
+    items: Iterable[TextureItem | tuple[str | Path, Role | str]],
+    jobs: int | None = None,
+    progress: Callable[[TextureResult], None] | None = None,
+    *,
+    output_dir: str | Path | None = None,
+    preset: str = "default",
+    normal_y: str = "keep",
+    cache: Cache | None = None,
+    use_cache: bool = True,
+) -> list[TextureResult]:
+    """Process textures in parallel; results come back in the order of ``items``.
+
+    ``progress`` is called once per finished texture (from worker threads). The first
+    failure is raised once the running textures have finished.
+    """
+    todo = [
+        it if isinstance(it, TextureItem) else TextureItem(Path(it[0]), as_role(it[1]))
+        for it in items
+    ]
+    cache = cache if cache is not None else Cache()
+    names = _output_names(todo)
+    for it in todo:
+        if not it.path.is_file():
+            raise InputError(it.path, "no such file")
+    hashes = [content_hash(it.path) for it in todo]
+    first: dict[tuple[str, Role], int] = {}
+    for i, it in enumerate(todo):
+        first.setdefault((hashes[i], it.role), i)
+    unique = sorted(set(first.values()))
+
+    def run_one(i: int) -> TextureResult:
+        it = todo[i]
+        res = process_texture(
+            it.path, it.role, output_dir=output_dir, preset=preset, normal_y=normal_y,
+            cache=cache, use_cache=use_cache, name=names[i], label=it.label,
+            source_hash=hashes[i],
+        )
+        if progress is not None:
+            progress(res)
+        return res
+
+    workers = jobs or min(MAX_DEFAULT_JOBS, os.cpu_count() or 1)
+    with ThreadPoolExecutor(max_workers=max(1, min(workers, len(unique) or 1))) as pool:
+        futures = {i: pool.submit(run_one, i) for i in unique}
+        results = {i: f.result() for i, f in futures.items()}
+
+    out = []
+    for i, it in enumerate(todo):
+        twin = first[(hashes[i], it.role)]
+        if twin == i:
+            out.append(results[i])
+            continue
+        out.append(_copy_twin(results[twin], it, names[i], output_dir))
+        if progress is not None:
+            progress(out[-1])
+    return out
+
+
+def _copy_twin(
+    twin: TextureResult, item: TextureItem, name: str, output_dir: str | Path | None
+) -> TextureResult:
+    t0 = time.perf_counter()
+    target = twin.output
+    if output_dir is not None:
+        target = Path(output_dir) / f"{name}.ktx2"
+        if target != twin.output:
+            atomic_write_bytes(target, twin.output.read_bytes())
+    return replace(
+        twin, source=item.label or str(item.path), output=target, cache_hit=True,
+        seconds=time.perf_counter() - t0,
+    )
+
+
+@contextlib.contextmanager
+def collect_items(path: str | Path) -> Iterator[tuple[list[TextureItem], list[str]]]:
+    """Items and notes of a folder or a .gltf/.glb; embedded glTF images live in a temporary
+    folder until the ``with`` block ends."""
+    p = Path(path)
+    if p.is_dir():
+        yield folder_items(p)
+    elif p.suffix.lower() in (".gltf", ".glb"):
+        with tempfile.TemporaryDirectory(prefix="iblkit-gltf-") as scratch:
+            yield gltf_items(p, Path(scratch))
+    elif not p.exists():
+        raise InputError(p, "no such file or folder")
+    else:
+        raise InputError(p, "expected a folder, a .gltf or a .glb file")
+
+
+def process_path(
+    path: str | Path,
+    *,
+    jobs: int | None = None,
+    progress: Callable[[TextureResult], None] | None = None,
+    **options: object,
+) -> tuple[list[TextureResult], list[str]]:
+    """A folder of images or a .gltf/.glb asset: (results, notes about skipped entries).
+
+    ``options`` are passed to :func:`process_textures` (output_dir, preset, normal_y, cache,
+    use_cache).
+    """
+    with collect_items(path) as (items, notes):
+        return process_textures(items, jobs, progress, **options), notes  # type: ignore[arg-type]

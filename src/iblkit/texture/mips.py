@@ -1,0 +1,189 @@
+"""Colour-space-correct, alpha-aware mip chains for material textures (float32, vectorised).
+
+Chain shape (same rule as the seed): the base is rounded up to a multiple of 4 in each
+dimension (⌈w/4⌉·4 × ⌈h/4⌉·4) so that every base block is full; then levels halve with
+``max(1, n >> 1)`` down to 1×1. Lower levels are *not* 4-aligned; the block encoders pad them
+by edge replication.
+
+Filters (separable, clamp-to-edge, weights normalised per output texel):
+
+- down-sampling: Mitchell–Netravali with B = C = 1/3, stretched by the reduction factor.
+  It is the usual compromise between blur (B-spline) and ringing (Catmull-Rom, Lanczos,
+  Kaiser): its small negative lobes keep mips crisp while halos round bright texels stay
+  below one 8-bit step in practice; it is also the seed's filter, so results stay comparable.
+- up-sampling (only when the base is rounded up to ×4): Catmull-Rom (B = 0, C = 1/2), which
+  interpolates the source texels, so a 1020→1024 stretch stays sharp.
+
+Each level is made from the previous one (cost 4/3 of the base, like stb_image_resize2 in
+the seed). Filtering from the base with ever wider kernels would be slightly sharper, but
+normals must be renormalised at every level anyway, and the cascade does exactly that.
+
+Value spaces: colour is filtered in linear light (exact piecewise sRGB curve), with the
+colour weighted by alpha (premultiplied filtering, then divided by the filtered alpha);
+linear data is filtered channel by channel, unweighted (channels of packed maps such as ORM
+are independent data); normals are filtered as vectors and renormalised at every level.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+Kernel = Callable[[np.ndarray], np.ndarray]
+
+# Filtered alpha below half an 8-bit step: dividing premultiplied colour by it would only
+# amplify noise, so such texels keep the unweighted colour (they are invisible anyway).
+_MIN_ALPHA = 0.5 / 255.0
+
+
+def _bc_cubic(b: float, c: float) -> Kernel:
+    """Mitchell–Netravali cubic family, support [-2, 2]."""
+
+    def kernel(x: np.ndarray) -> np.ndarray:
+        ax = np.abs(x)
+        ax2, ax3 = ax * ax, ax * ax * ax
+        near = ((12 - 9 * b - 6 * c) * ax3 + (-18 + 12 * b + 6 * c) * ax2 + (6 - 2 * b)) / 6
+        far = (
+            (-b - 6 * c) * ax3 + (6 * b + 30 * c) * ax2 + (-12 * b - 48 * c) * ax + (8 * b + 24 * c)
+        ) / 6
+        return np.where(ax < 1, near, np.where(ax < 2, far, 0.0))
+
+    return kernel
+
+
+mitchell = _bc_cubic(1 / 3, 1 / 3)
+catmull_rom = _bc_cubic(0.0, 0.5)
+KERNEL_SUPPORT = 2.0
+FILTER_NAME = "mitchell(b=c=1/3) down, catmull-rom up, clamp, from previous level"
+
+
+def srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    """Exact piecewise sRGB decode (IEC 61966-2-1)."""
+    c = np.asarray(c, dtype=np.float32)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def linear_to_srgb(v: np.ndarray) -> np.ndarray:
+    """Exact piecewise sRGB encode; input clipped to [0, 1]."""
+    v = np.clip(np.asarray(v, dtype=np.float32), 0.0, 1.0)
+    return np.where(
+        v <= 0.0031308, v * 12.92, 1.055 * np.power(v, 1 / 2.4, dtype=np.float32) - 0.055
+    ).astype(np.float32)
+
+
+def aligned_base(width: int, height: int) -> tuple[int, int]:
+    """Base size rounded up to multiples of 4."""
+    return -(-width // 4) * 4, -(-height // 4) * 4
+
+
+def level_sizes(width: int, height: int) -> list[tuple[int, int]]:
+    """(width, height) of every level of the chain for a source of the given size."""
+    aw, ah = aligned_base(width, height)
+    count = max(aw, ah).bit_length()  # ⌊log2(max)⌋ + 1
+    return [(max(1, aw >> i), max(1, ah >> i)) for i in range(count)]
+
+
+def resample_axis(img: np.ndarray, axis: int, out_size: int, kernel: Kernel) -> np.ndarray:
+    """Resample ``img`` along ``axis`` to ``out_size`` texels (clamp-to-edge, float32)."""
+    in_size = img.shape[axis]
+    if out_size == in_size:
+        return img
+    scale = in_size / out_size
+    stretch = max(scale, 1.0)  # widen the kernel only when reducing
+    radius = KERNEL_SUPPORT * stretch
+    centers = (np.arange(out_size, dtype=np.float64) + 0.5) * scale
+    first = np.floor(centers - radius - 0.5).astype(np.int64)
+    taps = int(np.ceil(2 * radius)) + 2
+    idx = first[:, None] + np.arange(taps)[None, :]
+    weights = kernel((idx + 0.5 - centers[:, None]) / stretch)
+    weights /= weights.sum(axis=1, keepdims=True)
+    idx = np.clip(idx, 0, in_size - 1)
+    shape = [1] * img.ndim
+    shape[axis] = out_size
+    out = np.zeros((*img.shape[:axis], out_size, *img.shape[axis + 1 :]), dtype=np.float32)
+    for k in range(taps):
+        w = weights[:, k].astype(np.float32).reshape(shape)
+        out += w * np.take(img, idx[:, k], axis=axis)
+    return out
+
+
+def resample(img: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Separable resize of (H, W, C) float32 to (height, width, C)."""
+    out = img
+    for axis, size in ((1, width), (0, height)):
+        kernel = mitchell if size < out.shape[axis] else catmull_rom
+        out = resample_axis(out, axis, size, kernel)
+    return np.ascontiguousarray(out, dtype=np.float32)
+
+
+def _weighted_resample(rgb: np.ndarray, alpha: np.ndarray, width: int, height: int):
+    """Alpha-weighted resize: premultiply, filter, divide; near-zero alpha keeps plain colour."""
+    packed = np.concatenate([rgb * alpha, alpha, rgb], axis=2)
+    out = resample(packed, width, height)
+    a = np.clip(out[..., 3:4], 0.0, 1.0)
+    safe = np.where(a > _MIN_ALPHA, a, 1.0)
+    colour = np.where(a > _MIN_ALPHA, out[..., :3] / safe, out[..., 4:7])
+    return np.clip(colour, 0.0, 1.0), a
+
+
+def color_chain(
+    rgb_linear: np.ndarray, alpha: np.ndarray | None
+) -> list[tuple[np.ndarray, np.ndarray | None]]:
+    """Mip chain of linear-light colour (H, W, 3) with optional alpha (H, W, 1) in [0, 1]."""
+    chain = []
+    rgb, a = rgb_linear.astype(np.float32), None if alpha is None else alpha.astype(np.float32)
+    for w, h in level_sizes(rgb.shape[1], rgb.shape[0]):
+        if (h, w) != rgb.shape[:2]:
+            if a is None:
+                rgb = np.clip(resample(rgb, w, h), 0.0, 1.0)
+            else:
+                rgb, a = _weighted_resample(rgb, a, w, h)
+        chain.append((rgb, a))
+    return chain
+
+
+def linear_chain(data: np.ndarray) -> list[np.ndarray]:
+    """Mip chain of linear data (H, W, C) in [0, 1], each channel filtered on its own."""
+    chain = []
+    cur = data.astype(np.float32)
+    for w, h in level_sizes(cur.shape[1], cur.shape[0]):
+        cur = np.clip(resample(cur, w, h), 0.0, 1.0)
+        chain.append(cur)
+    return chain
+
+
+def normalize(vectors: np.ndarray) -> np.ndarray:
+    """Unit vectors; zero-length ones become +Z (a flat normal)."""
+    length = np.linalg.norm(vectors, axis=2, keepdims=True)
+    flat = np.zeros_like(vectors)
+    flat[..., 2] = 1.0
+    ok = length > 1e-12
+    return np.where(ok, vectors / np.where(ok, length, 1.0), flat).astype(np.float32)
+
+
+def normal_chain(vectors: np.ndarray) -> list[np.ndarray]:
+    """Mip chain of tangent-space normals (H, W, 3), renormalised at every level."""
+    chain = []
+    cur = normalize(vectors.astype(np.float32))
+    for w, h in level_sizes(cur.shape[1], cur.shape[0]):
+        cur = normalize(resample(cur, w, h))
+        chain.append(cur)
+    return chain
+
+
+def decode_normals(rgb: np.ndarray, *, has_z: bool, flip_y: bool) -> np.ndarray:
+    """Texel values in [0, 1] (H, W, ≥2) to unit vectors: xyz = 2c − 1, z rebuilt when absent."""
+    xy = rgb[..., :2].astype(np.float32) * 2.0 - 1.0
+    if flip_y:  # DirectX (green down) to glTF/OpenGL (green up)
+        xy[..., 1] = -xy[..., 1]
+    if has_z:
+        z = rgb[..., 2:3].astype(np.float32) * 2.0 - 1.0
+    else:
+        z = np.sqrt(np.clip(1.0 - np.sum(xy * xy, axis=2, keepdims=True), 0.0, 1.0))
+    return normalize(np.concatenate([xy, z], axis=2))
+
+
+def quantize_u8(values: np.ndarray) -> np.ndarray:
+    """[0, 1] floats to uint8 with rounding to nearest."""
+    return np.round(np.clip(values, 0.0, 1.0) * 255.0).astype(np.uint8)

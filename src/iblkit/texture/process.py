@@ -1,0 +1,332 @@
+"""One material texture: role → mip chain → BC7/BC5 blocks → KTX2, cached by content hash.
+
+Cache entries live in category ``textures`` under
+``<xxh3-128 of the source file bytes><role suffix>_<recipe digest>.ktx2``. The recipe digest
+covers everything that changes the output bytes, so a new preset, encoder version or filter
+never serves a stale file. A hit never decodes the source: its quality figures come back
+from the KTX2 key/value entry ``iblkit.quality``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from enum import Enum
+from pathlib import Path
+
+import numpy as np
+import xxhash
+
+from iblkit.atomic import atomic_write_bytes
+from iblkit.cache import Cache, content_hash
+from iblkit.codecs.bc5 import BC5_ENCODERS, DEFAULT_BC5, decode_bc5
+from iblkit.codecs.bc7 import BC7_PRESETS, IspcBc7Encoder, decode_bc7
+from iblkit.codecs.encoder import BlockEncoder, block_count
+from iblkit.errors import FormatError, InputError, UsageError
+from iblkit.formats import VkFormat
+from iblkit.io.ktx2 import Ktx2Texture, encode_ktx2, read_ktx2
+from iblkit.io.ldr import LdrImage, load_ldr, to_rgba
+from iblkit.texture import mips
+from iblkit.texture.quality import color_quality, normal_quality
+
+log = logging.getLogger(__name__)
+
+#: Bump when the pipeline changes the bytes it writes for the same inputs and settings.
+RECIPE_VERSION = 1
+CACHE_CATEGORY = "textures"
+PRESETS = tuple(BC7_PRESETS)
+NORMAL_Y = ("keep", "flip")
+QUALITY_KEY = "iblkit.quality"
+RECIPE_KEY = "iblkit.recipe"
+
+
+class Role(str, Enum):
+    """How a texture's values are interpreted; decides filtering and the GPU format."""
+
+    COLOR = "color"
+    LINEAR = "linear"
+    NORMAL = "normal"
+
+
+ROLE_FORMAT = {
+    Role.COLOR: VkFormat.BC7_SRGB_BLOCK,
+    Role.LINEAR: VkFormat.BC7_UNORM_BLOCK,
+    Role.NORMAL: VkFormat.BC5_UNORM_BLOCK,
+}
+ROLE_SUFFIX = {Role.COLOR: "_bc7s", Role.LINEAR: "_bc7u", Role.NORMAL: "_bc5u"}
+
+
+@dataclass
+class TextureResult:
+    """What one processed texture produced (``source`` is the path, or a label for embedded
+    glTF images)."""
+
+    source: str
+    role: str
+    output: Path
+    vk_format: str
+    width: int
+    height: int
+    levels: int
+    bytes: int
+    quality: dict[str, float] = field(default_factory=dict)
+    seconds: float = 0.0
+    cache_hit: bool = False
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready dict (``inf`` PSNR becomes ``None``)."""
+        d = asdict(self)
+        d["output"] = str(self.output)
+        d["quality"] = json_safe(self.quality)
+        return d
+
+
+def json_safe(quality: dict[str, float]) -> dict[str, float | None]:
+    """Replace non-finite figures by ``None`` so that strict JSON can carry them."""
+    return {k: (v if np.isfinite(v) else None) for k, v in quality.items()}
+
+
+def as_role(role: Role | str) -> Role:
+    """Parse a role name; an unknown one is a UsageError."""
+    try:
+        return Role(role)
+    except ValueError:
+        names = ", ".join(r.value for r in Role)
+        raise UsageError(f"role {role!r}", f"unknown role; expected one of {names}") from None
+
+
+def encoder_id(role: Role, preset: str) -> str:
+    """Encoder name and version as recorded in the recipe (alpha profiles follow the content,
+    which the source hash already covers)."""
+    if role is Role.NORMAL:
+        enc = BC5_ENCODERS[DEFAULT_BC5]
+        return f"{enc.name}@{enc.version}"
+    return f"ispc-bc7-{BC7_PRESETS[preset]}@{IspcBc7Encoder.version}"
+
+
+def recipe(role: Role, preset: str, normal_y: str) -> dict[str, object]:
+    """Everything that changes the output bytes, apart from the source itself."""
+    r: dict[str, object] = {
+        "recipe": RECIPE_VERSION,
+        "role": role.value,
+        "format": ROLE_FORMAT[role].name,
+        "filter": mips.FILTER_NAME,
+        "preset": preset,
+        "encoder": encoder_id(role, preset),
+    }
+    if role is Role.NORMAL:
+        r["normal_y"] = normal_y
+    return r
+
+
+def recipe_digest(rec: dict[str, object]) -> str:
+    """First 12 hex digits of XXH3-64 over the canonical JSON of a recipe."""
+    canonical = json.dumps(rec, sort_keys=True, separators=(",", ":"))
+    return xxhash.xxh3_64_hexdigest(canonical.encode())[:12]
+
+
+def cache_key(source_hash: str, role: Role, digest: str) -> str:
+    """``<source hash><role suffix>_<recipe digest>``."""
+    return f"{source_hash}{ROLE_SUFFIX[role]}_{digest}"
+
+
+def _check_settings(preset: str, normal_y: str) -> None:
+    if preset not in PRESETS:
+        raise UsageError(f"preset {preset!r}", f"unknown preset; expected one of {PRESETS}")
+    if normal_y not in NORMAL_Y:
+        raise UsageError(f"normal_y {normal_y!r}", "expected 'keep' or 'flip'")
+
+
+# --- building the levels -------------------------------------------------------------------
+
+
+def _unit_float(pixels: np.ndarray) -> np.ndarray:
+    """uint8 or uint16 texels to float32 in [0, 1]; 16-bit precision is kept."""
+    peak = 65535.0 if pixels.dtype == np.uint16 else 255.0
+    return pixels.astype(np.float32) / np.float32(peak)
+
+
+def _has_alpha(img: LdrImage, rgba: np.ndarray) -> bool:
+    """Alpha is kept only when the file has it and some texel is not fully opaque."""
+    return bool(img.has_alpha) and bool(np.any(rgba[..., 3] != np.iinfo(rgba.dtype).max))
+
+
+def _rgba_u8(rgb: np.ndarray, alpha: np.ndarray | None) -> np.ndarray:
+    """Quantised (H, W, 3) floats plus alpha (opaque when None) as (H, W, 4) uint8."""
+    a8 = np.full((*rgb.shape[:2], 1), 255, np.uint8) if alpha is None else mips.quantize_u8(alpha)
+    return np.concatenate([mips.quantize_u8(rgb), a8], axis=2)
+
+
+def _color_levels(img: LdrImage) -> tuple[list[np.ndarray], bool]:
+    rgba = to_rgba(img)
+    alpha = _has_alpha(img, rgba)
+    f = _unit_float(rgba)
+    chain = mips.color_chain(mips.srgb_to_linear(f[..., :3]), f[..., 3:4] if alpha else None)
+    return [_rgba_u8(mips.linear_to_srgb(rgb), a) for rgb, a in chain], alpha
+
+
+def _linear_levels(img: LdrImage) -> tuple[list[np.ndarray], bool]:
+    px = img.pixels
+    if px.shape[2] > 2:
+        rgba = to_rgba(img)
+        chain = mips.linear_chain(_unit_float(rgba))
+        return [mips.quantize_u8(lv) for lv in chain], _has_alpha(img, rgba)
+    # Grey (+ alpha): filter the distinct channels only, replicate grey afterwards.
+    alpha = img.has_alpha and bool(np.any(px[..., 1] != np.iinfo(px.dtype).max))
+    levels = []
+    for lv in mips.linear_chain(_unit_float(px[..., :2] if alpha else px[..., :1])):
+        levels.append(_rgba_u8(np.repeat(lv[..., :1], 3, axis=2), lv[..., 1:2] if alpha else None))
+    return levels, alpha
+
+
+def _normal_levels(img: LdrImage, flip_y: bool) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    px = img.pixels
+    if px.shape[2] == 1:
+        raise InputError(img.path, "a normal map needs two or three channels, this one is grey")
+    f = _unit_float(px)
+    # Two channels are X and Y; a third channel that is all zero means "RG only" as well.
+    has_z = px.shape[2] >= 3 and bool(np.any(px[..., 2]))
+    chain = mips.normal_chain(mips.decode_normals(f, has_z=has_z, flip_y=flip_y))
+    return [_rgba_u8(v * 0.5 + 0.5, None) for v in chain], chain
+
+
+def _encode(encoder: BlockEncoder, levels: list[np.ndarray]) -> list[bytes]:
+    out = []
+    for lv in levels:
+        data = encoder.encode(lv)
+        expected = block_count(lv.shape[1], lv.shape[0]) * encoder.block_bytes
+        if len(data) != expected:  # a wrapper bug must not become a corrupt file
+            raise RuntimeError(f"{encoder.name}: {len(data)} bytes for {expected} expected")
+        out.append(data)
+    return out
+
+
+def _decode_all(decoder, blocks: list[bytes], levels: list[np.ndarray]) -> list[np.ndarray]:
+    return [decoder(b, lv.shape[1], lv.shape[0]) for b, lv in zip(blocks, levels, strict=True)]
+
+
+def build_texture(
+    img: LdrImage, role: Role, preset: str = "default", normal_y: str = "keep"
+) -> tuple[list[bytes], list[np.ndarray], dict[str, float]]:
+    """Encode a decoded image: (blocks per level, uint8 levels fed to the encoder, quality)."""
+    if role is Role.NORMAL:
+        levels, true_normals = _normal_levels(img, normal_y == "flip")
+        blocks = _encode(BC5_ENCODERS[DEFAULT_BC5](), levels)
+        decoded = _decode_all(decode_bc5, blocks, levels)
+        return blocks, levels, normal_quality(levels, decoded, true_normals)
+    levels, alpha = _color_levels(img) if role is Role.COLOR else _linear_levels(img)
+    blocks = _encode(IspcBc7Encoder.for_preset(preset, alpha=alpha), levels)
+    decoded = _decode_all(decode_bc7, blocks, levels)
+    return blocks, levels, color_quality(levels, decoded, alpha=alpha)
+
+
+# --- the cached entry point ---------------------------------------------------------------
+
+
+def _kv_json(value: object) -> bytes:
+    return json.dumps(value, sort_keys=True, separators=(",", ":")).encode()
+
+
+def _read_kv_json(tex: Ktx2Texture, key: str) -> dict:
+    raw = tex.key_values.get(key)
+    if raw is None:
+        return {}
+    value = json.loads(bytes(raw).decode())
+    # json_safe stored an exact match (infinite PSNR) as null.
+    return {k: (math.inf if v is None else v) for k, v in value.items()}
+
+
+def _result_from_file(
+    path: Path, source: str, role: Role, seconds: float, hit: bool, data_len: int
+) -> TextureResult:
+    tex = read_ktx2(path)
+    return TextureResult(
+        source=source,
+        role=role.value,
+        output=path,
+        vk_format=VkFormat(tex.vk_format).name,
+        width=tex.width,
+        height=tex.height,
+        levels=len(tex.levels),
+        bytes=data_len,
+        quality=_read_kv_json(tex, QUALITY_KEY),
+        seconds=seconds,
+        cache_hit=hit,
+    )
+
+
+def process_texture(
+    path: str | Path,
+    role: Role | str,
+    *,
+    output_dir: str | Path | None = None,
+    preset: str = "default",
+    normal_y: str = "keep",
+    cache: Cache | None = None,
+    use_cache: bool = True,
+    name: str | None = None,
+    label: str | None = None,
+    source_hash: str | None = None,
+) -> TextureResult:
+    """Process one texture file into a KTX2 file with a full mip chain.
+
+    The output is ``output_dir/<name or stem>.ktx2`` when ``output_dir`` is given, else the
+    cache entry itself. ``use_cache=False`` skips the lookup and, when an ``output_dir`` is
+    given, leaves the cache untouched. ``label`` replaces the path in the result (embedded
+    glTF images); ``source_hash`` saves hashing the file again when the caller already did.
+    """
+    t0 = time.perf_counter()
+    src = Path(path)
+    role = as_role(role)
+    _check_settings(preset, normal_y)
+    if not src.is_file():
+        raise InputError(src, "no such file")
+    cache = cache if cache is not None else Cache()
+    digest = recipe_digest(recipe(role, preset, normal_y))
+    key = cache_key(source_hash or content_hash(src), role, digest)
+    out_path = Path(output_dir) / f"{name or src.stem}.ktx2" if output_dir is not None else None
+    shown = label or str(src)
+
+    hit = cache.get(CACHE_CATEGORY, key, ".ktx2") if use_cache else None
+    if hit is not None:
+        try:
+            data = hit.read_bytes()
+            target = atomic_write_bytes(out_path, data) if out_path else hit
+            return _result_from_file(target, shown, role, time.perf_counter() - t0, True, len(data))
+        except (FormatError, OSError, ValueError) as exc:
+            log.warning("%s: unusable cache entry, rebuilding (%s)", hit, exc)
+
+    img = load_ldr(src)
+    blocks, levels, quality = build_texture(img, role, preset, normal_y)
+    rec = recipe(role, preset, normal_y)
+    rec["source_size"] = [int(img.pixels.shape[1]), int(img.pixels.shape[0])]
+    h, w = levels[0].shape[:2]
+    tex = Ktx2Texture(
+        vk_format=ROLE_FORMAT[role],
+        width=w,
+        height=h,
+        face_count=1,
+        levels=blocks,
+        key_values={QUALITY_KEY: _kv_json(json_safe(quality)), RECIPE_KEY: _kv_json(rec)},
+    )
+    data = encode_ktx2(tex)
+    cached = None
+    if use_cache or out_path is None:
+        cached = cache.put(CACHE_CATEGORY, key, ".ktx2", data)
+    target = atomic_write_bytes(out_path, data) if out_path else cached
+    return TextureResult(
+        source=shown,
+        role=role.value,
+        output=target,
+        vk_format=ROLE_FORMAT[role].name,
+        width=w,
+        height=h,
+        levels=len(blocks),
+        bytes=len(data),
+        quality=quality,
+        seconds=time.perf_counter() - t0,
+        cache_hit=False,
+    )
