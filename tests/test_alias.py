@@ -9,6 +9,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
+from iblkit.errors import FormatError, InputError
+from iblkit.ibl.alias import AliasTable, alias_from_weights, pick_bucket
 from reference.alias_ref import (
     cell_probabilities,
     chi2_statistic,
@@ -16,11 +19,9 @@ from reference.alias_ref import (
     direction,
     equirect_uv,
     induced_distribution,
+    sequential_sweep,
     solid_angles,
 )
-
-from iblkit.errors import FormatError, InputError
-from iblkit.ibl.alias import AliasTable, alias_from_weights, pick_bucket
 
 MAPS = [
     "blender_city",
@@ -104,6 +105,19 @@ def test_alias_from_weights_is_valid_for_any_weights(w):
     np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-7 / w.size)
 
 
+def test_vectorised_construction_equals_sequential_sweep():
+    rng = np.random.default_rng(12)
+    for _ in range(200):
+        w = rng.random(int(rng.integers(1, 80))) ** 4
+        w[rng.random(w.size) < 0.2] = 0.0
+        if w.sum() == 0:
+            continue
+        prob, alias = alias_from_weights(w)
+        want_prob, want_alias = sequential_sweep(w)
+        np.testing.assert_array_equal(alias, want_alias)
+        np.testing.assert_allclose(prob, want_prob, atol=1e-6)
+
+
 # -- the pdf is a density and the sampler draws from it ---------------------------------------
 
 
@@ -157,11 +171,7 @@ def test_chi_square_bright_texel_inside_cells():
     theta = np.pi * np.arange(by + 1) / by
     bin_omega = (2 * np.pi / bx) * (np.cos(theta[:-1]) - np.cos(theta[1:]))
     cell_omega = solid_angles(t.width, t.height).reshape(t.height, t.width)
-    exp = (
-        n
-        * np.repeat(np.repeat(cells / cell_omega, k, 0), k, 1)
-        * bin_omega[:, None]
-    )
+    exp = n * np.repeat(np.repeat(cells / cell_omega, k, 0), k, 1) * bin_omega[:, None]
     assert exp.min() >= 5
     stat, df = chi2_statistic(obs, exp)
     assert stat < chi2_threshold(df), (stat, df)
@@ -245,7 +255,7 @@ def test_bad_arrays_raise_input_error(bad):
 def test_non_finite_radiance_raises_input_error(value):
     rgb = np.ones((4, 8, 3), np.float32)
     rgb[1, 2, 0] = value
-    with pytest.raises(InputError, match="env.exr: 1 non-finite"):
+    with pytest.raises(InputError, match=r"env\.exr: 1 non-finite"):
         AliasTable.from_equirect(rgb, source="env.exr")
 
 
@@ -349,8 +359,10 @@ def run_gpu(ctx, table: AliasTable, uniforms: np.ndarray, queries: np.ndarray, p
     q4 = np.zeros((m, 4), np.float32)
     q4[:, :3] = queries
     pipe = ctx.pipeline("alias_test")
-    samples, pdfs, buckets = empty_buffer(ctx, 16 * k), empty_buffer(ctx, 4 * m), empty_buffer(
-        ctx, 4 * k
+    samples, pdfs, buckets = (
+        empty_buffer(ctx, 16 * k),
+        empty_buffer(ctx, 4 * m),
+        empty_buffer(ctx, 4 * k),
     )
     group = bind(
         ctx,

@@ -6,11 +6,11 @@ import ispc_texcomp
 import numpy as np
 import pytest
 import texture2ddecoder
-from reference.mips_ref import psnr
 
 from iblkit.codecs.bc5 import IspcBc5Encoder, QuicktexBc5Encoder, decode_bc5
 from iblkit.codecs.bc7 import IspcBc7Encoder, decode_bc7
 from iblkit.codecs.encoder import BlockEncoder, block_count, pad_to_blocks
+from reference.mips_ref import psnr
 
 
 def t2d_bc7(data: bytes, w: int, h: int) -> np.ndarray:

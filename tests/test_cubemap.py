@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from reference import ibl_ref as ref
 
 from iblkit.errors import GpuError, InputError
 from iblkit.gpu.textures import create_cube, mip_count, read_level, write_level
 from iblkit.ibl.cubemap import HALF_MAX, equirect_to_cube, face_size_for, generate_cube_mips
+from reference import ibl_ref as ref
 
 
 def cube_of(ctx, rgb: np.ndarray, face: int, mips: bool = False) -> np.ndarray:
@@ -29,8 +29,20 @@ def disc_equirect(h: int, w: int, centre: np.ndarray, radius: float, value) -> n
 
 @pytest.mark.parametrize(
     ("width", "face"),
-    [(0, 1), (4, 1), (7, 1), (8, 2), (12, 4), (1000, 256), (1024, 256), (2048, 512),
-     (3000, 1024), (4096, 1024), (8192, 2048), (16384, 2048)],
+    [
+        (0, 1),
+        (4, 1),
+        (7, 1),
+        (8, 2),
+        (12, 4),
+        (1000, 256),
+        (1024, 256),
+        (2048, 512),
+        (3000, 1024),
+        (4096, 1024),
+        (8192, 2048),
+        (16384, 2048),
+    ],
 )
 def test_face_size_rule(width, face):
     assert face_size_for(width) == face
@@ -73,8 +85,10 @@ def test_coloured_markers_all_faces_at_once(ctx):
     """Six distinct colours at +-X, +-Y, +-Z; each face centre shows its own colour."""
     colours = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0], [0, 1, 1], [1, 0, 1.0]])
     axes = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1.0]])
-    img = sum(disc_equirect(256, 512, a, np.radians(4.0), 10.0 * c)
-              for a, c in zip(axes, colours, strict=True))
+    img = sum(
+        disc_equirect(256, 512, a, np.radians(4.0), 10.0 * c)
+        for a, c in zip(axes, colours, strict=True)
+    )
     cube = cube_of(ctx, img, 16)
     for face in range(6):
         centre = cube[face, 7:9, 7:9].mean(axis=(0, 1))
@@ -103,7 +117,7 @@ def test_seam_wraps_instead_of_clamping(ctx):
     want = ref.sample_bilinear_wrap(img, u, v)
     np.testing.assert_allclose(cube[1], want, atol=4e-3)
     # the two centre columns sit 0.04 px either side of the seam: a mix, not 0 or 1
-    mid = cube[1, size // 2 - 1:size // 2 + 1, size // 2 - 1:size // 2 + 1, 0]
+    mid = cube[1, size // 2 - 1 : size // 2 + 1, size // 2 - 1 : size // 2 + 1, 0]
     assert np.all((mid > 0.4) & (mid < 0.6))
 
 
@@ -179,9 +193,7 @@ def test_mips_are_exact_box_averages(ctx):
     for mip in range(1, mip_count(size)):
         got = read_level(ctx, tex, mip)
         want = ref.box_downsample(prev).astype(np.float16)  # one rounding per level
-        ulp = np.abs(got.view(np.int16).astype(int) - want.view(np.int16).astype(int))
-        assert ulp.max() <= 1, f"mip {mip}"
-        assert np.mean(ulp == 0) > 0.9
+        np.testing.assert_array_equal(got, want, err_msg=f"mip {mip}")
         prev = got
 
 

@@ -52,8 +52,8 @@ def make_glb(doc: dict, binary: bytes) -> bytes:
     js = json.dumps(doc).encode()
     js += b" " * (-len(js) % 4)
     binary += b"\0" * (-len(binary) % 4)
-    body = struct.pack("<II", len(js), 0x4E4F534A) + js + struct.pack("<II", len(binary), 0x004E4942)
-    body += binary
+    body = struct.pack("<II", len(js), 0x4E4F534A) + js
+    body += struct.pack("<II", len(binary), 0x004E4942) + binary
     return struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body
 
 
@@ -108,7 +108,6 @@ def test_glb_buffer_view_and_data_uri(tmp_path):
 
 def test_bad_glb_and_missing_image(tmp_path):
     bad = tmp_path / "bad.glb"
-    bad.write_bytes(make_glb({"asset": {}}, b"")[:-3] + b"")
     good = make_glb({"asset": {}}, b"")
     bad.write_bytes(good[:12] + struct.pack("<II", 400, 0x4E4F534A) + b"{}")
     with pytest.raises(FormatError, match="truncated"):

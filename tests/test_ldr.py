@@ -128,6 +128,25 @@ def test_palette_expanded(tmp_path: Path) -> None:
     np.testing.assert_array_equal(img.pixels[..., 3], np.where(idx == idx[0, 0], 0, 255))
 
 
+@pytest.mark.parametrize("sixteen", [False, True])
+@pytest.mark.parametrize("channels", [1, 3])
+def test_colour_key_becomes_alpha(tmp_path: Path, channels: int, sixteen: bool) -> None:
+    dtype = np.uint16 if sixteen else np.uint8
+    arr = RNG.integers(0, 4, (6, 7, channels)).astype(dtype)  # few values: the key recurs
+    key = arr[0, 0]
+    png = imagecodecs.png_encode(arr[..., 0] if channels == 1 else arr)
+    fmt = ">" + ("H" if sixteen else "xB") * channels  # tRNS samples are always 2 bytes
+    path = tmp_path / "k.png"
+    path.write_bytes(with_chunk_after_ihdr(png, png_chunk(b"tRNS", struct.pack(fmt, *key))))
+    img = load_ldr(path)
+    assert img.pixels.shape == (6, 7, channels + 1) and img.has_alpha
+    np.testing.assert_array_equal(img.pixels[..., :channels], arr)
+    transparent = (arr == key).all(axis=-1)
+    np.testing.assert_array_equal(
+        img.pixels[..., -1], np.where(transparent, 0, np.iinfo(dtype).max)
+    )
+
+
 def test_bilevel_becomes_grey(tmp_path: Path) -> None:
     bits = RNG.integers(0, 2, (5, 12)).astype(bool)
     img = load_ldr(save(tmp_path / "b.png", Image.fromarray(bits), "PNG"))

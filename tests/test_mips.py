@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from reference import mips_ref as ref
 
 from iblkit.texture import mips
+from reference import mips_ref as ref
 
 
 def test_kernels_analytic_values():

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 import texture2ddecoder
 from PIL import Image
-from reference import mips_ref as ref
 
 import iblkit.texture.process as process_mod
 from iblkit.cache import Cache
@@ -19,6 +18,7 @@ from iblkit.errors import InputError, UsageError
 from iblkit.io.ktx2 import read_ktx2
 from iblkit.texture.batch import TextureItem, process_textures
 from iblkit.texture.process import Role, process_texture
+from reference import mips_ref as ref
 
 
 def t2d(data: bytes, w: int, h: int, kind: str) -> np.ndarray:

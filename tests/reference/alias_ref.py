@@ -108,3 +108,29 @@ def chi2_statistic(observed: np.ndarray, expected: np.ndarray, min_expected: flo
         return math.inf, max(1, int(keep.sum()) - 1)
     o, e = o[keep], e[keep]
     return float(((o - e) ** 2 / e).sum()), int(o.size) - 1
+
+
+def sequential_sweep(weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The sweep form of Vose's method as a plain loop (lights and heavies in index order)."""
+    w = np.asarray(weights, np.float64)
+    n = w.size
+    norm = w * n / w.sum()
+    lights = [i for i in range(n) if norm[i] < 1]
+    heavies = [i for i in range(n) if norm[i] >= 1]
+    prob, alias = np.ones(n), np.arange(n)
+    li, hj, cur = 0, 0, norm[heavies[0]]
+    while True:
+        if li < len(lights) and cur > 1:  # the current heavy fills the next light's bucket
+            lt = lights[li]
+            prob[lt], alias[lt] = norm[lt], heavies[hj]
+            cur -= 1 - norm[lt]
+            li += 1
+        elif hj + 1 < len(heavies) and cur <= 1:  # it became light: the next heavy fills it
+            prob[heavies[hj]], alias[heavies[hj]] = cur, heavies[hj + 1]
+            cur = norm[heavies[hj + 1]] - (1 - cur)
+            hj += 1
+        else:
+            break
+    for lt in lights[li:]:  # only reachable through rounding
+        prob[lt], alias[lt] = norm[lt], heavies[hj]
+    return prob, alias

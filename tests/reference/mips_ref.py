@@ -18,9 +18,8 @@ def mitchell_netravali(x: float, b: float = 1 / 3, c: float = 1 / 3) -> float:
     if x < 1:
         return ((12 - 9 * b - 6 * c) * x**3 + (-18 + 12 * b + 6 * c) * x**2 + (6 - 2 * b)) / 6
     if x < 2:
-        return (
-            (-b - 6 * c) * x**3 + (6 * b + 30 * c) * x**2 + (-12 * b - 48 * c) * x + (8 * b + 24 * c)
-        ) / 6
+        cubic = (-b - 6 * c) * x**3 + (6 * b + 30 * c) * x**2
+        return (cubic + (-12 * b - 48 * c) * x + (8 * b + 24 * c)) / 6
     return 0.0
 
 

@@ -145,6 +145,31 @@ def prefilter_direct(env: np.ndarray, normals: np.ndarray, alpha: float,
     return out.reshape(normals.shape[:-1] + (rad.shape[1],))
 
 
+def cube_texel_solid_angles(size: int) -> np.ndarray:
+    """(6, size, size) exact solid angles of cube texels (area-element formula)."""
+    e = np.linspace(-1, 1, size + 1)
+    x, y = np.meshgrid(e, e)
+    a = np.arctan2(x * y, np.sqrt(x * x + y * y + 1))
+    om = a[1:, 1:] - a[:-1, 1:] - a[1:, :-1] + a[:-1, :-1]
+    return np.broadcast_to(om, (6, size, size)).copy()
+
+
+def prefilter_direct_cube(faces: np.ndarray, normals: np.ndarray, alpha: float,
+                          chunk: int = 1024) -> np.ndarray:
+    """As prefilter_direct, summing over the texels of a (6, n, n, c) source cube instead."""
+    n = faces.shape[1]
+    ldirs = cube_face_dirs(n).reshape(-1, 3)
+    om = cube_texel_solid_angles(n).reshape(-1)
+    rad = faces.reshape(-1, faces.shape[-1]).astype(np.float64)
+    flat = normals.reshape(-1, 3)
+    out = np.empty((flat.shape[0], rad.shape[1]))
+    for s in range(0, flat.shape[0], chunk):
+        c = flat[s:s + chunk] @ ldirs.T
+        wgt = ggx_d(np.sqrt(np.clip((1 + c) / 2, 0, 1)), alpha) * np.maximum(c, 0) * om
+        out[s:s + chunk] = (wgt @ rad) / wgt.sum(axis=1, keepdims=True)
+    return out.reshape(normals.shape[:-1] + (rad.shape[1],))
+
+
 # --- BRDF LUT references ----------------------------------------------------------------------
 
 

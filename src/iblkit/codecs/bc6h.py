@@ -17,10 +17,10 @@ import wgpu
 
 from iblkit.codecs.bc6h_decode import MODES, header_layout
 from iblkit.errors import GpuError, UsageError
-from iblkit.gpu.resources import COPY_SRC, STORAGE, bind, buffer_from, read_buffer, uniform_from
+from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, read_buffer, uniform_from
 
 #: Override constants of the kernel per quality setting (see the kernel's header).
-QUALITY: dict[str, dict[str, int]] = {
+QUALITY: dict[str, dict[str, float]] = {
     # mode 11, and modes 2 / 6 on the best-ranked partition
     "fast": {"ONE_MODES": 0x1, "TWO_MODES": 0x22, "PARTS_KEPT": 1, "SCAN_ITERS": 0,
              "FIT_ITERS": 1, "REFINE": 0},
@@ -168,7 +168,7 @@ def upload_half(ctx: Any, rgb_half: np.ndarray) -> Any:
         raise UsageError("bc6h input", f"expected (layers, h, w, 3|4), got {arr.shape}")
     arr = arr.astype(np.float16, copy=False)
     if arr.shape[-1] == 3:
-        arr = np.concatenate([arr, np.ones(arr.shape[:-1] + (1,), np.float16)], axis=-1)
+        arr = np.concatenate([arr, np.ones((*arr.shape[:-1], 1), np.float16)], axis=-1)
     layers, h, w, _ = arr.shape
     tex = ctx.device.create_texture(
         label="bc6h-input", size=(w, h, layers), mip_level_count=1, dimension="2d",

@@ -49,3 +49,16 @@ def bind(ctx: Any, pipeline: Any, entries: Mapping[int, Any], group: int = 0) ->
     return ctx.device.create_bind_group(
         layout=pipeline.get_bind_group_layout(group), entries=out
     )
+
+
+def wait_idle(ctx: Any) -> None:
+    """Block until all submitted work is done.
+
+    A read-back of a tiny buffer waits for the queue; wgpu-py's on_submitted_work_done
+    fails on some wgpu-native builds, so it is not used.
+    """
+    probe = getattr(ctx, "_idle_probe", None)
+    if probe is None:
+        probe = ctx.device.create_buffer(size=16, usage=COPY_SRC | COPY_DST)
+        ctx._idle_probe = probe
+    ctx.queue.read_buffer(probe, 0, 16)

@@ -30,6 +30,7 @@ ENTRY_DTYPE = np.dtype([("prob", "<f4"), ("alias", "<u4"), ("pdf", "<f4")])
 FLAG_UNIFORM = 1
 LUMA = (0.2126, 0.7152, 0.0722)
 _ROW_CHUNK = 256  # source rows per luminance pass, to bound temporary memory
+_F32_MAX = float(np.finfo(np.float32).max)
 
 
 def row_edges(height: int) -> tuple[np.ndarray, np.ndarray]:
@@ -53,16 +54,19 @@ def _cell_luminance(rgb: np.ndarray, width: int, height: int) -> np.ndarray:
     """Mean Rec.709 luminance of each cell's source block (2×2, or 1 along a size-1 axis)."""
     bh = 2 if rgb.shape[0] >= 2 else 1
     bw = 2 if rgb.shape[1] >= 2 else 1
+    luma = np.array(LUMA, np.float32)
     out = np.empty((height, width), np.float64)
     step = _ROW_CHUNK // bh
     for y0 in range(0, height, step):
         y1 = min(height, y0 + step)
-        block = rgb[y0 * bh : y1 * bh, : width * bw]
-        lum = np.zeros(block.shape[:2], np.float32)
-        for c, k in enumerate(LUMA):
-            lum += np.float32(k) * np.maximum(block[..., c], 0.0, dtype=np.float32)
-        sums = lum.reshape(y1 - y0, bh, width, bw).sum(axis=(1, 3), dtype=np.float64)
-        out[y0:y1] = sums / (bh * bw)
+        with np.errstate(over="ignore"):  # only near FLT_MAX; the caller rejects an inf total
+            lum = np.maximum(rgb[y0 * bh : y1 * bh, : width * bw], np.float32(0)) @ luma
+        if bh == 2:
+            lum = np.add(lum[0::2], lum[1::2], dtype=np.float64)
+        if bw == 2:
+            lum = lum[:, 0::2] + lum[:, 1::2]
+        out[y0:y1] = lum
+    out *= 1.0 / (bh * bw)
     return out
 
 
@@ -72,9 +76,10 @@ def alias_from_weights(weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     This is the "sweep" form of Vose's method with every step in closed form. Light cells
     (norm < 1) are filled in index order by heavy cells in index order; with P(i) the summed
     deficit of the lights before light i and E(j) the summed excess of heavies up to j:
-    light i aliases the first heavy with E(j) > P(i); heavy j keeps prob 1 − (P(i*) − E(j)),
-    i* the first light index with P(i*) ≥ E(j), and aliases heavy j + 1; the last heavy keeps 1.
-    The masses telescope, so the induced distribution is weights / Σweights up to rounding.
+    heavy j keeps prob 1 − (P(i*) − E(j)), i* the first light index with P(i*) ≥ E(j), and
+    aliases heavy j + 1 (the last heavy keeps 1); light i aliases the first heavy with
+    E(j) > P(i), i.e. heavy #{j : i*(j) ≤ i}. The masses telescope, so the induced
+    distribution is weights / Σweights up to rounding (docs/alias.md has the proof).
     """
     weights = np.asarray(weights, np.float64).ravel()
     if not (np.all(np.isfinite(weights)) and np.all(weights >= 0) and weights.sum() > 0):
@@ -88,24 +93,24 @@ def alias_from_weights(weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     heavies = np.flatnonzero(heavy)
     # Use the f32 light probs the file stores, so heavies absorb exactly what lights give away.
     light_prob = norm[lights].astype(np.float32).astype(np.float64)
-    deficit = np.concatenate(([0.0], np.cumsum(1.0 - light_prob)))  # P(0..a)
+    deficit = np.zeros(lights.size + 1)
+    np.cumsum(1.0 - light_prob, out=deficit[1:])  # P(0..a)
     excess = np.cumsum(norm[heavies] - 1.0)  # E(0..b-1), inclusive
+    first = np.searchsorted(deficit, excess, side="left")  # i*(j); a + 1 when P never reaches
+    done = first <= lights.size
+
     prob = np.empty(n, np.float64)
     alias = np.empty(n, np.uint32)
-
-    donor = np.searchsorted(excess, deficit[:-1], side="right")
+    donor = np.cumsum(np.bincount(first, minlength=lights.size + 2)[: lights.size])
     np.minimum(donor, heavies.size - 1, out=donor)  # rounding can push the last lights past E
     prob[lights] = light_prob
     alias[lights] = heavies[donor]
 
-    first = np.searchsorted(deficit, excess, side="left")
-    done = first < deficit.size
     keep = np.where(done, 1.0 - (deficit[np.minimum(first, lights.size)] - excess), 1.0)
-    nxt = np.append(heavies[1:], heavies[-1])
     keep[-1] = 1.0
+    nxt = np.where(done, np.append(heavies[1:], heavies[-1]), heavies)
     prob[heavies] = np.clip(keep, 0.0, 1.0)
-    alias[heavies] = np.where(done, nxt, heavies)
-    alias[heavies[-1]] = heavies[-1]
+    alias[heavies] = nxt
     return prob, alias
 
 
@@ -166,18 +171,21 @@ class AliasTable:
             raise InputError(source, f"{bad} non-finite radiance values (NaN or Inf)")
         width, height = max(1, rgb.shape[1] // 2), max(1, rgb.shape[0] // 2)
         lum = _cell_luminance(rgb, width, height)
-        omega = np.broadcast_to(cell_solid_angles(width, height)[:, None], lum.shape)
-        weights = (lum * omega).ravel()
+        omega = cell_solid_angles(width, height)
+        weights = (lum * omega[:, None]).ravel()
         total = float(weights.sum())
-        flags = 0
-        if not total > 0.0:
-            weights, flags = omega.ravel().copy(), FLAG_UNIFORM
-        prob, alias = alias_from_weights(weights)
+        if not total <= _F32_MAX:
+            raise InputError(source, f"total luminance {total:.3g} overflows float32")
         entries = np.empty(weights.size, ENTRY_DTYPE)
-        entries["prob"] = prob
-        entries["alias"] = alias
-        entries["pdf"] = weights / (weights.sum() * omega.ravel())
-        return cls(width, height, total if not flags else 0.0, flags, entries)
+        if total > 0.0:
+            flags = 0
+            entries["pdf"] = lum.ravel() / total  # (w_i / Σw) / Ω_i
+        else:  # no energy: weight cells by solid angle, i.e. uniform on the sphere
+            flags, total = FLAG_UNIFORM, 0.0
+            weights = np.repeat(omega, width)
+            entries["pdf"] = 1.0 / weights.sum()
+        entries["prob"], entries["alias"] = alias_from_weights(weights)
+        return cls(width, height, total, flags, entries)
 
     # -- sampling -----------------------------------------------------------------------------
 
@@ -265,8 +273,9 @@ class AliasTable:
         size = HEADER_SIZE + count * ENTRY_DTYPE.itemsize
         if len(data) != size:
             state = "truncated" if len(data) < size else "trailing bytes"
-            raise FormatError(source, f"{state}: {count} entries need {size} bytes, "
-                              f"file has {len(data)}")
+            raise FormatError(
+                source, f"{state}: {count} entries need {size} bytes, file has {len(data)}"
+            )
         entries = np.frombuffer(data, ENTRY_DTYPE, count, HEADER_SIZE).copy()
         _check_entries(entries, width, height, source)
         return cls(width, height, total, flags, entries)
@@ -297,6 +306,5 @@ def _check_entries(entries: np.ndarray, width: int, height: int, source: str) ->
     bad = np.abs(got - want) > 1e-4 * want + 1e-6 / entries.size
     if bad.any():
         i = _first(bad)
-        raise FormatError(
-            source, f"entry {i}: stored pdf disagrees with the table ({want[i]:.6g} vs {got[i]:.6g})"
-        )
+        why = f"entry {i}: stored pdf disagrees with the table ({want[i]:.6g} vs {got[i]:.6g})"
+        raise FormatError(source, why)

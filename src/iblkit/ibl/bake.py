@@ -104,7 +104,7 @@ class BakeRecipe:
 def alias_fields() -> dict[str, Any]:
     from iblkit.ibl import alias
 
-    return {"format_version": FORMAT_VERSION, "alias_version": alias.FORMAT_VERSION}
+    return {"format_version": FORMAT_VERSION, "alias_version": alias.VERSION}
 
 
 def _bc6h_shaders() -> tuple[str, ...]:
@@ -336,6 +336,7 @@ def _bake_cubes(ctx: Any, rgb: np.ndarray, face: int, recipe: BakeRecipe, timed:
                 ) -> tuple[dict[str, Ktx2Texture], dict[str, Any], dict[str, float]]:
     """Record every cube stage into one encoder, submit once, read back the products."""
     from iblkit.gpu.kernels import PassTimer
+    from iblkit.gpu.resources import wait_idle
     from iblkit.gpu.textures import read_level
     from iblkit.ibl.cubemap import equirect_to_cube, generate_cube_mips
     from iblkit.ibl.irradiance import irradiance, pack_irradiance
@@ -362,7 +363,7 @@ def _bake_cubes(ctx: Any, rgb: np.ndarray, face: int, recipe: BakeRecipe, timed:
         timer.resolve(enc)
     with timed("gpu"):
         ctx.queue.submit([enc.finish()])
-        ctx.device.queue.on_submitted_work_done_sync()
+        wait_idle(ctx)
     with timed("readback"):
         irr_level = read_level(ctx, irr, 0)
         products = {

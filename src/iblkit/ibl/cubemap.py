@@ -61,11 +61,19 @@ def _upload_equirect(ctx: Any, rgb: np.ndarray) -> tuple[Any, int]:
     texels = np.empty((h, w, 4), dtype=np.float16)
     texels[..., :3] = np.minimum(rgb, HALF_MAX)
     texels[..., 3] = 1.0
-    tex = create_2d(ctx, w, h, "rgba16float", usage=wgpu.TextureUsage.TEXTURE_BINDING
-                    | wgpu.TextureUsage.COPY_DST, label="equirect")
+    tex = create_2d(
+        ctx,
+        w,
+        h,
+        "rgba16float",
+        usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST,
+        label="equirect",
+    )
     ctx.queue.write_texture(
         {"texture": tex, "mip_level": 0, "origin": (0, 0, 0)},
-        texels, {"offset": 0, "bytes_per_row": w * 8, "rows_per_image": h}, (w, h, 1),
+        texels,
+        {"offset": 0, "bytes_per_row": w * 8, "rows_per_image": h},
+        (w, h, 1),
     )
     return tex, clamped
 
@@ -91,18 +99,32 @@ def equirect_to_cube(
     eq, clamped = _upload_equirect(ctx, rgb)
     cube = create_cube(ctx, face_size, mips=mip_count(face_size), label="source cube")
     sampler = ctx.device.create_sampler(
-        mag_filter="linear", min_filter="linear", mipmap_filter="nearest",
-        address_mode_u="repeat", address_mode_v="clamp-to-edge",
+        mag_filter="linear",
+        min_filter="linear",
+        mipmap_filter="nearest",
+        address_mode_u="repeat",
+        address_mode_v="clamp-to-edge",
     )
-    params = (np.array([face_size, MAX_TAPS_PER_AXIS], "u4").tobytes()
-              + np.array([w, h, TAP_SPACING], "f4").tobytes())
+    params = (
+        np.array([face_size, MAX_TAPS_PER_AXIS], "u4").tobytes()
+        + np.array([w, h, TAP_SPACING], "f4").tobytes()
+    )
     pipe = ctx.pipeline("equirect_to_cube")
-    group = bind(ctx, pipe, {0: buffer_from(ctx, params, UNIFORM), 1: eq.create_view(),
-                             2: sampler, 3: storage_view(cube, 0)})
+    group = bind(
+        ctx,
+        pipe,
+        {
+            0: buffer_from(ctx, params, UNIFORM),
+            1: eq.create_view(),
+            2: sampler,
+            3: storage_view(cube, 0),
+        },
+    )
     own = encoder is None
     enc = ctx.device.create_command_encoder() if own else encoder
     cp = enc.begin_compute_pass(
-        timestamp_writes=timer.writes("equirect_to_cube") if timer else None)
+        timestamp_writes=timer.writes("equirect_to_cube") if timer else None
+    )
     cp.set_pipeline(pipe)
     cp.set_bind_group(0, group)
     groups = -(-face_size // _WG)
@@ -118,10 +140,10 @@ def generate_cube_mips(ctx: Any, texture: Any, *, encoder: Any = None, timer: An
     own = encoder is None
     enc = ctx.device.create_command_encoder() if own else encoder
     for level in range(1, texture.mip_level_count):
-        group = bind(ctx, pipe, {0: storage_view(texture, level - 1),
-                                 1: storage_view(texture, level)})
-        cp = enc.begin_compute_pass(
-            timestamp_writes=timer.writes("cube_mips") if timer else None)
+        group = bind(
+            ctx, pipe, {0: storage_view(texture, level - 1), 1: storage_view(texture, level)}
+        )
+        cp = enc.begin_compute_pass(timestamp_writes=timer.writes("cube_mips") if timer else None)
         cp.set_pipeline(pipe)
         cp.set_bind_group(0, group)
         groups = -(-max(1, texture.width >> level) // _WG)

@@ -12,13 +12,13 @@ from typing import Any
 
 import numpy as np
 
-from iblkit.gpu.resources import STORAGE, UNIFORM, bind, empty_buffer, uniform_from
+from iblkit.gpu.resources import STORAGE, bind, empty_buffer, uniform_from
 from iblkit.gpu.textures import create_cube, storage_view
 from iblkit.ibl.cubemap import _finish
 
-#: Cluster face size: 6 * 32^2 clusters summed per output texel (max error 0.8 % on the shared
-#: maps vs 0.7 % at 64, for a quarter of the time).
-CLUSTER_SIZE = 32
+#: Cluster face size: 6 * 64^2 clusters summed per output texel. At 32 the grazing sun of
+#: blender_sunrise reached 3.8 % max error (2.6 % at 64), for a quarter of the time.
+CLUSTER_SIZE = 64
 
 _WG = 8
 
@@ -40,16 +40,24 @@ def irradiance(
     clusters = empty_buffer(ctx, count * 32, STORAGE)
     out = create_cube(ctx, size, label="irradiance")
     reduce_pipe = ctx.pipeline("irradiance_clusters")
-    reduce_group = bind(ctx, reduce_pipe, {0: uniform_from(ctx, m, ratio, 0, 0),
-                                           1: storage_view(cube_texture, 0), 2: clusters})
+    reduce_group = bind(
+        ctx,
+        reduce_pipe,
+        {0: uniform_from(ctx, m, ratio, 0, 0), 1: storage_view(cube_texture, 0), 2: clusters},
+    )
     sum_pipe = ctx.pipeline("irradiance")
-    sum_group = bind(ctx, sum_pipe, {0: uniform_from(ctx, size, count, 0, 0), 1: clusters,
-                                     2: storage_view(out, 0)})
+    sum_group = bind(
+        ctx,
+        sum_pipe,
+        {0: uniform_from(ctx, size, count, 0, 0), 1: clusters, 2: storage_view(out, 0)},
+    )
     own = encoder is None
     enc = ctx.device.create_command_encoder() if own else encoder
     # the sum kernel does 2x2 output texels per invocation
-    for name, pipe, group, n in (("irradiance_clusters", reduce_pipe, reduce_group, m),
-                                 ("irradiance", sum_pipe, sum_group, -(-size // 2))):
+    for name, pipe, group, n in (
+        ("irradiance_clusters", reduce_pipe, reduce_group, m),
+        ("irradiance", sum_pipe, sum_group, -(-size // 2)),
+    ):
         cp = enc.begin_compute_pass(timestamp_writes=timer.writes(name) if timer else None)
         cp.set_pipeline(pipe)
         cp.set_bind_group(0, group)

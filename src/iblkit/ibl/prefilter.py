@@ -19,8 +19,18 @@ from iblkit.gpu.kernels import PassTimer
 from iblkit.gpu.resources import bind, buffer_from, uniform_from
 from iblkit.gpu.textures import create_cube, cube_view, storage_view
 
-#: Source-lod bias added to 1/2 log2(Omega_s / Omega_p); see DEFAULT_MIP_BIAS in the docs.
-DEFAULT_MIP_BIAS = 1.0
+#: Source-lod bias added to 1/2 log2(Omega_s / Omega_p). 0 measured lowest error against a
+#: direct-summation reference at 32-1024 taps (+1, Filament's K = 4, blurs twice as wide).
+DEFAULT_MIP_BIAS = 0.0
+
+#: Taps per mip are capped at the smallest power of two >= TAP_DENSITY * 4 pi alpha^2 / Omega:
+#: the GGX lobe's solid angle (1 / pdf_max, pdf_max = D(1) / 4) over the finest texel that
+#: matters, Omega = max(source texel, output texel), times TAP_DENSITY taps per texel. Denser
+#: taps resolve detail neither grid holds. It only bites on low-roughness mips (tiny lobes).
+TAP_DENSITY = 2.0
+
+#: Output faces up to this size always get the requested count: they cost nothing.
+ADAPTIVE_MIN_FACE = 32
 
 
 def mip_roughness(mip: int, mip_count: int) -> float:
@@ -40,22 +50,37 @@ def hammersley(n: int) -> np.ndarray:
     return np.stack([i / n, rev.astype(np.float64) * 2.0**-32], axis=1)
 
 
+def effective_samples(roughness: float, samples: int, source_size: int, face: int) -> int:
+    """Tap count for one mip: ``samples``, capped where the lobe is tiny (see TAP_DENSITY)."""
+    if face <= ADAPTIVE_MIN_FACE:
+        return samples
+    alpha = roughness * roughness
+    omega = 4 * math.pi / (6.0 * min(source_size, face) ** 2)
+    needed = TAP_DENSITY * 4 * math.pi * alpha * alpha / omega
+    return int(min(samples, 1 << max(4, math.ceil(math.log2(max(needed, 1.0))))))
+
+
 def prefilter_taps(
     roughness: float, samples: int, source_size: int, source_mips: int, face: int, *,
-    mip_bias: float = DEFAULT_MIP_BIAS, mip_select: bool = True,
+    mip_bias: float = DEFAULT_MIP_BIAS, mip_select: bool = True, adaptive: bool = True,
 ) -> np.ndarray:
-    """(n, 4) float32 taps (tangent-space L, source lod) for one output mip.
+    """(n, 4) float32 taps (tangent-space L, source lod) for one output mip of size ``face``.
 
-    r = 0 gives one tap along N at the source mip whose texels match the output texels
-    (a box-filtered resample, not a point sample). Otherwise taps with N.L <= 0 are dropped
-    (they carry no weight) and the rest get lod = 1/2 log2(Omega_s / Omega_p) + bias, with
-    Omega_s = 1 / (n pdf), pdf = D / 4 at n = v, Omega_p = 4 pi / (6 F0^2), clamped to
-    [0, source_mips - 1]; without ``mip_select`` every tap reads mip 0.
+    r = 0 is one tap along N at lod log2(F0 / face): the source mip whose texels match the
+    output texels, i.e. a box-filtered resample when the source is larger (bilinear when it
+    is not). For r > 0 the taps are GGX-sampled with Hammersley points
+    (``effective_samples`` of them when ``adaptive``), taps with N.L <= 0 are dropped (they
+    carry no weight) and lod = 1/2 log2(Omega_s / Omega_p) + bias with Omega_s = 1 / (n pdf),
+    pdf = D / 4 at n = v, Omega_p = 4 pi / (6 F0^2), clamped to [0, source_mips - 1];
+    without ``mip_select`` every tap reads mip 0.
     """
     top = float(source_mips - 1)
     if roughness <= 0.0:
         lod = min(max(math.log2(source_size / face), 0.0), top)
         return np.array([[0.0, 0.0, 1.0, lod]], dtype=np.float32)
+    omega_p = 4 * math.pi / (6.0 * source_size * source_size)
+    if adaptive:
+        samples = effective_samples(roughness, samples, source_size, face)
     alpha = roughness * roughness
     a2 = alpha * alpha
     xi = hammersley(samples)
@@ -66,24 +91,26 @@ def prefilter_taps(
     lz = 2 * cos_h * cos_h - 1
     keep = lz > 0
     s2 = 2 * sin_h * cos_h
-    taps = np.stack([s2 * np.cos(phi), s2 * np.sin(phi), lz, np.zeros_like(lz)], axis=1)[keep]
+    lod = np.zeros(samples)
     if mip_select:
-        d = a2 / (np.pi * ((a2 - 1) * cos_h[keep] ** 2 + 1) ** 2)
+        d = a2 / (np.pi * ((a2 - 1) * cos_h * cos_h + 1) ** 2)
         omega_s = 1.0 / (samples * d / 4.0)
-        omega_p = 4 * np.pi / (6.0 * source_size * source_size)
-        taps[:, 3] = np.clip(0.5 * np.log2(omega_s / omega_p) + mip_bias, 0.0, top)
+        lod = np.clip(0.5 * np.log2(omega_s / omega_p) + mip_bias, 0.0, top)
+    taps = np.stack([s2 * np.cos(phi), s2 * np.sin(phi), lz, lod], axis=1)[keep]
     return taps.astype(np.float32)
 
 
 def prefilter(
     ctx: Any, source_cube: Any, *, size: int = 512, mip_count: int = 10, samples: int = 1024,
-    mip_bias: float = DEFAULT_MIP_BIAS, mip_select: bool = True, encoder: Any = None,
-    timer: PassTimer | None = None,
+    mip_bias: float = DEFAULT_MIP_BIAS, mip_select: bool = True, adaptive: bool = True,
+    encoder: Any = None, timer: PassTimer | None = None,
 ) -> Any:
     """Record (or run) the GGX prefilter of ``source_cube``; returns the rgba16float cube.
 
     ``source_cube`` is a 6-layer rgba16float texture with a mip chain (the more mips, the
-    better mip selection works). One compute pass per output mip, named ``prefilter[m]``.
+    better mip selection works). ``samples`` is the requested GGX tap count per texel;
+    ``adaptive`` lets low-roughness mips use fewer (``effective_samples``). One compute
+    pass per output mip, named ``prefilter[m]``.
     """
     if size < 1 or mip_count < 1 or mip_count > size.bit_length() or samples < 1:
         raise UsageError("prefilter", f"bad size {size}, mip_count {mip_count} or samples "
@@ -104,7 +131,7 @@ def prefilter(
     for m in range(mip_count):
         face = max(1, size >> m)
         taps = prefilter_taps(mip_roughness(m, mip_count), samples, src_size, src_mips, face,
-                              mip_bias=mip_bias, mip_select=mip_select)
+                              mip_bias=mip_bias, mip_select=mip_select, adaptive=adaptive)
         params = np.zeros(4, dtype=np.uint32)
         params[0], params[1] = face, len(taps)
         params[2:3] = np.array([1.0 / float(taps[:, 2].sum())], dtype=np.float32).view(np.uint32)

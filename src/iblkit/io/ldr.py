@@ -23,18 +23,9 @@ from iblkit.errors import InputError
 MAX_SIDE = 32768
 _FORMATS = ("PNG", "JPEG", "TGA")
 # Pillow modes -> the mode we hand out; anything absent is rejected.
-_CONVERT = {
-    "1": "L",
-    "L": "L",
-    "LA": "LA",
-    "La": "LA",
-    "RGB": "RGB",
-    "RGBX": "RGB",
-    "YCbCr": "RGB",
-    "CMYK": "RGB",
-    "RGBA": "RGBA",
-    "RGBa": "RGBA",
-}
+_CONVERT = {"1": "L", "L": "L", "LA": "LA", "RGB": "RGB", "RGBA": "RGBA", "CMYK": "RGB"}
+# Palette and colour-key (tRNS) transparency become an alpha channel, as libpng does for 16 bits.
+_KEYED = {"P": "RGBA", "PA": "RGBA", "L": "LA", "RGB": "RGBA"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,8 +118,10 @@ def _decode_pillow(im: Image.Image, p: Path) -> np.ndarray:
         im.load()
     except Exception as exc:  # OSError "image file is truncated", SyntaxError, zlib errors ...
         raise InputError(p, f"truncated or corrupt image data: {exc}") from exc
-    if im.mode in ("P", "PA"):
-        im = im.convert("RGBA" if im.mode == "PA" or "transparency" in im.info else "RGB")
+    if im.mode == "PA" or (im.mode in _KEYED and "transparency" in im.info):
+        im = im.convert(_KEYED[im.mode])
+    elif im.mode == "P":
+        im = im.convert("RGB")
     target = _CONVERT.get(im.mode)
     if target is None:
         raise InputError(p, f"unsupported pixel mode {im.mode}")

@@ -17,6 +17,7 @@ override PARTS_KEPT: u32 = 4u;      // partitions given the full two-region mode
 override SCAN_ITERS: u32 = 1u;      // LS iterations while ranking the 32 partitions
 override FIT_ITERS: u32 = 2u;       // LS iterations for the candidates
 override REFINE: u32 = 1u;          // refit from the quantised indices and retry once
+override TONEMAP_WEIGHT: f32 = 1.0; // share of the tonemapped-8-bit error in the metric
 
 struct Params { bw: u32, bh: u32, out_base: u32, layer_base: u32 }
 
@@ -51,6 +52,7 @@ var<private> fe: array<vec3<f32>, 4>;   // float endpoints of the candidate (a0,
 var<private> cq: array<vec3<i32>, 4>;   // quantised endpoints of the candidate
 var<private> cidx: array<u32, 16>;      // indices of the candidate
 var<private> best_q: array<vec3<i32>, 4>;
+var<private> best_idx: array<u32, 16>;
 var<private> best_err: f32;
 var<private> best_mode: u32;            // 0..13 = modes 1..14
 var<private> best_part: u32;
@@ -70,9 +72,16 @@ fn load_texel(i: u32, p: vec2<i32>, layer: i32, size: vec2<i32>) {
         if is_nan_or_inf(x) { x = select(0.0, 65504.0, bitcast<u32>(x) == 0x7F800000u); }
         x = clamp(x, 0.0, 65504.0);
         h[c] = f32(pack2x16float(vec2<f32>(x, 0.0)) & 0xFFFFu);
-        // d ln(1+x) / dh: a half step is x ln2/1024 for normals, 2^-24 for subnormals
-        let d = max(x * 6.7690307e-4, 5.9604645e-8) / (1.0 + x);
-        w[c] = d * d;
+        // Error per half step h: dx/dh is x ln2/1024 for normals, 2^-24 for subnormals.
+        // RMSLE part: d ln(1+x)/dh. Tonemapped part: d (255 srgb(x/(1+x)))/dh, scaled by
+        // 0.013/1.8 (typical RMSLE / 8-bit RMSE) so both count alike at TONEMAP_WEIGHT 1.
+        let dxdh = max(x * 6.7690307e-4, 5.9604645e-8);
+        let dl = dxdh / (1.0 + x);
+        let t = x / (1.0 + x);
+        var dsdt = 12.92;
+        if t > 0.0031308 { dsdt = 0.43958333 * pow(t, -0.58333333); }
+        let dp = 255.0 * dsdt * dxdh / ((1.0 + x) * (1.0 + x)) * 0.0072222;
+        w[c] = dl * dl + TONEMAP_WEIGHT * dp * dp;
     }
     tx[i] = h;
     tw[i] = w;
@@ -286,16 +295,15 @@ fn quantize_candidate(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
     return assign_indices(mi, mask, part, limit);
 }
 
-fn consider(mi: u32, mask: u32, part: u32) {
-    // a refit needs every index, so the first pass may not stop early when refining
-    var err = quantize_candidate(mi, mask, part, select(best_err, 3.0e38, REFINE == 1u));
+fn keep_if_best(err: f32, mi: u32, part: u32) {
     if err < best_err {
-        best_err = err; best_mode = mi; best_part = part; best_q = cq;
+        best_err = err; best_mode = mi; best_part = part; best_q = cq; best_idx = cidx;
     }
-    if REFINE == 0u { return; }
-    // Refit each subset (fe is now oriented as cidx expects) to the chosen indices, retry.
-    let regions = select(1u, 2u, mi < 10u);
-    let levels = select(16u, 8u, mi < 10u);
+}
+
+// Refit each subset to the indices the last quantised candidate chose (fe is oriented as
+// cidx expects).
+fn refit_to_indices(mask: u32, regions: u32, levels: u32) {
     for (var s = 0u; s < regions; s++) {
         var a00 = vec3<f32>(0.0);
         var a01 = vec3<f32>(0.0);
@@ -323,9 +331,18 @@ fn consider(mi: u32, mask: u32, part: u32) {
             }
         }
     }
-    err = quantize_candidate(mi, mask, part, best_err);
-    if err < best_err {
-        best_err = err; best_mode = mi; best_part = part; best_q = cq;
+}
+
+// Quantise the candidate fe for mode mi and keep it if best; with REFINE, refit to its
+// indices and try once more. (One call site per heavy function keeps the kernel small.)
+fn consider(mi: u32, mask: u32, part: u32) {
+    let regions = select(1u, 2u, mi < 10u);
+    let levels = select(16u, 8u, mi < 10u);
+    for (var round = 0u; round <= REFINE; round++) {
+        if round > 0u { refit_to_indices(mask, regions, levels); }
+        // a refit needs every index, so a pass that is refitted afterwards may not stop early
+        let limit = select(best_err, 3.0e38, round < REFINE);
+        keep_if_best(quantize_candidate(mi, mask, part, limit), mi, part);
     }
 }
 
@@ -341,7 +358,7 @@ fn pack_best() -> vec4<u32> {
     let two = mi < 10u;
     let mask = select(0u, PART_MASK[best_part], two);
     cq = best_q;
-    _ = assign_indices(mi, mask, best_part, 1e38);
+    cidx = best_idx;
     // the values stored in the header: base, then deltas or raw endpoints
     var field: array<vec3<u32>, 4>;
     let transformed = ((TRANSFORMED >> mi) & 1u) == 1u;
@@ -393,39 +410,49 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     best_err = 3.0e38;
     best_mode = 10u;
     best_part = 0u;
-    let one = fit_subset(0u, 0u, 16u, FIT_ITERS);
-    for (var k = 0u; k < 4u; k++) {
-        if ((ONE_MODES >> k) & 1u) == 1u {
-            fe[0] = one[0]; fe[1] = one[1]; fe[2] = one[0]; fe[3] = one[1];
-            consider(10u + k, 0u, 0u);
+    // rank the two-region partitions by the error of their unquantised fits
+    var perr: array<f32, 32>;
+    let two_region = TWO_MODES != 0u && PARTS_KEPT > 0u;
+    for (var p = 0u; p < select(0u, 32u, two_region); p++) {
+        let m = PART_MASK[p];
+        var e = 0.0;
+        for (var s = 0u; s < 2u; s++) {
+            let ab = fit_subset(m, s, 8u, SCAN_ITERS);
+            e += float_error(m, s, ab[0], ab[1], 8u);
         }
+        perr[p] = e;
     }
-    if TWO_MODES != 0u && PARTS_KEPT > 0u && best_err > 0.0 {
-        // rank the partitions by the error of their unquantised fits
-        var perr: array<f32, 32>;
-        for (var p = 0u; p < 32u; p++) {
-            let m = PART_MASK[p];
-            let s0 = fit_subset(m, 0u, 8u, SCAN_ITERS);
-            let s1 = fit_subset(m, 1u, 8u, SCAN_ITERS);
-            perr[p] = float_error(m, 0u, s0[0], s0[1], 8u) + float_error(m, 1u, s1[0], s1[1], 8u);
-        }
-        for (var r = 0u; r < min(PARTS_KEPT, 32u); r++) {
-            var p = r;
+    // job 0: one region (modes 11-14); job r > 0: the r-th best partition (modes 1-10)
+    let jobs = 1u + select(0u, min(PARTS_KEPT, 32u), two_region);
+    for (var job = 0u; job < jobs; job++) {
+        var mask = 0u;
+        var part = 0u;
+        var modes = ONE_MODES << 10u;
+        if job > 0u {
+            if best_err <= 0.0 { break; }
+            modes = TWO_MODES;
+            part = job - 1u;
             if PARTS_KEPT < 32u {
-                // r-th best: take the minimum and retire it (ties go to the lower index)
+                // take the lowest remaining error and retire it (ties: lower index)
                 var pe = 3.4e38;
-                for (var q = 0u; q < 32u; q++) { if perr[q] < pe { pe = perr[q]; p = q; } }
-                perr[p] = 3.4e38;
+                for (var q = 0u; q < 32u; q++) { if perr[q] < pe { pe = perr[q]; part = q; } }
+                perr[part] = 3.4e38;
                 if pe >= best_err { break; }
             }
-            let m = PART_MASK[p];
-            let s0 = fit_subset(m, 0u, 8u, FIT_ITERS);
-            let s1 = fit_subset(m, 1u, 8u, FIT_ITERS);
-            for (var k = 0u; k < 10u; k++) {
-                if ((TWO_MODES >> k) & 1u) == 1u {
-                    fe[0] = s0[0]; fe[1] = s0[1]; fe[2] = s1[0]; fe[3] = s1[1];
-                    consider(k, m, p);
-                }
+            mask = PART_MASK[part];
+        }
+        let regions = select(2u, 1u, job == 0u);
+        var fit: array<vec3<f32>, 4>;
+        for (var s = 0u; s < regions; s++) {
+            let ab = fit_subset(mask, s, select(8u, 16u, job == 0u), FIT_ITERS);
+            fit[2u * s] = ab[0];
+            fit[2u * s + 1u] = ab[1];
+        }
+        if regions == 1u { fit[2] = fit[0]; fit[3] = fit[1]; }
+        for (var mi = 0u; mi < 14u; mi++) {
+            if ((modes >> mi) & 1u) == 1u {
+                fe = fit;
+                consider(mi, mask, part);
             }
         }
     }

@@ -3,6 +3,7 @@
 // consecutive taps are at most `spacing` equirect pixels apart (at least 1, at most max_sub).
 // The sampler repeats in u (the -X seam wraps) and clamps in v; one tap when the face is denser.
 //!include common
+//!include cube_f16
 
 struct Params { size: u32, max_sub: u32, eq_width: f32, eq_height: f32, spacing: f32 }
 
@@ -59,5 +60,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             wsum += w;
         }
     }
-    textureStore(dst, gid.xy, face, vec4<f32>(first + acc / wsum, 1.0));
+    textureStore(dst, gid.xy, face, f16_nearest4(vec4<f32>(first + acc / wsum, 1.0)));
 }

@@ -3,6 +3,7 @@
 // 2x2 block of texels so every cluster read (the same address across the workgroup, served by
 // the cache) feeds four dot products; on lavapipe this beat workgroup-memory tiling 3-7x.
 //!include common
+//!include cube_f16
 
 struct Params { size: u32, count: u32, pad0: u32, pad1: u32 }
 
@@ -17,7 +18,7 @@ fn texel_normal(face: u32, p: vec2<u32>) -> vec3<f32> {
 
 fn store(face: u32, p: vec2<u32>, acc: vec3<f32>) {
     if p.x < params.size && p.y < params.size {
-        textureStore(dst, p, face, vec4<f32>(acc * INV_PI, 1.0));
+        textureStore(dst, p, face, f16_nearest4(vec4<f32>(acc * INV_PI, 1.0)));
     }
 }
 

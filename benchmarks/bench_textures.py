@@ -1,0 +1,230 @@
+"""BC7 / BC5 quality and speed: iblkit presets against raw ispc-texcomp, etcpak and quicktex.
+
+    python benchmarks/bench_textures.py [--quick] [--json OUT]
+
+Images: the shared PBR set (base colour and roughness for BC7, the normal map for BC5,
+16-bit sources rounded to 8 bits) and a "natural photo" stand-in: there is no photo in the
+shared data, so the central 512² crop of blender_city.exr, Reinhard-tonemapped, sRGB
+encoded and resized to 1024² with Pillow's bicubic filter (so it is smoother than a real
+photo). Quality is PSNR of the base level decoded by texture2ddecoder (RGB for BC7, RG for
+BC5); time is the median wall time of several runs of the encoder alone. The last table times
+the whole iblkit pipeline (decode, mips, encode, quality check, KTX2) per preset.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import etcpak
+import imagecodecs
+import ispc_texcomp
+import numpy as np
+import OpenEXR
+import quicktex
+import texture2ddecoder
+from PIL import Image
+
+from iblkit._version import __version__
+from iblkit.codecs.bc5 import IspcBc5Encoder, QuicktexBc5Encoder
+from iblkit.codecs.bc7 import BC7_PRESETS, IspcBc7Encoder
+from iblkit.texture.process import process_texture
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+PBR = DATA / "pbr" / "ceramic_small_diamond"
+
+
+def load_u8(path: Path) -> np.ndarray:
+    px = imagecodecs.imread(path)
+    if px.ndim == 2:
+        px = px[..., None]
+    if px.dtype == np.uint16:
+        px = np.round(px / 257.0).astype(np.uint8)
+    if px.shape[2] == 1:
+        px = np.repeat(px, 3, axis=2)
+    if px.shape[2] == 3:
+        px = np.concatenate([px, np.full((*px.shape[:2], 1), 255, np.uint8)], axis=2)
+    return np.ascontiguousarray(px)
+
+
+def photo_standin() -> np.ndarray:
+    with OpenEXR.File(str(DATA / "hdri" / "blender_city.exr")) as f:
+        hdr = np.asarray(f.channels()["RGB"].pixels, dtype=np.float64)
+    crop = np.clip(hdr[:, 256:768], 0, None)  # the central 512² (sky, buildings, plaza)
+    mapped = crop / (1 + crop)
+    srgb = np.where(mapped <= 0.0031308, 12.92 * mapped, 1.055 * mapped ** (1 / 2.4) - 0.055)
+    img = Image.fromarray(np.round(srgb * 255).astype(np.uint8)).resize(
+        (1024, 1024), Image.Resampling.BICUBIC
+    )
+    rgb = np.asarray(img)
+    return np.concatenate([rgb, np.full((1024, 1024, 1), 255, np.uint8)], axis=2)
+
+
+def psnr(a: np.ndarray, b: np.ndarray) -> float:
+    mse = np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2)
+    return float("inf") if mse == 0 else 10 * np.log10(255**2 / mse)
+
+
+def t2d(data: bytes, w: int, h: int, kind: str) -> np.ndarray:
+    fn = texture2ddecoder.decode_bc7 if kind == "bc7" else texture2ddecoder.decode_bc5
+    return np.frombuffer(fn(data, w, h), np.uint8).reshape(h, w, 4)[..., [2, 1, 0, 3]]
+
+
+def timed(fn: Callable[[], bytes], runs: int) -> tuple[bytes, float]:
+    times, out = [], b""
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return out, statistics.median(times)
+
+
+def ispc_raw(profile: str) -> Callable[[np.ndarray], bytes]:
+    settings = ispc_texcomp.BC7EncSettings.from_profile(profile)
+
+    def enc(img: np.ndarray) -> bytes:
+        surf = ispc_texcomp.RGBASurface(img.tobytes(), img.shape[1], img.shape[0])
+        return ispc_texcomp.compress_blocks_bc7(surf, settings)
+
+    return enc
+
+
+def etcpak_bc7(uber: int) -> Callable[[np.ndarray], bytes]:
+    params = etcpak.BC7CompressBlockParams()
+    params.init_linear_weights()  # RGB PSNR is the metric: no perceptual weighting
+    params.m_uber_level = uber
+
+    def enc(img: np.ndarray) -> bytes:
+        return etcpak.compress_bc7(img.tobytes(), img.shape[1], img.shape[0], params)
+
+    return enc
+
+
+def bc7_methods(quick: bool) -> list[tuple[str, str, Callable[[np.ndarray], bytes]]]:
+    cores = str(os.cpu_count())
+    rows = [(f"iblkit {p} (ispc {BC7_PRESETS[p]})", cores, IspcBc7Encoder.for_preset(
+        p, alpha=False).encode) for p in BC7_PRESETS]
+    profiles = ["ultrafast", "veryfast", "fast", "basic", "slow"]
+    if quick:
+        profiles = ["veryfast", "basic"]
+    rows += [(f"ispc-texcomp {p}", "1", ispc_raw(p)) for p in profiles]
+    rows += [(f"etcpak bc7enc uber {u}", "1", etcpak_bc7(u)) for u in ((0,) if quick else (0, 2))]
+    return rows
+
+
+def bc5_methods() -> list[tuple[str, str, Callable[[np.ndarray], bytes]]]:
+    cores = str(os.cpu_count())
+    qt = quicktex.s3tc.bc5.BC5Encoder(0, 1)
+
+    def quicktex_raw(img: np.ndarray) -> bytes:
+        raw = quicktex.RawTexture.frombytes(img.tobytes(), img.shape[1], img.shape[0])
+        return qt.encode(raw).tobytes()
+
+    def ispc_bc5(img: np.ndarray) -> bytes:
+        rg = np.ascontiguousarray(img[..., :2])
+        surf = ispc_texcomp.RGBASurface(rg.tobytes(), img.shape[1], img.shape[0], 2 * img.shape[1])
+        return ispc_texcomp.compress_blocks_bc5(surf)
+
+    return [
+        ("iblkit default (quicktex, strips)", cores, QuicktexBc5Encoder().encode),
+        ("iblkit ispc (strips)", cores, IspcBc5Encoder().encode),
+        ("quicktex bc5", "1", quicktex_raw),
+        ("ispc-texcomp bc5", "1", ispc_bc5),
+        ("etcpak bc5", "1", lambda img: etcpak.compress_bc5(img.tobytes(), *img.shape[1::-1])),
+    ]
+
+
+def run(quick: bool) -> dict:
+    runs = 1 if quick else 3
+    images = {
+        "pbr basecolor": load_u8(PBR / "ceramic_small_diamond_basecolor.png"),
+        "pbr roughness": load_u8(PBR / "ceramic_small_diamond_roughness.png"),
+        "photo stand-in": photo_standin(),
+    }
+    normal = load_u8(PBR / "ceramic_small_diamond_normal.png")
+    rows = []
+    for image_name, img in images.items():
+        for method, threads, fn in bc7_methods(quick):
+            data, secs = timed(lambda fn=fn, img=img: fn(img), runs)
+            dec = t2d(data, img.shape[1], img.shape[0], "bc7")
+            rows.append({"format": "BC7", "image": image_name, "method": method,
+                         "threads": threads, "seconds": secs,
+                         "mpix_s": img.shape[0] * img.shape[1] / secs / 1e6,
+                         "psnr": psnr(img[..., :3], dec[..., :3])})
+    for method, threads, fn in bc5_methods():
+        data, secs = timed(lambda fn=fn: fn(normal), runs)
+        dec = t2d(data, normal.shape[1], normal.shape[0], "bc5")
+        rows.append({"format": "BC5", "image": "pbr normal", "method": method,
+                     "threads": threads, "seconds": secs,
+                     "mpix_s": normal.shape[0] * normal.shape[1] / secs / 1e6,
+                     "psnr": psnr(normal[..., :2], dec[..., :2])})
+    pipeline = []
+    with tempfile.TemporaryDirectory() as tmp:
+        jobs = [("basecolor", "color", p) for p in BC7_PRESETS] + [("normal", "normal", "default")]
+        for stem, role, preset in jobs:
+            src = PBR / f"ceramic_small_diamond_{stem}.png"
+            times, res = [], None
+            for _ in range(runs):
+                res = process_texture(src, role, output_dir=tmp, preset=preset, use_cache=False)
+                times.append(res.seconds)
+            pipeline.append({"texture": stem, "role": role, "preset": preset,
+                             "seconds": statistics.median(times), "levels": res.levels,
+                             "quality": res.quality})
+    return {"rows": rows, "pipeline": pipeline, "environment": environment(quick)}
+
+
+def environment(quick: bool) -> dict:
+    return {
+        "date": time.strftime("%Y-%m-%d"),
+        "python": platform.python_version(),
+        "cpus": os.cpu_count(),
+        "quick": quick,
+        "versions": {"iblkit": __version__, "ispc_texcomp": ispc_texcomp.__version__,
+                     "quicktex": quicktex.__version__, "etcpak": etcpak.__version__,
+                     "numpy": np.__version__},
+    }
+
+
+def markdown(result: dict) -> str:
+    lines = ["| format | image | method | threads | time (s) | Mpix/s | PSNR (dB) |",
+             "|---|---|---|---|---|---|---|"]
+    for r in result["rows"]:
+        lines.append(f"| {r['format']} | {r['image']} | {r['method']} | {r['threads']} | "
+                     f"{r['seconds']:.3f} | {r['mpix_s']:.1f} | {r['psnr']:.2f} |")
+    lines += ["", "| texture | role | preset | levels | pipeline time (s) | quality (base / all) |",
+              "|---|---|---|---|---|---|"]
+    for p in result["pipeline"]:
+        q = p["quality"]
+        key = "psnr_rg" if p["role"] == "normal" else "psnr_rgb"
+        lines.append(f"| {p['texture']} | {p['role']} | {p['preset']} | {p['levels']} | "
+                     f"{p['seconds']:.2f} | {q[key]:.2f} / {q[key + '_all']:.2f} dB |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="one run each, fewer profiles")
+    ap.add_argument("--json", type=Path, metavar="OUT", help="also write the results as JSON")
+    args = ap.parse_args(argv)
+    if not PBR.is_dir():
+        print(f"shared data not found at {PBR}", file=sys.stderr)
+        return 1
+    result = run(args.quick)
+    print(markdown(result))
+    env = result["environment"]
+    print(f"\n{env['date']}, {env['cpus']} CPUs, Python {env['python']}, {env['versions']}")
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,164 @@
+"""The whole bake: products, cache groups, recipe changes, fallback, bad inputs, manifest."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import OpenEXR
+import pytest
+
+from iblkit.cache import Cache
+from iblkit.errors import InputError, UsageError
+from iblkit.formats import VkFormat
+from iblkit.ibl.bake import BakeRecipe, bake_environment
+from iblkit.io.ktx2 import read_ktx2
+
+SMALL = BakeRecipe(face_size=16, irradiance_size=8, prefilter_size=16, prefilter_mips=5,
+                   samples=64, lut_size=16, compress=False)
+
+
+def write_exr(path, rgb: np.ndarray) -> str:
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    OpenEXR.File(header, {"RGB": np.ascontiguousarray(rgb, np.float32)}).write(str(path))
+    return str(path)
+
+
+@pytest.fixture()
+def constant_env(tmp_path):
+    return write_exr(tmp_path / "const.exr", np.full((32, 64, 3), 0.5, np.float32))
+
+
+def test_tiny_pipeline_writes_every_product_and_manifest(ctx, constant_env, tmp_path):
+    out = tmp_path / "out"
+    bake = bake_environment(constant_env, output_dir=out, recipe=SMALL)
+    for name in ("skybox", "irradiance", "prefiltered", "brdf_lut", "alias_table"):
+        assert bake.paths[name].parent == out and bake.paths[name].is_file()
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["adapter"]["name"] == ctx.info.name
+    assert manifest["fallback"] is False
+    assert manifest["recipe"]["face_size"] == 16
+    sky, irr, spec, lut = (read_ktx2(bake.paths[p]) for p in
+                           ("skybox", "irradiance", "prefiltered", "brdf_lut"))
+    assert (sky.vk_format, sky.width, sky.face_count, sky.level_count) == (
+        VkFormat.R16G16B16A16_SFLOAT, 16, 6, 1)
+    assert (irr.vk_format, irr.width, irr.face_count) == (VkFormat.B10G11R11_UFLOAT_PACK32, 8, 6)
+    assert (spec.width, spec.level_count) == (16, 5)
+    assert (lut.vk_format, lut.width, lut.face_count) == (VkFormat.R16G16_UNORM, 16, 1)
+
+
+def test_constant_environment_stays_constant_in_every_product(ctx, constant_env):
+    bake = bake_environment(constant_env, recipe=SMALL)
+    np.testing.assert_allclose(bake.pixels("skybox"), 0.5, rtol=1e-3)
+    # irradiance stores E/pi = L for a constant environment (B10G11R11 keeps ~3 digits)
+    np.testing.assert_allclose(bake.pixels("irradiance"), 0.5, rtol=2e-2)
+    for m in range(bake.prefiltered_mip_count):
+        np.testing.assert_allclose(bake.pixels("prefiltered", m), 0.5, rtol=1e-3)
+
+
+def test_cache_hit_miss_and_recipe_change(ctx, constant_env):
+    first = bake_environment(constant_env, recipe=SMALL)
+    assert first.cache_hits == {"cubemaps": False, "brdf_lut": False, "alias_table": False}
+    again = bake_environment(constant_env, recipe=SMALL)
+    assert again.cache_hits == {"cubemaps": True, "brdf_lut": True, "alias_table": True}
+    assert again.paths == first.paths
+    changed = bake_environment(constant_env, recipe=BakeRecipe(**{**SMALL.__dict__,
+                                                                  "samples": 32}))
+    assert changed.cache_hits == {"cubemaps": False, "brdf_lut": True, "alias_table": True}
+    assert changed.paths["prefiltered"] != first.paths["prefiltered"]
+    fresh = bake_environment(constant_env, recipe=SMALL, use_cache=False)
+    assert not any(fresh.cache_hits.values())
+
+
+def test_corrupt_cache_entry_is_rebuilt(ctx, constant_env):
+    first = bake_environment(constant_env, recipe=SMALL)
+    first.paths["irradiance"].write_bytes(b"garbage")
+    again = bake_environment(constant_env, recipe=SMALL)
+    assert again.cache_hits["cubemaps"] is False
+    assert read_ktx2(again.paths["irradiance"]).width == 8
+
+
+def test_changed_source_bytes_miss(ctx, tmp_path):
+    a = write_exr(tmp_path / "a.exr", np.full((32, 64, 3), 0.5, np.float32))
+    bake_environment(a, recipe=SMALL)
+    write_exr(tmp_path / "a.exr", np.full((32, 64, 3), 0.25, np.float32))
+    b = bake_environment(a, recipe=SMALL)
+    assert b.cache_hits["cubemaps"] is False
+    np.testing.assert_allclose(b.pixels("skybox"), 0.25, rtol=1e-3)
+
+
+def test_fallback_products_are_grey_and_flagged(ctx, tmp_path, caplog):
+    out = tmp_path / "fb"
+    bake = bake_environment(tmp_path / "missing.exr", output_dir=out, recipe=SMALL,
+                            fallback=True)
+    assert bake.fallback and bake.manifest["fallback"] is True
+    assert "FALLBACK" in caplog.text
+    for name in ("skybox", "irradiance", "prefiltered"):
+        tex = read_ktx2(bake.paths[name])
+        assert (tex.width, tex.face_count, tex.level_count) == (1, 6, 1)
+        np.testing.assert_allclose(bake.pixels(name), 0.1, rtol=1e-2)
+    assert read_ktx2(bake.paths["brdf_lut"]).width == 16
+    assert "alias_table" not in bake.paths
+    assert json.loads((out / "manifest.json").read_text())["fallback"] is True
+
+
+@pytest.mark.parametrize("content", [b"", b"not an image at all", b"#?RADIANCE\nFORMAT=32-bit"])
+def test_bad_inputs_are_clear_errors_and_write_nothing(ctx, tmp_path, content):
+    bad = tmp_path / "bad.hdr"
+    bad.write_bytes(content)
+    out = tmp_path / "out"
+    with pytest.raises(InputError) as err:
+        bake_environment(bad, output_dir=out, recipe=SMALL)
+    assert str(bad) in str(err.value)
+    assert not out.exists()
+    assert not list(Cache().root.glob("ibl/*")) or all(
+        p.name.startswith("brdf_lut") for p in Cache().root.glob("ibl/*"))
+
+
+def test_missing_file_is_an_error_without_fallback(ctx, tmp_path):
+    with pytest.raises(InputError):
+        bake_environment(tmp_path / "nope.exr", recipe=SMALL)
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (2, 1), (1, 2), (3, 5), (16, 16)])
+def test_tiny_and_odd_shapes_bake(ctx, tmp_path, shape):
+    """1x1, non-2:1 and tiny maps bake: the face size follows the width, down to 1."""
+    h, w = shape
+    path = write_exr(tmp_path / "odd.exr", np.full((h, w, 3), 0.3, np.float32))
+    bake = bake_environment(path, recipe=BakeRecipe(**{**SMALL.__dict__, "face_size": None}))
+    assert bake.texture("skybox").width == max(1, 1 << max(0, w // 4 - 1).bit_length())
+    np.testing.assert_allclose(bake.pixels("skybox"), 0.3, rtol=1e-3)
+    assert np.isfinite(bake.alias_table().pdf(np.array([[0.0, 1.0, 0.0]]))).all()
+
+
+def test_bad_recipe_is_a_usage_error(ctx, constant_env):
+    with pytest.raises(UsageError):
+        bake_environment(constant_env, recipe=BakeRecipe(face_size=12))
+
+
+def test_conventions_marker_lands_on_plus_x_face(ctx, tmp_path):
+    """A bright disc at u = 0.5 (direction +X) is brightest at the +X face centre."""
+    h, w = 64, 128
+    rgb = np.full((h, w, 3), 0.05, np.float32)
+    rgb[h // 2 - 2:h // 2 + 2, w // 2 - 2:w // 2 + 2] = (50.0, 0.0, 0.0)
+    bake = bake_environment(write_exr(tmp_path / "m.exr", rgb), recipe=SMALL)
+    sky = bake.pixels("skybox")[..., 0]
+    face, y, x = np.unravel_index(np.argmax(sky), sky.shape)
+    assert face == 0 and abs(y - 7.5) <= 1 and abs(x - 7.5) <= 1
+
+
+def test_default_bake_compresses_with_bc6h(ctx, constant_env):
+    recipe = BakeRecipe(**{**SMALL.__dict__, "compress": True})
+    bake = bake_environment(constant_env, recipe=recipe)
+    assert bake.texture("skybox").vk_format == VkFormat.BC6H_UFLOAT_BLOCK
+    assert bake.texture("prefiltered").vk_format == VkFormat.BC6H_UFLOAT_BLOCK
+    assert bake.manifest["quality"]["rmsle"]["skybox"] < 0.01
+    np.testing.assert_allclose(bake.pixels("prefiltered", 0), 0.5, rtol=2e-2)
+
+
+@pytest.mark.slow
+def test_full_size_bake_of_a_shared_map(ctx, shared_data, tmp_path):
+    bake = bake_environment(shared_data / "hdri" / "blender_sunrise.exr", output_dir=tmp_path)
+    assert bake.texture("skybox").width == 256
+    assert bake.texture("prefiltered").level_count == 10
+    assert bake.manifest["quality"]["rmsle"]["prefiltered"] < 0.05
