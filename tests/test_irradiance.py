@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from iblkit.gpu.textures import read_level
+from iblkit.errors import UsageError
+from iblkit.gpu.textures import create_cube, read_level
 from iblkit.ibl.cubemap import equirect_to_cube, face_size_for, generate_cube_mips
 from iblkit.ibl.irradiance import irradiance, pack_irradiance
 from reference import ibl_ref as ref
@@ -94,6 +95,12 @@ def test_every_map_matches_direct_reference_small(ctx, name):
 @pytest.mark.parametrize("name", MAPS or ["(none)"])
 def test_every_map_matches_direct_reference_full(ctx, name):
     compare_to_direct(ctx, name, 32)
+
+
+@pytest.mark.parametrize("clusters", [0, 48, 128])
+def test_rejects_bad_cluster_size(ctx, clusters):
+    with pytest.raises(UsageError):
+        irradiance(ctx, create_cube(ctx, 16), size=4, cluster_size=clusters)
 
 
 def test_pack_irradiance_is_b10g11r11(ctx):

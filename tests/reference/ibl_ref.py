@@ -106,53 +106,26 @@ def cube_energy(level: np.ndarray) -> np.ndarray:
 
 
 def irradiance_direct(
-    rgb: np.ndarray,
-    normals: np.ndarray,
-    clamp: float | None = None,
-    refine: int = 64,
-    sub: int = 16,
+    rgb: np.ndarray, normals: np.ndarray, clamp: float | None = None
 ) -> np.ndarray:
     """E/pi for each normal (..., 3): sum over equirect pixels of L max(0, n.w) dw / pi.
 
-    Each pixel is a constant patch of its exact band solid angle, seen from its centre; the
-    ``refine`` highest-energy pixels (the sun) are integrated over sub x sub sub-patches
-    instead, so the cosine's horizon cutting through a sun is resolved. ``clamp`` applies the
-    original's per-channel radiance clamp (e.g. 1000) first.
+    Each pixel is a patch of its exact band solid angle seen from its centre direction.
+    ``clamp`` applies the original's per-channel radiance clamp (e.g. 1000) first.
     """
     h, w = rgb.shape[:2]
     flat_n = normals.reshape(-1, 3).astype(np.float64)
     lum = rgb.astype(np.float64)
     if clamp is not None:
         lum = np.minimum(lum, clamp)
-    om = equirect_solid_angles(h, w)
-    weighted = lum * om[:, None, None]
-    energy = weighted @ LUMA
-    bright = np.argsort(energy, axis=None)[::-1][:refine]
-    rows, cols = np.unravel_index(bright, energy.shape)
-    coarse = weighted.copy()
-    coarse[rows, cols] = 0.0
+    weighted = lum * equirect_solid_angles(h, w)[:, None, None]
     dirs = equirect_dirs(h, w)
     out = np.zeros((flat_n.shape[0], 3))
     for r0 in range(0, h, 32):
         cos = flat_n @ dirs[r0 : r0 + 32].reshape(-1, 3).T
         np.maximum(cos, 0.0, out=cos)
-        out += cos @ coarse[r0 : r0 + 32].reshape(-1, 3)
-    for row, col in zip(rows, cols, strict=True):
-        sub_dirs, sub_om = _sub_patches(h, w, row, col, sub)
-        cos = np.maximum(flat_n @ sub_dirs.T, 0.0)
-        out += np.outer(cos @ sub_om, lum[row, col])
+        out += cos @ weighted[r0 : r0 + 32].reshape(-1, 3)
     return (out / np.pi).reshape(*normals.shape[:-1], 3)
-
-
-def _sub_patches(h: int, w: int, row: int, col: int, sub: int) -> tuple[np.ndarray, np.ndarray]:
-    """Centre directions and exact solid angles of a sub x sub split of one equirect pixel."""
-    theta = (row + np.arange(sub + 1) / sub) * np.pi / h  # colatitude edges
-    band = (2.0 * np.pi / (w * sub)) * (np.cos(theta[:-1]) - np.cos(theta[1:]))
-    th = 0.5 * (theta[:-1] + theta[1:])
-    phi = ((col + (np.arange(sub) + 0.5) / sub) / w - 0.5) * 2.0 * np.pi
-    th, phi = np.meshgrid(th, phi, indexing="ij")
-    d = np.stack([np.sin(th) * np.cos(phi), np.cos(th), np.sin(th) * np.sin(phi)], -1)
-    return d.reshape(-1, 3), np.repeat(band, sub)
 
 
 def irradiance_clamped_reference(rgb: np.ndarray, normals: np.ndarray) -> np.ndarray:

@@ -32,4 +32,8 @@ def run(args: argparse.Namespace) -> int:
     print_summary(bake)
     sheet = contact_sheet(bake, args.output / "contact_sheet.png")
     print(f"contact sheet: {sheet}")
+    from iblkit.preview.compare import write_demo_pictures
+
+    for picture in write_demo_pictures(bake, args.output):
+        print(f"picture: {picture}")
     return 0

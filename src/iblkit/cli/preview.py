@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from iblkit.errors import UsageError
 from iblkit.preview.tonemap import TONEMAPS
@@ -79,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _source_pixels(lighting, env: Path):
+def _source_pixels(lighting: Any, env: Path) -> Any:
     """The original equirect the reference is lit by (the bake's source for a folder)."""
     from iblkit.io.hdr import load_hdr
 

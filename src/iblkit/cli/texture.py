@@ -86,7 +86,7 @@ def _figure(res: TextureResult) -> str:
         return "-"
     text = "exact" if value == float("inf") else f"{value:.2f} dB"
     if res.role == Role.NORMAL.value and "angle_mean_deg" in q:
-        text += f", {q['angle_mean_deg']:.2f}° mean"
+        text += f" ({q['angle_mean_deg']:.2f}°)"
     return text
 
 
@@ -100,15 +100,18 @@ def show_results(results: list[TextureResult], notes: list[str], as_json: bool) 
 
     for note in notes:
         print(f"iblkit: note: {note}", file=sys.stderr)
-    table = Table(title="iblkit textures", title_justify="left")
+    table = Table(title="iblkit textures", title_justify="left",
+                  caption="PSNR: RGB (RG and mean angle for normals), base level")
     for col in ("file", "role", "size", "levels", "format", "PSNR", "time", "cache"):
         table.add_column(col, justify="right" if col in ("levels", "time") else "left")
     for r in results:
         table.add_row(
             Path(r.source).name, r.role, f"{r.width}×{r.height}", str(r.levels),
-            r.vk_format, _figure(r), f"{r.seconds:.2f} s", "hit" if r.cache_hit else "miss",
+            r.vk_format.removesuffix("_BLOCK"), _figure(r), f"{r.seconds:.2f} s",
+            "hit" if r.cache_hit else "miss",
         )
-    Console().print(table)
+    # Piped output has no terminal width; keep file names whole instead of 80 columns.
+    Console(width=None if sys.stdout.isatty() else 160).print(table)
 
 
 def run(args: argparse.Namespace) -> int:

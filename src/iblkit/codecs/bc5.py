@@ -46,8 +46,12 @@ class IspcBc5Encoder:
     @staticmethod
     def _encode_strip(strip: np.ndarray) -> bytes:
         h, w = strip.shape[:2]
-        rg = np.ascontiguousarray(strip[..., :2])
-        return ispc_texcomp.compress_blocks_bc5(ispc_texcomp.RGBASurface(rg.tobytes(), w, h, 2 * w))
+        # RGBASurface borrows the buffer: keep the bytes alive until compression returns
+        pixels = np.ascontiguousarray(strip[..., :2]).tobytes()
+        surface = ispc_texcomp.RGBASurface(pixels, w, h, 2 * w)
+        blocks = ispc_texcomp.compress_blocks_bc5(surface)
+        del surface, pixels
+        return blocks
 
     def encode(self, rgba_u8: np.ndarray) -> bytes:
         """Encode channels R and G of (H, W, 4) uint8; edge blocks replicate edge texels."""

@@ -41,8 +41,12 @@ class IspcBc7Encoder:
 
     def _encode_strip(self, strip: np.ndarray) -> bytes:
         h, w = strip.shape[:2]
-        surface = ispc_texcomp.RGBASurface(np.ascontiguousarray(strip).tobytes(), w, h)
-        return ispc_texcomp.compress_blocks_bc7(surface, self._settings)
+        # RGBASurface borrows the buffer: keep the bytes alive until compression returns
+        pixels = np.ascontiguousarray(strip).tobytes()
+        surface = ispc_texcomp.RGBASurface(pixels, w, h)
+        blocks = ispc_texcomp.compress_blocks_bc7(surface, self._settings)
+        del surface, pixels
+        return blocks
 
     def encode(self, rgba_u8: np.ndarray) -> bytes:
         """Encode (H, W, 4) uint8 RGBA; edge blocks replicate edge texels."""

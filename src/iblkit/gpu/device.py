@@ -19,6 +19,7 @@ OPTIONAL_FEATURES = (
     "timestamp-query",
     "shader-f16",
     "float32-filterable",
+    "texture-format16bit-norm",
 )
 
 #: Limits raised to the adapter's maximum, because large cubemaps and equirects need them.

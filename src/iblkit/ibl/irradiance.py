@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from iblkit.errors import UsageError
 from iblkit.gpu.resources import STORAGE, bind, empty_buffer, uniform_from
 from iblkit.gpu.textures import create_cube, storage_view
 from iblkit.ibl.cubemap import _finish
@@ -19,6 +20,8 @@ from iblkit.ibl.cubemap import _finish
 #: Cluster face size: 6 * 64^2 clusters summed per output texel. At 32 the grazing sun of
 #: blender_sunrise reached 3.8 % max error (2.6 % at 64), for a quarter of the time.
 CLUSTER_SIZE = 64
+#: Upper bound: lavapipe returned wrong sums for loops of more than 65,536 clusters (m > 104).
+MAX_CLUSTER_SIZE = 64
 
 _WG = 8
 
@@ -33,6 +36,8 @@ def irradiance(
     timer: Any = None,
 ) -> Any:
     """A new rgba16float 6-layer size x size texture of E/pi from mip 0 of ``cube_texture``."""
+    if not 1 <= cluster_size <= MAX_CLUSTER_SIZE or cluster_size & (cluster_size - 1):
+        raise UsageError("cluster size", f"{cluster_size} is not a power of two in 1..64")
     face = cube_texture.width
     m = min(face, cluster_size)
     ratio = face // m

@@ -18,7 +18,7 @@ log = logging.getLogger("iblkit.preview")
 HEAT_SCALE = 0.25
 #: Demo pictures: small enough for lavapipe (see docs/runtime.md for the measured times).
 DEMO_SIZE = (480, 240)
-DEMO_SAMPLES = 64
+DEMO_SAMPLES = 256
 
 
 def sphere_errors(split: np.ndarray, reference: np.ndarray) -> dict[int, float]:

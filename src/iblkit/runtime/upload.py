@@ -42,7 +42,7 @@ def choose_format(ctx: Any, vk: int) -> tuple[str, str | None]:
             return info.wgpu_format, None
         return "rgba16float", "device lacks texture-compression-bc"
     if vk == VkFormat.R16G16_UNORM:
-        if "texture-format16bit-norm" in getattr(ctx.device, "features", ()):
+        if ctx.has("texture-format16bit-norm"):
             return info.wgpu_format, None
         # rg32float keeps every 16-bit code exactly; it filters only with float32-filterable
         fmt = "rg32float" if ctx.has("float32-filterable") else "rg16float"

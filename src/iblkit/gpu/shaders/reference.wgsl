@@ -39,6 +39,14 @@ fn env_radiance(d: vec3<f32>) -> vec3<f32> {
     return textureLoad(env_map, px, 0).rgb;
 }
 
+// GGX D with its denominator 1 + (a2 - 1) cos^2 written as sin^2 + a2 cos^2: at alpha near 0
+// and N.H rounding to 1 the usual form cancels to 0 (an infinite D, then NaN).
+fn d_ggx_sin(cos_h: f32, sin_h: f32, alpha: f32) -> f32 {
+    let a2 = alpha * alpha;
+    let d = sin_h * sin_h + a2 * cos_h * cos_h;
+    return a2 / (PI * d * d);
+}
+
 fn g1_schlick(x: f32, k: f32) -> f32 {
     return x / (x * (1.0 - k) + k);
 }
@@ -80,9 +88,9 @@ fn contribution(sh: Shading, l: vec3<f32>) -> vec3<f32> {
     let n_dot_l = dot(sh.n, l);
     if n_dot_l <= 0.0 { return vec3<f32>(0.0); }
     let h = normalize(sh.v + l);
-    let n_dot_h = max(dot(sh.n, h), 0.0);
-    let v_dot_h = max(dot(sh.v, h), 0.0);
-    let d = d_ggx(n_dot_h, sh.alpha);
+    let n_dot_h = clamp(dot(sh.n, h), 0.0, 1.0);
+    let v_dot_h = clamp(dot(sh.v, h), 0.0, 1.0);  // pow(1 - v.h, 5) is NaN below 0
+    let d = d_ggx_sin(n_dot_h, length(cross(sh.n, h)), sh.alpha);
     var g: f32;
     if GEOMETRY == 0u {
         let k = 0.5 * sh.alpha;

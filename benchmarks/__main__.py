@@ -1,0 +1,86 @@
+"""``python -m benchmarks run [--quick] [--only NAME[,NAME]] [--repeat N] [--out DIR]``.
+
+``run`` runs the named workloads (all by default; ``--only`` adds their peers and follow-up
+steps unless ``--no-companions``), each repetition in a fresh process, and writes
+``results.json`` and ``results.md`` to ``--out`` (default ``benchmarks/results/<machine>/``),
+then prints the markdown. ``list`` shows the workloads. ``one`` is what each child runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from benchmarks import harness
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    run = sub.add_parser("run", help="run workloads side by side with the peers")
+    run.add_argument("--quick", action="store_true",
+                     help="smaller cases, fewer profiles, 1 repetition unless --repeat")
+    run.add_argument("--only", help="comma-separated workload names (see `list`)")
+    run.add_argument("--no-companions", action="store_true",
+                     help="with --only: do not add the peers and follow-up steps")
+    run.add_argument("--repeat", type=int, help="repetitions per workload (default 3, quick 1)")
+    run.add_argument("--out", type=Path, help="results folder (default benchmarks/results/TAG)")
+    run.add_argument("--budget", type=float, metavar="S",
+                     help="start no repetition after S seconds (remaining ones are skipped)")
+    run.add_argument("--timeout", type=float, default=900.0, metavar="S",
+                     help="kill a repetition after S seconds (default 900)")
+    sub.add_parser("list", help="list the workloads")
+    one = sub.add_parser("one", help="run one repetition of a workload (the child process)")
+    one.add_argument("name")
+    one.add_argument("--json", action="store_true", required=True,
+                     help="print the result as one JSON line (the only output mode)")
+    one.add_argument("--quick", action="store_true")
+    one.add_argument("--work", type=Path, required=True)
+    one.add_argument("--artifacts", type=Path)
+    one.add_argument("--rep", type=int, default=0)
+    one.add_argument("--launched", type=float)
+    one.add_argument("--prepare", action="store_true")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    args = _parser().parse_args(argv)
+    from benchmarks.workloads import WORKLOADS, select
+
+    if args.cmd == "list":
+        for w in WORKLOADS.values():
+            extra = "" if w.in_quick else " (not in --quick)"
+            print(f"{w.name:20} {w.title}{extra}")
+        return 0
+    if args.cmd == "one":
+        opts = harness.Options(quick=args.quick, work=args.work, artifacts=args.artifacts,
+                               rep=args.rep)
+        if args.launched is not None:
+            opts.launched = args.launched
+        return harness.child_main(args.name, opts, prepare=args.prepare)
+    only = [n.strip() for n in args.only.split(",") if n.strip()] if args.only else None
+    try:
+        names = select(only, args.quick, companions=not args.no_companions)
+    except KeyError as exc:
+        print(f"unknown workload {exc}; known: {', '.join(WORKLOADS)}", file=sys.stderr)
+        return 2
+    repeat = args.repeat or (1 if args.quick else 3)
+    if repeat < 1:
+        print("--repeat must be at least 1", file=sys.stderr)
+        return 2
+    out = args.out or harness.default_out_dir()
+    suite = harness.Suite(names=names, quick=args.quick, repeat=repeat, out_dir=out,
+                          budget_s=args.budget, timeout_s=args.timeout,
+                          command=harness.command_line(argv),
+                          log=lambda msg: print(msg, file=sys.stderr, flush=True))
+    print(f"workloads: {', '.join(names)}; {repeat} repetition(s); results in {out}",
+          file=sys.stderr, flush=True)
+    record = suite.run()
+    print(harness.markdown(record))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,151 @@
+"""The named workloads, what runs with what, and the figures derived across workloads.
+
+Workload modules import iblkit and the peers inside their functions, so a missing package or
+an unfinished iblkit module makes that one workload "skipped" in its child, never the run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from benchmarks import limits
+from benchmarks.harness import Run
+from benchmarks.workloads import alias as alias_wl
+from benchmarks.workloads import bake, codecs, prefilter
+
+
+@dataclass(frozen=True)
+class Workload:
+    name: str
+    title: str
+    run: Run
+    prepare: Run | None = None  # makes inputs in ``opts.work`` once, untimed
+    in_quick: bool = True
+    once: bool = False  # a derived step, not a timing: one repetition
+    companions: tuple[str, ...] = ()  # selected with it by --only (peers, follow-up steps)
+
+
+_LIST = [
+    Workload("limits", "GPU ceilings: trilinear cube-sample rate and copy bandwidth", limits.run),
+    Workload("prefilter", "GGX prefilter alone, 1024 samples, from the sunrise source cube",
+             prefilter.run, companions=("gltf-ibl-sampler", "prefilter-accuracy", "limits")),
+    Workload("gltf-ibl-sampler", "peer: glTF-IBL-Sampler GGX cube, same size/mips/samples",
+             prefilter.run_peer, companions=("prefilter-accuracy",)),
+    Workload("prefilter-accuracy", "prefilter error against a float64 direct-summation "
+             "reference (iblkit and peer)", prefilter.run_accuracy, once=True),
+    Workload("bc6h", "BC6H on the sunrise cube faces: iblkit GPU vs ispc-texcomp",
+             codecs.run_bc6h, companions=("limits",)),
+    Workload("textures", "PBR set to BC7/BC5 with mips; raw encoders side by side",
+             codecs.run_textures),
+    Workload("alias", "alias-table build (one core)", alias_wl.run),
+    Workload("bake-1k", "full default bake of the 1024×512 sunrise, cold cache",
+             bake.runner(None), companions=("gltf-ibl-sampler",)),
+    Workload("bake-4k", "full default bake, sunrise upsampled to 4096×2048 (face 1024)",
+             bake.runner(4096), prepare=bake.preparer(4096), in_quick=False),
+    Workload("bake-8k", "full default bake, sunrise upsampled to 8192×4096 (face 2048)",
+             bake.runner(8192), prepare=bake.preparer(8192), in_quick=False),
+]
+WORKLOADS: dict[str, Workload] = {w.name: w for w in _LIST}
+
+
+def select(only: list[str] | None, quick: bool, companions: bool = True) -> list[str]:
+    """Workload names to run, in registry order; unknown names raise KeyError."""
+    if not only:
+        return [w.name for w in _LIST if w.in_quick or not quick]
+    for name in only:
+        if name not in WORKLOADS:
+            raise KeyError(name)
+    chosen = set(only)
+    grow = list(only) if companions else []
+    while grow:
+        for comp in WORKLOADS[grow.pop()].companions:
+            if comp not in chosen:
+                chosen.add(comp)
+                grow.append(comp)
+    return [w.name for w in _LIST if w.name in chosen]
+
+
+# --- figures across workloads -----------------------------------------------------------------
+
+def _find(workloads: dict[str, Any], wl: str, row_name: str | None) -> dict[str, Any] | None:
+    entry = workloads.get(wl)
+    if not entry or entry.get("status") != "ok":
+        return None
+    if row_name is None:
+        return {"e2e_s": entry.get("process_s"), "metrics": {}}
+    return next((r for r in entry["rows"] if r["name"] == row_name), None)
+
+
+def _median(r: dict[str, Any] | None, key: str) -> float | None:
+    if r is None:
+        return None
+    val = r.get(key)
+    if isinstance(val, dict):
+        return val.get("median")
+    return r["metrics"].get(key)
+
+
+def _comparisons() -> list[dict[str, Any]]:
+    """(label, ours, peer, quality) specs: (workload, row, key); quality adds a label."""
+    pf = prefilter
+    out = []
+    for size, mips in pf.CONFIGS:
+        ours, peer = pf.case("iblkit", size, mips), pf.case("glTF-IBL-Sampler", size, mips)
+        quality = ("prefilter-accuracy", ours, peer, "rmsle", "prefilter RMSLE vs reference")
+        if (size, mips) == pf.HEADLINE:
+            out.append({"label": f"full bake-1k (all products, BC6H, alias, LUT) vs peer GGX "
+                        f"{size}²×{mips} mips", "ours": ("bake-1k", pf.BAKE_1K, "e2e_s"),
+                        "peer": ("gltf-ibl-sampler", peer, "e2e_s")})
+        out.append({"label": f"prefilter {size}²×{mips}×{pf.SAMPLES}, launch to result",
+                    "ours": ("prefilter", ours, "e2e_s"), "peer": ("gltf-ibl-sampler", peer,
+                                                                    "e2e_s"),
+                    "quality": quality})
+        out.append({"label": f"prefilter {size}²×{mips}×{pf.SAMPLES}, iblkit warm in-process",
+                    "ours": ("prefilter", ours, "wall_s"), "peer": ("gltf-ibl-sampler", peer,
+                                                                     "e2e_s")})
+    for q, p in (("default", "basic"), ("default", "slow"), ("fast", "basic")):
+        out.append({"label": f"BC6H iblkit {q} (GPU) vs ispc-texcomp {p} (1 thread)",
+                    "ours": ("bc6h", f"iblkit {q}", "wall_s"),
+                    "peer": ("bc6h", f"ispc-texcomp {p}", "wall_s"),
+                    "quality": ("bc6h", f"iblkit {q}", f"ispc-texcomp {p}", "rmsle", "RMSLE")})
+    for ours, peer, key in codecs.TEXTURE_PAIRS:
+        out.append({"label": f"{ours} vs {peer}", "ours": ("textures", ours, "wall_s"),
+                    "peer": ("textures", peer, "wall_s"),
+                    "quality": ("textures", ours, peer, key, key.replace("_", " "))})
+    return out
+
+
+def derive(workloads: dict[str, Any]) -> dict[str, Any]:
+    """Ratios iblkit/peer, and the limits (measured time over the floor)."""
+    comps = []
+    for spec in _comparisons():
+        ours = _median(_find(workloads, spec["ours"][0], spec["ours"][1]), spec["ours"][2])
+        peer = _median(_find(workloads, spec["peer"][0], spec["peer"][1]), spec["peer"][2])
+        if ours is None or peer is None:
+            continue
+        item = {"label": spec["label"], "ours_s": ours, "peer_s": peer, "ratio": ours / peer}
+        if "quality" in spec:
+            wl, a, b, key, label = spec["quality"]
+            item.update(quality=label, ours_q=_median(_find(workloads, wl, a), key),
+                        peer_q=_median(_find(workloads, wl, b), key))
+        comps.append(item)
+    return {"comparisons": comps, "limits": limits.floors(workloads)}
+
+
+def derived_markdown(record: dict[str, Any]) -> list[str]:
+    from benchmarks.harness import _fmt, _table
+
+    lines: list[str] = []
+    comps = record.get("comparisons", [])
+    if comps:
+        lines += ["### iblkit against the peers (same run)", "",
+                  "Time ratio < 1: iblkit is faster. Medians.", ""]
+        lines += _table(["comparison", "iblkit (s)", "peer (s)", "iblkit / peer", "quality",
+                         "iblkit", "peer"],
+                        [[c["label"], _fmt(c["ours_s"]), _fmt(c["peer_s"]), _fmt(c["ratio"]),
+                          c.get("quality", ""), _fmt(c.get("ours_q"), 4),
+                          _fmt(c.get("peer_q"), 4)] for c in comps])
+    lines += prefilter.accuracy_markdown(record["workloads"].get("prefilter-accuracy"))
+    lines += limits.markdown(record.get("limits"))
+    return lines

@@ -1,0 +1,90 @@
+"""Full default bakes (all products, BC6H, alias table, LUT) with a cold cache.
+
+The 4k and 8k inputs are the sunrise map upsampled bilinearly and written once per run as a
+half-float ZIP EXR (untimed, in a separate child); the timed bake decodes it, as a user's
+would.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.harness import Options, Run, SkipWorkload, data_dir, require, row
+from benchmarks.workloads.prefilter import BAKE_1K
+
+
+def _sunrise() -> Path:
+    return require(data_dir() / "hdri" / "blender_sunrise.exr")
+
+
+def _input(opts: Options, width: int | None) -> Path:
+    return _sunrise() if width is None else opts.work / f"sunrise_{width}.exr"
+
+
+def upsample(rgb: np.ndarray, factor: int) -> np.ndarray:
+    """Bilinear upsampling by an integer factor (u wraps around, v clamps at the poles)."""
+    h, w = rgb.shape[:2]
+
+    def axis(n: int, wrap: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        x = (np.arange(n * factor) + 0.5) / factor - 0.5
+        i0 = np.floor(x).astype(np.int64)
+        f = (x - i0).astype(np.float32)
+        i1 = i0 + 1
+        if wrap:
+            return i0 % n, i1 % n, f
+        return np.clip(i0, 0, n - 1), np.clip(i1, 0, n - 1), f
+
+    r0, r1, fr = axis(h, wrap=False)
+    rows = rgb[r0] * (1 - fr)[:, None, None] + rgb[r1] * fr[:, None, None]
+    c0, c1, fc = axis(w, wrap=True)
+    return rows[:, c0] * (1 - fc)[None, :, None] + rows[:, c1] * fc[None, :, None]
+
+
+def preparer(width: int) -> Run:
+    def prepare(opts: Options) -> dict[str, Any]:
+        import OpenEXR
+
+        with OpenEXR.File(str(_sunrise())) as f:
+            rgb = np.asarray(f.channels()["RGB"].pixels, dtype=np.float32)
+        big = upsample(rgb, width // rgb.shape[1]).astype(np.float16)
+        header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+        path = _input(opts, width)
+        with OpenEXR.File(header, {"RGB": big}) as f:
+            f.write(str(path))
+        return {"info": {"input": str(path), "bytes": path.stat().st_size}}
+
+    return prepare
+
+
+def runner(width: int | None) -> Run:
+    def run(opts: Options) -> dict[str, Any]:
+        from iblkit.ibl.bake import bake_environment
+
+        src = _input(opts, width)
+        if not src.exists():
+            raise SkipWorkload(f"input {src} was not prepared")
+        with tempfile.TemporaryDirectory(dir=opts.work) as out:
+            t0 = time.perf_counter()
+            res = bake_environment(src, output_dir=out, use_cache=False)
+            wall = time.perf_counter() - t0
+            e2e = opts.since_launch()
+        man = res.manifest
+        t = man["timings_ms"]
+        q = man.get("quality", {})
+        src_info = man["source"]
+        name = BAKE_1K if width is None else f"iblkit bake {src_info['width']}×{src_info['height']}"
+        return {"rows": [row(
+            name, "iblkit", wall, gpu_ms=t.get("gpu", {}), e2e_s=e2e,
+            face=man["recipe"]["face_size"],
+            rmsle_skybox=q.get("rmsle", {}).get("skybox"),
+            rmsle_prefiltered=q.get("rmsle", {}).get("prefiltered"),
+            output_mb=sum(p["bytes"] for p in man["products"].values()) / 1e6,
+            wall_stages_ms=t.get("wall", {}))],
+            "info": {"adapter": man["adapter"], "recipe": man["recipe"]}}
+
+    return run

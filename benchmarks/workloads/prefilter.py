@@ -1,0 +1,271 @@
+"""The GGX prefilter alone, the same cube from glTF-IBL-Sampler, and both against a reference.
+
+Both systems filter the sunrise map at the same face size, mip count and sample count, with
+the same roughness per mip (m / (M − 1), alpha = r²; see benchmarks/peers.py). iblkit reads
+the EXR, the peer the shared Radiance copy of it (``blender_sunrise_rgbe.hdr``; RGBE rounds
+values by up to ~0.4 %). The first repetition leaves both outputs in the artifacts folder;
+``prefilter-accuracy`` then compares them with a float64 direct summation over the EXR.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.harness import Options, SkipWorkload, data_dir, require, row
+
+SAMPLES = 1024
+#: (face size, mip count): the peer's reference figure is 256² × 8; iblkit's default 512² × 10.
+CONFIGS = ((256, 8), (512, 10))
+HEADLINE = (256, 8)
+BAKE_1K = "iblkit bake 1024×512"
+#: Output texels per mip whose error is measured (all texels of the smaller mips).
+TEXELS_PER_MIP = 384
+
+
+def configs(quick: bool) -> tuple[tuple[int, int], ...]:
+    return (HEADLINE,) if quick else CONFIGS
+
+
+def case(system: str, size: int, mips: int) -> str:
+    return f"{system} {size}²×{mips} mips"
+
+
+def _artifact(opts: Options, system: str, size: int, mips: int) -> Path | None:
+    if opts.artifacts is None or opts.rep != 0:
+        return None
+    return opts.artifacts / f"prefilter__{system}__{size}x{mips}x{SAMPLES}.npz"
+
+
+def _save(path: Path | None, levels: list[np.ndarray]) -> None:
+    if path is not None:
+        np.savez(path, **{f"m{m}": lv.astype(np.float16) for m, lv in enumerate(levels)})
+
+
+def run(opts: Options) -> dict[str, Any]:
+    from iblkit.gpu import PassTimer, get_context
+    from iblkit.gpu.resources import wait_idle
+    from iblkit.gpu.textures import read_level
+    from iblkit.ibl.cubemap import equirect_to_cube, face_size_for, generate_cube_mips
+    from iblkit.ibl.prefilter import mip_roughness, prefilter, prefilter_taps
+    from iblkit.io.hdr import load_hdr
+
+    src = require(data_dir() / "hdri" / "blender_sunrise.exr")
+    ctx = get_context()
+    img = load_hdr(src)
+    cube = equirect_to_cube(ctx, img.pixels, face_size_for(img.pixels.shape[1]))
+    generate_cube_mips(ctx, cube.texture)
+    wait_idle(ctx)
+    source = cube.texture
+    rows = []
+
+    def once(size: int, mips: int, timer: Any = None) -> list[np.ndarray]:
+        out = prefilter(ctx, source, size=size, mip_count=mips, samples=SAMPLES, timer=timer)
+        return [read_level(ctx, out, m)[..., :3] for m in range(mips)]
+
+    for i, (size, mips) in enumerate(configs(opts.quick)):
+        t0 = time.perf_counter()
+        once(size, mips)  # cold: pipeline compilation included
+        cold = time.perf_counter() - t0
+        e2e = opts.since_launch() if i == 0 else None
+        timer = PassTimer(ctx)
+        t0 = time.perf_counter()
+        levels = once(size, mips, timer)
+        wall = time.perf_counter() - t0
+        gpu = timer.results()
+        taps = [len(prefilter_taps(mip_roughness(m, mips), SAMPLES, source.width,
+                                   source.mip_level_count, max(1, size >> m)))
+                for m in range(mips)]
+        texture_samples = sum(6 * max(1, size >> m) ** 2 * t for m, t in enumerate(taps))
+        gpu_total = sum(gpu.values())
+        rows.append(row(case("iblkit", size, mips), "iblkit", wall, gpu_ms=gpu, e2e_s=e2e,
+                        cold_s=cold, texture_samples=texture_samples,
+                        gsamples_per_s=texture_samples / gpu_total / 1e6 if gpu_total else None,
+                        taps_per_mip=dict(enumerate(taps))))
+        _save(_artifact(opts, "iblkit", size, mips), levels)
+    return {"rows": rows, "info": {"source_face": source.width, "adapter": ctx.info.label}}
+
+
+def run_peer(opts: Options) -> dict[str, Any]:
+    from benchmarks.peers import GltfIblSampler, read_cube_levels
+
+    peer = GltfIblSampler.find()
+    hdr = require(data_dir() / "hdri" / "blender_sunrise_rgbe.hdr")
+    rows = []
+    for size, mips in configs(opts.quick):
+        with tempfile.TemporaryDirectory(dir=opts.work) as tmp:
+            out = Path(tmp) / "ggx.ktx2"
+            res = peer.ggx(hdr, out, size=size, mips=mips, samples=SAMPLES)
+            levels = read_cube_levels(out)
+        rows.append(row(case("glTF-IBL-Sampler", size, mips), "glTF-IBL-Sampler", res.wall_s,
+                        e2e_s=res.wall_s, peak_rss_mb=res.peak_rss_mb))
+        _save(_artifact(opts, "glTF-IBL-Sampler", size, mips), levels)
+    return {"rows": rows, "info": {"version": peer.version(), "binary": str(peer.binary)}}
+
+
+# --- the reference ----------------------------------------------------------------------------
+
+def equirect_grid(width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel-centre directions (h·w, 3) and exact solid angles (h·w,) of an equirect.
+
+    Row 0 is the zenith (+Y); u = 0.5 looks along +X and u = 0.75 along +Z.
+    """
+    theta = math.pi * (np.arange(height) + 0.5) / height
+    phi = 2 * math.pi * ((np.arange(width) + 0.5) / width - 0.5)
+    st = np.sin(theta)[:, None]
+    d = np.stack(np.broadcast_arrays(st * np.cos(phi), np.cos(theta)[:, None],
+                                     st * np.sin(phi)), axis=-1)
+    edges = math.pi * np.arange(height + 1) / height
+    omega = (np.cos(edges[:-1]) - np.cos(edges[1:])) * (2 * math.pi / width)
+    return d.reshape(-1, 3), np.broadcast_to(omega[:, None], (height, width)).reshape(-1)
+
+
+def sphere_samples(rgb: np.ndarray, factor: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """An equirect as (directions, solid angles, radiance), in factor×factor pixel blocks.
+
+    A block keeps its exact solid angle and its mean radiance (energy preserved), and sits at
+    its luminance-weighted centroid direction, so a small bright sun keeps its position.
+    """
+    h, w = rgb.shape[:2]
+    dirs, omega = equirect_grid(w, h)
+    lum = np.maximum(rgb.reshape(-1, 3), 0) @ np.array([0.2126, 0.7152, 0.0722])
+
+    def blocks(a: np.ndarray) -> np.ndarray:
+        return a.reshape(h // factor, factor, w // factor, factor, -1).sum((1, 3)).reshape(
+            -1, a.shape[-1])
+
+    om = blocks(omega[:, None])[:, 0]
+    rad = blocks(rgb.reshape(-1, 3) * omega[:, None]) / om[:, None]
+    centre = blocks(dirs * omega[:, None])
+    centroid = blocks(dirs * (lum * omega)[:, None])
+    d = np.where(np.linalg.norm(centroid, axis=1, keepdims=True) > 0, centroid, centre)
+    return d / np.linalg.norm(d, axis=1, keepdims=True), om, rad
+
+
+def cube_dirs(size: int) -> np.ndarray:
+    """(6, size, size, 3) texel-centre directions, faces +X..−Z, Vulkan orientation."""
+    c = 2 * (np.arange(size) + 0.5) / size - 1
+    s, t = np.meshgrid(c, c)  # s along a row, t down the face
+    one = np.ones_like(s)
+    faces = [(one, -t, -s), (-one, -t, s), (s, one, t), (s, -one, -t), (s, -t, one),
+             (-s, -t, -one)]
+    d = np.stack([np.stack(f, axis=-1) for f in faces])
+    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def ggx_reference(samples: tuple[np.ndarray, np.ndarray, np.ndarray], normals: np.ndarray,
+                  alpha: float, chunk: int = 16) -> np.ndarray:
+    """Σ L(l) D(h) (n·l)⁺ dω / Σ D(h) (n·l)⁺ dω over ``sphere_samples`` (n = v).
+
+    h = normalize(n + l), so n·h = sqrt((1 + n·l) / 2); D is GGX with ``alpha``.
+    """
+    dirs, omega, rad = samples
+    a2 = alpha * alpha
+    out = np.empty((len(normals), 3))
+    for s in range(0, len(normals), chunk):
+        c = normals[s:s + chunk] @ dirs.T
+        nh2 = np.clip((1 + c) * 0.5, 0, 1)
+        wgt = a2 / (math.pi * ((a2 - 1) * nh2 + 1) ** 2) * np.maximum(c, 0) * omega
+        out[s:s + chunk] = (wgt @ rad) / wgt.sum(axis=1, keepdims=True)
+    return out
+
+
+def reference_factor(alpha: float, width: int) -> int:
+    """Pixel blocks for the reference: none for narrow lobes (alpha < 0.05), else 2×2.
+
+    Against full-resolution summation on the sunrise map, 2×2 blocks are within 0.3 % at
+    every alpha from 0.08 to 1 (4×4: 0.6 %, and 1.5 % at alpha 0.02).
+    """
+    return 1 if alpha < 0.05 or width < 512 else 2
+
+
+def run_accuracy(opts: Options) -> dict[str, Any]:
+    from iblkit.io.hdr import load_hdr
+
+    found = sorted(opts.artifacts.glob("prefilter__*.npz")) if opts.artifacts else []
+    if not found:
+        raise SkipWorkload("no prefilter outputs in this run (run prefilter / gltf-ibl-sampler)")
+    env = load_hdr(require(data_dir() / "hdri" / "blender_sunrise.exr")).pixels.astype(
+        np.float64)
+    by_config: dict[str, list[tuple[str, Path]]] = {}
+    for p in found:
+        _, system, config = p.stem.split("__")
+        by_config.setdefault(config, []).append((system, p))
+    rows, info = [], {}
+    for config, entries in by_config.items():
+        size, mips, _ = (int(v) for v in config.split("x"))
+        t0 = time.perf_counter()
+        refs, picks, resolution = _references(env, size, mips)
+        info[config] = {"reference_s": time.perf_counter() - t0, "texels_per_mip":
+                        [len(p[0]) for p in picks[1:]], "reference_width": resolution}
+        for system, path in entries:
+            data = np.load(path)
+            per_mip = {}
+            for m in range(1, mips):
+                got = data[f"m{m}"].astype(np.float64)[picks[m]]
+                per_mip[m] = _errors(got, refs[m])
+            rows.append(row(case(system, size, mips), system, None,
+                            rmsle=float(np.mean([e["rmsle"] for e in per_mip.values()])),
+                            rel_lum=float(np.mean([e["rel_lum"] for e in per_mip.values()])),
+                            rmsle_per_mip={m: e["rmsle"] for m, e in per_mip.items()},
+                            rel_lum_per_mip={m: e["rel_lum"] for m, e in per_mip.items()}))
+    return {"rows": rows, "info": info}
+
+
+def _references(env: np.ndarray, size: int, mips: int):
+    """Reference values at a fixed random subset of texels of mips 1.. (mip 0, r = 0, is a
+    resample, not a GGX lobe, and is left out)."""
+    rng = np.random.default_rng(0)
+    refs, picks, widths = [None], [()], [None]
+    cache: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    for m in range(1, mips):
+        face = max(1, size >> m)
+        total = 6 * face * face
+        flat = np.sort(rng.choice(total, size=min(total, TEXELS_PER_MIP), replace=False))
+        pick = np.unravel_index(flat, (6, face, face))
+        alpha = (m / (mips - 1)) ** 2
+        k = reference_factor(alpha, env.shape[1])
+        if k not in cache:
+            cache[k] = sphere_samples(env, k)
+        refs.append(ggx_reference(cache[k], cube_dirs(face)[pick], alpha))
+        picks.append(pick)
+        widths.append(env.shape[1] // k)
+    return refs, picks, widths
+
+
+def _errors(got: np.ndarray, ref: np.ndarray) -> dict[str, float]:
+    d = np.log1p(np.maximum(got, 0)) - np.log1p(np.maximum(ref, 0))
+    lum = np.array([0.2126, 0.7152, 0.0722])
+    yr, yg = ref @ lum, got @ lum
+    return {"rmsle": float(np.sqrt(np.mean(d * d))),
+            "rel_lum": float(np.mean(np.abs(yg - yr) / np.maximum(yr, 1e-6)))}
+
+
+def accuracy_markdown(entry: dict[str, Any] | None) -> list[str]:
+    from benchmarks.harness import _fmt, _table
+
+    if not entry or entry.get("status") != "ok":
+        return []
+    rows = entry["rows"]
+    mips = max((len(r["metrics"]["rmsle_per_mip"]) for r in rows), default=0)
+    header = ["case", "mean RMSLE", "mean rel. luminance error",
+              *[f"mip {m}" for m in range(1, mips + 1)]]
+    body = []
+    for r in rows:
+        per = r["metrics"]["rmsle_per_mip"]
+        body.append([r["name"], _fmt(r["metrics"]["rmsle"], 4), _fmt(r["metrics"]["rel_lum"], 4),
+                     *[_fmt(per.get(str(m), per.get(m)), 3) for m in range(1, mips + 1)]])
+    info = json.dumps({k: v["reference_width"][1:] for k, v in entry["info"].items()})
+    return ["### Prefilter accuracy (sunrise, 1024 samples)", "",
+            "RMSLE = sqrt(mean((ln(1+x) − ln(1+ref))²)) over RGB of "
+            f"{TEXELS_PER_MIP} random texels per mip (all texels of small mips), mips 1.. "
+            "(mip 0 is a plain resample). Reference: float64 direct summation of "
+            "L·D(h)·(n·l)⁺·dω / Σ D(h)·(n·l)⁺·dω over the EXR in pixel blocks (exact solid "
+            "angle, mean radiance, at the luminance centroid), block grid width per mip "
+            f"{info}.", "", *_table(header, body)]

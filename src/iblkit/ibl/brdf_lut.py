@@ -1,0 +1,87 @@
+"""Split-sum BRDF LUT (Karis 2013): (A, B) with F_spec = F0 A + B, x = N.V, y = roughness.
+
+The default estimator is a deterministic product Gauss-Legendre quadrature over the GGX
+half vector with the horizon cut of the azimuth integrated exactly (see brdf_lut.wgsl); with
+the default 1024 nodes per texel it is within 2e-5 (Smith-Schlick) / 3e-4 (height-correlated,
+at grazing N.V) of a float64 reference everywhere, where the seed's 1024 Hammersley samples
+err by up to ~1e-2 near grazing angles. ``estimator="hammersley"`` reproduces the seed.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from iblkit.errors import UsageError
+from iblkit.formats import pack_rg16_unorm
+from iblkit.gpu.kernels import PassTimer
+from iblkit.gpu.resources import bind, buffer_from, uniform_from
+from iblkit.gpu.textures import create_2d, read_level
+
+GEOMETRIES = ("smith-schlick", "height-correlated")
+ESTIMATORS = ("quadrature", "hammersley")
+
+#: Azimuth nodes per polar node; the polar order is samples / (2 segments * N_PHI).
+N_PHI = 8
+
+
+def _check(size: int, samples: int, geometry: str, estimator: str) -> None:
+    if geometry not in GEOMETRIES:
+        raise UsageError(f"geometry {geometry!r}", f"expected one of {', '.join(GEOMETRIES)}")
+    if estimator not in ESTIMATORS:
+        raise UsageError(f"estimator {estimator!r}",
+                         f"expected one of {', '.join(ESTIMATORS)}")
+    if size < 1:
+        raise UsageError("brdf_lut", f"size must be >= 1, got {size}")
+    if samples < (2 * N_PHI if estimator == "quadrature" else 1):
+        raise UsageError("brdf_lut", f"too few samples: {samples}")
+
+
+def brdf_lut(
+    ctx: Any, *, size: int = 256, samples: int = 1024, geometry: str = "smith-schlick",
+    multiscatter: bool = False, estimator: str = "quadrature", encoder: Any = None,
+    timer: PassTimer | None = None,
+) -> Any:
+    """Record (or run) the LUT kernel; returns a size x size rg32float texture.
+
+    ``geometry``: "smith-schlick" (separable Schlick G1, k = alpha / 2, as the seed) or
+    "height-correlated" (Heitz's Smith G2). ``multiscatter`` stores Filament's DFG layout
+    (B, A + B) = (integral of G_vis Fc, integral of G_vis) instead of (A, B): a renderer
+    takes single scattering as mix(x, y, F0) and energy compensation as 1 + F0 (1 / y - 1).
+    ``samples``: quadrature nodes per texel, or Hammersley samples for the seed's estimator.
+    """
+    _check(size, samples, geometry, estimator)
+    dev = ctx.device
+    out = create_2d(ctx, size, size, "rg32float", label="brdf_lut")
+    flags = (1 if geometry == "height-correlated" else 0) | (2 if multiscatter else 0)
+    if estimator == "quadrature":
+        n_theta = max(1, samples // (2 * N_PHI))
+        pipe = ctx.pipeline("brdf_lut")
+        nodes = np.concatenate([np.stack(np.polynomial.legendre.leggauss(n), axis=1)
+                                for n in (n_theta, N_PHI)]).astype(np.float32)
+        entries = {0: uniform_from(ctx, size, n_theta, N_PHI, flags),
+                   1: buffer_from(ctx, nodes), 2: out.create_view()}
+    else:
+        pipe = ctx.pipeline("brdf_lut", "hammersley_main")
+        entries = {0: uniform_from(ctx, size, samples, 0, flags), 2: out.create_view()}
+    group = bind(ctx, pipe, entries)
+    own = encoder is None
+    enc = dev.create_command_encoder() if own else encoder
+    cp = enc.begin_compute_pass(timestamp_writes=timer.writes("brdf_lut") if timer else None)
+    cp.set_pipeline(pipe)
+    cp.set_bind_group(0, group)
+    groups = -(-size // 8)
+    cp.dispatch_workgroups(groups, groups, 1)
+    cp.end()
+    if own:
+        if timer:
+            timer.resolve(enc)
+        ctx.queue.submit([enc.finish()])
+    return out
+
+
+def brdf_lut_rg16(ctx: Any, **kwargs: Any) -> np.ndarray:
+    """The LUT quantised to R16G16 unorm: uint16 (size, size, 2), row 0 = smallest roughness."""
+    tex = brdf_lut(ctx, **kwargs)
+    return pack_rg16_unorm(read_level(ctx, tex, 0)[0])

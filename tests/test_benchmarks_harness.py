@@ -1,0 +1,120 @@
+"""Smoke tests of the benchmark machinery (benchmarks/): statistics, subprocess runs, skips,
+time-outs, the record, and the prefilter reference's analytic cases. Nothing here judges a
+timing."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from benchmarks import harness  # noqa: E402
+from benchmarks.workloads import bake, prefilter, select  # noqa: E402
+
+SUNRISE = Path(__file__).resolve().parents[2] / "shared" / "data" / "hdri" / "blender_sunrise.exr"
+needs_data = pytest.mark.skipif(not SUNRISE.exists(), reason=f"shared data missing: {SUNRISE}")
+
+
+def test_stats_and_stages():
+    assert harness.stats([3.0, 1.0, 2.0, None]) == {"median": 2.0, "min": 1.0, "max": 3.0, "n": 3}
+    assert harness.stats([]) is None
+    assert harness.gpu_stages({"prefilter[0]": 1.5, "prefilter[12]": 2.0, "bc6h": 4.0}) == {
+        "prefilter": 3.5, "bc6h": 4.0}
+
+
+def test_aggregate_merges_repetitions_by_row():
+    reps = [{"rows": [harness.row("a", "iblkit", t, gpu_ms={"x[0]": g, "x[1]": g}, psnr=p,
+                                  per_mip={"1": p})]}
+            for t, g, p in ((1.0, 2.0, 40.0), (3.0, 4.0, 42.0), (2.0, 3.0, 41.0))]
+    (r,) = harness.aggregate(reps)
+    assert r["wall_s"] == {"median": 2.0, "min": 1.0, "max": 3.0, "n": 3}
+    assert r["gpu_ms"]["x"]["median"] == 6.0
+    assert r["gpu_total_ms"]["max"] == 8.0
+    assert r["metrics"] == {"psnr": 41.0, "per_mip": {"1": 41.0}}
+
+
+def test_select_adds_companions_and_respects_quick():
+    assert "bake-8k" not in select(None, quick=True)
+    assert "bake-8k" in select(None, quick=False)
+    chosen = select(["prefilter"], quick=True)
+    assert chosen[:1] == ["limits"] and {"gltf-ibl-sampler", "prefilter-accuracy"} <= set(chosen)
+    assert select(["prefilter"], quick=True, companions=False) == ["prefilter"]
+    with pytest.raises(KeyError):
+        select(["nope"], quick=True)
+
+
+def test_missing_data_is_a_skip_with_the_reason(tmp_path, monkeypatch):
+    monkeypatch.setenv("IBLKIT_BENCH_DATA", str(tmp_path / "absent"))
+    run = harness.launch("alias", harness.Options(quick=True, work=tmp_path), timeout_s=120)
+    assert run.result["status"] == "skipped"
+    assert "absent" in run.result["reason"]
+
+
+def test_timeout_kills_the_child(tmp_path):
+    run = harness.launch("alias", harness.Options(quick=True, work=tmp_path), timeout_s=0.05)
+    assert run.result == {"status": "failed", "error": "timed out after 0 s"}
+
+
+@needs_data
+def test_suite_writes_json_and_markdown(tmp_path):
+    suite = harness.Suite(names=["alias"], quick=True, repeat=2, out_dir=tmp_path,
+                          command="python -m benchmarks run --only alias", log=lambda m: None)
+    record = suite.run()
+    saved = json.loads((tmp_path / "results.json").read_text())
+    assert saved["workloads"]["alias"]["status"] == "ok"
+    (r,) = saved["workloads"]["alias"]["rows"]
+    assert r["wall_s"]["n"] == 2 and r["wall_s"]["min"] <= r["wall_s"]["max"]
+    assert saved["workloads"]["alias"]["peak_rss_mb"]["median"] > 0
+    assert saved["machine"]["cores"] >= 1 and saved["versions"]["numpy"] == np.__version__
+    md = (tmp_path / "results.md").read_text()
+    assert "| alias | build 1024×512 |" in md and record["command"] in md
+
+
+def test_reference_of_a_constant_environment_is_that_constant():
+    env = np.full((32, 64, 3), 2.5)
+    normals = prefilter.cube_dirs(4).reshape(-1, 3)[::7]
+    for alpha in (0.05, 0.3, 1.0):
+        np.testing.assert_allclose(prefilter.ggx_reference(env, normals, alpha), 2.5, rtol=1e-12)
+
+
+def test_reference_geometry():
+    dirs, omega = prefilter.equirect_grid(64, 32)
+    assert math.isclose(omega.sum(), 4 * math.pi, rel_tol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(dirs, axis=1), 1.0, rtol=1e-12)
+    # u = 0.5 looks along +X, u = 0.75 along +Z, row 0 is the zenith
+    grid = dirs.reshape(32, 64, 3)
+    assert grid[16, 32].argmax() == 0 and grid[16, 48].argmax() == 2 and grid[0, 0, 1] > 0.99
+    cube = prefilter.cube_dirs(2)
+    assert np.all(cube[0, ..., 0] > 0) and np.all(cube[2, ..., 1] > 0) and np.all(cube[5, ..., 2] < 0)
+    rng = np.random.default_rng(1)
+    env = rng.random((32, 64, 3))
+    small = prefilter.downsample(env, 4)
+    _, om_small = prefilter.equirect_grid(16, 8)
+    np.testing.assert_allclose((small.reshape(-1, 3) * om_small[:, None]).sum(0),
+                               (env.reshape(-1, 3) * omega[:, None]).sum(0), rtol=1e-12)
+
+
+def test_reference_narrow_lobe_sees_the_local_radiance():
+    # a smooth environment L(l) = 1 + l_y: a narrow symmetric lobe about n returns ~1 + n_y
+    dirs, _ = prefilter.equirect_grid(1024, 512)
+    env = (1 + dirs[:, 1]).reshape(512, 1024, 1).repeat(3, axis=2)
+    n = np.array([[0.0, 0.6, 0.8], [1.0, 0.0, 0.0]])
+    got = prefilter.ggx_reference(env, n, alpha=0.02)[:, 0]
+    np.testing.assert_allclose(got, 1 + n[:, 1], atol=2e-3)
+
+
+def test_upsample_is_bilinear_and_wraps():
+    rgb = np.arange(2 * 4 * 3, dtype=np.float32).reshape(2, 4, 3)
+    np.testing.assert_array_equal(bake.upsample(rgb, 1), rgb)
+    big = bake.upsample(rgb, 2)
+    assert big.shape == (4, 8, 3)
+    # the first column sits a quarter pixel left of pixel 0: 3/4 of it, 1/4 of the last (wrap)
+    np.testing.assert_allclose(big[0, 0], 0.75 * rgb[0, 0] + 0.25 * rgb[0, 3])
+    np.testing.assert_allclose(bake.upsample(np.ones((2, 4, 3), np.float32), 4), 1.0)

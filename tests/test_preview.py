@@ -1,0 +1,168 @@
+"""Preview renders: split-sum against an independent numpy shading, the Monte Carlo reference
+against quadrature and its 1/√N convergence, the compare picture, the CLI and demo pictures."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from iblkit.ibl.alias import AliasTable
+from iblkit.ibl.decode import decode_level
+from iblkit.io.ktx2 import read_ktx2
+from iblkit.preview.compare import (
+    compare_picture,
+    heat_map,
+    sphere_errors,
+    with_background,
+    write_demo_pictures,
+)
+from iblkit.preview.reference import render_reference
+from iblkit.preview.render import Scene, render_split_sum
+from iblkit.runtime import EnvironmentLighting
+from reference import shading_ref as ref
+
+W, H = 64, 32
+
+
+@pytest.fixture(scope="module")
+def env(tmp_path_factory):
+    return ref.write_products(tmp_path_factory.mktemp("env"))
+
+
+@pytest.fixture(scope="module")
+def lighting(env):
+    from iblkit.gpu import get_context
+
+    with EnvironmentLighting.load(get_context(), env[0]) as light:
+        yield light
+
+
+def _decoded(paths):
+    out = {k: decode_level(read_ktx2(paths[k]), 0) for k in ("skybox", "irradiance")}
+    pre = read_ktx2(paths["prefiltered"])
+    out["prefiltered"] = [decode_level(pre, m) for m in range(pre.level_count)]
+    out["brdf_lut"] = decode_level(read_ktx2(paths["brdf_lut"]), 0)[0]
+    return out
+
+
+@pytest.mark.parametrize("yaw", [0.0, 37.0])
+def test_split_sum_matches_numpy_shading(lighting, env, yaw):
+    img = render_split_sum(lighting, W, H, yaw_deg=yaw)
+    want, ids = ref.shade_split_sum(Scene(), _decoded(env[0]), W, H, yaw)
+    tags = img[..., 3].astype(int) - 1
+    assert np.mean(tags == ids) > 0.995  # silhouettes may differ between f32 and f64
+    assert len(np.unique(ids)) == 13
+    same = tags == ids
+    rel = np.abs(img[..., :3] - want) / np.maximum(want, 1e-3)
+    assert rel[same].max() < 2e-3, f"max relative error {rel[same].max():.2e}"
+
+
+def _constant_lighting(env, tmp_path):
+    from iblkit.gpu import get_context
+
+    eq = np.ones((16, 32, 3), np.float32)
+    table = tmp_path / "const.bin"
+    AliasTable.from_equirect(eq).save(table)
+    return EnvironmentLighting.load(get_context(), {**env[0], "alias_table": table}), eq
+
+
+@pytest.mark.parametrize("geometry", ["smith-schlick", "height-correlated"])
+def test_reference_under_a_constant_sky_equals_directional_albedo(env, tmp_path, geometry):
+    """Under L = 1 each pixel's radiance is albedo + ∫ f_spec cos, computed by quadrature."""
+    scene = Scene()
+    light, eq = _constant_lighting(env, tmp_path)
+    with light:
+        img = render_reference(light, eq, W, H, samples=256, geometry=geometry)
+    assert np.isfinite(img).all()
+    origin, dirs = ref.camera(scene, W, H)
+    ids, n = ref.intersect(scene, origin, dirs)
+    tags = img[..., 3].reshape(-1).astype(int) - 1
+    hit = (ids >= 0) & (tags == ids)
+    n_dot_v = np.maximum(np.sum(n[hit] * -dirs[hit], axis=1), 1e-4)
+    r, f0, albedo = ref.materials(scene, ids[hit])
+    want = albedo.copy()
+    for i in range(len(want)):
+        want[i] += ref.specular_albedo(n_dot_v[i:i + 1], float(r[i]), f0[i], geometry=geometry,
+                                       grid=96)[0]
+    got = img[..., :3].reshape(-1, 3)[hit]
+    rel = np.abs(got - want) / want
+    assert np.median(rel) < 0.03, np.median(rel)  # Monte Carlo noise at 256 samples
+    assert np.percentile(rel, 99) < 0.12, np.percentile(rel, 99)
+    for sid in np.unique(ids[hit]):  # no sphere biased: per-sphere means agree to 1 %
+        m = ids[hit] == sid
+        assert abs(got[m].mean() / want[m].mean() - 1) < 0.01, (sid, scene.sphere_label(sid))
+
+
+def test_reference_error_falls_as_one_over_sqrt_n(lighting, env):
+    eq = env[2]
+    truth = render_reference(lighting, eq, W, H, samples=1024, seed=1000)
+    assert np.isfinite(truth).all()
+    m = truth[..., 3] > 0
+    err = {}
+    for n in (16, 64):
+        runs = [render_reference(lighting, eq, W, H, samples=n, seed=s) for s in (1, 2)]
+        err[n] = np.mean([np.sqrt(np.mean((r[m, :3] - truth[m, :3]) ** 2)) for r in runs])
+    # with the truth's own error, sqrt((1 + 1/64) / (1/4 + 1/64)) = 1.95 is expected
+    assert 1.7 < err[16] / err[64] < 2.3, err
+
+
+def test_compare_helpers(lighting, env):
+    split = render_split_sum(lighting, W, H)
+    reference = render_reference(lighting, env[2], W, H, samples=8)
+    errors = sphere_errors(split, reference)
+    assert sorted(errors) == list(range(12))
+    assert all(np.isfinite(e) and e >= 0 for e in errors.values())
+    assert sphere_errors(reference, reference) == dict.fromkeys(range(12), 0.0)
+    assert not heat_map(reference, reference).any()
+    bg = reference[..., 3] == 0
+    np.testing.assert_array_equal(with_background(reference, split)[bg], split[bg])
+    pic = compare_picture(split, reference)
+    assert pic.shape == (H, 3 * W, 3) and pic.dtype == np.uint8
+
+
+def _bake_folder(env, tmp_path):
+    """A folder shaped like bake_environment(output_dir=...) output, over the test products."""
+    paths, src, _ = env
+    folder = tmp_path / "bake"
+    folder.mkdir()
+    products = {}
+    for name, p in paths.items():
+        (folder / p.name).write_bytes(p.read_bytes())
+        products[name] = {"file": p.name}
+    (folder / "manifest.json").write_text(json.dumps({
+        "fallback": False, "source": {"path": str(src)}, "products": products,
+        "recipe": {"lut_geometry": "smith-schlick"}}))
+    return folder
+
+
+def test_cli_preview_and_compare(env, tmp_path, capsys):
+    from iblkit.cli import main
+
+    folder = _bake_folder(env, tmp_path)
+    out = tmp_path / "p.png"
+    assert main(["preview", str(folder), "-o", str(out), "--width", "48", "--height", "24",
+                 "--yaw", "90", "--tonemap", "reinhard"]) == 0
+    assert Image.open(out).size == (48, 24)
+    cmp = tmp_path / "c.png"
+    assert main(["preview", str(folder), "-o", str(cmp), "--width", "48", "--height", "24",
+                 "--compare", "--samples", "8"]) == 0
+    assert Image.open(cmp).size == (144, 24)
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if "relative RMSE" in ln]
+    assert len(lines) == 12 and "metal r=1.00" in lines[-1]
+    assert main(["preview", str(folder), "-o", str(tmp_path / "r.png"), "--reference",
+                 "--samples", "4", "--width", "16", "--height", "8"]) == 0
+    assert main(["preview", str(tmp_path / "nowhere"), "-o", str(out)]) == 1
+
+
+def test_demo_pictures_are_fast(env, tmp_path):
+    folder = _bake_folder(env, tmp_path)
+    t0 = time.perf_counter()
+    written = write_demo_pictures(folder, tmp_path / "demo")
+    elapsed = time.perf_counter() - t0
+    assert [p.name for p in written] == ["preview.png", "compare.png"]
+    assert Image.open(written[1]).size == (3 * 480, 240)
+    assert elapsed < 20, elapsed
