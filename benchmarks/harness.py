@@ -377,6 +377,13 @@ def _versions() -> dict[str, str | None]:
             out[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:
             out[dist] = None
+    if out["iblkit"] is None:  # run from a source tree on PYTHONPATH, not installed
+        try:
+            from iblkit._version import __version__
+
+            out["iblkit"] = f"{__version__} (source tree)"
+        except ImportError:
+            pass
     return out
 
 
@@ -465,6 +472,7 @@ def header_lines(record: dict[str, Any]) -> list[str]:
     vers = ", ".join(f"{k} {val}" for k, val in v.items() if val)
     missing = ", ".join(k for k, val in v.items() if not val)
     git = record.get("git", {})
+    reps = f"{record['repeat']} repetition{'s' if record['repeat'] > 1 else ''}"
     lines = [
         f"- Machine: {m['cpu']}, {m['cores']} cores, {m['ram_gb']} GB RAM ({m['os']})",
         f"- Adapter: {ad.get('name', '?')} ({ad.get('backend', '?')}, "
@@ -476,7 +484,7 @@ def header_lines(record: dict[str, Any]) -> list[str]:
     lines += [
         f"- Date: {record['date']}; iblkit commit {(git.get('commit') or '?')[:10]}"
         f"{' (uncommitted changes)' if git.get('dirty') else ''}",
-        f"- Command: `{record['command']}` ({record['repeat']} repetition{'s' if record['repeat'] > 1 else ''}"
+        f"- Command: `{record['command']}` ({reps}"
         f"{', quick' if record['quick'] else ''}; each in a fresh process with a cold cache)",
         f"- Versions: {vers}" + (f"; not installed: {missing}" if missing else ""),
         "",

@@ -80,8 +80,10 @@ def test_suite_writes_json_and_markdown(tmp_path):
 def test_reference_of_a_constant_environment_is_that_constant():
     env = np.full((32, 64, 3), 2.5)
     normals = prefilter.cube_dirs(4).reshape(-1, 3)[::7]
+    samples = prefilter.sphere_samples(env, 2)
     for alpha in (0.05, 0.3, 1.0):
-        np.testing.assert_allclose(prefilter.ggx_reference(env, normals, alpha), 2.5, rtol=1e-12)
+        got = prefilter.ggx_reference(samples, normals, alpha)
+        np.testing.assert_allclose(got, 2.5, rtol=1e-12)
 
 
 def test_reference_geometry():
@@ -92,22 +94,35 @@ def test_reference_geometry():
     grid = dirs.reshape(32, 64, 3)
     assert grid[16, 32].argmax() == 0 and grid[16, 48].argmax() == 2 and grid[0, 0, 1] > 0.99
     cube = prefilter.cube_dirs(2)
-    assert np.all(cube[0, ..., 0] > 0) and np.all(cube[2, ..., 1] > 0) and np.all(cube[5, ..., 2] < 0)
+    assert np.all(cube[0, ..., 0] > 0) and np.all(cube[2, ..., 1] > 0)
+    assert np.all(cube[5, ..., 2] < 0)
     rng = np.random.default_rng(1)
     env = rng.random((32, 64, 3))
-    small = prefilter.downsample(env, 4)
-    _, om_small = prefilter.equirect_grid(16, 8)
-    np.testing.assert_allclose((small.reshape(-1, 3) * om_small[:, None]).sum(0),
+    d4, om4, rad4 = prefilter.sphere_samples(env, 4)
+    np.testing.assert_allclose((rad4 * om4[:, None]).sum(0),
                                (env.reshape(-1, 3) * omega[:, None]).sum(0), rtol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(d4, axis=1), 1.0, rtol=1e-12)
+    # one bright pixel: its block sits at that pixel's direction, not the block centre
+    spot = np.zeros((32, 64, 3))
+    spot[9, 21] = 1e4
+    d, _, _ = prefilter.sphere_samples(spot, 4)
+    assert np.isclose(d[(9 // 4) * 16 + 21 // 4] @ grid[9, 21], 1.0)
 
 
-def test_reference_narrow_lobe_sees_the_local_radiance():
-    # a smooth environment L(l) = 1 + l_y: a narrow symmetric lobe about n returns ~1 + n_y
-    dirs, _ = prefilter.equirect_grid(1024, 512)
-    env = (1 + dirs[:, 1]).reshape(512, 1024, 1).repeat(3, axis=2)
-    n = np.array([[0.0, 0.6, 0.8], [1.0, 0.0, 0.0]])
-    got = prefilter.ggx_reference(env, n, alpha=0.02)[:, 0]
-    np.testing.assert_allclose(got, 1 + n[:, 1], atol=2e-3)
+def test_reference_of_a_linear_environment_matches_1d_quadrature():
+    # L(l) = 1 + l_y: the lobe is symmetric about n, so the result is 1 + n_y E[n.l] with
+    # E[n.l] = ∫ D(cos(t/2)) cos²t sin t dt / ∫ D(cos(t/2)) cos t sin t dt over t in [0, π/2]
+    alpha = 0.3
+    t = np.linspace(0, np.pi / 2, 200_001)
+    a2 = alpha * alpha
+    d = a2 / (np.pi * ((a2 - 1) * np.cos(t / 2) ** 2 + 1) ** 2)
+    w = d * np.cos(t) * np.sin(t)
+    mean_cos = np.trapezoid(w * np.cos(t), t) / np.trapezoid(w, t)
+    dirs, _ = prefilter.equirect_grid(512, 256)
+    env = (1 + dirs[:, 1]).reshape(256, 512, 1).repeat(3, axis=2)
+    n = np.array([[0.0, 0.6, 0.8], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    got = prefilter.ggx_reference(prefilter.sphere_samples(env, 1), n, alpha)[:, 0]
+    np.testing.assert_allclose(got, 1 + n[:, 1] * mean_cos, atol=1e-4)
 
 
 def test_upsample_is_bilinear_and_wraps():

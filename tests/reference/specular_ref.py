@@ -115,7 +115,7 @@ def upload_cube(ctx, chain: list[np.ndarray]):
     size = chain[0].shape[1]
     tex = create_cube(ctx, size, mips=len(chain))
     for m, level in enumerate(chain):
-        rgba = np.concatenate([level, np.ones(level.shape[:-1] + (1,))], axis=-1)
+        rgba = np.concatenate([level, np.ones((*level.shape[:-1], 1))], axis=-1)
         write_level(ctx, tex, rgba.astype(np.float16), m)
     return tex
 
@@ -142,7 +142,7 @@ def prefilter_direct(env: np.ndarray, normals: np.ndarray, alpha: float,
         c = flat[s:s + chunk] @ ldirs.T
         wgt = ggx_d(np.sqrt(np.clip((1 + c) / 2, 0, 1)), alpha) * np.maximum(c, 0) * om
         out[s:s + chunk] = (wgt @ rad) / wgt.sum(axis=1, keepdims=True)
-    return out.reshape(normals.shape[:-1] + (rad.shape[1],))
+    return out.reshape((*normals.shape[:-1], rad.shape[1]))
 
 
 def cube_texel_solid_angles(size: int) -> np.ndarray:
@@ -167,7 +167,7 @@ def prefilter_direct_cube(faces: np.ndarray, normals: np.ndarray, alpha: float,
         c = flat[s:s + chunk] @ ldirs.T
         wgt = ggx_d(np.sqrt(np.clip((1 + c) / 2, 0, 1)), alpha) * np.maximum(c, 0) * om
         out[s:s + chunk] = (wgt @ rad) / wgt.sum(axis=1, keepdims=True)
-    return out.reshape(normals.shape[:-1] + (rad.shape[1],))
+    return out.reshape((*normals.shape[:-1], rad.shape[1]))
 
 
 # --- BRDF LUT references ----------------------------------------------------------------------

@@ -22,14 +22,11 @@ from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, read_buffer, un
 #: Override constants of the kernel per quality setting (see the kernel's header).
 QUALITY: dict[str, dict[str, float]] = {
     # mode 11, and modes 2 / 6 on the best-ranked partition
-    "fast": {"ONE_MODES": 0x1, "TWO_MODES": 0x22, "PARTS_KEPT": 1, "SCAN_ITERS": 0,
-             "FIT_ITERS": 1, "REFINE": 0},
+    "fast": {"ONE_MODES": 0x1, "TWO_MODES": 0x22, "PARTS_KEPT": 1, "FIT_ITERS": 1, "REFINE": 0},
     # every mode, the 4 best-ranked partitions, one refit from the quantised indices
-    "default": {"ONE_MODES": 0xF, "TWO_MODES": 0x3FF, "PARTS_KEPT": 4, "SCAN_ITERS": 1,
-                "FIT_ITERS": 2, "REFINE": 1},
+    "default": {"ONE_MODES": 0xF, "TWO_MODES": 0x3FF, "PARTS_KEPT": 4, "FIT_ITERS": 2, "REFINE": 1},
     # every mode on all 32 partitions
-    "best": {"ONE_MODES": 0xF, "TWO_MODES": 0x3FF, "PARTS_KEPT": 32, "SCAN_ITERS": 2,
-             "FIT_ITERS": 3, "REFINE": 1},
+    "best": {"ONE_MODES": 0xF, "TWO_MODES": 0x3FF, "PARTS_KEPT": 32, "FIT_ITERS": 3, "REFINE": 1},
 }
 BLOCK_BYTES = 16
 _WORKGROUP = 8

@@ -14,9 +14,8 @@
 override ONE_MODES: u32 = 0xFu;     // bit k: mode 11 + k
 override TWO_MODES: u32 = 0x3FFu;   // bit k: mode 1 + k
 override PARTS_KEPT: u32 = 4u;      // partitions given the full two-region mode search
-override SCAN_ITERS: u32 = 1u;      // LS iterations while ranking the 32 partitions
 override FIT_ITERS: u32 = 2u;       // LS iterations for the candidates
-override REFINE: u32 = 1u;          // refit from the quantised indices and retry once
+override REFINE: u32 = 1u;          // rounds of refitting a job's winner to its own indices
 override TONEMAP_WEIGHT: f32 = 1.0; // share of the tonemapped-8-bit error in the metric
 
 struct Params { bw: u32, bh: u32, out_base: u32, layer_base: u32 }
@@ -53,6 +52,7 @@ var<private> cq: array<vec3<i32>, 4>;   // quantised endpoints of the candidate
 var<private> cidx: array<u32, 16>;      // indices of the candidate
 var<private> best_q: array<vec3<i32>, 4>;
 var<private> best_idx: array<u32, 16>;
+var<private> best_fe: array<vec3<f32>, 4>;  // oriented float endpoints of the best
 var<private> best_err: f32;
 var<private> best_mode: u32;            // 0..13 = modes 1..14
 var<private> best_part: u32;
@@ -184,19 +184,6 @@ fn fit_subset(mask: u32, s: u32, levels: u32, iters: u32) -> array<vec3<f32>, 2>
     return array<vec3<f32>, 2>(a, b);
 }
 
-// Weighted error of the unquantised fit of one subset (used to rank partitions).
-fn float_error(mask: u32, s: u32, a: vec3<f32>, b: vec3<f32>, levels: u32) -> f32 {
-    var e = 0.0;
-    for (var i = 0u; i < 16u; i++) {
-        if in_subset(mask, s, i) {
-            let u = level_weight(levels, nearest_level(i, a, b, levels));
-            let d = mix(a, b, u) - tx[i];
-            e += dot(tw[i], d * d);
-        }
-    }
-    return e;
-}
-
 fn unquantize(q: i32, bits: u32) -> i32 {
     if bits >= 15u { return q; }
     if q == 0 { return 0; }
@@ -298,6 +285,7 @@ fn quantize_candidate(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
 fn keep_if_best(err: f32, mi: u32, part: u32) {
     if err < best_err {
         best_err = err; best_mode = mi; best_part = part; best_q = cq; best_idx = cidx;
+        best_fe = fe;
     }
 }
 
@@ -333,17 +321,10 @@ fn refit_to_indices(mask: u32, regions: u32, levels: u32) {
     }
 }
 
-// Quantise the candidate fe for mode mi and keep it if best; with REFINE, refit to its
-// indices and try once more. (One call site per heavy function keeps the kernel small.)
+// Quantise the candidate fe for mode mi and keep it if best (the exact error stops early
+// once it cannot win).
 fn consider(mi: u32, mask: u32, part: u32) {
-    let regions = select(1u, 2u, mi < 10u);
-    let levels = select(16u, 8u, mi < 10u);
-    for (var round = 0u; round <= REFINE; round++) {
-        if round > 0u { refit_to_indices(mask, regions, levels); }
-        // a refit needs every index, so a pass that is refitted afterwards may not stop early
-        let limit = select(best_err, 3.0e38, round < REFINE);
-        keep_if_best(quantize_candidate(mi, mask, part, limit), mi, part);
-    }
+    keep_if_best(quantize_candidate(mi, mask, part, best_err), mi, part);
 }
 
 fn set_bits(blk: ptr<function, vec4<u32>>, pos: u32, value: u32, n: u32) {
@@ -393,6 +374,30 @@ fn pack_best() -> vec4<u32> {
     return blk;
 }
 
+// Weighted squared distance of a subset's texels from their principal axis: trace of the
+// scatter matrix minus its largest eigenvalue (power iteration). s = (sum w d, sum w),
+// dd = sum w d*d, dx = sum w (dx dy, dx dz, dy dz).
+fn line_residual(s: vec4<f32>, dd: vec3<f32>, dx: vec3<f32>) -> f32 {
+    if s.w <= 1e-30 { return 0.0; }
+    let m = s.xyz / s.w;
+    let cxx = dd - s.xyz * m;
+    let cxy = dx - s.xxy * m.yzz;
+    let r0 = vec3<f32>(cxx.x, cxy.x, cxy.y);
+    let r1 = vec3<f32>(cxy.x, cxx.y, cxy.z);
+    let r2 = vec3<f32>(cxy.y, cxy.z, cxx.z);
+    var v = r0;
+    if cxx.y > cxx.x && cxx.y >= cxx.z { v = r1; }
+    if cxx.z > cxx.x && cxx.z > cxx.y { v = r2; }
+    for (var k = 0u; k < 3u; k++) {
+        v = vec3<f32>(dot(r0, v), dot(r1, v), dot(r2, v));
+        v /= max(abs(v.x), max(abs(v.y), max(abs(v.z), 1e-30)));
+    }
+    let cv = vec3<f32>(dot(r0, v), dot(r1, v), dot(r2, v));
+    let vv = dot(v, v);
+    let lambda = select(0.0, dot(v, cv) / vv, vv > 1e-30);
+    return max(cxx.x + cxx.y + cxx.z - lambda, 0.0);
+}
+
 @compute @workgroup_size(8, 8, 1)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if gid.x >= params.bw || gid.y >= params.bh { return; }
@@ -410,17 +415,42 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     best_err = 3.0e38;
     best_mode = 10u;
     best_part = 0u;
-    // rank the two-region partitions by the error of their unquantised fits
+    // rank the two-region partitions by the residual of a line fit to each subset, from
+    // per-texel moments (deviations from texel 0 keep the f32 sums well conditioned)
     var perr: array<f32, 32>;
     let two_region = TWO_MODES != 0u && PARTS_KEPT > 0u;
-    for (var p = 0u; p < select(0u, 32u, two_region); p++) {
-        let m = PART_MASK[p];
-        var e = 0.0;
-        for (var s = 0u; s < 2u; s++) {
-            let ab = fit_subset(m, s, 8u, SCAN_ITERS);
-            e += float_error(m, s, ab[0], ab[1], 8u);
+    if two_region {
+        var mw: array<f32, 16>;
+        var md: array<vec3<f32>, 16>;
+        var mdd: array<vec3<f32>, 16>;
+        var mdx: array<vec3<f32>, 16>;
+        var tot = vec4<f32>(0.0);
+        var tdd = vec3<f32>(0.0);
+        var tdx = vec3<f32>(0.0);
+        for (var i = 0u; i < 16u; i++) {
+            let w = (tw[i].x + tw[i].y + tw[i].z) / 3.0;
+            let d = tx[i] - tx[0];
+            mw[i] = w;
+            md[i] = w * d;
+            mdd[i] = md[i] * d;
+            mdx[i] = md[i].xxy * d.yzz;
+            tot += vec4<f32>(md[i], w);
+            tdd += mdd[i];
+            tdx += mdx[i];
         }
-        perr[p] = e;
+        for (var p = 0u; p < 32u; p++) {
+            let m = PART_MASK[p];
+            var s1 = vec4<f32>(0.0);
+            var dd1 = vec3<f32>(0.0);
+            var dx1 = vec3<f32>(0.0);
+            for (var i = 0u; i < 16u; i++) {
+                let f = f32((m >> i) & 1u);
+                s1 += f * vec4<f32>(md[i], mw[i]);
+                dd1 += f * mdd[i];
+                dx1 += f * mdx[i];
+            }
+            perr[p] = line_residual(s1, dd1, dx1) + line_residual(tot - s1, tdd - dd1, tdx - dx1);
+        }
     }
     // job 0: one region (modes 11-14); job r > 0: the r-th best partition (modes 1-10)
     let jobs = 1u + select(0u, min(PARTS_KEPT, 32u), two_region);
@@ -449,11 +479,20 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             fit[2u * s + 1u] = ab[1];
         }
         if regions == 1u { fit[2] = fit[0]; fit[3] = fit[1]; }
+        let before = best_err;
         for (var mi = 0u; mi < 14u; mi++) {
             if ((modes >> mi) & 1u) == 1u {
                 fe = fit;
                 consider(mi, mask, part);
             }
+        }
+        // refit this job's winner to the indices it chose, in its own mode
+        for (var r = 0u; r < REFINE; r++) {
+            if best_err >= before { break; }
+            fe = best_fe;
+            cidx = best_idx;
+            refit_to_indices(mask, regions, select(8u, 16u, job == 0u));
+            consider(best_mode, mask, part);
         }
     }
     let layer_blocks = params.bw * params.bh;

@@ -1,0 +1,149 @@
+"""GGX prefilter kernel against float64 direct summation over equirect pixels."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from iblkit.errors import UsageError
+from iblkit.gpu.kernels import PassTimer
+from iblkit.gpu.textures import mip_count, read_level
+from iblkit.ibl.prefilter import (
+    effective_samples,
+    hammersley,
+    mip_roughness,
+    prefilter,
+    prefilter_taps,
+)
+from reference import specular_ref as ref
+
+
+def smooth_env(d: np.ndarray) -> np.ndarray:
+    """Two soft coloured lobes, a bright small spot and a dim floor."""
+    out = np.full((*d.shape[:-1], 3), 0.05)
+    for mu, k, col in [((0.3, 0.8, 0.5), 8.0, (1.0, 0.6, 0.3)),
+                       ((-0.7, 0.1, -0.7), 3.0, (0.2, 0.5, 1.0))]:
+        mu = np.array(mu) / np.linalg.norm(mu)
+        out += np.exp(k * (d @ mu - 1))[..., None] * np.array(col)
+    spot = np.array([0.6, 0.2, -0.77]) / np.linalg.norm([0.6, 0.2, -0.77])
+    return out + 20 * np.exp(300 * (d @ spot - 1))[..., None]
+
+
+def cube_from_equirect(ctx, env: np.ndarray, face: int):
+    return ref.upload_cube(ctx, ref.box_mips(ref.equirect_bilinear(env, ref.cube_face_dirs(face))))
+
+
+def rel_errors(ctx, out, env: np.ndarray, size: int, mips: int) -> dict[int, np.ndarray]:
+    errs = {}
+    for m in range(1, mips):
+        got = read_level(ctx, out, m)[..., :3].astype(np.float64)
+        want = ref.prefilter_direct(env, ref.cube_face_dirs(max(1, size >> m)),
+                                    mip_roughness(m, mips) ** 2)
+        errs[m] = np.abs(got - want) / want
+    return errs
+
+
+def test_hammersley_matches_reference():
+    np.testing.assert_array_equal(hammersley(1024), ref.hammersley(1024))
+
+
+def test_taps():
+    one = prefilter_taps(0.0, 1024, 256, 9, 64)
+    np.testing.assert_array_equal(one, [[0, 0, 1, 2]])  # r = 0: the 64-texel source mip
+    assert prefilter_taps(0.0, 1024, 32, 6, 64)[0, 3] == 0  # upsampling reads mip 0
+    taps = prefilter_taps(0.5, 1024, 256, 9, 32)
+    assert 0 < len(taps) <= 1024
+    np.testing.assert_allclose(np.linalg.norm(taps[:, :3], axis=1), 1, atol=1e-6)
+    assert np.all(taps[:, 2] > 0) and np.all((taps[:, 3] >= 0) & (taps[:, 3] <= 8))
+    flat = prefilter_taps(0.5, 1024, 256, 9, 32, mip_select=False)
+    assert np.all(flat[:, 3] == 0)
+    # fewer taps only for low roughness on big faces, never more than requested
+    assert effective_samples(1 / 9, 1024, 256, 256) < 1024
+    assert effective_samples(1 / 9, 1024, 256, 16) == 1024
+    assert effective_samples(1.0, 1024, 256, 256) == 1024
+
+
+def test_constant_environment_stays_constant(ctx):
+    face, size, mips = 32, 32, 6
+    level = np.full((6, face, face, 3), 1.5)
+    src = ref.upload_cube(ctx, ref.box_mips(level))
+    out = prefilter(ctx, src, size=size, mip_count=mips, samples=256)
+    for m in range(mips):
+        got = read_level(ctx, out, m)[..., :3].astype(np.float64)
+        assert np.max(np.abs(got / 1.5 - 1)) < 1e-3, m
+
+
+def test_mip0_is_a_filtered_resample(ctx):
+    rng = np.random.default_rng(5)
+    big = rng.random((6, 64, 64, 3)) * 4
+    chain = ref.box_mips(big.astype(np.float16).astype(np.float64))
+    out = prefilter(ctx, ref.upload_cube(ctx, chain), size=16, mip_count=1, samples=64)
+    got = read_level(ctx, out, 0)[..., :3].astype(np.float64)
+    # 64 -> 16: each output texel is the mean of the 4x4 source texels it covers
+    np.testing.assert_allclose(got, chain[2], rtol=2e-3, atol=2e-3)
+
+    small = rng.random((6, 8, 8, 3)).astype(np.float16).astype(np.float64)
+    out = prefilter(ctx, ref.upload_cube(ctx, ref.box_mips(small)), size=16, mip_count=1)
+    got = read_level(ctx, out, 0)[..., :3].astype(np.float64)
+    # 8 -> 16: bilinear; compare where the 2x2 footprint stays inside the face
+    c = (np.arange(16) + 0.5) / 16 * 8 - 0.5
+    inner = np.nonzero((c >= 0) & (c <= 7))[0]
+    x0 = np.minimum(np.floor(c).astype(int), 6)
+    f = c - x0
+    for y in inner:
+        for x in inner:
+            a = small[:, x0[y], x0[x]] * (1 - f[x]) + small[:, x0[y], x0[x] + 1] * f[x]
+            b = small[:, x0[y] + 1, x0[x]] * (1 - f[x]) + small[:, x0[y] + 1, x0[x] + 1] * f[x]
+            want = a * (1 - f[y]) + b * f[y]
+            np.testing.assert_allclose(got[:, y, x], want, rtol=3e-3, atol=3e-3)
+
+
+def test_matches_direct_summation(ctx):
+    env = smooth_env(ref.equirect_dirs(256, 128)[0])
+    size, mips = 16, 5
+    out = prefilter(ctx, cube_from_equirect(ctx, env, 64), size=size, mip_count=mips,
+                    samples=1024)
+    errs = rel_errors(ctx, out, env, size, mips)
+    for m, e in errs.items():
+        print(f"mip {m} r={mip_roughness(m, mips):.2f}: mean {e.mean():.2e} "
+              f"p95 {np.percentile(e, 95):.2e}")
+        assert e.mean() < 1e-2 and np.percentile(e, 95) < 3e-2, m
+
+
+def test_mip_selection_lowers_error(ctx):
+    rng = np.random.default_rng(11)
+    noise = rng.random((128, 256, 3)) ** 4 * 8  # sparse bright texel-scale detail
+    env = smooth_env(ref.equirect_dirs(256, 128)[0]) + noise
+    src = cube_from_equirect(ctx, env, 64)
+    size, mips, n = 16, 5, 128
+    with_sel = rel_errors(ctx, prefilter(ctx, src, size=size, mip_count=mips, samples=n),
+                          env, size, mips)
+    without = rel_errors(ctx, prefilter(ctx, src, size=size, mip_count=mips, samples=n,
+                                        mip_select=False), env, size, mips)
+    for m in range(1, mips):
+        if mip_roughness(m, mips) >= 0.3:
+            assert with_sel[m].mean() < without[m].mean(), m
+
+
+def test_records_into_a_given_encoder(ctx):
+    src = ref.upload_cube(ctx, ref.box_mips(np.full((6, 8, 8, 3), 2.0)))
+    enc = ctx.device.create_command_encoder()
+    timer = PassTimer(ctx)
+    out = prefilter(ctx, src, size=8, mip_count=mip_count(8), samples=32, encoder=enc,
+                    timer=timer)
+    timer.resolve(enc)
+    ctx.queue.submit([enc.finish()])
+    got = read_level(ctx, out, 3)[..., :3].astype(np.float64)
+    np.testing.assert_allclose(got, 2.0, rtol=1e-3)
+    if timer.gpu_timed:
+        assert set(timer.results()) == {f"prefilter[{m}]" for m in range(4)}
+
+
+def test_bad_arguments(ctx):
+    src = ref.upload_cube(ctx, ref.box_mips(np.ones((6, 4, 4, 3))))
+    with pytest.raises(UsageError):
+        prefilter(ctx, src, size=16, mip_count=int(math.log2(16)) + 2)
+    with pytest.raises(UsageError):
+        prefilter(ctx, src, size=16, samples=0)
