@@ -1,14 +1,17 @@
 """BC7 / BC5 quality and speed: iblkit presets against raw ispc-texcomp, etcpak and quicktex.
 
-    python benchmarks/bench_textures.py [--quick] [--json OUT]
+    python benchmarks/bench_textures.py [--quick] [--runs N] [--json OUT]
 
 Images: the shared PBR set (base colour and roughness for BC7, the normal map for BC5,
 16-bit sources rounded to 8 bits) and a "natural photo" stand-in: there is no photo in the
 shared data, so the central 512² crop of blender_city.exr, Reinhard-tonemapped, sRGB
 encoded and resized to 1024² with Pillow's bicubic filter (so it is smoother than a real
 photo). Quality is PSNR of the base level decoded by texture2ddecoder (RGB for BC7, RG for
-BC5); time is the median wall time of several runs of the encoder alone. The last table times
-the whole iblkit pipeline (decode, mips, encode, quality check, KTX2) per preset.
+BC5), "α<255" the share of texels of these opaque images that decode with alpha below 255;
+time is the median wall time of ``--runs`` runs of the encoder alone. The etcpak sweep runs
+iblkit's EtcpakBc7Encoder (opaque fix, candidate passes, worker processes) per uber level.
+The last table times the whole iblkit pipeline (decode, mips, encode, quality check, KTX2)
+per preset, after one warm-up call that starts the worker processes.
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ from PIL import Image
 
 from iblkit._version import __version__
 from iblkit.codecs.bc5 import IspcBc5Encoder, QuicktexBc5Encoder
-from iblkit.codecs.bc7 import BC7_PRESETS, IspcBc7Encoder
+from iblkit.codecs.bc7 import BC7_PRESETS, ETCPAK_PASSES, EtcpakBc7Encoder, bc7_encoder
 from iblkit.texture.process import process_texture
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
@@ -97,9 +100,12 @@ def ispc_raw(profile: str) -> Callable[[np.ndarray], bytes]:
     return enc
 
 
-def etcpak_bc7(uber: int) -> Callable[[np.ndarray], bytes]:
+def etcpak_bc7(uber: int, perceptual: bool) -> Callable[[np.ndarray], bytes]:
     params = etcpak.BC7CompressBlockParams()
-    params.init_linear_weights()  # RGB PSNR is the metric: no perceptual weighting
+    if perceptual:
+        params.init_perceptual_weights()
+    else:
+        params.init_linear_weights()
     params.m_uber_level = uber
 
     def enc(img: np.ndarray) -> bytes:
@@ -110,13 +116,20 @@ def etcpak_bc7(uber: int) -> Callable[[np.ndarray], bytes]:
 
 def bc7_methods(quick: bool) -> list[tuple[str, str, Callable[[np.ndarray], bytes]]]:
     cores = str(os.cpu_count())
-    rows = [(f"iblkit {p} (ispc {BC7_PRESETS[p]})", cores, IspcBc7Encoder.for_preset(
-        p, alpha=False).encode) for p in BC7_PRESETS]
-    profiles = ["ultrafast", "veryfast", "fast", "basic", "slow"]
-    if quick:
-        profiles = ["veryfast", "basic"]
+    rows = [(f"iblkit {p} ({bc7_encoder(p, alpha=False).name})", cores,
+             bc7_encoder(p, alpha=False).encode) for p in BC7_PRESETS]
+    profiles = ["veryfast", "basic"] if quick else ["veryfast", "fast", "basic", "slow"]
     rows += [(f"ispc-texcomp {p}", "1", ispc_raw(p)) for p in profiles]
-    rows += [(f"etcpak bc7enc uber {u}", "1", etcpak_bc7(u)) for u in ((0,) if quick else (0, 2))]
+    ubers = (0, 2) if quick else (0, 1, 2, 3, 4)
+    for u in ubers:
+        for perceptual in (False, True):
+            label = "perceptual" if perceptual else "linear"
+            rows.append((f"etcpak raw uber {u} {label}", "1", etcpak_bc7(u, perceptual)))
+    pass_sets = [(), ETCPAK_PASSES[:1]] if quick else [(), ETCPAK_PASSES[:1], ETCPAK_PASSES]
+    for u in ubers:
+        for passes in pass_sets:
+            enc = EtcpakBc7Encoder(u, passes=passes)
+            rows.append((f"iblkit {enc.name}", cores, enc.encode))
     return rows
 
 
@@ -142,8 +155,13 @@ def bc5_methods() -> list[tuple[str, str, Callable[[np.ndarray], bytes]]]:
     ]
 
 
-def run(quick: bool) -> dict:
-    runs = 1 if quick else 3
+def loadavg() -> list[str]:
+    with open("/proc/loadavg") as f:
+        return f.read().split()[:3]
+
+
+def run(quick: bool, runs: int) -> dict:
+    load_start = loadavg()
     images = {
         "pbr basecolor": load_u8(PBR / "ceramic_small_diamond_basecolor.png"),
         "pbr roughness": load_u8(PBR / "ceramic_small_diamond_roughness.png"),
@@ -151,6 +169,7 @@ def run(quick: bool) -> dict:
     }
     normal = load_u8(PBR / "ceramic_small_diamond_normal.png")
     rows = []
+    bc7_encoder("default", alpha=False).encode(images["photo stand-in"])  # start the workers
     for image_name, img in images.items():
         for method, threads, fn in bc7_methods(quick):
             data, secs = timed(lambda fn=fn, img=img: fn(img), runs)
@@ -158,14 +177,15 @@ def run(quick: bool) -> dict:
             rows.append({"format": "BC7", "image": image_name, "method": method,
                          "threads": threads, "seconds": secs,
                          "mpix_s": img.shape[0] * img.shape[1] / secs / 1e6,
-                         "psnr": psnr(img[..., :3], dec[..., :3])})
+                         "psnr": psnr(img[..., :3], dec[..., :3]),
+                         "alpha_below_255": float(np.mean(dec[..., 3] < 255))})
     for method, threads, fn in bc5_methods():
         data, secs = timed(lambda fn=fn: fn(normal), runs)
         dec = t2d(data, normal.shape[1], normal.shape[0], "bc5")
         rows.append({"format": "BC5", "image": "pbr normal", "method": method,
                      "threads": threads, "seconds": secs,
                      "mpix_s": normal.shape[0] * normal.shape[1] / secs / 1e6,
-                     "psnr": psnr(normal[..., :2], dec[..., :2])})
+                     "psnr": psnr(normal[..., :2], dec[..., :2]), "alpha_below_255": None})
     pipeline = []
     with tempfile.TemporaryDirectory() as tmp:
         jobs = [("basecolor", "color", p) for p in BC7_PRESETS] + [("normal", "normal", "default")]
@@ -178,12 +198,16 @@ def run(quick: bool) -> dict:
             pipeline.append({"texture": stem, "role": role, "preset": preset,
                              "seconds": statistics.median(times), "levels": res.levels,
                              "quality": res.quality})
-    return {"rows": rows, "pipeline": pipeline, "environment": environment(quick)}
+    env = environment(quick, runs)
+    env["loadavg_start"] = load_start
+    return {"rows": rows, "pipeline": pipeline, "environment": env}
 
 
-def environment(quick: bool) -> dict:
+def environment(quick: bool, runs: int) -> dict:
     return {
         "date": time.strftime("%Y-%m-%d"),
+        "runs": runs,
+        "loadavg_end": loadavg(),
         "python": platform.python_version(),
         "cpus": os.cpu_count(),
         "quick": quick,
@@ -194,11 +218,13 @@ def environment(quick: bool) -> dict:
 
 
 def markdown(result: dict) -> str:
-    lines = ["| format | image | method | threads | time (s) | Mpix/s | PSNR (dB) |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| format | image | method | cores | time (s) | Mpix/s | PSNR (dB) | α<255 |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
+        a = r["alpha_below_255"]
         lines.append(f"| {r['format']} | {r['image']} | {r['method']} | {r['threads']} | "
-                     f"{r['seconds']:.3f} | {r['mpix_s']:.1f} | {r['psnr']:.2f} |")
+                     f"{r['seconds']:.3f} | {r['mpix_s']:.1f} | {r['psnr']:.2f} | "
+                     f"{'' if a is None else f'{100 * a:.1f} %'} |")
     lines += ["", "| texture | role | preset | levels | pipeline time (s) | quality (base / all) |",
               "|---|---|---|---|---|---|"]
     for p in result["pipeline"]:
@@ -211,16 +237,19 @@ def markdown(result: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="one run each, fewer profiles")
+    ap.add_argument("--quick", action="store_true", help="fewer profiles and uber levels")
+    ap.add_argument("--runs", type=int, default=3, help="runs per timing (median)")
     ap.add_argument("--json", type=Path, metavar="OUT", help="also write the results as JSON")
     args = ap.parse_args(argv)
     if not PBR.is_dir():
         print(f"shared data not found at {PBR}", file=sys.stderr)
         return 1
-    result = run(args.quick)
+    result = run(args.quick, max(1, args.runs))
     print(markdown(result))
     env = result["environment"]
-    print(f"\n{env['date']}, {env['cpus']} CPUs, Python {env['python']}, {env['versions']}")
+    print(f"\n{env['date']}, {env['cpus']} CPUs, Python {env['python']}, {env['versions']}, "
+          f"{env['runs']} runs, load average {' '.join(env['loadavg_start'])} at the start, "
+          f"{' '.join(env['loadavg_end'])} at the end")
     if args.json:
         args.json.write_text(json.dumps(result, indent=2))
     return 0

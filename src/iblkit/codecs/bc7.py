@@ -1,25 +1,65 @@
-"""BC7 encoding through ispc-texcomp (Intel ISPC Texture Compressor) and a BC7 decoder.
+"""BC7 encoding through etcpak (bc7enc) or ispc-texcomp, and a BC7 decoder.
 
-Presets map to ispc-texcomp's profiles; textures with alpha use its ``alpha_*`` profiles,
-opaque ones the RGB profiles. Timings behind the choice of ``default`` are in
-docs/textures.md.
+The presets use etcpak's bc7enc with linear RGB weights (higher RGB PSNR in the stored
+encoding than its perceptual YCbCr weights, and above ispc-texcomp at a fraction of its time;
+docs/textures.md). etcpak holds the GIL, so its strips run in worker processes.
 
-Known limitation: ispc-texcomp's mode 6 (RGBA 7 bits + one p-bit per endpoint) picks the
-p-bits for RGB accuracy, so fully opaque blocks can decode to alpha 254 (about half of the
-blocks of the shared base-colour texture). Forcing alpha 255 costs 1.5 dB (re-encoding those
-blocks without mode 6) to 2.6 dB (setting the p-bits) of RGB PSNR on that texture, so iblkit
-keeps the encoder's choice: glTF ignores alpha for OPAQUE materials.
+Opaque texels must decode with alpha exactly 255. bc7enc codes opaque blocks in mode 1 or 6;
+mode 6 stores alpha as 7 bits plus a p-bit shared with RGB, and bc7enc picks the p-bits for RGB,
+so about half of the blocks of the shared base colour decode to alpha 254. No bc7enc setting
+avoids that without losing 1.5–3 dB of RGB PSNR, so every opaque source block gets the best
+(least squared RGBA error) of these candidates that decodes to alpha 255:
+
+- the plain encoding, its mode-6 blocks with p-bits 0 refitted with both p-bits 1 (least-squares
+  endpoints on odd values, then re-selected indices, twice);
+- optional extra bc7enc passes: ``alpha-weighted`` (alpha path forced, alpha weighted 100×,
+  so it picks modes 5/6/7 with alpha 255) and ``mode1`` (mode 1 only).
+
+Blocks with alpha take the least-error candidate. ispc-texcomp stays available (``ispc-*``
+presets); its mode-6 blocks keep the alpha-254 behaviour.
 """
 
 from __future__ import annotations
 
+import etcpak
 import imagecodecs
 import ispc_texcomp
 import numpy as np
 
-from iblkit.codecs.encoder import encode_in_strips, pad_to_blocks
+from iblkit.codecs.encoder import (
+    BlockEncoder,
+    encode_in_process_strips,
+    encode_in_strips,
+    pad_to_blocks,
+)
 
-BC7_PRESETS: dict[str, str] = {"fast": "veryfast", "default": "basic", "best": "slow"}
+#: Bump when the candidate selection or the mode-6 refit changes the bytes.
+ETCPAK_RECIPE = 1
+ETCPAK_PASSES = ("alpha-weighted", "mode1")
+#: Levels smaller than this (texels) are encoded in-process: the worker round trip would
+#: cost more than it saves.
+PROCESS_MIN_TEXELS = 128 * 128
+
+BC7_PRESETS: dict[str, tuple[str, object, tuple[str, ...]]] = {
+    "fast": ("etcpak", 0, ()),
+    "default": ("etcpak", 1, ("alpha-weighted",)),
+    "best": ("etcpak", 4, ETCPAK_PASSES),
+    "ispc-veryfast": ("ispc", "veryfast", ()),
+    "ispc-basic": ("ispc", "basic", ()),
+    "ispc-slow": ("ispc", "slow", ()),
+}
+
+# BC7 4-bit interpolation weights (of 64).
+_W4 = np.array([0, 4, 9, 13, 17, 21, 26, 30, 34, 38, 43, 47, 51, 55, 60, 64], np.int64)
+_POW2 = 1 << np.arange(8, dtype=np.int64)
+
+
+def bc7_encoder(preset: str, *, alpha: bool) -> BlockEncoder:
+    """The encoder behind an iblkit preset name (a key of ``BC7_PRESETS``)."""
+    kind, level, passes = BC7_PRESETS[preset]
+    if kind == "ispc":
+        return IspcBc7Encoder(str(level), alpha=alpha)
+    return EtcpakBc7Encoder(int(level), passes=passes)
 
 
 class IspcBc7Encoder:
@@ -33,11 +73,6 @@ class IspcBc7Encoder:
         self.name = f"ispc-bc7-{self.profile}"
         # from_profile validates the name; a bad one raises ValueError here, not mid-batch.
         self._settings = ispc_texcomp.BC7EncSettings.from_profile(self.profile)
-
-    @classmethod
-    def for_preset(cls, preset: str, *, alpha: bool) -> IspcBc7Encoder:
-        """The encoder behind an iblkit preset name ("fast", "default", "best")."""
-        return cls(BC7_PRESETS[preset], alpha=alpha)
 
     def _encode_strip(self, strip: np.ndarray) -> bytes:
         h, w = strip.shape[:2]
@@ -54,6 +89,187 @@ class IspcBc7Encoder:
         if padded.shape[2] != 4:
             raise ValueError("BC7 input must have 4 channels")
         return encode_in_strips(padded, self._encode_strip)
+
+
+class EtcpakBc7Encoder:
+    """BC7 from etcpak's bc7enc (linear RGBA weights), opaque blocks kept at alpha 255.
+
+    Strips of levels of at least ``process_min_texels`` texels run in worker processes.
+    """
+
+    block_bytes = 16
+    version = etcpak.__version__
+
+    def __init__(
+        self,
+        uber: int = 1,
+        *,
+        passes: tuple[str, ...] = (),
+        process_min_texels: int = PROCESS_MIN_TEXELS,
+    ) -> None:
+        if not 0 <= uber <= 4:
+            raise ValueError(f"etcpak uber level must be 0..4, got {uber}")
+        unknown = set(passes) - set(ETCPAK_PASSES)
+        if unknown:
+            raise ValueError(f"unknown etcpak passes {sorted(unknown)}; known: {ETCPAK_PASSES}")
+        self.uber = uber
+        self.passes = tuple(p for p in ETCPAK_PASSES if p in passes)  # canonical order
+        self.process_min_texels = process_min_texels
+        extra = "".join(f"+{p}" for p in self.passes)
+        self.name = f"etcpak-bc7-uber{uber}-linear{extra}-r{ETCPAK_RECIPE}"
+
+    def encode(self, rgba_u8: np.ndarray) -> bytes:
+        """Encode (H, W, 4) uint8 RGBA; edge blocks replicate edge texels."""
+        padded = pad_to_blocks(rgba_u8)
+        if padded.shape[2] != 4:
+            raise ValueError("BC7 input must have 4 channels")
+        h, w = padded.shape[:2]
+        if h * w < self.process_min_texels:
+            return encode_etcpak_strip(padded.tobytes(), w, h, self.uber, self.passes)
+        return encode_in_process_strips(padded, encode_etcpak_strip, self.uber, self.passes)
+
+
+def _etcpak_params(uber: int, mode: str) -> etcpak.BC7CompressBlockParams:
+    params = etcpak.BC7CompressBlockParams()
+    params.init_linear_weights()
+    params.m_uber_level = uber
+    if mode == "alpha-weighted":
+        params.m_force_alpha = True
+        params.m_weights = [1, 1, 1, 100]
+    elif mode == "mode1":
+        params.m_mode_mask = 1 << 1
+    return params
+
+
+def encode_etcpak_strip(
+    pixels: bytes, width: int, height: int, uber: int, passes: tuple[str, ...]
+) -> bytes:
+    """Encode a block-aligned RGBA strip with bc7enc and pick each block's best candidate.
+
+    Module-level so that worker processes can run it; blocks are independent, so strips
+    concatenate to the bytes of one whole-image call.
+    """
+    texels = to_blocks(np.frombuffer(pixels, np.uint8).reshape(height, width, 4))
+    plain = etcpak.compress_bc7(pixels, width, height, _etcpak_params(uber, "plain"))
+    candidates = [refit_opaque_mode6(np.frombuffer(plain, np.uint8).reshape(-1, 16), texels)]
+    for mode in passes:
+        data = etcpak.compress_bc7(pixels, width, height, _etcpak_params(uber, mode))
+        candidates.append(np.frombuffer(data, np.uint8).reshape(-1, 16))
+    if len(candidates) == 1:
+        return candidates[0].tobytes()
+    return pick_blocks(candidates, texels, width, height).tobytes()
+
+
+def to_blocks(img: np.ndarray) -> np.ndarray:
+    """(H, W, C) with H, W multiples of 4 → (blocks, 16, C) in row-major block order."""
+    h, w, c = img.shape
+    return img.reshape(h // 4, 4, w // 4, 4, c).transpose(0, 2, 1, 3, 4).reshape(-1, 16, c)
+
+
+def pick_blocks(
+    candidates: list[np.ndarray], texels: np.ndarray, width: int, height: int
+) -> np.ndarray:
+    """Per block, the candidate with the least RGBA squared error; for opaque source blocks
+    only candidates decoding to alpha 255 count (the first candidate must always qualify)."""
+    opaque = np.all(texels[..., 3] == 255, axis=1)
+    ref = texels.astype(np.int64)
+    errors = []
+    for blocks in candidates:
+        dec = to_blocks(imagecodecs.bcn_decode(blocks.tobytes(), 7, shape=(height, width, 4)))
+        err = np.sum((dec.astype(np.int64) - ref) ** 2, axis=(1, 2)).astype(np.float64)
+        bad = (opaque & np.any(dec[..., 3] != 255, axis=1)) | (blocks[:, 0] == 0)
+        errors.append(np.where(bad, np.inf, err))
+    best = np.argmin(np.stack(errors), axis=0)
+    return np.stack(candidates)[best, np.arange(len(best))]
+
+
+def _field(bits: np.ndarray, start: int, n: int) -> np.ndarray:
+    return bits[:, start : start + n].astype(np.int64) @ _POW2[:n]
+
+
+def _put(bits: np.ndarray, start: int, n: int, values: np.ndarray) -> None:
+    bits[:, start : start + n] = (values[:, None] >> np.arange(n)) & 1
+
+
+def _fit_odd_endpoints(x: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Per channel and block, 7-bit endpoints k0, k1 (decoded 2k+1: p-bit 1) that minimise the
+    squared error of the texels ``x`` (3, M, 16) for the fixed 4-bit indices ``idx`` (M, 16).
+    Returns (2, 3, M): k0 and k1."""
+    wi = _W4[idx].astype(np.int32)
+    b = wi.astype(np.float32) / 64
+    a = 1 - b
+    saa, sab, sbb = (a * a).sum(1), (a * b).sum(1), (b * b).sum(1)
+    det = saa * sbb - sab * sab
+    solvable = det > 1e-6  # one index for all texels: both endpoints take the mean
+    safe_det = np.where(solvable, det, 1)
+    xf = x.astype(np.float32)
+    xa, xb, mean = (xf * a).sum(2), (xf * b).sum(2), xf.mean(2)  # (3, M)
+    e0 = np.where(solvable, (sbb * xa - sab * xb) / safe_det, mean)
+    e1 = np.where(solvable, (saa * xb - sab * xa) / safe_det, mean)
+    best = np.full(e0.shape, np.inf, np.float32)
+    ends = np.zeros((2, *e0.shape), np.int32)
+    # The least-squares optimum rounded both ways on the odd grid.
+    for r0 in (np.floor, np.ceil):
+        k0 = np.clip(r0((e0 - 1) / 2), 0, 127).astype(np.int32)
+        for r1 in (np.floor, np.ceil):
+            k1 = np.clip(r1((e1 - 1) / 2), 0, 127).astype(np.int32)
+            d = ((64 - wi) * (2 * k0 + 1)[..., None] + wi * (2 * k1 + 1)[..., None] + 32) >> 6
+            err = ((d - x) ** 2).sum(2).astype(np.float32)
+            better = err < best
+            best = np.where(better, err, best)
+            ends[0] = np.where(better, k0, ends[0])
+            ends[1] = np.where(better, k1, ends[1])
+    return ends
+
+
+def _select_indices(x: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """Indices for odd endpoints ``ends`` (2, 3, M): each texel of ``x`` (3, M, 16) projected
+    on the endpoint segment, rounded to the nearest of the 16 interpolation weights."""
+    e0, e1 = (2 * ends + 1).astype(np.float32)
+    axis = e1 - e0
+    norm = (axis * axis).sum(0)
+    t = ((x - e0[..., None]) * axis[..., None]).sum(0) / np.maximum(norm, 1e-6)[:, None]
+    midpoints = (_W4[1:] + _W4[:-1]) / 128.0
+    return np.searchsorted(midpoints, t).astype(np.int32)
+
+
+def refit_opaque_mode6(blocks: np.ndarray, texels: np.ndarray, rounds: int = 2) -> np.ndarray:
+    """Give opaque mode-6 blocks with a p-bit 0 (alpha 254) both p-bits 1 and refit them.
+
+    ``blocks`` (N, 16) uint8 BC7, ``texels`` (N, 16, 4) their source texels. Mode 6 layout
+    (LSB first): mode 7 bits, R0 R1 G0 G1 B0 B1 A0 A1 7 bits each, P0, P1, 63 index bits
+    (texel 0 has 3: its top bit is 0).
+    """
+    opaque = np.all(texels[..., 3] == 255, axis=1)
+    both_pbits = (blocks[:, 7] >> 7) & blocks[:, 8] & 1  # bits 63 and 64
+    fix = opaque & ((blocks[:, 0] & 0x7F) == 0x40) & (both_pbits == 0)
+    if not fix.any():
+        return blocks
+    bits = np.unpackbits(blocks[fix], axis=1, bitorder="little")
+    x = np.ascontiguousarray(texels[fix][..., :3].transpose(2, 0, 1)).astype(np.int32)
+    idx = np.stack(
+        [_field(bits, 65, 3)] + [_field(bits, 68 + 4 * t, 4) for t in range(15)], axis=1
+    )
+    for step in range(rounds + 1):
+        ends = _fit_odd_endpoints(x, idx)
+        if step == rounds:
+            break
+        idx = _select_indices(x, ends)
+        # Texel 0's index has an implicit top bit 0: invert the indices (the next fit swaps
+        # the endpoints accordingly).
+        swap = idx[:, 0] >= 8
+        idx[swap] = 15 - idx[swap]
+    for c in range(3):
+        _put(bits, 7 + 14 * c, 7, ends[0, c])
+        _put(bits, 14 + 14 * c, 7, ends[1, c])
+    _put(bits, 49, 14, np.full(len(bits), 0x3FFF))  # A0 = A1 = 127, so alpha 255
+    bits[:, 63:65] = 1
+    _put(bits, 65, 3, idx[:, 0])
+    for t in range(15):
+        _put(bits, 68 + 4 * t, 4, idx[:, t + 1])
+    out = blocks.copy()
+    out[fix] = np.packbits(bits, axis=1, bitorder="little")
+    return out
 
 
 def decode_bc7(data: bytes, width: int, height: int) -> np.ndarray:

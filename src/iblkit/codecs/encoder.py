@@ -3,14 +3,20 @@
 An encoder takes an (H, W, 4) uint8 RGBA level of any size and returns ⌈W/4⌉·⌈H/4⌉ 16-byte
 or 8-byte blocks in row-major order. Texels outside the level are filled by replicating the
 edge texels (not transparent black, which would bleed into the edge texels' endpoints).
+
+Strips run on a thread pool for encoders that release the GIL (ispc-texcomp, quicktex) and
+on a process pool for those that hold it (etcpak).
 """
 
 from __future__ import annotations
 
+import logging
+import multiprocessing
 import os
 import threading
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -19,8 +25,11 @@ import numpy as np
 # large enough that the per-call overhead of the native encoders stays negligible.
 STRIP_BLOCK_ROWS = 16
 
+log = logging.getLogger(__name__)
+
 _pool_lock = threading.Lock()
 _pool: ThreadPoolExecutor | None = None
+_process_pool: ProcessPoolExecutor | None = None
 
 
 @runtime_checkable
@@ -77,3 +86,44 @@ def encode_in_strips(padded: np.ndarray, encode_strip: Callable[[np.ndarray], by
         return encode_strip(padded)
     strips = [padded[y : y + rows] for y in range(0, h, rows)]
     return b"".join(_strip_pool().map(encode_strip, strips))
+
+
+def _strip_process_pool() -> ProcessPoolExecutor:
+    # "spawn": forking a process that runs wgpu and pool threads is unsafe. Workers start once
+    # per process (about 0.3 s each, in parallel) and are shared like the thread pool.
+    global _process_pool
+    with _pool_lock:
+        if _process_pool is None:
+            _process_pool = ProcessPoolExecutor(
+                max_workers=os.cpu_count() or 1, mp_context=multiprocessing.get_context("spawn")
+            )
+        return _process_pool
+
+
+def _discard_process_pool() -> None:
+    global _process_pool
+    with _pool_lock:
+        if _process_pool is not None:
+            _process_pool.shutdown(wait=False, cancel_futures=True)
+        _process_pool = None
+
+
+def encode_in_process_strips(
+    padded: np.ndarray, encode_strip: Callable[..., bytes], *args: object
+) -> bytes:
+    """Like :func:`encode_in_strips`, for encoders that hold the GIL: strips go to worker
+    processes as bytes. ``encode_strip(pixels, width, height, *args)`` must be a picklable
+    module-level function; the strips concatenate to the bytes of one whole-image call.
+    """
+    rows = STRIP_BLOCK_ROWS * 4
+    h, w = padded.shape[:2]
+    jobs = [(padded[y : y + rows].tobytes(), w, min(rows, h - y)) for y in range(0, h, rows)]
+    try:
+        pool = _strip_process_pool()
+        futures = [pool.submit(encode_strip, *job, *args) for job in jobs]
+        return b"".join(f.result() for f in futures)
+    except (BrokenProcessPool, OSError) as exc:
+        # A killed worker or a sandbox without process creation: encode here, slower.
+        log.warning("block encoder processes unavailable, encoding in-process (%s)", exc)
+        _discard_process_pool()
+        return b"".join(encode_strip(*job, *args) for job in jobs)

@@ -157,3 +157,39 @@ class _WallScope:
     def __exit__(self, *exc: object) -> None:
         dt = (time.perf_counter() - self._t0) * 1e3
         self._owner.ms[self._name] = self._owner.ms.get(self._name, 0.0) + dt
+
+
+def record_pass(
+    encoder: Any,
+    pipeline: Any,
+    group: Any,
+    workgroups: tuple[int, int, int],
+    *,
+    timer: PassTimer | None = None,
+    name: str = "",
+) -> None:
+    """Record one compute pass: one pipeline, bind group 0, one dispatch (timed as ``name``)."""
+    cp = encoder.begin_compute_pass(timestamp_writes=timer.writes(name) if timer else None)
+    cp.set_pipeline(pipeline)
+    cp.set_bind_group(0, group)
+    cp.dispatch_workgroups(*workgroups)
+    cp.end()
+
+
+def begin(ctx: Any, encoder: Any | None) -> tuple[Any, bool]:
+    """The encoder to record into and whether this stage owns (and so must submit) it."""
+    if encoder is not None:
+        return encoder, False
+    return ctx.device.create_command_encoder(), True
+
+
+def submit_if_owned(ctx: Any, encoder: Any, owned: bool, timer: PassTimer | None) -> None:
+    """Submit a stage's own encoder; a caller-supplied encoder is left for the caller.
+
+    Read-backs (``read_level``, ``PassTimer.results``) wait for the submission.
+    """
+    if not owned:
+        return
+    if timer is not None:
+        timer.resolve(encoder)
+    ctx.queue.submit([encoder.finish()])

@@ -15,7 +15,7 @@ import numpy as np
 
 from iblkit.errors import UsageError
 from iblkit.formats import pack_rg16_unorm
-from iblkit.gpu.kernels import PassTimer
+from iblkit.gpu.kernels import PassTimer, begin, record_pass, submit_if_owned
 from iblkit.gpu.resources import bind, buffer_from, uniform_from
 from iblkit.gpu.textures import create_2d, read_level
 
@@ -52,7 +52,6 @@ def brdf_lut(
     ``samples``: quadrature nodes per texel, or Hammersley samples for the seed's estimator.
     """
     _check(size, samples, geometry, estimator)
-    dev = ctx.device
     out = create_2d(ctx, size, size, "rg32float", label="brdf_lut")
     flags = (1 if geometry == "height-correlated" else 0) | (2 if multiscatter else 0)
     if estimator == "quadrature":
@@ -66,18 +65,10 @@ def brdf_lut(
         pipe = ctx.pipeline("brdf_lut", "hammersley_main")
         entries = {0: uniform_from(ctx, size, samples, 0, flags), 2: out.create_view()}
     group = bind(ctx, pipe, entries)
-    own = encoder is None
-    enc = dev.create_command_encoder() if own else encoder
-    cp = enc.begin_compute_pass(timestamp_writes=timer.writes("brdf_lut") if timer else None)
-    cp.set_pipeline(pipe)
-    cp.set_bind_group(0, group)
+    enc, owned = begin(ctx, encoder)
     groups = -(-size // 8)
-    cp.dispatch_workgroups(groups, groups, 1)
-    cp.end()
-    if own:
-        if timer:
-            timer.resolve(enc)
-        ctx.queue.submit([enc.finish()])
+    record_pass(enc, pipe, group, (groups, groups, 1), timer=timer, name="brdf_lut")
+    submit_if_owned(ctx, enc, owned, timer)
     return out
 
 

@@ -17,6 +17,7 @@ import numpy as np
 import wgpu
 
 from iblkit.errors import GpuError, InputError
+from iblkit.gpu.kernels import begin, record_pass, submit_if_owned
 from iblkit.gpu.resources import UNIFORM, bind, buffer_from
 from iblkit.gpu.textures import create_2d, create_cube, mip_count, storage_view
 
@@ -78,15 +79,6 @@ def _upload_equirect(ctx: Any, rgb: np.ndarray) -> tuple[Any, int]:
     return tex, clamped
 
 
-def _finish(ctx: Any, encoder: Any, own: bool, timer: Any) -> None:
-    if not own:
-        return
-    if timer is not None:
-        timer.resolve(encoder)
-    # read-backs (read_level, PassTimer.results) wait for this submission
-    ctx.queue.submit([encoder.finish()])
-
-
 def equirect_to_cube(
     ctx: Any, rgb: np.ndarray, face_size: int, *, encoder: Any = None, timer: Any = None
 ) -> CubeResult:
@@ -120,33 +112,21 @@ def equirect_to_cube(
             3: storage_view(cube, 0),
         },
     )
-    own = encoder is None
-    enc = ctx.device.create_command_encoder() if own else encoder
-    cp = enc.begin_compute_pass(
-        timestamp_writes=timer.writes("equirect_to_cube") if timer else None
-    )
-    cp.set_pipeline(pipe)
-    cp.set_bind_group(0, group)
+    enc, owned = begin(ctx, encoder)
     groups = -(-face_size // _WG)
-    cp.dispatch_workgroups(groups, groups, 6)
-    cp.end()
-    _finish(ctx, enc, own, timer)
+    record_pass(enc, pipe, group, (groups, groups, 6), timer=timer, name="equirect_to_cube")
+    submit_if_owned(ctx, enc, owned, timer)
     return CubeResult(texture=cube, face_size=face_size, clamped_texels=clamped)
 
 
 def generate_cube_mips(ctx: Any, texture: Any, *, encoder: Any = None, timer: Any = None) -> None:
     """Fill mips 1.. of a cube from mip 0: each level the per-face 2x2 box average of the last."""
     pipe = ctx.pipeline("cube_downsample")
-    own = encoder is None
-    enc = ctx.device.create_command_encoder() if own else encoder
+    enc, owned = begin(ctx, encoder)
     for level in range(1, texture.mip_level_count):
         group = bind(
             ctx, pipe, {0: storage_view(texture, level - 1), 1: storage_view(texture, level)}
         )
-        cp = enc.begin_compute_pass(timestamp_writes=timer.writes("cube_mips") if timer else None)
-        cp.set_pipeline(pipe)
-        cp.set_bind_group(0, group)
         groups = -(-max(1, texture.width >> level) // _WG)
-        cp.dispatch_workgroups(groups, groups, 6)
-        cp.end()
-    _finish(ctx, enc, own, timer)
+        record_pass(enc, pipe, group, (groups, groups, 6), timer=timer, name="cube_mips")
+    submit_if_owned(ctx, enc, owned, timer)

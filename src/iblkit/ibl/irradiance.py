@@ -13,9 +13,9 @@ from typing import Any
 import numpy as np
 
 from iblkit.errors import UsageError
+from iblkit.gpu.kernels import begin, record_pass, submit_if_owned
 from iblkit.gpu.resources import STORAGE, bind, empty_buffer, uniform_from
 from iblkit.gpu.textures import create_cube, storage_view
-from iblkit.ibl.cubemap import _finish
 
 #: Cluster face size: 6 * 64^2 clusters summed per output texel. At 32 the grazing sun of
 #: blender_sunrise reached 3.8 % max error (2.6 % at 64), for a quarter of the time.
@@ -56,20 +56,15 @@ def irradiance(
         sum_pipe,
         {0: uniform_from(ctx, size, count, 0, 0), 1: clusters, 2: storage_view(out, 0)},
     )
-    own = encoder is None
-    enc = ctx.device.create_command_encoder() if own else encoder
+    enc, owned = begin(ctx, encoder)
     # the sum kernel does 2x2 output texels per invocation
     for name, pipe, group, n in (
         ("irradiance_clusters", reduce_pipe, reduce_group, m),
         ("irradiance", sum_pipe, sum_group, -(-size // 2)),
     ):
-        cp = enc.begin_compute_pass(timestamp_writes=timer.writes(name) if timer else None)
-        cp.set_pipeline(pipe)
-        cp.set_bind_group(0, group)
         groups = -(-n // _WG)
-        cp.dispatch_workgroups(groups, groups, 6)
-        cp.end()
-    _finish(ctx, enc, own, timer)
+        record_pass(enc, pipe, group, (groups, groups, 6), timer=timer, name=name)
+    submit_if_owned(ctx, enc, owned, timer)
     return out
 
 

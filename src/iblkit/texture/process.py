@@ -23,7 +23,7 @@ import xxhash
 from iblkit.atomic import atomic_write_bytes
 from iblkit.cache import Cache, content_hash
 from iblkit.codecs.bc5 import BC5_ENCODERS, DEFAULT_BC5, decode_bc5
-from iblkit.codecs.bc7 import BC7_PRESETS, IspcBc7Encoder, decode_bc7
+from iblkit.codecs.bc7 import BC7_PRESETS, bc7_encoder, decode_bc7
 from iblkit.codecs.encoder import BlockEncoder, block_count
 from iblkit.errors import FormatError, InputError, UsageError
 from iblkit.formats import VkFormat
@@ -104,7 +104,8 @@ def encoder_id(role: Role, preset: str) -> str:
     if role is Role.NORMAL:
         enc = BC5_ENCODERS[DEFAULT_BC5]
         return f"{enc.name}@{enc.version}"
-    return f"ispc-bc7-{BC7_PRESETS[preset]}@{IspcBc7Encoder.version}"
+    enc = bc7_encoder(preset, alpha=False)
+    return f"{enc.name}@{enc.version}"
 
 
 def recipe(role: Role, preset: str, normal_y: str) -> dict[str, object]:
@@ -218,7 +219,7 @@ def build_texture(
         decoded = _decode_all(decode_bc5, blocks, levels)
         return blocks, levels, normal_quality(levels, decoded, true_normals)
     levels, alpha = _color_levels(img) if role is Role.COLOR else _linear_levels(img)
-    blocks = _encode(IspcBc7Encoder.for_preset(preset, alpha=alpha), levels)
+    blocks = _encode(bc7_encoder(preset, alpha=alpha), levels)
     decoded = _decode_all(decode_bc7, blocks, levels)
     return blocks, levels, color_quality(levels, decoded, alpha=alpha)
 

@@ -15,7 +15,9 @@ override ONE_MODES: u32 = 0xFu;     // bit k: mode 11 + k
 override TWO_MODES: u32 = 0x3FFu;   // bit k: mode 1 + k
 override PARTS_KEPT: u32 = 4u;      // partitions given the full two-region mode search
 override FIT_ITERS: u32 = 2u;       // LS iterations for the candidates
+override MODES_KEPT: u32 = 14u;    // modes per job fully evaluated (cheapest quantisation first)
 override REFINE: u32 = 1u;          // rounds of refitting a job's winner to its own indices
+override EXIT_ERR: f32 = 0.0;      // skip two regions below this one-region error (un-normalised)
 override TONEMAP_WEIGHT: f32 = 1.0; // share of the tonemapped-8-bit error in the metric
 
 struct Params { bw: u32, bh: u32, out_base: u32, layer_base: u32 }
@@ -256,11 +258,8 @@ fn assign_indices(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
     return err;
 }
 
-// Quantise the float endpoints fe for mode mi: orient each subset so its anchor texel sits
-// in the lower half, quantise, clamp deltas to the mode's range. Returns the exact error.
-fn quantize_candidate(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
-    let bits = EPB[mi];
-    let regions = select(1u, 2u, mi < 10u);
+// Orient each subset of fe so its anchor texel sits in the lower half of the palette.
+fn orient(part: u32, regions: u32) {
     for (var s = 0u; s < regions; s++) {
         let anchor = select(0u, ANCHOR[part], s == 1u);
         if project(anchor, fe[2u * s], fe[2u * s + 1u]) > 0.5 {
@@ -269,6 +268,13 @@ fn quantize_candidate(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
             fe[2u * s + 1u] = t;
         }
     }
+}
+
+// Quantise the (oriented) float endpoints fe for mode mi into cq, deltas clamped to the
+// mode's range.
+fn quantize_endpoints(mi: u32) {
+    let bits = EPB[mi];
+    let regions = select(1u, 2u, mi < 10u);
     for (var k = 0u; k < 4u; k++) { cq[k] = quantize3(fe[k], bits); }
     if regions == 1u { cq[2] = cq[0]; cq[3] = cq[1]; }
     if ((TRANSFORMED >> mi) & 1u) == 1u {
@@ -279,7 +285,20 @@ fn quantize_candidate(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
             cq[k] = cq[0] + clamp(cq[k] - cq[0], -dmax, dmax - 1);
         }
     }
-    return assign_indices(mi, mask, part, limit);
+}
+
+// Estimated extra error of quantising fe to cq in mode mi: each endpoint's offset, spread
+// over its subset's weight (mean of ((1-t) da + t db)^2 over t in [0, 1]).
+fn quantize_cost(mi: u32, ws0: vec3<f32>, ws1: vec3<f32>) -> f32 {
+    let bits = EPB[mi];
+    var e = 0.0;
+    for (var s = 0u; s < 2u; s++) {
+        let da = vec3<f32>((unquantize3(cq[2u * s], bits) * 31) >> vec3<u32>(6u)) - fe[2u * s];
+        let db = vec3<f32>((unquantize3(cq[2u * s + 1u], bits) * 31) >> vec3<u32>(6u))
+            - fe[2u * s + 1u];
+        e += dot(select(ws1, ws0, s == 0u), da * da + db * db + da * db);
+    }
+    return e / 3.0;
 }
 
 fn keep_if_best(err: f32, mi: u32, part: u32) {
@@ -319,12 +338,6 @@ fn refit_to_indices(mask: u32, regions: u32, levels: u32) {
             }
         }
     }
-}
-
-// Quantise the candidate fe for mode mi and keep it if best (the exact error stops early
-// once it cannot win).
-fn consider(mi: u32, mask: u32, part: u32) {
-    keep_if_best(quantize_candidate(mi, mask, part, best_err), mi, part);
 }
 
 fn set_bits(blk: ptr<function, vec4<u32>>, pos: u32, value: u32, n: u32) {
@@ -459,7 +472,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         var part = 0u;
         var modes = ONE_MODES << 10u;
         if job > 0u {
-            if best_err <= 0.0 { break; }
+            if best_err * wmax <= EXIT_ERR { break; }
             modes = TWO_MODES;
             part = job - 1u;
             if PARTS_KEPT < 32u {
@@ -472,27 +485,52 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             mask = PART_MASK[part];
         }
         let regions = select(2u, 1u, job == 0u);
+        let levels = select(8u, 16u, job == 0u);
         var fit: array<vec3<f32>, 4>;
         for (var s = 0u; s < regions; s++) {
-            let ab = fit_subset(mask, s, select(8u, 16u, job == 0u), FIT_ITERS);
+            let ab = fit_subset(mask, s, levels, FIT_ITERS);
             fit[2u * s] = ab[0];
             fit[2u * s + 1u] = ab[1];
         }
         if regions == 1u { fit[2] = fit[0]; fit[3] = fit[1]; }
-        let before = best_err;
+        fe = fit;
+        orient(part, regions);
+        fit = fe;
+        // rank this job's modes by the estimated cost of quantising the fit
+        var ws0 = vec3<f32>(0.0);
+        var ws1 = vec3<f32>(0.0);
+        for (var i = 0u; i < 16u; i++) {
+            let f = f32((mask >> i) & 1u);
+            ws0 += (1.0 - f) * tw[i];
+            ws1 += f * tw[i];
+        }
+        var mcost: array<f32, 14>;
         for (var mi = 0u; mi < 14u; mi++) {
+            mcost[mi] = 3.4e38;
             if ((modes >> mi) & 1u) == 1u {
-                fe = fit;
-                consider(mi, mask, part);
+                quantize_endpoints(mi);
+                mcost[mi] = quantize_cost(mi, ws0, ws1);
             }
         }
-        // refit this job's winner to the indices it chose, in its own mode
-        for (var r = 0u; r < REFINE; r++) {
-            if best_err >= before { break; }
-            fe = best_fe;
-            cidx = best_idx;
-            refit_to_indices(mask, regions, select(8u, 16u, job == 0u));
-            consider(best_mode, mask, part);
+        // the MODES_KEPT cheapest modes, then REFINE refits of the job's winner to its indices
+        let before = best_err;
+        for (var slot = 0u; slot < MODES_KEPT + REFINE; slot++) {
+            var mi = best_mode;
+            if slot < MODES_KEPT {
+                var mc = 3.4e38;
+                for (var m = 0u; m < 14u; m++) { if mcost[m] < mc { mc = mcost[m]; mi = m; } }
+                if mc >= 3.4e38 { continue; }
+                mcost[mi] = 3.4e38;
+                fe = fit;
+            } else {
+                if best_err >= before { break; }
+                fe = best_fe;
+                cidx = best_idx;
+                refit_to_indices(mask, regions, levels);
+                orient(part, regions);
+            }
+            quantize_endpoints(mi);
+            keep_if_best(assign_indices(mi, mask, part, best_err), mi, part);
         }
     }
     let layer_blocks = params.bw * params.bh;
