@@ -2,14 +2,27 @@
 
 from __future__ import annotations
 
+import logging
+from pathlib import Path
+
+import etcpak
 import ispc_texcomp
 import numpy as np
 import pytest
 import texture2ddecoder
 
 from iblkit.codecs.bc5 import IspcBc5Encoder, QuicktexBc5Encoder, decode_bc5
-from iblkit.codecs.bc7 import IspcBc7Encoder, decode_bc7
+from iblkit.codecs.bc7 import (
+    BC7_PRESETS,
+    ETCPAK_PASSES,
+    EtcpakBc7Encoder,
+    IspcBc7Encoder,
+    decode_bc7,
+    encode_etcpak_strip,
+)
 from iblkit.codecs.encoder import BlockEncoder, block_count, pad_to_blocks
+from iblkit.io.ldr import LdrImage
+from iblkit.texture.process import Role, build_texture, recipe, recipe_digest
 from reference.mips_ref import psnr
 
 
@@ -45,6 +58,8 @@ def test_pad_replicates_edges():
 
 
 ENCODERS = [
+    EtcpakBc7Encoder(0),
+    EtcpakBc7Encoder(1, passes=ETCPAK_PASSES),
     IspcBc7Encoder("veryfast"),
     IspcBc7Encoder("basic", alpha=True),
     QuicktexBc5Encoder(),
@@ -130,3 +145,101 @@ def test_bc5_reads_red_and_green(enc):
 def test_bad_profile_rejected_early():
     with pytest.raises((ValueError, KeyError, TypeError, RuntimeError)):
         IspcBc7Encoder("nonsense")
+    with pytest.raises(ValueError):
+        EtcpakBc7Encoder(5)
+    with pytest.raises(ValueError):
+        EtcpakBc7Encoder(0, passes=("nonsense",))
+
+
+# --- etcpak (bc7enc) -----------------------------------------------------------------------
+
+
+def raw_etcpak(img: np.ndarray, uber: int) -> bytes:
+    params = etcpak.BC7CompressBlockParams()
+    params.init_linear_weights()
+    params.m_uber_level = uber
+    return etcpak.compress_bc7(img.tobytes(), img.shape[1], img.shape[0], params)
+
+
+def block_sse(img: np.ndarray, dec: np.ndarray) -> np.ndarray:
+    """Squared RGBA error per 4×4 block, row-major, in float64."""
+    h, w = img.shape[:2]
+    d = (img.astype(np.float64) - dec.astype(np.float64)) ** 2
+    return d.reshape(h // 4, 4, w // 4, 4, 4).sum(axis=(1, 3, 4)).ravel()
+
+
+def test_etcpak_process_strips_equal_one_whole_image_call(caplog):
+    img = smooth_image(300, 200, seed=3)  # 5 strips of 64 rows, the last one ragged
+    pad = pad_to_blocks(img)
+    enc = EtcpakBc7Encoder(0, passes=ETCPAK_PASSES[:1], process_min_texels=0)
+    with caplog.at_level(logging.WARNING, logger="iblkit.codecs.encoder"):
+        data = enc.encode(img)
+    assert not caplog.records  # the worker processes ran; no in-process fallback
+    whole = encode_etcpak_strip(pad.tobytes(), pad.shape[1], pad.shape[0], 0, enc.passes)
+    assert data == whole
+    # Raw etcpak is block-wise too: the blocks it left alone are its own bytes.
+    raw = np.frombuffer(raw_etcpak(pad, 0), np.uint8).reshape(-1, 16)
+    ours = np.frombuffer(data, np.uint8).reshape(-1, 16)
+    assert np.mean(np.all(raw == ours, axis=1)) > 0.2
+
+
+@pytest.mark.parametrize("uber", [0, 2])
+def test_etcpak_opaque_decodes_alpha_255(uber):
+    img = smooth_image(64, 64, seed=1)
+    raw = t2d_bc7(raw_etcpak(img, uber), 64, 64)
+    assert np.any(raw[..., 3] == 254)  # the mode-6 p-bit problem this encoder fixes
+    for passes in [(), ETCPAK_PASSES]:
+        data = EtcpakBc7Encoder(uber, passes=passes).encode(img)
+        dec = t2d_bc7(data, 64, 64)
+        np.testing.assert_array_equal(decode_bc7(data, 64, 64), dec)
+        assert np.all(dec[..., 3] == 255)
+        assert psnr(img[..., :3], dec[..., :3]) > psnr(img[..., :3], raw[..., :3]) - 2.0
+        assert psnr(img[..., :3], dec[..., :3]) > 40
+
+
+def test_etcpak_passes_never_worse_per_block():
+    # The first candidate is the single-pass result: extra passes can only lower each block's
+    # error (measured with texture2ddecoder, not the encoder's own decoder).
+    img = smooth_image(64, 96, seed=2)
+    one = t2d_bc7(EtcpakBc7Encoder(0).encode(img), 96, 64)
+    many = t2d_bc7(EtcpakBc7Encoder(0, passes=ETCPAK_PASSES).encode(img), 96, 64)
+    e1, em = block_sse(img, one), block_sse(img, many)
+    assert np.all(em <= e1)
+    assert np.sum(em) < np.sum(e1)
+
+
+def test_etcpak_keeps_alpha_and_opaque_blocks_of_alpha_images():
+    img = smooth_image(32, 64, seed=4)
+    img[:, 32:, 3] = np.linspace(0, 255, 32).astype(np.uint8)[None, :]  # right half: alpha
+    for enc in (EtcpakBc7Encoder(0), EtcpakBc7Encoder(2, passes=ETCPAK_PASSES)):
+        dec = t2d_bc7(enc.encode(img), 64, 32)
+        assert psnr(img[:, 32:, 3], dec[:, 32:, 3]) > 40
+        assert np.all(dec[:, :32, 3] == 255)  # opaque source blocks stay exactly opaque
+        assert psnr(img[..., :3], dec[..., :3]) > 38
+
+
+def test_preset_recipes_name_encoder_and_version():
+    digests = {recipe_digest(recipe(Role.COLOR, p, "keep")) for p in BC7_PRESETS}
+    assert len(digests) == len(BC7_PRESETS)  # switching the encoder misses the cache
+    for p in ("fast", "default", "best"):
+        enc = recipe(Role.COLOR, p, "keep")["encoder"]
+        assert enc.startswith("etcpak-bc7-uber") and enc.endswith(f"@{etcpak.__version__}")
+    assert recipe(Role.COLOR, "ispc-basic", "keep")["encoder"].startswith("ispc-bc7-basic@")
+
+
+@pytest.mark.parametrize("preset", ["fast", "default"])
+def test_reported_psnr_matches_independent_decode(preset):
+    src = smooth_image(40, 52, seed=5)[..., :3]
+    img = LdrImage(pixels=src, bit_depth=8, path=Path("mem.png"), has_alpha=False, srgb_hint=True)
+    blocks, levels, quality = build_texture(img, Role.COLOR, preset)
+    sse = count = 0.0
+    for i, (data, lv) in enumerate(zip(blocks, levels, strict=True)):
+        h, w = lv.shape[:2]
+        ph, pw = -(-h // 4) * 4, -(-w // 4) * 4
+        dec = t2d_bc7(data, pw, ph)[:h, :w]
+        assert np.all(dec[..., 3] == 255)
+        if i == 0:
+            assert quality["psnr_rgb"] == pytest.approx(psnr(lv[..., :3], dec[..., :3]), abs=1e-9)
+        d = lv[..., :3].astype(np.float64) - dec[..., :3]
+        sse, count = sse + np.sum(d * d), count + d.size
+    assert quality["psnr_rgb_all"] == pytest.approx(10 * np.log10(255**2 * count / sse), abs=1e-9)

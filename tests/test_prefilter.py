@@ -11,11 +11,13 @@ from iblkit.errors import UsageError
 from iblkit.gpu.kernels import PassTimer
 from iblkit.gpu.textures import mip_count, read_level
 from iblkit.ibl.prefilter import (
+    MAX_TAPS,
     effective_samples,
     hammersley,
     mip_roughness,
     prefilter,
     prefilter_taps,
+    tap_count,
 )
 from reference import specular_ref as ref
 
@@ -63,6 +65,19 @@ def test_taps():
     assert effective_samples(1 / 9, 1024, 256, 256) < 1024
     assert effective_samples(1 / 9, 1024, 256, 16) == 1024
     assert effective_samples(1.0, 1024, 256, 256) == 1024
+    # the budget raises small faces to a power of two <= budget / texels, at most MAX_TAPS
+    assert tap_count(1.0, 1024, 256, 512) == 1024
+    assert tap_count(1.0, 1024, 256, 8, budget=1 << 22) == 8192  # 4 Mi / 384 texels
+    assert tap_count(1.0, 1024, 256, 1, budget=1 << 30) == MAX_TAPS
+    assert tap_count(1.0, 1 << 17, 256, 1) == 1 << 17  # never below samples
+    assert tap_count(1 / 9, 1024, 256, 256, budget=0) == effective_samples(1 / 9, 1024, 256, 256)
+    assert tap_count(0.0, 1024, 256, 1) == 1
+    # 1 Mi / 96 texels -> 8192 taps, about half of them above the horizon at alpha = 1
+    assert len(prefilter_taps(1.0, 64, 256, 9, 4, budget=1 << 20)) > 4096
+    # the alpha bias widens footprints by alpha mips (before the clamp to the chain)
+    wide = prefilter_taps(0.5, 64, 1024, 11, 32, budget=0, alpha_bias=1.0)
+    thin = prefilter_taps(0.5, 64, 1024, 11, 32, budget=0, alpha_bias=0.0)
+    np.testing.assert_allclose(wide[:, 3] - thin[:, 3], 0.25, atol=1e-6)
 
 
 def test_constant_environment_stays_constant(ctx):
@@ -109,22 +124,45 @@ def test_matches_direct_summation(ctx):
     for m, e in errs.items():
         print(f"mip {m} r={mip_roughness(m, mips):.2f}: mean {e.mean():.2e} "
               f"p95 {np.percentile(e, 95):.2e}")
-        assert e.mean() < 1e-2 and np.percentile(e, 95) < 3e-2, m
+        assert e.mean() < 3e-3 and np.percentile(e, 95) < 1e-2, m
 
 
-def test_mip_selection_lowers_error(ctx):
+@pytest.mark.parametrize("budget", [0, 1 << 20])
+def test_mip_selection_lowers_error(ctx, budget):
     rng = np.random.default_rng(11)
     noise = rng.random((128, 256, 3)) ** 4 * 8  # sparse bright texel-scale detail
     env = smooth_env(ref.equirect_dirs(256, 128)[0]) + noise
     src = cube_from_equirect(ctx, env, 64)
     size, mips, n = 16, 5, 128
-    with_sel = rel_errors(ctx, prefilter(ctx, src, size=size, mip_count=mips, samples=n),
-                          env, size, mips)
+    with_sel = rel_errors(ctx, prefilter(ctx, src, size=size, mip_count=mips, samples=n,
+                                         budget=budget), env, size, mips)
     without = rel_errors(ctx, prefilter(ctx, src, size=size, mip_count=mips, samples=n,
-                                        mip_select=False), env, size, mips)
+                                        budget=budget, mip_select=False), env, size, mips)
     for m in range(1, mips):
         if mip_roughness(m, mips) >= 0.3:
             assert with_sel[m].mean() < without[m].mean(), m
+
+
+def sun_env(d: np.ndarray) -> np.ndarray:
+    """A dim sky and a ~1 degree sun 10^4 times brighter, about one source texel wide."""
+    sun = np.array([0.4, 0.5, -0.77]) / np.linalg.norm([0.4, 0.5, -0.77])
+    sky = 0.3 + 0.2 * np.maximum(d[..., 1:2], 0) * np.array([0.6, 0.8, 1.0])
+    return sky + 5000 * np.exp(4000 * (d @ sun - 1))[..., None]
+
+
+def test_tap_budget_lowers_error_on_a_sun(ctx):
+    env = sun_env(ref.equirect_dirs(256, 128)[0])
+    src = cube_from_equirect(ctx, env, 64)
+    size, mips, n = 16, 5, 64
+    new = rel_errors(ctx, prefilter(ctx, src, size=size, mip_count=mips, samples=n),
+                     env, size, mips)
+    # the earlier rule: `samples` taps everywhere, no alpha bias
+    old = rel_errors(ctx, prefilter(ctx, src, size=size, mip_count=mips, samples=n, budget=0,
+                                    alpha_bias=0.0), env, size, mips)
+    for m in range(1, mips):
+        print(f"mip {m}: mean {old[m].mean():.2e} -> {new[m].mean():.2e}")
+        assert new[m].mean() < 0.5 * old[m].mean(), m
+        assert np.percentile(new[m], 95) < 0.5 * np.percentile(old[m], 95), m
 
 
 def test_records_into_a_given_encoder(ctx):

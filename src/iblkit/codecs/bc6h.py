@@ -21,12 +21,13 @@ from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, read_buffer, un
 
 #: Override constants of the kernel per quality setting (see the kernel's header).
 QUALITY: dict[str, dict[str, float]] = {
-    # mode 11, and modes 2 / 6 on the best-ranked partition
-    "fast": {"ONE_MODES": 0x1, "TWO_MODES": 0x22, "PARTS_KEPT": 1, "FIT_ITERS": 1, "REFINE": 0},
-    # every mode, the 4 best-ranked partitions, one refit from the quantised indices
-    "default": {"ONE_MODES": 0xF, "TWO_MODES": 0x3FF, "PARTS_KEPT": 4, "FIT_ITERS": 2, "REFINE": 1},
+    # the best-ranked partition, each job's cheapest-to-quantise mode, no refit
+    "fast": {"PARTS_KEPT": 1, "MODES_KEPT": 1, "FIT_ITERS": 1, "REFINE": 0, "EXIT_ERR": 0.01},
+    # the 2 best-ranked partitions, one refit of each job's winner
+    "default": {"PARTS_KEPT": 2, "MODES_KEPT": 1, "FIT_ITERS": 2, "REFINE": 1,
+                "EXIT_ERR": 0.003},
     # every mode on all 32 partitions
-    "best": {"ONE_MODES": 0xF, "TWO_MODES": 0x3FF, "PARTS_KEPT": 32, "FIT_ITERS": 3, "REFINE": 1},
+    "best": {"PARTS_KEPT": 32, "MODES_KEPT": 14, "FIT_ITERS": 3, "REFINE": 1, "EXIT_ERR": 0.0},
 }
 BLOCK_BYTES = 16
 _WORKGROUP = 8

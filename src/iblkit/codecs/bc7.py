@@ -1,12 +1,12 @@
 """BC7 encoding through etcpak (bc7enc) or ispc-texcomp, and a BC7 decoder.
 
 The presets use etcpak's bc7enc with linear RGB weights (higher RGB PSNR in the stored
-encoding than its perceptual YCbCr weights, and above ispc-texcomp at a fraction of its time;
-docs/textures.md). etcpak holds the GIL, so its strips run in worker processes.
+encoding than its perceptual YCbCr weights on colour images; the measurements behind the
+presets are in docs/textures.md). etcpak holds the GIL, so its strips run in worker processes.
 
 Opaque texels must decode with alpha exactly 255. bc7enc codes opaque blocks in mode 1 or 6;
 mode 6 stores alpha as 7 bits plus a p-bit shared with RGB, and bc7enc picks the p-bits for RGB,
-so about half of the blocks of the shared base colour decode to alpha 254. No bc7enc setting
+so about half of the texels of the shared base colour decode to alpha 254. No bc7enc setting
 avoids that without losing 1.5–3 dB of RGB PSNR, so every opaque source block gets the best
 (least squared RGBA error) of these candidates that decodes to alpha 255:
 
@@ -55,7 +55,8 @@ _POW2 = 1 << np.arange(8, dtype=np.int64)
 
 
 def bc7_encoder(preset: str, *, alpha: bool) -> BlockEncoder:
-    """The encoder behind an iblkit preset name (a key of ``BC7_PRESETS``)."""
+    """The encoder behind an iblkit preset name (a key of ``BC7_PRESETS``). ``alpha`` picks
+    ispc-texcomp's alpha profiles; the etcpak encoder reads each block's alpha itself."""
     kind, level, passes = BC7_PRESETS[preset]
     if kind == "ispc":
         return IspcBc7Encoder(str(level), alpha=alpha)

@@ -205,7 +205,6 @@ def bake_environment(
     notify = progress or (lambda stage, event: None)
     t_start = time.perf_counter()
     wall: dict[str, float] = {}
-    ctx = get_context(adapter)
 
     def timed(stage: str):
         return _Stage(stage, wall, notify)
@@ -222,8 +221,11 @@ def bake_environment(
     except InputError as exc:
         if not fallback:
             raise
-        return _bake_fallback(ctx, exc, recipe, cache, output_dir, notify, wall, t_start)
+        return _bake_fallback(get_context(adapter), exc, recipe, cache, output_dir, notify,
+                              wall, t_start)
 
+    # the GPU is opened only once the input is known to be usable
+    ctx = get_context(adapter)
     from iblkit.ibl.cubemap import face_size_for
 
     face = recipe.face_size or face_size_for(width)

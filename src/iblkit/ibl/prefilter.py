@@ -5,6 +5,8 @@ n = v = r. Because n = v, every texel uses the same taps in its own tangent fram
 host computes them once per mip in float64: Hammersley points, GGX half vectors,
 L = reflect(-v, h), the N.L weight, and the source lod of Colbert & Krivanek's filtered
 importance sampling. The kernel only rotates the taps and samples the source cube.
+Small output faces cost little, so they get many more taps (``tap_count``) and hence lower
+lods, which keeps small bright suns from rippling through wide lobes. See docs/prefilter.md.
 """
 
 from __future__ import annotations
@@ -19,9 +21,14 @@ from iblkit.gpu.kernels import PassTimer
 from iblkit.gpu.resources import bind, buffer_from, uniform_from
 from iblkit.gpu.textures import create_cube, cube_view, storage_view
 
-#: Source-lod bias added to 1/2 log2(Omega_s / Omega_p). 0 measured lowest error against a
-#: direct-summation reference at 32-1024 taps (+1, Filament's K = 4, blurs twice as wide).
+#: Constant source-lod bias added to 1/2 log2(Omega_s / Omega_p) (+1 is Filament's K = 4).
 DEFAULT_MIP_BIAS = 0.0
+
+#: Source-lod bias per unit alpha (lod += ALPHA_BIAS * alpha): wide lobes sampled by taps
+#: sparser than the source texels leave ripple between the tap footprints (a small sun shows
+#: it most) that a wider footprint smooths, while narrow lobes need the source's detail.
+#: Measured against 0, 0.5 and k r (k = 0.5, 0.75, 1) in docs/prefilter.md.
+DEFAULT_ALPHA_BIAS = 1.0
 
 #: Taps per mip are capped at the smallest power of two >= TAP_DENSITY * 4 pi alpha^2 / Omega:
 #: the GGX lobe's solid angle (1 / pdf_max, pdf_max = D(1) / 4) over the finest texel that
@@ -31,6 +38,13 @@ TAP_DENSITY = 2.0
 
 #: Output faces up to this size always get the requested count: they cost nothing.
 ADAPTIVE_MIN_FACE = 32
+
+#: Texture samples per output mip (6 face^2 texels x taps) that small faces may spend above
+#: ``samples``: mips of <= 16^2 faces get 2k-64k taps for ~4 M samples (~0.15 s on lavapipe).
+DEFAULT_TAP_BUDGET = 1 << 22
+
+#: Most taps per texel the budget grants (a 1 MiB tap buffer).
+MAX_TAPS = 1 << 16
 
 
 def mip_roughness(mip: int, mip_count: int) -> float:
@@ -60,27 +74,38 @@ def effective_samples(roughness: float, samples: int, source_size: int, face: in
     return int(min(samples, 1 << max(4, math.ceil(math.log2(max(needed, 1.0))))))
 
 
+def tap_count(roughness: float, samples: int, source_size: int, face: int, *,
+              budget: int = DEFAULT_TAP_BUDGET, adaptive: bool = True) -> int:
+    """Taps per texel for one mip: at least ``samples`` (``effective_samples`` if adaptive),
+    raised to the largest power of two <= budget / (6 face^2), at most MAX_TAPS."""
+    if roughness <= 0.0:
+        return 1
+    n = effective_samples(roughness, samples, source_size, face) if adaptive else samples
+    spare = budget // (6 * face * face)
+    return max(n, min(MAX_TAPS, 1 << (spare.bit_length() - 1))) if spare else n
+
+
 def prefilter_taps(
     roughness: float, samples: int, source_size: int, source_mips: int, face: int, *,
     mip_bias: float = DEFAULT_MIP_BIAS, mip_select: bool = True, adaptive: bool = True,
+    budget: int = DEFAULT_TAP_BUDGET, alpha_bias: float = DEFAULT_ALPHA_BIAS,
 ) -> np.ndarray:
     """(n, 4) float32 taps (tangent-space L, source lod) for one output mip of size ``face``.
 
     r = 0 is one tap along N at lod log2(F0 / face): the source mip whose texels match the
     output texels, i.e. a box-filtered resample when the source is larger (bilinear when it
-    is not). For r > 0 the taps are GGX-sampled with Hammersley points
-    (``effective_samples`` of them when ``adaptive``), taps with N.L <= 0 are dropped (they
-    carry no weight) and lod = 1/2 log2(Omega_s / Omega_p) + bias with Omega_s = 1 / (n pdf),
-    pdf = D / 4 at n = v, Omega_p = 4 pi / (6 F0^2), clamped to [0, source_mips - 1];
-    without ``mip_select`` every tap reads mip 0.
+    is not). For r > 0 the taps are GGX-sampled with ``tap_count`` Hammersley points, taps
+    with N.L <= 0 are dropped (they carry no weight) and lod = 1/2 log2(Omega_s / Omega_p)
+    + mip_bias + alpha_bias * alpha with Omega_s = 1 / (n pdf), pdf = D / 4 at n = v,
+    Omega_p = 4 pi / (6 F0^2), clamped to [0, source_mips - 1]; without ``mip_select`` every
+    tap reads mip 0. ``budget=0, alpha_bias=0`` is the earlier rule.
     """
     top = float(source_mips - 1)
     if roughness <= 0.0:
         lod = min(max(math.log2(source_size / face), 0.0), top)
         return np.array([[0.0, 0.0, 1.0, lod]], dtype=np.float32)
     omega_p = 4 * math.pi / (6.0 * source_size * source_size)
-    if adaptive:
-        samples = effective_samples(roughness, samples, source_size, face)
+    samples = tap_count(roughness, samples, source_size, face, budget=budget, adaptive=adaptive)
     alpha = roughness * roughness
     a2 = alpha * alpha
     xi = hammersley(samples)
@@ -95,7 +120,8 @@ def prefilter_taps(
     if mip_select:
         d = a2 / (np.pi * ((a2 - 1) * cos_h * cos_h + 1) ** 2)
         omega_s = 1.0 / (samples * d / 4.0)
-        lod = np.clip(0.5 * np.log2(omega_s / omega_p) + mip_bias, 0.0, top)
+        bias = mip_bias + alpha_bias * alpha
+        lod = np.clip(0.5 * np.log2(omega_s / omega_p) + bias, 0.0, top)
     taps = np.stack([s2 * np.cos(phi), s2 * np.sin(phi), lz, lod], axis=1)[keep]
     return taps.astype(np.float32)
 
@@ -103,14 +129,16 @@ def prefilter_taps(
 def prefilter(
     ctx: Any, source_cube: Any, *, size: int = 512, mip_count: int = 10, samples: int = 1024,
     mip_bias: float = DEFAULT_MIP_BIAS, mip_select: bool = True, adaptive: bool = True,
+    budget: int = DEFAULT_TAP_BUDGET, alpha_bias: float = DEFAULT_ALPHA_BIAS,
     encoder: Any = None, timer: PassTimer | None = None,
 ) -> Any:
     """Record (or run) the GGX prefilter of ``source_cube``; returns the rgba16float cube.
 
     ``source_cube`` is a 6-layer rgba16float texture with a mip chain (the more mips, the
-    better mip selection works). ``samples`` is the requested GGX tap count per texel;
-    ``adaptive`` lets low-roughness mips use fewer (``effective_samples``). One compute
-    pass per output mip, named ``prefilter[m]``.
+    better mip selection works). ``samples`` is the minimum GGX tap count per texel: small
+    faces get more, up to ``budget`` texture samples per mip, and ``adaptive`` lets
+    low-roughness mips on big faces use fewer (``tap_count``). One compute pass per output
+    mip, named ``prefilter[m]``.
     """
     if size < 1 or mip_count < 1 or mip_count > size.bit_length() or samples < 1:
         raise UsageError("prefilter", f"bad size {size}, mip_count {mip_count} or samples "
@@ -131,7 +159,8 @@ def prefilter(
     for m in range(mip_count):
         face = max(1, size >> m)
         taps = prefilter_taps(mip_roughness(m, mip_count), samples, src_size, src_mips, face,
-                              mip_bias=mip_bias, mip_select=mip_select, adaptive=adaptive)
+                              mip_bias=mip_bias, mip_select=mip_select, adaptive=adaptive,
+                              budget=budget, alpha_bias=alpha_bias)
         params = np.zeros(4, dtype=np.uint32)
         params[0], params[1] = face, len(taps)
         params[2:3] = np.array([1.0 / float(taps[:, 2].sum())], dtype=np.float32).view(np.uint32)

@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import os
 import re
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -269,10 +272,37 @@ def _decode_flat_line(data: bytes, pos: int, row: np.ndarray, s: int, n1: int, p
 # --- OpenEXR ---------------------------------------------------------------------------------
 
 
+@contextmanager
+def _quiet_c_output() -> Iterator[None]:
+    """Silence what OpenEXR's C++ core prints straight to fds 1 and 2 on corrupt files.
+
+    The InputError raised afterwards already names the file and the problem, so the user
+    gets one line instead of the library's chatter.
+    """
+    sys.stdout.flush()
+    sys.stderr.flush()
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
+    except OSError:
+        yield
+        return
+    saved = [(fd, os.dup(fd)) for fd in (1, 2)]
+    try:
+        for fd, _ in saved:
+            os.dup2(null, fd)
+        yield
+    finally:
+        for fd, copy in saved:
+            os.dup2(copy, fd)
+            os.close(copy)
+        os.close(null)
+
+
 def _exr_header(p: Path) -> tuple[int, int, str]:
     """(width, height, "rgb" | "y") of part 0, from the header only."""
     try:
-        head = OpenEXR.File(str(p), header_only=True)
+        with _quiet_c_output():
+            head = OpenEXR.File(str(p), header_only=True)
     except Exception as exc:  # the bindings raise RuntimeError, ValueError, TypeError ...
         raise InputError(p, "cannot read openexr header (corrupt or truncated file)") from exc
     if not head.parts:
@@ -299,7 +329,8 @@ def _exr_header(p: Path) -> tuple[int, int, str]:
 
 def _read_exr(p: Path, separate: bool = False) -> dict:
     try:
-        f = OpenEXR.File(str(p), separate_channels=separate)
+        with _quiet_c_output():
+            f = OpenEXR.File(str(p), separate_channels=separate)
     except ValueError as exc:
         if separate:
             raise InputError(p, "cannot read openexr pixel data") from exc
@@ -309,7 +340,8 @@ def _read_exr(p: Path, separate: bool = False) -> dict:
         raise InputError(p, "cannot read openexr pixel data (corrupt or truncated file)") from exc
     if not f.parts:
         raise InputError(p, "corrupt or truncated openexr pixel data")
-    return {name: ch.pixels for name, ch in f.channels().items()}
+    with _quiet_c_output():
+        return {name: ch.pixels for name, ch in f.channels().items()}
 
 
 def _load_exr(p: Path) -> np.ndarray:

@@ -5,19 +5,21 @@
 // which BC6H interpolates linearly), with per-texel, per-channel weights w = (d ln(1+x)/dh)^2,
 // so the weighted squared error is the first-order RMSLE of ln(1 + x). See docs/bc6h.md.
 //
-// Search: one-region modes 11-14 from a weighted PCA + least-squares fit; two-region modes
-// 1-10 on the PARTS_KEPT partitions (of 32) whose unquantised fit has the lowest error. Each
-// candidate is quantised, its deltas clamped, indices chosen against the exact decoded palette,
-// and the exact weighted error decides. The anchor orientation is fixed per candidate before
-// quantisation and never fed back into the fit, so the fit's axis keeps its sign.
+// Search: the 32 partitions are ranked by the residual of a line fit per subset (from
+// per-texel moments, no index search); job 0 fits one region (modes 11-14), job k > 0 the
+// k-th best partition (modes 1-10), skipped once the one-region error is below EXIT_ERR. Per
+// job the fit is quantised for every mode and the MODES_KEPT modes whose endpoint rounding
+// costs least are fully evaluated: indices chosen against the exact decoded palette, the
+// exact weighted error decides. The anchor orientation is fixed per job before quantisation
+// and never fed back into the fit, so the fit's axis keeps its sign.
 
 override ONE_MODES: u32 = 0xFu;     // bit k: mode 11 + k
 override TWO_MODES: u32 = 0x3FFu;   // bit k: mode 1 + k
 override PARTS_KEPT: u32 = 4u;      // partitions given the full two-region mode search
 override FIT_ITERS: u32 = 2u;       // LS iterations for the candidates
-override MODES_KEPT: u32 = 14u;    // modes per job fully evaluated (cheapest quantisation first)
+override MODES_KEPT: u32 = 14u;     // modes fully evaluated per job (cheapest to quantise first)
 override REFINE: u32 = 1u;          // rounds of refitting a job's winner to its own indices
-override EXIT_ERR: f32 = 0.0;      // skip two regions below this one-region error (un-normalised)
+override EXIT_ERR: f32 = 0.0;       // no two-region search below this one-region error
 override TONEMAP_WEIGHT: f32 = 1.0; // share of the tonemapped-8-bit error in the metric
 
 struct Params { bw: u32, bh: u32, out_base: u32, layer_base: u32 }
