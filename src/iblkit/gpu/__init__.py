@@ -1,9 +1,5 @@
 """GPU access: adapter choice, device features and limits, WGSL kernels and timing."""
 
-from iblkit.gpu._headless import quiet_display_probes
-
-quiet_display_probes()
-
 from iblkit.gpu.device import (
     OPTIONAL_FEATURES,
     AdapterInfo,

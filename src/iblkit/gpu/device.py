@@ -78,6 +78,10 @@ def _info_of(adapter: Any) -> AdapterInfo:
 def _enumerate() -> list[Any]:
     import wgpu
 
+    from iblkit.gpu._headless import quiet_display_probes
+
+    quiet_display_probes()
+
     try:
         return list(wgpu.gpu.enumerate_adapters_sync())
     except Exception as exc:  # wgpu-native raises plain Exceptions when no loader exists
