@@ -6,8 +6,10 @@ and an adapter request that matches nothing is an error, not a quiet switch to a
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
+from concurrent.futures import Future
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -158,7 +160,7 @@ class GpuContext:
             raise GpuError(self.info.label, f"cannot create a device: {exc}") from exc
         self.queue = self.device.queue
         self.limits = {k: int(v) for k, v in dict(self.device.limits).items() if v is not None}
-        self._pipelines: dict[tuple, Any] = {}
+        self._pipelines: dict[tuple, Future] = {}
         self._lock = threading.Lock()
 
     def has(self, feature: str) -> bool:
@@ -182,24 +184,52 @@ class GpuContext:
         }
 
     def pipeline(self, shader: str, entry_point: str = "main", **constants: float) -> Any:
-        """The compute pipeline for ``shaders/<shader>.wgsl`` (cached, auto layout)."""
-        from iblkit.gpu.kernels import shader_source
+        """The compute pipeline for ``shaders/<shader>.wgsl`` (cached, auto layout).
 
+        Compiling is done outside the cache lock, so :meth:`warm` can compile several
+        pipelines at once; a second caller of the same key waits for the first.
+        """
         key = (shader, entry_point, tuple(sorted(constants.items())))
         with self._lock:
-            found = self._pipelines.get(key)
-            if found is None:
-                module = self.device.create_shader_module(
-                    label=shader, code=shader_source(shader)
-                )
-                compute: dict[str, Any] = {"module": module, "entry_point": entry_point}
-                if constants:
-                    compute["constants"] = dict(constants)
-                found = self.device.create_compute_pipeline(
-                    label=f"{shader}:{entry_point}", layout="auto", compute=compute
-                )
-                self._pipelines[key] = found
-        return found
+            pending = self._pipelines.get(key)
+            owner = pending is None
+            if owner:
+                pending = Future()
+                self._pipelines[key] = pending
+        if owner:
+            try:
+                pending.set_result(self._compile(shader, entry_point, constants))
+            except BaseException as exc:
+                with self._lock:
+                    del self._pipelines[key]
+                pending.set_exception(exc)
+        return pending.result()
+
+    def warm(self, specs: list[tuple[str, str, dict[str, float]]]) -> None:
+        """Start compiling ``(shader, entry_point, constants)`` pipelines in the background.
+
+        Driver compilation (LLVM on lavapipe) is slow and single-threaded per pipeline; a bake
+        warms its kernels while it hashes and loads the input. Errors surface when the
+        pipeline is used.
+        """
+        for shader, entry, constants in specs:
+            threading.Thread(target=self._warm_one, args=(shader, entry, constants),
+                             daemon=True, name=f"compile {shader}").start()
+
+    def _warm_one(self, shader: str, entry: str, constants: dict[str, float]) -> None:
+        with contextlib.suppress(Exception):
+            self.pipeline(shader, entry, **constants)
+
+    def _compile(self, shader: str, entry_point: str, constants: dict[str, float]) -> Any:
+        from iblkit.gpu.kernels import shader_source
+
+        module = self.device.create_shader_module(label=shader, code=shader_source(shader))
+        compute: dict[str, Any] = {"module": module, "entry_point": entry_point}
+        if constants:
+            compute["constants"] = dict(constants)
+        return self.device.create_compute_pipeline(
+            label=f"{shader}:{entry_point}", layout="auto", compute=compute
+        )
 
 
 _contexts: dict[str | None, GpuContext] = {}

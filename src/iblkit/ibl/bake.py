@@ -337,6 +337,7 @@ def _half_levels(ctx: Any, tex: Any, mips: int) -> list[bytes]:
 def _bake_cubes(ctx: Any, rgb: np.ndarray, face: int, recipe: BakeRecipe, timed: Any
                 ) -> tuple[dict[str, Ktx2Texture], dict[str, Any], dict[str, float]]:
     """Record every cube stage into one encoder, submit once, read back the products."""
+    from iblkit.codecs.bc6h_quality import bc6h_rmsle
     from iblkit.gpu.kernels import PassTimer
     from iblkit.gpu.resources import wait_idle
     from iblkit.gpu.textures import read_level
@@ -377,11 +378,10 @@ def _bake_cubes(ctx: Any, rgb: np.ndarray, face: int, recipe: BakeRecipe, timed:
             vk = VkFormat.BC6H_UFLOAT_BLOCK
             sky_levels = encoded["skybox"].read_levels(ctx)
             spec_levels = encoded["prefiltered"].read_levels(ctx)
-            sky_ref = [read_level(ctx, cube.texture, 0)]
-            spec_ref = [read_level(ctx, spec, m) for m in range(recipe.prefilter_mips)]
             quality["rmsle"] = {
-                "skybox": _rmsle(sky_ref, sky_levels, face),
-                "prefiltered": _rmsle(spec_ref, spec_levels, recipe.prefilter_size),
+                "skybox": bc6h_rmsle(ctx, cube.texture, sky_levels, [0]),
+                "prefiltered": bc6h_rmsle(ctx, spec, spec_levels,
+                                          list(range(recipe.prefilter_mips))),
             }
         else:
             vk = VkFormat.R16G16B16A16_SFLOAT
@@ -391,23 +391,6 @@ def _bake_cubes(ctx: Any, rgb: np.ndarray, face: int, recipe: BakeRecipe, timed:
         products["prefiltered"] = _cube_texture(vk, recipe.prefilter_size, spec_levels)
     quality["irradiance_mean"] = float(np.asarray(irr_level, np.float32)[..., :3].mean())
     return products, quality, timer.results()
-
-
-def _rmsle(reference: list[np.ndarray], levels: list[bytes], size: int) -> float:
-    """RMSLE of the BC6H levels against the uncompressed ones (all levels pooled)."""
-    from iblkit.codecs.bc6h_decode import decode_bc6h
-
-    num, count = 0.0, 0
-    for m, (ref, blob) in enumerate(zip(reference, levels, strict=True)):
-        s = max(1, size >> m)
-        per_face = len(blob) // 6
-        for f in range(6):
-            got = decode_bc6h(blob[f * per_face:(f + 1) * per_face], s, s).astype(np.float64)
-            want = np.maximum(ref[f, ..., :3].astype(np.float64), 0.0)
-            d = np.log1p(np.maximum(got[..., :3], 0.0)) - np.log1p(want)
-            num += float(np.sum(d * d))
-            count += d.size
-    return float(np.sqrt(num / max(count, 1)))
 
 
 def _bake_lut(ctx: Any, recipe: BakeRecipe, timed: Any) -> tuple[Ktx2Texture, dict[str, float]]:
