@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from iblkit.errors import UsageError
-from iblkit.gpu.kernels import PassTimer
+from iblkit.gpu.kernels import PassTimer, begin, record_pass, submit_if_owned
 from iblkit.gpu.resources import bind, buffer_from, uniform_from
 from iblkit.gpu.textures import create_cube, cube_view, storage_view
 
@@ -154,8 +154,7 @@ def prefilter(
     )
     src_view = cube_view(source_cube)
     pipe = ctx.pipeline("prefilter")
-    own = encoder is None
-    enc = dev.create_command_encoder() if own else encoder
+    enc, owned = begin(ctx, encoder)
     for m in range(mip_count):
         face = max(1, size >> m)
         taps = prefilter_taps(mip_roughness(m, mip_count), samples, src_size, src_mips, face,
@@ -171,15 +170,7 @@ def prefilter(
             3: sampler,
             4: storage_view(out, m),
         })
-        cp = enc.begin_compute_pass(
-            timestamp_writes=timer.writes(f"prefilter[{m}]") if timer else None)
-        cp.set_pipeline(pipe)
-        cp.set_bind_group(0, group)
         groups = -(-face // 8)
-        cp.dispatch_workgroups(groups, groups, 6)
-        cp.end()
-    if own:
-        if timer:
-            timer.resolve(enc)
-        ctx.queue.submit([enc.finish()])
+        record_pass(enc, pipe, group, (groups, groups, 6), timer=timer, name=f"prefilter[{m}]")
+    submit_if_owned(ctx, enc, owned, timer)
     return out
