@@ -162,3 +162,12 @@ def test_full_size_bake_of_a_shared_map(ctx, shared_data, tmp_path):
     assert bake.texture("skybox").width == 256
     assert bake.texture("prefiltered").level_count == 10
     assert bake.manifest["quality"]["rmsle"]["prefiltered"] < 0.05
+
+
+def test_zero_sized_hdr_is_a_clear_error(ctx, tmp_path):
+    bad = tmp_path / "empty_image.hdr"
+    bad.write_bytes(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 0 +X 0\n")
+    with pytest.raises(InputError) as err:
+        bake_environment(bad, output_dir=tmp_path / "out", recipe=SMALL)
+    assert str(bad) in str(err.value)
+    assert not (tmp_path / "out").exists()

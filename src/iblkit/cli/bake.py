@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from iblkit.cli.progress import stage_progress
@@ -67,7 +68,8 @@ def print_summary(bake: EnvironmentBake) -> None:
     from rich.table import Table
 
     m = bake.manifest
-    console = Console()
+    # keep file names whole when the output is not a terminal (logs, CI)
+    console = Console(width=None if sys.stdout.isatty() else 120)
     if bake.fallback:
         console.print(f"[bold red]FALLBACK[/]: {m['source'].get('error')} — wrote 1x1 grey "
                       "environment products")
