@@ -17,6 +17,7 @@ import wgpu
 
 from iblkit.codecs.bc6h_decode import MODES, header_layout
 from iblkit.errors import GpuError, UsageError
+from iblkit.gpu.kernels import begin, record_pass, submit_if_owned
 from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, read_buffer, uniform_from
 
 #: Override constants of the kernel per quality setting (see the kernel's header).
@@ -108,8 +109,7 @@ def encode_bc6h(
     layout = _layout_buffer(ctx)
     layers = texture.depth_or_array_layers
     chosen = range(texture.mip_level_count) if mips is None else sorted(set(mips))
-    own = encoder is None
-    enc = ctx.device.create_command_encoder(label="bc6h") if own else encoder
+    enc, owned = begin(ctx, encoder)
     levels: list[Bc6hLevel] = []
     for mip in chosen:
         if not 0 <= mip < texture.mip_level_count:
@@ -144,18 +144,10 @@ def encode_bc6h(
                                                 "size": -(-size // 16) * 16}},
                 ],
             )
-            cpass = enc.begin_compute_pass(
-                timestamp_writes=timer.writes("bc6h") if timer is not None else None
-            )
-            cpass.set_pipeline(pipeline)
-            cpass.set_bind_group(0, bg)
-            cpass.dispatch_workgroups(-(-bw // _WORKGROUP), -(-bh // _WORKGROUP), count)
-            cpass.end()
+            dims = (-(-bw // _WORKGROUP), -(-bh // _WORKGROUP), count)
+            record_pass(enc, pipeline, bg, dims, timer=timer, name="bc6h")
         levels.append(level)
-    if own:
-        if timer is not None:
-            timer.resolve(enc)
-        ctx.queue.submit([enc.finish()])
+    submit_if_owned(ctx, enc, owned, timer)
     return Bc6hResult(levels, quality)
 
 

@@ -15,7 +15,7 @@ import numpy as np
 import wgpu
 
 from iblkit.errors import UsageError
-from iblkit.gpu.kernels import shader_source
+from iblkit.gpu.kernels import record_pass, shader_source
 from iblkit.gpu.resources import (
     COPY_SRC,
     STORAGE,
@@ -85,11 +85,7 @@ def render_reference(lighting: Any, equirect: np.ndarray, width: int = 480, heig
         group = bind(ctx, pipeline, {0: uniform, 1: out, 2: env.create_view(),
                                      3: lighting.alias_buffer})
         keep.append((uniform, group))
-        cpass = enc.begin_compute_pass()
-        cpass.set_pipeline(pipeline)
-        cpass.set_bind_group(0, group)
-        cpass.dispatch_workgroups(-(-width // 8), -(-height // 8), 1)
-        cpass.end()
+        record_pass(enc, pipeline, group, (-(-width // 8), -(-height // 8), 1))
     ctx.queue.submit([enc.finish()])
     raw = read_buffer(ctx, out, width * height * 16)
     env.destroy()
