@@ -251,6 +251,7 @@ def bake_environment(
     gpu_ms: dict[str, float] = {}
     source_info: dict[str, Any] = {"path": str(src), "hash": src_hash, "width": width,
                                    "height": height}
+    ctx.warm(_kernels_needed(recipe, cubes=not hits["cubemaps"], lut=not hits["brdf_lut"]))
     if not (hits["cubemaps"] and hits["alias_table"]):
         try:
             with timed("load"):
@@ -286,6 +287,22 @@ def bake_environment(
     manifest = _manifest(ctx, recipe, face, source_info, files, hits, quality, gpu_ms, wall,
                          t_start, fallback=False)
     return _finish(files, manifest, hits, output_dir, fallback=False)
+
+
+def _kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool
+                    ) -> list[tuple[str, str, dict[str, float]]]:
+    """The pipelines a bake will use, so the driver compiles them while the HDR loads."""
+    specs: list[tuple[str, str, dict[str, float]]] = []
+    if cubes:
+        specs += [(name, "main", {}) for name in _CUBE_SHADERS if name != "common"]
+        if recipe.compress:
+            from iblkit.codecs.bc6h import QUALITY
+
+            specs.append(("bc6h_encode", "main", dict(QUALITY[recipe.bc6h_quality])))
+            specs.append(("bc6h_rmsle", "main", {}))
+    if lut:
+        specs.append(("brdf_lut", "main", {}))
+    return specs
 
 
 class _Stage:
