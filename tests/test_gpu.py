@@ -137,3 +137,19 @@ def test_pass_timer_measures_a_pass(ctx):
     ctx.queue.submit([enc.finish()])
     ms = timer.results()
     assert set(ms) == {"dirs"} and 0.0 < ms["dirs"] < 60_000.0
+
+
+def test_pipeline_cache_shares_one_pipeline_across_threads(ctx):
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(4) as pool:
+        got = list(pool.map(lambda _: ctx.pipeline("linear_ids"), range(8)))
+    assert all(p is got[0] for p in got)
+    ctx.warm([("face_directions", "main", {})])
+    assert ctx.pipeline("face_directions") is ctx.pipeline("face_directions")
+
+
+def test_failed_compile_is_not_cached(ctx):
+    for _ in range(2):  # the second call must try again, not return a poisoned entry
+        with pytest.raises(FileNotFoundError):
+            ctx.pipeline("no_such_shader")
