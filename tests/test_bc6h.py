@@ -45,6 +45,7 @@ def test_reserved_modes_decode_to_zero():
 def _driver_decode(ctx, raw: np.ndarray, bw: int, bh: int, fmt: str) -> np.ndarray:
     import wgpu
 
+    from iblkit.gpu.kernels import record_pass
     from iblkit.gpu.resources import bind, empty_buffer, read_buffer, uniform_from
 
     w, h = 4 * bw, 4 * bh
@@ -58,11 +59,7 @@ def _driver_decode(ctx, raw: np.ndarray, bw: int, bh: int, fmt: str) -> np.ndarr
     out = empty_buffer(ctx, w * h * 16)
     group = bind(ctx, pipe, {0: uniform_from(ctx, w, h, 0, 0), 1: tex.create_view(), 2: out})
     enc = ctx.device.create_command_encoder()
-    cp = enc.begin_compute_pass()
-    cp.set_pipeline(pipe)
-    cp.set_bind_group(0, group)
-    cp.dispatch_workgroups(-(-w // 8), -(-h // 8), 1)
-    cp.end()
+    record_pass(enc, pipe, group, (-(-w // 8), -(-h // 8), 1))
     ctx.queue.submit([enc.finish()])
     return np.frombuffer(read_buffer(ctx, out), np.float32).reshape(h, w, 4)[..., :3]
 

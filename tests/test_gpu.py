@@ -8,7 +8,7 @@ import pytest
 from iblkit.errors import GpuError
 from iblkit.gpu import get_context, list_adapters, split_workgroups
 from iblkit.gpu.device import GpuContext
-from iblkit.gpu.kernels import PassTimer, shader_source, storage_chunks
+from iblkit.gpu.kernels import PassTimer, record_pass, shader_source, storage_chunks
 from iblkit.gpu.resources import bind, empty_buffer, read_buffer, uniform_from
 
 
@@ -36,11 +36,7 @@ def run_face_directions(ctx, n: int) -> np.ndarray:
     out = empty_buffer(ctx, 6 * n * n * 16)
     group = bind(ctx, pipe, {0: uniform_from(ctx, n, 0, 0, 0), 1: out})
     enc = ctx.device.create_command_encoder()
-    cp = enc.begin_compute_pass()
-    cp.set_pipeline(pipe)
-    cp.set_bind_group(0, group)
-    cp.dispatch_workgroups(-(-n // 8), -(-n // 8), 6)
-    cp.end()
+    record_pass(enc, pipe, group, (-(-n // 8), -(-n // 8), 6))
     ctx.queue.submit([enc.finish()])
     return np.frombuffer(read_buffer(ctx, out), np.float32).reshape(6, n, n, 4)[..., :3]
 
@@ -65,11 +61,7 @@ def test_dispatch_split_beyond_65535_workgroups(ctx):
     out = empty_buffer(ctx, (count + 64) * 4)
     group = bind(ctx, pipe, {0: uniform_from(ctx, count, 0, 0, 0), 1: out})
     enc = ctx.device.create_command_encoder()
-    cp = enc.begin_compute_pass()
-    cp.set_pipeline(pipe)
-    cp.set_bind_group(0, group)
-    cp.dispatch_workgroups(*dims)
-    cp.end()
+    record_pass(enc, pipe, group, dims)
     ctx.queue.submit([enc.finish()])
     got = np.frombuffer(read_buffer(ctx, out), np.uint32)
     np.testing.assert_array_equal(got[:count], np.arange(1, count + 1))

@@ -136,6 +136,12 @@ def prefilter_direct(env: np.ndarray, normals: np.ndarray, alpha: float,
     ldirs = dirs.reshape(-1, 3)
     om = omega.reshape(-1)
     rad = env.reshape(-1, env.shape[-1]).astype(np.float64)
+    return _lobe_average(ldirs, om, rad, normals, alpha, chunk)
+
+
+def _lobe_average(ldirs: np.ndarray, om: np.ndarray, rad: np.ndarray, normals: np.ndarray,
+                  alpha: float, chunk: int) -> np.ndarray:
+    """Σ L·D(h)·(n·l)⁺·dω / Σ D(h)·(n·l)⁺·dω over sample directions, for each normal."""
     flat = normals.reshape(-1, 3)
     out = np.empty((flat.shape[0], rad.shape[1]))
     for s in range(0, flat.shape[0], chunk):
@@ -161,13 +167,7 @@ def prefilter_direct_cube(faces: np.ndarray, normals: np.ndarray, alpha: float,
     ldirs = cube_face_dirs(n).reshape(-1, 3)
     om = cube_texel_solid_angles(n).reshape(-1)
     rad = faces.reshape(-1, faces.shape[-1]).astype(np.float64)
-    flat = normals.reshape(-1, 3)
-    out = np.empty((flat.shape[0], rad.shape[1]))
-    for s in range(0, flat.shape[0], chunk):
-        c = flat[s:s + chunk] @ ldirs.T
-        wgt = ggx_d(np.sqrt(np.clip((1 + c) / 2, 0, 1)), alpha) * np.maximum(c, 0) * om
-        out[s:s + chunk] = (wgt @ rad) / wgt.sum(axis=1, keepdims=True)
-    return out.reshape((*normals.shape[:-1], rad.shape[1]))
+    return _lobe_average(ldirs, om, rad, normals, alpha, chunk)
 
 
 # --- BRDF LUT references ----------------------------------------------------------------------
