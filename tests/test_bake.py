@@ -171,3 +171,29 @@ def test_zero_sized_hdr_is_a_clear_error(ctx, tmp_path):
         bake_environment(bad, output_dir=tmp_path / "out", recipe=SMALL)
     assert str(bad) in str(err.value)
     assert not (tmp_path / "out").exists()
+
+
+def test_alias_table_built_beside_the_gpu_stages_equals_a_direct_build(ctx, tmp_path):
+    """The bake builds the alias table on a worker thread; its file is the direct build's."""
+    from iblkit.ibl.alias import AliasTable
+    from iblkit.io.hdr import load_hdr
+
+    rng = np.random.default_rng(7)
+    path = write_exr(tmp_path / "noise.exr", rng.gamma(0.5, 2.0, (32, 64, 3)).astype(np.float32))
+    bake = bake_environment(path, recipe=SMALL, use_cache=False)
+    direct = AliasTable.from_equirect(load_hdr(path).pixels, path).to_bytes()
+    assert bake.paths["alias_table"].read_bytes() == direct
+
+
+def test_alias_failure_on_the_worker_is_raised_and_writes_no_outputs(ctx, constant_env,
+                                                                    tmp_path, monkeypatch):
+    from iblkit.ibl import alias
+
+    def refuse(cls, rgb, source="<array>"):
+        raise InputError(source, "luminance total overflows float32")
+
+    monkeypatch.setattr(alias.AliasTable, "from_equirect", classmethod(refuse))
+    out = tmp_path / "out"
+    with pytest.raises(InputError, match="overflows"):
+        bake_environment(constant_env, output_dir=out, recipe=SMALL, use_cache=False)
+    assert not out.exists()

@@ -81,37 +81,59 @@ def alias_from_weights(weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     E(j) > P(i), i.e. heavy #{j : i*(j) ≤ i}. The masses telescope, so the induced
     distribution is weights / Σweights up to rounding (docs/alias.md has the proof).
     """
-    weights = np.asarray(weights, np.float64).ravel()
-    if not (np.all(np.isfinite(weights)) and np.all(weights >= 0) and weights.sum() > 0):
+    norm = np.array(weights, np.float64).ravel()  # a copy: the sweep works in place
+    prob = np.empty(norm.size, np.float64)
+    alias = np.empty(norm.size, np.uint32)
+    _sweep(norm, prob, alias)
+    return prob, alias
+
+
+def _sweep(norm: np.ndarray, prob: np.ndarray, alias: np.ndarray) -> None:
+    """Fill ``prob`` and ``alias`` for the float64 weights ``norm``, which it overwrites.
+
+    The outputs may be float32/uint32 field views of the file's entries: writing there
+    directly keeps the peak memory of an 8k map's table (8.4 M cells) near 400 MB.
+    """
+    if not (np.all(np.isfinite(norm)) and np.all(norm >= 0) and norm.sum() > 0):
         raise UsageError("alias_from_weights", "weights must be finite, >= 0, with a positive sum")
-    n = weights.size
-    norm = weights * (n / weights.sum())
+    n = norm.size
+    norm *= n / norm.sum()
     heavy = norm >= 1.0
     if not heavy.any():  # every weight equal up to rounding
         heavy[int(np.argmax(norm))] = True
-    lights = np.flatnonzero(~heavy)
     heavies = np.flatnonzero(heavy)
+    np.logical_not(heavy, out=heavy)
+    lights = np.flatnonzero(heavy)
+    del heavy
     # Use the f32 light probs the file stores, so heavies absorb exactly what lights give away.
     light_prob = norm[lights].astype(np.float32).astype(np.float64)
+    excess = norm[heavies]
+    del norm
+    excess -= 1.0
+    np.cumsum(excess, out=excess)  # E(0..b-1), inclusive
     deficit = np.zeros(lights.size + 1)
     np.cumsum(1.0 - light_prob, out=deficit[1:])  # P(0..a)
-    excess = np.cumsum(norm[heavies] - 1.0)  # E(0..b-1), inclusive
     first = np.searchsorted(deficit, excess, side="left")  # i*(j); a + 1 when P never reaches
     done = first <= lights.size
 
-    prob = np.empty(n, np.float64)
-    alias = np.empty(n, np.uint32)
     donor = np.cumsum(np.bincount(first, minlength=lights.size + 2)[: lights.size])
     np.minimum(donor, heavies.size - 1, out=donor)  # rounding can push the last lights past E
     prob[lights] = light_prob
+    del light_prob
     alias[lights] = heavies[donor]
+    del donor, lights
 
-    keep = np.where(done, 1.0 - (deficit[np.minimum(first, lights.size)] - excess), 1.0)
+    np.minimum(first, deficit.size - 1, out=first)
+    keep = deficit[first]
+    del first, deficit
+    np.subtract(1.0, np.subtract(keep, excess, out=keep), out=keep)
+    keep[~done] = 1.0
     keep[-1] = 1.0
+    del excess
+    prob[heavies] = np.clip(keep, 0.0, 1.0, out=keep)
+    del keep
     nxt = np.where(done, np.append(heavies[1:], heavies[-1]), heavies)
-    prob[heavies] = np.clip(keep, 0.0, 1.0)
     alias[heavies] = nxt
-    return prob, alias
 
 
 def pick_bucket(r: np.ndarray, count: int) -> np.ndarray:
@@ -166,9 +188,12 @@ class AliasTable:
             raise InputError(source, f"expected an (H, W, 3) radiance array, got {rgb.shape}")
         if not np.issubdtype(rgb.dtype, np.floating):
             raise InputError(source, f"expected float radiance, got {rgb.dtype}")
-        bad = rgb.size - int(np.count_nonzero(np.isfinite(rgb)))
-        if bad:
-            raise InputError(source, f"{bad} non-finite radiance values (NaN or Inf)")
+        # a finite float64 sum means every value is finite (no full-size mask on the common
+        # path: an 8k map is 100 M values); only float64 input near its max can overflow it
+        if not np.isfinite(np.add.reduce(rgb, axis=None, dtype=np.float64)):
+            bad = rgb.size - int(np.count_nonzero(np.isfinite(rgb)))
+            if bad:
+                raise InputError(source, f"{bad} non-finite radiance values (NaN or Inf)")
         width, height = max(1, rgb.shape[1] // 2), max(1, rgb.shape[0] // 2)
         lum = _cell_luminance(rgb, width, height)
         omega = cell_solid_angles(width, height)
@@ -179,12 +204,14 @@ class AliasTable:
         entries = np.empty(weights.size, ENTRY_DTYPE)
         if total > 0.0:
             flags = 0
-            entries["pdf"] = lum.ravel() / total  # (w_i / Σw) / Ω_i
+            # (w_i / Σw) / Ω_i, divided in float64 and stored as float32 without a temporary
+            np.divide(lum.ravel(), total, out=entries["pdf"], casting="same_kind")
         else:  # no energy: weight cells by solid angle, i.e. uniform on the sphere
             flags, total = FLAG_UNIFORM, 0.0
             weights = np.repeat(omega, width)
             entries["pdf"] = 1.0 / weights.sum()
-        entries["prob"], entries["alias"] = alias_from_weights(weights)
+        del lum
+        _sweep(weights, entries["prob"], entries["alias"])  # consumes ``weights``
         return cls(width, height, total, flags, entries)
 
     # -- sampling -----------------------------------------------------------------------------

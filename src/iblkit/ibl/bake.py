@@ -19,6 +19,7 @@ import logging
 import platform
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -264,20 +265,22 @@ def bake_environment(
             return _bake_fallback(ctx, exc, recipe, cache, output_dir, notify, wall, t_start)
         quality["negatives_clamped"] = img.negatives_clamped
         source_info["format"] = img.source_format
-        if not hits["alias_table"]:
-            with timed("alias_table"):
-                from iblkit.ibl.alias import AliasTable
-
-                table_bytes = AliasTable.from_equirect(img.pixels, str(src)).to_bytes()
-                files["alias_table"] = cache.put(CATEGORY, alias_key, ".bin", table_bytes)
-        if not hits["cubemaps"]:
-            products, q, ms = _bake_cubes(ctx, img.pixels, face, recipe, timed)
-            quality.update(q)
-            gpu_ms.update(ms)
-            with timed("write"):
-                for name, tex in products.items():
-                    files[name] = cache.put(CATEGORY, f"{cube_key}_{name}", ".ktx2",
-                                            encode_ktx2(tex))
+        # the alias table is CPU work (numpy, mostly outside the GIL): build it on a worker
+        # thread while this one records, runs and reads back the GPU stages
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="iblkit-alias") as pool:
+            alias_job = None
+            if not hits["alias_table"]:
+                alias_job = pool.submit(_build_alias, img.pixels, src, cache, alias_key, timed)
+            if not hits["cubemaps"]:
+                products, q, ms = _bake_cubes(ctx, img.pixels, face, recipe, timed)
+                quality.update(q)
+                gpu_ms.update(ms)
+                with timed("write"):
+                    for name, tex in products.items():
+                        files[name] = cache.put(CATEGORY, f"{cube_key}_{name}", ".ktx2",
+                                                encode_ktx2(tex))
+            if alias_job is not None:
+                files["alias_table"] = alias_job.result()
         del img
     if not hits["brdf_lut"]:
         tex, ms = _bake_lut(ctx, recipe, timed)
@@ -287,6 +290,14 @@ def bake_environment(
     manifest = _manifest(ctx, recipe, face, source_info, files, hits, quality, gpu_ms, wall,
                          t_start, fallback=False)
     return _finish(files, manifest, hits, output_dir, fallback=False)
+
+
+def _build_alias(rgb: np.ndarray, src: Path, cache: Cache, key: str, timed: Any) -> Path:
+    from iblkit.ibl.alias import AliasTable
+
+    with timed("alias_table"):
+        table_bytes = AliasTable.from_equirect(rgb, str(src)).to_bytes()
+        return cache.put(CATEGORY, key, ".bin", table_bytes)
 
 
 def _kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool

@@ -58,10 +58,9 @@ def _upload_equirect(ctx: Any, rgb: np.ndarray) -> tuple[Any, int]:
             f"equirect {w}x{h}",
             f"wider than the adapter's max-texture-dimension-2d ({limit}); downscale it first",
         )
-    clamped = int(np.count_nonzero((rgb > HALF_MAX).any(axis=-1)))
-    texels = np.empty((h, w, 4), dtype=np.float16)
-    texels[..., :3] = np.minimum(rgb, HALF_MAX)
-    texels[..., 3] = 1.0
+    clamped = 0
+    if rgb.size and rgb.max() > HALF_MAX:  # one cheap reduction; count only when needed
+        clamped = int(np.count_nonzero((rgb > HALF_MAX).any(axis=-1)))
     tex = create_2d(
         ctx,
         w,
@@ -70,12 +69,20 @@ def _upload_equirect(ctx: Any, rgb: np.ndarray) -> tuple[Any, int]:
         usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST,
         label="equirect",
     )
-    ctx.queue.write_texture(
-        {"texture": tex, "mip_level": 0, "origin": (0, 0, 0)},
-        texels,
-        {"offset": 0, "bytes_per_row": w * 8, "rows_per_image": h},
-        (w, h, 1),
-    )
+    # row blocks of ~8 MB: no full-size float32 clamp temporary or float16 copy on the host
+    # (together 670 MB for an 8k map); the queue stages each block until the submit
+    step = max(1, (1 << 20) // w)
+    block = np.empty((min(step, h), w, 4), dtype=np.float16)
+    block[..., 3] = 1.0
+    for y0 in range(0, h, step):
+        rows = min(step, h - y0)
+        np.minimum(rgb[y0 : y0 + rows], HALF_MAX, out=block[:rows, :, :3], casting="same_kind")
+        ctx.queue.write_texture(
+            {"texture": tex, "mip_level": 0, "origin": (0, y0, 0)},
+            block[:rows],
+            {"offset": 0, "bytes_per_row": w * 8, "rows_per_image": rows},
+            (w, rows, 1),
+        )
     return tex, clamped
 
 

@@ -327,7 +327,17 @@ def _exr_header(p: Path) -> tuple[int, int, str]:
     return width, height, kind
 
 
+def _use_exr_threads() -> None:
+    """OpenEXR decodes on the calling thread unless told otherwise: use the cores we have
+    (an 8k ZIP file decodes 2.3x faster on 2 cores), leaving a count the caller set alone."""
+    if OpenEXR.global_thread_count() == 0:
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+        if cores and cores > 1:
+            OpenEXR.set_global_thread_count(min(cores, 32))
+
+
 def _read_exr(p: Path, separate: bool = False) -> dict:
+    _use_exr_threads()
     try:
         with _quiet_c_output():
             f = OpenEXR.File(str(p), separate_channels=separate)
