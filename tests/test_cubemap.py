@@ -115,7 +115,8 @@ def test_seam_wraps_instead_of_clamping(ctx):
     cube = cube_of(ctx, img, size)
     u, v = ref.dir_to_equirect_uv(ref.face_dirs(size)[1])
     want = ref.sample_bilinear_wrap(img, u, v)
-    np.testing.assert_allclose(cube[1], want, atol=4e-3)
+    slack = ref.bilinear_weight_bound(img, u, v)
+    assert np.all(np.abs(cube[1] - want) <= 4e-3 + slack)
     # the two centre columns sit 0.04 px either side of the seam: a mix, not 0 or 1
     mid = cube[1, size // 2 - 1 : size // 2 + 1, size // 2 - 1 : size // 2 + 1, 0]
     assert np.all((mid > 0.4) & (mid < 0.6))
@@ -128,12 +129,14 @@ def test_single_tap_regime_matches_bilinear_reference(ctx, face):
     cube = cube_of(ctx, img, 64)
     u, v = ref.dir_to_equirect_uv(ref.face_dirs(64)[face])
     want = ref.sample_bilinear_wrap(img, u, v)
+    slack = ref.bilinear_weight_bound(img, u, v)
     if face == 2:  # near the pole the footprint spans many columns and is filtered instead
         ring = np.hypot(*np.meshgrid(np.arange(64) - 31.5, np.arange(64) - 31.5)) > 20
-        cube, want = cube[face][ring], want[ring]
+        cube, want, slack = cube[face][ring], want[ring], slack[ring]
     else:
         cube = cube[face]
-    np.testing.assert_allclose(cube, want, atol=4e-3)
+    err = np.abs(cube - want)
+    assert np.all(err <= 4e-3 + slack), f"worst excess {(err - 4e-3 - slack).max():.2e}"
 
 
 def test_constant_map_is_constant_at_every_mip(ctx):

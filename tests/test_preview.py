@@ -52,13 +52,14 @@ def _decoded(paths):
 @pytest.mark.parametrize("yaw", [0.0, 37.0])
 def test_split_sum_matches_numpy_shading(lighting, env, yaw):
     img = render_split_sum(lighting, W, H, yaw_deg=yaw)
-    want, ids = ref.shade_split_sum(Scene(), _decoded(env[0]), W, H, yaw)
+    want, ids, slack = ref.shade_split_sum(Scene(), _decoded(env[0]), W, H, yaw, bound=True)
     tags = img[..., 3].astype(int) - 1
     assert np.mean(tags == ids) > 0.995  # silhouettes may differ between f32 and f64
     assert len(np.unique(ids)) == 13
     same = tags == ids
-    rel = np.abs(img[..., :3] - want) / np.maximum(want, 1e-3)
-    assert rel[same].max() < 2e-3, f"max relative error {rel[same].max():.2e}"
+    # float tolerance plus what hardware filter-weight rounding may add (8 bits on NVIDIA)
+    excess = np.abs(img[..., :3] - want) - slack - 2e-3 * np.maximum(want, 1e-3)
+    assert excess[same].max() <= 0, f"worst excess over the bound {excess[same].max():.2e}"
 
 
 def _constant_lighting(env, tmp_path):

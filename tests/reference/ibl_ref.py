@@ -7,6 +7,13 @@ import numpy as np
 
 LUMA = np.array([0.2126, 0.7152, 0.0722])
 
+#: Fraction bits of the texel position that hardware filtering keeps (Vulkan's
+#: subTexelPrecisionBits and mipmapPrecisionBits: NVIDIA reports 8; lavapipe keeps more). A
+#: bilinear weight off by up to 2^-bits moves the result by at most 2^-bits × (the largest step
+#: between neighbouring taps along x + along y): the tests allow that on top of their float
+#: tolerance. On an H100 the resample tests missed a flat 4e-3 by up to 1e-3 without it.
+FILTER_BITS = 8
+
 
 def face_dirs(size: int) -> np.ndarray:
     """(6, size, size, 3) unit directions of texel centres, faces +X,-X,+Y,-Y,+Z,-Z."""
@@ -85,6 +92,19 @@ def sample_bilinear_wrap(img: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.nd
     top = img[ya, xa] * (1 - fx) + img[ya, xb] * fx
     bottom = img[yb, xa] * (1 - fx) + img[yb, xb] * fx
     return top * (1 - fy) + bottom * fy
+
+
+def bilinear_weight_bound(img: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """How far hardware weight rounding (FILTER_BITS) can move ``sample_bilinear_wrap``."""
+    h, w = img.shape[:2]
+    xa = np.floor(u * w - 0.5).astype(np.int64) % w
+    xb = (xa + 1) % w
+    y0 = np.floor(v * h - 0.5).astype(np.int64)
+    ya, yb = np.clip(y0, 0, h - 1), np.clip(y0 + 1, 0, h - 1)
+    a, b, c, d = img[ya, xa], img[ya, xb], img[yb, xa], img[yb, xb]
+    step_x = np.maximum(np.abs(b - a), np.abs(d - c))
+    step_y = np.maximum(np.abs(c - a), np.abs(d - b))
+    return 2.0**-FILTER_BITS * (step_x + step_y)
 
 
 def box_downsample(level: np.ndarray) -> np.ndarray:

@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from .ibl_ref import FILTER_BITS
+
 # -- cube conventions: faces +X, -X, +Y, -Y, +Z, -Z; s = 2u - 1, t = 2v - 1 (row 0 on top) -----
 
 
@@ -77,36 +79,53 @@ def _across(faces: np.ndarray, face: np.ndarray, xi: np.ndarray, yi: np.ndarray)
     return faces[face, yi.astype(np.int64), xi.astype(np.int64)]
 
 
-def cube_bilinear(faces: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """Bilinear lookup of (6, n, n, C) at directions (N, 3)."""
+def cube_bilinear(faces: np.ndarray, d: np.ndarray, *, bound: bool = False):
+    """Bilinear lookup of (6, n, n, C) at directions (N, 3). With ``bound``, also how far
+    hardware weight rounding (ibl_ref.FILTER_BITS) can move each result."""
     n = faces.shape[1]
     face, u, v = direction_face(np.asarray(d, np.float64))
     x, y = u * n - 0.5, v * n - 0.5
     x0, y0 = np.floor(x), np.floor(y)
     fx, fy = (x - x0)[:, None], (y - y0)[:, None]
-    acc = 0.0
-    for dx, dy, w in ((0, 0, (1 - fx) * (1 - fy)), (1, 0, fx * (1 - fy)),
-                      (0, 1, (1 - fx) * fy), (1, 1, fx * fy)):
-        acc = acc + w * _texel(faces, face, x0 + dx, y0 + dy)
-    return acc
+    t00, t10, t01, t11 = (_texel(faces, face, x0 + dx, y0 + dy)
+                          for dx, dy in ((0, 0), (1, 0), (0, 1), (1, 1)))
+    acc = (1 - fx) * (1 - fy) * t00 + fx * (1 - fy) * t10 + (1 - fx) * fy * t01 + fx * fy * t11
+    if not bound:
+        return acc
+    return acc, _weight_slack(t00, t10, t01, t11)
 
 
-def cube_trilinear(levels: list[np.ndarray], d: np.ndarray, lod: np.ndarray) -> np.ndarray:
-    """Trilinear lookup in a mip chain of (6, n, n, C) levels at per-direction ``lod``."""
+def _weight_slack(t00: np.ndarray, t10: np.ndarray, t01: np.ndarray, t11: np.ndarray
+                  ) -> np.ndarray:
+    step_x = np.maximum(np.abs(t10 - t00), np.abs(t11 - t01))
+    step_y = np.maximum(np.abs(t01 - t00), np.abs(t11 - t10))
+    return 2.0**-FILTER_BITS * (step_x + step_y)
+
+
+def cube_trilinear(levels: list[np.ndarray], d: np.ndarray, lod: np.ndarray, *,
+                   bound: bool = False):
+    """Trilinear lookup in a mip chain of (6, n, n, C) levels at per-direction ``lod``; with
+    ``bound`` also the weight-rounding slack (texel and mip fractions, FILTER_BITS each)."""
     lod = np.clip(np.asarray(lod, np.float64), 0.0, len(levels) - 1)
     lo = np.floor(lod).astype(np.int64)
     hi = np.minimum(lo + 1, len(levels) - 1)
     frac = (lod - lo)[:, None]
-    out = np.zeros((d.shape[0], levels[0].shape[-1]))
+    channels = levels[0].shape[-1]
+    out, low, high, slack = (np.zeros((d.shape[0], channels)) for _ in range(4))
     for m in np.unique(np.concatenate([lo, hi])):
-        a = cube_bilinear(levels[m], d)
-        out += np.where((lo == m)[:, None], (1 - frac) * a, 0.0)
-        out += np.where((hi == m)[:, None], frac * a, 0.0)
-    return out
+        a, b = cube_bilinear(levels[m], d, bound=True)
+        is_lo, is_hi = (lo == m)[:, None], (hi == m)[:, None]
+        out += np.where(is_lo, (1 - frac) * a, 0.0) + np.where(is_hi, frac * a, 0.0)
+        slack += np.where(is_lo, (1 - frac) * b, 0.0) + np.where(is_hi, frac * b, 0.0)
+        low, high = np.where(is_lo, a, low), np.where(is_hi, a, high)
+    if not bound:
+        return out
+    return out, slack + 2.0**-FILTER_BITS * np.abs(high - low)
 
 
-def lut_bilinear(lut: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Clamp-to-edge bilinear lookup of an (h, w, C) table at uv in [0, 1]."""
+def lut_bilinear(lut: np.ndarray, u: np.ndarray, v: np.ndarray, *, bound: bool = False):
+    """Clamp-to-edge bilinear lookup of an (h, w, C) table at uv in [0, 1] (with ``bound``,
+    also the weight-rounding slack)."""
     h, w = lut.shape[:2]
     x = np.clip(u * w - 0.5, 0, w - 1)
     y = np.clip(v * h - 0.5, 0, h - 1)
@@ -114,8 +133,11 @@ def lut_bilinear(lut: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     y0 = np.minimum(np.floor(y).astype(np.int64), h - 1)
     x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
     fx, fy = (x - x0)[:, None], (y - y0)[:, None]
-    return ((1 - fx) * (1 - fy) * lut[y0, x0] + fx * (1 - fy) * lut[y0, x1]
-            + (1 - fx) * fy * lut[y1, x0] + fx * fy * lut[y1, x1])
+    t00, t10, t01, t11 = lut[y0, x0], lut[y0, x1], lut[y1, x0], lut[y1, x1]
+    acc = (1 - fx) * (1 - fy) * t00 + fx * (1 - fy) * t10 + (1 - fx) * fy * t01 + fx * fy * t11
+    if not bound:
+        return acc
+    return acc, _weight_slack(t00, t10, t01, t11)
 
 
 # -- scene -----------------------------------------------------------------------------------
@@ -171,29 +193,38 @@ def materials(scene, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return r, f0, albedo
 
 
-def shade_split_sum(scene, products: dict, width: int, height: int, yaw_deg: float = 0.0
-                    ) -> tuple[np.ndarray, np.ndarray]:
+def shade_split_sum(scene, products: dict, width: int, height: int, yaw_deg: float = 0.0,
+                    *, bound: bool = False):
     """(h, w, 3) radiance and (h, w) sphere id (-1: background) of the split-sum preview.
 
     ``products``: "skybox" (6, n, n, 3), "irradiance" (6, n, n, 3), "prefiltered" (list of
-    levels), "brdf_lut" (h, w, 2), all float arrays of the decoded products.
+    levels), "brdf_lut" (h, w, 2), all float arrays of the decoded products. With ``bound``,
+    a third (h, w, 3) array: how far hardware weight rounding in the four lookups can move
+    each pixel (first order, FILTER_BITS).
     """
     origin, dirs = camera(scene, width, height)
     ids, n = intersect(scene, origin, dirs)
     out = np.zeros((len(dirs), 3))
+    slack = np.zeros((len(dirs), 3))
     bg = ids < 0
-    out[bg] = cube_bilinear(products["skybox"], rotate_to_env(dirs[bg], yaw_deg))[:, :3]
+    sky, sky_b = cube_bilinear(products["skybox"], rotate_to_env(dirs[bg], yaw_deg), bound=True)
+    out[bg], slack[bg] = sky[:, :3], sky_b[:, :3]
     hit = ~bg
     r, f0, albedo = materials(scene, ids[hit])
     nh, v = n[hit], -dirs[hit]
     n_dot_v = np.maximum(np.sum(nh * v, axis=1), 0.0)
     refl = dirs[hit] - 2 * np.sum(dirs[hit] * nh, axis=1, keepdims=True) * nh
-    irr = cube_bilinear(products["irradiance"], rotate_to_env(nh, yaw_deg))[:, :3]
+    irr, irr_b = cube_bilinear(products["irradiance"], rotate_to_env(nh, yaw_deg), bound=True)
     levels = products["prefiltered"]
-    pre = cube_trilinear(levels, rotate_to_env(refl, yaw_deg), r * (len(levels) - 1))[:, :3]
-    ab = lut_bilinear(products["brdf_lut"], n_dot_v, r)
-    out[hit] = irr * albedo + pre * (f0 * ab[:, :1] + ab[:, 1:2])
-    return out.reshape(height, width, 3), ids.reshape(height, width)
+    pre, pre_b = cube_trilinear(levels, rotate_to_env(refl, yaw_deg), r * (len(levels) - 1),
+                                bound=True)
+    ab, ab_b = lut_bilinear(products["brdf_lut"], n_dot_v, r, bound=True)
+    spec = f0 * ab[:, :1] + ab[:, 1:2]
+    out[hit] = irr[:, :3] * albedo + pre[:, :3] * spec
+    slack[hit] = (irr_b[:, :3] * albedo + pre_b[:, :3] * spec
+                  + pre[:, :3] * (f0 * ab_b[:, :1] + ab_b[:, 1:2]))
+    image, tags = out.reshape(height, width, 3), ids.reshape(height, width)
+    return (image, tags, slack.reshape(height, width, 3)) if bound else (image, tags)
 
 
 # -- GGX directional albedo under a constant environment -----------------------------------------
