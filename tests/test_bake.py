@@ -197,3 +197,20 @@ def test_alias_failure_on_the_worker_is_raised_and_writes_no_outputs(ctx, consta
     with pytest.raises(InputError, match="overflows"):
         bake_environment(constant_env, output_dir=out, recipe=SMALL, use_cache=False)
     assert not out.exists()
+
+
+def test_half_exr_bakes_exactly_like_the_same_values_in_float32(ctx, tmp_path):
+    """The bake keeps a half EXR in float16 (no round trip through float32): same products."""
+    rng = np.random.default_rng(11)
+    half = rng.gamma(0.5, 2.0, (32, 64, 3)).astype(np.float16)
+    half[3, 5] = -0.25  # negatives are clamped (and counted per value) on either path
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    h_path = tmp_path / "half.exr"
+    OpenEXR.File(header, {"RGB": half}).write(str(h_path))
+    f_path = write_exr(tmp_path / "float.exr", half.astype(np.float32))
+    a = bake_environment(h_path, recipe=SMALL, use_cache=False)
+    b = bake_environment(f_path, recipe=SMALL, use_cache=False)
+    counts = [x.manifest["quality"]["negatives_clamped"] for x in (a, b)]
+    assert counts == [3, 3]
+    for name in ("skybox", "irradiance", "prefiltered", "alias_table"):
+        assert a.paths[name].read_bytes() == b.paths[name].read_bytes(), name

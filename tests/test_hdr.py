@@ -495,3 +495,15 @@ def test_rgbe_decode_matches_reference_on_random_image(tmp_path: Path) -> None:
     out = load_hdr(write_rgbe(tmp_path / "r.hdr", img)).pixels
     np.testing.assert_array_equal(out.astype(np.float64), rgbe_to_float(img))
     assert math.isfinite(float(out.max()))
+
+
+def test_keep_half_returns_the_stored_half_values(tmp_path):
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    half = np.array([[[1.5, -2.0, 65504.0], [0.0, 3.0, 1e-3]]], np.float16)
+    path = tmp_path / "h.exr"
+    OpenEXR.File(header, {"RGB": half}).write(str(path))
+    img = load_hdr(path, keep_half=True)
+    assert img.pixels.dtype == np.float16 and img.pixels.flags.writeable
+    assert img.negatives_clamped == 1
+    np.testing.assert_array_equal(img.pixels, np.maximum(half, 0))
+    np.testing.assert_array_equal(load_hdr(path).pixels, np.maximum(half, 0).astype(np.float32))

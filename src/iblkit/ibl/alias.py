@@ -59,8 +59,11 @@ def _cell_luminance(rgb: np.ndarray, width: int, height: int) -> np.ndarray:
     step = _ROW_CHUNK // bh
     for y0 in range(0, height, step):
         y1 = min(height, y0 + step)
+        blk = rgb[y0 * bh : y1 * bh, : width * bw]
+        if blk.dtype == np.float16:  # half input (a bake's EXR): the float32 path's values
+            blk = blk.astype(np.float32)
         with np.errstate(over="ignore"):  # only near FLT_MAX; the caller rejects an inf total
-            lum = np.maximum(rgb[y0 * bh : y1 * bh, : width * bw], np.float32(0)) @ luma
+            lum = np.maximum(blk, np.float32(0)) @ luma
         if bh == 2:
             lum = np.add(lum[0::2], lum[1::2], dtype=np.float64)
         if bw == 2:

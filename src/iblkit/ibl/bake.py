@@ -258,7 +258,7 @@ def bake_environment(
             with timed("load"):
                 from iblkit.io.hdr import load_hdr
 
-                img = load_hdr(src)
+                img = load_hdr(src, keep_half=True)  # uploaded as half; alias reads it
         except InputError as exc:
             if not fallback:
                 raise

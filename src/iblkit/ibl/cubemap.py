@@ -58,8 +58,10 @@ def _upload_equirect(ctx: Any, rgb: np.ndarray) -> tuple[Any, int]:
             f"equirect {w}x{h}",
             f"wider than the adapter's max-texture-dimension-2d ({limit}); downscale it first",
         )
+    # half input is already in range (numpy's float16 arithmetic is slow: copy it only)
+    half = rgb.dtype == np.float16
     clamped = 0
-    if rgb.size and rgb.max() > HALF_MAX:  # one cheap reduction; count only when needed
+    if not half and rgb.size and rgb.max() > HALF_MAX:  # one reduction; count only if needed
         clamped = int(np.count_nonzero((rgb > HALF_MAX).any(axis=-1)))
     tex = create_2d(
         ctx,
@@ -76,7 +78,11 @@ def _upload_equirect(ctx: Any, rgb: np.ndarray) -> tuple[Any, int]:
     block[..., 3] = 1.0
     for y0 in range(0, h, step):
         rows = min(step, h - y0)
-        np.minimum(rgb[y0 : y0 + rows], HALF_MAX, out=block[:rows, :, :3], casting="same_kind")
+        if half:
+            block[:rows, :, :3] = rgb[y0 : y0 + rows]
+        else:
+            np.minimum(rgb[y0 : y0 + rows], HALF_MAX, out=block[:rows, :, :3],
+                       casting="same_kind")
         ctx.queue.write_texture(
             {"texture": tex, "mip_level": 0, "origin": (0, y0, 0)},
             block[:rows],
@@ -89,7 +95,7 @@ def _upload_equirect(ctx: Any, rgb: np.ndarray) -> tuple[Any, int]:
 def equirect_to_cube(
     ctx: Any, rgb: np.ndarray, face_size: int, *, encoder: Any = None, timer: Any = None
 ) -> CubeResult:
-    """Resample an (H, W, 3) float32 equirect into mip 0 of a new full-chain cube texture."""
+    """Resample an (H, W, 3) float32 (or float16) equirect into mip 0 of a new full-chain cube."""
     if rgb.ndim != 3 or rgb.shape[2] != 3 or min(rgb.shape[:2]) < 1:
         raise InputError("equirect", f"expected an (H, W, 3) array, got shape {rgb.shape}")
     if face_size < 1 or face_size & (face_size - 1):

@@ -37,7 +37,8 @@ _RGBE_SCALE[0] = 0.0
 
 @dataclass(frozen=True, eq=False)
 class HdrImage:
-    """A decoded environment map: ``pixels`` is (H, W, 3) float32, C-contiguous, row 0 on top."""
+    """A decoded environment map: ``pixels`` is (H, W, 3) float32 (float16 only when loaded
+    with ``keep_half``), C-contiguous, row 0 on top."""
 
     pixels: np.ndarray
     path: Path
@@ -63,11 +64,14 @@ class _RgbeLayout:
         return (self.n2, self.n1) if self.major == "Y" else (self.n1, self.n2)
 
 
-def load_hdr(path: str | os.PathLike[str], *, nonfinite: str = "error") -> HdrImage:
+def load_hdr(path: str | os.PathLike[str], *, nonfinite: str = "error",
+             keep_half: bool = False) -> HdrImage:
     """Load an .exr or Radiance .hdr file as float32 RGB with negatives clamped to 0.
 
     ``nonfinite="error"`` rejects NaN/Inf; ``"repair"`` sets NaN and -Inf to 0 and +Inf to
-    65504, counting them in ``nonfinite_repaired``.
+    65504, counting them in ``nonfinite_repaired``. ``keep_half=True`` leaves the pixels of
+    an EXR stored as one half-float RGB(A) array in float16 (the same values, no conversion:
+    the bake uploads them as half anyway, which saves two passes over an 8k map).
     """
     if nonfinite not in ("error", "repair"):
         raise UsageError(f"nonfinite={nonfinite!r}", "expected 'error' or 'repair'")
@@ -76,7 +80,7 @@ def load_hdr(path: str | os.PathLike[str], *, nonfinite: str = "error") -> HdrIm
     if kind == "hdr":
         # RGBE cannot hold negatives or non-finite values (its maximum 255 * 2^119 < FLT_MAX).
         return HdrImage(_load_rgbe(p), p, "hdr", 0, 0)
-    pixels = _load_exr(p)
+    pixels = _load_exr(p, keep_half)
     negatives, repaired = _sanitise(pixels, p, repair=nonfinite == "repair")
     return HdrImage(pixels, p, "exr", negatives, repaired)
 
@@ -354,7 +358,7 @@ def _read_exr(p: Path, separate: bool = False) -> dict:
         return {name: ch.pixels for name, ch in f.channels().items()}
 
 
-def _load_exr(p: Path) -> np.ndarray:
+def _load_exr(p: Path, keep_half: bool = False) -> np.ndarray:
     width, height, kind = _exr_header(p)
     chans = _read_exr(p)
     if kind == "y":
@@ -362,6 +366,9 @@ def _load_exr(p: Path) -> np.ndarray:
     elif "RGB" in chans or "RGBA" in chans:
         whole = chans.get("RGB", chans.get("RGBA"))
         if whole.dtype != np.uint32 and whole.shape == (height, width, 3):
+            if keep_half and whole.dtype == np.float16:
+                return whole if whole.flags.writeable and whole.flags.c_contiguous else (
+                    np.array(whole, order="C"))
             return _writable_f32(whole)
         sources = [whole[..., 0], whole[..., 1], whole[..., 2]]
     else:
