@@ -208,3 +208,17 @@ def test_rejects_bad_inputs(ctx):
     limit = ctx.limits["max-texture-dimension-2d"]
     with pytest.raises(GpuError, match="max-texture-dimension-2d"):
         equirect_to_cube(ctx, np.zeros((1, limit + 1, 3), np.float32), 4)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float16])
+def test_upload_in_row_blocks_equals_one_block(ctx, monkeypatch, dtype):
+    """The equirect goes up in row blocks (a partial last one too), float32 or half input."""
+    from iblkit.ibl import cubemap
+
+    rng = np.random.default_rng(3)
+    img = rng.gamma(0.7, 1.5, (37, 64, 3)).astype(dtype)
+    one = read_level(ctx, equirect_to_cube(ctx, img, 16).texture, 0)
+    monkeypatch.setattr(cubemap, "UPLOAD_BLOCK_TEXELS", 64 * 5)  # 5 rows a block: 8 blocks
+    many = read_level(ctx, equirect_to_cube(ctx, img, 16).texture, 0)
+    np.testing.assert_array_equal(many, one)
+    np.testing.assert_allclose(one[..., :3].mean(), img.astype(np.float64).mean(), rtol=0.05)

@@ -507,3 +507,22 @@ def test_keep_half_returns_the_stored_half_values(tmp_path):
     assert img.negatives_clamped == 1
     np.testing.assert_array_equal(img.pixels, np.maximum(half, 0))
     np.testing.assert_array_equal(load_hdr(path).pixels, np.maximum(half, 0).astype(np.float32))
+
+
+def test_exr_decode_uses_the_cores_but_keeps_a_count_the_caller_set(tmp_path, monkeypatch):
+    from iblkit.io import hdr
+
+    path = tmp_path / "t.exr"
+    OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage},
+                 {"RGB": np.ones((4, 8, 3), np.float32)}).write(str(path))
+    before = OpenEXR.global_thread_count()
+    try:
+        OpenEXR.set_global_thread_count(0)
+        monkeypatch.setattr(hdr.os, "sched_getaffinity", lambda pid: {0, 1, 2}, raising=False)
+        load_hdr(path)
+        assert OpenEXR.global_thread_count() == 3
+        OpenEXR.set_global_thread_count(1)  # a caller's own choice stays
+        load_hdr(path)
+        assert OpenEXR.global_thread_count() == 1
+    finally:
+        OpenEXR.set_global_thread_count(before)

@@ -22,6 +22,7 @@ from iblkit.gpu.resources import UNIFORM, bind, buffer_from
 from iblkit.gpu.textures import create_2d, create_cube, mip_count, storage_view
 
 HALF_MAX = 65504.0
+UPLOAD_BLOCK_TEXELS = 1 << 20  # texels per write_texture block: 8 MB of rgba16float
 MAX_FACE_SIZE = 2048
 #: Largest distance, in equirect pixels, between two footprint taps of one cube texel.
 TAP_SPACING = 1.0 / 3.0
@@ -73,7 +74,7 @@ def _upload_equirect(ctx: Any, rgb: np.ndarray) -> tuple[Any, int]:
     )
     # row blocks of ~8 MB: no full-size float32 clamp temporary or float16 copy on the host
     # (together 670 MB for an 8k map); the queue stages each block until the submit
-    step = max(1, (1 << 20) // w)
+    step = max(1, UPLOAD_BLOCK_TEXELS // w)
     block = np.empty((min(step, h), w, 4), dtype=np.float16)
     block[..., 3] = 1.0
     for y0 in range(0, h, step):
