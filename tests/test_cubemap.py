@@ -222,3 +222,15 @@ def test_upload_in_row_blocks_equals_one_block(ctx, monkeypatch, dtype):
     many = read_level(ctx, equirect_to_cube(ctx, img, 16).texture, 0)
     np.testing.assert_array_equal(many, one)
     np.testing.assert_allclose(one[..., :3].mean(), img.astype(np.float64).mean(), rtol=0.05)
+
+
+def test_half_input_with_infinity_is_clamped_and_counted_like_float32(ctx):
+    img = np.full((16, 32, 3), 0.5, np.float16)
+    img[4, 7, 1] = np.inf
+    img[9, 20] = np.inf
+    from_half = equirect_to_cube(ctx, img, 8)
+    from_f32 = equirect_to_cube(ctx, img.astype(np.float32), 8)
+    assert from_half.clamped_texels == from_f32.clamped_texels == 2
+    np.testing.assert_array_equal(read_level(ctx, from_half.texture, 0),
+                                  read_level(ctx, from_f32.texture, 0))
+    assert np.isfinite(read_level(ctx, from_half.texture, 0)).all()

@@ -101,9 +101,14 @@ def bilinear_weight_bound(img: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.n
     xb = (xa + 1) % w
     y0 = np.floor(v * h - 0.5).astype(np.int64)
     ya, yb = np.clip(y0, 0, h - 1), np.clip(y0 + 1, 0, h - 1)
-    a, b, c, d = img[ya, xa], img[ya, xb], img[yb, xa], img[yb, xb]
-    step_x = np.maximum(np.abs(b - a), np.abs(d - c))
-    step_y = np.maximum(np.abs(c - a), np.abs(d - b))
+    return weight_slack(img[ya, xa], img[ya, xb], img[yb, xa], img[yb, xb])
+
+
+def weight_slack(t00: np.ndarray, t10: np.ndarray, t01: np.ndarray, t11: np.ndarray
+                 ) -> np.ndarray:
+    """The FILTER_BITS bound for a bilinear lookup of the taps (x, y) = (0|1, 0|1)."""
+    step_x = np.maximum(np.abs(t10 - t00), np.abs(t11 - t01))
+    step_y = np.maximum(np.abs(t01 - t00), np.abs(t11 - t10))
     return 2.0**-FILTER_BITS * (step_x + step_y)
 
 

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .ibl_ref import FILTER_BITS
+from .ibl_ref import FILTER_BITS, weight_slack
 
 # -- cube conventions: faces +X, -X, +Y, -Y, +Z, -Z; s = 2u - 1, t = 2v - 1 (row 0 on top) -----
 
@@ -92,14 +92,7 @@ def cube_bilinear(faces: np.ndarray, d: np.ndarray, *, bound: bool = False):
     acc = (1 - fx) * (1 - fy) * t00 + fx * (1 - fy) * t10 + (1 - fx) * fy * t01 + fx * fy * t11
     if not bound:
         return acc
-    return acc, _weight_slack(t00, t10, t01, t11)
-
-
-def _weight_slack(t00: np.ndarray, t10: np.ndarray, t01: np.ndarray, t11: np.ndarray
-                  ) -> np.ndarray:
-    step_x = np.maximum(np.abs(t10 - t00), np.abs(t11 - t01))
-    step_y = np.maximum(np.abs(t01 - t00), np.abs(t11 - t10))
-    return 2.0**-FILTER_BITS * (step_x + step_y)
+    return acc, weight_slack(t00, t10, t01, t11)
 
 
 def cube_trilinear(levels: list[np.ndarray], d: np.ndarray, lod: np.ndarray, *,
@@ -137,7 +130,7 @@ def lut_bilinear(lut: np.ndarray, u: np.ndarray, v: np.ndarray, *, bound: bool =
     acc = (1 - fx) * (1 - fy) * t00 + fx * (1 - fy) * t10 + (1 - fx) * fy * t01 + fx * fy * t11
     if not bound:
         return acc
-    return acc, _weight_slack(t00, t10, t01, t11)
+    return acc, weight_slack(t00, t10, t01, t11)
 
 
 # -- scene -----------------------------------------------------------------------------------

@@ -59,7 +59,8 @@ def _upload_equirect(ctx: Any, rgb: np.ndarray) -> tuple[Any, int]:
             f"equirect {w}x{h}",
             f"wider than the adapter's max-texture-dimension-2d ({limit}); downscale it first",
         )
-    # half input is already in range (numpy's float16 arithmetic is slow: copy it only)
+    # half input is copied, not clamped (numpy's float16 arithmetic is slow); only a block
+    # holding Inf/NaN, found by its bits, gets the float32 path's clamp and count
     half = rgb.dtype == np.float16
     clamped = 0
     if not half and rgb.size and rgb.max() > HALF_MAX:  # one reduction; count only if needed
@@ -80,7 +81,12 @@ def _upload_equirect(ctx: Any, rgb: np.ndarray) -> tuple[Any, int]:
     for y0 in range(0, h, step):
         rows = min(step, h - y0)
         if half:
-            block[:rows, :, :3] = rgb[y0 : y0 + rows]
+            dst = block[:rows, :, :3]
+            dst[...] = rgb[y0 : y0 + rows]
+            if (dst.view(np.uint16) & 0x7FFF).max() >= 0x7C00:  # exponent all ones: Inf/NaN
+                over = np.isposinf(dst)
+                clamped += int(np.count_nonzero(over.any(axis=-1)))
+                dst[over] = HALF_MAX
         else:
             np.minimum(rgb[y0 : y0 + rows], HALF_MAX, out=block[:rows, :, :3],
                        casting="same_kind")
