@@ -17,8 +17,17 @@ fetch() {
         -d .whl $WHEELS
     local o='-oAPT::Architecture=amd64 -oAPT::Architectures=amd64 -oDir::State::Lists=/tmp/amd64'
     # shellcheck disable=SC2086
-    apt-get $o update -qq && (cd .gl && apt-get $o download -qq libvulkan1)
+    apt-get $o update -qq && (cd .gl && apt-get $o download -qq libvulkan1 libglvnd0 libglx0 libegl1)
     cp -r ../shared/data/hdri .devshared/data/
+}
+
+# True when wgpu finds an adapter that is not a CPU driver (request_adapter may return lavapipe).
+_gpu_adapter() {
+    python3 - <<'PY' 2>/dev/null
+import sys, wgpu
+a = [x for x in wgpu.gpu.enumerate_adapters_sync() if x.info.get("adapter_type") != "CPU"]
+sys.exit(0 if a else 1)
+PY
 }
 
 install() {
@@ -28,8 +37,12 @@ install() {
         --target /tmp/site .whl/*.whl >/dev/null 2>&1 || echo "gpu_host: pip install failed" >&2
     export PYTHONPATH=/tmp/site:$PWD/src PYTHONUNBUFFERED=1 IBLKIT_CACHE_DIR=/tmp/iblcache
     [ -e ../shared ] || ln -s "$PWD/.devshared" ../shared
-    if ! python3 -c "import wgpu; wgpu.gpu.request_adapter_sync()" 2>/dev/null; then
+    # The NVIDIA ICD (libGLX_nvidia.so.0) needs the glvnd libraries unpacked above; without a
+    # GPU adapter, point the loader at the driver's manifest and check again, loudly.
+    if ! _gpu_adapter; then
         export VK_DRIVER_FILES=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
+        export __EGL_VENDOR_LIBRARY_FILENAMES=/usr/local/nvidia/share/glvnd/egl_vendor.d/10_nvidia.json
+        _gpu_adapter || echo "gpu_host: no GPU adapter found (wgpu sees only CPU or none)" >&2
     fi
 }
 
