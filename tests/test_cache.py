@@ -187,20 +187,22 @@ def test_clear_refuses_untagged_root(tmp_path: Path) -> None:
 def test_remove_stale_temp(tmp_path: Path) -> None:
     c = Cache(tmp_path)
     c.put("ibl", "k", ".bin", b"x")
-    old = tmp_path / "ibl" / ".k.bin.old.tmp"
-    young = tmp_path / "ibl" / ".k.bin.new.tmp"
-    old_root = tmp_path / f".{TAG_NAME}.old.tmp"
-    for p in (old, young, old_root):
+    old = tmp_path / "ibl" / ".k.bin.a1b2_c3d.tmp"
+    young = tmp_path / "ibl" / ".k.bin.zz99yy88.tmp"
+    old_root = tmp_path / f".{TAG_NAME}.q0w9e8r7.tmp"
+    not_ours = tmp_path / "ibl" / ".k.bin.old.tmp"  # not mkstemp's 8 characters
+    for p in (old, young, old_root, not_ours):
         p.write_bytes(b"partial")
     past = time.time() - 7200
-    os.utime(old, (past, past))
-    os.utime(old_root, (past, past))
+    for p in (old, old_root, not_ours):
+        os.utime(p, (past, past))
     assert c.remove_stale_temp(max_age_s=3600) == 2
-    assert young.exists() and not old.exists() and not old_root.exists()
+    assert young.exists() and not old.exists() and not old_root.exists() and not_ours.exists()
     assert c.read("ibl", "k", ".bin") == b"x"
 
 
 def test_put_failure_is_a_cache_error(tmp_path: Path) -> None:
+    Cache(tmp_path).put("other", "k", "", b"x")  # adopt (mark) the root
     (tmp_path / "ibl").write_bytes(b"a file where the category folder should be")
     with pytest.raises(CacheError, match="cannot write"):
         Cache(tmp_path).put("ibl", "k", ".bin", b"x")

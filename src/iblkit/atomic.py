@@ -1,13 +1,82 @@
-"""Atomic file writes: a reader sees either the old file or the whole new one, never a part."""
+"""Atomic file writes: a reader sees either the old file or the whole new one, never a part.
+
+Temporary files are named ``.<name>.<8 random>.tmp`` (``<name>`` shortened so the whole name
+fits ``NAME_MAX``). Those of killed writers are removed once they are older than
+:data:`TEMP_GRACE_S`, the first time a process writes into their folder.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
+import stat
 import tempfile
+import threading
+import time
 from pathlib import Path
 
 from iblkit.errors import IblkitError
+
+#: A temporary file this old cannot belong to a live writer (writes take seconds).
+TEMP_GRACE_S = 3600.0
+#: Longest file name (bytes) on the file systems we write to.
+NAME_MAX = 255
+# mkstemp adds 8 characters from [a-z0-9_]; ".", "." and ".tmp" make 14 bytes of overhead.
+_TEMP_OVERHEAD = 14
+TEMP_NAME = re.compile(r"\.(?P<name>.+)\.[a-z0-9_]{8}\.tmp", re.DOTALL)
+
+_cleaned: set[str] = set()
+_cleaned_lock = threading.Lock()
+
+
+def temp_prefix(name: str) -> str:
+    """``.<name>.`` with ``name`` cut (on a UTF-8 character boundary) to fit ``NAME_MAX``."""
+    raw = name.encode("utf-8", "surrogateescape")[: NAME_MAX - _TEMP_OVERHEAD]
+    return f".{raw.decode('utf-8', 'ignore')}."
+
+
+def is_temp_name(name: str) -> bool:
+    """Whether ``name`` follows the temporary-file scheme of :func:`atomic_write_bytes`."""
+    return TEMP_NAME.fullmatch(name) is not None
+
+
+def remove_stale_temps(folder: str | os.PathLike[str], max_age_s: float = TEMP_GRACE_S) -> int:
+    """Remove our own temporary files in ``folder`` older than ``max_age_s``; returns how many.
+
+    Only regular files (never symlinks or folders) named by :data:`TEMP_NAME` are touched.
+    """
+    cutoff = time.time() - max_age_s
+    removed = 0
+    try:
+        with os.scandir(folder) as it:
+            candidates = [e for e in it if is_temp_name(e.name)]
+    except (FileNotFoundError, NotADirectoryError):
+        return 0
+    except OSError as exc:
+        raise IblkitError(folder, f"cannot list: {exc.strerror or exc}") from exc
+    for e in candidates:
+        try:
+            st = e.stat(follow_symlinks=False)
+            if stat.S_ISREG(st.st_mode) and st.st_mtime < cutoff:
+                os.unlink(e.path)
+                removed += 1
+        except FileNotFoundError:  # another process cleaned it first
+            continue
+        except OSError as exc:
+            raise IblkitError(e.path, f"cannot remove: {exc.strerror or exc}") from exc
+    return removed
+
+
+def _clean_once(folder: Path) -> None:
+    """Remove stale temporary files in ``folder`` the first time this process writes there."""
+    key = os.path.abspath(folder)
+    with _cleaned_lock:
+        if key in _cleaned:
+            return
+        _cleaned.add(key)
+    with contextlib.suppress(IblkitError):  # cleaning is best effort; the write must not fail
+        remove_stale_temps(folder)
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes | memoryview) -> Path:
@@ -20,7 +89,10 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes | memoryview) -
     target = Path(path)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+        _clean_once(target.parent)
+        fd, tmp_name = tempfile.mkstemp(
+            prefix=temp_prefix(target.name), suffix=".tmp", dir=target.parent
+        )
     except OSError as exc:
         raise IblkitError(target, f"cannot write: {exc.strerror or exc}") from exc
     try:

@@ -1,27 +1,31 @@
 """The content-addressed cache: root folder, XXH3-128 content hash, safe names, atomic writes.
 
 Layout: ``<root>/<category>/<key><ext>``. Writers go through :meth:`Cache.put` (atomic: a
-reader sees no file or a whole one). ``put`` also tags the root with a standard
-``CACHEDIR.TAG``; the clearing functions refuse to delete anything under an untagged root, so a
-mistyped ``IBLKIT_CACHE_DIR`` cannot wipe an unrelated folder.
+reader sees no file or a whole one). The first ``put`` adopts the root only when it is missing
+or empty, marking it with ``.iblkit-cache`` (and a standard ``CACHEDIR.TAG``); a non-empty
+unmarked folder is refused, and the clearing functions delete only our own names under a
+marked root, never through symlinks, so a mistyped ``IBLKIT_CACHE_DIR`` cannot wipe a folder.
 """
 
 from __future__ import annotations
 
 import os
 import re
-import time
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 
 import platformdirs
 import xxhash
 
-from iblkit.atomic import atomic_write_bytes
+from iblkit.atomic import TEMP_GRACE_S, atomic_write_bytes, is_temp_name, remove_stale_temps
 from iblkit.errors import CacheError, IblkitError, InputError
 
 ENV_VAR = "IBLKIT_CACHE_DIR"
 TAG_NAME = "CACHEDIR.TAG"
+#: The file that says a folder is an iblkit cache (a CACHEDIR.TAG alone may be another tool's).
+MARKER_NAME = ".iblkit-cache"
+_MARKER = b"iblkit cache root: created and owned by iblkit; `iblkit cache clear` empties it\n"
 _TAG_SIGNATURE = b"Signature: 8a477f597d28d172789f06886806bc55"
 _TAG = (
     _TAG_SIGNATURE + b"\n# This file is a cache directory tag created by iblkit.\n"
@@ -32,6 +36,8 @@ _CATEGORY = re.compile(r"[a-z0-9_-]+")
 _KEY = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]*")
 _EXT = re.compile(r"(\.[a-z0-9]+)?")
 _NAME_MAX = 255
+_NOFOLLOW_DIR = getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_DIRECTORY", 0)
+_DIR_FD = bool(os.unlink in os.supports_dir_fd and os.scandir in os.supports_fd and _NOFOLLOW_DIR)
 
 
 def cache_root() -> Path:
@@ -77,6 +83,7 @@ class Cache:
 
     def __init__(self, root: Path | None = None) -> None:
         self.root = Path(root) if root is not None else cache_root()
+        self._opened = False
 
     def path(self, category: str, key: str, ext: str) -> Path:
         """``root/category/key+ext`` after validating each part (no separators, no traversal)."""
@@ -108,16 +115,55 @@ class Cache:
         """Write an entry atomically (replacing any previous one) and return its path."""
         p = self.path(category, key, ext)
         try:
-            if not (self.root / TAG_NAME).is_file():
-                atomic_write_bytes(self.root / TAG_NAME, _TAG)
+            self.open()
             return atomic_write_bytes(p, data)
+        except CacheError:
+            raise
         except IblkitError as exc:
             raise CacheError(exc.what, exc.why) from exc
+
+    def open(self) -> None:
+        """Make the root usable for writing (once per instance), then drop stale temp files.
+
+        A missing or empty root is created and marked as iblkit's; a marked one is used as it
+        is; anything else is a :class:`CacheError` naming the folder (never adopted).
+        """
+        if self._opened:
+            return
+        if not self._is_marked():
+            try:
+                self.root.mkdir(parents=True, exist_ok=True)
+                names = os.listdir(self.root)
+            except OSError as exc:
+                raise CacheError(self.root, f"cannot use as cache: {exc.strerror or exc}") from exc
+            # a concurrent first writer may have just marked it (and be writing its tag)
+            if names and not (MARKER_NAME in names and self._is_marked()):
+                raise CacheError(
+                    self.root, f"not empty and not an iblkit cache (no {MARKER_NAME}); refusing "
+                    f"to use it: set {ENV_VAR} to a new or empty folder"
+                )
+            self._mark()
+        self._opened = True
+        self.remove_stale_temp()
+
+    def _mark(self) -> None:
+        try:  # O_EXCL: of several first writers exactly one creates it; the rest find it
+            fd = os.open(self.root / MARKER_NAME, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except FileExistsError:
+            pass
+        except OSError as exc:
+            raise CacheError(self.root, f"cannot mark as cache: {exc.strerror or exc}") from exc
+        else:
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(_MARKER)
+        if not (self.root / TAG_NAME).is_file():
+            atomic_write_bytes(self.root / TAG_NAME, _TAG)
 
     def categories(self) -> list[str]:
         """Category folders present under the root, sorted."""
         try:
-            names = sorted(e.name for e in os.scandir(self.root) if e.is_dir())
+            with os.scandir(self.root) as it:  # a symlinked "category" is never ours
+                names = sorted(e.name for e in it if e.is_dir(follow_symlinks=False))
         except FileNotFoundError:
             return []
         except OSError as exc:
@@ -146,43 +192,48 @@ class Cache:
     def clear(self, category: str) -> int:
         """Remove the finished entries of ``category``; returns how many files were removed.
 
-        In-flight temporary files are left to their writers (see :meth:`remove_stale_temp`).
+        Only regular files named like entries go, in a real (not symlinked) category folder of
+        a marked root. In-flight temporary files are left to their writers; stale ones (older
+        than :data:`~iblkit.atomic.TEMP_GRACE_S`) are removed.
         """
         _check_category(category)
         folder = self.root / category
-        if not folder.is_dir():
+        try:
+            if not stat.S_ISDIR(folder.lstat().st_mode):
+                return 0
+        except OSError:
             return 0
-        self._check_tagged()
-        return _unlink_all(_scan(folder, temp=False))
+        self._check_marked()
+        self.remove_stale_temp()
+        return _unlink_entries(folder)
 
     def clear_all(self) -> int:
         """Remove the finished entries of every category; returns how many files were removed."""
         return sum(self.clear(cat) for cat in self.categories())
 
-    def remove_stale_temp(self, max_age_s: float = 3600) -> int:
-        """Remove temporary files older than ``max_age_s`` (left by killed writers)."""
+    def remove_stale_temp(self, max_age_s: float = TEMP_GRACE_S) -> int:
+        """Remove our temporary files older than ``max_age_s`` (left by killed writers)."""
         if not self.root.is_dir():
             return 0
-        self._check_tagged()
-        cutoff = time.time() - max_age_s
-        stale = []
-        for folder in [self.root, *(self.root / c for c in self.categories())]:
-            for e in _scan(folder, temp=True):
-                try:
-                    if e.stat().st_mtime < cutoff:
-                        stale.append(e)
-                except FileNotFoundError:
-                    continue
-        return _unlink_all(stale)
-
-    def _check_tagged(self) -> None:
+        self._check_marked()
         try:
-            tagged = (self.root / TAG_NAME).read_bytes().startswith(_TAG_SIGNATURE)
+            return sum(remove_stale_temps(f, max_age_s)
+                       for f in [self.root, *(self.root / c for c in self.categories())])
+        except CacheError:
+            raise
+        except IblkitError as exc:
+            raise CacheError(exc.what, exc.why) from exc
+
+    def _is_marked(self) -> bool:
+        try:
+            return stat.S_ISREG((self.root / MARKER_NAME).lstat().st_mode)
         except OSError:
-            tagged = False
-        if not tagged:
+            return False
+
+    def _check_marked(self) -> None:
+        if not self._is_marked():
             raise CacheError(
-                self.root, f"not an iblkit cache (no {TAG_NAME}); refusing to delete from it"
+                self.root, f"not an iblkit cache (no {MARKER_NAME}); refusing to delete from it"
             )
 
 
@@ -204,7 +255,7 @@ def _check_category(category: str) -> None:
 
 
 def _scan(folder: Path, *, temp: bool) -> list[os.DirEntry[str]]:
-    """Plain files in ``folder``: entry names (``temp=False``) or writers' ``.*.tmp`` files."""
+    """Plain files in ``folder``: entry names (``temp=False``) or writers' temporary files."""
     try:
         with os.scandir(folder) as it:
             files = [e for e in it if e.is_file(follow_symlinks=False)]
@@ -213,19 +264,43 @@ def _scan(folder: Path, *, temp: bool) -> list[os.DirEntry[str]]:
     except OSError as exc:
         raise CacheError(folder, f"cannot list: {exc.strerror or exc}") from exc
     if temp:
-        return [e for e in files if e.name.startswith(".") and e.name.endswith(".tmp")]
-    # key + ext always matches the key pattern; temporary files start with "." and never do.
-    return [e for e in files if _KEY.fullmatch(e.name)]
+        return [e for e in files if is_temp_name(e.name)]
+    return [e for e in files if _is_entry_name(e.name)]
 
 
-def _unlink_all(files: list[os.DirEntry[str]]) -> int:
+def _is_entry_name(name: str) -> bool:
+    # key + ext always matches the key pattern; temporary files start with "." and never do
+    return len(name) <= _NAME_MAX and _KEY.fullmatch(name) is not None
+
+
+def _unlink_entries(folder: Path) -> int:
+    """Unlink the entries of ``folder`` through a no-follow descriptor of it (POSIX), so a
+    folder swapped for a symlink midway cannot redirect the deletions."""
+    if not _DIR_FD:
+        return _unlink_all([Path(e.path) for e in _scan(folder, temp=False)])
+    try:
+        fd = os.open(folder, os.O_RDONLY | _NOFOLLOW_DIR)
+    except FileNotFoundError:
+        return 0
+    except OSError as exc:
+        raise CacheError(folder, f"cannot open: {exc.strerror or exc}") from exc
+    try:
+        with os.scandir(fd) as it:
+            names = [e.name for e in it
+                     if e.is_file(follow_symlinks=False) and _is_entry_name(e.name)]
+        return _unlink_all([folder / n for n in names], dir_fd=fd)
+    finally:
+        os.close(fd)
+
+
+def _unlink_all(files: list[Path], dir_fd: int | None = None) -> int:
     removed = 0
-    for e in files:
+    for p in files:
         try:
-            os.unlink(e.path)
+            os.unlink(p.name if dir_fd is not None else p, dir_fd=dir_fd)
         except FileNotFoundError:  # a concurrent clear got there first
             continue
         except OSError as exc:
-            raise CacheError(e.path, f"cannot remove: {exc.strerror or exc}") from exc
+            raise CacheError(p, f"cannot remove: {exc.strerror or exc}") from exc
         removed += 1
     return removed

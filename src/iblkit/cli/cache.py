@@ -62,7 +62,8 @@ def cmd_ls(args: argparse.Namespace) -> int:
 def cmd_clear(args: argparse.Namespace) -> int:
     """Remove the entries of one category, or of all; print what was removed."""
     cache = Cache()
-    categories = [args.category] if args.category else cache.categories()
+    # only a missing argument means "all": `clear ''` is an invalid category, not everything
+    categories = [args.category] if args.category is not None else cache.categories()
     removed = freed = 0
     for cat in categories:
         size = sum(e.size for e in cache.entries(cat))
