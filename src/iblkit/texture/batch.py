@@ -21,6 +21,7 @@ from pathlib import Path
 from iblkit.atomic import atomic_write_bytes
 from iblkit.cache import Cache, content_hash
 from iblkit.errors import InputError
+from iblkit.names import safe_stem
 from iblkit.texture.gltf import gltf_images
 from iblkit.texture.process import Role, TextureResult, as_role, process_texture
 
@@ -96,18 +97,24 @@ def gltf_items(path: str | Path, scratch: Path) -> tuple[list[TextureItem], list
 
 
 def _output_names(items: Sequence[TextureItem]) -> list[str]:
-    """Output stems, made unique: a clash gets the role appended, then an index."""
-    bases = [it.name or it.path.stem for it in items]
+    """Safe output stems (see :func:`~iblkit.names.safe_stem`: names come from untrusted
+    assets), made unique ignoring case: a clash gets the role appended, then an index."""
+    bases = [safe_stem(it.name or it.path.stem) for it in items]
+    folded = [b.casefold() for b in bases]
     names = [
-        b if bases.count(b) == 1 else f"{b}_{it.role.value}"
-        for b, it in zip(bases, items, strict=True)
+        b if folded.count(f) == 1 else f"{b}_{it.role.value}"
+        for b, f, it in zip(bases, folded, items, strict=True)
     ]
-    seen: dict[str, int] = {}
+    taken = {n.casefold() for n in names}
+    seen: set[str] = set()
     unique = []
     for n in names:
-        k = seen.get(n, 0)
-        seen[n] = k + 1
-        unique.append(n if k == 0 else f"{n}_{k}")
+        candidate, k = n, 0
+        while candidate.casefold() in seen or (k and candidate.casefold() in taken):
+            k += 1
+            candidate = f"{n}_{k}"
+        seen.add(candidate.casefold())
+        unique.append(candidate)
     return unique
 
 

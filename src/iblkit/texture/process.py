@@ -29,6 +29,7 @@ from iblkit.errors import FormatError, InputError, UsageError
 from iblkit.formats import VkFormat
 from iblkit.io.ktx2 import Ktx2Texture, encode_ktx2, read_ktx2
 from iblkit.io.ldr import LdrImage, load_ldr, to_rgba
+from iblkit.names import safe_stem
 from iblkit.texture import mips
 from iblkit.texture.quality import color_quality, normal_quality
 
@@ -288,7 +289,8 @@ def process_texture(
     cache = cache if cache is not None else Cache()
     digest = recipe_digest(recipe(role, preset, normal_y))
     key = cache_key(source_hash or content_hash(src), role, digest)
-    out_path = Path(output_dir) / f"{name or src.stem}.ktx2" if output_dir is not None else None
+    stem = safe_stem(name or src.stem)  # names may come from untrusted assets
+    out_path = Path(output_dir) / f"{stem}.ktx2" if output_dir is not None else None
     shown = label or str(src)
 
     hit = cache.get(CACHE_CATEGORY, key, ".ktx2") if use_cache else None
