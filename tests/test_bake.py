@@ -7,11 +7,13 @@ import json
 import numpy as np
 import OpenEXR
 import pytest
+import xxhash
 
 from iblkit.cache import Cache
 from iblkit.errors import InputError, UsageError
 from iblkit.formats import VkFormat
 from iblkit.ibl.bake import BakeRecipe, bake_environment
+from iblkit.ibl.manifest import verify_bake
 from iblkit.io.ktx2 import read_ktx2
 
 SMALL = BakeRecipe(face_size=16, irradiance_size=8, prefilter_size=16, prefilter_mips=5,
@@ -38,6 +40,9 @@ def test_tiny_pipeline_writes_every_product_and_manifest(ctx, constant_env, tmp_
     assert manifest["adapter"]["name"] == ctx.info.name
     assert manifest["fallback"] is False
     assert manifest["recipe"]["face_size"] == 16
+    for name, entry in manifest["products"].items():  # hashes of the files as written
+        assert entry["xxh3_128"] == xxhash.xxh3_128(bake.paths[name].read_bytes()).hexdigest()
+    assert all(c.ok for c in verify_bake(out))
     sky, irr, spec, lut = (read_ktx2(bake.paths[p]) for p in
                            ("skybox", "irradiance", "prefiltered", "brdf_lut"))
     assert (sky.vk_format, sky.width, sky.face_count, sky.level_count) == (

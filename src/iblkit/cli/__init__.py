@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 from iblkit._version import __version__
 from iblkit.errors import IblkitError, UsageError
+from iblkit.text import printable
 
 #: Subcommand modules, in the order ``iblkit --help`` lists them.
 SUBCOMMANDS = (
@@ -69,7 +70,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except IblkitError as exc:
         if args.verbose:
             traceback.print_exc()
-        print(f"iblkit: error: {exc}", file=sys.stderr)
+        # messages quote file-derived text (names, keys): keep it from driving the terminal
+        print(f"iblkit: error: {printable(exc)}", file=sys.stderr)
         return 2 if isinstance(exc, UsageError) else 1
     except KeyboardInterrupt:
         print("iblkit: interrupted", file=sys.stderr)

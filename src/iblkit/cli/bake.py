@@ -10,6 +10,7 @@ from pathlib import Path
 from iblkit.cli.progress import stage_progress
 from iblkit.errors import UsageError
 from iblkit.ibl.bake import BC6H_QUALITIES, BakeRecipe, EnvironmentBake, bake_environment
+from iblkit.text import printable
 
 
 def add_recipe_options(p: argparse.ArgumentParser) -> None:
@@ -65,14 +66,15 @@ def run(args: argparse.Namespace) -> int:
 
 def print_summary(bake: EnvironmentBake) -> None:
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     m = bake.manifest
     # keep file names whole when the output is not a terminal (logs, CI)
     console = Console(width=None if sys.stdout.isatty() else 120)
     if bake.fallback:
-        console.print(f"[bold red]FALLBACK[/]: {m['source'].get('error')} — wrote 1x1 grey "
-                      "environment products")
+        why = escape(printable(m["source"].get("error")))  # quotes the input's path
+        console.print(f"[bold red]FALLBACK[/]: {why} — wrote 1x1 grey environment products")
     table = Table(title=f"iblkit bake → {bake.manifest_path.parent if bake.manifest_path else ''}",
                   title_justify="left")
     for col in ("product", "size", "format", "levels", "bytes", "file"):

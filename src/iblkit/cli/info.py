@@ -1,4 +1,5 @@
-"""`iblkit info FILE.ktx2 [--json]`: validate a KTX2 file and summarise what it holds."""
+"""`iblkit info FILE.ktx2 [--json]`: validate a KTX2 file and summarise what it holds;
+`iblkit info --verify DIR`: check a bake folder's products against its manifest."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import argparse
 import json
 
 from iblkit.io.ktx2 import describe, read_ktx2
+from iblkit.text import printable
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -13,10 +15,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "info",
         help="validate a KTX2 file and print its format, size, levels, DFD and key/values",
-        description="Read FILE strictly (any KTX2 rule it breaks is an error) and summarise it.",
+        description="Read FILE strictly (any KTX2 rule it breaks is an error) and summarise it. "
+        "With --verify, FILE is a bake folder: every product is checked against the XXH3-128 "
+        "recorded in its manifest.json (one line per product; exit 1 on a mismatch or a "
+        "missing product).",
     )
-    parser.add_argument("file", help="KTX2 file to inspect")
+    parser.add_argument("file", help="KTX2 file to inspect (with --verify: a bake folder)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument("--verify", action="store_true",
+                        help="check the products of the bake folder FILE against its manifest")
     parser.set_defaults(func=run)
 
 
@@ -24,7 +31,7 @@ def _human(summary: dict) -> str:
     dfd = summary["dfd"]
     kind = "cubemap, 6 faces" if summary["cubemap"] else "2-D"
     lines = [
-        f"file              {summary['file']}",
+        f"file              {printable(summary['file'])}",
         f"format            {summary['format']} (vkFormat {summary['vkFormat']}, "
         f"wgpu {summary['wgpuFormat']})",
         f"size              {summary['width']} x {summary['height']}, {kind}",
@@ -42,14 +49,34 @@ def _human(summary: dict) -> str:
             f"{lv.get('length', '-'):>10}"
         )
     if summary["keyValues"]:
+        # keys and values come from the file: escape anything a terminal would interpret
+        kv = {printable(k): printable(v) for k, v in summary["keyValues"].items()}
         lines.append("")
-        width = max(len(k) for k in summary["keyValues"])
-        lines += [f"{k:<{width}}  {v}" for k, v in summary["keyValues"].items()]
+        width = max(len(k) for k in kv)
+        lines += [f"{k:<{width}}  {v}" for k, v in kv.items()]
     return "\n".join(lines)
+
+
+def _verify(args: argparse.Namespace) -> int:
+    from iblkit.ibl.manifest import verify_bake
+
+    checks = verify_bake(args.file)
+    if args.json:
+        print(json.dumps([{"product": c.product, "file": c.file, "status": c.status,
+                           "detail": c.detail} for c in checks], indent=2))
+    else:
+        width = max(len(printable(c.product)) for c in checks)
+        for c in checks:
+            detail = f"  ({c.detail})" if c.detail else ""
+            print(f"{c.status.upper():<8}  {printable(c.product):<{width}}  "
+                  f"{printable(c.file)}{detail}")
+    return 0 if all(c.ok for c in checks) else 1
 
 
 def run(args: argparse.Namespace) -> int:
     """Print the summary of ``args.file`` (JSON with ``args.json``); IblkitError propagates."""
+    if args.verify:
+        return _verify(args)
     summary = {"file": str(args.file), **describe(read_ktx2(args.file))}
     print(json.dumps(summary, indent=2) if args.json else _human(summary))
     return 0

@@ -12,6 +12,7 @@ import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+from iblkit.text import printable
 from iblkit.texture.process import NORMAL_Y, PRESETS, Role, TextureResult
 
 
@@ -64,6 +65,7 @@ def progress_bar(total: int, quiet: bool) -> Iterator[Callable[[TextureResult], 
         yield None
         return
     from rich.console import Console
+    from rich.markup import escape
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
     with Progress(
@@ -73,7 +75,8 @@ def progress_bar(total: int, quiet: bool) -> Iterator[Callable[[TextureResult], 
         task = bar.add_task("textures", total=total)
 
         def advance(res: TextureResult) -> None:
-            bar.update(task, advance=1, description=Path(res.source).name)
+            name = escape(printable(Path(res.source).name))  # file names may hold markup
+            bar.update(task, advance=1, description=name)
 
         yield advance
 
@@ -96,17 +99,18 @@ def show_results(results: list[TextureResult], notes: list[str], as_json: bool) 
         print(json.dumps({"results": [r.to_dict() for r in results], "notes": notes}, indent=2))
         return
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     for note in notes:
-        print(f"iblkit: note: {note}", file=sys.stderr)
+        print(f"iblkit: note: {printable(note)}", file=sys.stderr)
     table = Table(title="iblkit textures", title_justify="left",
                   caption="PSNR: RGB (RG and mean angle for normals), base level")
     for col in ("file", "role", "size", "levels", "format", "PSNR", "time", "cache"):
         table.add_column(col, justify="right" if col in ("levels", "time") else "left")
     for r in results:
         table.add_row(
-            Path(r.source).name, r.role, f"{r.width}×{r.height}", str(r.levels),
+            escape(printable(Path(r.source).name)), r.role, f"{r.width}×{r.height}", str(r.levels),
             r.vk_format.removesuffix("_BLOCK"), _figure(r), f"{r.seconds:.2f} s",
             "hit" if r.cache_hit else "miss",
         )

@@ -34,6 +34,7 @@ from iblkit.cache import Cache, content_hash
 from iblkit.errors import InputError, UsageError
 from iblkit.formats import VkFormat
 from iblkit.gpu.kernels import shader_source
+from iblkit.ibl.manifest import MANIFEST_NAME, invalidate_manifest
 from iblkit.io.ktx2 import Ktx2Texture, decode_ktx2, encode_ktx2
 
 log = logging.getLogger("iblkit.bake")
@@ -477,9 +478,11 @@ def _manifest(ctx: Any, recipe: BakeRecipe, face: int, source: dict[str, Any],
 
     products = {}
     for name, p in files.items():
-        entry: dict[str, Any] = {"file": p.name, "bytes": p.stat().st_size}
+        data = p.read_bytes()
+        entry: dict[str, Any] = {"file": p.name, "bytes": len(data),
+                                 "xxh3_128": content_hash(data)}
         if name != "alias_table":
-            tex = decode_ktx2(p.read_bytes(), str(p))
+            tex = decode_ktx2(data, str(p))
             from iblkit.formats import format_info
 
             entry.update(format=format_info(tex.vk_format).name, width=tex.width,
@@ -511,14 +514,18 @@ def _finish(files: dict[str, Path], manifest: dict[str, Any], hits: dict[str, bo
     manifest_path = None
     if output_dir is not None:
         out = Path(output_dir)
-        paths = {}
+        manifest_path = out / MANIFEST_NAME
+        # an old manifest must not survive beside new products: drop it before replacing any
+        # (a bake killed midway then leaves no manifest, i.e. "incomplete")
+        invalidate_manifest(manifest_path)
+        paths, written = {}, {}
         for name, p in files.items():
             target = out / (f"{name}.bin" if name == "alias_table" else f"{name}.ktx2")
-            atomic_write_bytes(target, p.read_bytes())
-            paths[name] = target
-        manifest["products"] = {k: {**v, "file": paths[k].name}
+            data = p.read_bytes()
+            atomic_write_bytes(target, data)
+            paths[name], written[name] = target, content_hash(data)
+        manifest["products"] = {k: {**v, "file": paths[k].name, "xxh3_128": written[k]}
                                 for k, v in manifest["products"].items()}
-        manifest_path = out / "manifest.json"
         # the manifest goes last: its presence means every product beside it is complete
         atomic_write_bytes(manifest_path, (json.dumps(manifest, indent=2) + "\n").encode())
     return EnvironmentBake(paths=paths, manifest=manifest, manifest_path=manifest_path,

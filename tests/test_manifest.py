@@ -1,0 +1,117 @@
+"""manifest.json: invalidated before products change, hashes recorded, `info --verify` (item 4)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import xxhash
+
+from iblkit.cli import main
+from iblkit.errors import FormatError, InputError
+from iblkit.ibl import bake as bake_mod
+from iblkit.ibl.manifest import verify_bake
+
+PRODUCTS = ("skybox", "irradiance", "prefiltered", "brdf_lut", "alias_table")
+
+
+def _sources(folder: Path, seed: int) -> dict[str, Path]:
+    """Stand-ins for cache entries: distinct bytes per product and per seed."""
+    folder.mkdir(parents=True, exist_ok=True)
+    files = {}
+    for i, name in enumerate(PRODUCTS):
+        p = folder / f"{seed}_{name}"
+        p.write_bytes(bytes([seed, i]) * (100 + i))
+        files[name] = p
+    return files
+
+
+def _manifest(files: dict[str, Path]) -> dict:
+    return {"products": {k: {"file": p.name, "bytes": p.stat().st_size} for k, p in files.items()}}
+
+
+def _finish(files: dict[str, Path], out: Path) -> bake_mod.EnvironmentBake:
+    return bake_mod._finish(files, _manifest(files), {}, out, fallback=False)
+
+
+def test_manifest_records_hashes_and_verifies(tmp_path, capsys) -> None:
+    files = _sources(tmp_path / "cache", 1)
+    out = tmp_path / "out"
+    result = _finish(files, out)
+    doc = json.loads((out / "manifest.json").read_text())
+    for name, src in files.items():
+        entry = doc["products"][name]
+        assert entry["xxh3_128"] == xxhash.xxh3_128(src.read_bytes()).hexdigest()
+        assert (out / entry["file"]).read_bytes() == src.read_bytes()
+    assert result.manifest["products"] == doc["products"]
+    assert all(c.ok for c in verify_bake(out)) and len(verify_bake(out)) == len(PRODUCTS)
+    assert main(["info", "--verify", str(out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == len(PRODUCTS) and all(line.startswith("OK") for line in lines)
+
+
+def test_verify_reports_mismatch_and_missing(tmp_path, capsys) -> None:
+    out = tmp_path / "out"
+    _finish(_sources(tmp_path / "cache", 2), out)
+    sky = out / "skybox.ktx2"
+    data = bytearray(sky.read_bytes())
+    data[7] ^= 1
+    sky.write_bytes(bytes(data))
+    (out / "alias_table.bin").unlink()
+    status = {c.product: c.status for c in verify_bake(out)}
+    assert status == {"skybox": "mismatch", "irradiance": "ok", "prefiltered": "ok",
+                      "brdf_lut": "ok", "alias_table": "missing"}
+    assert main(["info", "--verify", str(out)]) == 1
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == len(PRODUCTS)
+    assert sum(line.startswith("MISMATCH") for line in lines) == 1
+    assert sum(line.startswith("MISSING") for line in lines) == 1
+
+
+@pytest.mark.parametrize("fail_at", [0, 1, 3, 5])
+def test_killed_rebake_leaves_no_stale_manifest(tmp_path, monkeypatch, fail_at) -> None:
+    """Re-bake a different input into a finished folder; fail before write number fail_at."""
+    out = tmp_path / "out"
+    _finish(_sources(tmp_path / "cache", 3), out)
+    assert (out / "manifest.json").is_file()
+    real = bake_mod.atomic_write_bytes
+    count = {"n": 0}
+
+    def flaky(path, data):
+        if count["n"] == fail_at:
+            raise OSError("injected kill")
+        count["n"] += 1
+        return real(path, data)
+
+    monkeypatch.setattr(bake_mod, "atomic_write_bytes", flaky)
+    with pytest.raises(OSError, match="injected"):
+        _finish(_sources(tmp_path / "cache", 4), out)
+    assert not (out / "manifest.json").exists()
+    with pytest.raises(InputError, match="no manifest"):
+        verify_bake(out)
+
+
+def test_info_verify_bad_manifests(tmp_path, capsys) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    assert main(["info", "--verify", str(out)]) == 1
+    assert capsys.readouterr().err.count("\n") == 1
+    cases = {
+        "not json": b"{",
+        "no products": b"{}",
+        "escape": json.dumps({"products": {"x": {"file": "../../etc/passwd",
+                                                 "xxh3_128": "0" * 32}}}).encode(),
+        "abs": json.dumps({"products": {"x": {"file": "/etc/passwd",
+                                              "xxh3_128": "0" * 32}}}).encode(),
+        "old": json.dumps({"products": {"x": {"file": "skybox.ktx2", "bytes": 3}}}).encode(),
+        "type": json.dumps({"products": {"x": {"file": 5, "xxh3_128": "0" * 32}}}).encode(),
+        "deep": b"[" * 100_000 + b"]" * 100_000,
+    }
+    for why, raw in cases.items():
+        (out / "manifest.json").write_bytes(raw)
+        with pytest.raises(FormatError):
+            verify_bake(out)
+        assert main(["info", "--verify", str(out)]) == 1, why
+        err = capsys.readouterr().err.splitlines()
+        assert len(err) == 1 and err[0].startswith("iblkit: error: "), (why, err)
