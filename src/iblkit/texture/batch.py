@@ -68,8 +68,16 @@ def folder_items(folder: str | Path) -> tuple[list[TextureItem], list[str]]:
     """Images directly in ``folder`` with roles from their names; unknown names become notes."""
     root = Path(folder)
     items, notes = [], []
-    for file in sorted(root.iterdir()):
-        if not file.is_file() or file.suffix.lower() not in IMAGE_SUFFIXES:
+    try:
+        files = sorted(root.iterdir())
+    except OSError as exc:
+        raise InputError(root, f"cannot list folder: {exc.strerror or exc}") from exc
+    for file in files:
+        try:
+            usable = file.suffix.lower() in IMAGE_SUFFIXES and file.is_file()
+        except OSError as exc:
+            raise InputError(file, f"cannot read: {exc.strerror or exc}") from exc
+        if not usable:
             continue
         role = infer_role(file.name)
         if role is None:
@@ -197,7 +205,11 @@ def collect_items(path: str | Path) -> Iterator[tuple[list[TextureItem], list[st
     """Items and notes of a folder or a .gltf/.glb; embedded glTF images live in a temporary
     folder until the ``with`` block ends."""
     p = Path(path)
-    if p.is_dir():
+    try:
+        is_dir = p.is_dir()
+    except OSError as exc:  # e.g. a parent folder we may not search
+        raise InputError(p, f"cannot read: {exc.strerror or exc}") from exc
+    if is_dir:
         yield folder_items(p)
     elif p.suffix.lower() in (".gltf", ".glb"):
         with tempfile.TemporaryDirectory(prefix="iblkit-gltf-") as scratch:

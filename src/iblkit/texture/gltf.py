@@ -22,6 +22,7 @@ from pathlib import Path
 from urllib.parse import unquote
 
 from iblkit.errors import FormatError, InputError
+from iblkit.texture.gltf_schema import validate_gltf
 
 _GLB_MAGIC = 0x46546C67  # "glTF"
 _CHUNK_JSON = 0x4E4F534A
@@ -79,7 +80,9 @@ def _parse_glb(path: Path, blob: bytes) -> tuple[dict, bytes | None]:
 def _load_json(path: Path, raw: bytes) -> dict:
     try:
         doc = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except RecursionError as exc:
+        raise FormatError(path, "invalid glTF JSON: nested too deeply") from exc
+    except ValueError as exc:  # also bad UTF-8, and integers too long to convert
         raise FormatError(path, f"invalid glTF JSON: {exc}") from exc
     if not isinstance(doc, dict):
         raise FormatError(path, "invalid glTF JSON: top level is not an object")
@@ -91,7 +94,7 @@ def _data_uri(path: Path, uri: str) -> tuple[bytes, str]:
     mime = header[5:].split(";")[0]
     try:
         data = base64.b64decode(payload, validate=True) if ";base64" in header else payload.encode()
-    except binascii.Error as exc:
+    except (binascii.Error, ValueError) as exc:  # ValueError: non-ASCII payload
         raise FormatError(path, f"bad base64 in a data: URI ({exc})") from exc
     return data, mime
 
@@ -123,8 +126,15 @@ class _Asset:
                 self._buffers[index] = self._read_file(uri)
         return self._buffers[index]
 
+    def _local(self, uri: str) -> Path:
+        """The file a relative URI names (reading only: outputs never use this path)."""
+        name = unquote(uri)
+        if "\0" in name:
+            raise FormatError(self.path, f"URI {uri[:80]!r} contains a NUL character")
+        return self.path.parent / name
+
     def _read_file(self, uri: str) -> bytes:
-        file = self.path.parent / unquote(uri)
+        file = self._local(uri)
         try:
             return file.read_bytes()
         except OSError as exc:
@@ -136,10 +146,15 @@ class _Asset:
         base = img.get("name") or f"{self.path.stem}_image{j}"
         uri = img.get("uri")
         if uri is not None and not uri.startswith("data:"):
-            file = self.path.parent / unquote(uri)
+            file = self._local(uri)
             if file.suffix.lower() not in (".png", ".jpg", ".jpeg"):
-                return f"images[{j}] ({uri}): unsupported image type, skipped"
-            if not file.is_file():
+                return f"images[{j}] ({uri[:200]}): unsupported image type, skipped"
+            try:
+                found = file.is_file()
+            except OSError as exc:  # e.g. a name too long for the file system
+                raise InputError(file, f"cannot read image referenced by glTF: "
+                                 f"{exc.strerror or exc}") from exc
+            if not found:
                 raise InputError(file, "image referenced by glTF does not exist")
             return GltfImage(j, role, img.get("name") or file.stem, path=file)
         if uri is not None:
@@ -175,6 +190,7 @@ def gltf_images(path: str | Path) -> tuple[list[GltfImage], list[str]]:
     """Material images of an asset with their roles, de-duplicated by (image, role), plus notes."""
     p = Path(path)
     doc, glb_bin = load_gltf(p)
+    validate_gltf(p, doc)
     asset = _Asset(p, doc, glb_bin)
     seen: set[tuple[int, str]] = set()
     images: list[GltfImage] = []
