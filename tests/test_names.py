@@ -121,3 +121,21 @@ def test_folder_file_names_are_sanitised(tmp_path: Path) -> None:
     results, _ = process_path(src, output_dir=out, cache=Cache(tmp_path / "c"), jobs=1)
     assert sorted(p.name for p in out.iterdir()) == ["CON_albedo.ktx2", "evil_[2J_albedo.ktx2"]
     assert len(results) == 2
+
+
+def test_cli_textures_keeps_outputs_inside(tmp_path: Path, capsys) -> None:
+    from iblkit.cli import main
+
+    work = tmp_path / "a" / "b" / "c" / "work"
+    work.mkdir(parents=True)
+    data = "data:image/png;base64," + base64.b64encode(png_bytes(9)).decode()
+    names = ["../../../../escaped", str(tmp_path / "abs" / "escaped"), "x" * 10_000]
+    doc = {"images": [{"uri": data, "name": n} for n in names],
+           "textures": [{"source": j} for j in range(3)],
+           "materials": [{"normalTexture": {"index": j}} for j in range(3)]}
+    (work / "evil.gltf").write_text(json.dumps(doc))
+    assert main(["textures", str(work / "evil.gltf"), "-o", str(work / "out"), "--json"]) == 0
+    outputs = [Path(r["output"]) for r in json.loads(capsys.readouterr().out)["results"]]
+    assert len(set(outputs)) == 3 and all(p.parent == work / "out" for p in outputs)
+    assert sorted(p.name for p in (work / "out").iterdir()) == sorted(p.name for p in outputs)
+    assert not (tmp_path / "a" / "escaped.ktx2").exists() and not (tmp_path / "abs").exists()

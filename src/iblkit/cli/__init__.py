@@ -32,6 +32,12 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"iblkit: error: {message}\n")
 
 
+def _escape_record(record: logging.LogRecord) -> bool:
+    """Log messages quote file-derived text too: escape it like error lines."""
+    record.msg, record.args = printable(record.getMessage()), None
+    return True
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="iblkit",
@@ -60,6 +66,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         level=logging.DEBUG if args.verbose else logging.WARNING,
         format="iblkit: %(levelname)s: %(message)s",
     )
+    for handler in logging.getLogger().handlers:
+        handler.addFilter(_escape_record)
     if args.adapter:
         os.environ["IBLKIT_ADAPTER"] = args.adapter
     if not getattr(args, "func", None):
