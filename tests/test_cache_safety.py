@@ -65,6 +65,37 @@ def test_tagged_but_unmarked_folder_is_refused(tmp_path, tag) -> None:
     assert _tree(build) == before
 
 
+def test_foreign_folder_without_categories_is_an_error(tmp_path, monkeypatch, capsys) -> None:
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    (docs / "letter.txt").write_bytes(b"x")
+    monkeypatch.setenv("IBLKIT_CACHE_DIR", str(docs))
+    code, err = _run(capsys, "cache", "clear")
+    assert code == 1 and len(err) == 1 and "not an iblkit cache" in err[0]
+    with pytest.raises(CacheError):
+        Cache().clear_all()
+    assert [p.name for p in docs.iterdir()] == ["letter.txt"]
+
+
+def test_platform_root_left_by_an_older_iblkit_is_adopted(tmp_path, monkeypatch) -> None:
+    """Only the platform's own iblkit folder, and only with iblkit's exact CACHEDIR.TAG."""
+    import iblkit.cache as cache_mod
+
+    root = tmp_path / "platform" / "iblkit"
+    (root / "ibl").mkdir(parents=True)
+    (root / "ibl" / "old_entry.ktx2").write_bytes(b"x")
+    (root / TAG_NAME).write_bytes(cache_mod._TAG)
+    monkeypatch.delenv("IBLKIT_CACHE_DIR")
+    monkeypatch.setattr(cache_mod.platformdirs, "user_cache_dir", lambda name: str(root))
+    Cache().put("ibl", "new", ".bin", b"y")
+    assert (root / MARKER_NAME).is_file() and Cache().clear_all() == 2
+    monkeypatch.setenv("IBLKIT_CACHE_DIR", str(tmp_path / "named"))  # the same, but named
+    (tmp_path / "named").mkdir()
+    (tmp_path / "named" / TAG_NAME).write_bytes(cache_mod._TAG)
+    with pytest.raises(CacheError, match="not an iblkit cache"):
+        Cache().put("ibl", "new", ".bin", b"y")
+
+
 def test_missing_or_empty_root_is_created_and_marked(tmp_path) -> None:
     for root in (tmp_path / "new" / "deeper", tmp_path / "empty"):
         if root.name == "empty":

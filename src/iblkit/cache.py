@@ -83,6 +83,9 @@ class Cache:
 
     def __init__(self, root: Path | None = None) -> None:
         self.root = Path(root) if root is not None else cache_root()
+        # the platform's "iblkit" cache folder is ours by name: caches an older iblkit left
+        # there (tagged, unmarked) are adopted; a folder the user names never is
+        self._platform_root = root is None and not os.environ.get(ENV_VAR, "")
         self._opened = False
 
     def path(self, category: str, key: str, ext: str) -> Path:
@@ -137,7 +140,8 @@ class Cache:
             except OSError as exc:
                 raise CacheError(self.root, f"cannot use as cache: {exc.strerror or exc}") from exc
             # a concurrent first writer may have just marked it (and be writing its tag)
-            if names and not (MARKER_NAME in names and self._is_marked()):
+            if names and not (MARKER_NAME in names and self._is_marked()) \
+                    and not (self._platform_root and self._has_own_tag()):
                 raise CacheError(
                     self.root, f"not empty and not an iblkit cache (no {MARKER_NAME}); refusing "
                     f"to use it: set {ENV_VAR} to a new or empty folder"
@@ -209,7 +213,18 @@ class Cache:
 
     def clear_all(self) -> int:
         """Remove the finished entries of every category; returns how many files were removed."""
+        self.check_clearable()
         return sum(self.clear(cat) for cat in self.categories())
+
+    def check_clearable(self) -> None:
+        """:class:`CacheError` unless the root is missing, empty or marked as iblkit's."""
+        try:
+            with os.scandir(self.root) as it:
+                foreign = not self._is_marked() and any(True for _ in it)
+        except OSError:  # missing (nothing to clear) or unreadable (listing reports it)
+            foreign = False
+        if foreign:
+            self._check_marked()
 
     def remove_stale_temp(self, max_age_s: float = TEMP_GRACE_S) -> int:
         """Remove our temporary files older than ``max_age_s`` (left by killed writers)."""
@@ -223,6 +238,12 @@ class Cache:
             raise
         except IblkitError as exc:
             raise CacheError(exc.what, exc.why) from exc
+
+    def _has_own_tag(self) -> bool:
+        try:
+            return (self.root / TAG_NAME).read_bytes() == _TAG
+        except OSError:
+            return False
 
     def _is_marked(self) -> bool:
         try:

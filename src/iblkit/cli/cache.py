@@ -63,6 +63,8 @@ def cmd_clear(args: argparse.Namespace) -> int:
     """Remove the entries of one category, or of all; print what was removed."""
     cache = Cache()
     # only a missing argument means "all": `clear ''` is an invalid category, not everything
+    if args.category is None:
+        cache.check_clearable()  # a foreign folder is an error even with nothing to clear
     categories = [args.category] if args.category is not None else cache.categories()
     removed = freed = 0
     for cat in categories:
