@@ -115,3 +115,26 @@ def test_info_verify_bad_manifests(tmp_path, capsys) -> None:
         assert main(["info", "--verify", str(out)]) == 1, why
         err = capsys.readouterr().err.splitlines()
         assert len(err) == 1 and err[0].startswith("iblkit: error: "), (why, err)
+
+
+@pytest.mark.parametrize("raw", [
+    json.dumps({"products": {"skybox": {"file": "../../outside.ktx2"}}}).encode(),
+    json.dumps({"products": {"skybox": {"file": "/etc/passwd"}}}).encode(),
+    json.dumps({"products": {"skybox": {"file": "C:evil.ktx2"}}}).encode(),
+    json.dumps({"products": {"skybox": {"file": 3}}}).encode(),
+    b"[]", b"[" * 100_000,
+])
+def test_runtime_bake_folder_refuses_hostile_manifests(tmp_path, raw) -> None:
+    from iblkit.runtime.lighting import bake_from_folder
+
+    (tmp_path / "manifest.json").write_bytes(raw)
+    with pytest.raises(FormatError):
+        bake_from_folder(tmp_path)
+
+
+def test_runtime_bake_folder_reads_plain_names(tmp_path) -> None:
+    from iblkit.runtime.lighting import bake_from_folder
+
+    _finish(_sources(tmp_path / "cache", 5), tmp_path / "out")
+    bake = bake_from_folder(tmp_path / "out")
+    assert bake.paths["skybox"] == tmp_path / "out" / "skybox.ktx2"

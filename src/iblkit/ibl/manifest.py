@@ -84,14 +84,21 @@ def verify_bake(folder: str | os.PathLike[str]) -> list[ProductCheck]:
     return checks
 
 
-def _entry(path: Path, product: object, entry: object) -> tuple[str, str]:
+def product_file(path: Path, product: object, entry: object) -> str:
+    """The ``file`` of a manifest entry, which must be a plain name inside the bake folder
+    (a manifest may come from elsewhere: ``../x`` or ``/x`` must not point out of it)."""
     if not isinstance(entry, dict):
         raise FormatError(path, f"products[{product!r}] is not an object")
-    file, expect = entry.get("file"), entry.get("xxh3_128")
-    # the manifest may come from elsewhere: only plain names inside the folder are checked
+    file = entry.get("file")
     if not isinstance(file, str) or not file or file in (".", "..") or "/" in file \
-            or "\\" in file or "\0" in file:
+            or "\\" in file or "\0" in file or (len(file) > 1 and file[1] == ":"):
         raise FormatError(path, f"products[{product!r}].file is not a plain file name")
+    return file
+
+
+def _entry(path: Path, product: object, entry: object) -> tuple[str, str]:
+    file = product_file(path, product, entry)
+    expect = entry.get("xxh3_128")  # type: ignore[union-attr]
     if not isinstance(expect, str) or len(expect) != 32 or not set(expect) <= _HEX32:
         raise FormatError(path, f"products[{product!r}] has no xxh3_128 hash (re-bake to add)")
     return file, expect

@@ -42,13 +42,15 @@ def bake_from_folder(folder: str | Path) -> Any:
         manifest = json.loads(manifest_path.read_text("utf-8"))
     except FileNotFoundError as exc:
         raise InputError(folder, "not a bake folder (no manifest.json)") from exc
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, RecursionError) as exc:
         raise FormatError(manifest_path, f"unreadable manifest: {exc}") from exc
-    products = manifest.get("products")
+    products = manifest.get("products") if isinstance(manifest, dict) else None
     if not isinstance(products, dict):
         raise FormatError(manifest_path, "manifest has no products table")
-    paths = {name: folder / str(entry.get("file", "")) for name, entry in products.items()
-             if isinstance(entry, dict)}
+    from iblkit.ibl.manifest import product_file
+
+    paths = {name: folder / product_file(manifest_path, name, entry)
+             for name, entry in products.items() if isinstance(entry, dict)}
     return EnvironmentBake(paths=paths, manifest=manifest, manifest_path=manifest_path,
                            fallback=bool(manifest.get("fallback", False)))
 
