@@ -75,7 +75,7 @@ def _verify(args: argparse.Namespace) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Print the summary of ``args.file`` (JSON with ``args.json``); IblkitError propagates."""
-    if args.verify:
+    if getattr(args, "verify", False):  # callers building a Namespace may omit it
         return _verify(args)
     summary = {"file": str(args.file), **describe(read_ktx2(args.file))}
     print(json.dumps(summary, indent=2) if args.json else _human(summary))
