@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 from iblkit._version import __version__
 from iblkit.errors import IblkitError, UsageError
+from iblkit.text import printable
 
 #: Subcommand modules, in the order ``iblkit --help`` lists them.
 SUBCOMMANDS = (
@@ -29,6 +30,12 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]
         self.print_usage(sys.stderr)
         self.exit(2, f"iblkit: error: {message}\n")
+
+
+def _escape_record(record: logging.LogRecord) -> bool:
+    """Log messages quote file-derived text too: escape it like error lines."""
+    record.msg, record.args = printable(record.getMessage()), None
+    return True
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,6 +66,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         level=logging.DEBUG if args.verbose else logging.WARNING,
         format="iblkit: %(levelname)s: %(message)s",
     )
+    for handler in logging.getLogger().handlers:
+        handler.addFilter(_escape_record)
     if args.adapter:
         os.environ["IBLKIT_ADAPTER"] = args.adapter
     if not getattr(args, "func", None):
@@ -69,7 +78,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except IblkitError as exc:
         if args.verbose:
             traceback.print_exc()
-        print(f"iblkit: error: {exc}", file=sys.stderr)
+        # messages quote file-derived text (names, keys): keep it from driving the terminal
+        print(f"iblkit: error: {printable(exc)}", file=sys.stderr)
         return 2 if isinstance(exc, UsageError) else 1
     except KeyboardInterrupt:
         print("iblkit: interrupted", file=sys.stderr)

@@ -21,6 +21,7 @@ from pathlib import Path
 from iblkit.atomic import atomic_write_bytes
 from iblkit.cache import Cache, content_hash
 from iblkit.errors import InputError
+from iblkit.names import safe_stem
 from iblkit.texture.gltf import gltf_images
 from iblkit.texture.process import Role, TextureResult, as_role, process_texture
 
@@ -67,8 +68,16 @@ def folder_items(folder: str | Path) -> tuple[list[TextureItem], list[str]]:
     """Images directly in ``folder`` with roles from their names; unknown names become notes."""
     root = Path(folder)
     items, notes = [], []
-    for file in sorted(root.iterdir()):
-        if not file.is_file() or file.suffix.lower() not in IMAGE_SUFFIXES:
+    try:
+        files = sorted(root.iterdir())
+    except OSError as exc:
+        raise InputError(root, f"cannot list folder: {exc.strerror or exc}") from exc
+    for file in files:
+        try:
+            usable = file.suffix.lower() in IMAGE_SUFFIXES and file.is_file()
+        except OSError as exc:
+            raise InputError(file, f"cannot read: {exc.strerror or exc}") from exc
+        if not usable:
             continue
         role = infer_role(file.name)
         if role is None:
@@ -96,18 +105,24 @@ def gltf_items(path: str | Path, scratch: Path) -> tuple[list[TextureItem], list
 
 
 def _output_names(items: Sequence[TextureItem]) -> list[str]:
-    """Output stems, made unique: a clash gets the role appended, then an index."""
-    bases = [it.name or it.path.stem for it in items]
+    """Safe output stems (see :func:`~iblkit.names.safe_stem`: names come from untrusted
+    assets), made unique ignoring case: a clash gets the role appended, then an index."""
+    bases = [safe_stem(it.name or it.path.stem) for it in items]
+    folded = [b.casefold() for b in bases]
     names = [
-        b if bases.count(b) == 1 else f"{b}_{it.role.value}"
-        for b, it in zip(bases, items, strict=True)
+        b if folded.count(f) == 1 else f"{b}_{it.role.value}"
+        for b, f, it in zip(bases, folded, items, strict=True)
     ]
-    seen: dict[str, int] = {}
+    taken = {n.casefold() for n in names}
+    seen: set[str] = set()
     unique = []
     for n in names:
-        k = seen.get(n, 0)
-        seen[n] = k + 1
-        unique.append(n if k == 0 else f"{n}_{k}")
+        candidate, k = n, 0
+        while candidate.casefold() in seen or (k and candidate.casefold() in taken):
+            k += 1
+            candidate = f"{n}_{k}"
+        seen.add(candidate.casefold())
+        unique.append(candidate)
     return unique
 
 
@@ -190,7 +205,11 @@ def collect_items(path: str | Path) -> Iterator[tuple[list[TextureItem], list[st
     """Items and notes of a folder or a .gltf/.glb; embedded glTF images live in a temporary
     folder until the ``with`` block ends."""
     p = Path(path)
-    if p.is_dir():
+    try:
+        is_dir = p.is_dir()
+    except OSError as exc:  # e.g. a parent folder we may not search
+        raise InputError(p, f"cannot read: {exc.strerror or exc}") from exc
+    if is_dir:
         yield folder_items(p)
     elif p.suffix.lower() in (".gltf", ".glb"):
         with tempfile.TemporaryDirectory(prefix="iblkit-gltf-") as scratch:
