@@ -18,6 +18,7 @@ import numpy as np
 import OpenEXR
 
 from iblkit.errors import InputError, UsageError
+from iblkit.limits import check_image_bytes, max_image_bytes
 
 MAX_SIDE = 65536
 MAX_PIXELS = 1 << 28
@@ -65,34 +66,38 @@ class _RgbeLayout:
 
 
 def load_hdr(path: str | os.PathLike[str], *, nonfinite: str = "error",
-             keep_half: bool = False) -> HdrImage:
+             keep_half: bool = False, max_bytes: int | None = None) -> HdrImage:
     """Load an .exr or Radiance .hdr file as float32 RGB with negatives clamped to 0.
 
     ``nonfinite="error"`` rejects NaN/Inf; ``"repair"`` sets NaN and -Inf to 0 and +Inf to
     65504, counting them in ``nonfinite_repaired``. ``keep_half=True`` leaves the pixels of
     an EXR stored as one half-float RGB(A) array in float16 (the same values, no conversion:
     the bake uploads them as half anyway, which saves two passes over an 8k map).
+    ``max_bytes`` overrides the memory limit (:func:`iblkit.limits.max_image_bytes`).
     """
     if nonfinite not in ("error", "repair"):
         raise UsageError(f"nonfinite={nonfinite!r}", "expected 'error' or 'repair'")
+    limit = max_image_bytes(max_bytes)
     p = Path(path)
     kind = _sniff(p)
     if kind == "hdr":
         # RGBE cannot hold negatives or non-finite values (its maximum 255 * 2^119 < FLT_MAX).
-        return HdrImage(_load_rgbe(p), p, "hdr", 0, 0)
-    pixels = _load_exr(p, keep_half)
+        return HdrImage(_load_rgbe(p, limit), p, "hdr", 0, 0)
+    pixels = _load_exr(p, limit, keep_half)
     negatives, repaired = _sanitise(pixels, p, repair=nonfinite == "repair")
     return HdrImage(pixels, p, "exr", negatives, repaired)
 
 
-def probe_hdr(path: str | os.PathLike[str]) -> tuple[int, int]:
-    """(width, height) read from the header only, checked against the size limits."""
+def probe_hdr(path: str | os.PathLike[str], *, max_bytes: int | None = None) -> tuple[int, int]:
+    """(width, height) read from the header only, checked against the size and memory limits."""
+    limit = max_image_bytes(max_bytes)
     p = Path(path)
     if _sniff(p) == "hdr":
         with _open(p) as fh:
             head = fh.read(_RGBE_HEADER_LIMIT)
-        return _parse_rgbe_header(head, p, complete=len(head) < _RGBE_HEADER_LIMIT).size
-    return _exr_header(p)[:2]
+        return _parse_rgbe_header(head, p, limit,
+                                  complete=len(head) < _RGBE_HEADER_LIMIT).size
+    return _exr_header(p, limit)[:2]
 
 
 def _open(p: Path):
@@ -128,7 +133,7 @@ def _check_size(p: Path, width: int, height: int) -> None:
 # --- Radiance RGBE ---------------------------------------------------------------------------
 
 
-def _parse_rgbe_header(data: bytes, p: Path, *, complete: bool) -> _RgbeLayout:
+def _parse_rgbe_header(data: bytes, p: Path, limit: int, *, complete: bool) -> _RgbeLayout:
     """Parse header lines and the resolution line; ``complete``: ``data`` is the whole file."""
     lines_end = data.find(b"\n\n")
     if lines_end < 0:
@@ -156,13 +161,15 @@ def _parse_rgbe_header(data: bytes, p: Path, *, complete: bool) -> _RgbeLayout:
         m[2].decode(), m[1].decode(), int(m[3]), m[4].decode(), int(m[6]), res_end + 1
     )
     _check_size(p, *layout.size)
+    width, height = layout.size
+    check_image_bytes(p, width * height * 12, limit)  # the float32 RGB image
     return layout
 
 
-def _load_rgbe(p: Path) -> np.ndarray:
+def _load_rgbe(p: Path, limit: int) -> np.ndarray:
     with _open(p) as fh:
         head = fh.read(_RGBE_HEADER_LIMIT)
-        layout = _parse_rgbe_header(head, p, complete=len(head) < _RGBE_HEADER_LIMIT)
+        layout = _parse_rgbe_header(head, p, limit, complete=len(head) < _RGBE_HEADER_LIMIT)
         fh.seek(0)
         data = fh.read()
     rgbe = _decode_scanlines(data, layout, p)
@@ -302,8 +309,13 @@ def _quiet_c_output() -> Iterator[None]:
         os.close(null)
 
 
-def _exr_header(p: Path) -> tuple[int, int, str]:
-    """(width, height, "rgb" | "y") of part 0, from the header only."""
+def _exr_header(p: Path, limit: int) -> tuple[int, int, str]:
+    """(width, height, "rgb" | "y") of part 0, from the header only.
+
+    The bindings decode every part of a file, so every part's data window is checked against
+    the size limits and the samples of all parts and channels (counted at 4 bytes: a
+    header-only read does not say which are half) against ``limit``.
+    """
     try:
         with _quiet_c_output():
             head = OpenEXR.File(str(p), header_only=True)
@@ -311,13 +323,17 @@ def _exr_header(p: Path) -> tuple[int, int, str]:
         raise InputError(p, "cannot read openexr header (corrupt or truncated file)") from exc
     if not head.parts:
         raise InputError(p, "openexr file has no readable part")
-    header = head.parts[0].header
-    if header.get("type") in (OpenEXR.deepscanline, OpenEXR.deeptile):
-        raise InputError(p, "deep openexr images are not supported")
-    lo, hi = header["dataWindow"]
-    width, height = int(hi[0]) - int(lo[0]) + 1, int(hi[1]) - int(lo[1]) + 1
-    _check_size(p, width, height)
-    channels = {c.name: c for c in header["channels"]}
+    need = 0
+    first: tuple[int, int, dict] | None = None
+    for index, part in enumerate(head.parts):
+        width, height, channels = _exr_part(p, part, index if index else None)
+        for c in channels.values():
+            need += -(-width // c.xSampling) * -(-height // c.ySampling) * 4
+        if first is None:
+            first = (width, height, channels)
+    check_image_bytes(p, need, limit)
+    assert first is not None
+    width, height, channels = first
     if {"R", "G", "B"} <= channels.keys():
         kind, used = "rgb", ("R", "G", "B")
     elif "Y" in channels and not {"RY", "BY"} & channels.keys():
@@ -329,6 +345,31 @@ def _exr_header(p: Path) -> tuple[int, int, str]:
         if channels[name].xSampling != 1 or channels[name].ySampling != 1:
             raise InputError(p, f"channel {name} is subsampled; not supported")
     return width, height, kind
+
+
+def _exr_part(p: Path, part: object, index: int | None) -> tuple[int, int, dict]:
+    """(width, height, channels by name) of one part; ``index`` prefixes errors (None: part 0)."""
+    where = "" if index is None else f"part {index}: "
+    try:
+        header = part.header  # type: ignore[attr-defined]
+        deep = header.get("type") in (OpenEXR.deepscanline, OpenEXR.deeptile)
+        lo, hi = header["dataWindow"]
+        width, height = int(hi[0]) - int(lo[0]) + 1, int(hi[1]) - int(lo[1]) + 1
+        channels = {c.name: c for c in header["channels"]}
+        sampling = [(int(c.xSampling), int(c.ySampling)) for c in channels.values()]
+    except UnicodeDecodeError as exc:
+        raise InputError(p, f"{where}openexr header has a name that is not utf-8") from exc
+    except Exception as exc:  # missing or mistyped attributes the bindings let through
+        raise InputError(p, f"{where}malformed openexr header") from exc
+    if deep:
+        raise InputError(p, f"{where}deep openexr images are not supported")
+    try:
+        _check_size(p, width, height)
+    except InputError as exc:
+        raise InputError(p, f"{where}{exc.why}") from None
+    if any(x < 1 or y < 1 for x, y in sampling):
+        raise InputError(p, f"{where}channel sampling below 1")
+    return width, height, channels
 
 
 def _use_exr_threads() -> None:
@@ -358,8 +399,8 @@ def _read_exr(p: Path, separate: bool = False) -> dict:
         return {name: ch.pixels for name, ch in f.channels().items()}
 
 
-def _load_exr(p: Path, keep_half: bool = False) -> np.ndarray:
-    width, height, kind = _exr_header(p)
+def _load_exr(p: Path, limit: int, keep_half: bool = False) -> np.ndarray:
+    width, height, kind = _exr_header(p, limit)
     chans = _read_exr(p)
     if kind == "y":
         sources = [chans["Y"]] * 3

@@ -28,6 +28,7 @@ from iblkit.formats import (
     level_byte_size,
     mip_extent,
 )
+from iblkit.limits import limit_message, max_image_bytes
 
 IDENTIFIER = b"\xabKTX 20\xbb\r\n\x1a\n"
 SUPERCOMPRESSION_NONE = 0
@@ -84,9 +85,8 @@ _QUALIFIER_NAMES = ((_QUAL_FLOAT, "float"), (_QUAL_SIGNED, "signed"), (_QUAL_LIN
 _ALPHA = 15
 _F32_ONE, _F32_MINUS_ONE = 0x3F800000, 0xBF800000
 _SCHEME_NAMES = {0: "none", 1: "basislz", 2: "zstd", 3: "zlib"}
-# Reading zstd input this many bytes at a time bounds the output of one step (zstd expands at
-# most ~32768x), so a bomb is caught before it costs much more memory than the level's size.
-_ZSTD_FEED = 1024
+# Room for the DFD and key/values beyond the levels when a file's size is checked unread.
+_METADATA_ALLOWANCE = 16 << 20
 _ZSTD_MAX_WINDOW = 1 << 27  # zstd's own default limit
 
 
@@ -325,22 +325,44 @@ def write_ktx2(
 # --- reader ----------------------------------------------------------------------------------
 
 
-def read_ktx2(path: str | os.PathLike[str]) -> Ktx2Texture:
-    """Read and strictly validate a KTX2 file (see :func:`decode_ktx2`)."""
+def read_ktx2(path: str | os.PathLike[str], *, max_bytes: int | None = None) -> Ktx2Texture:
+    """Read and strictly validate a KTX2 file (see :func:`decode_ktx2`).
+
+    The header is checked against the memory limit before the rest of the file is read, and
+    a file larger than the limit (plus room for metadata) is refused unread.
+    """
+    limit = max_image_bytes(max_bytes)
+    source = str(path)
+
+    def fail(why: str) -> NoReturn:
+        raise FormatError(source, why)
+
     try:
-        data = Path(path).read_bytes()
+        with Path(path).open("rb") as fh:
+            size = os.fstat(fh.fileno()).st_size
+            if size > limit + _METADATA_ALLOWANCE:
+                fail(f"file is {size} bytes, more than the limit of {limit} "
+                     f"(set IBLKIT_MAX_IMAGE_BYTES to allow more)")
+            head = fh.read(_HEADER.size)
+            if len(head) == _HEADER.size:
+                _check_header(head, limit, fail)
+            data = head + fh.read()
     except OSError as exc:
         raise InputError(path, f"cannot read: {exc.strerror or exc}") from exc
-    return decode_ktx2(data, str(path))
+    return decode_ktx2(data, source, max_bytes=limit)
 
 
-def decode_ktx2(data: bytes | memoryview, source: str = "<bytes>") -> Ktx2Texture:
+def decode_ktx2(
+    data: bytes | memoryview, source: str = "<bytes>", *, max_bytes: int | None = None
+) -> Ktx2Texture:
     """Parse a KTX2 file; any rule it breaks raises ``FormatError(source, why)``.
 
     Supports 2-D textures and cubemaps of the formats in :class:`VkFormat`, without or with
-    zstd supercompression. Sizes the file claims are checked against its length before any
-    memory is allocated for them.
+    zstd supercompression. Sizes the file claims are checked against its length, and the
+    decoded size of all levels against ``max_bytes`` (default: :func:`max_image_bytes`),
+    before any memory is allocated for them.
     """
+    limit = max_image_bytes(max_bytes)
     buf = bytes(data)
 
     def fail(why: str) -> NoReturn:
@@ -348,39 +370,8 @@ def decode_ktx2(data: bytes | memoryview, source: str = "<bytes>") -> Ktx2Textur
 
     if len(buf) < _HEADER.size:
         fail(f"too short: {len(buf)} bytes, a KTX2 header needs {_HEADER.size}")
-    h = _Header._make(_HEADER.unpack_from(buf))
-    if h.identifier != IDENTIFIER:
-        fail("not a KTX2 file (bad identifier)")
-    if not is_known_format(h.vk_format):
-        fail(f"unsupported vkFormat {h.vk_format}")
+    h = _check_header(buf, limit, fail)
     info = format_info(h.vk_format)
-    if h.type_size != info.type_size:
-        fail(f"typeSize {h.type_size} is wrong for {info.name} (needs {info.type_size})")
-    if h.width == 0:
-        fail("pixelWidth is 0")
-    if h.height == 0:
-        fail("pixelHeight is 0: 1-D textures are not supported")
-    if h.depth != 0:
-        fail(f"pixelDepth is {h.depth}: 3-D textures are not supported")
-    if h.layer_count != 0:
-        fail(f"layerCount is {h.layer_count}: array textures are not supported")
-    if h.face_count not in (1, 6):
-        fail(f"faceCount is {h.face_count}, must be 1 or 6")
-    if h.face_count == 6 and h.width != h.height:
-        fail(f"cubemap faces must be square, got {h.width}x{h.height}")
-    full = full_mip_count(h.width, h.height)
-    if h.level_count == 0:
-        if info.compressed:
-            fail("levelCount is 0, which is forbidden for block-compressed formats")
-        fail("levelCount is 0 (generate mipmaps at load), which is not supported")
-    if h.level_count > full:
-        size = f"{h.width}x{h.height}"
-        fail(f"levelCount {h.level_count} exceeds the full mip chain of {full} for {size}")
-    if h.supercompression not in (SUPERCOMPRESSION_NONE, SUPERCOMPRESSION_ZSTD):
-        scheme = f"{h.supercompression} ({_SCHEME_NAMES.get(h.supercompression, 'unknown')})"
-        fail(f"unsupported supercompression scheme {scheme}; only 0 and 2 (zstd)")
-    if h.sgd_offset or h.sgd_length:
-        fail(f"supercompression global data present, not allowed for scheme {h.supercompression}")
     index_end = _HEADER.size + _LEVEL.size * h.level_count
     if index_end > len(buf):
         fail(f"truncated: level index ends at byte {index_end}, file has {len(buf)}")
@@ -416,6 +407,51 @@ def decode_ktx2(data: bytes | memoryview, source: str = "<bytes>") -> Ktx2Textur
         layout=layout,
         dfd=dfd,
     )
+
+
+def _check_header(buf: bytes, limit: int, fail: Callable[[str], NoReturn]) -> _Header:
+    """The 80-byte header's own rules, and the decoded size of its levels against ``limit``."""
+    h = _Header._make(_HEADER.unpack_from(buf))
+    if h.identifier != IDENTIFIER:
+        fail("not a KTX2 file (bad identifier)")
+    if not is_known_format(h.vk_format):
+        fail(f"unsupported vkFormat {h.vk_format}")
+    info = format_info(h.vk_format)
+    if h.type_size != info.type_size:
+        fail(f"typeSize {h.type_size} is wrong for {info.name} (needs {info.type_size})")
+    if h.width == 0:
+        fail("pixelWidth is 0")
+    if h.height == 0:
+        fail("pixelHeight is 0: 1-D textures are not supported")
+    if h.depth != 0:
+        fail(f"pixelDepth is {h.depth}: 3-D textures are not supported")
+    if h.layer_count != 0:
+        fail(f"layerCount is {h.layer_count}: array textures are not supported")
+    if h.face_count not in (1, 6):
+        fail(f"faceCount is {h.face_count}, must be 1 or 6")
+    if h.face_count == 6 and h.width != h.height:
+        fail(f"cubemap faces must be square, got {h.width}x{h.height}")
+    full = full_mip_count(h.width, h.height)
+    if h.level_count == 0:
+        if info.compressed:
+            fail("levelCount is 0, which is forbidden for block-compressed formats")
+        fail("levelCount is 0 (generate mipmaps at load), which is not supported")
+    if h.level_count > full:
+        size = f"{h.width}x{h.height}"
+        fail(f"levelCount {h.level_count} exceeds the full mip chain of {full} for {size}")
+    if h.supercompression not in (SUPERCOMPRESSION_NONE, SUPERCOMPRESSION_ZSTD):
+        scheme = f"{h.supercompression} ({_SCHEME_NAMES.get(h.supercompression, 'unknown')})"
+        fail(f"unsupported supercompression scheme {scheme}; only 0 and 2 (zstd)")
+    if h.sgd_offset or h.sgd_length:
+        fail(f"supercompression global data present, not allowed for scheme {h.supercompression}")
+    # Every level's size follows from the header, so the total is known before any level is read.
+    need = sum(
+        h.face_count * level_byte_size(h.vk_format, h.width, h.height, i)
+        for i in range(h.level_count)
+    )
+    if need > limit:
+        fail(limit_message(need, limit))
+    return h
 
 
 def _check_dfd(
@@ -511,7 +547,12 @@ def _check_level_index(
 
 
 def _unzstd(frame: bytes, expected: int, fail: Callable[[str], NoReturn]) -> bytes:
-    """Decompress one zstd frame that must yield exactly ``expected`` bytes."""
+    """Decompress one zstd frame that must yield exactly ``expected`` bytes.
+
+    The output buffer is allocated once, at most ``expected`` bytes (the frame's declared
+    size, already checked, or the cap when it declares none), and decoding into it stops with
+    an error if the frame would produce more: no chunk list, no join that doubles the peak.
+    """
     try:
         declared = zstandard.frame_content_size(frame)
     except zstandard.ZstdError as exc:
@@ -519,27 +560,20 @@ def _unzstd(frame: bytes, expected: int, fail: Callable[[str], NoReturn]) -> byt
     if declared not in (-1, expected):
         fail(f"zstd frame declares {declared} bytes, expected {expected}")
     window = min(_ZSTD_MAX_WINDOW, max(1 << 10, 1 << (expected - 1).bit_length()))
-    dobj = zstandard.ZstdDecompressor(max_window_size=window).decompressobj()
-    chunks = []
-    total = 0
+    dctx = zstandard.ZstdDecompressor(max_window_size=window)
     try:
-        for pos in range(0, len(frame), _ZSTD_FEED):
-            if dobj.eof:
-                fail("trailing bytes after the zstd frame")
-            chunk = dobj.decompress(frame[pos : pos + _ZSTD_FEED])
-            total += len(chunk)
-            if total > expected:
-                fail(f"zstd frame decompresses to more than the expected {expected} bytes")
-            chunks.append(chunk)
+        out = dctx.decompress(frame, max_output_size=expected, allow_extra_data=False)
     except zstandard.ZstdError as exc:
+        why = str(exc)
+        if "unused data" in why:
+            fail("trailing bytes after the zstd frame")
+        if "did not decompress full frame" in why:
+            fail(f"zstd frame is truncated or decompresses to more than the expected "
+                 f"{expected} bytes")
         fail(f"zstd decompression failed ({exc})")
-    if not dobj.eof:
-        fail("zstd frame is truncated")
-    if dobj.unused_data:
-        fail("trailing bytes after the zstd frame")
-    if total != expected:
-        fail(f"zstd frame decompresses to {total} bytes, expected {expected}")
-    return b"".join(chunks)
+    if len(out) != expected:
+        fail(f"zstd frame decompresses to {len(out)} bytes, expected {expected}")
+    return out
 
 
 # --- description -----------------------------------------------------------------------------

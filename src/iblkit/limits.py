@@ -1,0 +1,51 @@
+"""The memory limit every image reader checks declared sizes against before allocating.
+
+A small hostile file can declare gigabytes of pixels (a zstd KTX2 level, a compressed EXR
+part), so readers compute what the decoded data would need from the header alone and refuse
+more than ``max_image_bytes()``. Users with really huge files raise it with
+``IBLKIT_MAX_IMAGE_BYTES`` or the readers' ``max_bytes`` argument (docs/input.md).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+
+from iblkit.errors import InputError, UsageError
+
+ENV_VAR = "IBLKIT_MAX_IMAGE_BYTES"
+#: 512 MiB: every 8192 x 4096 map fits (RGBA float32 is exactly this), a 1 GiB bomb does not.
+DEFAULT_MAX_IMAGE_BYTES = 1 << 29
+_SIZE = re.compile(r"([0-9]{1,19})\s*([kmgt]?)(i?b)?", re.IGNORECASE)
+_UNITS = {"": 1, "k": 1 << 10, "m": 1 << 20, "g": 1 << 30, "t": 1 << 40}
+
+
+def parse_byte_count(text: str, what: str = ENV_VAR) -> int:
+    """``"2147483648"``, ``"2G"``, ``"2GiB"`` or ``"512m"`` as bytes (units are powers of 1024)."""
+    m = _SIZE.fullmatch(text.strip())
+    if m is None or int(m[1]) == 0:
+        raise UsageError(what, f"expected a positive byte count such as 1073741824 or 1G, "
+                               f"got {text!r}")
+    return int(m[1]) * _UNITS[m[2].lower()]
+
+
+def max_image_bytes(override: int | None = None) -> int:
+    """The limit in force: ``override`` if given, else ``$IBLKIT_MAX_IMAGE_BYTES``, else 512 MiB."""
+    if override is not None:
+        if isinstance(override, bool) or not isinstance(override, int) or override < 1:
+            raise UsageError("max_bytes", f"expected a positive int, got {override!r}")
+        return override
+    env = os.environ.get(ENV_VAR, "").strip()
+    return parse_byte_count(env) if env else DEFAULT_MAX_IMAGE_BYTES
+
+
+def limit_message(need: int, limit: int) -> str:
+    """The ``why`` of a refusal: what the file would need and how to allow it."""
+    return (f"decoded data would need {need} bytes, more than the limit of {limit} "
+            f"(set {ENV_VAR} to allow more)")
+
+
+def check_image_bytes(what: object, need: int, limit: int) -> None:
+    """Raise ``InputError(what, ...)`` when ``need`` bytes exceed ``limit``."""
+    if need > limit:
+        raise InputError(what, limit_message(need, limit))
