@@ -102,6 +102,21 @@ def test_fallback_products_are_grey_and_flagged(ctx, tmp_path, caplog):
     assert json.loads((out / "manifest.json").read_text())["fallback"] is True
 
 
+def test_exr_with_non_utf8_channel_name_falls_back(ctx, tmp_path):
+    """Issue 19 item 6: with fallback on, such a file gives grey products, not a traceback."""
+    path = tmp_path / "ff.exr"
+    write_exr(path, np.full((8, 16, 3), 0.5, np.float32))
+    data = bytearray(path.read_bytes())
+    at = data.find(b"channels\x00chlist\x00") + len(b"channels\x00chlist\x00") + 4
+    data[at] = 0xFF  # first channel name "B" -> byte 0xFF
+    path.write_bytes(bytes(data))
+    with pytest.raises(InputError, match="not utf-8"):
+        bake_environment(path, recipe=SMALL)
+    bake = bake_environment(path, output_dir=tmp_path / "fb", recipe=SMALL, fallback=True)
+    assert bake.fallback and bake.manifest["fallback"] is True
+    np.testing.assert_allclose(bake.pixels("irradiance"), 0.1, rtol=1e-2)
+
+
 @pytest.mark.parametrize("content", [b"", b"not an image at all", b"#?RADIANCE\nFORMAT=32-bit"])
 def test_bad_inputs_are_clear_errors_and_write_nothing(ctx, tmp_path, content):
     bad = tmp_path / "bad.hdr"

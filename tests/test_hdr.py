@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 import struct
+import subprocess
+import sys
 import time
 import tracemalloc
 from pathlib import Path
@@ -526,3 +528,41 @@ def test_exr_decode_uses_the_cores_but_keeps_a_count_the_caller_set(tmp_path, mo
         assert OpenEXR.global_thread_count() == 1
     finally:
         OpenEXR.set_global_thread_count(before)
+
+
+def test_crlf_rgbe_header_gives_the_same_pixels(tmp_path: Path) -> None:
+    """Issue 19 item 7: a header written with CRLF line ends is accepted, not 'truncated'."""
+    img = pattern(9, 21, seed=4)
+    lf = write_rgbe(tmp_path / "lf.hdr", img)
+    data = lf.read_bytes()
+    res_end = data.index(b"\n", data.index(b"\n\n") + 2)
+    crlf = tmp_path / "crlf.hdr"
+    crlf.write_bytes(data[:res_end].replace(b"\n", b"\r\n") + b"\r\n" + data[res_end + 1 :])
+    assert b"\r\n\r\n-Y 9 +X 21\r\n" in crlf.read_bytes()
+    assert probe_hdr(crlf) == (21, 9)
+    np.testing.assert_array_equal(load_hdr(crlf).pixels, load_hdr(lf).pixels)
+    np.testing.assert_array_equal(load_hdr(lf).pixels, rgbe_to_float(img))
+
+
+def _exr_with_first_channel_byte(tmp_path: Path, byte: int) -> Path:
+    path = write_exr(tmp_path / "ff.exr", {c: np.ones((8, 8), "f") for c in "RGB"})
+    data = bytearray(path.read_bytes())
+    at = data.find(b"channels\x00chlist\x00") + len(b"channels\x00chlist\x00") + 4
+    assert data[at : at + 2] == b"B\x00"  # channels are stored sorted: B comes first
+    data[at] = byte
+    path.write_bytes(bytes(data))
+    return path
+
+
+def test_exr_channel_name_not_utf8_is_an_input_error(tmp_path: Path) -> None:
+    """Issue 19 item 6: byte 0xFF as a channel name was a UnicodeDecodeError traceback."""
+    path = _exr_with_first_channel_byte(tmp_path, 0xFF)
+    for call in (load_hdr, probe_hdr):
+        with pytest.raises(InputError, match="openexr header has a name that is not utf-8"):
+            call(path)
+    run = subprocess.run([sys.executable, "-m", "iblkit", "bake", str(path), "-o",
+                          str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 1
+    errors = [ln for ln in run.stderr.splitlines() if not ln.startswith("iblkit: hash")]
+    assert errors == [f"iblkit: error: {path}: openexr header has a name that is not utf-8"]
+    assert not (tmp_path / "out").exists()

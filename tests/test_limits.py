@@ -11,13 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import zstandard
-from reference.hostile import multipart_exr, run_measured, zstd_bomb_ktx2
 
 from iblkit.errors import FormatError, InputError, UsageError
 from iblkit.formats import VkFormat
 from iblkit.io.hdr import load_hdr, probe_hdr
 from iblkit.io.ktx2 import Ktx2Texture, decode_ktx2, encode_ktx2, read_ktx2
 from iblkit.limits import DEFAULT_MAX_IMAGE_BYTES, ENV_VAR, max_image_bytes, parse_byte_count
+from reference.hostile import multipart_exr, run_measured, zstd_bomb_ktx2
 
 PEAK_MB = 256
 
@@ -105,7 +105,7 @@ def test_ktx2_file_larger_than_limit_is_not_read(tmp_path):
         fh.truncate(path.stat().st_size + (40 << 20))  # sparse: no disk or memory cost
     tracemalloc.start()
     try:
-        with pytest.raises(FormatError, match="file is .* bytes, more than the limit of 1048576"):
+        with pytest.raises(FormatError, match=r"file is \d+ bytes, more than the limit of 1048576"):
             read_ktx2(path, max_bytes=1 << 20)
         peak = tracemalloc.get_traced_memory()[1]
     finally:

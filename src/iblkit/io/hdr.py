@@ -29,6 +29,7 @@ _EXR_MAGIC = b"\x76\x2f\x31\x01"
 _RGBE_MAGIC = b"#?"
 _RGBE_SIGNATURES = (b"#?RADIANCE", b"#?RGBE")
 _RGBE_HEADER_LIMIT = 64 * 1024
+_HEADER_END = re.compile(rb"\n\r?\n")
 _RESOLUTION = re.compile(rb"([-+])([XY]) +([0-9]{1,9}) +([-+])([XY]) +([0-9]{1,9})")
 # value = mantissa * 2^(exponent - 136), exponent 0 -> 0 (the stb_image / Radiance "colr" scale,
 # without Radiance's +0.5 mantissa offset).
@@ -135,11 +136,12 @@ def _check_size(p: Path, width: int, height: int) -> None:
 
 def _parse_rgbe_header(data: bytes, p: Path, limit: int, *, complete: bool) -> _RgbeLayout:
     """Parse header lines and the resolution line; ``complete``: ``data`` is the whole file."""
-    lines_end = data.find(b"\n\n")
-    if lines_end < 0:
+    # The blank line ending the header may be CRLF (files written on Windows): "\n\r\n".
+    end = _HEADER_END.search(data)
+    if end is None:
         why = "truncated header" if complete else "header has no end in the first 64 KiB"
         raise InputError(p, why)
-    lines = data[:lines_end].split(b"\n")
+    lines = [ln.removesuffix(b"\r") for ln in data[: end.start()].split(b"\n")]
     if lines[0].rstrip() not in _RGBE_SIGNATURES:
         raise InputError(p, "not a radiance file (expected #?RADIANCE or #?RGBE)")
     formats = [ln[7:].strip() for ln in lines[1:] if ln.startswith(b"FORMAT=")]
@@ -149,7 +151,7 @@ def _parse_rgbe_header(data: bytes, p: Path, limit: int, *, complete: bool) -> _
         raise InputError(p, "xyze (cie xyz) radiance files are not supported; convert to rgbe")
     if formats[-1] != b"32-bit_rle_rgbe":
         raise InputError(p, f"unsupported format {formats[-1].decode('latin-1')!r}")
-    res_start = lines_end + 2
+    res_start = end.end()
     res_end = data.find(b"\n", res_start)
     if res_end < 0:
         raise InputError(p, "missing resolution line")
