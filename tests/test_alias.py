@@ -288,6 +288,33 @@ def test_save_load_round_trip(tmp_path):
     np.testing.assert_array_equal(back.sample(u)[0], t.sample(u)[0])
 
 
+def black_table() -> AliasTable:
+    return AliasTable.from_equirect(np.zeros((8, 16, 3), np.float32))
+
+
+def test_uniform_table_round_trips():
+    t = black_table()
+    assert t.uniform and t.total == 0.0
+    assert AliasTable.from_bytes(t.to_bytes()).to_bytes() == t.to_bytes()
+
+
+def test_uniform_flag_with_unequal_pdf_is_rejected():
+    """A non-uniform table relabelled uniform, with total 0 to pass the header checks."""
+    data = bytearray(small_table().to_bytes())
+    struct.pack_into("<If", data, 20, 1, 0.0)
+    with pytest.raises(FormatError, match="uniform flag set but entry 0 has pdf"):
+        AliasTable.from_bytes(bytes(data))
+
+
+def test_energy_below_f32_is_stored_as_a_uniform_table():
+    """Total luminance that rounds to 0 in the file's f32 must still give a loadable file."""
+    rgb = np.zeros((8, 16, 3), np.float32)
+    rgb[3, 5] = np.float32(1e-45)  # the smallest subnormal; its cell weight underflows f32
+    t = AliasTable.from_equirect(rgb)
+    assert t.uniform and t.total == 0.0
+    assert AliasTable.from_bytes(t.to_bytes()).uniform
+
+
 def corrupt(kind: str) -> bytes:
     data = bytearray(small_table().to_bytes())
     if kind == "truncated":
@@ -319,6 +346,16 @@ def corrupt(kind: str) -> bytes:
         struct.pack_into("<f", data, 32 + 12 * 3, 1.5)
     elif kind == "pdf inf":
         struct.pack_into("<f", data, 32 + 12 * 3 + 8, float("inf"))
+    elif kind == "total 0":
+        struct.pack_into("<f", data, 24, 0.0)
+    elif kind == "uniform flag set":
+        struct.pack_into("<I", data, 20, 1)
+    elif kind == "uniform flag cleared":
+        data = bytearray(black_table().to_bytes())
+        struct.pack_into("<I", data, 20, 0)
+    elif kind == "uniform, total > 0":
+        data = bytearray(black_table().to_bytes())
+        struct.pack_into("<f", data, 24, 1.0)
     elif kind == "pdf mismatch":
         off = 32 + 12 * 3 + 8
         (p,) = struct.unpack_from("<f", data, off)
@@ -329,7 +366,7 @@ def corrupt(kind: str) -> bytes:
 CORRUPTIONS = [
     "truncated", "header only", "trailing", "magic", "version", "count", "huge claim",
     "zero width", "flags", "total nan", "alias", "prob nan", "prob > 1", "pdf inf",
-    "pdf mismatch",
+    "pdf mismatch", "total 0", "uniform flag set", "uniform flag cleared", "uniform, total > 0",
 ]  # fmt: skip
 
 

@@ -205,7 +205,8 @@ class AliasTable:
         if not total <= _F32_MAX:
             raise InputError(source, f"total luminance {total:.3g} overflows float32")
         entries = np.empty(weights.size, ENTRY_DTYPE)
-        if total > 0.0:
+        # energy too small for the file's f32 total counts as none (the loader needs total > 0)
+        if np.float32(total) > 0.0:
             flags = 0
             # (w_i / Σw) / Ω_i, divided in float64 and stored as float32 without a temporary
             np.divide(lum.ravel(), total, out=entries["pdf"], casting="same_kind")
@@ -300,6 +301,11 @@ class AliasTable:
             raise FormatError(source, f"unknown flags 0x{flags:x}")
         if not (math.isfinite(total) and total >= 0.0):
             raise FormatError(source, f"total {total} is not a finite value >= 0")
+        # A map with energy has total > 0; only the uniform (black-map) table has total 0.
+        if flags & FLAG_UNIFORM and total != 0.0:
+            raise FormatError(source, f"uniform flag set but total is {total}, not 0")
+        if not flags & FLAG_UNIFORM and total == 0.0:
+            raise FormatError(source, "total is 0 but the uniform flag is not set")
         size = HEADER_SIZE + count * ENTRY_DTYPE.itemsize
         if len(data) != size:
             state = "truncated" if len(data) < size else "trailing bytes"
@@ -308,7 +314,19 @@ class AliasTable:
             )
         entries = np.frombuffer(data, ENTRY_DTYPE, count, HEADER_SIZE).copy()
         _check_entries(entries, width, height, source)
+        if flags & FLAG_UNIFORM:
+            _check_uniform(entries["pdf"], width, height, source)
         return cls(width, height, total, flags, entries)
+
+
+def _check_uniform(pdf: np.ndarray, width: int, height: int, source: str) -> None:
+    """A uniform table's pdf is 1 / (sum of the cell solid angles) = 1/(4π) in every cell."""
+    want = 1.0 / float(cell_solid_angles(width, height).sum() * width)
+    bad = np.abs(pdf.astype(np.float64) - want) > 1e-5 * want
+    if bad.any():
+        i = _first(bad)
+        raise FormatError(source, f"uniform flag set but entry {i} has pdf {pdf[i]}, "
+                                  f"not {want:.7g}")
 
 
 def _first(mask: np.ndarray) -> int:
