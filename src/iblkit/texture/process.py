@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import sys
 import time
 from dataclasses import asdict, dataclass, field
 from enum import Enum
@@ -243,7 +244,8 @@ def _read_kv_json(tex: Ktx2Texture, key: str) -> dict:
 def _result_from_file(
     path: Path, source: str, role: Role, seconds: float, hit: bool, data_len: int
 ) -> TextureResult:
-    tex = read_ktx2(path)
+    # iblkit's own product (a 32768² source gives 1.4 GB of BC7), not an untrusted input
+    tex = read_ktx2(path, max_bytes=sys.maxsize)
     return TextureResult(
         source=source,
         role=role.value,
