@@ -79,7 +79,8 @@ def test_ktx2_bomb_refused_from_bytes_too(bomb_ktx2):
 
 
 def _zstd_texture(side: int) -> bytes:
-    level = np.arange(side * side * 4, dtype=np.float32).tobytes()
+    """A ``side``² RGBA32F texture whose level compresses well (a repeated ramp)."""
+    level = np.tile(np.arange(side * 4, dtype=np.float32), side).tobytes()
     tex = Ktx2Texture(VkFormat.R32G32B32A32_SFLOAT, side, side, 1, [level])
     return encode_ktx2(tex, zstd_level=1)
 
@@ -124,6 +125,7 @@ def test_zstd_level_is_decoded_without_a_second_copy():
         tracemalloc.stop()
     assert len(tex.levels[0]) == raw
     # one output buffer plus the file bytes; a chunk list joined at the end needed 2x raw
+    assert len(data) < raw // 8
     assert peak < raw + 2 * len(data) + (1 << 20)
     cctx = zstandard.ZstdCompressor(level=1, write_content_size=False)
     frame = cctx.compress(tex.levels[0])
