@@ -14,12 +14,13 @@ from __future__ import annotations
 import json
 import random
 import re
-import resource
 import struct
 import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+
+from peak import peak_mb  # beside this script
 
 from iblkit.errors import FormatError, InputError
 
@@ -160,8 +161,8 @@ def main(argv: list[str]) -> None:
                 outcome = f"escaped {type(exc).__name__}: {exc}"[:300]
             results.append({"case": i, "sample": which, "mutation": what, "outcome": outcome,
                             "seconds": time.perf_counter() - t0})
-    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(json.dumps({"results": results, "peak_mb": peak_mb}))
+    peak = peak_mb()
+    print(json.dumps({"results": results, "peak_mb": peak}))
 
 
 if __name__ == "__main__":

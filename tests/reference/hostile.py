@@ -107,15 +107,17 @@ def multipart_exr(path: Path, parts: list[tuple[int, int]]) -> Path:
 
 def run_measured(code: str, *, env: dict[str, str] | None = None) -> dict:
     """Run ``code`` in a fresh interpreter; its namespace's ``result`` comes back with ``peak_mb``
-    (ru_maxrss) and ``error`` (the message of an exception that escaped, with its type)."""
+    (its own peak RSS) and ``error`` (the message of an exception that escaped, with its type)."""
     body = textwrap.indent(textwrap.dedent(code).strip(), "    ")
     script = (
-        "import json, resource, sys\n"
+        "import json, sys\n"
         "result, error = None, None\n"
         "try:\n" + body + "\n"
         "except BaseException as exc:\n"
         "    error = [type(exc).__name__, str(exc)]\n"
-        "peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024\n"
+        f"sys.path.insert(0, {str(Path(__file__).parent)!r})\n"
+        "from peak import peak_mb\n"
+        "peak = peak_mb()\n"
         "print(json.dumps({'result': result, 'error': error, 'peak_mb': peak}))\n"
     )
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
