@@ -14,8 +14,12 @@ import re
 from iblkit.errors import InputError, UsageError
 
 ENV_VAR = "IBLKIT_MAX_IMAGE_BYTES"
-#: 512 MiB: every 8192 x 4096 map fits (RGBA float32 is exactly this), a 1 GiB bomb does not.
+#: 512 MiB for KTX2 files: iblkit's largest product (an uncompressed 2048² skybox) is 192 MiB
+#: and a 16k BC7 texture with mips 341 MiB, while a 1 GiB zstd bomb is refused.
 DEFAULT_MAX_IMAGE_BYTES = 1 << 29
+#: 4 GiB for environment-map sources (.hdr, .exr): 16k HDRIs are common (16384 x 8192 RGBA
+#: float32 is 2 GiB as counted), a 32768 x 16384 part (6 GiB) is not.
+DEFAULT_MAX_SOURCE_BYTES = 1 << 32
 _SIZE = re.compile(r"([0-9]{1,19})\s*([kmgt]?)(i?b)?", re.IGNORECASE)
 _UNITS = {"": 1, "k": 1 << 10, "m": 1 << 20, "g": 1 << 30, "t": 1 << 40}
 
@@ -29,14 +33,14 @@ def parse_byte_count(text: str, what: str = ENV_VAR) -> int:
     return int(m[1]) * _UNITS[m[2].lower()]
 
 
-def max_image_bytes(override: int | None = None) -> int:
-    """The limit in force: ``override`` if given, else ``$IBLKIT_MAX_IMAGE_BYTES``, else 512 MiB."""
+def max_image_bytes(override: int | None = None, *, default: int = DEFAULT_MAX_IMAGE_BYTES) -> int:
+    """The limit in force: ``override`` if given, else ``$IBLKIT_MAX_IMAGE_BYTES``, else ``default``."""
     if override is not None:
         if isinstance(override, bool) or not isinstance(override, int) or override < 1:
             raise UsageError("max_bytes", f"expected a positive int, got {override!r}")
         return override
     env = os.environ.get(ENV_VAR, "").strip()
-    return parse_byte_count(env) if env else DEFAULT_MAX_IMAGE_BYTES
+    return parse_byte_count(env) if env else default
 
 
 def limit_message(need: int, limit: int) -> str:

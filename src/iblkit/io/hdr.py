@@ -18,7 +18,7 @@ import numpy as np
 import OpenEXR
 
 from iblkit.errors import InputError, UsageError
-from iblkit.limits import check_image_bytes, max_image_bytes
+from iblkit.limits import DEFAULT_MAX_SOURCE_BYTES, check_image_bytes, max_image_bytes
 
 MAX_SIDE = 65536
 MAX_PIXELS = 1 << 28
@@ -78,7 +78,7 @@ def load_hdr(path: str | os.PathLike[str], *, nonfinite: str = "error",
     """
     if nonfinite not in ("error", "repair"):
         raise UsageError(f"nonfinite={nonfinite!r}", "expected 'error' or 'repair'")
-    limit = max_image_bytes(max_bytes)
+    limit = max_image_bytes(max_bytes, default=DEFAULT_MAX_SOURCE_BYTES)
     p = Path(path)
     kind = _sniff(p)
     if kind == "hdr":
@@ -91,7 +91,7 @@ def load_hdr(path: str | os.PathLike[str], *, nonfinite: str = "error",
 
 def probe_hdr(path: str | os.PathLike[str], *, max_bytes: int | None = None) -> tuple[int, int]:
     """(width, height) read from the header only, checked against the size and memory limits."""
-    limit = max_image_bytes(max_bytes)
+    limit = max_image_bytes(max_bytes, default=DEFAULT_MAX_SOURCE_BYTES)
     p = Path(path)
     if _sniff(p) == "hdr":
         with _open(p) as fh:
