@@ -5,21 +5,21 @@ or 8-byte blocks in row-major order. Texels outside the level are filled by repl
 edge texels (not transparent black, which would bleed into the edge texels' endpoints).
 
 Strips run on a thread pool for encoders that release the GIL (ispc-texcomp, quicktex) and
-on a process pool for those that hold it (etcpak).
+on worker processes for those that hold it (etcpak; see :mod:`iblkit.codecs.workers`).
 """
 
 from __future__ import annotations
 
 import logging
-import multiprocessing
 import os
 import threading
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
+from concurrent.futures import ThreadPoolExecutor
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+
+from iblkit.codecs.workers import WorkerError, discard_shared_pool, shared_pool
 
 # Rows of blocks per work item: small enough to balance two to sixteen cores on a 1024² level,
 # large enough that the per-call overhead of the native encoders stays negligible.
@@ -29,7 +29,6 @@ log = logging.getLogger(__name__)
 
 _pool_lock = threading.Lock()
 _pool: ThreadPoolExecutor | None = None
-_process_pool: ProcessPoolExecutor | None = None
 
 
 @runtime_checkable
@@ -88,26 +87,6 @@ def encode_in_strips(padded: np.ndarray, encode_strip: Callable[[np.ndarray], by
     return b"".join(_strip_pool().map(encode_strip, strips))
 
 
-def _strip_process_pool() -> ProcessPoolExecutor:
-    # "spawn": forking a process that runs wgpu and pool threads is unsafe. Workers start once
-    # per process (about 0.3 s each, in parallel) and are shared like the thread pool.
-    global _process_pool
-    with _pool_lock:
-        if _process_pool is None:
-            _process_pool = ProcessPoolExecutor(
-                max_workers=os.cpu_count() or 1, mp_context=multiprocessing.get_context("spawn")
-            )
-        return _process_pool
-
-
-def _discard_process_pool() -> None:
-    global _process_pool
-    with _pool_lock:
-        if _process_pool is not None:
-            _process_pool.shutdown(wait=False, cancel_futures=True)
-        _process_pool = None
-
-
 def encode_in_process_strips(
     padded: np.ndarray, encode_strip: Callable[..., bytes], *args: object
 ) -> bytes:
@@ -119,11 +98,11 @@ def encode_in_process_strips(
     h, w = padded.shape[:2]
     jobs = [(padded[y : y + rows].tobytes(), w, min(rows, h - y)) for y in range(0, h, rows)]
     try:
-        pool = _strip_process_pool()
+        pool = shared_pool()
         futures = [pool.submit(encode_strip, *job, *args) for job in jobs]
         return b"".join(f.result() for f in futures)
-    except (BrokenProcessPool, OSError) as exc:
+    except (WorkerError, OSError) as exc:
         # A killed worker or a sandbox without process creation: encode here, slower.
         log.warning("block encoder processes unavailable, encoding in-process (%s)", exc)
-        _discard_process_pool()
+        discard_shared_pool()
         return b"".join(encode_strip(*job, *args) for job in jobs)
