@@ -14,9 +14,13 @@ from iblkit.ibl.alias import AliasTable
 from iblkit.ibl.decode import decode_level
 from iblkit.io.ktx2 import read_ktx2
 from iblkit.preview.compare import (
+    compare_panels,
     compare_picture,
     heat_map,
+    heat_map_colours,
+    reference_in_halves,
     sphere_errors,
+    sphere_noise,
     with_background,
     write_demo_pictures,
 )
@@ -121,8 +125,62 @@ def test_compare_helpers(lighting, env):
     assert not heat_map(reference, reference).any()
     bg = reference[..., 3] == 0
     np.testing.assert_array_equal(with_background(reference, split)[bg], split[bg])
-    pic = compare_picture(split, reference)
+    pic = compare_panels(split, reference)
     assert pic.shape == (H, 3 * W, 3) and pic.dtype == np.uint8
+
+
+def test_compare_picture_has_titles_and_a_colour_scale(lighting, env):
+    w, h = 240, 120
+    split = render_split_sum(lighting, w, h)
+    reference = render_reference(lighting, env[2], w, h, samples=8)
+    panels = compare_panels(split, reference)
+    pic = compare_picture(split, reference, samples=8)
+    band = next(y for y in range(pic.shape[0]) if np.array_equal(pic[y:y + h], panels))
+    assert band > 0 and pic.shape[0] > band + h and pic.shape[1] == 3 * w
+    # a title over each panel: light text pixels in the band above it
+    for k in range(3):
+        assert (pic[:band, k * w:(k + 1) * w] > 200).any(), f"panel {k} has no title"
+    # under the heat map, a bar of the heat map's own colours running from 0 to full scale
+    foot = pic[band + h:, 2 * w:].reshape(-1, 3).astype(int)
+    ramp = heat_map_colours(np.linspace(0, 1, 64)).astype(int)
+    dist = np.abs(foot[:, None, :] - ramp[None, :, :]).sum(-1).min(0)
+    assert (dist <= 6).mean() > 0.9  # nearly every colour of the scale is drawn
+
+
+def test_noise_estimate_matches_the_spread_between_seeds(lighting, env):
+    """sphere_noise from two halves against the empirical spread of independent renders."""
+    n = 32
+    a = render_reference(lighting, env[2], W, H, samples=n // 2, seed=0)
+    b = render_reference(lighting, env[2], W, H, samples=n // 2, seed=1)
+    mean = a.copy()
+    mean[..., :3] = (a[..., :3] + b[..., :3]) / 2
+    estimate = sphere_noise(a, b, n // 2, n // 2, mean)
+    runs = np.stack([render_reference(lighting, env[2], W, H, samples=n, seed=s)[..., :3]
+                     for s in range(10, 22)])
+    tags = a[..., 3]
+    spread = {}
+    for i in estimate:
+        m = tags == i + 1
+        x = runs[:, m].astype(np.float64)
+        var = np.var(x, axis=0, ddof=1).mean()
+        spread[i] = np.sqrt(var / np.mean(x.mean(0) ** 2))
+    ratio = np.array([estimate[i] / spread[i] for i in estimate])
+    assert 0.7 < np.median(ratio) < 1.4, ratio
+    _, halves = reference_in_halves(lighting, env[2], W, H, samples=n)
+    assert halves.keys() == estimate.keys()
+
+
+def test_default_samples_leave_noise_below_the_error(lighting, env):
+    """The CLI's default sample count: the reference's noise is well below the split-sum
+    error it measures (on this map's dielectric spheres, whose error is smallest, < 1.5 %)."""
+    from iblkit.cli import build_parser
+
+    args = build_parser().parse_args(["preview", "x.exr", "--compare"])
+    split = render_split_sum(lighting, W, H)
+    ref, noise = reference_in_halves(lighting, env[2], W, H, samples=args.samples)
+    errors = sphere_errors(split, ref)
+    assert all(noise[i] < errors[i] / 2 for i in errors), (errors, noise)
+    assert max(noise[i] for i in range(6)) < 0.015, noise
 
 
 def _bake_folder(env, tmp_path):
@@ -151,9 +209,16 @@ def test_cli_preview_and_compare(env, tmp_path, capsys):
     cmp = tmp_path / "c.png"
     assert main(["preview", str(folder), "-o", str(cmp), "--width", "48", "--height", "24",
                  "--compare", "--samples", "8"]) == 0
-    assert Image.open(cmp).size == (144, 24)
+    width, height = Image.open(cmp).size
+    assert width == 144 and height > 24  # panels plus title band and colour scale
     lines = [ln for ln in capsys.readouterr().out.splitlines() if "relative RMSE" in ln]
     assert len(lines) == 12 and "metal r=1.00" in lines[-1]
+    assert all("Monte Carlo noise" in ln for ln in lines)
+    jpg = tmp_path / "c.jpg"
+    assert main(["preview", str(folder), "-o", str(jpg), "--width", "48", "--height", "24",
+                 "--compare", "--samples", "8"]) == 0
+    with Image.open(jpg) as im:
+        assert im.format == "JPEG" and im.size == (width, height)
     assert main(["preview", str(folder), "-o", str(tmp_path / "r.png"), "--reference",
                  "--samples", "4", "--width", "16", "--height", "8"]) == 0
     assert main(["preview", str(tmp_path / "nowhere"), "-o", str(out)]) == 1
@@ -165,5 +230,6 @@ def test_demo_pictures_are_fast(env, tmp_path):
     written = write_demo_pictures(folder, tmp_path / "demo")
     elapsed = time.perf_counter() - t0
     assert [p.name for p in written] == ["preview.png", "compare.png"]
-    assert Image.open(written[1]).size == (3 * 480, 240)
+    width, height = Image.open(written[1]).size
+    assert width == 3 * 480 and height > 240
     assert elapsed < 20, elapsed
