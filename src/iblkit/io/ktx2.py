@@ -346,6 +346,8 @@ def decode_ktx2(data: bytes | memoryview, source: str = "<bytes>") -> Ktx2Textur
     def fail(why: str) -> NoReturn:
         raise FormatError(source, why)
 
+    if not (buf.startswith(IDENTIFIER) or IDENTIFIER.startswith(buf)):
+        fail("not a KTX2 file (bad identifier)")  # before the length: a PNG is no short KTX2
     if len(buf) < _HEADER.size:
         fail(f"too short: {len(buf)} bytes, a KTX2 header needs {_HEADER.size}")
     h = _Header._make(_HEADER.unpack_from(buf))
