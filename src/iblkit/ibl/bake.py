@@ -37,6 +37,9 @@ from iblkit.gpu.kernels import shader_source
 from iblkit.io.ktx2 import Ktx2Texture, decode_ktx2, encode_ktx2
 
 log = logging.getLogger("iblkit.bake")
+#: A source whose skybox face is this many times smaller than the prefiltered base is
+#: reported: most of the chain's bytes then hold upsampled texels.
+TINY_SOURCE_RATIO = 8
 
 #: Bumped whenever the bytes of any product change for the same inputs and parameters.
 FORMAT_VERSION = 1
@@ -230,6 +233,12 @@ def bake_environment(
     from iblkit.ibl.cubemap import face_size_for
 
     face = recipe.face_size or face_size_for(width)
+    if face * TINY_SOURCE_RATIO < recipe.prefilter_size:
+        # not an error (a constant sky is a valid environment), but never silent
+        log.warning("%s: a %d×%d source gives %d² skybox faces; the %d² prefiltered chain "
+                    "is mostly upsampled from them (a smaller --prefilter-size, e.g. %d, "
+                    "loses nothing)", src, width, height, face, recipe.prefilter_size,
+                    max(1, min(face * TINY_SOURCE_RATIO, recipe.prefilter_size)))
     cube_key = f"{src_hash}_{digest(recipe.cube_fields(face))}"
     lut_key = f"brdf_lut_{digest(recipe.lut_fields())}"
     alias_key = f"{src_hash}_{digest(alias_fields())}_alias_table"
