@@ -15,6 +15,7 @@ import traceback
 from collections.abc import Sequence
 
 from iblkit._version import __version__
+from iblkit.cli import progress
 from iblkit.errors import IblkitError, UsageError
 
 #: Subcommand modules, in the order ``iblkit --help`` lists them.
@@ -31,24 +32,43 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"iblkit: error: {message}\n")
 
 
+def add_global_options(parser: argparse.ArgumentParser, *, top: bool) -> None:
+    """``--adapter``, ``--verbose`` and ``--quiet``: before the subcommand (``top``) or after
+    it. A subcommand's copy has no default, so it never overrides one given before it."""
+    unset = {} if top else {"default": argparse.SUPPRESS}
+    parser.add_argument(
+        "--adapter", metavar="NAME", **unset,
+        help="GPU adapter to use: a substring of its name, or 'cpu' "
+        "(default: $IBLKIT_ADAPTER, else the best adapter)",
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", **unset,
+                        help="show tracebacks and debug logs")
+    parser.add_argument("-q", "--quiet", action="store_true", **unset,
+                        help="no progress display or notes on stderr (errors still show)")
+
+
+def _subparsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
+    """Every parser below ``parser`` (subcommands and their own subcommands), once each."""
+    found: list[argparse.ArgumentParser] = []
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in dict.fromkeys(action.choices.values()):
+                found += [child, *_subparsers(child)]
+    return found
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="iblkit",
         description="Bake image-based lighting and compress textures into KTX2 on the GPU.",
     )
     parser.add_argument("--version", action="version", version=f"iblkit {__version__}")
-    parser.add_argument(
-        "--adapter",
-        metavar="NAME",
-        help="GPU adapter to use: a substring of its name, or 'cpu' "
-        "(default: $IBLKIT_ADAPTER, else the best adapter)",
-    )
-    parser.add_argument(
-        "-v", "--verbose", action="store_true", help="show tracebacks and debug logs"
-    )
+    add_global_options(parser, top=True)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in SUBCOMMANDS:
         importlib.import_module(f"iblkit.cli.{name}").register(sub)
+    for child in _subparsers(parser):
+        add_global_options(child, top=False)
     return parser
 
 
@@ -61,6 +81,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     if args.adapter:
         os.environ["IBLKIT_ADAPTER"] = args.adapter
+    progress.set_quiet(args.quiet)
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2

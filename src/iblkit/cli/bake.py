@@ -7,23 +7,29 @@ import json
 import sys
 from pathlib import Path
 
+from iblkit.cli.checks import output_folder, positive_int
 from iblkit.cli.progress import stage_progress
-from iblkit.errors import UsageError
 from iblkit.ibl.bake import BC6H_QUALITIES, BakeRecipe, EnvironmentBake, bake_environment
 
 
 def add_recipe_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--samples", type=int, default=1024, help="GGX samples per texel (1024)")
-    p.add_argument("--face-size", type=int, default=None,
+    p.add_argument("--samples", type=positive_int, default=1024,
+                   help="GGX samples per texel (1024)")
+    p.add_argument("--face-size", type=positive_int, default=None,
                    help="skybox face size (default min(bit_ceil(W/4), 2048))")
-    p.add_argument("--prefilter-size", type=int, default=512, help="prefiltered base size (512)")
-    p.add_argument("--prefilter-mips", type=int, default=10, help="prefiltered mip count (10)")
+    p.add_argument("--prefilter-size", type=positive_int, default=512,
+                   help="prefiltered base size (512)")
+    p.add_argument("--prefilter-mips", type=positive_int, default=10,
+                   help="prefiltered mip count (10)")
     p.add_argument("--lut-geometry", choices=("smith-schlick", "height-correlated"),
                    default="smith-schlick", help="geometry term of the BRDF LUT")
     p.add_argument("--no-compress", action="store_true",
                    help="keep skybox and prefiltered as RGBA16F instead of BC6H")
     p.add_argument("--quality", choices=BC6H_QUALITIES, default="default",
-                   help="BC6H encoder effort")
+                   help="BC6H encoder effort (default: %(default)s). 'best' costs about 7x the "
+                   "time for a small gain: a full bake on a 2-core CPU (lavapipe) took 39.4 s "
+                   "against 5.8 s for the default, for RMSLE 0.0041 against 0.0045 "
+                   "(docs/bc6h.md)")
     p.add_argument("--no-cache", action="store_true", help="ignore cached products")
     p.add_argument("--json", action="store_true", help="print the manifest as JSON")
 
@@ -49,9 +55,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    out = args.output or Path(f"{Path(args.env).stem}_ibl")
-    if out.exists() and not out.is_dir():
-        raise UsageError(out, "output exists and is not a folder")
+    out = output_folder(args.output or Path(f"{Path(args.env).stem}_ibl"))
     with stage_progress(not args.json) as notify:
         bake = bake_environment(args.env, output_dir=out, recipe=recipe_from(args),
                                 use_cache=not args.no_cache, fallback=args.allow_fallback,

@@ -7,22 +7,31 @@ import json
 
 from iblkit.cache import Cache
 
+#: The categories iblkit writes (iblkit.ibl.bake.CATEGORY, iblkit.texture.process.
+#: CACHE_CATEGORY), named here so that ``cache`` needs no GPU or codec import.
+CATEGORIES = ("ibl", "textures")
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``cache`` command and its subcommands to the top-level parser."""
-    parser = subparsers.add_parser("cache", help="inspect or clear the cache")
+    parser = subparsers.add_parser(
+        "cache", help="inspect or clear the cache",
+        description="Show where the cache is (path), list its entries (ls) or delete them "
+        "(clear). Entries are named by content hash, so a cleared entry is rebuilt on use.")
     sub = parser.add_subparsers(dest="cache_command", required=True, metavar="SUBCOMMAND")
 
     p_path = sub.add_parser("path", help="print the cache folder")
     p_path.set_defaults(func=cmd_path)
 
     p_ls = sub.add_parser("ls", help="list cache entries")
-    p_ls.add_argument("category", nargs="?", help="only this category (e.g. ibl, textures)")
+    p_ls.add_argument("category", nargs="?", choices=CATEGORIES,
+                      help="only this category (ibl or textures)")
     p_ls.add_argument("--json", action="store_true", help="machine-readable output")
     p_ls.set_defaults(func=cmd_ls)
 
     p_clear = sub.add_parser("clear", help="remove cache entries")
-    p_clear.add_argument("category", nargs="?", help="only this category (default: all)")
+    p_clear.add_argument("category", nargs="?", choices=CATEGORIES,
+                         help="only this category, ibl or textures (default: all)")
     p_clear.set_defaults(func=cmd_clear)
 
 

@@ -7,6 +7,7 @@ from importlib import resources
 from pathlib import Path
 
 from iblkit.cli.bake import print_summary
+from iblkit.cli.checks import output_folder
 from iblkit.cli.progress import stage_progress
 from iblkit.ibl.bake import BakeRecipe, bake_environment
 from iblkit.preview.contact_sheet import contact_sheet
@@ -18,7 +19,12 @@ def sample_path() -> Path:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="bake the bundled sample environment and draw a contact sheet")
+    p = sub.add_parser(
+        "demo", help="bake the bundled sample environment and draw a contact sheet",
+        description="Bake the bundled CC0 sample environment (512×256 EXR) with the default "
+        "recipe and write, beside the products, contact_sheet.png (every product, "
+        "tonemapped), preview.png and compare.png (spheres lit by the products next to a "
+        "Monte Carlo reference).")
     p.add_argument("-o", "--output", type=Path, default=Path("demo-out"),
                    help="output folder (default: ./demo-out)")
     p.add_argument("--no-cache", action="store_true", help="ignore cached products")
@@ -26,6 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    output_folder(args.output)
     with stage_progress() as notify:
         bake = bake_environment(sample_path(), output_dir=args.output, recipe=BakeRecipe(),
                                 use_cache=not args.no_cache, progress=notify)

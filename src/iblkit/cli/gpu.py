@@ -19,7 +19,11 @@ _SHOWN_LIMITS = (
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("gpu", help="report the GPU adapter, backend, driver, features and limits")
+    p = sub.add_parser(
+        "gpu", help="report the GPU adapter, backend, driver, features and limits",
+        description="Report the adapter iblkit would use (chosen by --adapter or "
+        "$IBLKIT_ADAPTER, else the best one), its backend and driver, the optional features "
+        "iblkit uses and the limits that bound the bake sizes.")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--all", action="store_true", help="also list every adapter wgpu can see")
     p.set_defaults(func=run)

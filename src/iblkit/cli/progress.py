@@ -1,4 +1,8 @@
-"""Progress display shared by the long-running subcommands (on stderr, so stdout stays data)."""
+"""Progress display shared by the long-running subcommands (on stderr, so stdout stays data).
+
+On a terminal: a live rich display. Otherwise (logs, CI, pipes): one plain line per stage,
+never a redrawn bar. ``--quiet`` (:func:`set_quiet`) turns both off.
+"""
 
 from __future__ import annotations
 
@@ -21,12 +25,35 @@ _STAGE_NAMES = {
 }
 
 stderr = Console(stderr=True)
+_quiet = False
+
+
+def set_quiet(quiet: bool) -> None:
+    """``--quiet``: no progress display and no notes for the rest of the process."""
+    global _quiet
+    _quiet = bool(quiet)
+
+
+def is_quiet() -> bool:
+    return _quiet
+
+
+def interactive() -> bool:
+    """Whether a live (redrawn) display may be used: stderr is a terminal."""
+    return sys.stderr.isatty()
+
+
+def note(message: str) -> None:
+    """A one-line ``iblkit: note:`` on stderr, unless quiet."""
+    if not _quiet:
+        print(f"iblkit: note: {message}", file=sys.stderr, flush=True)
 
 
 @contextmanager
 def stage_progress(enabled: bool = True):
     """Yield a ``(stage, event)`` callback that shows one line per stage with its time."""
-    if not enabled or not sys.stderr.isatty():
+    enabled = enabled and not _quiet
+    if not enabled or not interactive():
         yield _plain if enabled else (lambda stage, event: None)
         return
     bar = Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),

@@ -12,18 +12,26 @@ import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+from iblkit.cli import progress as stage
+from iblkit.cli.checks import input_file, output_folder, positive_int
 from iblkit.texture.process import NORMAL_Y, PRESETS, Role, TextureResult
+
+#: What ``--jobs`` defaults to, as --help says it.
+JOBS_HELP = "textures processed in parallel (default: min(4, CPU cores))"
 
 
 def add_common_options(p: argparse.ArgumentParser) -> None:
     """Options shared by ``texture`` and ``textures``."""
     p.add_argument(
-        "-o", "--output", metavar="DIR", type=Path,
-        help="write <name>.ktx2 files into DIR (default: leave them in the cache)",
+        "-o", "--output", metavar="DIR", type=Path, default=Path("."),
+        help="write <name>.ktx2 files into DIR (default: the current folder, like texconv "
+        "and toktx); the table lists each file written",
     )
     p.add_argument(
         "--preset", choices=PRESETS, default="default",
-        help="BC7 quality/speed trade-off (default: %(default)s)",
+        help="BC7 quality/speed trade-off (default: %(default)s). Cost on a 1024² base colour "
+        "with its 11 mips, 2-core VM: fast 1.5 s (50.6 dB), default 2.8 s (51.9 dB), best "
+        "5.0 s (52.3 dB); see docs/textures.md",
     )
     p.add_argument(
         "--normal-y", choices=NORMAL_Y, default="keep",
@@ -35,14 +43,17 @@ def add_common_options(p: argparse.ArgumentParser) -> None:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
-        "texture", help="compress texture files with a given role into KTX2 with full mips"
+        "texture", help="compress texture files with a given role into KTX2 with full mips",
+        description="Compress PNG, JPEG or TGA files of one role into KTX2 files with full "
+        "mip chains (colour: BC7 sRGB with sRGB-correct mips; linear: BC7 unorm; normal: BC5) "
+        "written as <name>.ktx2 into the output folder. Results are cached by content hash.",
     )
     p.add_argument("files", nargs="+", metavar="FILE", type=Path, help="PNG, JPEG or TGA files")
     p.add_argument(
         "--role", required=True, choices=[r.value for r in Role],
         help="color: BC7 sRGB; linear: BC7 unorm; normal: BC5 (tangent X, Y)",
     )
-    p.add_argument("--jobs", type=int, metavar="N", help="textures processed in parallel")
+    p.add_argument("--jobs", type=positive_int, metavar="N", help=JOBS_HELP)
     add_common_options(p)
     p.set_defaults(func=run)
 
@@ -59,9 +70,21 @@ def options(args: argparse.Namespace) -> dict[str, object]:
 
 @contextlib.contextmanager
 def progress_bar(total: int, quiet: bool) -> Iterator[Callable[[TextureResult], None] | None]:
-    """A rich progress bar on stderr over ``total`` textures, as a per-result callback."""
-    if quiet or total == 0:
+    """A rich progress bar on stderr over ``total`` textures, as a per-result callback; one
+    plain line per texture when stderr is not a terminal."""
+    if quiet or stage.is_quiet() or total == 0:
         yield None
+        return
+    if not stage.interactive():
+        done = 0
+
+        def line(res: TextureResult) -> None:
+            nonlocal done
+            done += 1
+            print(f"iblkit: [{done}/{total}] {Path(res.source).name}", file=sys.stderr,
+                  flush=True)
+
+        yield line
         return
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
@@ -90,8 +113,10 @@ def _figure(res: TextureResult) -> str:
     return text
 
 
-def show_results(results: list[TextureResult], notes: list[str], as_json: bool) -> None:
-    """Print the results as JSON or as a summary table; notes go to stderr."""
+def show_results(results: list[TextureResult], notes: list[str], as_json: bool,
+                 title: str = "iblkit textures") -> None:
+    """Print the results as JSON or as a summary table with each written file; notes go
+    to stderr."""
     if as_json:
         print(json.dumps({"results": [r.to_dict() for r in results], "notes": notes}, indent=2))
         return
@@ -99,26 +124,28 @@ def show_results(results: list[TextureResult], notes: list[str], as_json: bool) 
     from rich.table import Table
 
     for note in notes:
-        print(f"iblkit: note: {note}", file=sys.stderr)
-    table = Table(title="iblkit textures", title_justify="left",
+        stage.note(note)
+    table = Table(title=title, title_justify="left",
                   caption="PSNR: RGB (RG and mean angle for normals), base level")
-    for col in ("file", "role", "size", "levels", "format", "PSNR", "time", "cache"):
+    for col in ("source", "role", "size", "levels", "format", "PSNR", "time", "cache",
+                "written to"):
         table.add_column(col, justify="right" if col in ("levels", "time") else "left")
     for r in results:
         table.add_row(
             Path(r.source).name, r.role, f"{r.width}×{r.height}", str(r.levels),
             r.vk_format.removesuffix("_BLOCK"), _figure(r), f"{r.seconds:.2f} s",
-            "hit" if r.cache_hit else "miss",
+            "hit" if r.cache_hit else "miss", str(r.output),
         )
     # Piped output has no terminal width; keep file names whole instead of 80 columns.
-    Console(width=None if sys.stdout.isatty() else 160).print(table)
+    Console(width=None if sys.stdout.isatty() else 200).print(table)
 
 
 def run(args: argparse.Namespace) -> int:
     from iblkit.texture.batch import TextureItem, process_textures
 
-    items = [TextureItem(f, Role(args.role)) for f in args.files]
+    output_folder(args.output)
+    items = [TextureItem(input_file(f), Role(args.role)) for f in args.files]
     with progress_bar(len(items), args.json) as progress:
         results = process_textures(items, args.jobs, progress, **options(args))
-    show_results(results, [], args.json)
+    show_results(results, [], args.json, title="iblkit texture")
     return 0

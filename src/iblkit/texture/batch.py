@@ -20,7 +20,7 @@ from pathlib import Path
 
 from iblkit.atomic import atomic_write_bytes
 from iblkit.cache import Cache, content_hash
-from iblkit.errors import InputError
+from iblkit.errors import InputError, UsageError
 from iblkit.texture.gltf import gltf_images
 from iblkit.texture.process import Role, TextureResult, as_role, process_texture
 
@@ -96,19 +96,29 @@ def gltf_items(path: str | Path, scratch: Path) -> tuple[list[TextureItem], list
 
 
 def _output_names(items: Sequence[TextureItem]) -> list[str]:
-    """Output stems, made unique: a clash gets the role appended, then an index."""
+    """Output stems: the item's name, with the role appended where one name has several
+    roles (``rock.png`` as colour and linear → ``rock_color``, ``rock_linear``)."""
     bases = [it.name or it.path.stem for it in items]
-    names = [
-        b if bases.count(b) == 1 else f"{b}_{it.role.value}"
+    roles: dict[str, set[Role]] = {}
+    for b, it in zip(bases, items, strict=True):
+        roles.setdefault(b, set()).add(it.role)
+    return [
+        b if len(roles[b]) == 1 else f"{b}_{it.role.value}"
         for b, it in zip(bases, items, strict=True)
     ]
-    seen: dict[str, int] = {}
-    unique = []
-    for n in names:
-        k = seen.get(n, 0)
-        seen[n] = k + 1
-        unique.append(n if k == 0 else f"{n}_{k}")
-    return unique
+
+
+def _check_clashes(items: Sequence[TextureItem], names: Sequence[str],
+                   hashes: Sequence[str]) -> None:
+    """Two different textures must never write one output name: refused before any work,
+    the same way in one run as across runs (an output is always named after its source)."""
+    first: dict[str, int] = {}
+    for i, n in enumerate(names):
+        j = first.setdefault(n, i)
+        if (hashes[j], items[j].role) != (hashes[i], items[i].role):
+            a, b = (items[k].label or str(items[k].path) for k in (j, i))
+            raise UsageError(f"{n}.ktx2", f"{a} and {b} would both be written to it; "
+                             "rename one, or process them in separate runs")
 
 
 def process_textures(
@@ -135,8 +145,10 @@ def process_textures(
     names = _output_names(todo)
     for it in todo:
         if not it.path.is_file():
-            raise InputError(it.path, "no such file")
+            raise InputError(it.path, "is a folder, not a file" if it.path.is_dir()
+                             else "no such file")
     hashes = [content_hash(it.path) for it in todo]
+    _check_clashes(todo, names, hashes)
     first: dict[tuple[str, Role], int] = {}
     for i, it in enumerate(todo):
         first.setdefault((hashes[i], it.role), i)
