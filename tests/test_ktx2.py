@@ -21,6 +21,7 @@ from iblkit.errors import FormatError, InputError
 from iblkit.formats import VkFormat
 from iblkit.io import ktx2
 from iblkit.io.ktx2 import (
+    IDENTIFIER,
     Ktx2Texture,
     canonical_dfd,
     decode_ktx2,
@@ -724,6 +725,9 @@ def test_info_json_and_text(tmp_path, capsys):
 def test_info_errors_propagate(tmp_path):
     bad = tmp_path / "bad.ktx2"
     bad.write_bytes(b"nope")
+    with pytest.raises(FormatError, match="not a KTX2 file"):
+        info_cli.run(argparse.Namespace(file=str(bad), json=False))
+    bad.write_bytes(IDENTIFIER + b"\0" * 4)  # a KTX2 start, cut short
     with pytest.raises(FormatError, match="too short"):
         info_cli.run(argparse.Namespace(file=str(bad), json=False))
     with pytest.raises(InputError):
