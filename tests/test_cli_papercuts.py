@@ -136,11 +136,14 @@ def test_existing_file_as_output_folder_is_one_usage_error(tmp_path):
     assert taken.read_text() == "x"
 
 
-def test_texture_of_a_folder_says_it_is_a_folder(tmp_path, capsys):
+@pytest.mark.parametrize("argv", [["texture", "{d}", "--role", "color", "-o", "{o}"],
+                                  ["bake", "{d}", "-o", "{o}"], ["info", "{d}"]])
+def test_a_folder_given_as_input_file_says_so(tmp_path, capsys, argv):
     (tmp_path / "some_dir.exr").mkdir()
-    assert main(["texture", str(tmp_path / "some_dir.exr"), "--role", "color",
-                 "-o", str(tmp_path / "o")]) == 1
-    assert "is a folder, not a file" in capsys.readouterr().err
+    argv = [a.format(d=tmp_path / "some_dir.exr", o=tmp_path / "o") for a in argv]
+    assert main(argv) == 1
+    (line,) = error_lines(capsys.readouterr().err)
+    assert line == f"iblkit: error: {tmp_path / 'some_dir.exr'}: is a directory, not a file"
 
 
 def test_info_of_a_png_is_not_a_ktx2_file(tmp_path, capsys):

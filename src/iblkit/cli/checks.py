@@ -54,7 +54,7 @@ def output_file(path: Path, suffixes: tuple[str, ...]) -> Path:
 def input_file(path: Path) -> Path:
     """An input that exists and is a file."""
     if path.is_dir():
-        raise InputError(path, "is a folder, not a file")
+        raise InputError(path, "is a directory, not a file")
     if not path.exists():
         raise InputError(path, "no such file")
     return path

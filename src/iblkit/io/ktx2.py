@@ -329,6 +329,8 @@ def read_ktx2(path: str | os.PathLike[str]) -> Ktx2Texture:
     """Read and strictly validate a KTX2 file (see :func:`decode_ktx2`)."""
     try:
         data = Path(path).read_bytes()
+    except IsADirectoryError:
+        raise InputError(path, "is a directory, not a file") from None
     except OSError as exc:
         raise InputError(path, f"cannot read: {exc.strerror or exc}") from exc
     return decode_ktx2(data, str(path))

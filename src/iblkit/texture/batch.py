@@ -145,7 +145,7 @@ def process_textures(
     names = _output_names(todo)
     for it in todo:
         if not it.path.is_file():
-            raise InputError(it.path, "is a folder, not a file" if it.path.is_dir()
+            raise InputError(it.path, "is a directory, not a file" if it.path.is_dir()
                              else "no such file")
     hashes = [content_hash(it.path) for it in todo]
     _check_clashes(todo, names, hashes)

@@ -284,7 +284,7 @@ def process_texture(
     role = as_role(role)
     _check_settings(preset, normal_y)
     if not src.is_file():
-        raise InputError(src, "is a folder, not a file" if src.is_dir() else "no such file")
+        raise InputError(src, "is a directory, not a file" if src.is_dir() else "no such file")
     cache = cache if cache is not None else Cache()
     digest = recipe_digest(recipe(role, preset, normal_y))
     key = cache_key(source_hash or content_hash(src), role, digest)
