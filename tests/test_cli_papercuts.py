@@ -115,7 +115,9 @@ def test_bad_numbers_and_names_are_usage_errors(argv, capsys):
     with pytest.raises(SystemExit) as exc:
         main(argv)
     assert exc.value.code == 2
-    assert len(error_lines(capsys.readouterr().err)) == 1
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and len(error_lines(err)) == 1, err
+    assert f"see 'iblkit {argv[0]}" in err
 
 
 def test_existing_file_as_output_folder_is_one_usage_error(tmp_path):

@@ -25,11 +25,11 @@ SUBCOMMANDS = (
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse that reports usage errors as one ``iblkit: error:`` line with exit code 2."""
+    """argparse that reports usage errors as one ``iblkit: error:`` line with exit code 2,
+    like the usage errors found after parsing (no usage block: the line names the help)."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.print_usage(sys.stderr)
-        self.exit(2, f"iblkit: error: {message}\n")
+        self.exit(2, f"iblkit: error: {message} (see '{self.prog} --help')\n")
 
 
 def add_global_options(parser: argparse.ArgumentParser, *, top: bool) -> None:

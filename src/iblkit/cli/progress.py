@@ -7,6 +7,7 @@ never a redrawn bar. ``--quiet`` (:func:`set_quiet`) turns both off.
 from __future__ import annotations
 
 import sys
+import threading
 from contextlib import contextmanager
 from typing import Any
 
@@ -26,6 +27,7 @@ _STAGE_NAMES = {
 
 stderr = Console(stderr=True)
 _quiet = False
+_write_lock = threading.Lock()
 
 
 def set_quiet(quiet: bool) -> None:
@@ -46,7 +48,7 @@ def interactive() -> bool:
 def note(message: str) -> None:
     """A one-line ``iblkit: note:`` on stderr, unless quiet."""
     if not _quiet:
-        print(f"iblkit: note: {message}", file=sys.stderr, flush=True)
+        plain_line(f"iblkit: note: {message}")
 
 
 @contextmanager
@@ -72,4 +74,12 @@ def stage_progress(enabled: bool = True):
 
 def _plain(stage: str, event: str) -> None:
     if event == "start":
-        print(f"iblkit: {_STAGE_NAMES.get(stage, stage)} ...", file=sys.stderr, flush=True)
+        plain_line(f"iblkit: {_STAGE_NAMES.get(stage, stage)} ...")
+
+
+def plain_line(text: str) -> None:
+    """Write one whole line to stderr in one write: stages and textures report from
+    several threads."""
+    with _write_lock:
+        sys.stderr.write(text + "\n")
+        sys.stderr.flush()

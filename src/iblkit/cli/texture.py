@@ -9,6 +9,7 @@ import argparse
 import contextlib
 import json
 import sys
+import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -77,12 +78,13 @@ def progress_bar(total: int, quiet: bool) -> Iterator[Callable[[TextureResult], 
         return
     if not stage.interactive():
         done = 0
+        lock = threading.Lock()  # results arrive from worker threads
 
         def line(res: TextureResult) -> None:
             nonlocal done
-            done += 1
-            print(f"iblkit: [{done}/{total}] {Path(res.source).name}", file=sys.stderr,
-                  flush=True)
+            with lock:
+                done += 1
+                stage.plain_line(f"iblkit: [{done}/{total}] {Path(res.source).name}")
 
         yield line
         return
