@@ -45,3 +45,18 @@ def test_cache_entries_get_umask_mode(tmp_path: Path, umask: int) -> None:
     entry = cache.put("textures", "k1", ".ktx2", b"data")
     assert mode(entry) == 0o666 & ~umask
     assert mode(cache.root / "CACHEDIR.TAG") == 0o666 & ~umask
+
+
+def test_umask_without_proc_falls_back_to_a_round_trip(umask: int, monkeypatch) -> None:
+    import builtins
+
+    real_open = builtins.open
+
+    def no_proc(file, *args, **kwargs):
+        if str(file).startswith("/proc/"):
+            raise FileNotFoundError(file)
+        return real_open(file, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "open", no_proc)
+    assert current_umask() == umask
+    assert os.umask(umask) == umask  # the round trip restored it
