@@ -157,8 +157,10 @@ def test_clear_empty_category_is_an_error(monkeypatch, capsys, tmp_path) -> None
     monkeypatch.setenv("IBLKIT_CACHE_DIR", str(tmp_path / "c"))
     c = Cache()
     c.put("ibl", "k", ".bin", b"x")
-    code, err = _run(capsys, "cache", "clear", "")
-    assert code == 1 and len(err) == 1 and "cache category ''" in err[0]
+    with pytest.raises(SystemExit) as exc:  # a usage error: '' is no category
+        main(["cache", "clear", ""])
+    err = capsys.readouterr().err.splitlines()
+    assert exc.value.code == 2 and len(err) == 1 and "invalid choice: ''" in err[0]
     assert c.get("ibl", "k", ".bin") is not None
 
 

@@ -13,8 +13,9 @@ import pytest
 from PIL import Image
 
 from iblkit.cache import Cache
+from iblkit.errors import UsageError
 from iblkit.names import MAX_STEM_BYTES, safe_stem
-from iblkit.texture.batch import TextureItem, _output_names, process_path
+from iblkit.texture.batch import TextureItem, _check_clashes, _output_names, process_path
 from iblkit.texture.process import Role
 
 
@@ -75,12 +76,14 @@ def test_long_names_stay_distinct() -> None:
     assert len(multi.encode()) <= MAX_STEM_BYTES and multi.startswith("é")
 
 
-def test_output_names_unique_ignoring_case() -> None:
-    items = [TextureItem(Path(f"/in/{n}.png"), Role.COLOR, n) for n in
-             ("a/x", "b/x", "X", "x_color_1", "y")]
+def test_output_names_clash_ignoring_case_is_refused() -> None:
+    items = [TextureItem(Path(f"/in/{n}.png"), Role.COLOR, n) for n in ("a/x", "X", "y")]
     names = _output_names(items)
-    assert len({n.casefold() for n in names}) == len(names)
-    assert names[-1] == "y"
+    assert names == ["x", "X", "y"]  # folders dropped; the case is kept
+    # different content under one name (ignoring case) must never overwrite each other
+    with pytest.raises(UsageError, match="would both be written"):
+        _check_clashes(items, names, ["h1", "h2", "h3"])
+    _check_clashes(items, names, ["h1", "h1", "h3"])  # the same image twice is fine
 
 
 def test_gltf_names_never_write_outside(tmp_path: Path) -> None:
@@ -102,7 +105,9 @@ def test_gltf_names_never_write_outside(tmp_path: Path) -> None:
     results, _ = process_path(asset, output_dir=out, cache=Cache(tmp_path / "cache"), jobs=1)
     assert len(results) == len(attacks)
     outputs = {r.output for r in results}
-    assert len(outputs) == len(attacks)  # every image got its own file
+    # one image under many hostile names: one file per distinct safe name, never outside
+    # (names that reduce alike share the one file; none is lost to a clash)
+    assert 20 < len(outputs) <= len(attacks)
     new = {p for p in tmp_path.rglob("*")} - before
     stray = [p for p in new if out not in p.parents and p != out
              and (tmp_path / "cache") not in p.parents and p != tmp_path / "cache"]
@@ -136,6 +141,7 @@ def test_cli_textures_keeps_outputs_inside(tmp_path: Path, capsys) -> None:
     (work / "evil.gltf").write_text(json.dumps(doc))
     assert main(["textures", str(work / "evil.gltf"), "-o", str(work / "out"), "--json"]) == 0
     outputs = [Path(r["output"]) for r in json.loads(capsys.readouterr().out)["results"]]
-    assert len(set(outputs)) == 3 and all(p.parent == work / "out" for p in outputs)
-    assert sorted(p.name for p in (work / "out").iterdir()) == sorted(p.name for p in outputs)
+    # the first two names reduce to "escaped" (one image, one file); the long one is cut
+    assert len(set(outputs)) == 2 and all(p.parent == work / "out" for p in outputs)
+    assert sorted(p.name for p in (work / "out").iterdir()) == sorted({p.name for p in outputs})
     assert not (tmp_path / "a" / "escaped.ktx2").exists() and not (tmp_path / "abs").exists()

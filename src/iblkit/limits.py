@@ -34,7 +34,7 @@ def parse_byte_count(text: str, what: str = ENV_VAR) -> int:
 
 
 def max_image_bytes(override: int | None = None, *, default: int = DEFAULT_MAX_IMAGE_BYTES) -> int:
-    """The limit in force: ``override`` if given, else ``$IBLKIT_MAX_IMAGE_BYTES``, else ``default``."""
+    """The limit in force: ``override``, else ``$IBLKIT_MAX_IMAGE_BYTES``, else ``default``."""
     if override is not None:
         if isinstance(override, bool) or not isinstance(override, int) or override < 1:
             raise UsageError("max_bytes", f"expected a positive int, got {override!r}")

@@ -347,6 +347,8 @@ def read_ktx2(path: str | os.PathLike[str], *, max_bytes: int | None = None) -> 
             if len(head) == _HEADER.size:
                 _check_header(head, limit, fail)
             data = head + fh.read()
+    except IsADirectoryError:
+        raise InputError(path, "is a directory, not a file") from None
     except OSError as exc:
         raise InputError(path, f"cannot read: {exc.strerror or exc}") from exc
     return decode_ktx2(data, source, max_bytes=limit)
@@ -368,6 +370,8 @@ def decode_ktx2(
     def fail(why: str) -> NoReturn:
         raise FormatError(source, why)
 
+    if not (buf.startswith(IDENTIFIER) or IDENTIFIER.startswith(buf)):
+        fail("not a KTX2 file (bad identifier)")  # before the length: a PNG is no short KTX2
     if len(buf) < _HEADER.size:
         fail(f"too short: {len(buf)} bytes, a KTX2 header needs {_HEADER.size}")
     h = _check_header(buf, limit, fail)

@@ -20,8 +20,9 @@ from pathlib import Path
 
 from iblkit.atomic import atomic_write_bytes
 from iblkit.cache import Cache, content_hash
-from iblkit.errors import InputError
+from iblkit.errors import InputError, UsageError
 from iblkit.names import safe_stem
+from iblkit.text import printable
 from iblkit.texture.gltf import gltf_images
 from iblkit.texture.process import Role, TextureResult, as_role, process_texture
 
@@ -106,24 +107,31 @@ def gltf_items(path: str | Path, scratch: Path) -> tuple[list[TextureItem], list
 
 def _output_names(items: Sequence[TextureItem]) -> list[str]:
     """Safe output stems (see :func:`~iblkit.names.safe_stem`: names come from untrusted
-    assets), made unique ignoring case: a clash gets the role appended, then an index."""
+    assets), with the role appended where one name has several roles (``rock.png`` as colour
+    and linear → ``rock_color``, ``rock_linear``). Names are compared ignoring case, as on
+    case-insensitive file systems."""
     bases = [safe_stem(it.name or it.path.stem) for it in items]
-    folded = [b.casefold() for b in bases]
-    names = [
-        b if folded.count(f) == 1 else f"{b}_{it.role.value}"
-        for b, f, it in zip(bases, folded, items, strict=True)
+    roles: dict[str, set[Role]] = {}
+    for b, it in zip(bases, items, strict=True):
+        roles.setdefault(b.casefold(), set()).add(it.role)
+    return [
+        b if len(roles[b.casefold()]) == 1 else f"{b}_{it.role.value}"
+        for b, it in zip(bases, items, strict=True)
     ]
-    taken = {n.casefold() for n in names}
-    seen: set[str] = set()
-    unique = []
-    for n in names:
-        candidate, k = n, 0
-        while candidate.casefold() in seen or (k and candidate.casefold() in taken):
-            k += 1
-            candidate = f"{n}_{k}"
-        seen.add(candidate.casefold())
-        unique.append(candidate)
-    return unique
+
+
+def _check_clashes(items: Sequence[TextureItem], names: Sequence[str],
+                   hashes: Sequence[str]) -> None:
+    """Two different textures must never write one output name (ignoring case): refused
+    before any work, the same way in one run as across runs (an output is always named after
+    its source)."""
+    first: dict[str, int] = {}
+    for i, n in enumerate(names):
+        j = first.setdefault(n.casefold(), i)
+        if (hashes[j], items[j].role) != (hashes[i], items[i].role):
+            a, b = (printable(items[k].label or str(items[k].path)) for k in (j, i))
+            raise UsageError(f"{n}.ktx2", f"{a} and {b} would both be written to it; "
+                             "rename one, or process them in separate runs")
 
 
 def process_textures(
@@ -150,8 +158,10 @@ def process_textures(
     names = _output_names(todo)
     for it in todo:
         if not it.path.is_file():
-            raise InputError(it.path, "no such file")
+            raise InputError(it.path, "is a directory, not a file" if it.path.is_dir()
+                             else "no such file")
     hashes = [content_hash(it.path) for it in todo]
+    _check_clashes(todo, names, hashes)
     first: dict[tuple[str, Role], int] = {}
     for i, it in enumerate(todo):
         first.setdefault((hashes[i], it.role), i)
