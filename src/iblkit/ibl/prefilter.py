@@ -46,6 +46,19 @@ DEFAULT_TAP_BUDGET = 1 << 22
 #: Most taps per texel the budget grants (a 1 MiB tap buffer).
 MAX_TAPS = 1 << 16
 
+#: Threads per workgroup of the kernel (``GROUP`` in shaders/prefilter.wgsl), hence also the
+#: most threads that can share one texel's taps.
+GROUP_SIZE = 256
+
+#: Threads per mip worth filling before a texel's taps are split over more threads: about a
+#: big GPU's resident threads (H100: 132 SMs x 2048). One thread per texel leaves small mips
+#: with a few threads, each running thousands of serially issued samples.
+TARGET_THREADS = 1 << 18
+
+#: A texel's taps are not split below this many per thread: the shared-memory reduction
+#: and barriers then cost more than the shorter loop saves.
+MIN_TAPS_PER_LANE = 32
+
 
 def mip_roughness(mip: int, mip_count: int) -> float:
     """Perceptual roughness of prefiltered mip ``mip``: m / (M - 1), 0 when M <= 1."""
@@ -83,6 +96,25 @@ def tap_count(roughness: float, samples: int, source_size: int, face: int, *,
     n = effective_samples(roughness, samples, source_size, face) if adaptive else samples
     spare = budget // (6 * face * face)
     return max(n, min(MAX_TAPS, 1 << (spare.bit_length() - 1))) if spare else n
+
+
+def lanes_per_texel(texels: int, taps: int, max_lanes: int = GROUP_SIZE) -> int:
+    """Threads sharing one texel's taps: the smallest power of two at which the mip has
+    ``TARGET_THREADS`` threads or each thread at most ``MIN_TAPS_PER_LANE`` taps, capped at
+    ``max_lanes`` (1 gives one thread per texel)."""
+    lanes = 1
+    while (lanes < max_lanes and texels * lanes < TARGET_THREADS
+           and -(-taps // lanes) > MIN_TAPS_PER_LANE):
+        lanes *= 2
+    return lanes
+
+
+def tile_shape(lanes: int) -> tuple[int, int]:
+    """(log2 width, log2 height) of the texel tile one workgroup covers at ``lanes``: the
+    GROUP_SIZE / lanes texels as square as a power-of-two tile gets (width >= height)."""
+    texels_log2 = (GROUP_SIZE // lanes).bit_length() - 1
+    w = (texels_log2 + 1) // 2
+    return w, texels_log2 - w
 
 
 def prefilter_taps(
@@ -130,19 +162,23 @@ def prefilter(
     ctx: Any, source_cube: Any, *, size: int = 512, mip_count: int = 10, samples: int = 1024,
     mip_bias: float = DEFAULT_MIP_BIAS, mip_select: bool = True, adaptive: bool = True,
     budget: int = DEFAULT_TAP_BUDGET, alpha_bias: float = DEFAULT_ALPHA_BIAS,
-    encoder: Any = None, timer: PassTimer | None = None,
+    max_lanes: int = GROUP_SIZE, encoder: Any = None, timer: PassTimer | None = None,
 ) -> Any:
     """Record (or run) the GGX prefilter of ``source_cube``; returns the rgba16float cube.
 
     ``source_cube`` is a 6-layer rgba16float texture with a mip chain (the more mips, the
     better mip selection works). ``samples`` is the minimum GGX tap count per texel: small
     faces get more, up to ``budget`` texture samples per mip, and ``adaptive`` lets
-    low-roughness mips on big faces use fewer (``tap_count``). One compute pass per output
-    mip, named ``prefilter[m]``.
+    low-roughness mips on big faces use fewer (``tap_count``). Up to ``max_lanes`` threads
+    share one texel's taps (``lanes_per_texel``; 1 is one thread per texel, the earlier
+    schedule). One compute pass per output mip, named ``prefilter[m]``.
     """
     if size < 1 or mip_count < 1 or mip_count > size.bit_length() or samples < 1:
         raise UsageError("prefilter", f"bad size {size}, mip_count {mip_count} or samples "
                          f"{samples}")
+    if not 1 <= max_lanes <= GROUP_SIZE or max_lanes & (max_lanes - 1):
+        raise UsageError("prefilter", f"max_lanes {max_lanes} must be a power of two in "
+                         f"1..{GROUP_SIZE}")
     dev = ctx.device
     src_size = source_cube.width
     src_mips = source_cube.mip_level_count
@@ -160,9 +196,12 @@ def prefilter(
         taps = prefilter_taps(mip_roughness(m, mip_count), samples, src_size, src_mips, face,
                               mip_bias=mip_bias, mip_select=mip_select, adaptive=adaptive,
                               budget=budget, alpha_bias=alpha_bias)
-        params = np.zeros(4, dtype=np.uint32)
+        lanes = lanes_per_texel(6 * face * face, len(taps), max_lanes)
+        tile_w, tile_h = tile_shape(lanes)
+        params = np.zeros(8, dtype=np.uint32)
         params[0], params[1] = face, len(taps)
         params[2:3] = np.array([1.0 / float(taps[:, 2].sum())], dtype=np.float32).view(np.uint32)
+        params[3], params[4], params[5] = lanes.bit_length() - 1, tile_w, tile_h
         group = bind(ctx, pipe, {
             0: uniform_from(ctx, *params),
             1: buffer_from(ctx, taps),
@@ -170,7 +209,7 @@ def prefilter(
             3: sampler,
             4: storage_view(out, m),
         })
-        groups = -(-face // 8)
-        record_pass(enc, pipe, group, (groups, groups, 6), timer=timer, name=f"prefilter[{m}]")
+        groups = (-(-face >> tile_w), -(-face >> tile_h), 6)
+        record_pass(enc, pipe, group, groups, timer=timer, name=f"prefilter[{m}]")
     submit_if_owned(ctx, enc, owned, timer)
     return out
