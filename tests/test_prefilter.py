@@ -11,13 +11,18 @@ from iblkit.errors import UsageError
 from iblkit.gpu.kernels import PassTimer
 from iblkit.gpu.textures import mip_count, read_level
 from iblkit.ibl.prefilter import (
+    GROUP_SIZE,
     MAX_TAPS,
+    MIN_TAPS_PER_LANE,
+    TARGET_THREADS,
     effective_samples,
     hammersley,
+    lanes_per_texel,
     mip_roughness,
     prefilter,
     prefilter_taps,
     tap_count,
+    tile_shape,
 )
 from reference import specular_ref as ref
 
@@ -80,8 +85,45 @@ def test_taps():
     np.testing.assert_allclose(wide[:, 3] - thin[:, 3], 0.25, atol=1e-6)
 
 
-def test_constant_environment_stays_constant(ctx):
-    face, size, mips = 32, 32, 6
+def test_lanes_per_texel():
+    assert lanes_per_texel(6 * 512 * 512, 128) == 1  # enough texels to fill the GPU
+    assert lanes_per_texel(6, 32769) == GROUP_SIZE  # mip 9 of 512^2 x 10: 6 texels
+    assert lanes_per_texel(6, 32769, max_lanes=8) == 8
+    assert lanes_per_texel(6, MIN_TAPS_PER_LANE) == 1  # too few taps to split
+    for texels, taps in [(6, 1 << 16), (96, 23990), (6144, 986), (98304, 511), (24, 7)]:
+        lanes = lanes_per_texel(texels, taps)
+        assert lanes & (lanes - 1) == 0 and 1 <= lanes <= GROUP_SIZE
+        # the smallest power of two that fills the GPU or leaves <= MIN_TAPS_PER_LANE a lane
+        done = [texels * k >= TARGET_THREADS or -(-taps // k) <= MIN_TAPS_PER_LANE
+                for k in (max(1, lanes // 2), lanes)]
+        assert done[1] or lanes == GROUP_SIZE
+        assert lanes == 1 or not done[0]
+    for k in range(9):
+        w, h = tile_shape(1 << k)
+        assert (1 << (w + h + k)) == GROUP_SIZE and 0 <= w - h <= 1
+
+
+def test_shared_taps_match_one_thread_per_texel(ctx):
+    rng = np.random.default_rng(3)
+    noise = rng.random((128, 256, 3)) ** 4 * 8
+    env = smooth_env(ref.equirect_dirs(256, 128)[0]) + noise
+    src = cube_from_equirect(ctx, env, 32)
+    size, mips = 12, 4  # faces 12, 6, 3, 1: tiles overhang every face
+    base = [read_level(ctx, prefilter(ctx, src, size=size, mip_count=mips, samples=64,
+                                      max_lanes=1), m)[..., :3].astype(np.float64)
+            for m in range(mips)]
+    for max_lanes in (2, 8, 64, GROUP_SIZE):
+        out = prefilter(ctx, src, size=size, mip_count=mips, samples=64, max_lanes=max_lanes)
+        for m in range(mips):
+            got = read_level(ctx, out, m)[..., :3].astype(np.float64)
+            # only the float32 summation order differs: at most one float16 step apart
+            np.testing.assert_allclose(got, base[m], rtol=2.0**-10, atol=0,
+                                       err_msg=f"max_lanes {max_lanes}, mip {m}")
+
+
+@pytest.mark.parametrize("size, mips", [(32, 6), (12, 4)])  # 12: tiles overhang the faces
+def test_constant_environment_stays_constant(ctx, size, mips):
+    face = 32
     level = np.full((6, face, face, 3), 1.5)
     src = ref.upload_cube(ctx, ref.box_mips(level))
     out = prefilter(ctx, src, size=size, mip_count=mips, samples=256)
@@ -185,3 +227,6 @@ def test_bad_arguments(ctx):
         prefilter(ctx, src, size=16, mip_count=int(math.log2(16)) + 2)
     with pytest.raises(UsageError):
         prefilter(ctx, src, size=16, samples=0)
+    for lanes in (0, 3, 2 * GROUP_SIZE):
+        with pytest.raises(UsageError, match="max_lanes"):
+            prefilter(ctx, src, size=16, mip_count=1, max_lanes=lanes)
