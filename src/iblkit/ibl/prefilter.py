@@ -6,7 +6,9 @@ host computes them once per mip in float64: Hammersley points, GGX half vectors,
 L = reflect(-v, h), the N.L weight, and the source lod of Colbert & Krivanek's filtered
 importance sampling. The kernel only rotates the taps and samples the source cube.
 Small output faces cost little, so they get many more taps (``tap_count``) and hence lower
-lods, which keeps small bright suns from rippling through wide lobes. See docs/prefilter.md.
+lods, which keeps small bright suns from rippling through wide lobes. Those mips have few
+texels, so several threads share a texel's taps (``lanes_per_texel``) and add their partial
+sums in a fixed order. See docs/prefilter.md.
 """
 
 from __future__ import annotations
