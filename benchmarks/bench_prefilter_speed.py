@@ -10,11 +10,14 @@ timestamps), threads per texel and taps per thread, and the largest relative dif
 between the two schedules' outputs (float16 rounding of different summation orders).
 
     python benchmarks/bench_prefilter_speed.py [--repeat 5] [--sizes 256x8,512x10]
+
+The map is read from ``$IBLKIT_BENCH_DATA/hdri`` (default ``shared/data`` beside the repo).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 from pathlib import Path
@@ -35,7 +38,8 @@ from iblkit.ibl.prefilter import (
 from iblkit.io.hdr import load_hdr
 
 ROOT = Path(__file__).resolve().parents[1]
-SUNRISE = ROOT.parent / "shared" / "data" / "hdri" / "blender_sunrise.exr"
+DATA = Path(os.environ.get("IBLKIT_BENCH_DATA", ROOT.parent / "shared" / "data"))
+SUNRISE = DATA / "hdri" / "blender_sunrise.exr"
 SAMPLES = 1024
 SCHEDULES = (("1 thread/texel", 1), ("shared taps", GROUP_SIZE))
 
