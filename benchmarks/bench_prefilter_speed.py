@@ -79,16 +79,17 @@ def main() -> None:
                 for m in range(mips)]
         texels = [6 * max(1, size >> m) ** 2 for m in range(mips)]
         samples = sum(t * n for t, n in zip(taps, texels, strict=True))
-        medians, outputs = {}, {}
+        outputs, runs = {}, {name: [] for name, _ in SCHEDULES}
         for name, max_lanes in SCHEDULES:
             out = prefilter(ctx, src, size=size, mip_count=mips, samples=SAMPLES,
                             max_lanes=max_lanes)
             outputs[name] = [read_level(ctx, out, m)[..., :3].astype(np.float64)
                              for m in range(mips)]
-            runs = [timed_run(ctx, src, size, mips, max_lanes) for _ in range(args.repeat)]
-            medians[name] = ([statistics.median(r[0][m] for r in runs)
-                              for m in range(len(runs[0][0]))],
-                             statistics.median(r[1] for r in runs))
+        for _ in range(args.repeat):  # alternate, so drifting clocks or load hit both alike
+            for name, max_lanes in SCHEDULES:
+                runs[name].append(timed_run(ctx, src, size, mips, max_lanes))
+        medians = {name: ([statistics.median(r[0][m] for r in rs) for m in range(len(rs[0][0]))],
+                          statistics.median(r[1] for r in rs)) for name, rs in runs.items()}
         diff = max(float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-6)))
                    for a, b in zip(*outputs.values(), strict=True))
         print(f"\n{size}² × {mips} mips: {samples / 1e6:.1f} M texture samples; largest "
