@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from iblkit.cli.progress import stage_progress
+from iblkit.cli.texture import add_zstd_option
 from iblkit.errors import UsageError
 from iblkit.ibl.bake import BC6H_QUALITIES, BakeRecipe, EnvironmentBake, bake_environment
 
@@ -24,6 +25,7 @@ def add_recipe_options(p: argparse.ArgumentParser) -> None:
                    help="keep skybox and prefiltered as RGBA16F instead of BC6H")
     p.add_argument("--quality", choices=BC6H_QUALITIES, default="default",
                    help="BC6H encoder effort")
+    add_zstd_option(p)
     p.add_argument("--no-cache", action="store_true", help="ignore cached products")
     p.add_argument("--json", action="store_true", help="print the manifest as JSON")
 
@@ -32,7 +34,7 @@ def recipe_from(args: argparse.Namespace) -> BakeRecipe:
     return BakeRecipe(face_size=args.face_size, samples=args.samples,
                       prefilter_size=args.prefilter_size, prefilter_mips=args.prefilter_mips,
                       lut_geometry=args.lut_geometry, compress=not args.no_compress,
-                      bc6h_quality=args.quality)
+                      bc6h_quality=args.quality, zstd=args.zstd)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -75,13 +77,18 @@ def print_summary(bake: EnvironmentBake) -> None:
                       "environment products")
     table = Table(title=f"iblkit bake → {bake.manifest_path.parent if bake.manifest_path else ''}",
                   title_justify="left")
-    for col in ("product", "size", "format", "levels", "bytes", "file"):
-        table.add_column(col, justify="right" if col in ("levels", "bytes") else "left")
+    zstd = any("zstd_ratio" in p for p in m["products"].values())
+    columns = ["product", "size", "format", "levels", "bytes", *(["zstd ratio"] if zstd else []),
+               "file"]
+    for col in columns:
+        table.add_column(col, justify="left" if col in ("product", "size", "format", "file")
+                         else "right")
     for name, p in m["products"].items():
         size = (f"{p['width']}²×{p['faces']}" if p.get("faces") == 6 else
                 f"{p.get('width', '')}×{p.get('height', '')}") if "width" in p else "-"
+        ratio = [f"{p['zstd_ratio']:.2f}×" if "zstd_ratio" in p else "-"] if zstd else []
         table.add_row(name, size, p.get("format", "alias table"), str(p.get("levels", "-")),
-                      f"{p['bytes']:,}", p["file"])
+                      f"{p['bytes']:,}", *ratio, p["file"])
     console.print(table)
     hits = ", ".join(f"{k} {'hit' if v else 'miss'}" for k, v in m["cache_hits"].items())
     t = m["timings_ms"]

@@ -29,8 +29,32 @@ def add_common_options(p: argparse.ArgumentParser) -> None:
         "--normal-y", choices=NORMAL_Y, default="keep",
         help="flip the green channel of normal maps (use 'flip' for DirectX-style sources)",
     )
+    add_zstd_option(p)
     p.add_argument("--no-cache", action="store_true", help="ignore cached results, rebuild")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
+
+
+#: Level used by a bare ``--zstd`` (toktx's ``--zcmp`` default as well).
+DEFAULT_ZSTD = 3
+
+
+def zstd_level(text: str) -> int:
+    """argparse type of ``--zstd``: an integer level from 1 to 22."""
+    try:
+        level = int(text)
+    except ValueError:
+        level = 0
+    if not 1 <= level <= 22:
+        raise argparse.ArgumentTypeError(f"zstd level must be an integer 1..22, got {text!r}")
+    return level
+
+
+def add_zstd_option(p: argparse.ArgumentParser) -> None:
+    """``--zstd [LEVEL]``, shared with ``iblkit bake``."""
+    p.add_argument(
+        "--zstd", nargs="?", type=zstd_level, const=DEFAULT_ZSTD, default=None, metavar="LEVEL",
+        help=f"zstd-supercompress the KTX2 levels (level 1..22, {DEFAULT_ZSTD} when omitted)",
+    )
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -54,6 +78,7 @@ def options(args: argparse.Namespace) -> dict[str, object]:
         "preset": args.preset,
         "normal_y": args.normal_y,
         "use_cache": not args.no_cache,
+        "zstd": args.zstd,
     }
 
 
@@ -102,12 +127,17 @@ def show_results(results: list[TextureResult], notes: list[str], as_json: bool) 
         print(f"iblkit: note: {note}", file=sys.stderr)
     table = Table(title="iblkit textures", title_justify="left",
                   caption="PSNR: RGB (RG and mean angle for normals), base level")
-    for col in ("file", "role", "size", "levels", "format", "PSNR", "time", "cache"):
-        table.add_column(col, justify="right" if col in ("levels", "time") else "left")
+    zstd = any(r.zstd_ratio is not None for r in results)
+    columns = ["file", "role", "size", "levels", "format", "PSNR", "time", "cache"]
+    columns[6:6] = ["zstd ratio"] if zstd else []
+    right = ("levels", "time", "zstd ratio")
+    for col in columns:
+        table.add_column(col, justify="right" if col in right else "left")
     for r in results:
+        ratio = [f"{r.zstd_ratio:.2f}×" if r.zstd_ratio else "-"] if zstd else []
         table.add_row(
             Path(r.source).name, r.role, f"{r.width}×{r.height}", str(r.levels),
-            r.vk_format.removesuffix("_BLOCK"), _figure(r), f"{r.seconds:.2f} s",
+            r.vk_format.removesuffix("_BLOCK"), _figure(r), *ratio, f"{r.seconds:.2f} s",
             "hit" if r.cache_hit else "miss",
         )
     # Piped output has no terminal width; keep file names whole instead of 80 columns.

@@ -34,7 +34,14 @@ from iblkit.cache import Cache, content_hash
 from iblkit.errors import InputError, UsageError
 from iblkit.formats import VkFormat
 from iblkit.gpu.kernels import shader_source
-from iblkit.io.ktx2 import Ktx2Texture, decode_ktx2, encode_ktx2
+from iblkit.io.ktx2 import (
+    SUPERCOMPRESSION_ZSTD,
+    ZSTD_LEVELS,
+    Ktx2Texture,
+    decode_ktx2,
+    encode_ktx2,
+    stored_ratio,
+)
 
 log = logging.getLogger("iblkit.bake")
 
@@ -67,6 +74,7 @@ class BakeRecipe:
     lut_geometry: str = "smith-schlick"
     compress: bool = True
     bc6h_quality: str = "default"
+    zstd: int | None = None  # zstd level 1..22 for every KTX2 product; None: no supercompression
 
     def validate(self) -> None:
         checks = [
@@ -82,6 +90,8 @@ class BakeRecipe:
             (4 <= self.lut_size <= 1024, "LUT size must be 4..1024"),
             (self.bc6h_quality in BC6H_QUALITIES,
              f"BC6H quality {self.bc6h_quality!r} must be one of {', '.join(BC6H_QUALITIES)}"),
+            (self.zstd is None or (not isinstance(self.zstd, bool) and self.zstd in ZSTD_LEVELS),
+             f"zstd level {self.zstd!r} must be an integer from 1 to 22"),
         ]
         for ok, why in checks:
             if not ok:
@@ -92,14 +102,21 @@ class BakeRecipe:
         d["face_size"] = face_size
         for k in ("lut_size", "lut_geometry"):
             d.pop(k)
+        if self.zstd is None:  # the digests of unsupercompressed bakes stay what they were
+            d.pop("zstd")
         d["kernels"] = _sources_digest(_CUBE_SHADERS)
         if self.compress:
             d["encoder"] = _sources_digest(_bc6h_shaders())
         return {"format_version": FORMAT_VERSION, **d}
 
     def lut_fields(self) -> dict[str, Any]:
-        return {"format_version": FORMAT_VERSION, "size": self.lut_size,
-                "geometry": self.lut_geometry, "kernels": _sources_digest(_LUT_SHADERS)}
+        d = {"format_version": FORMAT_VERSION, "size": self.lut_size,
+             "geometry": self.lut_geometry, "kernels": _sources_digest(_LUT_SHADERS)}
+        return d if self.zstd is None else {**d, "zstd": self.zstd}
+
+    def encode(self, tex: Ktx2Texture) -> bytes:
+        """The KTX2 bytes of a product, supercompressed as the recipe says."""
+        return encode_ktx2(tex, zstd_level=self.zstd)
 
 
 def alias_fields() -> dict[str, Any]:
@@ -278,14 +295,14 @@ def bake_environment(
                 with timed("write"):
                     for name, tex in products.items():
                         files[name] = cache.put(CATEGORY, f"{cube_key}_{name}", ".ktx2",
-                                                encode_ktx2(tex))
+                                                recipe.encode(tex))
             if alias_job is not None:
                 files["alias_table"] = alias_job.result()
         del img
     if not hits["brdf_lut"]:
         tex, ms = _bake_lut(ctx, recipe, timed)
         gpu_ms.update(ms)
-        files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", encode_ktx2(tex))
+        files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", recipe.encode(tex))
 
     manifest = _manifest(ctx, recipe, face, source_info, files, hits, quality, gpu_ms, wall,
                          t_start, fallback=False)
@@ -452,9 +469,12 @@ def _bake_fallback(ctx: Any, error: InputError, recipe: BakeRecipe, cache: Cache
         "prefiltered": _cube_texture(VkFormat.R16G16B16A16_SFLOAT, 1, [half]),
     }
     files: dict[str, Path] = {}
-    key = f"fallback_{digest({'format_version': FORMAT_VERSION, 'grey': FALLBACK_GREY})}"
+    fields: dict[str, Any] = {"format_version": FORMAT_VERSION, "grey": FALLBACK_GREY}
+    if recipe.zstd is not None:
+        fields["zstd"] = recipe.zstd
+    key = f"fallback_{digest(fields)}"
     for name, tex in textures.items():
-        files[name] = cache.put(CATEGORY, f"{key}_{name}", ".ktx2", encode_ktx2(tex))
+        files[name] = cache.put(CATEGORY, f"{key}_{name}", ".ktx2", recipe.encode(tex))
     lut_key = f"brdf_lut_{digest(recipe.lut_fields())}"
     hits = {"cubemaps": False, "brdf_lut": False, "alias_table": False}
     gpu_ms: dict[str, float] = {}
@@ -463,7 +483,7 @@ def _bake_fallback(ctx: Any, error: InputError, recipe: BakeRecipe, cache: Cache
         files["brdf_lut"], hits["brdf_lut"] = lut, True
     else:
         tex, gpu_ms = _bake_lut(ctx, recipe, lambda s: _Stage(s, wall, notify))
-        files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", encode_ktx2(tex))
+        files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", recipe.encode(tex))
     manifest = _manifest(ctx, recipe, 1, {"path": str(error.what), "error": str(error)}, files,
                          hits, {}, gpu_ms, wall, t_start, fallback=True)
     return _finish(files, manifest, hits, output_dir, fallback=True)
@@ -479,11 +499,14 @@ def _manifest(ctx: Any, recipe: BakeRecipe, face: int, source: dict[str, Any],
     for name, p in files.items():
         entry: dict[str, Any] = {"file": p.name, "bytes": p.stat().st_size}
         if name != "alias_table":
-            tex = decode_ktx2(p.read_bytes(), str(p))
+            data = p.read_bytes()
+            tex = decode_ktx2(data, str(p))
             from iblkit.formats import format_info
 
             entry.update(format=format_info(tex.vk_format).name, width=tex.width,
                          height=tex.height, faces=tex.face_count, levels=tex.level_count)
+            if tex.supercompression == SUPERCOMPRESSION_ZSTD:
+                entry.update(supercompression="zstd", zstd_ratio=round(stored_ratio(data), 4))
         products[name] = entry
     return {
         "iblkit": __version__,

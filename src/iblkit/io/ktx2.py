@@ -260,7 +260,7 @@ def _assemble(tex: Ktx2Texture, key_values: dict[str, bytes], zstd_level: int | 
     else:
         if isinstance(zstd_level, bool) or not isinstance(zstd_level, int):
             raise ValueError(f"zstd_level must be an int, got {zstd_level!r}")
-        if not 1 <= zstd_level <= 22:
+        if zstd_level not in ZSTD_LEVELS:
             raise ValueError(f"zstd_level must be 1..22, got {zstd_level}")
         scheme, alignment = SUPERCOMPRESSION_ZSTD, 1
         cctx = zstandard.ZstdCompressor(level=zstd_level)
@@ -299,6 +299,21 @@ def _assemble(tex: Ktx2Texture, key_values: dict[str, bytes], zstd_level: int | 
     out[dfd_offset : dfd_offset + len(dfd)] = dfd
     out[dfd_offset + len(dfd) : dfd_offset + len(dfd) + len(kvd)] = kvd
     return bytes(out)
+
+
+ZSTD_LEVELS = range(1, 23)
+
+
+def stored_ratio(data: bytes | memoryview) -> float:
+    """Raw level bytes over stored level bytes of an encoded file (1.0 without zstd).
+
+    Reads only the header and level index, so it costs nothing on a large file; ``data`` must
+    be a file this module wrote or accepted.
+    """
+    count = _HEADER.unpack_from(data)[8]
+    entries = [_LEVEL.unpack_from(data, _HEADER.size + _LEVEL.size * i) for i in range(count)]
+    stored = sum(length for _, length, _ in entries)
+    return sum(raw for _, _, raw in entries) / max(stored, 1)
 
 
 def writer_key_values() -> dict[str, bytes]:

@@ -17,6 +17,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 from iblkit.atomic import atomic_write_bytes
 from iblkit.cache import Cache, content_hash
@@ -121,8 +122,12 @@ def process_textures(
     normal_y: str = "keep",
     cache: Cache | None = None,
     use_cache: bool = True,
+    **encode_options: Any,
 ) -> list[TextureResult]:
     """Process textures in parallel; results come back in the order of ``items``.
+
+    ``encode_options`` go to every :func:`process_texture` call as they are (``zstd``, and
+    the other output settings it takes).
 
     ``progress`` is called once per finished texture (from worker threads). The first
     failure is raised once the running textures have finished.
@@ -147,7 +152,7 @@ def process_textures(
         res = process_texture(
             it.path, it.role, output_dir=output_dir, preset=preset, normal_y=normal_y,
             cache=cache, use_cache=use_cache, name=names[i], label=it.label,
-            source_hash=hashes[i],
+            source_hash=hashes[i], **encode_options,
         )
         if progress is not None:
             progress(res)

@@ -27,7 +27,14 @@ from iblkit.codecs.bc7 import BC7_PRESETS, bc7_encoder, decode_bc7
 from iblkit.codecs.encoder import BlockEncoder, block_count
 from iblkit.errors import FormatError, InputError, UsageError
 from iblkit.formats import VkFormat
-from iblkit.io.ktx2 import Ktx2Texture, encode_ktx2, read_ktx2
+from iblkit.io.ktx2 import (
+    SUPERCOMPRESSION_ZSTD,
+    ZSTD_LEVELS,
+    Ktx2Texture,
+    decode_ktx2,
+    encode_ktx2,
+    stored_ratio,
+)
 from iblkit.io.ldr import LdrImage, load_ldr, to_rgba
 from iblkit.texture import mips
 from iblkit.texture.quality import color_quality, normal_quality
@@ -75,6 +82,9 @@ class TextureResult:
     quality: dict[str, float] = field(default_factory=dict)
     seconds: float = 0.0
     cache_hit: bool = False
+    #: "none" or "zstd"; with zstd, ``zstd_ratio`` is raw level bytes over stored level bytes
+    supercompression: str = "none"
+    zstd_ratio: float | None = None
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready dict (``inf`` PSNR becomes ``None``)."""
@@ -108,8 +118,11 @@ def encoder_id(role: Role, preset: str) -> str:
     return f"{enc.name}@{enc.version}"
 
 
-def recipe(role: Role, preset: str, normal_y: str) -> dict[str, object]:
-    """Everything that changes the output bytes, apart from the source itself."""
+def recipe(
+    role: Role, preset: str, normal_y: str, zstd: int | None = None
+) -> dict[str, object]:
+    """Everything that changes the output bytes, apart from the source itself. Options left at
+    their defaults add no key, so the digests of earlier settings (and their caches) hold."""
     r: dict[str, object] = {
         "recipe": RECIPE_VERSION,
         "role": role.value,
@@ -120,6 +133,8 @@ def recipe(role: Role, preset: str, normal_y: str) -> dict[str, object]:
     }
     if role is Role.NORMAL:
         r["normal_y"] = normal_y
+    if zstd is not None:
+        r["zstd"] = zstd
     return r
 
 
@@ -134,11 +149,18 @@ def cache_key(source_hash: str, role: Role, digest: str) -> str:
     return f"{source_hash}{ROLE_SUFFIX[role]}_{digest}"
 
 
-def _check_settings(preset: str, normal_y: str) -> None:
+def _check_settings(preset: str, normal_y: str, zstd: int | None = None) -> None:
     if preset not in PRESETS:
         raise UsageError(f"preset {preset!r}", f"unknown preset; expected one of {PRESETS}")
     if normal_y not in NORMAL_Y:
         raise UsageError(f"normal_y {normal_y!r}", "expected 'keep' or 'flip'")
+    check_zstd(zstd)
+
+
+def check_zstd(zstd: int | None) -> None:
+    """``None`` (no supercompression) or a zstd level 1..22; anything else is a UsageError."""
+    if zstd is not None and (isinstance(zstd, bool) or zstd not in ZSTD_LEVELS):
+        raise UsageError(f"zstd level {zstd!r}", "expected an integer from 1 to 22")
 
 
 # --- building the levels -------------------------------------------------------------------
@@ -241,9 +263,9 @@ def _read_kv_json(tex: Ktx2Texture, key: str) -> dict:
 
 
 def _result_from_file(
-    path: Path, source: str, role: Role, seconds: float, hit: bool, data_len: int
+    path: Path, source: str, role: Role, seconds: float, hit: bool, data: bytes
 ) -> TextureResult:
-    tex = read_ktx2(path)
+    tex = decode_ktx2(data, str(path))
     return TextureResult(
         source=source,
         role=role.value,
@@ -252,11 +274,18 @@ def _result_from_file(
         width=tex.width,
         height=tex.height,
         levels=len(tex.levels),
-        bytes=data_len,
+        bytes=len(data),
         quality=_read_kv_json(tex, QUALITY_KEY),
         seconds=seconds,
         cache_hit=hit,
+        **_supercompression(tex.supercompression == SUPERCOMPRESSION_ZSTD, data),
     )
+
+
+def _supercompression(zstd: bool, data: bytes) -> dict[str, object]:
+    if not zstd:
+        return {}
+    return {"supercompression": "zstd", "zstd_ratio": round(stored_ratio(data), 4)}
 
 
 def process_texture(
@@ -271,6 +300,7 @@ def process_texture(
     name: str | None = None,
     label: str | None = None,
     source_hash: str | None = None,
+    zstd: int | None = None,
 ) -> TextureResult:
     """Process one texture file into a KTX2 file with a full mip chain.
 
@@ -278,15 +308,16 @@ def process_texture(
     cache entry itself. ``use_cache=False`` skips the lookup and, when an ``output_dir`` is
     given, leaves the cache untouched. ``label`` replaces the path in the result (embedded
     glTF images); ``source_hash`` saves hashing the file again when the caller already did.
+    ``zstd`` (1..22) supercompresses every level with zstd at that level (KTX2 scheme 2).
     """
     t0 = time.perf_counter()
     src = Path(path)
     role = as_role(role)
-    _check_settings(preset, normal_y)
+    _check_settings(preset, normal_y, zstd)
     if not src.is_file():
         raise InputError(src, "no such file")
     cache = cache if cache is not None else Cache()
-    digest = recipe_digest(recipe(role, preset, normal_y))
+    digest = recipe_digest(recipe(role, preset, normal_y, zstd))
     key = cache_key(source_hash or content_hash(src), role, digest)
     out_path = Path(output_dir) / f"{name or src.stem}.ktx2" if output_dir is not None else None
     shown = label or str(src)
@@ -296,13 +327,13 @@ def process_texture(
         try:
             data = hit.read_bytes()
             target = atomic_write_bytes(out_path, data) if out_path else hit
-            return _result_from_file(target, shown, role, time.perf_counter() - t0, True, len(data))
+            return _result_from_file(target, shown, role, time.perf_counter() - t0, True, data)
         except (FormatError, OSError, ValueError) as exc:
             log.warning("%s: unusable cache entry, rebuilding (%s)", hit, exc)
 
     img = load_ldr(src)
     blocks, levels, quality = build_texture(img, role, preset, normal_y)
-    rec = recipe(role, preset, normal_y)
+    rec = recipe(role, preset, normal_y, zstd)
     rec["source_size"] = [int(img.pixels.shape[1]), int(img.pixels.shape[0])]
     h, w = levels[0].shape[:2]
     tex = Ktx2Texture(
@@ -313,7 +344,7 @@ def process_texture(
         levels=blocks,
         key_values={QUALITY_KEY: _kv_json(json_safe(quality)), RECIPE_KEY: _kv_json(rec)},
     )
-    data = encode_ktx2(tex)
+    data = encode_ktx2(tex, zstd_level=zstd)
     cached = None
     if use_cache or out_path is None:
         cached = cache.put(CACHE_CATEGORY, key, ".ktx2", data)
@@ -330,4 +361,5 @@ def process_texture(
         quality=quality,
         seconds=time.perf_counter() - t0,
         cache_hit=False,
+        **_supercompression(zstd is not None, data),
     )
