@@ -54,6 +54,9 @@ FORMAT_FACTS = {
     97: (1, 8, 2),
     109: (1, 16, 4),
     122: (1, 4, 4),
+    131: (4, 8, 1),
+    132: (4, 8, 1),
+    139: (4, 8, 1),
     141: (4, 16, 1),
     143: (4, 16, 1),
     144: (4, 16, 1),
@@ -130,6 +133,11 @@ TABLE_DFDS = {
         1, 1, 1, 4, [(0, 11, 0x80, 0, ONE), (11, 11, 0x81, 0, ONE), (22, 10, 0x82, 0, ONE)]
     ),
     77: dfd_from_table(1, 1, 1, 4, [(0, 16, 0x00, 0, 0xFFFF), (16, 16, 0x01, 0, 0xFFFF)]),
+    # BC1 RGB (model BC1A, channel COLOR) and BC4 (model BC4, channel DATA): as
+    # `ktx create --raw --format BC*_BLOCK` 4.4.2 writes them (test_ktx_validate also compares).
+    131: dfd_from_table(128, 1, 4, 8, [(0, 64, 0x00, 0, ALL)]),
+    132: dfd_from_table(128, 2, 4, 8, [(0, 64, 0x00, 0, ALL)]),
+    139: dfd_from_table(131, 1, 4, 8, [(0, 64, 0x00, 0, ALL)]),
     # Not in the table nor the golden set: from libktx's createdfd rules (unorm upper
     # 2^bits - 1, sfloat -1.0f..1.0f, sRGB alpha marked LINEAR 0x10).
     37: dfd_from_table(1, 1, 1, 4, [(8 * i, 8, c, 0, 255) for i, c in enumerate((0, 1, 2, 15))]),

@@ -17,6 +17,9 @@ class VkFormat(IntEnum):
     R16G16B16A16_SFLOAT = 97
     R32G32B32A32_SFLOAT = 109
     B10G11R11_UFLOAT_PACK32 = 122
+    BC1_RGB_UNORM_BLOCK = 131
+    BC1_RGB_SRGB_BLOCK = 132
+    BC4_UNORM_BLOCK = 139
     BC5_UNORM_BLOCK = 141
     BC6H_UFLOAT_BLOCK = 143
     BC6H_SFLOAT_BLOCK = 144
@@ -62,6 +65,11 @@ _FORMATS: dict[int, FormatInfo] = {
         _info(VkFormat.R16G16B16A16_SFLOAT, 1, 8, 2, "rgba16float"),
         _info(VkFormat.R32G32B32A32_SFLOAT, 1, 16, 4, "rgba32float"),
         _info(VkFormat.B10G11R11_UFLOAT_PACK32, 1, 4, 4, "rg11b10ufloat"),
+        # wgpu has only the RGBA BC1 formats; iblkit's BC1 blocks never use the transparent
+        # texel, so they sample the same through them.
+        _info(VkFormat.BC1_RGB_UNORM_BLOCK, 4, 8, 1, "bc1-rgba-unorm"),
+        _info(VkFormat.BC1_RGB_SRGB_BLOCK, 4, 8, 1, "bc1-rgba-unorm-srgb"),
+        _info(VkFormat.BC4_UNORM_BLOCK, 4, 8, 1, "bc4-r-unorm"),
         _info(VkFormat.BC5_UNORM_BLOCK, 4, 16, 1, "bc5-rg-unorm"),
         _info(VkFormat.BC6H_UFLOAT_BLOCK, 4, 16, 1, "bc6h-rgb-ufloat"),
         _info(VkFormat.BC6H_SFLOAT_BLOCK, 4, 16, 1, "bc6h-rgb-float"),

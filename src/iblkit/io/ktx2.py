@@ -61,7 +61,7 @@ class _Header(NamedTuple):
 
 # Khronos Data Format constants (KDF 1.3) used by the formats iblkit knows.
 _DF_VERSION = 2
-_MODEL_NAMES = {1: "RGBSDA", 132: "BC5", 133: "BC6H", 134: "BC7"}
+_MODEL_NAMES = {1: "RGBSDA", 128: "BC1A", 131: "BC4", 132: "BC5", 133: "BC6H", 134: "BC7"}
 _TRANSFER_NAMES = {1: "linear", 2: "srgb"}
 _PRIMARIES_NAMES = (
     "unspecified",
@@ -107,6 +107,9 @@ _DFD_SPECS: dict[int, _DfdSpec] = {
     VkFormat.R16G16B16A16_SFLOAT: _DfdSpec(1, "sfloat", (16,) * 4, (0, 1, 2, _ALPHA)),
     VkFormat.R32G32B32A32_SFLOAT: _DfdSpec(1, "sfloat", (32,) * 4, (0, 1, 2, _ALPHA)),
     VkFormat.B10G11R11_UFLOAT_PACK32: _DfdSpec(1, "ufloat", (11, 11, 10), (0, 1, 2)),
+    VkFormat.BC1_RGB_UNORM_BLOCK: _DfdSpec(128, "unorm", (64,), (0,)),
+    VkFormat.BC1_RGB_SRGB_BLOCK: _DfdSpec(128, "unorm", (64,), (0,)),
+    VkFormat.BC4_UNORM_BLOCK: _DfdSpec(131, "unorm", (64,), (0,)),
     VkFormat.BC5_UNORM_BLOCK: _DfdSpec(132, "unorm", (64, 64), (0, 1)),
     VkFormat.BC6H_UFLOAT_BLOCK: _DfdSpec(133, "ufloat", (128,), (0,)),
     VkFormat.BC6H_SFLOAT_BLOCK: _DfdSpec(133, "sfloat", (128,), (0,)),

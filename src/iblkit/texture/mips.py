@@ -77,10 +77,26 @@ def aligned_base(width: int, height: int) -> tuple[int, int]:
     return -(-width // 4) * 4, -(-height // 4) * 4
 
 
-def level_sizes(width: int, height: int) -> list[tuple[int, int]]:
-    """(width, height) of every level of the chain for a source of the given size."""
-    aw, ah = aligned_base(width, height)
-    count = max(aw, ah).bit_length()  # ⌊log2(max)⌋ + 1
+def base_size(width: int, height: int, max_size: int | None = None) -> tuple[int, int]:
+    """Base level size: the source rounded up to multiples of 4, or, when that exceeds
+    ``max_size`` (>= 4), the source scaled so its largest side is ``max_size`` (aspect kept),
+    each side rounded to the nearest multiple of 4 and capped at ``max_size`` floored to 4."""
+    aligned = aligned_base(width, height)
+    if max_size is None or max(aligned) <= max_size:
+        return aligned
+    scale = max_size / max(width, height)
+    cap = max_size // 4 * 4
+    w, h = (min(cap, max(4, round(d * scale / 4) * 4)) for d in (width, height))
+    return w, h
+
+
+def level_sizes(
+    width: int, height: int, max_size: int | None = None, mips: bool = True
+) -> list[tuple[int, int]]:
+    """(width, height) of every level of the chain for a source of the given size; only the
+    base when ``mips`` is False."""
+    aw, ah = base_size(width, height, max_size)
+    count = max(aw, ah).bit_length() if mips else 1  # ⌊log2(max)⌋ + 1
     return [(max(1, aw >> i), max(1, ah >> i)) for i in range(count)]
 
 
@@ -128,12 +144,14 @@ def _weighted_resample(rgb: np.ndarray, alpha: np.ndarray, width: int, height: i
 
 
 def color_chain(
-    rgb_linear: np.ndarray, alpha: np.ndarray | None
+    rgb_linear: np.ndarray, alpha: np.ndarray | None, max_size: int | None = None,
+    mips: bool = True,
 ) -> list[tuple[np.ndarray, np.ndarray | None]]:
-    """Mip chain of linear-light colour (H, W, 3) with optional alpha (H, W, 1) in [0, 1]."""
+    """Mip chain of linear-light colour (H, W, 3) with optional alpha (H, W, 1) in [0, 1]
+    (``max_size`` and ``mips`` as in :func:`level_sizes`)."""
     chain = []
     rgb, a = rgb_linear.astype(np.float32), None if alpha is None else alpha.astype(np.float32)
-    for w, h in level_sizes(rgb.shape[1], rgb.shape[0]):
+    for w, h in level_sizes(rgb.shape[1], rgb.shape[0], max_size, mips):
         if (h, w) != rgb.shape[:2]:
             if a is None:
                 rgb = np.clip(resample(rgb, w, h), 0.0, 1.0)
@@ -143,11 +161,13 @@ def color_chain(
     return chain
 
 
-def linear_chain(data: np.ndarray) -> list[np.ndarray]:
+def linear_chain(
+    data: np.ndarray, max_size: int | None = None, mips: bool = True
+) -> list[np.ndarray]:
     """Mip chain of linear data (H, W, C) in [0, 1], each channel filtered on its own."""
     chain = []
     cur = data.astype(np.float32)
-    for w, h in level_sizes(cur.shape[1], cur.shape[0]):
+    for w, h in level_sizes(cur.shape[1], cur.shape[0], max_size, mips):
         cur = np.clip(resample(cur, w, h), 0.0, 1.0)
         chain.append(cur)
     return chain
@@ -162,11 +182,13 @@ def normalize(vectors: np.ndarray) -> np.ndarray:
     return np.where(ok, vectors / np.where(ok, length, 1.0), flat).astype(np.float32)
 
 
-def normal_chain(vectors: np.ndarray) -> list[np.ndarray]:
+def normal_chain(
+    vectors: np.ndarray, max_size: int | None = None, mips: bool = True
+) -> list[np.ndarray]:
     """Mip chain of tangent-space normals (H, W, 3), renormalised at every level."""
     chain = []
     cur = normalize(vectors.astype(np.float32))
-    for w, h in level_sizes(cur.shape[1], cur.shape[0]):
+    for w, h in level_sizes(cur.shape[1], cur.shape[0], max_size, mips):
         cur = normalize(resample(cur, w, h))
         chain.append(cur)
     return chain

@@ -13,6 +13,7 @@ import json
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from enum import Enum
 from pathlib import Path
@@ -22,6 +23,8 @@ import xxhash
 
 from iblkit.atomic import atomic_write_bytes
 from iblkit.cache import Cache, content_hash
+from iblkit.codecs.bc1 import bc1_encoder, decode_bc1
+from iblkit.codecs.bc4 import Bc4Encoder, decode_bc4
 from iblkit.codecs.bc5 import BC5_ENCODERS, DEFAULT_BC5, decode_bc5
 from iblkit.codecs.bc7 import BC7_PRESETS, bc7_encoder, decode_bc7
 from iblkit.codecs.encoder import BlockEncoder, block_count
@@ -37,7 +40,10 @@ from iblkit.io.ktx2 import (
 )
 from iblkit.io.ldr import LdrImage, load_ldr, to_rgba
 from iblkit.texture import mips
-from iblkit.texture.quality import color_quality, normal_quality
+from iblkit.texture.formats import FORMAT_CHOICES, encoding_for
+
+__all__ = ["FORMAT_CHOICES", "OutputOptions", "Role", "TextureResult", "process_texture"]
+from iblkit.texture.quality import channel_quality, color_quality, normal_quality
 
 log = logging.getLogger(__name__)
 
@@ -55,15 +61,37 @@ class Role(str, Enum):
 
     COLOR = "color"
     LINEAR = "linear"
+    MASK = "mask"  # one channel of linear data (roughness, metallic, occlusion, height ...)
     NORMAL = "normal"
 
 
-ROLE_FORMAT = {
-    Role.COLOR: VkFormat.BC7_SRGB_BLOCK,
-    Role.LINEAR: VkFormat.BC7_UNORM_BLOCK,
-    Role.NORMAL: VkFormat.BC5_UNORM_BLOCK,
-}
-ROLE_SUFFIX = {Role.COLOR: "_bc7s", Role.LINEAR: "_bc7u", Role.NORMAL: "_bc5u"}
+#: The default format and cache suffix of each role (``--format`` may choose another).
+ROLE_FORMAT = {r: encoding_for(r.value).vk_format for r in Role}
+ROLE_SUFFIX = {r: encoding_for(r.value).suffix for r in Role}
+
+
+@dataclass(frozen=True)
+class OutputOptions:
+    """Output settings beyond role and preset: GPU format choice, size, mips, supercompression.
+
+    ``format`` is one of ``FORMAT_CHOICES`` (``auto``: the role's default); ``max_size`` caps
+    the largest side of the base level (>= 4); ``mips=False`` writes the base level only;
+    ``zstd`` (1..22) supercompresses the levels.
+    """
+
+    format: str = "auto"
+    max_size: int | None = None
+    mips: bool = True
+    zstd: int | None = None
+
+    def check(self, role: Role) -> None:
+        encoding_for(role.value, self.format)  # UsageError for a format the role cannot take
+        check_zstd(self.zstd)
+        size = self.max_size
+        if size is not None and (isinstance(size, bool) or not isinstance(size, int) or size < 4):
+            raise UsageError(f"max size {size!r}", "expected an integer of at least 4")
+        if not isinstance(self.mips, bool):
+            raise UsageError(f"mips {self.mips!r}", "expected True or False")
 
 
 @dataclass
@@ -108,33 +136,45 @@ def as_role(role: Role | str) -> Role:
         raise UsageError(f"role {role!r}", f"unknown role; expected one of {names}") from None
 
 
-def encoder_id(role: Role, preset: str) -> str:
+def _block_encoder(codec: str, preset: str, alpha: bool) -> BlockEncoder:
+    if codec == "bc5":
+        return BC5_ENCODERS[DEFAULT_BC5]()
+    if codec == "bc4":
+        return Bc4Encoder()
+    if codec == "bc1":
+        return bc1_encoder(preset)
+    return bc7_encoder(preset, alpha=alpha)
+
+
+def encoder_id(role: Role, preset: str, fmt: str = "auto") -> str:
     """Encoder name and version as recorded in the recipe (alpha profiles follow the content,
     which the source hash already covers)."""
-    if role is Role.NORMAL:
-        enc = BC5_ENCODERS[DEFAULT_BC5]
-        return f"{enc.name}@{enc.version}"
-    enc = bc7_encoder(preset, alpha=False)
+    enc = _block_encoder(encoding_for(role.value, fmt).codec, preset, alpha=False)
     return f"{enc.name}@{enc.version}"
 
 
 def recipe(
-    role: Role, preset: str, normal_y: str, zstd: int | None = None
+    role: Role, preset: str, normal_y: str, options: OutputOptions | None = None
 ) -> dict[str, object]:
     """Everything that changes the output bytes, apart from the source itself. Options left at
     their defaults add no key, so the digests of earlier settings (and their caches) hold."""
+    opts = options or OutputOptions()
     r: dict[str, object] = {
         "recipe": RECIPE_VERSION,
         "role": role.value,
-        "format": ROLE_FORMAT[role].name,
+        "format": encoding_for(role.value, opts.format).vk_format.name,
         "filter": mips.FILTER_NAME,
         "preset": preset,
-        "encoder": encoder_id(role, preset),
+        "encoder": encoder_id(role, preset, opts.format),
     }
     if role is Role.NORMAL:
         r["normal_y"] = normal_y
-    if zstd is not None:
-        r["zstd"] = zstd
+    if opts.max_size is not None:
+        r["max_size"] = opts.max_size
+    if not opts.mips:
+        r["mips"] = False
+    if opts.zstd is not None:
+        r["zstd"] = opts.zstd
     return r
 
 
@@ -144,17 +184,16 @@ def recipe_digest(rec: dict[str, object]) -> str:
     return xxhash.xxh3_64_hexdigest(canonical.encode())[:12]
 
 
-def cache_key(source_hash: str, role: Role, digest: str) -> str:
-    """``<source hash><role suffix>_<recipe digest>``."""
-    return f"{source_hash}{ROLE_SUFFIX[role]}_{digest}"
+def cache_key(source_hash: str, role: Role, digest: str, fmt: str = "auto") -> str:
+    """``<source hash><format suffix>_<recipe digest>``."""
+    return f"{source_hash}{encoding_for(role.value, fmt).suffix}_{digest}"
 
 
-def _check_settings(preset: str, normal_y: str, zstd: int | None = None) -> None:
+def _check_settings(preset: str, normal_y: str) -> None:
     if preset not in PRESETS:
         raise UsageError(f"preset {preset!r}", f"unknown preset; expected one of {PRESETS}")
     if normal_y not in NORMAL_Y:
         raise UsageError(f"normal_y {normal_y!r}", "expected 'keep' or 'flip'")
-    check_zstd(zstd)
 
 
 def check_zstd(zstd: int | None) -> None:
@@ -183,36 +222,53 @@ def _rgba_u8(rgb: np.ndarray, alpha: np.ndarray | None) -> np.ndarray:
     return np.concatenate([mips.quantize_u8(rgb), a8], axis=2)
 
 
-def _color_levels(img: LdrImage) -> tuple[list[np.ndarray], bool]:
+Sizes = tuple[int | None, bool]  # (max_size, mips) as the mips chains take them
+
+
+def _color_levels(img: LdrImage, size: Sizes) -> tuple[list[np.ndarray], bool]:
     rgba = to_rgba(img)
     alpha = _has_alpha(img, rgba)
     f = _unit_float(rgba)
-    chain = mips.color_chain(mips.srgb_to_linear(f[..., :3]), f[..., 3:4] if alpha else None)
+    lin = mips.srgb_to_linear(f[..., :3])
+    chain = mips.color_chain(lin, f[..., 3:4] if alpha else None, *size)
     return [_rgba_u8(mips.linear_to_srgb(rgb), a) for rgb, a in chain], alpha
 
 
-def _linear_levels(img: LdrImage) -> tuple[list[np.ndarray], bool]:
+def _linear_levels(img: LdrImage, size: Sizes) -> tuple[list[np.ndarray], bool]:
     px = img.pixels
     if px.shape[2] > 2:
         rgba = to_rgba(img)
-        chain = mips.linear_chain(_unit_float(rgba))
+        chain = mips.linear_chain(_unit_float(rgba), *size)
         return [mips.quantize_u8(lv) for lv in chain], _has_alpha(img, rgba)
     # Grey (+ alpha): filter the distinct channels only, replicate grey afterwards.
     alpha = img.has_alpha and bool(np.any(px[..., 1] != np.iinfo(px.dtype).max))
     levels = []
-    for lv in mips.linear_chain(_unit_float(px[..., :2] if alpha else px[..., :1])):
+    for lv in mips.linear_chain(_unit_float(px[..., :2] if alpha else px[..., :1]), *size):
         levels.append(_rgba_u8(np.repeat(lv[..., :1], 3, axis=2), lv[..., 1:2] if alpha else None))
     return levels, alpha
 
 
-def _normal_levels(img: LdrImage, flip_y: bool) -> tuple[list[np.ndarray], list[np.ndarray]]:
+def _mask_levels(img: LdrImage, size: Sizes) -> list[np.ndarray]:
+    """One channel (grey, or red as glTF's occlusion reads it), filtered as linear data; the
+    encoder input carries it in R, G and B."""
+    px = img.pixels
+    if px.shape[2] >= 3 and not (np.array_equal(px[..., 0], px[..., 1])
+                                 and np.array_equal(px[..., 0], px[..., 2])):
+        log.warning("%s: mask role keeps the red channel only (the others differ)", img.path)
+    chain = mips.linear_chain(_unit_float(px[..., :1]), *size)
+    return [_rgba_u8(np.repeat(lv, 3, axis=2), None) for lv in chain]
+
+
+def _normal_levels(
+    img: LdrImage, flip_y: bool, size: Sizes
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
     px = img.pixels
     if px.shape[2] == 1:
         raise InputError(img.path, "a normal map needs two or three channels, this one is grey")
     f = _unit_float(px)
     # Two channels are X and Y; a third channel that is all zero means "RG only" as well.
     has_z = px.shape[2] >= 3 and bool(np.any(px[..., 2]))
-    chain = mips.normal_chain(mips.decode_normals(f, has_z=has_z, flip_y=flip_y))
+    chain = mips.normal_chain(mips.decode_normals(f, has_z=has_z, flip_y=flip_y), *size)
     return [_rgba_u8(v * 0.5 + 0.5, None) for v in chain], chain
 
 
@@ -232,15 +288,37 @@ def _decode_all(decoder, blocks: list[bytes], levels: list[np.ndarray]) -> list[
 
 
 def build_texture(
-    img: LdrImage, role: Role, preset: str = "default", normal_y: str = "keep"
+    img: LdrImage,
+    role: Role,
+    preset: str = "default",
+    normal_y: str = "keep",
+    options: OutputOptions | None = None,
 ) -> tuple[list[bytes], list[np.ndarray], dict[str, float]]:
     """Encode a decoded image: (blocks per level, uint8 levels fed to the encoder, quality)."""
+    opts = options or OutputOptions()
+    size: Sizes = (opts.max_size, opts.mips)
+    codec = encoding_for(role.value, opts.format).codec
     if role is Role.NORMAL:
-        levels, true_normals = _normal_levels(img, normal_y == "flip")
+        levels, true_normals = _normal_levels(img, normal_y == "flip", size)
         blocks = _encode(BC5_ENCODERS[DEFAULT_BC5](), levels)
         decoded = _decode_all(decode_bc5, blocks, levels)
         return blocks, levels, normal_quality(levels, decoded, true_normals)
-    levels, alpha = _color_levels(img) if role is Role.COLOR else _linear_levels(img)
+    if role is Role.MASK:
+        levels = _mask_levels(img, size)
+        blocks = _encode(Bc4Encoder(), levels)
+        decoded = _decode_all(decode_bc4, blocks, levels)
+        return blocks, levels, channel_quality([lv[..., 0] for lv in levels], decoded)
+    levels, alpha = _color_levels(img, size) if role is Role.COLOR else _linear_levels(img, size)
+    if codec == "bc1":
+        if alpha:
+            raise InputError(img.path, "has transparent texels; BC1 is written opaque (use BC7)")
+        blocks = _encode(bc1_encoder(preset), levels)
+        quality = color_quality(levels, _decode_all(decode_bc1, blocks, levels), alpha=False)
+        # what BC7 would have given on the base level, for the size/quality trade-off
+        (bc7_base,) = _encode(bc7_encoder(preset, alpha=False), levels[:1])
+        bc7_decoded = _decode_all(decode_bc7, [bc7_base], levels[:1])
+        bc7 = color_quality(levels[:1], bc7_decoded, alpha=False)
+        return blocks, levels, {**quality, "bc7_psnr_rgb": bc7["psnr_rgb"]}
     blocks = _encode(bc7_encoder(preset, alpha=alpha), levels)
     decoded = _decode_all(decode_bc7, blocks, levels)
     return blocks, levels, color_quality(levels, decoded, alpha=alpha)
@@ -300,6 +378,9 @@ def process_texture(
     name: str | None = None,
     label: str | None = None,
     source_hash: str | None = None,
+    format: str = "auto",
+    max_size: int | None = None,
+    mips: bool = True,
     zstd: int | None = None,
 ) -> TextureResult:
     """Process one texture file into a KTX2 file with a full mip chain.
@@ -308,19 +389,44 @@ def process_texture(
     cache entry itself. ``use_cache=False`` skips the lookup and, when an ``output_dir`` is
     given, leaves the cache untouched. ``label`` replaces the path in the result (embedded
     glTF images); ``source_hash`` saves hashing the file again when the caller already did.
-    ``zstd`` (1..22) supercompresses every level with zstd at that level (KTX2 scheme 2).
+    ``format``, ``max_size``, ``mips`` and ``zstd`` are the :class:`OutputOptions`.
     """
     t0 = time.perf_counter()
     src = Path(path)
     role = as_role(role)
-    _check_settings(preset, normal_y, zstd)
+    opts = OutputOptions(format=format, max_size=max_size, mips=mips, zstd=zstd)
+    _check_settings(preset, normal_y)
+    opts.check(role)
     if not src.is_file():
         raise InputError(src, "no such file")
-    cache = cache if cache is not None else Cache()
-    digest = recipe_digest(recipe(role, preset, normal_y, zstd))
-    key = cache_key(source_hash or content_hash(src), role, digest)
     out_path = Path(output_dir) / f"{name or src.stem}.ktx2" if output_dir is not None else None
-    shown = label or str(src)
+    return produce(
+        lambda: load_ldr(src), source_hash or content_hash(src), role,
+        out_path=out_path, shown=label or str(src), preset=preset, normal_y=normal_y,
+        options=opts, cache=cache, use_cache=use_cache, t0=t0,
+    )
+
+
+def produce(
+    load: Callable[[], LdrImage],
+    source_hash: str,
+    role: Role,
+    *,
+    out_path: Path | None,
+    shown: str,
+    preset: str,
+    normal_y: str,
+    options: OutputOptions,
+    cache: Cache | None,
+    use_cache: bool,
+    t0: float | None = None,
+) -> TextureResult:
+    """The cached pipeline behind :func:`process_texture`, for any image source: ``load`` is
+    called only on a cache miss; ``source_hash`` must identify what it returns."""
+    t0 = time.perf_counter() if t0 is None else t0
+    cache = cache if cache is not None else Cache()
+    rec = recipe(role, preset, normal_y, options)
+    key = cache_key(source_hash, role, recipe_digest(rec), options.format)
 
     hit = cache.get(CACHE_CATEGORY, key, ".ktx2") if use_cache else None
     if hit is not None:
@@ -331,20 +437,20 @@ def process_texture(
         except (FormatError, OSError, ValueError) as exc:
             log.warning("%s: unusable cache entry, rebuilding (%s)", hit, exc)
 
-    img = load_ldr(src)
-    blocks, levels, quality = build_texture(img, role, preset, normal_y)
-    rec = recipe(role, preset, normal_y, zstd)
+    img = load()
+    blocks, levels, quality = build_texture(img, role, preset, normal_y, options)
     rec["source_size"] = [int(img.pixels.shape[1]), int(img.pixels.shape[0])]
     h, w = levels[0].shape[:2]
+    vk = encoding_for(role.value, options.format).vk_format
     tex = Ktx2Texture(
-        vk_format=ROLE_FORMAT[role],
+        vk_format=vk,
         width=w,
         height=h,
         face_count=1,
         levels=blocks,
         key_values={QUALITY_KEY: _kv_json(json_safe(quality)), RECIPE_KEY: _kv_json(rec)},
     )
-    data = encode_ktx2(tex, zstd_level=zstd)
+    data = encode_ktx2(tex, zstd_level=options.zstd)
     cached = None
     if use_cache or out_path is None:
         cached = cache.put(CACHE_CATEGORY, key, ".ktx2", data)
@@ -353,7 +459,7 @@ def process_texture(
         source=shown,
         role=role.value,
         output=target,
-        vk_format=ROLE_FORMAT[role].name,
+        vk_format=vk.name,
         width=w,
         height=h,
         levels=len(blocks),
@@ -361,5 +467,5 @@ def process_texture(
         quality=quality,
         seconds=time.perf_counter() - t0,
         cache_hit=False,
-        **_supercompression(zstd is not None, data),
+        **_supercompression(options.zstd is not None, data),
     )

@@ -59,6 +59,18 @@ def color_quality(
     return out
 
 
+def channel_quality(references: list[np.ndarray], decoded: list[np.ndarray]) -> dict[str, float]:
+    """PSNR of one decoded channel (BC4) against the uint8 levels fed to the encoder."""
+    pool = _Pool()
+    out: dict[str, float] = {}
+    for i, (ref, got) in enumerate(zip(references, decoded, strict=True)):
+        level = pool.add(ref, got)
+        if i == 0:
+            out["psnr_r"] = level
+    out["psnr_r_all"] = pool.psnr()
+    return out
+
+
 def decoded_normals(rg_u8: np.ndarray) -> np.ndarray:
     """Unit normals as a shader rebuilds them from BC5 RG: xy = 2c − 1, z = √max(0, 1 − |xy|²)."""
     xy = rg_u8[..., :2].astype(np.float64) / 255.0 * 2.0 - 1.0

@@ -1,0 +1,170 @@
+"""BC4 (mask role) and BC1 (--format bc1): decoders, encoder quality, the pipeline's output."""
+
+from __future__ import annotations
+
+import imagecodecs
+import ispc_texcomp
+import numpy as np
+import pytest
+import quicktex
+import texture2ddecoder
+from quicktex.s3tc.bc4 import BC4Encoder
+
+from iblkit.cache import Cache
+from iblkit.codecs.bc4 import Bc4Encoder, palette
+from iblkit.errors import InputError, UsageError
+from iblkit.io.ktx2 import read_ktx2
+from iblkit.texture.process import Role, process_texture
+from reference import mips_ref as ref
+from test_ktx_validate import KTX_TOOL, assert_info_agrees, validate
+from test_texture import pattern, write_png
+
+
+@pytest.fixture
+def cache(tmp_path) -> Cache:
+    return Cache(tmp_path / "cache")
+
+
+def t2d_bc4(data: bytes, w: int, h: int) -> np.ndarray:
+    pw, ph = -(-w // 4) * 4, -(-h // 4) * 4
+    out = np.frombuffer(texture2ddecoder.decode_bc4(data, pw, ph), np.uint8).reshape(ph, pw, 4)
+    return out[:h, :w, 2]  # BGRA out: red in byte 2
+
+
+def t2d_bc1(data: bytes, w: int, h: int) -> np.ndarray:
+    pw, ph = -(-w // 4) * 4, -(-h // 4) * 4
+    out = np.frombuffer(texture2ddecoder.decode_bc1(data, pw, ph), np.uint8).reshape(ph, pw, 4)
+    return out[:h, :w][..., [2, 1, 0, 3]]
+
+
+def grey_cases() -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(4)
+    y, x = np.mgrid[0:64, 0:64]
+    return {
+        "noise": rng.integers(0, 256, (64, 64)).astype(np.uint8),
+        "gradient": np.round(40 + x * 0.7 + y * 0.3).astype(np.uint8),
+        "edges": np.where((x // 5 + y // 3) % 2, 20, 230).astype(np.uint8),
+        "smooth_noise": np.clip(128 + 70 * np.sin(x / 6) * np.cos(y / 9)
+                                + rng.normal(0, 5, (64, 64)), 0, 255).astype(np.uint8),
+        "near_flat": (100 + rng.integers(-2, 3, (64, 64))).astype(np.uint8),
+        "extremes": rng.choice([0, 1, 254, 255, 128], (64, 64)).astype(np.uint8),
+    }
+
+
+def block_sse(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = (a.astype(np.int64) - b).reshape(a.shape[0] // 4, 4, a.shape[1] // 4, 4)
+    return (d * d).sum(axis=(1, 3)).ravel()
+
+
+def test_bc4_palette_equals_both_independent_decoders():
+    """Every (e0, e1) pair, every index: the palette the search uses is what they decode."""
+    e0, e1 = (v.ravel() for v in np.meshgrid(np.arange(256), np.arange(256), indexing="ij"))
+    bits = sum(k % 8 << (3 * k) for k in range(16))  # texel k takes index k mod 8
+    blocks = np.zeros((e0.size, 8), np.uint8)
+    blocks[:, 0], blocks[:, 1] = e0, e1
+    blocks[:, 2:] = np.frombuffer(bits.to_bytes(6, "little"), np.uint8)
+    size = 256 * 4
+    data = blocks.tobytes()
+    for decoded in (imagecodecs.bcn_decode(data, 4, shape=(size, size)), t2d_bc4(data, size, size)):
+        texels = decoded.reshape(256, 4, 256, 4).transpose(0, 2, 1, 3).reshape(-1, 16)
+        assert np.array_equal(texels[:, :8], palette(e0, e1))
+
+
+@pytest.mark.parametrize("case", sorted(grey_cases()))
+def test_bc4_never_worse_than_quicktex_or_ispc_on_any_block(case):
+    g = grey_cases()[case]
+    h, w = g.shape
+    rgba = np.ascontiguousarray(np.repeat(g[..., None], 4, axis=2))
+    ours = t2d_bc4(Bc4Encoder().encode(rgba), w, h)
+    raw = quicktex.RawTexture.frombytes(rgba.tobytes(), w, h)
+    qt = t2d_bc4(BC4Encoder(0).encode(raw).tobytes(), w, h)
+    surface = ispc_texcomp.RGBASurface(g.tobytes(), w, h, w)
+    ispc = t2d_bc4(ispc_texcomp.compress_blocks_bc4(surface), w, h)
+    mine = block_sse(g, ours)
+    assert np.all(mine <= block_sse(g, qt)) and np.all(mine <= block_sse(g, ispc))
+    if case == "noise":  # where the searches differ, the refinement must pay off
+        assert mine.sum() < 0.9 * min(block_sse(g, qt).sum(), block_sse(g, ispc).sum())
+
+
+def test_bc4_encoder_is_deterministic_and_pads_by_replication():
+    g = grey_cases()["smooth_noise"][:13, :10]
+    rgba = np.ascontiguousarray(np.repeat(g[..., None], 4, axis=2))
+    a, b = Bc4Encoder().encode(rgba), Bc4Encoder().encode(rgba)
+    assert a == b and len(a) == 4 * 3 * 8
+    padded = np.pad(g, ((0, 3), (0, 2)), mode="edge")
+    assert np.array_equal(t2d_bc4(a, 12, 16)[:13, :10], t2d_bc4(
+        Bc4Encoder().encode(np.repeat(padded[..., None], 4, axis=2)), 12, 16)[:13, :10])
+
+
+def test_mask_role_writes_bc4_with_linear_mips_and_true_psnr(tmp_path, cache):
+    g = grey_cases()["smooth_noise"][:, :40]
+    src = write_png(tmp_path / "rock_roughness.png", g)
+    res = process_texture(src, "mask", output_dir=tmp_path / "o", cache=cache)
+    tex = read_ktx2(res.output)
+    assert res.vk_format == "BC4_UNORM_BLOCK" == tex.vk_format.name
+    want = [ref.quantize(lv)[..., 0] for lv in ref.linear_chain(g[..., None] / 255.0)]
+    assert [lv.shape[::-1] for lv in want] == [tex.level_extent(i) for i in range(tex.level_count)]
+    sse = n = 0.0
+    for i, lv in enumerate(want):
+        got = t2d_bc4(tex.levels[i], lv.shape[1], lv.shape[0])
+        if i == 0:
+            assert ref.psnr(lv, got) == pytest.approx(res.quality["psnr_r"], abs=0.05)
+        d = lv.astype(np.float64) - got
+        sse, n = sse + np.sum(d * d), n + d.size
+    assert 10 * np.log10(255**2 * n / sse) == pytest.approx(res.quality["psnr_r_all"], abs=0.05)
+    assert res.bytes < process_texture(src, "linear", cache=cache).bytes  # 8-byte blocks
+    if KTX_TOOL.is_file():
+        validate(res.output)
+        assert_info_agrees(res.output)
+
+
+def test_mask_role_reads_red_of_a_colour_file(tmp_path, cache, caplog):
+    rgb = pattern(16, 16, 3)
+    grey = write_png(tmp_path / "grey.png", np.ascontiguousarray(rgb[..., 0]))
+    colour = write_png(tmp_path / "colour.png", rgb)
+    a = read_ktx2(process_texture(grey, "mask", cache=cache).output)
+    b = read_ktx2(process_texture(colour, "mask", cache=cache).output)
+    assert a.levels == b.levels
+    assert "red channel only" in caplog.text
+
+
+@pytest.mark.parametrize("role", ["color", "linear"])
+def test_bc1_opaque_output_and_bc7_comparison(tmp_path, cache, role):
+    rgb = pattern(36, 28, 3, seed=2)
+    src = write_png(tmp_path / "base.png", rgb)
+    res = process_texture(src, role, output_dir=tmp_path / "o", cache=cache, format="bc1")
+    tex = read_ktx2(res.output)
+    want = "BC1_RGB_SRGB_BLOCK" if role == "color" else "BC1_RGB_UNORM_BLOCK"
+    assert res.vk_format == want == tex.vk_format.name
+    for i, level in enumerate(tex.levels):
+        w, h = tex.level_extent(i)
+        ours = imagecodecs.bcn_decode(level, 1, shape=(-(-h // 4) * 4, -(-w // 4) * 4, 4))
+        theirs = t2d_bc1(level, -(-w // 4) * 4, -(-h // 4) * 4)
+        # BC1 decoders round the 1/3 and 2/3 entries differently: at most one step apart
+        assert np.abs(ours.astype(int) - theirs).max() <= 1
+        assert np.all(ours[..., 3] == 255) and np.all(theirs[..., 3] == 255)  # never transparent
+    base = imagecodecs.bcn_decode(tex.levels[0], 1, shape=(36, 28, 4))[..., :3]
+    chain = ref.linear_chain(rgb / 255.0) if role == "linear" else ref.color_chain(
+        np.concatenate([rgb, np.full((36, 28, 1), 255)], axis=2) / 255.0)
+    assert ref.psnr(ref.quantize(chain[0])[..., :3], base) == pytest.approx(
+        res.quality["psnr_rgb"], abs=0.05)
+    assert res.quality["bc7_psnr_rgb"] > res.quality["psnr_rgb"]
+    bc7 = process_texture(src, role, cache=cache)
+    assert bc7.quality["psnr_rgb"] == pytest.approx(res.quality["bc7_psnr_rgb"], abs=1e-9)
+    assert res.bytes < bc7.bytes
+    if KTX_TOOL.is_file():
+        validate(res.output)
+        assert_info_agrees(res.output)
+
+
+def test_bc1_rejects_alpha_and_wrong_roles(tmp_path, cache):
+    rgba = np.concatenate([pattern(8, 8, 3), pattern(8, 8, 1, seed=9)], axis=2)
+    src = write_png(tmp_path / "cutout.png", rgba)
+    with pytest.raises(InputError, match="transparent texels"):
+        process_texture(src, "color", output_dir=tmp_path / "o", cache=cache, format="bc1")
+    assert not (tmp_path / "o").exists()
+    for role in ("normal", "mask"):
+        with pytest.raises(UsageError, match="color and linear roles"):
+            process_texture(src, role, cache=cache, format="bc1")
+    with pytest.raises(UsageError, match="unknown format"):
+        process_texture(src, Role.COLOR, cache=cache, format="bc3")
