@@ -128,9 +128,10 @@ def test_bad_glb_and_missing_image(tmp_path):
         ("rock_basecolor.png", "color"), ("Rock_Base_Color.jpg", "color"),
         ("wood_albedo.png", "color"), ("lamp_emissive.png", "color"),
         ("t_diffuse.tga", "color"), ("brick_normal.png", "normal"), ("brick-nrm.png", "normal"),
-        ("x_roughness.png", "linear"), ("x_metallic.png", "linear"), ("x_ao.png", "linear"),
-        ("ceramic_small_diamond_ambient_occlusion.png", "linear"), ("x_ORM.png", "linear"),
-        ("x_height.png", "linear"), ("x_mask.png", "linear"), ("photo.png", None),
+        ("x_roughness.png", "mask"), ("x_metallic.png", "mask"), ("x_ao.png", "mask"),
+        ("ceramic_small_diamond_ambient_occlusion.png", "mask"), ("x_ORM.png", "linear"),
+        ("x_height.png", "mask"), ("x_mask.png", "mask"), ("leaf_opacity.png", "mask"),
+        ("x_arm.png", "linear"), ("photo.png", None),
     ],
 )
 def test_infer_role(name, role):

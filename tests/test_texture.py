@@ -234,8 +234,8 @@ def test_shared_pbr_folder(shared_data, tmp_path, cache):
     assert notes == []
     roles = {Path(r.source).stem.split("diamond_")[1]: r for r in results}
     assert {k: r.role for k, r in roles.items()} == {
-        "ambient_occlusion": "linear", "basecolor": "color", "metallic": "linear",
-        "normal": "normal", "roughness": "linear",
+        "ambient_occlusion": "mask", "basecolor": "color", "metallic": "mask",
+        "normal": "normal", "roughness": "mask",
     }
     for r in results:
         tex = read_ktx2(r.output)

@@ -12,7 +12,7 @@ import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from iblkit.texture.process import NORMAL_Y, PRESETS, Role, TextureResult
+from iblkit.texture.process import FORMAT_CHOICES, NORMAL_Y, PRESETS, Role, TextureResult
 
 
 def add_common_options(p: argparse.ArgumentParser) -> None:
@@ -29,9 +29,30 @@ def add_common_options(p: argparse.ArgumentParser) -> None:
         "--normal-y", choices=NORMAL_Y, default="keep",
         help="flip the green channel of normal maps (use 'flip' for DirectX-style sources)",
     )
+    p.add_argument(
+        "--format", choices=FORMAT_CHOICES, default="auto",
+        help="GPU format: auto (by role: BC7 colour/linear, BC4 mask, BC5 normal), bc7, or bc1 "
+        "(opaque colour/linear, half the size of BC7)",
+    )
+    p.add_argument(
+        "--max-size", type=max_size, metavar="N",
+        help="downscale so the largest side is at most N (aspect kept, sides multiples of 4)",
+    )
+    p.add_argument("--no-mips", action="store_true", help="write the base level only")
     add_zstd_option(p)
     p.add_argument("--no-cache", action="store_true", help="ignore cached results, rebuild")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
+
+
+def max_size(text: str) -> int:
+    """argparse type of ``--max-size``: an integer of at least 4."""
+    try:
+        size = int(text)
+    except ValueError:
+        size = 0
+    if size < 4:
+        raise argparse.ArgumentTypeError(f"max size must be an integer >= 4, got {text!r}")
+    return size
 
 
 #: Level used by a bare ``--zstd`` (toktx's ``--zcmp`` default as well).
@@ -64,7 +85,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("files", nargs="+", metavar="FILE", type=Path, help="PNG, JPEG or TGA files")
     p.add_argument(
         "--role", required=True, choices=[r.value for r in Role],
-        help="color: BC7 sRGB; linear: BC7 unorm; normal: BC5 (tangent X, Y)",
+        help="color: BC7 sRGB; linear: BC7 unorm; mask: BC4 (one channel: roughness, "
+        "metallic, occlusion, height ...); normal: BC5 (tangent X, Y)",
     )
     p.add_argument("--jobs", type=int, metavar="N", help="textures processed in parallel")
     add_common_options(p)
@@ -79,6 +101,9 @@ def options(args: argparse.Namespace) -> dict[str, object]:
         "normal_y": args.normal_y,
         "use_cache": not args.no_cache,
         "zstd": args.zstd,
+        "format": args.format,
+        "max_size": args.max_size,
+        "mips": not args.no_mips,
     }
 
 
@@ -105,11 +130,14 @@ def progress_bar(total: int, quiet: bool) -> Iterator[Callable[[TextureResult], 
 
 def _figure(res: TextureResult) -> str:
     q = res.quality
-    key = "psnr_rg" if res.role == Role.NORMAL.value else "psnr_rgb"
+    key = {Role.NORMAL.value: "psnr_rg", Role.MASK.value: "psnr_r"}.get(res.role, "psnr_rgb")
     value = q.get(key)
     if value is None:
         return "-"
     text = "exact" if value == float("inf") else f"{value:.2f} dB"
+    if "bc7_psnr_rgb" in q:  # BC1: what BC7 would have given
+        bc7 = q["bc7_psnr_rgb"]
+        text += " (BC7 " + ("exact" if bc7 == float("inf") else f"{bc7:.2f} dB") + ")"
     if res.role == Role.NORMAL.value and "angle_mean_deg" in q:
         text += f" ({q['angle_mean_deg']:.2f}°)"
     return text
@@ -126,7 +154,7 @@ def show_results(results: list[TextureResult], notes: list[str], as_json: bool) 
     for note in notes:
         print(f"iblkit: note: {note}", file=sys.stderr)
     table = Table(title="iblkit textures", title_justify="left",
-                  caption="PSNR: RGB (RG and mean angle for normals), base level")
+                  caption="PSNR: RGB (R for masks, RG and mean angle for normals), base level")
     zstd = any(r.zstd_ratio is not None for r in results)
     columns = ["file", "role", "size", "levels", "format", "PSNR", "time", "cache"]
     columns[6:6] = ["zstd ratio"] if zstd else []

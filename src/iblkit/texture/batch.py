@@ -23,6 +23,7 @@ from iblkit.atomic import atomic_write_bytes
 from iblkit.cache import Cache, content_hash
 from iblkit.errors import InputError
 from iblkit.texture.gltf import gltf_images
+from iblkit.texture.gltf_roles import single_channel_roles
 from iblkit.texture.process import Role, TextureResult, as_role, process_texture
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tga")
@@ -32,10 +33,12 @@ MAX_DEFAULT_JOBS = 4
 _NAME_ROLES = {
     Role.COLOR: {"basecolor", "albedo", "diffuse", "emissive", "emission", "color", "colour"},
     Role.NORMAL: {"normal", "normals", "nrm", "norm"},
-    Role.LINEAR: {
-        "roughness", "rough", "metallic", "metalness", "ao", "occlusion", "orm", "height",
-        "mask", "displacement",
+    # one channel of data: BC4
+    Role.MASK: {
+        "roughness", "rough", "metallic", "metalness", "ao", "occlusion", "height",
+        "displacement", "opacity", "mask",
     },
+    Role.LINEAR: {"orm", "arm", "rma", "mra", "linear"},  # packed channels
 }
 
 
@@ -47,6 +50,7 @@ class TextureItem:
     role: Role
     name: str | None = None
     label: str | None = None
+    image_index: int | None = None  # glTF images[] index, for glTF sources
 
 
 def infer_role(filename: str) -> Role | None:
@@ -83,16 +87,17 @@ def gltf_items(path: str | Path, scratch: Path) -> tuple[list[TextureItem], list
     """Items of a .gltf/.glb; embedded images are written into ``scratch`` first."""
     p = Path(path)
     images, notes = gltf_images(p)
+    images = single_channel_roles(p, images)
     items = []
     for img in images:
         if img.path is not None:
-            items.append(TextureItem(img.path, Role(img.role), img.name))
+            items.append(TextureItem(img.path, Role(img.role), img.name, None, img.image_index))
         else:
             file = scratch / f"image{img.image_index}{img.suffix}"
             if not file.exists():
                 atomic_write_bytes(file, img.data or b"")
             label = f"{p}#images[{img.image_index}]"
-            items.append(TextureItem(file, Role(img.role), img.name, label))
+            items.append(TextureItem(file, Role(img.role), img.name, label, img.image_index))
     return items, notes
 
 
