@@ -12,6 +12,7 @@ import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+from iblkit.errors import UsageError
 from iblkit.texture.process import FORMAT_CHOICES, NORMAL_Y, PRESETS, Role, TextureResult
 
 
@@ -39,6 +40,11 @@ def add_common_options(p: argparse.ArgumentParser) -> None:
         help="downscale so the largest side is at most N (aspect kept, sides multiples of 4)",
     )
     p.add_argument("--no-mips", action="store_true", help="write the base level only")
+    p.add_argument(
+        "--pack", choices=("orm",),
+        help="orm: pack occlusion (R), roughness (G) and metallic (B) maps into one BC7 "
+        "texture; inputs are told apart by their file names (glTF: by material slots)",
+    )
     add_zstd_option(p)
     p.add_argument("--no-cache", action="store_true", help="ignore cached results, rebuild")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
@@ -84,7 +90,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("files", nargs="+", metavar="FILE", type=Path, help="PNG, JPEG or TGA files")
     p.add_argument(
-        "--role", required=True, choices=[r.value for r in Role],
+        "--role", choices=[r.value for r in Role],
         help="color: BC7 sRGB; linear: BC7 unorm; mask: BC4 (one channel: roughness, "
         "metallic, occlusion, height ...); normal: BC5 (tangent X, Y)",
     )
@@ -94,6 +100,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def options(args: argparse.Namespace) -> dict[str, object]:
+    # ``--pack`` is not here: the callers build the packs themselves
     """process_textures keyword arguments from parsed options."""
     return {
         "output_dir": args.output,
@@ -175,6 +182,17 @@ def show_results(results: list[TextureResult], notes: list[str], as_json: bool) 
 def run(args: argparse.Namespace) -> int:
     from iblkit.texture.batch import TextureItem, process_textures
 
+    if args.pack:
+        from iblkit.texture.pack import inputs_by_name, pack_orm
+
+        if args.role not in (None, Role.LINEAR.value):
+            raise UsageError(f"--role {args.role}", "--pack orm always makes a linear texture")
+        opts = {k: v for k, v in options(args).items() if k != "normal_y"}
+        results = [pack_orm(**inputs_by_name(args.files), **opts)]  # type: ignore[arg-type]
+        show_results(results, [], args.json)
+        return 0
+    if args.role is None:
+        raise UsageError("texture", "--role is required (or --pack orm)")
     items = [TextureItem(f, Role(args.role)) for f in args.files]
     with progress_bar(len(items), args.json) as progress:
         results = process_textures(items, args.jobs, progress, **options(args))

@@ -8,6 +8,7 @@ orm, height, mask: linear). Files whose role is unknown are skipped with a note.
 from __future__ import annotations
 
 import argparse
+from functools import partial
 from pathlib import Path
 
 from iblkit.cli.texture import add_common_options, options, progress_bar, show_results
@@ -26,7 +27,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from iblkit.texture.batch import collect_items, process_textures
 
-    with collect_items(args.path) as (items, notes), progress_bar(len(items), args.json) as bar:
-        results = process_textures(items, args.jobs, bar, **options(args))
+    with collect_items(args.path) as (items, notes):
+        jobs = []
+        if args.pack:
+            from iblkit.texture.pack import folder_packs, gltf_packs
+
+            plan = folder_packs if args.path.is_dir() else partial(gltf_packs, args.path)
+            jobs, items = plan(items)
+        with progress_bar(len(items), args.json) as bar:
+            results = process_textures(items, args.jobs, bar, **options(args))
+        if jobs:
+            from iblkit.texture.pack import run_packs
+
+            results += run_packs(jobs, **options(args))
     show_results(results, notes, args.json)
     return 0

@@ -189,7 +189,7 @@ def cache_key(source_hash: str, role: Role, digest: str, fmt: str = "auto") -> s
     return f"{source_hash}{encoding_for(role.value, fmt).suffix}_{digest}"
 
 
-def _check_settings(preset: str, normal_y: str) -> None:
+def check_settings(preset: str, normal_y: str) -> None:
     if preset not in PRESETS:
         raise UsageError(f"preset {preset!r}", f"unknown preset; expected one of {PRESETS}")
     if normal_y not in NORMAL_Y:
@@ -395,7 +395,7 @@ def process_texture(
     src = Path(path)
     role = as_role(role)
     opts = OutputOptions(format=format, max_size=max_size, mips=mips, zstd=zstd)
-    _check_settings(preset, normal_y)
+    check_settings(preset, normal_y)
     opts.check(role)
     if not src.is_file():
         raise InputError(src, "no such file")

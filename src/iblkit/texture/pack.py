@@ -1,0 +1,256 @@
+"""ORM channel packing: R = occlusion, G = roughness, B = metallic, as glTF reads them.
+
+glTF samples ``occlusionTexture`` through R and ``metallicRoughnessTexture`` through G
+(roughness) and B (metallic), so one texture can serve both slots. Each input is one channel
+of an image (grey, or the red channel by default); a missing input takes the glTF value of an
+absent texture, 1 (the material's factor then applies alone), and both roughness and metallic
+missing is an error. The packed image is a ``linear`` texture (channels filtered on their own,
+BC7_UNORM by default) and is cached like any texture, keyed by the inputs' hashes and channels.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from iblkit.cache import Cache, content_hash
+from iblkit.errors import InputError, UsageError
+from iblkit.io.ldr import LdrImage, load_ldr
+from iblkit.texture.batch import TextureItem
+from iblkit.texture.gltf import load_gltf
+from iblkit.texture.gltf_roles import METALLIC_ROUGHNESS, OCCLUSION, material_maps
+from iblkit.texture.process import (
+    OutputOptions,
+    Role,
+    TextureResult,
+    check_settings,
+    produce,
+)
+
+log = logging.getLogger(__name__)
+
+#: Packed channel order and the file-name words that name each input.
+ORM_CHANNELS = ("occlusion", "roughness", "metallic")
+CHANNEL_WORDS = {
+    "occlusion": {"ao", "occlusion", "ambientocclusion", "occ"},
+    "roughness": {"roughness", "rough"},
+    "metallic": {"metallic", "metalness", "metal"},
+}
+_WORD_SPLIT = re.compile(r"[^a-z0-9]+")
+
+
+@dataclass(frozen=True)
+class PackInput:
+    """One channel (0 = R, or grey) of one image file."""
+
+    path: Path
+    channel: int = 0
+
+
+Source = PackInput | str | Path | None
+
+
+def _as_input(src: Source) -> PackInput | None:
+    if src is None or isinstance(src, PackInput):
+        return src
+    return PackInput(Path(src))
+
+
+def channel_of(filename: str) -> str | None:
+    """Which ORM input a file name names (the last recognised word wins), or None."""
+    words = [w for w in _WORD_SPLIT.split(Path(filename).stem.lower()) if w]
+    joined = "".join(words)
+    for word in reversed(words):
+        for channel, names in CHANNEL_WORDS.items():
+            if word in names:
+                return channel
+    return "occlusion" if "ambientocclusion" in joined else None
+
+
+def orm_name(filename: str) -> str:
+    """Output stem of a pack: the file's stem without its channel words, plus ``_orm``."""
+    words = [w for w in _WORD_SPLIT.split(Path(filename).stem) if w]
+    known = set().union(*CHANNEL_WORDS.values()) | {"ambient"}
+    kept = [w for w in words if w.lower() not in known]
+    return "_".join([*kept, "orm"])
+
+
+def _channel(img: LdrImage, channel: int) -> np.ndarray:
+    px = img.pixels
+    if channel >= px.shape[2]:
+        raise InputError(img.path, f"has {px.shape[2]} channel(s), channel {channel} was asked")
+    peak = 65535.0 if px.dtype == np.uint16 else 255.0
+    return px[..., channel].astype(np.float64) / peak
+
+
+def packed_image(inputs: dict[str, PackInput | None], label: Path) -> LdrImage:
+    """Load the inputs and stack them as R, G, B (16-bit when any input is 16-bit)."""
+    loaded = {k: load_ldr(v.path) for k, v in inputs.items() if v is not None}
+    first_key = next(iter(loaded))
+    shape = loaded[first_key].pixels.shape[:2]
+    for img in loaded.values():
+        if img.pixels.shape[:2] != shape:
+            h, w = shape
+            ih, iw = img.pixels.shape[:2]
+            first = loaded[first_key].path
+            raise InputError(f"{first} and {img.path}",
+                             f"ORM inputs differ in size: {w}x{h} and {iw}x{ih}")
+    wide = any(img.pixels.dtype == np.uint16 for img in loaded.values())
+    peak = 65535 if wide else 255
+    planes = []
+    for key in ORM_CHANNELS:
+        src = inputs[key]
+        plane = np.ones(shape) if src is None else _channel(loaded[key], src.channel)
+        planes.append(np.round(plane * peak))
+    pixels = np.stack(planes, axis=2).astype(np.uint16 if wide else np.uint8)
+    return LdrImage(pixels=pixels, bit_depth=16 if wide else 8, path=label, has_alpha=False,
+                    srgb_hint=False)
+
+
+def pack_orm(
+    occlusion: Source = None,
+    roughness: Source = None,
+    metallic: Source = None,
+    *,
+    output_dir: str | Path | None = None,
+    name: str | None = None,
+    preset: str = "default",
+    cache: Cache | None = None,
+    use_cache: bool = True,
+    format: str = "auto",
+    max_size: int | None = None,
+    mips: bool = True,
+    zstd: int | None = None,
+    label: str | None = None,
+) -> TextureResult:
+    """Pack separate occlusion / roughness / metallic maps into one ORM texture.
+
+    Each source is a path (grey or red channel) or a :class:`PackInput` naming the channel.
+    The output is ``output_dir/<name>.ktx2`` (default name: the first input's stem without
+    its channel word, plus ``_orm``), else the cache entry. Options as in ``process_texture``.
+    """
+    t0 = time.perf_counter()
+    inputs = {
+        "occlusion": _as_input(occlusion),
+        "roughness": _as_input(roughness),
+        "metallic": _as_input(metallic),
+    }
+    if inputs["roughness"] is None and inputs["metallic"] is None:
+        raise UsageError("pack orm", "needs a roughness or a metallic map; both are missing")
+    opts = OutputOptions(format=format, max_size=max_size, mips=mips, zstd=zstd)
+    check_settings(preset, "keep")
+    opts.check(Role.LINEAR)
+    given = [v for v in inputs.values() if v is not None]
+    for src in given:
+        if not src.path.is_file():
+            raise InputError(src.path, "no such file")
+    for key, src in inputs.items():
+        if src is None and key != "occlusion":
+            log.warning("pack orm: no %s map, channel set to 1 (the glTF default)", key)
+    # the pack's identity: every input's bytes and channel, in channel order
+    parts = [f"{k}:{content_hash(v.path)}:{v.channel}" if v else f"{k}:1" for k, v in
+             inputs.items()]
+    source_hash = content_hash(("orm|" + "|".join(parts)).encode())
+    stem = name or orm_name(given[0].path.name)
+    out_path = Path(output_dir) / f"{stem}.ktx2" if output_dir is not None else None
+    shown = label or " + ".join(str(v.path) for v in given)
+
+    def load() -> LdrImage:
+        return packed_image(inputs, Path(shown))
+
+    return produce(load, source_hash, Role.LINEAR, out_path=out_path, shown=shown, preset=preset,
+                   normal_y="keep", options=opts, cache=cache, use_cache=use_cache, t0=t0)
+
+
+def inputs_by_name(files: list[Path]) -> dict[str, Path]:
+    """Assign files to ORM inputs by their names; an unknown or repeated one is a UsageError."""
+    out: dict[str, Path] = {}
+    for f in files:
+        channel = channel_of(f.name)
+        if channel is None:
+            raise UsageError(f, "pack orm: the name says neither occlusion/ao, roughness nor "
+                             "metallic")
+        if channel in out:
+            raise UsageError(f, f"pack orm: a second {channel} map (first: {out[channel]})")
+        out[channel] = f
+    return out
+
+
+# --- batches: folders and glTF assets ------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PackJob:
+    """One ORM texture to build in a batch: output stem and its inputs."""
+
+    name: str
+    inputs: dict[str, PackInput | None]
+    label: str | None = None
+
+
+def folder_packs(items: list[TextureItem]) -> tuple[list[PackJob], list[TextureItem]]:
+    """Group a folder's mask maps by name (``rock_ao``, ``rock_roughness`` ... → ``rock_orm``).
+    Groups with a roughness or metallic map become packs; the rest stay as they were."""
+    groups: dict[str, dict[str, TextureItem]] = {}
+    for it in items:
+        channel = channel_of(it.path.name) if it.role is Role.MASK else None
+        if channel is not None:
+            groups.setdefault(orm_name(it.path.name), {}).setdefault(channel, it)
+    jobs, used = [], set()
+    for stem, found in groups.items():
+        if "roughness" not in found and "metallic" not in found:
+            continue
+        jobs.append(PackJob(stem, {c: PackInput(found[c].path) if c in found else None
+                                   for c in ORM_CHANNELS}))
+        used.update(id(it) for it in found.values())
+    return jobs, [it for it in items if id(it) not in used]
+
+
+def _safe_stem(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._") or "material"
+
+
+def gltf_packs(path: Path, items: list[TextureItem]) -> tuple[list[PackJob], list[TextureItem]]:
+    """ORM packs for the materials of a glTF asset whose occlusion and metallicRoughness are
+    different images: R from occlusion's R, G and B from metallicRoughness. Items whose every
+    use is covered by a pack are dropped; the others stay."""
+    doc, _ = load_gltf(path)
+    by_image = {it.image_index: it for it in items if it.image_index is not None}
+    uses: dict[int, set[tuple[int, str]]] = {}
+    for mat in material_maps(doc):
+        for slot, image in mat.slots.items():
+            uses.setdefault(image, set()).add((mat.index, slot))
+    jobs: dict[tuple[int, int], PackJob] = {}
+    covered: set[tuple[int, str]] = set()
+    for mat in material_maps(doc):
+        occ, mr = mat.slots.get(OCCLUSION), mat.slots.get(METALLIC_ROUGHNESS)
+        if occ is None or mr is None or occ == mr or occ not in by_image or mr not in by_image:
+            continue
+        covered.update({(mat.index, OCCLUSION), (mat.index, METALLIC_ROUGHNESS)})
+        if (occ, mr) not in jobs:
+            mr_path = by_image[mr].path
+            jobs[(occ, mr)] = PackJob(
+                f"{_safe_stem(mat.name)}_orm",
+                {"occlusion": PackInput(by_image[occ].path, 0),
+                 "roughness": PackInput(mr_path, 1), "metallic": PackInput(mr_path, 2)},
+                f"{path}#materials[{mat.index}] orm",
+            )
+    rest = [it for it in items
+            if it.image_index is None or not uses.get(it.image_index, set()) <= covered]
+    return list(jobs.values()), rest
+
+
+def run_packs(jobs: list[PackJob], **options: object) -> list[TextureResult]:
+    """``pack_orm`` for each job with the batch's options (``normal_y`` is ignored)."""
+    options = {k: v for k, v in options.items() if k != "normal_y"}
+    names = [job.name for job in jobs]
+    out = []
+    for i, job in enumerate(jobs):
+        name = job.name if names.count(job.name) == 1 else f"{job.name}_{i}"
+        out.append(pack_orm(**job.inputs, name=name, label=job.label, **options))  # type: ignore[arg-type]
+    return out
