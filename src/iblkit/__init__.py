@@ -17,6 +17,8 @@ _LAZY = {
     "AliasTable": "iblkit.ibl.alias",
     "process_texture": "iblkit.texture.process",
     "TextureResult": "iblkit.texture.process",
+    "OutputOptions": "iblkit.texture.process",
+    "pack_orm": "iblkit.texture.pack",
     "Cache": "iblkit.cache",
     "content_hash": "iblkit.cache",
     "clear_cache": "iblkit.cache",
