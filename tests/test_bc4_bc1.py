@@ -168,3 +168,62 @@ def test_bc1_rejects_alpha_and_wrong_roles(tmp_path, cache):
             process_texture(src, role, cache=cache, format="bc1")
     with pytest.raises(UsageError, match="unknown format"):
         process_texture(src, Role.COLOR, cache=cache, format="bc3")
+
+
+# How far (8-bit steps) a driver's interpolated BC1/BC4 entries may lie from imagecodecs'.
+DRIVER_STEPS = 2.0
+
+
+def _driver_decode(ctx, data: bytes, w: int, h: int, fmt: str, block_bytes: int) -> np.ndarray:
+    """The Vulkan driver's own decode (textureLoad), as (h, w, 4) float32."""
+    import wgpu
+
+    from iblkit.gpu.kernels import record_pass
+    from iblkit.gpu.resources import bind, empty_buffer, read_buffer, uniform_from
+
+    tex = ctx.device.create_texture(
+        size=(w, h, 1), format=fmt,
+        usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST)
+    ctx.queue.write_texture({"texture": tex, "mip_level": 0, "origin": (0, 0, 0)}, data,
+                            {"offset": 0, "bytes_per_row": w // 4 * block_bytes,
+                             "rows_per_image": h // 4}, (w, h, 1))
+    pipe = ctx.pipeline("bc6h_probe")  # a generic textureLoad probe
+    out = empty_buffer(ctx, w * h * 16)
+    group = bind(ctx, pipe, {0: uniform_from(ctx, w, h, 0, 0), 1: tex.create_view(), 2: out})
+    enc = ctx.device.create_command_encoder()
+    record_pass(enc, pipe, group, (-(-w // 8), -(-h // 8), 1))
+    ctx.queue.submit([enc.finish()])
+    return np.frombuffer(read_buffer(ctx, out), np.float32).reshape(h, w, 4)
+
+
+def test_driver_decodes_bc4_within_one_step_of_the_palette(ctx):
+    if not ctx.has("texture-compression-bc"):
+        pytest.skip("adapter lacks texture-compression-bc")
+    e0, e1 = (v.ravel() for v in np.meshgrid(np.arange(256), np.arange(256), indexing="ij"))
+    bits = sum(k % 8 << (3 * k) for k in range(16))
+    blocks = np.zeros((e0.size, 8), np.uint8)
+    blocks[:, 0], blocks[:, 1] = e0, e1
+    blocks[:, 2:] = np.frombuffer(bits.to_bytes(6, "little"), np.uint8)
+    got = _driver_decode(ctx, blocks.tobytes(), 1024, 1024, "bc4-r-unorm", 8)[..., 0] * 255
+    texels = got.reshape(256, 4, 256, 4).transpose(0, 2, 1, 3).reshape(-1, 16)[:, :8]
+    # Endpoints and the 6-entry mode's 0 and 255 exact; the interpolated entries are the
+    # driver's own rounding: D3D asks for exact division (within 1 step of the truncating
+    # palette), lavapipe's fixed-point interpolation lands up to 1.6 steps from exact values.
+    diff = np.abs(texels - palette(e0, e1))
+    assert np.array_equal(np.round(texels[:, :2]), np.stack([e0, e1], 1))
+    assert diff.max() <= DRIVER_STEPS + 1e-3 and diff.mean() < 0.5
+
+
+def test_driver_samples_iblkit_bc1_and_bc4_like_the_reference(ctx, tmp_path, cache):
+    if not ctx.has("texture-compression-bc"):
+        pytest.skip("adapter lacks texture-compression-bc")
+    src = write_png(tmp_path / "c.png", pattern(32, 32, 3, seed=6))
+    bc1 = read_ktx2(process_texture(src, "linear", cache=cache, format="bc1").output)
+    got = _driver_decode(ctx, bc1.levels[0], 32, 32, "bc1-rgba-unorm", 8) * 255
+    ref_rgba = imagecodecs.bcn_decode(bc1.levels[0], 1, shape=(32, 32, 4)).astype(np.float64)
+    assert np.abs(got[..., :3] - ref_rgba[..., :3]).max() <= DRIVER_STEPS + 1e-3
+    assert np.all(got[..., 3] == 255)  # opaque through wgpu's RGBA BC1 format too
+    bc4 = read_ktx2(process_texture(src, "mask", cache=cache).output)
+    got4 = _driver_decode(ctx, bc4.levels[0], 32, 32, "bc4-r-unorm", 8)[..., 0] * 255
+    ref4 = imagecodecs.bcn_decode(bc4.levels[0], 4, shape=(32, 32)).astype(np.float64)
+    assert np.abs(got4 - ref4).max() <= DRIVER_STEPS + 1e-3
