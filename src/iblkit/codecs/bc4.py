@@ -43,17 +43,22 @@ def palette(e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
     return np.concatenate([a, b, np.where(a > b, eight, six)], axis=-1)
 
 
-def _fit(texels: np.ndarray, e0: np.ndarray, e1: np.ndarray):
-    """Nearest-entry indices and squared error of each texel block for endpoint pairs.
-
-    texels (N, 16); e0, e1 (N, K). Returns indices (N, K, 16) and SSE (N, K). Works in int16
-    (|difference| <= 255) to halve the memory traffic of the (N, K, 16, 8) comparison.
-    """
+def _diff(texels: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
+    """(N, K, 16, 8) int16 texel minus palette entry (|difference| <= 255 fits int16, which
+    halves the memory traffic against int32)."""
     pal = palette(e0, e1).astype(np.int16)  # (N, K, 8)
-    diff = texels.astype(np.int16)[:, None, :, None] - pal[:, :, None, :]  # (N, K, 16, 8)
-    idx = np.argmin(np.abs(diff), axis=-1)
-    best = np.take_along_axis(diff, idx[..., None], axis=-1)[..., 0].astype(np.int32)
-    return idx, (best * best).sum(axis=-1)
+    return texels.astype(np.int16)[:, None, :, None] - pal[:, :, None, :]
+
+
+def _sse(texels: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
+    """(N, K) squared error of (N, 16) texels with each at its nearest entry of each pair."""
+    near = np.abs(_diff(texels, e0, e1)).min(axis=-1).astype(np.int32)
+    return (near * near).sum(axis=-1)
+
+
+def _indices(texels: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
+    """(N, 16) nearest-entry indices for one (N,) endpoint pair per block (first on ties)."""
+    return np.argmin(np.abs(_diff(texels, e0[:, None], e1[:, None])[:, 0]), axis=-1)
 
 
 def _parse(blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -94,18 +99,15 @@ def _pack(e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> np.ndarray:
 
 
 def _keep_better(state: tuple, texels: np.ndarray, cand: np.ndarray) -> tuple:
-    """(pairs, indices, SSE) of the best so far, updated with (N, K, 2) candidates; the
-    earlier pair wins ties, so the result is deterministic."""
-    pairs, idx, sse = state
-    c_idx, c_sse = _fit(texels, cand[..., 0], cand[..., 1])
+    """(pairs, SSE) of the best so far, updated with (N, K, 2) candidates; the earlier pair
+    wins ties, so the result is deterministic."""
+    pairs, sse = state
+    c_sse = _sse(texels, cand[..., 0], cand[..., 1])
     pick = np.argmin(c_sse, axis=1)
     rows = np.arange(len(texels))
     better = c_sse[rows, pick] < sse
-    return (
-        np.where(better[:, None], cand[rows, pick], pairs),
-        np.where(better[:, None], c_idx[rows, pick], idx),
-        np.where(better, c_sse[rows, pick], sse),
-    )
+    best = c_sse[rows, pick]
+    return np.where(better[:, None], cand[rows, pick], pairs), np.where(better, best, sse)
 
 
 def refine_blocks(texels: np.ndarray, candidates: list[np.ndarray]) -> np.ndarray:
@@ -116,18 +118,17 @@ def refine_blocks(texels: np.ndarray, candidates: list[np.ndarray]) -> np.ndarra
     starts = [np.stack(_parse(c), 1) for c in candidates]
     # both modes over the block's range: 8 entries (hi, lo), and 6 plus exact 0 and 255 (lo, hi)
     first = np.stack([*starts, np.stack([hi, lo], 1), np.stack([lo, hi], 1)], axis=1)
-    state = (np.zeros((n, 2), np.int32), np.zeros((n, 16), np.int64), np.full(n, 1 << 30))
-    idx, _ = _fit(texels, first[..., 0], first[..., 1])
-    state = _keep_better(state, texels, first)
-    refits = [_least_squares(texels, idx[:, k], starts[k]) for k in range(len(starts))]
+    state = _keep_better((np.zeros((n, 2), np.int32), np.full(n, 1 << 30)), texels, first)
+    refits = [_least_squares(texels, _indices(texels, p[:, 0], p[:, 1]), p) for p in starts]
     state = _keep_better(state, texels, np.stack(refits, axis=1))
     for _ in range(_REFITS):
-        state = _keep_better(state, texels, _least_squares(texels, state[1], state[0])[:, None])
+        idx = _indices(texels, state[0][:, 0], state[0][:, 1])
+        state = _keep_better(state, texels, _least_squares(texels, idx, state[0])[:, None])
     moves = np.array([(d0, d1) for d0 in _MOVES for d1 in _MOVES], np.int32)
     near = np.clip(state[0][:, None, :] + moves[None], 0, 255)
-    near = np.concatenate([near[..., ::-1], near], axis=1)  # swapped: the other mode
-    pairs, idx, _ = _keep_better(state, texels, near)
-    return _pack(pairs[:, 0], pairs[:, 1], idx)
+    near = near[..., ::-1] if len(_MOVES) == 1 else np.concatenate([near[..., ::-1], near], 1)
+    pairs, _ = _keep_better(state, texels, near)  # swapped endpoints: the other mode
+    return _pack(pairs[:, 0], pairs[:, 1], _indices(texels, pairs[:, 0], pairs[:, 1]))
 
 
 def _block_texels(channel: np.ndarray) -> np.ndarray:
