@@ -180,3 +180,14 @@ def test_cli_textures_gltf_pack(tmp_path, capsys):
     occ = pattern(16, 16, 1)[..., 0]
     mr = pattern(16, 16, 3, seed=8)
     assert ref.psnr(occ, got[..., 0]) > 30 and ref.psnr(mr[..., 1:], got[..., 1:3]) > 30
+
+
+def test_folder_pack_size_error_comes_before_any_output(tmp_path):
+    folder = tmp_path / "set"
+    folder.mkdir()
+    m = maps(folder)
+    write_png(m["metallic"], pattern(8, 8, 1)[..., 0].copy())  # 8x8 against 32x24
+    write_png(folder / "rock_basecolor.png", pattern(24, 32))
+    with pytest.raises(InputError, match="differ in size"):
+        _cli(["textures", str(folder), "--pack", "orm", "-o", str(tmp_path / "o")])
+    assert not (tmp_path / "o").exists()

@@ -34,11 +34,12 @@ def run(args: argparse.Namespace) -> int:
 
             plan = folder_packs if args.path.is_dir() else partial(gltf_packs, args.path)
             jobs, items = plan(items)
-        with progress_bar(len(items), args.json) as bar:
-            results = process_textures(items, args.jobs, bar, **options(args))
-        if jobs:
+        packed = []
+        if jobs:  # first: a pack whose inputs do not fit fails before the long encodes
             from iblkit.texture.pack import run_packs
 
-            results += run_packs(jobs, **options(args))
+            packed = run_packs(jobs, **options(args))
+        with progress_bar(len(items), args.json) as bar:
+            results = process_textures(items, args.jobs, bar, **options(args)) + packed
     show_results(results, notes, args.json)
     return 0
