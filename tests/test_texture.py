@@ -194,9 +194,9 @@ def test_process_textures_dedups_and_keeps_order(tmp_path, cache, monkeypatch):
     calls = []
     original = process_mod.build_texture
 
-    def counting(img, role, preset, normal_y):
+    def counting(img, role, *settings):
         calls.append((img.path.name, role))
-        return original(img, role, preset, normal_y)
+        return original(img, role, *settings)
 
     monkeypatch.setattr(process_mod, "build_texture", counting)
     seen = []
@@ -234,8 +234,8 @@ def test_shared_pbr_folder(shared_data, tmp_path, cache):
     assert notes == []
     roles = {Path(r.source).stem.split("diamond_")[1]: r for r in results}
     assert {k: r.role for k, r in roles.items()} == {
-        "ambient_occlusion": "linear", "basecolor": "color", "metallic": "linear",
-        "normal": "normal", "roughness": "linear",
+        "ambient_occlusion": "mask", "basecolor": "color", "metallic": "mask",
+        "normal": "normal", "roughness": "mask",
     }
     for r in results:
         tex = read_ktx2(r.output)

@@ -15,8 +15,9 @@ from pathlib import Path
 
 from iblkit.cli import progress as stage
 from iblkit.cli.checks import input_file, output_folder, positive_int
+from iblkit.errors import UsageError
 from iblkit.text import printable
-from iblkit.texture.process import NORMAL_Y, PRESETS, Role, TextureResult
+from iblkit.texture.process import FORMAT_CHOICES, NORMAL_Y, PRESETS, Role, TextureResult
 
 #: What ``--jobs`` defaults to, as --help says it.
 JOBS_HELP = "textures processed in parallel (default: min(4, CPU cores))"
@@ -39,8 +40,58 @@ def add_common_options(p: argparse.ArgumentParser) -> None:
         "--normal-y", choices=NORMAL_Y, default="keep",
         help="flip the green channel of normal maps (use 'flip' for DirectX-style sources)",
     )
+    p.add_argument(
+        "--format", choices=FORMAT_CHOICES, default="auto",
+        help="GPU format: auto (by role: BC7 colour/linear, BC4 mask, BC5 normal), bc7, or bc1 "
+        "(opaque colour/linear, half the size of BC7)",
+    )
+    p.add_argument(
+        "--max-size", type=max_size, metavar="N",
+        help="downscale so the largest side is at most N (aspect kept, sides multiples of 4)",
+    )
+    p.add_argument("--no-mips", action="store_true", help="write the base level only")
+    p.add_argument(
+        "--pack", choices=("orm",),
+        help="orm: pack occlusion (R), roughness (G) and metallic (B) maps into one BC7 "
+        "texture; inputs are told apart by their file names (glTF: by material slots)",
+    )
+    add_zstd_option(p)
     p.add_argument("--no-cache", action="store_true", help="ignore cached results, rebuild")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
+
+
+def max_size(text: str) -> int:
+    """argparse type of ``--max-size``: an integer of at least 4."""
+    try:
+        size = int(text)
+    except ValueError:
+        size = 0
+    if size < 4:
+        raise argparse.ArgumentTypeError(f"max size must be an integer >= 4, got {text!r}")
+    return size
+
+
+#: Level used by a bare ``--zstd`` (toktx's ``--zcmp`` default as well).
+DEFAULT_ZSTD = 3
+
+
+def zstd_level(text: str) -> int:
+    """argparse type of ``--zstd``: an integer level from 1 to 22."""
+    try:
+        level = int(text)
+    except ValueError:
+        level = 0
+    if not 1 <= level <= 22:
+        raise argparse.ArgumentTypeError(f"zstd level must be an integer 1..22, got {text!r}")
+    return level
+
+
+def add_zstd_option(p: argparse.ArgumentParser) -> None:
+    """``--zstd [LEVEL]``, shared with ``iblkit bake``."""
+    p.add_argument(
+        "--zstd", nargs="?", type=zstd_level, const=DEFAULT_ZSTD, default=None, metavar="LEVEL",
+        help=f"zstd-supercompress the KTX2 levels (level 1..22, {DEFAULT_ZSTD} when omitted)",
+    )
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -52,8 +103,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("files", nargs="+", metavar="FILE", type=Path, help="PNG, JPEG or TGA files")
     p.add_argument(
-        "--role", required=True, choices=[r.value for r in Role],
-        help="color: BC7 sRGB; linear: BC7 unorm; normal: BC5 (tangent X, Y)",
+        "--role", choices=[r.value for r in Role],
+        help="color: BC7 sRGB; linear: BC7 unorm; mask: BC4 (one channel: roughness, "
+        "metallic, occlusion, height ...); normal: BC5 (tangent X, Y)",
     )
     p.add_argument("--jobs", type=positive_int, metavar="N", help=JOBS_HELP)
     add_common_options(p)
@@ -61,12 +113,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def options(args: argparse.Namespace) -> dict[str, object]:
+    # ``--pack`` is not here: the callers build the packs themselves
     """process_textures keyword arguments from parsed options."""
     return {
         "output_dir": args.output,
         "preset": args.preset,
         "normal_y": args.normal_y,
         "use_cache": not args.no_cache,
+        "zstd": args.zstd,
+        "format": args.format,
+        "max_size": args.max_size,
+        "mips": not args.no_mips,
     }
 
 
@@ -108,11 +165,14 @@ def progress_bar(total: int, quiet: bool) -> Iterator[Callable[[TextureResult], 
 
 def _figure(res: TextureResult) -> str:
     q = res.quality
-    key = "psnr_rg" if res.role == Role.NORMAL.value else "psnr_rgb"
+    key = {Role.NORMAL.value: "psnr_rg", Role.MASK.value: "psnr_r"}.get(res.role, "psnr_rgb")
     value = q.get(key)
     if value is None:
         return "-"
     text = "exact" if value == float("inf") else f"{value:.2f} dB"
+    if "bc7_psnr_rgb" in q:  # BC1: what BC7 would have given
+        bc7 = q["bc7_psnr_rgb"]
+        text += " (BC7 " + ("exact" if bc7 == float("inf") else f"{bc7:.2f} dB") + ")"
     if res.role == Role.NORMAL.value and "angle_mean_deg" in q:
         text += f" ({q['angle_mean_deg']:.2f}°)"
     return text
@@ -132,14 +192,19 @@ def show_results(results: list[TextureResult], notes: list[str], as_json: bool,
     for note in notes:
         stage.note(printable(note))
     table = Table(title=title, title_justify="left",
-                  caption="PSNR: RGB (RG and mean angle for normals), base level")
-    for col in ("source", "role", "size", "levels", "format", "PSNR", "time", "cache",
-                "written to"):
-        table.add_column(col, justify="right" if col in ("levels", "time") else "left")
+                  caption="PSNR: RGB (R for masks, RG and mean angle for normals), base level")
+    zstd = any(r.zstd_ratio is not None for r in results)
+    columns = ["source", "role", "size", "levels", "format", "PSNR", "time", "cache",
+               "written to"]
+    columns[6:6] = ["zstd ratio"] if zstd else []
+    right = ("levels", "time", "zstd ratio")
+    for col in columns:
+        table.add_column(col, justify="right" if col in right else "left")
     for r in results:
+        ratio = [f"{r.zstd_ratio:.2f}×" if r.zstd_ratio else "-"] if zstd else []
         table.add_row(
             escape(printable(Path(r.source).name)), r.role, f"{r.width}×{r.height}", str(r.levels),
-            r.vk_format.removesuffix("_BLOCK"), _figure(r), f"{r.seconds:.2f} s",
+            r.vk_format.removesuffix("_BLOCK"), _figure(r), *ratio, f"{r.seconds:.2f} s",
             "hit" if r.cache_hit else "miss", str(r.output),
         )
     # Piped output has no terminal width; keep file names whole instead of 80 columns.
@@ -150,6 +215,18 @@ def run(args: argparse.Namespace) -> int:
     from iblkit.texture.batch import TextureItem, process_textures
 
     output_folder(args.output)
+    if args.pack:
+        from iblkit.texture.pack import inputs_by_name, pack_orm
+
+        if args.role not in (None, Role.LINEAR.value):
+            raise UsageError(f"--role {args.role}", "--pack orm always makes a linear texture")
+        opts = {k: v for k, v in options(args).items() if k != "normal_y"}
+        files = [input_file(f) for f in args.files]
+        results = [pack_orm(**inputs_by_name(files), **opts)]  # type: ignore[arg-type]
+        show_results(results, [], args.json)
+        return 0
+    if args.role is None:
+        raise UsageError("texture", "--role is required (or --pack orm)")
     items = [TextureItem(input_file(f), Role(args.role)) for f in args.files]
     with progress_bar(len(items), args.json) as progress:
         results = process_textures(items, args.jobs, progress, **options(args))

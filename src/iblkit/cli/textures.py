@@ -9,6 +9,7 @@ nothing is left to do, that is an error.
 from __future__ import annotations
 
 import argparse
+from functools import partial
 from pathlib import Path
 
 from iblkit.cli import progress as stage
@@ -51,11 +52,22 @@ def run(args: argparse.Namespace) -> int:
 
     output_folder(args.output)
     with collect_items(args.path) as (items, notes):
-        if not items:
+        jobs = []
+        if args.pack:
+            from iblkit.texture.pack import folder_packs, gltf_packs
+
+            plan = folder_packs if args.path.is_dir() else partial(gltf_packs, args.path)
+            jobs, items = plan(items)
+        if not items and not jobs:
             for note in notes:
                 stage.note(note)
             raise nothing_to_do(args.path, notes)
+        packed = []
+        if jobs:  # first: a pack whose inputs do not fit fails before the long encodes
+            from iblkit.texture.pack import run_packs
+
+            packed = run_packs(jobs, **options(args))
         with progress_bar(len(items), args.json) as bar:
-            results = process_textures(items, args.jobs, bar, **options(args))
+            results = process_textures(items, args.jobs, bar, **options(args)) + packed
     show_results(results, notes, args.json)
     return 0

@@ -62,7 +62,7 @@ class _Header(NamedTuple):
 
 # Khronos Data Format constants (KDF 1.3) used by the formats iblkit knows.
 _DF_VERSION = 2
-_MODEL_NAMES = {1: "RGBSDA", 132: "BC5", 133: "BC6H", 134: "BC7"}
+_MODEL_NAMES = {1: "RGBSDA", 128: "BC1A", 131: "BC4", 132: "BC5", 133: "BC6H", 134: "BC7"}
 _TRANSFER_NAMES = {1: "linear", 2: "srgb"}
 _PRIMARIES_NAMES = (
     "unspecified",
@@ -107,6 +107,9 @@ _DFD_SPECS: dict[int, _DfdSpec] = {
     VkFormat.R16G16B16A16_SFLOAT: _DfdSpec(1, "sfloat", (16,) * 4, (0, 1, 2, _ALPHA)),
     VkFormat.R32G32B32A32_SFLOAT: _DfdSpec(1, "sfloat", (32,) * 4, (0, 1, 2, _ALPHA)),
     VkFormat.B10G11R11_UFLOAT_PACK32: _DfdSpec(1, "ufloat", (11, 11, 10), (0, 1, 2)),
+    VkFormat.BC1_RGB_UNORM_BLOCK: _DfdSpec(128, "unorm", (64,), (0,)),
+    VkFormat.BC1_RGB_SRGB_BLOCK: _DfdSpec(128, "unorm", (64,), (0,)),
+    VkFormat.BC4_UNORM_BLOCK: _DfdSpec(131, "unorm", (64,), (0,)),
     VkFormat.BC5_UNORM_BLOCK: _DfdSpec(132, "unorm", (64, 64), (0, 1)),
     VkFormat.BC6H_UFLOAT_BLOCK: _DfdSpec(133, "ufloat", (128,), (0,)),
     VkFormat.BC6H_SFLOAT_BLOCK: _DfdSpec(133, "sfloat", (128,), (0,)),
@@ -260,7 +263,7 @@ def _assemble(tex: Ktx2Texture, key_values: dict[str, bytes], zstd_level: int | 
     else:
         if isinstance(zstd_level, bool) or not isinstance(zstd_level, int):
             raise ValueError(f"zstd_level must be an int, got {zstd_level!r}")
-        if not 1 <= zstd_level <= 22:
+        if zstd_level not in ZSTD_LEVELS:
             raise ValueError(f"zstd_level must be 1..22, got {zstd_level}")
         scheme, alignment = SUPERCOMPRESSION_ZSTD, 1
         cctx = zstandard.ZstdCompressor(level=zstd_level)
@@ -299,6 +302,21 @@ def _assemble(tex: Ktx2Texture, key_values: dict[str, bytes], zstd_level: int | 
     out[dfd_offset : dfd_offset + len(dfd)] = dfd
     out[dfd_offset + len(dfd) : dfd_offset + len(dfd) + len(kvd)] = kvd
     return bytes(out)
+
+
+ZSTD_LEVELS = range(1, 23)
+
+
+def stored_ratio(data: bytes | memoryview) -> float:
+    """Raw level bytes over stored level bytes of an encoded file (1.0 without zstd).
+
+    Reads only the header and level index, so it costs nothing on a large file; ``data`` must
+    be a file this module wrote or accepted.
+    """
+    count = _HEADER.unpack_from(data)[8]
+    entries = [_LEVEL.unpack_from(data, _HEADER.size + _LEVEL.size * i) for i in range(count)]
+    stored = sum(length for _, length, _ in entries)
+    return sum(raw for _, _, raw in entries) / max(stored, 1)
 
 
 def writer_key_values() -> dict[str, bytes]:

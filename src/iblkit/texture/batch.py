@@ -17,6 +17,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 from iblkit.atomic import atomic_write_bytes
 from iblkit.cache import Cache, content_hash
@@ -24,6 +25,7 @@ from iblkit.errors import InputError, UsageError
 from iblkit.names import safe_stem
 from iblkit.text import printable
 from iblkit.texture.gltf import gltf_images
+from iblkit.texture.gltf_roles import single_channel_roles
 from iblkit.texture.process import Role, TextureResult, as_role, process_texture
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tga")
@@ -33,10 +35,12 @@ MAX_DEFAULT_JOBS = 4
 _NAME_ROLES = {
     Role.COLOR: {"basecolor", "albedo", "diffuse", "emissive", "emission", "color", "colour"},
     Role.NORMAL: {"normal", "normals", "nrm", "norm"},
-    Role.LINEAR: {
-        "roughness", "rough", "metallic", "metalness", "ao", "occlusion", "orm", "height",
-        "mask", "displacement",
+    # one channel of data: BC4
+    Role.MASK: {
+        "roughness", "rough", "metallic", "metalness", "ao", "occlusion", "height",
+        "displacement", "opacity", "mask",
     },
+    Role.LINEAR: {"orm", "arm", "rma", "mra", "linear"},  # packed channels
 }
 
 
@@ -48,6 +52,7 @@ class TextureItem:
     role: Role
     name: str | None = None
     label: str | None = None
+    image_index: int | None = None  # glTF images[] index, for glTF sources
 
 
 def infer_role(filename: str) -> Role | None:
@@ -92,16 +97,17 @@ def gltf_items(path: str | Path, scratch: Path) -> tuple[list[TextureItem], list
     """Items of a .gltf/.glb; embedded images are written into ``scratch`` first."""
     p = Path(path)
     images, notes = gltf_images(p)
+    images = single_channel_roles(p, images)
     items = []
     for img in images:
         if img.path is not None:
-            items.append(TextureItem(img.path, Role(img.role), img.name))
+            items.append(TextureItem(img.path, Role(img.role), img.name, None, img.image_index))
         else:
             file = scratch / f"image{img.image_index}{img.suffix}"
             if not file.exists():
                 atomic_write_bytes(file, img.data or b"")
             label = f"{p}#images[{img.image_index}]"
-            items.append(TextureItem(file, Role(img.role), img.name, label))
+            items.append(TextureItem(file, Role(img.role), img.name, label, img.image_index))
     return items, notes
 
 
@@ -144,8 +150,12 @@ def process_textures(
     normal_y: str = "keep",
     cache: Cache | None = None,
     use_cache: bool = True,
+    **encode_options: Any,
 ) -> list[TextureResult]:
     """Process textures in parallel; results come back in the order of ``items``.
+
+    ``encode_options`` go to every :func:`process_texture` call as they are (``zstd``, and
+    the other output settings it takes).
 
     ``progress`` is called once per finished texture (from worker threads). The first
     failure is raised once the running textures have finished.
@@ -172,7 +182,7 @@ def process_textures(
         res = process_texture(
             it.path, it.role, output_dir=output_dir, preset=preset, normal_y=normal_y,
             cache=cache, use_cache=use_cache, name=names[i], label=it.label,
-            source_hash=hashes[i],
+            source_hash=hashes[i], **encode_options,
         )
         if progress is not None:
             progress(res)
