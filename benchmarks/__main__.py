@@ -79,6 +79,12 @@ def main(argv: list[str] | None = None) -> int:
           file=sys.stderr, flush=True)
     record = suite.run()
     print(harness.markdown(record))
+    failed = harness.failed_workloads(record)
+    if failed:
+        # a run whose workloads failed is not a benchmark result: say so and exit non-zero
+        print(f"benchmarks: error: {len(failed)} of {len(names)} workload(s) failed: "
+              + "; ".join(f"{n} ({why})" for n, why in failed), file=sys.stderr)
+        return 1
     return 0
 
 

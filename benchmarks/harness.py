@@ -336,6 +336,12 @@ class Suite:
         (self.out_dir / "results.md").write_text(markdown(self.record), "utf-8")
 
 
+def failed_workloads(record: dict[str, Any]) -> list[tuple[str, str]]:
+    """(name, error) of every workload in ``record`` that failed; skips are not failures."""
+    return [(name, str(wl.get("error", "failed")))
+            for name, wl in record.get("workloads", {}).items() if wl.get("status") == "failed"]
+
+
 def _outcome(res: dict[str, Any]) -> dict[str, Any]:
     return {k: res[k] for k in ("status", "reason", "error") if k in res}
 

@@ -62,6 +62,20 @@ def test_timeout_kills_the_child(tmp_path):
     assert run.result == {"status": "failed", "error": "timed out after 0 s"}
 
 
+def test_run_exits_non_zero_and_names_the_failed_workload(tmp_path, capsys, monkeypatch):
+    from benchmarks.__main__ import main
+
+    args = ["run", "--only", "alias", "--no-companions", "--repeat", "1", "--out",
+            str(tmp_path)]
+    assert main([*args, "--timeout", "0.05"]) == 1  # every repetition times out
+    err = capsys.readouterr().err
+    assert "error: 1 of 1 workload(s) failed: alias (timed out after 0 s)" in err
+    # a skip (here: no data) is not a failure
+    monkeypatch.setenv("IBLKIT_BENCH_DATA", str(tmp_path / "absent"))
+    assert main(args) == 0
+    assert "failed" not in capsys.readouterr().err
+
+
 @needs_data
 def test_suite_writes_json_and_markdown(tmp_path):
     suite = harness.Suite(names=["alias"], quick=True, repeat=2, out_dir=tmp_path,
