@@ -80,9 +80,11 @@ def _info_of(adapter: Any) -> AdapterInfo:
 def _enumerate() -> list[Any]:
     import wgpu
 
+    from iblkit.gpu._cffi_types import speed_up_wgpu
     from iblkit.gpu._headless import quiet_display_probes
 
     quiet_display_probes()
+    speed_up_wgpu()
 
     try:
         return list(wgpu.gpu.enumerate_adapters_sync())
