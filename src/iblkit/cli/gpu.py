@@ -26,10 +26,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # listing first: the process's wgpu instance then has every backend, OpenGL included
+    adapters = [a.to_dict() for a in list_adapters()] if args.all else None
     ctx = get_context()
     report = ctx.describe()
-    if args.all:
-        report["adapters"] = [a.to_dict() for a in list_adapters()]
+    if adapters is not None:
+        report["adapters"] = adapters
     if args.json:
         print(json.dumps(report, indent=2))
         return 0

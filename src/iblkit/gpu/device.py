@@ -13,7 +13,7 @@ from concurrent.futures import Future
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from iblkit.errors import GpuError
+from iblkit.errors import GpuError, UsageError
 
 #: Features the kernels use when the adapter has them; none is required.
 OPTIONAL_FEATURES = (
@@ -77,7 +77,57 @@ def _info_of(adapter: Any) -> AdapterInfo:
     )
 
 
-def _enumerate() -> list[Any]:
+#: Backends wgpu's instance is created with, from IBLKIT_WGPU_BACKENDS (comma-separated).
+BACKENDS_ENV = "IBLKIT_WGPU_BACKENDS"
+_BACKEND_FLAGS = {"all": "All", "primary": "Primary", "vulkan": "Vulkan", "metal": "Metal",
+                  "dx12": "DX12", "d3d12": "DX12", "gl": "GL", "opengl": "GL"}
+_instance_lock = threading.Lock()
+_instance_done = False
+
+
+def instance_backends(spec: str | None, *, listing: bool = False) -> list[str] | None:
+    """wgpu instance backends for this process; None means all of them.
+
+    Bringing up the OpenGL/EGL backend costs tens to hundreds of milliseconds per process and
+    compute never picks it by itself, so only the primary backends (Vulkan, Metal, D3D12) are
+    created unless an adapter spec names GL, adapters are being listed, or IBLKIT_WGPU_BACKENDS
+    says otherwise (``all``, or names such as ``vulkan,gl``).
+    """
+    raw = os.environ.get(BACKENDS_ENV, "").strip().lower()
+    if raw:
+        names = [n.strip() for n in raw.split(",") if n.strip()]
+        bad = [n for n in names if n not in _BACKEND_FLAGS]
+        if bad or not names:
+            raise UsageError(f"{BACKENDS_ENV}={raw!r}", f"unknown backend {bad[0]!r} (use "
+                             f"{', '.join(_BACKEND_FLAGS)}, comma-separated)" if bad else
+                             "names no backend")
+        flags = sorted({_BACKEND_FLAGS[n] for n in names})
+        return None if "All" in flags else flags
+    if listing or (spec and "gl" in spec.lower()):
+        return None
+    return ["Primary"]
+
+
+def _create_instance(spec: str | None, listing: bool) -> None:
+    """Create wgpu's process-wide instance once, with :func:`instance_backends`."""
+    global _instance_done
+    with _instance_lock:
+        if _instance_done:
+            return
+        _instance_done = True
+        backends = instance_backends(spec, listing=listing)
+        if backends is None:
+            return  # wgpu creates an instance with every backend on first use
+        try:
+            from wgpu.backends.wgpu_native.extras import set_instance_extras
+        except ImportError:
+            return
+        # an instance made earlier by the embedding program wins: keep it as it is
+        with contextlib.suppress(RuntimeError):
+            set_instance_extras(backends=backends)
+
+
+def _enumerate(spec: str | None = None, *, listing: bool = False) -> list[Any]:
     import wgpu
 
     from iblkit.gpu._cffi_types import speed_up_wgpu
@@ -85,16 +135,18 @@ def _enumerate() -> list[Any]:
 
     quiet_display_probes()
     speed_up_wgpu()
-
     try:
+        _create_instance(spec, listing)
         return list(wgpu.gpu.enumerate_adapters_sync())
+    except UsageError:
+        raise
     except Exception as exc:  # wgpu-native raises plain Exceptions when no loader exists
         raise GpuError("gpu", f"{_NO_ADAPTER_HINT} ({exc})") from exc
 
 
 def list_adapters() -> list[AdapterInfo]:
     """Every adapter wgpu can see, in its order."""
-    return [_info_of(a) for a in _enumerate()]
+    return [_info_of(a) for a in _enumerate(listing=True)]
 
 
 # Compute needs a modern backend; the GL backend is a last resort and only when asked for by name.
@@ -144,7 +196,7 @@ class GpuContext:
     """
 
     def __init__(self, spec: str | None = None) -> None:
-        adapter = _pick(_enumerate(), spec)
+        adapter = _pick(_enumerate(spec), spec)
         self.spec = spec
         self.adapter = adapter
         self.info = _info_of(adapter)
