@@ -5,10 +5,14 @@ The public API is imported lazily, so ``iblkit --version`` stays instant.
 
 from __future__ import annotations
 
+import time as _time
 from typing import Any
 
 from iblkit._version import __version__
 from iblkit.errors import CacheError, FormatError, GpuError, IblkitError, InputError, UsageError
+
+#: When the package was first imported (perf_counter), for the bake's start-up figures.
+_IMPORTED_AT = _time.perf_counter()
 
 _LAZY = {
     "bake_environment": "iblkit.ibl.bake",

@@ -9,11 +9,13 @@ from __future__ import annotations
 import contextlib
 import os
 import threading
+import time
 from concurrent.futures import Future
 from dataclasses import asdict, dataclass
 from typing import Any
 
 from iblkit.errors import GpuError, UsageError
+from iblkit.timing import section
 
 #: Features the kernels use when the adapter has them; none is required.
 OPTIONAL_FEATURES = (
@@ -127,14 +129,17 @@ def _create_instance(spec: str | None, listing: bool) -> None:
             set_instance_extras(backends=backends)
 
 
-def _enumerate(spec: str | None = None, *, listing: bool = False) -> list[Any]:
+def _enumerate(spec: str | None = None, *, listing: bool = False,
+               times: dict[str, float] | None = None) -> list[Any]:
+    t0 = time.perf_counter()
     import wgpu
 
     from iblkit.gpu._cffi_types import speed_up_wgpu
     from iblkit.gpu._headless import quiet_display_probes
 
     quiet_display_probes()
-    speed_up_wgpu()
+    speed_up_wgpu()  # imports wgpu-native's backend, whose cffi cdef parses wgpu.h
+    t1 = time.perf_counter()
     try:
         _create_instance(spec, listing)
         return list(wgpu.gpu.enumerate_adapters_sync())
@@ -142,6 +147,10 @@ def _enumerate(spec: str | None = None, *, listing: bool = False) -> list[Any]:
         raise
     except Exception as exc:  # wgpu-native raises plain Exceptions when no loader exists
         raise GpuError("gpu", f"{_NO_ADAPTER_HINT} ({exc})") from exc
+    finally:
+        if times is not None:
+            times["wgpu_import"] = (t1 - t0) * 1e3
+            times["instance_adapters"] = (time.perf_counter() - t1) * 1e3
 
 
 def list_adapters() -> list[AdapterInfo]:
@@ -196,7 +205,11 @@ class GpuContext:
     """
 
     def __init__(self, spec: str | None = None) -> None:
-        adapter = _pick(_enumerate(spec), spec)
+        self.created_at = time.perf_counter()
+        #: How long opening took (ms): wgpu_import, instance_adapters, device.
+        self.open_ms: dict[str, float] = {}
+        adapter = _pick(_enumerate(spec, times=self.open_ms), spec)
+        t_device = time.perf_counter()
         self.spec = spec
         self.adapter = adapter
         self.info = _info_of(adapter)
@@ -214,6 +227,9 @@ class GpuContext:
             raise GpuError(self.info.label, f"cannot create a device: {exc}") from exc
         self.queue = self.device.queue
         self.limits = {k: int(v) for k, v in dict(self.device.limits).items() if v is not None}
+        self.open_ms["device"] = (time.perf_counter() - t_device) * 1e3
+        #: Driver compile time (ms) per pipeline label, on whichever thread compiled it.
+        self.compile_ms: dict[str, float] = {}
         self._pipelines: dict[tuple, Future] = {}
         self._lock = threading.Lock()
 
@@ -250,14 +266,17 @@ class GpuContext:
             if owner:
                 pending = Future()
                 self._pipelines[key] = pending
-        if owner:
-            try:
-                pending.set_result(self._compile(shader, entry_point, constants))
-            except BaseException as exc:
-                with self._lock:
-                    del self._pipelines[key]
-                pending.set_exception(exc)
-        return pending.result()
+        if not owner and pending.done():
+            return pending.result()
+        with section("pipelines"):  # the calling thread waits for (or does) the compile
+            if owner:
+                try:
+                    pending.set_result(self._compile(shader, entry_point, constants))
+                except BaseException as exc:
+                    with self._lock:
+                        del self._pipelines[key]
+                    pending.set_exception(exc)
+            return pending.result()
 
     def warm(self, specs: list[tuple[str, str, dict[str, float]]]) -> None:
         """Start compiling ``(shader, entry_point, constants)`` pipelines in the background.
@@ -277,13 +296,16 @@ class GpuContext:
     def _compile(self, shader: str, entry_point: str, constants: dict[str, float]) -> Any:
         from iblkit.gpu.kernels import shader_source
 
+        t0 = time.perf_counter()
         module = self.device.create_shader_module(label=shader, code=shader_source(shader))
         compute: dict[str, Any] = {"module": module, "entry_point": entry_point}
         if constants:
             compute["constants"] = dict(constants)
-        return self.device.create_compute_pipeline(
-            label=f"{shader}:{entry_point}", layout="auto", compute=compute
-        )
+        label = f"{shader}:{entry_point}"
+        pipeline = self.device.create_compute_pipeline(label=label, layout="auto",
+                                                       compute=compute)
+        self.compile_ms[label] = (time.perf_counter() - t0) * 1e3
+        return pipeline
 
 
 _contexts: dict[str | None, GpuContext] = {}

@@ -35,6 +35,8 @@ from iblkit.errors import InputError, UsageError
 from iblkit.formats import VkFormat
 from iblkit.gpu.kernels import shader_source
 from iblkit.io.ktx2 import Ktx2Texture, decode_ktx2, encode_ktx2
+from iblkit.timing import StageClock, section, startup_ms
+from iblkit.timing import current as current_clock
 
 log = logging.getLogger("iblkit.bake")
 
@@ -198,17 +200,28 @@ def bake_environment(
     ``manifest.json``. With ``fallback=True`` an HDR that cannot be loaded gives 1×1 grey
     cubemaps (and a warning and ``manifest["fallback"]``) instead of an error.
     """
+    notify = progress or (lambda stage, event: None)
+    clock = StageClock(notify)
+    with clock.active():  # pipeline waits and the upload report to it from below
+        return _bake(path, output_dir, recipe, use_cache, fallback, cache, notify, adapter, clock)
+
+
+def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRecipe | None,
+          use_cache: bool, fallback: bool, cache: Cache | None, notify: Progress,
+          adapter: str | None, clock: StageClock) -> EnvironmentBake:
     from iblkit.gpu import get_context
 
     recipe = recipe or BakeRecipe()
     recipe.validate()
     cache = cache or Cache()
-    notify = progress or (lambda stage, event: None)
-    t_start = time.perf_counter()
-    wall: dict[str, float] = {}
+    t_start, wall = clock.start, clock.ms
 
-    def timed(stage: str):
-        return _Stage(stage, wall, notify)
+    def timed(stage: str, announce: bool = True) -> Any:
+        return clock.stage(stage, announce=announce)
+
+    def open_gpu() -> Any:
+        with timed("open_gpu", announce=False):
+            return get_context(adapter)
 
     src = Path(path) if path is not None else None
     try:
@@ -222,37 +235,40 @@ def bake_environment(
     except InputError as exc:
         if not fallback:
             raise
-        return _bake_fallback(get_context(adapter), exc, recipe, cache, output_dir, notify,
+        return _bake_fallback(open_gpu(), exc, recipe, cache, output_dir, notify,
                               wall, t_start)
 
     # the GPU is opened only once the input is known to be usable
-    ctx = get_context(adapter)
-    from iblkit.ibl.cubemap import face_size_for
+    ctx = open_gpu()
+    with timed("cache_lookup", announce=False):
+        from iblkit.ibl.cubemap import face_size_for
 
-    face = recipe.face_size or face_size_for(width)
-    cube_key = f"{src_hash}_{digest(recipe.cube_fields(face))}"
-    lut_key = f"brdf_lut_{digest(recipe.lut_fields())}"
-    alias_key = f"{src_hash}_{digest(alias_fields())}_alias_table"
+        face = recipe.face_size or face_size_for(width)
+        cube_key = f"{src_hash}_{digest(recipe.cube_fields(face))}"
+        lut_key = f"brdf_lut_{digest(recipe.lut_fields())}"
+        alias_key = f"{src_hash}_{digest(alias_fields())}_alias_table"
 
-    files: dict[str, Path] = {}
-    hits = {"cubemaps": False, "brdf_lut": False, "alias_table": False}
-    if use_cache:
-        found = {p: cache.get(CATEGORY, f"{cube_key}_{p}", ".ktx2") for p in CUBE_PRODUCTS}
-        if all(found.values()) and all(_valid_ktx2(found[p]) for p in CUBE_PRODUCTS):
-            files.update(found)  # type: ignore[arg-type]
-            hits["cubemaps"] = True
-        lut = cache.get(CATEGORY, lut_key, ".ktx2")
-        if lut and _valid_ktx2(lut):
-            files["brdf_lut"], hits["brdf_lut"] = lut, True
-        table = cache.get(CATEGORY, alias_key, ".bin")
-        if table and _valid_alias(table):
-            files["alias_table"], hits["alias_table"] = table, True
+        files: dict[str, Path] = {}
+        hits = {"cubemaps": False, "brdf_lut": False, "alias_table": False}
+        if use_cache:
+            found = {p: cache.get(CATEGORY, f"{cube_key}_{p}", ".ktx2") for p in CUBE_PRODUCTS}
+            if all(found.values()) and all(_valid_ktx2(found[p]) for p in CUBE_PRODUCTS):
+                files.update(found)  # type: ignore[arg-type]
+                hits["cubemaps"] = True
+            lut = cache.get(CATEGORY, lut_key, ".ktx2")
+            if lut and _valid_ktx2(lut):
+                files["brdf_lut"], hits["brdf_lut"] = lut, True
+            table = cache.get(CATEGORY, alias_key, ".bin")
+            if table and _valid_alias(table):
+                files["alias_table"], hits["alias_table"] = table, True
 
-    quality: dict[str, Any] = {}
-    gpu_ms: dict[str, float] = {}
-    source_info: dict[str, Any] = {"path": str(src), "hash": src_hash, "width": width,
-                                   "height": height}
-    ctx.warm(_kernels_needed(recipe, cubes=not hits["cubemaps"], lut=not hits["brdf_lut"]))
+        quality: dict[str, Any] = {}
+        gpu_ms: dict[str, float] = {}
+        source_info: dict[str, Any] = {"path": str(src), "hash": src_hash, "width": width,
+                                       "height": height}
+    with timed("warm", announce=False):
+        ctx.warm(_kernels_needed(recipe, cubes=not hits["cubemaps"], lut=not hits["brdf_lut"]))
+    background: dict[str, float] = {}
     if not (hits["cubemaps"] and hits["alias_table"]):
         try:
             with timed("load"):
@@ -270,7 +286,8 @@ def bake_environment(
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="iblkit-alias") as pool:
             alias_job = None
             if not hits["alias_table"]:
-                alias_job = pool.submit(_build_alias, img.pixels, src, cache, alias_key, timed)
+                alias_job = pool.submit(_build_alias, img.pixels, src, cache, alias_key, notify,
+                                        background)
             if not hits["cubemaps"]:
                 products, q, ms = _bake_cubes(ctx, img.pixels, face, recipe, timed)
                 quality.update(q)
@@ -278,26 +295,55 @@ def bake_environment(
                 with timed("write"):
                     for name, tex in products.items():
                         files[name] = cache.put(CATEGORY, f"{cube_key}_{name}", ".ktx2",
-                                                encode_ktx2(tex))
+                                                _encode(tex))
             if alias_job is not None:
-                files["alias_table"] = alias_job.result()
-        del img
+                with timed("alias_wait", announce=False):
+                    files["alias_table"] = alias_job.result()
+        with timed("free", announce=False):
+            del img
     if not hits["brdf_lut"]:
         tex, ms = _bake_lut(ctx, recipe, timed)
         gpu_ms.update(ms)
-        files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", encode_ktx2(tex))
+        with timed("write"):
+            files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", _encode(tex))
 
-    manifest = _manifest(ctx, recipe, face, source_info, files, hits, quality, gpu_ms, wall,
-                         t_start, fallback=False)
+    with timed("manifest", announce=False):
+        manifest = _manifest(ctx, recipe, face, source_info, files, hits, quality, gpu_ms, wall,
+                             t_start, fallback=False)
+        manifest["timings_ms"].update(_extra_timings(ctx, clock, background))
     return _finish(files, manifest, hits, output_dir, fallback=False)
 
 
-def _build_alias(rgb: np.ndarray, src: Path, cache: Cache, key: str, timed: Any) -> Path:
+def _encode(tex: Ktx2Texture) -> bytes:
+    with section("encode"):
+        return encode_ktx2(tex)
+
+
+def _extra_timings(ctx: Any, clock: StageClock, background: dict[str, float]
+                   ) -> dict[str, Any]:
+    """Start-up, device opening and the work of other threads, beside the wall stages."""
+    fresh = getattr(ctx, "created_at", 0.0) >= clock.start
+    compiles = {k: round(v, 3) for k, v in getattr(ctx, "compile_ms", {}).items()}
+    return {
+        "startup": startup_ms(clock.start),
+        "open_gpu": {k: round(v, 3) for k, v in ctx.open_ms.items()} if fresh else {},
+        "background": {**{k: round(v, 3) for k, v in background.items()},
+                       "compile": compiles},
+    }
+
+
+def _build_alias(rgb: np.ndarray, src: Path, cache: Cache, key: str, notify: Progress,
+                 background: dict[str, float]) -> Path:
+    """Runs on a worker thread: its time goes to ``background``, not the bake's stages."""
     from iblkit.ibl.alias import AliasTable
 
-    with timed("alias_table"):
-        table_bytes = AliasTable.from_equirect(rgb, str(src)).to_bytes()
-        return cache.put(CATEGORY, key, ".bin", table_bytes)
+    notify("alias_table", "start")
+    t0 = time.perf_counter()
+    table_bytes = AliasTable.from_equirect(rgb, str(src)).to_bytes()
+    path = cache.put(CATEGORY, key, ".bin", table_bytes)
+    background["alias_table"] = (time.perf_counter() - t0) * 1e3
+    notify("alias_table", "done")
+    return path
 
 
 def _kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool
@@ -314,20 +360,6 @@ def _kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool
     if lut:
         specs.append(("brdf_lut", "main", {}))
     return specs
-
-
-class _Stage:
-    def __init__(self, name: str, wall: dict[str, float], notify: Progress) -> None:
-        self.name, self.wall, self.notify = name, wall, notify
-
-    def __enter__(self) -> None:
-        self.notify(self.name, "start")
-        self.t0 = time.perf_counter()
-
-    def __exit__(self, exc_type: object, *rest: object) -> None:
-        self.wall[self.name] = self.wall.get(self.name, 0.0) + (time.perf_counter() - self.t0) * 1e3
-        if exc_type is None:
-            self.notify(self.name, "done")
 
 
 def _valid_ktx2(path: Path) -> bool:
@@ -373,9 +405,9 @@ def _bake_cubes(ctx: Any, rgb: np.ndarray, face: int, recipe: BakeRecipe, timed:
     from iblkit.ibl.irradiance import irradiance, pack_irradiance
     from iblkit.ibl.prefilter import prefilter
 
-    timer = PassTimer(ctx)
-    enc = ctx.device.create_command_encoder(label="bake")
     with timed("record"):
+        timer = PassTimer(ctx)
+        enc = ctx.device.create_command_encoder(label="bake")
         cube = equirect_to_cube(ctx, rgb, face, encoder=enc, timer=timer)
         generate_cube_mips(ctx, cube.texture, encoder=enc, timer=timer)
         irr = irradiance(ctx, cube.texture, size=recipe.irradiance_size, encoder=enc,
@@ -462,8 +494,8 @@ def _bake_fallback(ctx: Any, error: InputError, recipe: BakeRecipe, cache: Cache
     if lut and _valid_ktx2(lut):
         files["brdf_lut"], hits["brdf_lut"] = lut, True
     else:
-        tex, gpu_ms = _bake_lut(ctx, recipe, lambda s: _Stage(s, wall, notify))
-        files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", encode_ktx2(tex))
+        tex, gpu_ms = _bake_lut(ctx, recipe, lambda s: section(s))
+        files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", _encode(tex))
     manifest = _manifest(ctx, recipe, 1, {"path": str(error.what), "error": str(error)}, files,
                          hits, {}, gpu_ms, wall, t_start, fallback=True)
     return _finish(files, manifest, hits, output_dir, fallback=True)
@@ -512,14 +544,29 @@ def _finish(files: dict[str, Path], manifest: dict[str, Any], hits: dict[str, bo
     if output_dir is not None:
         out = Path(output_dir)
         paths = {}
-        for name, p in files.items():
-            target = out / (f"{name}.bin" if name == "alias_table" else f"{name}.ktx2")
-            atomic_write_bytes(target, p.read_bytes())
-            paths[name] = target
+        with section("outputs"):
+            for name, p in files.items():
+                target = out / (f"{name}.bin" if name == "alias_table" else f"{name}.ktx2")
+                atomic_write_bytes(target, p.read_bytes())
+                paths[name] = target
         manifest["products"] = {k: {**v, "file": paths[k].name}
                                 for k, v in manifest["products"].items()}
         manifest_path = out / "manifest.json"
+        _stamp_wall(manifest)
         # the manifest goes last: its presence means every product beside it is complete
         atomic_write_bytes(manifest_path, (json.dumps(manifest, indent=2) + "\n").encode())
+    else:
+        _stamp_wall(manifest)
     return EnvironmentBake(paths=paths, manifest=manifest, manifest_path=manifest_path,
                            fallback=fallback, cache_hits=hits)
+
+
+def _stamp_wall(manifest: dict[str, Any]) -> None:
+    """Final wall stages and total (up to the manifest write) from the active clock."""
+    clock = current_clock()
+    if clock is None:
+        return
+    t = manifest["timings_ms"]
+    t["wall"] = {k: round(v, 3) for k, v in clock.ms.items()}
+    t["total_wall"] = round(clock.elapsed_ms(), 3)
+    t["unattributed"] = round(t["total_wall"] - sum(clock.ms.values()), 3)

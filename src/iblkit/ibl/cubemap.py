@@ -20,6 +20,7 @@ from iblkit.errors import GpuError, InputError
 from iblkit.gpu.kernels import begin, record_pass, submit_if_owned
 from iblkit.gpu.resources import UNIFORM, bind, buffer_from
 from iblkit.gpu.textures import create_2d, create_cube, mip_count, storage_view
+from iblkit.timing import section
 
 HALF_MAX = 65504.0
 UPLOAD_BLOCK_TEXELS = 1 << 20  # texels per write_texture block: 8 MB of rgba16float
@@ -108,7 +109,8 @@ def equirect_to_cube(
     if face_size < 1 or face_size & (face_size - 1):
         raise InputError("face size", f"{face_size} is not a power of two")
     h, w = rgb.shape[:2]
-    eq, clamped = _upload_equirect(ctx, rgb)
+    with section("upload"):  # float16 conversion and write_texture, a stage of the bake
+        eq, clamped = _upload_equirect(ctx, rgb)
     cube = create_cube(ctx, face_size, mips=mip_count(face_size), label="source cube")
     sampler = ctx.device.create_sampler(
         mag_filter="linear",

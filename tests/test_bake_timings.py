@@ -1,0 +1,100 @@
+"""The bake's timings account for its whole wall time: stages, start-up, background threads."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from iblkit.ibl.bake import BakeRecipe, bake_environment
+from iblkit.timing import StageClock, process_age_ms, section
+from test_bake import SMALL, write_exr
+
+
+def test_nested_stages_are_counted_once():
+    clock = StageClock()
+    with clock.active():
+        with clock.stage("outer"):
+            time.sleep(0.02)
+            with section("inner"):
+                time.sleep(0.03)
+            with section("inner"):
+                time.sleep(0.01)
+        with section("after"):
+            time.sleep(0.01)
+    total = clock.elapsed_ms()
+    assert set(clock.ms) == {"outer", "inner", "after"}
+    assert 38 <= clock.ms["inner"] < 60 and 18 <= clock.ms["outer"] < 38
+    assert sum(clock.ms.values()) == pytest.approx(total, abs=2.0)
+
+
+def test_sections_without_an_active_clock_or_on_other_threads_do_nothing():
+    clock = StageClock()
+    with section("nobody"):
+        pass
+    with clock.active():
+        t = threading.Thread(target=lambda: section("elsewhere").__enter__())
+        t.start()
+        t.join()
+    assert clock.ms == {}
+
+
+def test_process_age_is_plausible():
+    age = process_age_ms()
+    if age is None:
+        pytest.skip("no /proc on this platform")
+    assert 0 < age < 24 * 3600e3
+
+
+def _check_accounts_for_the_call(manifest: dict, outside_ms: float) -> dict:
+    t = manifest["timings_ms"]
+    stages = sum(t["wall"].values())
+    assert stages >= 0.95 * t["total_wall"], t["wall"]
+    assert stages <= t["total_wall"] + 0.01  # nothing counted twice
+    assert t["unattributed"] == pytest.approx(t["total_wall"] - stages, abs=0.01)
+    # total_wall stops just before manifest.json is written (json + fsync): all else is inside
+    assert outside_ms - 30 <= t["total_wall"] <= outside_ms
+    assert t["startup"]["import_to_call"] > 0
+    return t
+
+
+def test_stages_sum_to_the_bake_call(ctx, tmp_path):
+    rng = np.random.default_rng(3)
+    env = write_exr(tmp_path / "noise.exr", rng.gamma(0.5, 2.0, (32, 64, 3)).astype(np.float32))
+    recipe = BakeRecipe(**{**SMALL.__dict__, "compress": True})
+    out = tmp_path / "out"
+    t0 = time.perf_counter()
+    bake = bake_environment(env, output_dir=out, recipe=recipe, use_cache=False)
+    outside = (time.perf_counter() - t0) * 1e3
+    t = _check_accounts_for_the_call(bake.manifest, outside)
+    for stage in ("hash", "open_gpu", "cache_lookup", "load", "upload", "record", "gpu",
+                  "readback", "encode", "write", "brdf_lut", "manifest", "outputs"):
+        assert stage in t["wall"], stage
+    assert t["background"]["alias_table"] > 0
+    assert json.loads((out / "manifest.json").read_text())["timings_ms"] == t
+
+    # all products from the cache: the same accounting, no GPU stages
+    t0 = time.perf_counter()
+    again = bake_environment(env, output_dir=tmp_path / "again", recipe=recipe)
+    outside = (time.perf_counter() - t0) * 1e3
+    assert all(again.cache_hits.values())
+    t = _check_accounts_for_the_call(again.manifest, outside)
+    assert "gpu" not in t["wall"] and "outputs" in t["wall"]
+
+
+def test_pipeline_compiles_are_reported_and_waits_attributed(tmp_path, monkeypatch):
+    import iblkit.gpu
+    from iblkit.gpu.device import GpuContext
+
+    fresh = GpuContext(None)  # nothing compiled yet: the bake must wait for compiles
+    monkeypatch.setattr(iblkit.gpu, "get_context", lambda adapter=None: fresh)
+    env = write_exr(tmp_path / "c.exr", np.full((32, 64, 3), 0.5, np.float32))
+    bake = bake_environment(env, recipe=SMALL, use_cache=False)
+    t = bake.manifest["timings_ms"]
+    compiled = t["background"]["compile"]
+    assert {"equirect_to_cube:main", "prefilter:main", "brdf_lut:main"} <= set(compiled)
+    assert all(ms > 0 for ms in compiled.values())
+    assert t["wall"].get("pipelines", 0) > 0
