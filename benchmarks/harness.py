@@ -514,9 +514,12 @@ def markdown(record: dict[str, Any]) -> str:
             rows.append([name, r["name"], _spread(r["wall_s"]), _spread(r["e2e_s"]),
                          _spread(r["gpu_total_ms"]), figures])
             stages += [[name, r["name"], s, _spread(st), ""] for s, st in r["gpu_ms"].items()]
-            wall_stages = r["metrics"].get("wall_stages_ms")
-            if isinstance(wall_stages, dict):
-                stages += [[name, r["name"], s, "", _fmt(ms)] for s, ms in wall_stages.items()]
+            for key, suffix in (("wall_stages_ms", ""), ("open_gpu_ms", " (in open_gpu)"),
+                                ("background_ms", " (other thread)")):
+                extra = r["metrics"].get(key)
+                if isinstance(extra, dict):
+                    stages += [[name, r["name"], s + suffix, "", _fmt(ms)]
+                               for s, ms in extra.items()]
         rows.append([name, "*(whole process)*", "", _spread(wl["process_s"]), "",
                      f"peak RSS {_spread(wl['peak_rss_mb'])} MB"])
     parts += ["### Timings", "",

@@ -69,12 +69,20 @@ def runner(width: int | None) -> Run:
         if not src.exists():
             raise SkipWorkload(f"input {src} was not prepared")
         with tempfile.TemporaryDirectory(dir=opts.work) as out:
+            before = opts.since_launch()  # interpreter start and imports, up to the call
             t0 = time.perf_counter()
             res = bake_environment(src, output_dir=out, use_cache=False)
             wall = time.perf_counter() - t0
             e2e = opts.since_launch()
         man = res.manifest
         t = man["timings_ms"]
+        # launch → call, then the call's own stages, then what they leave unexplained
+        stages = {"launch → bake call": before * 1e3, **t.get("wall", {}),
+                  "unattributed (call − stages)": wall * 1e3 - sum(t.get("wall", {}).values())}
+        background = {**{k: v for k, v in t.get("background", {}).items()
+                         if not isinstance(v, dict)},
+                      **{f"compile {k}": v for k, v in
+                         t.get("background", {}).get("compile", {}).items()}}
         q = man.get("quality", {})
         src_info = man["source"]
         name = BAKE_1K if width is None else f"iblkit bake {src_info['width']}×{src_info['height']}"
@@ -84,7 +92,8 @@ def runner(width: int | None) -> Run:
             rmsle_skybox=q.get("rmsle", {}).get("skybox"),
             rmsle_prefiltered=q.get("rmsle", {}).get("prefiltered"),
             output_mb=sum(p["bytes"] for p in man["products"].values()) / 1e6,
-            wall_stages_ms=t.get("wall", {}))],
+            wall_stages_ms=stages, background_ms=background,
+            open_gpu_ms=t.get("open_gpu", {}))],
             "info": {"adapter": man["adapter"], "recipe": man["recipe"]}}
 
     return run
