@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import json
+import os
 import threading
 import time
 
 import numpy as np
 import pytest
 
+from iblkit.atomic import atomic_place, atomic_write_bytes
+from iblkit.cache import Cache
 from iblkit.ibl.bake import BakeRecipe, bake_environment
 from iblkit.timing import StageClock, process_age_ms, section
 from test_bake import SMALL, write_exr
@@ -75,6 +78,10 @@ def test_stages_sum_to_the_bake_call(ctx, tmp_path):
         assert stage in t["wall"], stage
     assert t["background"]["alias_table"] > 0
     assert json.loads((out / "manifest.json").read_text())["timings_ms"] == t
+    # the outputs are hard links to the cache entries where this filesystem makes them
+    probe = atomic_write_bytes(Cache().root / "probe.bin", b"x")
+    if atomic_place(probe, tmp_path / "probe.bin") == "link":
+        assert all(os.stat(p).st_nlink == 2 for p in bake.paths.values())
 
     # all products from the cache: the same accounting, no GPU stages
     t0 = time.perf_counter()

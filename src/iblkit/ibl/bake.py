@@ -29,7 +29,7 @@ import numpy as np
 import xxhash
 
 from iblkit._version import __version__
-from iblkit.atomic import atomic_write_bytes
+from iblkit.atomic import atomic_place, atomic_write_bytes
 from iblkit.cache import Cache, content_hash
 from iblkit.errors import InputError, UsageError
 from iblkit.formats import VkFormat
@@ -547,7 +547,7 @@ def _finish(files: dict[str, Path], manifest: dict[str, Any], hits: dict[str, bo
         with section("outputs"):
             for name, p in files.items():
                 target = out / (f"{name}.bin" if name == "alias_table" else f"{name}.ktx2")
-                atomic_write_bytes(target, p.read_bytes())
+                atomic_place(p, target)  # a reflink or hard link where possible
                 paths[name] = target
         manifest["products"] = {k: {**v, "file": paths[k].name}
                                 for k, v in manifest["products"].items()}
