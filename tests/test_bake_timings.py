@@ -105,3 +105,25 @@ def test_pipeline_compiles_are_reported_and_waits_attributed(tmp_path, monkeypat
     assert {"equirect_to_cube:main", "prefilter:main", "brdf_lut:main"} <= set(compiled)
     assert all(ms > 0 for ms in compiled.values())
     assert t["wall"].get("pipelines", 0) > 0
+
+
+def test_manifest_of_a_fresh_bake_reads_no_product_back(ctx, tmp_path, monkeypatch):
+    from iblkit.formats import format_info
+    from iblkit.ibl import bake as bake_module
+    from iblkit.io.ktx2 import read_ktx2
+
+    decoded: list[str] = []
+    real = bake_module.decode_ktx2
+    monkeypatch.setattr(bake_module, "decode_ktx2",
+                        lambda data, source="": decoded.append(source) or real(data, source))
+    env = write_exr(tmp_path / "c.exr", np.full((32, 64, 3), 0.5, np.float32))
+    bake = bake_environment(env, output_dir=tmp_path / "out", recipe=SMALL, use_cache=False)
+    assert decoded == []
+    for name, entry in bake.manifest["products"].items():
+        path = bake.paths[name]
+        assert entry["bytes"] == path.stat().st_size
+        if name != "alias_table":
+            tex = read_ktx2(path)
+            assert (entry["format"], entry["width"], entry["height"], entry["faces"],
+                    entry["levels"]) == (format_info(tex.vk_format).name, tex.width,
+                                         tex.height, tex.face_count, tex.level_count)

@@ -269,6 +269,7 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
     with timed("warm", announce=False):
         ctx.warm(_kernels_needed(recipe, cubes=not hits["cubemaps"], lut=not hits["brdf_lut"]))
     background: dict[str, float] = {}
+    built: dict[str, Ktx2Texture] = {}  # products made now: the manifest reads no file back
     if not (hits["cubemaps"] and hits["alias_table"]):
         try:
             with timed("load"):
@@ -292,6 +293,7 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
                 products, q, ms = _bake_cubes(ctx, img.pixels, face, recipe, timed)
                 quality.update(q)
                 gpu_ms.update(ms)
+                built.update(products)
                 with timed("write"):
                     for name, tex in products.items():
                         files[name] = cache.put(CATEGORY, f"{cube_key}_{name}", ".ktx2",
@@ -306,10 +308,11 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
         gpu_ms.update(ms)
         with timed("write"):
             files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", _encode(tex))
+        built["brdf_lut"] = tex
 
     with timed("manifest", announce=False):
         manifest = _manifest(ctx, recipe, face, source_info, files, hits, quality, gpu_ms, wall,
-                             t_start, fallback=False)
+                             t_start, fallback=False, known=built)
         manifest["timings_ms"].update(_extra_timings(ctx, clock, background))
     return _finish(files, manifest, hits, output_dir, fallback=False)
 
@@ -504,14 +507,14 @@ def _bake_fallback(ctx: Any, error: InputError, recipe: BakeRecipe, cache: Cache
 def _manifest(ctx: Any, recipe: BakeRecipe, face: int, source: dict[str, Any],
               files: dict[str, Path], hits: dict[str, bool], quality: dict[str, Any],
               gpu_ms: dict[str, float], wall: dict[str, float], t_start: float, *,
-              fallback: bool) -> dict[str, Any]:
+              fallback: bool, known: dict[str, Ktx2Texture] | None = None) -> dict[str, Any]:
     import wgpu
 
     products = {}
     for name, p in files.items():
         entry: dict[str, Any] = {"file": p.name, "bytes": p.stat().st_size}
         if name != "alias_table":
-            tex = decode_ktx2(p.read_bytes(), str(p))
+            tex = (known or {}).get(name) or decode_ktx2(p.read_bytes(), str(p))
             from iblkit.formats import format_info
 
             entry.update(format=format_info(tex.vk_format).name, width=tex.width,
