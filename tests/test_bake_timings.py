@@ -96,7 +96,14 @@ def test_pipeline_compiles_are_reported_and_waits_attributed(tmp_path, monkeypat
     import iblkit.gpu
     from iblkit.gpu.device import GpuContext
 
-    fresh = GpuContext(None)  # nothing compiled yet: the bake must wait for compiles
+    fresh = GpuContext(None)  # nothing compiled yet
+    slow_compile = fresh._compile
+
+    def compile_slowly(*args):  # a slow driver: the bake's main thread has to wait
+        time.sleep(0.3)
+        return slow_compile(*args)
+
+    monkeypatch.setattr(fresh, "_compile", compile_slowly)
     monkeypatch.setattr(iblkit.gpu, "get_context", lambda adapter=None: fresh)
     env = write_exr(tmp_path / "c.exr", np.full((32, 64, 3), 0.5, np.float32))
     bake = bake_environment(env, recipe=SMALL, use_cache=False)
@@ -104,7 +111,8 @@ def test_pipeline_compiles_are_reported_and_waits_attributed(tmp_path, monkeypat
     compiled = t["background"]["compile"]
     assert {"equirect_to_cube:main", "prefilter:main", "brdf_lut:main"} <= set(compiled)
     assert all(ms > 0 for ms in compiled.values())
-    assert t["wall"].get("pipelines", 0) > 0
+    assert t["wall"].get("pipelines", 0) > 100
+    assert sum(t["wall"].values()) >= 0.95 * t["total_wall"]
 
 
 def test_manifest_of_a_fresh_bake_reads_no_product_back(ctx, tmp_path, monkeypatch):

@@ -17,9 +17,10 @@ from __future__ import annotations
 import json
 import logging
 import platform
+import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -209,11 +210,12 @@ def bake_environment(
 def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRecipe | None,
           use_cache: bool, fallback: bool, cache: Cache | None, notify: Progress,
           adapter: str | None, clock: StageClock) -> EnvironmentBake:
-    from iblkit.gpu import get_context
+    with clock.stage("setup"):
+        from iblkit.gpu import get_context
 
-    recipe = recipe or BakeRecipe()
-    recipe.validate()
-    cache = cache or Cache()
+        recipe = recipe or BakeRecipe()
+        recipe.validate()
+        cache = cache or Cache()
     t_start, wall = clock.start, clock.ms
 
     def timed(stage: str, announce: bool = True) -> Any:
@@ -238,8 +240,6 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
         return _bake_fallback(open_gpu(), exc, recipe, cache, output_dir, notify,
                               wall, t_start)
 
-    # the GPU is opened only once the input is known to be usable
-    ctx = open_gpu()
     with timed("cache_lookup", announce=False):
         from iblkit.ibl.cubemap import face_size_for
 
@@ -266,9 +266,17 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
         gpu_ms: dict[str, float] = {}
         source_info: dict[str, Any] = {"path": str(src), "hash": src_hash, "width": width,
                                        "height": height}
-    with timed("warm", announce=False):
-        ctx.warm(_kernels_needed(recipe, cubes=not hits["cubemaps"], lut=not hits["brdf_lut"]))
+    # the input's header is usable: open the GPU and start compiling the kernels this bake
+    # needs on a worker thread, while this one loads the HDR (its decode mostly frees the GIL)
     background: dict[str, float] = {}
+    with timed("warm", announce=False):
+        opening = _open_and_warm(get_context, adapter, background, _kernels_needed(
+            recipe, cubes=not hits["cubemaps"], lut=not hits["brdf_lut"]))
+
+    def gpu() -> Any:
+        with timed("open_gpu", announce=False):  # what is left of the opening, if anything
+            return opening.result()
+
     built: dict[str, Ktx2Texture] = {}  # products made now: the manifest reads no file back
     if not (hits["cubemaps"] and hits["alias_table"]):
         try:
@@ -279,7 +287,8 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
         except InputError as exc:
             if not fallback:
                 raise
-            return _bake_fallback(ctx, exc, recipe, cache, output_dir, notify, wall, t_start)
+            return _bake_fallback(gpu(), exc, recipe, cache, output_dir, notify, wall, t_start)
+        ctx = gpu()
         quality["negatives_clamped"] = img.negatives_clamped
         source_info["format"] = img.source_format
         # the alias table is CPU work (numpy, mostly outside the GIL): build it on a worker
@@ -303,6 +312,7 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
                     files["alias_table"] = alias_job.result()
         with timed("free", announce=False):
             del img
+    ctx = gpu()
     if not hits["brdf_lut"]:
         tex, ms = _bake_lut(ctx, recipe, timed)
         gpu_ms.update(ms)
@@ -315,6 +325,27 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
                              t_start, fallback=False, known=built)
         manifest["timings_ms"].update(_extra_timings(ctx, clock, background))
     return _finish(files, manifest, hits, output_dir, fallback=False)
+
+
+def _open_and_warm(get_context: Callable[[str | None], Any], adapter: str | None,
+                   background: dict[str, float],
+                   specs: list[tuple[str, str, dict[str, float]]]) -> Future:
+    """Open the GPU context and start the kernels' compiles on a worker thread."""
+    opening: Future = Future()
+
+    def work() -> None:
+        t0 = time.perf_counter()
+        try:
+            ctx = get_context(adapter)
+            ctx.warm(specs)
+        except BaseException as exc:  # raised where the bake first needs the GPU
+            opening.set_exception(exc)
+            return
+        background["open_gpu"] = (time.perf_counter() - t0) * 1e3
+        opening.set_result(ctx)
+
+    threading.Thread(target=work, daemon=True, name="iblkit-open-gpu").start()
+    return opening
 
 
 def _encode(tex: Ktx2Texture) -> bytes:
@@ -400,15 +431,15 @@ def _half_levels(ctx: Any, tex: Any, mips: int) -> list[bytes]:
 def _bake_cubes(ctx: Any, rgb: np.ndarray, face: int, recipe: BakeRecipe, timed: Any
                 ) -> tuple[dict[str, Ktx2Texture], dict[str, Any], dict[str, float]]:
     """Record every cube stage into one encoder, submit once, read back the products."""
-    from iblkit.codecs.bc6h_quality import bc6h_rmsle
-    from iblkit.gpu.kernels import PassTimer
-    from iblkit.gpu.resources import wait_idle
-    from iblkit.gpu.textures import read_level
-    from iblkit.ibl.cubemap import equirect_to_cube, generate_cube_mips
-    from iblkit.ibl.irradiance import irradiance, pack_irradiance
-    from iblkit.ibl.prefilter import prefilter
-
     with timed("record"):
+        from iblkit.codecs.bc6h_quality import bc6h_rmsle
+        from iblkit.gpu.kernels import PassTimer
+        from iblkit.gpu.resources import wait_idle
+        from iblkit.gpu.textures import read_level
+        from iblkit.ibl.cubemap import equirect_to_cube, generate_cube_mips
+        from iblkit.ibl.irradiance import irradiance, pack_irradiance
+        from iblkit.ibl.prefilter import prefilter
+
         timer = PassTimer(ctx)
         enc = ctx.device.create_command_encoder(label="bake")
         cube = equirect_to_cube(ctx, rgb, face, encoder=enc, timer=timer)
