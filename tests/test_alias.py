@@ -439,3 +439,19 @@ def test_bucket_pick_is_exact(ctx, count):
     u[:, 0] = r
     *_, got_gpu = run_gpu(ctx, t, u, np.zeros((1, 3), np.float32) + 1, pick_count=count)
     np.testing.assert_array_equal(got_gpu, got_py)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float16])
+def test_threaded_luminance_passes_give_the_serial_bytes(monkeypatch, dtype):
+    from iblkit.ibl import alias
+
+    rng = np.random.default_rng(11)
+    rgb = rng.gamma(0.4, 3.0, (2 * 333 + 1, 130, 3)).astype(dtype)  # many chunks, a ragged end
+    monkeypatch.setattr(alias, "_LUMA_THREADS", 1)
+    serial = AliasTable.from_equirect(rgb).to_bytes()
+    monkeypatch.setattr(alias, "_LUMA_THREADS", 4)
+    assert AliasTable.from_equirect(rgb).to_bytes() == serial
+    # and the cells' luminance is the float64 2x2 mean of the Rec.709 luminance
+    ref = np.maximum(rgb.astype(np.float64), 0) @ np.array(alias.LUMA)
+    ref = ref[: 2 * 333, :130].reshape(333, 2, 65, 2).mean(axis=(1, 3))
+    np.testing.assert_allclose(alias._cell_luminance(rgb, 65, 333), ref, rtol=1e-6)

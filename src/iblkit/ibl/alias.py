@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import os
 import struct
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +30,9 @@ ENTRY_DTYPE = np.dtype([("prob", "<f4"), ("alias", "<u4"), ("pdf", "<f4")])
 #: Flag bit: the map had no energy, so the table samples the sphere uniformly.
 FLAG_UNIFORM = 1
 LUMA = (0.2126, 0.7152, 0.0722)
-_ROW_CHUNK = 256  # source rows per luminance pass, to bound temporary memory
+_ROW_CHUNK = 64  # source rows per luminance pass: ~6 MB of temporaries per pass at 8k
+#: Threads for the luminance passes (each pass's bytes do not depend on the split).
+_LUMA_THREADS = max(1, min(4, os.cpu_count() or 1))
 _F32_MAX = float(np.finfo(np.float32).max)
 
 
@@ -51,13 +54,18 @@ def cell_solid_angles(width: int, height: int) -> np.ndarray:
 
 
 def _cell_luminance(rgb: np.ndarray, width: int, height: int) -> np.ndarray:
-    """Mean Rec.709 luminance of each cell's source block (2×2, or 1 along a size-1 axis)."""
+    """Mean Rec.709 luminance of each cell's source block (2×2, or 1 along a size-1 axis).
+
+    Row chunks are independent and numpy frees the GIL inside each, so they run on a few
+    threads; every chunk does the same operations as a serial pass (same bytes).
+    """
     bh = 2 if rgb.shape[0] >= 2 else 1
     bw = 2 if rgb.shape[1] >= 2 else 1
     luma = np.array(LUMA, np.float32)
     out = np.empty((height, width), np.float64)
     step = _ROW_CHUNK // bh
-    for y0 in range(0, height, step):
+
+    def chunk(y0: int) -> None:
         y1 = min(height, y0 + step)
         blk = rgb[y0 * bh : y1 * bh, : width * bw]
         if blk.dtype == np.float16:  # half input (a bake's EXR): the float32 path's values
@@ -69,6 +77,15 @@ def _cell_luminance(rgb: np.ndarray, width: int, height: int) -> np.ndarray:
         if bw == 2:
             lum = lum[:, 0::2] + lum[:, 1::2]
         out[y0:y1] = lum
+
+    starts = range(0, height, step)
+    workers = min(len(starts), _LUMA_THREADS)
+    if workers <= 1:
+        for y0 in starts:
+            chunk(y0)
+    else:
+        with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="iblkit-luma") as pool:
+            list(pool.map(chunk, starts))  # list(): re-raise a chunk's error here
     out *= 1.0 / (bh * bw)
     return out
 
