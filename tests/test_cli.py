@@ -83,3 +83,25 @@ def test_bad_option_values_are_usage_errors(argv):
     with pytest.raises(SystemExit) as exc:
         main(argv)
     assert exc.value.code == 2
+
+
+def test_a_bake_command_imports_only_what_bake_needs():
+    """`iblkit bake` builds only its own subparser: no PIL, texture encoders or rich."""
+    code = ("import sys\nfrom iblkit.cli import main\n"
+            "try:\n    main(['--adapter', 'cpu', 'bake', '--json', '--help'])\n"
+            "except SystemExit:\n    pass\n"
+            "print(sorted(m for m in ('PIL', 'iblkit.texture.process', 'iblkit.cli.texture', "
+            "'multiprocessing', 'rich') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert "usage: iblkit bake" in out
+    assert out.strip().splitlines()[-1] == "[]"
+
+
+def test_top_level_help_still_lists_every_command(capsys):
+    from iblkit.cli import SUBCOMMANDS
+
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert all(name in out for name in SUBCOMMANDS)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import secrets
 import tempfile
 from pathlib import Path
 
@@ -69,7 +68,7 @@ def atomic_place(src: str | os.PathLike[str], path: str | os.PathLike[str]) -> s
     except OSError as exc:
         raise IblkitError(target, f"cannot write: {exc.strerror or exc}") from exc
     for how, make in (("reflink", _reflink), ("link", os.link)):
-        tmp = target.parent / f".{target.name}.{secrets.token_hex(8)}.tmp"
+        tmp = target.parent / f".{target.name}.{os.urandom(8).hex()}.tmp"
         try:
             make(source, tmp)
             os.replace(tmp, target)

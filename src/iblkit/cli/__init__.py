@@ -31,7 +31,8 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"iblkit: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser with every subcommand, or with just ``only`` (its module alone is imported)."""
     parser = _Parser(
         prog="iblkit",
         description="Bake image-based lighting and compress textures into KTX2 on the GPU.",
@@ -47,13 +48,29 @@ def build_parser() -> argparse.ArgumentParser:
         "-v", "--verbose", action="store_true", help="show tracebacks and debug logs"
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name in SUBCOMMANDS:
+    for name in SUBCOMMANDS if only is None else (only,):
         importlib.import_module(f"iblkit.cli.{name}").register(sub)
     return parser
 
 
+def _named_command(argv: Sequence[str]) -> str | None:
+    """The subcommand ``argv`` names, if it surely names one (else None: build them all).
+
+    Importing every subcommand's module (PIL, the texture encoders, multiprocessing...) costs
+    a bake a few hundred milliseconds of start-up on a slow machine.
+    """
+    args = iter(argv)
+    for a in args:
+        if a == "--adapter":
+            next(args, None)
+        elif not a.startswith("-"):
+            return a if a in SUBCOMMANDS else None
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(_named_command(argv))
     args = parser.parse_args(argv)
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.WARNING,

@@ -6,9 +6,6 @@ import sys
 from contextlib import contextmanager
 from typing import Any
 
-from rich.console import Console
-from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-
 _STAGE_NAMES = {
     "hash": "hash source",
     "load": "load HDR",
@@ -20,8 +17,6 @@ _STAGE_NAMES = {
     "brdf_lut": "BRDF LUT",
 }
 
-stderr = Console(stderr=True)
-
 
 @contextmanager
 def stage_progress(enabled: bool = True):
@@ -29,8 +24,12 @@ def stage_progress(enabled: bool = True):
     if not enabled or not sys.stderr.isatty():
         yield _plain if enabled else (lambda stage, event: None)
         return
+    # rich only for a terminal: --json runs and logs skip its import
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
     bar = Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
-                   TimeElapsedColumn(), console=stderr, transient=False)
+                   TimeElapsedColumn(), console=Console(stderr=True), transient=False)
     tasks: dict[str, Any] = {}
 
     def notify(stage: str, event: str) -> None:
