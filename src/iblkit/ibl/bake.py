@@ -240,43 +240,49 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
         return _bake_fallback(open_gpu(), exc, recipe, cache, output_dir, notify,
                               wall, t_start)
 
-    with timed("cache_lookup", announce=False):
-        from iblkit.ibl.cubemap import face_size_for
-
-        face = recipe.face_size or face_size_for(width)
-        cube_key = f"{src_hash}_{digest(recipe.cube_fields(face))}"
-        lut_key = f"brdf_lut_{digest(recipe.lut_fields())}"
-        alias_key = f"{src_hash}_{digest(alias_fields())}_alias_table"
-
-        files: dict[str, Path] = {}
-        hits = {"cubemaps": False, "brdf_lut": False, "alias_table": False}
-        if use_cache:
-            found = {p: cache.get(CATEGORY, f"{cube_key}_{p}", ".ktx2") for p in CUBE_PRODUCTS}
-            if all(found.values()) and all(_valid_ktx2(found[p]) for p in CUBE_PRODUCTS):
-                files.update(found)  # type: ignore[arg-type]
-                hits["cubemaps"] = True
-            lut = cache.get(CATEGORY, lut_key, ".ktx2")
-            if lut and _valid_ktx2(lut):
-                files["brdf_lut"], hits["brdf_lut"] = lut, True
-            table = cache.get(CATEGORY, alias_key, ".bin")
-            if table and _valid_alias(table):
-                files["alias_table"], hits["alias_table"] = table, True
-
-        quality: dict[str, Any] = {}
-        gpu_ms: dict[str, float] = {}
-        source_info: dict[str, Any] = {"path": str(src), "hash": src_hash, "width": width,
-                                       "height": height}
-    # the input's header is usable: open the GPU and start compiling the kernels this bake
-    # needs on a worker thread, while this one loads the HDR (its decode mostly frees the GIL)
+    # the input's header is usable: a worker thread opens the GPU now, beside the cache lookup
+    # and the HDR's load (its decode mostly frees the GIL), and then compiles the kernels the
+    # lookup finds missing
     background: dict[str, float] = {}
-    with timed("warm", announce=False):
-        opening = _open_and_warm(get_context, adapter, background, _kernels_needed(
-            recipe, cubes=not hits["cubemaps"], lut=not hits["brdf_lut"]))
+    opening = _GpuOpening(get_context, adapter, background)
 
     def gpu() -> Any:
         with timed("open_gpu", announce=False):  # what is left of the opening, if anything
             return opening.result()
 
+    try:
+        with timed("cache_lookup", announce=False):
+            from iblkit.ibl.cubemap import face_size_for
+
+            face = recipe.face_size or face_size_for(width)
+            cube_key = f"{src_hash}_{digest(recipe.cube_fields(face))}"
+            lut_key = f"brdf_lut_{digest(recipe.lut_fields())}"
+            alias_key = f"{src_hash}_{digest(alias_fields())}_alias_table"
+
+            files: dict[str, Path] = {}
+            hits = {"cubemaps": False, "brdf_lut": False, "alias_table": False}
+            if use_cache:
+                found = {p: cache.get(CATEGORY, f"{cube_key}_{p}", ".ktx2") for p in CUBE_PRODUCTS}
+                if all(found.values()) and all(_valid_ktx2(found[p]) for p in CUBE_PRODUCTS):
+                    files.update(found)  # type: ignore[arg-type]
+                    hits["cubemaps"] = True
+                lut = cache.get(CATEGORY, lut_key, ".ktx2")
+                if lut and _valid_ktx2(lut):
+                    files["brdf_lut"], hits["brdf_lut"] = lut, True
+                table = cache.get(CATEGORY, alias_key, ".bin")
+                if table and _valid_alias(table):
+                    files["alias_table"], hits["alias_table"] = table, True
+
+            quality: dict[str, Any] = {}
+            gpu_ms: dict[str, float] = {}
+            source_info: dict[str, Any] = {"path": str(src), "hash": src_hash, "width": width,
+                                           "height": height}
+    except BaseException:
+        opening.compile([])  # nothing to compile: let the worker finish
+        raise
+    with timed("warm", announce=False):
+        opening.compile(_kernels_needed(recipe, cubes=not hits["cubemaps"],
+                                        lut=not hits["brdf_lut"]))
     built: dict[str, Ktx2Texture] = {}  # products made now: the manifest reads no file back
     if not (hits["cubemaps"] and hits["alias_table"]):
         try:
@@ -327,25 +333,34 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
     return _finish(files, manifest, hits, output_dir, fallback=False)
 
 
-def _open_and_warm(get_context: Callable[[str | None], Any], adapter: str | None,
-                   background: dict[str, float],
-                   specs: list[tuple[str, str, dict[str, float]]]) -> Future:
-    """Open the GPU context and start the kernels' compiles on a worker thread."""
-    opening: Future = Future()
+class _GpuOpening:
+    """Opens the GPU context on a worker thread, then compiles the kernels it is given."""
 
-    def work() -> None:
+    def __init__(self, get_context: Callable[[str | None], Any], adapter: str | None,
+                 background: dict[str, float]) -> None:
+        self._ctx: Future = Future()
+        self._specs: Future = Future()
+        self._open = lambda: get_context(adapter)
+        self._background = background
+        threading.Thread(target=self._work, daemon=True, name="iblkit-open-gpu").start()
+
+    def compile(self, specs: list[tuple[str, str, dict[str, float]]]) -> None:
+        self._specs.set_result(specs)
+
+    def result(self) -> Any:
+        """The context; a failure to open it is raised here, where the bake needs the GPU."""
+        return self._ctx.result()
+
+    def _work(self) -> None:
         t0 = time.perf_counter()
         try:
-            ctx = get_context(adapter)
-            ctx.warm(specs)
-        except BaseException as exc:  # raised where the bake first needs the GPU
-            opening.set_exception(exc)
+            ctx = self._open()
+        except BaseException as exc:
+            self._ctx.set_exception(exc)
             return
-        background["open_gpu"] = (time.perf_counter() - t0) * 1e3
-        opening.set_result(ctx)
-
-    threading.Thread(target=work, daemon=True, name="iblkit-open-gpu").start()
-    return opening
+        self._background["open_gpu"] = (time.perf_counter() - t0) * 1e3
+        self._ctx.set_result(ctx)
+        ctx.warm(self._specs.result())
 
 
 def _encode(tex: Ktx2Texture) -> bytes:
