@@ -52,10 +52,11 @@ def test_process_age_is_plausible():
     assert 0 < age < 24 * 3600e3
 
 
-def _check_accounts_for_the_call(manifest: dict, outside_ms: float) -> dict:
+def _check_accounts_for_the_call(manifest: dict, outside_ms: float, slack_ms: float = 0.0
+                                 ) -> dict:
     t = manifest["timings_ms"]
     stages = sum(t["wall"].values())
-    assert stages >= 0.95 * t["total_wall"], t["wall"]
+    assert stages >= 0.95 * t["total_wall"] - slack_ms, (t["wall"], t["total_wall"])
     assert stages <= t["total_wall"] + 0.01  # nothing counted twice
     assert t["unattributed"] == pytest.approx(t["total_wall"] - stages, abs=0.01)
     # total_wall stops just before manifest.json is written (json + fsync): all else is inside
@@ -83,12 +84,13 @@ def test_stages_sum_to_the_bake_call(ctx, tmp_path):
     if atomic_place(probe, tmp_path / "probe.bin") == "link":
         assert all(os.stat(p).st_nlink == 2 for p in bake.paths.values())
 
-    # all products from the cache: the same accounting, no GPU stages
+    # all products from the cache: a call of a few ms, where a GIL hand-over to the GPU
+    # thread (a 5 ms switch interval) can fall between stages, hence the absolute slack
     t0 = time.perf_counter()
     again = bake_environment(env, output_dir=tmp_path / "again", recipe=recipe)
     outside = (time.perf_counter() - t0) * 1e3
     assert all(again.cache_hits.values())
-    t = _check_accounts_for_the_call(again.manifest, outside)
+    t = _check_accounts_for_the_call(again.manifest, outside, slack_ms=5.0)
     assert "gpu" not in t["wall"] and "outputs" in t["wall"]
 
 

@@ -244,7 +244,8 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
     # and the HDR's load (its decode mostly frees the GIL), and then compiles the kernels the
     # lookup finds missing
     background: dict[str, float] = {}
-    opening = _GpuOpening(get_context, adapter, background)
+    with timed("warm", announce=False):
+        opening = _GpuOpening(get_context, adapter, background)
 
     def gpu() -> Any:
         with timed("open_gpu", announce=False):  # what is left of the opening, if anything
