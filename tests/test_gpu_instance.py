@@ -50,6 +50,17 @@ def _backends_in_fresh_process(env_value: str | None) -> list[str]:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def test_a_bad_setting_fails_every_time_and_names_the_variable(monkeypatch):
+    from iblkit.gpu import device
+
+    monkeypatch.setattr(device, "_instance_done", False)
+    monkeypatch.setenv(BACKENDS_ENV, "vulcan")
+    for _ in range(2):
+        with pytest.raises(UsageError, match=BACKENDS_ENV):
+            device._create_instance(None, listing=False)
+    assert device._instance_done is False
+
+
 def test_a_bake_process_does_not_bring_up_opengl():
     everything = _backends_in_fresh_process("all")
     if "OpenGL" not in everything:

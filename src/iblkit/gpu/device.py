@@ -116,8 +116,8 @@ def _create_instance(spec: str | None, listing: bool) -> None:
     with _instance_lock:
         if _instance_done:
             return
+        backends = instance_backends(spec, listing=listing)  # a bad setting raises every time
         _instance_done = True
-        backends = instance_backends(spec, listing=listing)
         if backends is None:
             return  # wgpu creates an instance with every backend on first use
         try:
