@@ -114,6 +114,9 @@ def test_pipeline_compiles_are_reported_and_waits_attributed(tmp_path, monkeypat
     assert {"equirect_to_cube:main", "prefilter:main", "brdf_lut:main"} <= set(compiled)
     assert all(ms > 0 for ms in compiled.values())
     assert t["wall"].get("pipelines", 0) > 100
+    # a second bake in the process compiles nothing and reports no compiles
+    again = bake_environment(env, recipe=SMALL, use_cache=False)
+    assert again.manifest["timings_ms"]["background"]["compile"] == {}
     assert sum(t["wall"].values()) >= 0.95 * t["total_wall"]
 
 

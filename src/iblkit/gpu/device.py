@@ -228,8 +228,10 @@ class GpuContext:
         self.queue = self.device.queue
         self.limits = {k: int(v) for k, v in dict(self.device.limits).items() if v is not None}
         self.open_ms["device"] = (time.perf_counter() - t_device) * 1e3
-        #: Driver compile time (ms) per pipeline label, on whichever thread compiled it.
+        #: Driver compile time (ms) per pipeline label, on whichever thread compiled it, and
+        #: when each compile finished (perf_counter).
         self.compile_ms: dict[str, float] = {}
+        self.compiled_at: dict[str, float] = {}
         self._pipelines: dict[tuple, Future] = {}
         self._lock = threading.Lock()
 
@@ -304,7 +306,8 @@ class GpuContext:
         label = f"{shader}:{entry_point}"
         pipeline = self.device.create_compute_pipeline(label=label, layout="auto",
                                                        compute=compute)
-        self.compile_ms[label] = (time.perf_counter() - t0) * 1e3
+        self.compiled_at[label] = time.perf_counter()
+        self.compile_ms[label] = (self.compiled_at[label] - t0) * 1e3
         return pipeline
 
 

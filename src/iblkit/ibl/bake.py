@@ -373,7 +373,9 @@ def _extra_timings(ctx: Any, clock: StageClock, background: dict[str, float]
                    ) -> dict[str, Any]:
     """Start-up, device opening and the work of other threads, beside the wall stages."""
     fresh = getattr(ctx, "created_at", 0.0) >= clock.start
-    compiles = {k: round(v, 3) for k, v in getattr(ctx, "compile_ms", {}).items()}
+    done_at = getattr(ctx, "compiled_at", {})
+    compiles = {k: round(v, 3) for k, v in getattr(ctx, "compile_ms", {}).items()
+                if done_at.get(k, 0.0) >= clock.start}  # this bake's compiles only
     return {
         "startup": startup_ms(clock.start),
         "open_gpu": {k: round(v, 3) for k, v in ctx.open_ms.items()} if fresh else {},
