@@ -336,6 +336,12 @@ class Suite:
         (self.out_dir / "results.md").write_text(markdown(self.record), "utf-8")
 
 
+def failed_workloads(record: dict[str, Any]) -> list[tuple[str, str]]:
+    """(name, error) of every workload in ``record`` that failed; skips are not failures."""
+    return [(name, str(wl.get("error", "failed")))
+            for name, wl in record.get("workloads", {}).items() if wl.get("status") == "failed"]
+
+
 def _outcome(res: dict[str, Any]) -> dict[str, Any]:
     return {k: res[k] for k in ("status", "reason", "error") if k in res}
 
@@ -508,9 +514,12 @@ def markdown(record: dict[str, Any]) -> str:
             rows.append([name, r["name"], _spread(r["wall_s"]), _spread(r["e2e_s"]),
                          _spread(r["gpu_total_ms"]), figures])
             stages += [[name, r["name"], s, _spread(st), ""] for s, st in r["gpu_ms"].items()]
-            wall_stages = r["metrics"].get("wall_stages_ms")
-            if isinstance(wall_stages, dict):
-                stages += [[name, r["name"], s, "", _fmt(ms)] for s, ms in wall_stages.items()]
+            for key, suffix in (("wall_stages_ms", ""), ("open_gpu_ms", " (in open_gpu)"),
+                                ("background_ms", " (other thread)")):
+                extra = r["metrics"].get(key)
+                if isinstance(extra, dict):
+                    stages += [[name, r["name"], s + suffix, "", _fmt(ms)]
+                               for s, ms in extra.items()]
         rows.append([name, "*(whole process)*", "", _spread(wl["process_s"]), "",
                      f"peak RSS {_spread(wl['peak_rss_mb'])} MB"])
     parts += ["### Timings", "",

@@ -75,16 +75,19 @@ def test_killed_rebake_leaves_no_stale_manifest(tmp_path, monkeypatch, fail_at) 
     out = tmp_path / "out"
     _finish(_sources(tmp_path / "cache", 3), out)
     assert (out / "manifest.json").is_file()
-    real = bake_mod.atomic_write_bytes
     count = {"n": 0}
 
-    def flaky(path, data):
-        if count["n"] == fail_at:
-            raise OSError("injected kill")
-        count["n"] += 1
-        return real(path, data)
+    def flaky(real):
+        def write(*args):
+            if count["n"] == fail_at:
+                raise OSError("injected kill")
+            count["n"] += 1
+            return real(*args)
+        return write
 
-    monkeypatch.setattr(bake_mod, "atomic_write_bytes", flaky)
+    # every write into the output folder: product copies and the manifest
+    monkeypatch.setattr(bake_mod, "atomic_write_bytes", flaky(bake_mod.atomic_write_bytes))
+    monkeypatch.setattr(bake_mod, "atomic_place", flaky(bake_mod.atomic_place))
     with pytest.raises(OSError, match="injected"):
         _finish(_sources(tmp_path / "cache", 4), out)
     assert not (out / "manifest.json").exists()

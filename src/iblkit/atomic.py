@@ -10,13 +10,20 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import shutil
 import stat
 import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 from iblkit.errors import IblkitError
+
+try:
+    import fcntl
+except ImportError:  # Windows
+    fcntl = None  # type: ignore[assignment]
 
 #: A temporary file this old cannot belong to a live writer (writes take seconds).
 TEMP_GRACE_S = 3600.0
@@ -130,3 +137,70 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes | memoryview) -
             raise IblkitError(target, f"cannot write: {exc.strerror or exc}") from exc
         raise
     return target
+
+
+_FICLONE = 0x40049409  # Linux ioctl: share src's extents with dst (copy-on-write)
+
+
+def _reflink(source: Path, tmp: Path) -> None:
+    if fcntl is None or not hasattr(fcntl, "ioctl"):
+        raise OSError("no reflinks on this platform")
+    with source.open("rb") as fin, open(tmp, "xb") as fout:
+        fcntl.ioctl(fout.fileno(), _FICLONE, fin.fileno())
+
+
+def atomic_place(src: str | os.PathLike[str], path: str | os.PathLike[str]) -> str:
+    """Put a copy of the finished file ``src`` at ``path`` atomically; return how.
+
+    A reflink (copy-on-write clone, e.g. btrfs or XFS) where the filesystem has them, else a
+    copy made by the kernel (``shutil.copyfile``: no pass through Python buffers). Never a hard
+    link: tools that save a KTX2 in place (open with truncate) would then change the cache
+    entry behind it too. Returns "reflink" or "copy".
+    """
+    source, target = Path(src), Path(path)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        _clean_once(target.parent)
+    except OSError as exc:
+        raise IblkitError(target, f"cannot write: {exc.strerror or exc}") from exc
+    for how, make in (("reflink", _reflink), ("copy", _copy)):
+        # the temp-file scheme of atomic_write_bytes, so stale ones are found and removed
+        tmp = target.parent / f"{temp_prefix(target.name)}{os.urandom(4).hex()}.tmp"
+        try:
+            make(source, tmp)
+            if hasattr(os, "chmod"):
+                os.chmod(tmp, 0o666 & ~current_umask())
+            os.replace(tmp, target)
+            return how
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            if how == "copy":
+                raise IblkitError(target, f"cannot write: {exc.strerror or exc}") from exc
+    raise AssertionError("unreachable")
+
+
+def _copy(source: Path, tmp: Path) -> None:
+    with source.open("rb") as fin, open(tmp, "xb") as fout:
+        _kernel_copy(fin, fout)
+        fout.flush()
+        os.fsync(fout.fileno())
+
+
+def _kernel_copy(fin: Any, fout: Any) -> None:
+    """sendfile where the platform has it (Linux: page cache to page cache), else a loop."""
+    size = os.fstat(fin.fileno()).st_size
+    offset = 0
+    try:
+        while offset < size:
+            sent = os.sendfile(fout.fileno(), fin.fileno(), offset, size - offset)
+            if sent == 0:
+                break
+            offset += sent
+    except (AttributeError, OSError):
+        if offset:
+            raise
+        shutil.copyfileobj(fin, fout, 1 << 20)
+        return
+    if offset != size:
+        raise OSError(f"short copy: {offset} of {size} bytes")

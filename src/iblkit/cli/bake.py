@@ -7,9 +7,8 @@ import json
 import sys
 from pathlib import Path
 
-from iblkit.cli.checks import output_folder, positive_int
+from iblkit.cli.checks import add_zstd_option, output_folder, positive_int
 from iblkit.cli.progress import stage_progress
-from iblkit.cli.texture import add_zstd_option
 from iblkit.ibl.bake import BC6H_QUALITIES, BakeRecipe, EnvironmentBake, bake_environment
 from iblkit.text import printable
 

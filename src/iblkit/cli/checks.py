@@ -58,3 +58,25 @@ def input_file(path: Path) -> Path:
     if not path.exists():
         raise InputError(path, "no such file")
     return path
+
+
+DEFAULT_ZSTD = 3
+
+
+def zstd_level(text: str) -> int:
+    """argparse type of ``--zstd``: an integer level from 1 to 22."""
+    try:
+        level = int(text)
+    except ValueError:
+        level = 0
+    if not 1 <= level <= 22:
+        raise argparse.ArgumentTypeError(f"zstd level must be an integer 1..22, got {text!r}")
+    return level
+
+
+def add_zstd_option(p: argparse.ArgumentParser) -> None:
+    """``--zstd [LEVEL]``, shared with ``iblkit bake``."""
+    p.add_argument(
+        "--zstd", nargs="?", type=zstd_level, const=DEFAULT_ZSTD, default=None, metavar="LEVEL",
+        help=f"zstd-supercompress the KTX2 levels (level 1..22, {DEFAULT_ZSTD} when omitted)",
+    )

@@ -11,9 +11,6 @@ import threading
 from contextlib import contextmanager
 from typing import Any
 
-from rich.console import Console
-from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-
 _STAGE_NAMES = {
     "hash": "hash source",
     "load": "load HDR",
@@ -25,7 +22,6 @@ _STAGE_NAMES = {
     "brdf_lut": "BRDF LUT",
 }
 
-stderr = Console(stderr=True)
 _quiet = False
 _write_lock = threading.Lock()
 
@@ -58,8 +54,12 @@ def stage_progress(enabled: bool = True):
     if not enabled or not interactive():
         yield _plain if enabled else (lambda stage, event: None)
         return
+    # rich only for a terminal: --json runs and logs skip its import
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
     bar = Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
-                   TimeElapsedColumn(), console=stderr, transient=False)
+                   TimeElapsedColumn(), console=Console(stderr=True), transient=False)
     tasks: dict[str, Any] = {}
 
     def notify(stage: str, event: str) -> None:

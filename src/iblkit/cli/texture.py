@@ -14,7 +14,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from iblkit.cli import progress as stage
-from iblkit.cli.checks import input_file, output_folder, positive_int
+from iblkit.cli.checks import add_zstd_option, input_file, output_folder, positive_int
 from iblkit.errors import UsageError
 from iblkit.text import printable
 from iblkit.texture.process import FORMAT_CHOICES, NORMAL_Y, PRESETS, Role, TextureResult
@@ -72,28 +72,6 @@ def max_size(text: str) -> int:
 
 
 #: Level used by a bare ``--zstd`` (toktx's ``--zcmp`` default as well).
-DEFAULT_ZSTD = 3
-
-
-def zstd_level(text: str) -> int:
-    """argparse type of ``--zstd``: an integer level from 1 to 22."""
-    try:
-        level = int(text)
-    except ValueError:
-        level = 0
-    if not 1 <= level <= 22:
-        raise argparse.ArgumentTypeError(f"zstd level must be an integer 1..22, got {text!r}")
-    return level
-
-
-def add_zstd_option(p: argparse.ArgumentParser) -> None:
-    """``--zstd [LEVEL]``, shared with ``iblkit bake``."""
-    p.add_argument(
-        "--zstd", nargs="?", type=zstd_level, const=DEFAULT_ZSTD, default=None, metavar="LEVEL",
-        help=f"zstd-supercompress the KTX2 levels (level 1..22, {DEFAULT_ZSTD} when omitted)",
-    )
-
-
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "texture", help="compress texture files with a given role into KTX2 with full mips",

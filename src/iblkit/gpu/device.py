@@ -9,11 +9,13 @@ from __future__ import annotations
 import contextlib
 import os
 import threading
+import time
 from concurrent.futures import Future
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from iblkit.errors import GpuError
+from iblkit.errors import GpuError, UsageError
+from iblkit.timing import section
 
 #: Features the kernels use when the adapter has them; none is required.
 OPTIONAL_FEATURES = (
@@ -77,22 +79,83 @@ def _info_of(adapter: Any) -> AdapterInfo:
     )
 
 
-def _enumerate() -> list[Any]:
+#: Backends wgpu's instance is created with, from IBLKIT_WGPU_BACKENDS (comma-separated).
+BACKENDS_ENV = "IBLKIT_WGPU_BACKENDS"
+_BACKEND_FLAGS = {"all": "All", "primary": "Primary", "vulkan": "Vulkan", "metal": "Metal",
+                  "dx12": "DX12", "d3d12": "DX12", "gl": "GL", "opengl": "GL"}
+_instance_lock = threading.Lock()
+_instance_done = False
+
+
+def instance_backends(spec: str | None, *, listing: bool = False) -> list[str] | None:
+    """wgpu instance backends for this process; None means all of them.
+
+    Bringing up the OpenGL/EGL backend costs tens to hundreds of milliseconds per process and
+    compute never picks it by itself, so only the primary backends (Vulkan, Metal, D3D12) are
+    created unless an adapter spec names GL, adapters are being listed, or IBLKIT_WGPU_BACKENDS
+    says otherwise (``all``, or names such as ``vulkan,gl``).
+    """
+    raw = os.environ.get(BACKENDS_ENV, "").strip().lower()
+    if raw:
+        names = [n.strip() for n in raw.split(",") if n.strip()]
+        bad = [n for n in names if n not in _BACKEND_FLAGS]
+        if bad or not names:
+            raise UsageError(f"{BACKENDS_ENV}={raw!r}", f"unknown backend {bad[0]!r} (use "
+                             f"{', '.join(_BACKEND_FLAGS)}, comma-separated)" if bad else
+                             "names no backend")
+        flags = sorted({_BACKEND_FLAGS[n] for n in names})
+        return None if "All" in flags else flags
+    if listing or (spec and "gl" in spec.lower()):
+        return None
+    return ["Primary"]
+
+
+def _create_instance(spec: str | None, listing: bool) -> None:
+    """Create wgpu's process-wide instance once, with :func:`instance_backends`."""
+    global _instance_done
+    with _instance_lock:
+        if _instance_done:
+            return
+        backends = instance_backends(spec, listing=listing)  # a bad setting raises every time
+        _instance_done = True
+        if backends is None:
+            return  # wgpu creates an instance with every backend on first use
+        try:
+            from wgpu.backends.wgpu_native.extras import set_instance_extras
+        except ImportError:
+            return
+        # an instance made earlier by the embedding program wins: keep it as it is
+        with contextlib.suppress(RuntimeError):
+            set_instance_extras(backends=backends)
+
+
+def _enumerate(spec: str | None = None, *, listing: bool = False,
+               times: dict[str, float] | None = None) -> list[Any]:
+    t0 = time.perf_counter()
     import wgpu
 
+    from iblkit.gpu._cffi_types import speed_up_wgpu
     from iblkit.gpu._headless import quiet_display_probes
 
     quiet_display_probes()
-
+    speed_up_wgpu()  # imports wgpu-native's backend, whose cffi cdef parses wgpu.h
+    t1 = time.perf_counter()
     try:
+        _create_instance(spec, listing)
         return list(wgpu.gpu.enumerate_adapters_sync())
+    except UsageError:
+        raise
     except Exception as exc:  # wgpu-native raises plain Exceptions when no loader exists
         raise GpuError("gpu", f"{_NO_ADAPTER_HINT} ({exc})") from exc
+    finally:
+        if times is not None:
+            times["wgpu_import"] = (t1 - t0) * 1e3
+            times["instance_adapters"] = (time.perf_counter() - t1) * 1e3
 
 
 def list_adapters() -> list[AdapterInfo]:
     """Every adapter wgpu can see, in its order."""
-    return [_info_of(a) for a in _enumerate()]
+    return [_info_of(a) for a in _enumerate(listing=True)]
 
 
 # Compute needs a modern backend; the GL backend is a last resort and only when asked for by name.
@@ -142,7 +205,11 @@ class GpuContext:
     """
 
     def __init__(self, spec: str | None = None) -> None:
-        adapter = _pick(_enumerate(), spec)
+        self.created_at = time.perf_counter()
+        #: How long opening took (ms): wgpu_import, instance_adapters, device.
+        self.open_ms: dict[str, float] = {}
+        adapter = _pick(_enumerate(spec, times=self.open_ms), spec)
+        t_device = time.perf_counter()
         self.spec = spec
         self.adapter = adapter
         self.info = _info_of(adapter)
@@ -160,6 +227,11 @@ class GpuContext:
             raise GpuError(self.info.label, f"cannot create a device: {exc}") from exc
         self.queue = self.device.queue
         self.limits = {k: int(v) for k, v in dict(self.device.limits).items() if v is not None}
+        self.open_ms["device"] = (time.perf_counter() - t_device) * 1e3
+        #: Driver compile time (ms) per pipeline label, on whichever thread compiled it, and
+        #: when each compile finished (perf_counter).
+        self.compile_ms: dict[str, float] = {}
+        self.compiled_at: dict[str, float] = {}
         self._pipelines: dict[tuple, Future] = {}
         self._lock = threading.Lock()
 
@@ -196,14 +268,17 @@ class GpuContext:
             if owner:
                 pending = Future()
                 self._pipelines[key] = pending
-        if owner:
-            try:
-                pending.set_result(self._compile(shader, entry_point, constants))
-            except BaseException as exc:
-                with self._lock:
-                    del self._pipelines[key]
-                pending.set_exception(exc)
-        return pending.result()
+        if not owner and pending.done():
+            return pending.result()
+        with section("pipelines"):  # the calling thread waits for (or does) the compile
+            if owner:
+                try:
+                    pending.set_result(self._compile(shader, entry_point, constants))
+                except BaseException as exc:
+                    with self._lock:
+                        del self._pipelines[key]
+                    pending.set_exception(exc)
+            return pending.result()
 
     def warm(self, specs: list[tuple[str, str, dict[str, float]]]) -> None:
         """Start compiling ``(shader, entry_point, constants)`` pipelines in the background.
@@ -223,13 +298,17 @@ class GpuContext:
     def _compile(self, shader: str, entry_point: str, constants: dict[str, float]) -> Any:
         from iblkit.gpu.kernels import shader_source
 
+        t0 = time.perf_counter()
         module = self.device.create_shader_module(label=shader, code=shader_source(shader))
         compute: dict[str, Any] = {"module": module, "entry_point": entry_point}
         if constants:
             compute["constants"] = dict(constants)
-        return self.device.create_compute_pipeline(
-            label=f"{shader}:{entry_point}", layout="auto", compute=compute
-        )
+        label = f"{shader}:{entry_point}"
+        pipeline = self.device.create_compute_pipeline(label=label, layout="auto",
+                                                       compute=compute)
+        self.compiled_at[label] = time.perf_counter()
+        self.compile_ms[label] = (self.compiled_at[label] - t0) * 1e3
+        return pipeline
 
 
 _contexts: dict[str | None, GpuContext] = {}

@@ -17,9 +17,10 @@ from __future__ import annotations
 import json
 import logging
 import platform
+import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -29,7 +30,7 @@ import numpy as np
 import xxhash
 
 from iblkit._version import __version__
-from iblkit.atomic import atomic_write_bytes
+from iblkit.atomic import atomic_place, atomic_write_bytes
 from iblkit.cache import Cache, content_hash
 from iblkit.errors import InputError, UsageError
 from iblkit.formats import VkFormat
@@ -43,6 +44,8 @@ from iblkit.io.ktx2 import (
     encode_ktx2,
     stored_ratio,
 )
+from iblkit.timing import StageClock, section, startup_ms
+from iblkit.timing import current as current_clock
 
 log = logging.getLogger("iblkit.bake")
 #: A source whose skybox face is this many times smaller than the prefiltered base is
@@ -219,17 +222,29 @@ def bake_environment(
     ``manifest.json``. With ``fallback=True`` an HDR that cannot be loaded gives 1×1 grey
     cubemaps (and a warning and ``manifest["fallback"]``) instead of an error.
     """
-    from iblkit.gpu import get_context
-
-    recipe = recipe or BakeRecipe()
-    recipe.validate()
-    cache = cache or Cache()
     notify = progress or (lambda stage, event: None)
-    t_start = time.perf_counter()
-    wall: dict[str, float] = {}
+    clock = StageClock(notify)
+    with clock.active():  # pipeline waits and the upload report to it from below
+        return _bake(path, output_dir, recipe, use_cache, fallback, cache, notify, adapter, clock)
 
-    def timed(stage: str):
-        return _Stage(stage, wall, notify)
+
+def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRecipe | None,
+          use_cache: bool, fallback: bool, cache: Cache | None, notify: Progress,
+          adapter: str | None, clock: StageClock) -> EnvironmentBake:
+    with clock.stage("setup"):
+        from iblkit.gpu import get_context
+
+        recipe = recipe or BakeRecipe()
+        recipe.validate()
+        cache = cache or Cache()
+    t_start, wall = clock.start, clock.ms
+
+    def timed(stage: str, announce: bool = True) -> Any:
+        return clock.stage(stage, announce=announce)
+
+    def open_gpu() -> Any:
+        with timed("open_gpu", announce=False):
+            return get_context(adapter)
 
     src = Path(path) if path is not None else None
     try:
@@ -243,43 +258,61 @@ def bake_environment(
     except InputError as exc:
         if not fallback:
             raise
-        return _bake_fallback(get_context(adapter), exc, recipe, cache, output_dir, notify,
+        return _bake_fallback(open_gpu(), exc, recipe, cache, output_dir, notify,
                               wall, t_start)
 
-    # the GPU is opened only once the input is known to be usable
-    ctx = get_context(adapter)
-    from iblkit.ibl.cubemap import face_size_for
+    # the input's header is usable: a worker thread opens the GPU now, beside the cache lookup
+    # and the HDR's load (its decode mostly frees the GIL), and then compiles the kernels the
+    # lookup finds missing
+    background: dict[str, float] = {}
+    with timed("warm", announce=False):
+        opening = _GpuOpening(get_context, adapter, background)
 
-    face = recipe.face_size or face_size_for(width)
-    if face * TINY_SOURCE_RATIO < recipe.prefilter_size:
-        # not an error (a constant sky is a valid environment), but never silent
-        log.warning("%s: a %d×%d source gives %d² skybox faces; the %d² prefiltered chain "
-                    "is mostly upsampled from them (a smaller --prefilter-size, e.g. %d, "
-                    "loses nothing)", src, width, height, face, recipe.prefilter_size,
-                    max(1, min(face * TINY_SOURCE_RATIO, recipe.prefilter_size)))
-    cube_key = f"{src_hash}_{digest(recipe.cube_fields(face))}"
-    lut_key = f"brdf_lut_{digest(recipe.lut_fields())}"
-    alias_key = f"{src_hash}_{digest(alias_fields())}_alias_table"
+    def gpu() -> Any:
+        with timed("open_gpu", announce=False):  # what is left of the opening, if anything
+            return opening.result()
 
-    files: dict[str, Path] = {}
-    hits = {"cubemaps": False, "brdf_lut": False, "alias_table": False}
-    if use_cache:
-        found = {p: cache.get(CATEGORY, f"{cube_key}_{p}", ".ktx2") for p in CUBE_PRODUCTS}
-        if all(found.values()) and all(_valid_ktx2(found[p]) for p in CUBE_PRODUCTS):
-            files.update(found)  # type: ignore[arg-type]
-            hits["cubemaps"] = True
-        lut = cache.get(CATEGORY, lut_key, ".ktx2")
-        if lut and _valid_ktx2(lut):
-            files["brdf_lut"], hits["brdf_lut"] = lut, True
-        table = cache.get(CATEGORY, alias_key, ".bin")
-        if table and _valid_alias(table):
-            files["alias_table"], hits["alias_table"] = table, True
+    try:
+        with timed("cache_lookup", announce=False):
+            from iblkit.ibl.cubemap import face_size_for
 
-    quality: dict[str, Any] = {}
-    gpu_ms: dict[str, float] = {}
-    source_info: dict[str, Any] = {"path": str(src), "hash": src_hash, "width": width,
-                                   "height": height}
-    ctx.warm(_kernels_needed(recipe, cubes=not hits["cubemaps"], lut=not hits["brdf_lut"]))
+            face = recipe.face_size or face_size_for(width)
+            if face * TINY_SOURCE_RATIO < recipe.prefilter_size:
+                # not an error (a constant sky is a valid environment), but never silent
+                log.warning("%s: a %d×%d source gives %d² skybox faces; the %d² prefiltered "
+                            "chain is mostly upsampled from them (a smaller --prefilter-size, "
+                            "e.g. %d, loses nothing)", src, width, height, face,
+                            recipe.prefilter_size,
+                            max(1, min(face * TINY_SOURCE_RATIO, recipe.prefilter_size)))
+            cube_key = f"{src_hash}_{digest(recipe.cube_fields(face))}"
+            lut_key = f"brdf_lut_{digest(recipe.lut_fields())}"
+            alias_key = f"{src_hash}_{digest(alias_fields())}_alias_table"
+
+            files: dict[str, Path] = {}
+            hits = {"cubemaps": False, "brdf_lut": False, "alias_table": False}
+            if use_cache:
+                found = {p: cache.get(CATEGORY, f"{cube_key}_{p}", ".ktx2") for p in CUBE_PRODUCTS}
+                if all(found.values()) and all(_valid_ktx2(found[p]) for p in CUBE_PRODUCTS):
+                    files.update(found)  # type: ignore[arg-type]
+                    hits["cubemaps"] = True
+                lut = cache.get(CATEGORY, lut_key, ".ktx2")
+                if lut and _valid_ktx2(lut):
+                    files["brdf_lut"], hits["brdf_lut"] = lut, True
+                table = cache.get(CATEGORY, alias_key, ".bin")
+                if table and _valid_alias(table):
+                    files["alias_table"], hits["alias_table"] = table, True
+
+            quality: dict[str, Any] = {}
+            gpu_ms: dict[str, float] = {}
+            source_info: dict[str, Any] = {"path": str(src), "hash": src_hash, "width": width,
+                                           "height": height}
+    except BaseException:
+        opening.compile([])  # nothing to compile: let the worker finish
+        raise
+    with timed("warm", announce=False):
+        opening.compile(_kernels_needed(recipe, cubes=not hits["cubemaps"],
+                                        lut=not hits["brdf_lut"]))
+    built: dict[str, Ktx2Texture] = {}  # products made now: the manifest reads no file back
     if not (hits["cubemaps"] and hits["alias_table"]):
         try:
             with timed("load"):
@@ -289,7 +322,8 @@ def bake_environment(
         except InputError as exc:
             if not fallback:
                 raise
-            return _bake_fallback(ctx, exc, recipe, cache, output_dir, notify, wall, t_start)
+            return _bake_fallback(gpu(), exc, recipe, cache, output_dir, notify, wall, t_start)
+        ctx = gpu()
         quality["negatives_clamped"] = img.negatives_clamped
         source_info["format"] = img.source_format
         # the alias table is CPU work (numpy, mostly outside the GIL): build it on a worker
@@ -297,34 +331,99 @@ def bake_environment(
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="iblkit-alias") as pool:
             alias_job = None
             if not hits["alias_table"]:
-                alias_job = pool.submit(_build_alias, img.pixels, src, cache, alias_key, timed)
+                alias_job = pool.submit(_build_alias, img.pixels, src, cache, alias_key, notify,
+                                        background)
             if not hits["cubemaps"]:
                 products, q, ms = _bake_cubes(ctx, img.pixels, face, recipe, timed)
                 quality.update(q)
                 gpu_ms.update(ms)
+                built.update(products)
                 with timed("write"):
                     for name, tex in products.items():
                         files[name] = cache.put(CATEGORY, f"{cube_key}_{name}", ".ktx2",
-                                                recipe.encode(tex))
+                                                _encode(tex, recipe))
             if alias_job is not None:
-                files["alias_table"] = alias_job.result()
-        del img
+                with timed("alias_wait", announce=False):
+                    files["alias_table"] = alias_job.result()
+        with timed("free", announce=False):
+            del img
+    ctx = gpu()
     if not hits["brdf_lut"]:
         tex, ms = _bake_lut(ctx, recipe, timed)
         gpu_ms.update(ms)
-        files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", recipe.encode(tex))
+        with timed("write"):
+            files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", _encode(tex, recipe))
+        built["brdf_lut"] = tex
 
-    manifest = _manifest(ctx, recipe, face, source_info, files, hits, quality, gpu_ms, wall,
-                         t_start, fallback=False)
+    with timed("manifest", announce=False):
+        manifest = _manifest(ctx, recipe, face, source_info, files, hits, quality, gpu_ms, wall,
+                             t_start, fallback=False, known=built)
+        manifest["timings_ms"].update(_extra_timings(ctx, clock, background))
     return _finish(files, manifest, hits, output_dir, fallback=False)
 
 
-def _build_alias(rgb: np.ndarray, src: Path, cache: Cache, key: str, timed: Any) -> Path:
+class _GpuOpening:
+    """Opens the GPU context on a worker thread, then compiles the kernels it is given."""
+
+    def __init__(self, get_context: Callable[[str | None], Any], adapter: str | None,
+                 background: dict[str, float]) -> None:
+        self._ctx: Future = Future()
+        self._specs: Future = Future()
+        self._open = lambda: get_context(adapter)
+        self._background = background
+        threading.Thread(target=self._work, daemon=True, name="iblkit-open-gpu").start()
+
+    def compile(self, specs: list[tuple[str, str, dict[str, float]]]) -> None:
+        self._specs.set_result(specs)
+
+    def result(self) -> Any:
+        """The context; a failure to open it is raised here, where the bake needs the GPU."""
+        return self._ctx.result()
+
+    def _work(self) -> None:
+        t0 = time.perf_counter()
+        try:
+            ctx = self._open()
+        except BaseException as exc:
+            self._ctx.set_exception(exc)
+            return
+        self._background["open_gpu"] = (time.perf_counter() - t0) * 1e3
+        self._ctx.set_result(ctx)
+        ctx.warm(self._specs.result())
+
+
+def _encode(tex: Ktx2Texture, recipe: BakeRecipe) -> bytes:
+    with section("encode"):
+        return recipe.encode(tex)
+
+
+def _extra_timings(ctx: Any, clock: StageClock, background: dict[str, float]
+                   ) -> dict[str, Any]:
+    """Start-up, device opening and the work of other threads, beside the wall stages."""
+    fresh = getattr(ctx, "created_at", 0.0) >= clock.start
+    done_at = getattr(ctx, "compiled_at", {})
+    compiles = {k: round(v, 3) for k, v in getattr(ctx, "compile_ms", {}).items()
+                if done_at.get(k, 0.0) >= clock.start}  # this bake's compiles only
+    return {
+        "startup": startup_ms(clock.start),
+        "open_gpu": {k: round(v, 3) for k, v in ctx.open_ms.items()} if fresh else {},
+        "background": {**{k: round(v, 3) for k, v in background.items()},
+                       "compile": compiles},
+    }
+
+
+def _build_alias(rgb: np.ndarray, src: Path, cache: Cache, key: str, notify: Progress,
+                 background: dict[str, float]) -> Path:
+    """Runs on a worker thread: its time goes to ``background``, not the bake's stages."""
     from iblkit.ibl.alias import AliasTable
 
-    with timed("alias_table"):
-        table_bytes = AliasTable.from_equirect(rgb, str(src)).to_bytes()
-        return cache.put(CATEGORY, key, ".bin", table_bytes)
+    notify("alias_table", "start")
+    t0 = time.perf_counter()
+    table_bytes = AliasTable.from_equirect(rgb, str(src)).to_bytes()
+    path = cache.put(CATEGORY, key, ".bin", table_bytes)
+    background["alias_table"] = (time.perf_counter() - t0) * 1e3
+    notify("alias_table", "done")
+    return path
 
 
 def _kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool
@@ -341,20 +440,6 @@ def _kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool
     if lut:
         specs.append(("brdf_lut", "main", {}))
     return specs
-
-
-class _Stage:
-    def __init__(self, name: str, wall: dict[str, float], notify: Progress) -> None:
-        self.name, self.wall, self.notify = name, wall, notify
-
-    def __enter__(self) -> None:
-        self.notify(self.name, "start")
-        self.t0 = time.perf_counter()
-
-    def __exit__(self, exc_type: object, *rest: object) -> None:
-        self.wall[self.name] = self.wall.get(self.name, 0.0) + (time.perf_counter() - self.t0) * 1e3
-        if exc_type is None:
-            self.notify(self.name, "done")
 
 
 def _valid_ktx2(path: Path) -> bool:
@@ -392,17 +477,17 @@ def _half_levels(ctx: Any, tex: Any, mips: int) -> list[bytes]:
 def _bake_cubes(ctx: Any, rgb: np.ndarray, face: int, recipe: BakeRecipe, timed: Any
                 ) -> tuple[dict[str, Ktx2Texture], dict[str, Any], dict[str, float]]:
     """Record every cube stage into one encoder, submit once, read back the products."""
-    from iblkit.codecs.bc6h_quality import bc6h_rmsle
-    from iblkit.gpu.kernels import PassTimer
-    from iblkit.gpu.resources import wait_idle
-    from iblkit.gpu.textures import read_level
-    from iblkit.ibl.cubemap import equirect_to_cube, generate_cube_mips
-    from iblkit.ibl.irradiance import irradiance, pack_irradiance
-    from iblkit.ibl.prefilter import prefilter
-
-    timer = PassTimer(ctx)
-    enc = ctx.device.create_command_encoder(label="bake")
     with timed("record"):
+        from iblkit.codecs.bc6h_quality import bc6h_rmsle
+        from iblkit.gpu.kernels import PassTimer
+        from iblkit.gpu.resources import wait_idle
+        from iblkit.gpu.textures import read_level
+        from iblkit.ibl.cubemap import equirect_to_cube, generate_cube_mips
+        from iblkit.ibl.irradiance import irradiance, pack_irradiance
+        from iblkit.ibl.prefilter import prefilter
+
+        timer = PassTimer(ctx)
+        enc = ctx.device.create_command_encoder(label="bake")
         cube = equirect_to_cube(ctx, rgb, face, encoder=enc, timer=timer)
         generate_cube_mips(ctx, cube.texture, encoder=enc, timer=timer)
         irr = irradiance(ctx, cube.texture, size=recipe.irradiance_size, encoder=enc,
@@ -492,8 +577,8 @@ def _bake_fallback(ctx: Any, error: InputError, recipe: BakeRecipe, cache: Cache
     if lut and _valid_ktx2(lut):
         files["brdf_lut"], hits["brdf_lut"] = lut, True
     else:
-        tex, gpu_ms = _bake_lut(ctx, recipe, lambda s: _Stage(s, wall, notify))
-        files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", recipe.encode(tex))
+        tex, gpu_ms = _bake_lut(ctx, recipe, lambda s: section(s))
+        files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", _encode(tex, recipe))
     manifest = _manifest(ctx, recipe, 1, {"path": str(error.what), "error": str(error)}, files,
                          hits, {}, gpu_ms, wall, t_start, fallback=True)
     return _finish(files, manifest, hits, output_dir, fallback=True)
@@ -502,22 +587,23 @@ def _bake_fallback(ctx: Any, error: InputError, recipe: BakeRecipe, cache: Cache
 def _manifest(ctx: Any, recipe: BakeRecipe, face: int, source: dict[str, Any],
               files: dict[str, Path], hits: dict[str, bool], quality: dict[str, Any],
               gpu_ms: dict[str, float], wall: dict[str, float], t_start: float, *,
-              fallback: bool) -> dict[str, Any]:
+              fallback: bool, known: dict[str, Ktx2Texture] | None = None) -> dict[str, Any]:
     import wgpu
 
     products = {}
     for name, p in files.items():
-        data = p.read_bytes()
-        entry: dict[str, Any] = {"file": p.name, "bytes": len(data),
-                                 "xxh3_128": content_hash(data)}
+        # streamed: the products are not read back whole (8k: 128 MB)
+        entry: dict[str, Any] = {"file": p.name, "bytes": p.stat().st_size,
+                                 "xxh3_128": content_hash(p)}
         if name != "alias_table":
-            tex = decode_ktx2(data, str(p))
+            tex = (known or {}).get(name) or decode_ktx2(p.read_bytes(), str(p))
             from iblkit.formats import format_info
 
             entry.update(format=format_info(tex.vk_format).name, width=tex.width,
                          height=tex.height, faces=tex.face_count, levels=tex.level_count)
             if tex.supercompression == SUPERCOMPRESSION_ZSTD:
-                entry.update(supercompression="zstd", zstd_ratio=round(stored_ratio(data), 4))
+                entry.update(supercompression="zstd",
+                             zstd_ratio=round(stored_ratio(p.read_bytes()), 4))
         products[name] = entry
     return {
         "iblkit": __version__,
@@ -549,15 +635,32 @@ def _finish(files: dict[str, Path], manifest: dict[str, Any], hits: dict[str, bo
         # an old manifest must not survive beside new products: drop it before replacing any
         # (a bake killed midway then leaves no manifest, i.e. "incomplete")
         invalidate_manifest(manifest_path)
-        paths, written = {}, {}
-        for name, p in files.items():
-            target = out / (f"{name}.bin" if name == "alias_table" else f"{name}.ktx2")
-            data = p.read_bytes()
-            atomic_write_bytes(target, data)
-            paths[name], written[name] = target, content_hash(data)
-        manifest["products"] = {k: {**v, "file": paths[k].name, "xxh3_128": written[k]}
-                                for k, v in manifest["products"].items()}
+        paths = {}
+        with section("outputs"):
+            for name, p in files.items():
+                target = out / (f"{name}.bin" if name == "alias_table" else f"{name}.ktx2")
+                atomic_place(p, target)  # a reflink where the filesystem has them, else a copy
+                paths[name] = target
+        # the hashes were taken from the cache entries these are copies of
+        manifest["products"] = {
+            k: {**v, "file": paths[k].name,
+                "xxh3_128": v.get("xxh3_128") or content_hash(paths[k])}
+            for k, v in manifest["products"].items()}
+        _stamp_wall(manifest)
         # the manifest goes last: its presence means every product beside it is complete
         atomic_write_bytes(manifest_path, (json.dumps(manifest, indent=2) + "\n").encode())
+    else:
+        _stamp_wall(manifest)
     return EnvironmentBake(paths=paths, manifest=manifest, manifest_path=manifest_path,
                            fallback=fallback, cache_hits=hits)
+
+
+def _stamp_wall(manifest: dict[str, Any]) -> None:
+    """Final wall stages and total (up to the manifest write) from the active clock."""
+    clock = current_clock()
+    if clock is None:
+        return
+    t = manifest["timings_ms"]
+    t["wall"] = {k: round(v, 3) for k, v in clock.ms.items()}
+    t["total_wall"] = round(clock.elapsed_ms(), 3)
+    t["unattributed"] = round(t["total_wall"] - sum(clock.ms.values()), 3)
