@@ -83,12 +83,13 @@ def test_cli_size_and_format_options(tmp_path, capsys):
     parser = argparse.ArgumentParser()
     cli_texture.register(parser.add_subparsers())
     args = parser.parse_args(["texture", str(src), "--role", "color", "--max-size", "32",
-                              "--no-mips", "--format", "bc1", "--json"])
+                              "--no-mips", "--format", "bc1", "--json", "-o", str(tmp_path / "o")])
     assert args.func(args) == 0
     (res,) = json.loads(capsys.readouterr().out)["results"]
     assert (res["width"], res["height"], res["levels"]) == (32, 16, 1)
     assert res["vk_format"] == "BC1_RGB_SRGB_BLOCK" and res["quality"]["bc7_psnr_rgb"] > 0
-    args = parser.parse_args(["texture", str(src), "--role", "color", "--format", "bc1"])
+    args = parser.parse_args(["texture", str(src), "--role", "color", "--format", "bc1",
+                              "-o", str(tmp_path / "o")])
     assert args.func(args) == 0
     assert "(BC7 " in capsys.readouterr().out
     for bad in (["--max-size", "2"], ["--format", "bc9"]):

@@ -601,7 +601,10 @@ def _manifest(ctx: Any, recipe: BakeRecipe, face: int, source: dict[str, Any],
 
             entry.update(format=format_info(tex.vk_format).name, width=tex.width,
                          height=tex.height, faces=tex.face_count, levels=tex.level_count)
-            if tex.supercompression == SUPERCOMPRESSION_ZSTD:
+            # textures built by this bake are supercompressed only as they are encoded
+            zstd = (recipe.zstd is not None if name in (known or {})
+                    else tex.supercompression == SUPERCOMPRESSION_ZSTD)
+            if zstd:
                 entry.update(supercompression="zstd",
                              zstd_ratio=round(stored_ratio(p.read_bytes()), 4))
         products[name] = entry
