@@ -1,4 +1,4 @@
-"""Shared fixtures: the GPU context and the shared test data beside the repository."""
+"""Shared fixtures: the GPU context and the shared test data (found by tests/testenv.py)."""
 
 from __future__ import annotations
 
@@ -7,21 +7,32 @@ from pathlib import Path
 
 import pytest
 
-SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+from testenv import SHARED_DATA, no_adapter_outcome
 
 
 @pytest.fixture(scope="session")
 def ctx():
-    """The GPU context every kernel test runs on (lavapipe on CI)."""
+    """The GPU context every kernel test runs on (lavapipe on CI).
+
+    Without an adapter the GPU tests skip with the reason, except on CI (CI=true), where an
+    adapter is required and they fail.
+    """
+    from iblkit.errors import GpuError
     from iblkit.gpu import get_context
 
-    return get_context()
+    try:
+        return get_context()
+    except GpuError as exc:
+        outcome, why = no_adapter_outcome(exc)
+        if outcome == "fail":
+            pytest.fail(why, pytrace=False)
+        pytest.skip(why)
 
 
 @pytest.fixture(scope="session")
 def shared_data() -> Path:
     if not SHARED_DATA.is_dir():
-        pytest.skip(f"shared test data not found at {SHARED_DATA}")
+        pytest.skip(f"shared test data not found at {SHARED_DATA} (set IBLKIT_SHARED_DIR)")
     return SHARED_DATA
 
 

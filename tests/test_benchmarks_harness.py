@@ -18,7 +18,9 @@ sys.path.insert(0, str(ROOT))
 from benchmarks import harness  # noqa: E402
 from benchmarks.workloads import bake, prefilter, select  # noqa: E402
 
-SUNRISE = Path(__file__).resolve().parents[2] / "shared" / "data" / "hdri" / "blender_sunrise.exr"
+from testenv import SHARED_DATA  # noqa: E402
+
+SUNRISE = SHARED_DATA / "hdri" / "blender_sunrise.exr"
 needs_data = pytest.mark.skipif(not SUNRISE.exists(), reason=f"shared data missing: {SUNRISE}")
 
 

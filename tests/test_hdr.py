@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import struct
-import time
 import tracemalloc
 from pathlib import Path
 
@@ -14,8 +13,9 @@ import pytest
 
 from iblkit.errors import InputError, UsageError
 from iblkit.io.hdr import load_hdr, probe_hdr
+from testenv import SHARED_DATA
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+DATA = SHARED_DATA
 HDRI = DATA / "hdri"
 LUMA = np.array([0.2126, 0.7152, 0.0722])
 
@@ -418,17 +418,23 @@ def test_absurd_rgbe_size_fails_fast(tmp_path: Path, res: str) -> None:
 
 
 def test_absurd_exr_size_fails_fast(tmp_path: Path) -> None:
+    """Rejected from the header, before any pixel buffer exists (the time it takes is
+    measured in benchmarks/bench_checks.py, not asserted here)."""
     path = write_exr(tmp_path / "big.exr", {c: np.ones((8, 8), "f") for c in "RGB"})
     data = bytearray(path.read_bytes())
     at = data.find(b"dataWindow\x00box2i\x00") + len(b"dataWindow\x00box2i\x00") + 4
     data[at + 8 : at + 16] = struct.pack("<ii", 99999, 99999)  # xMax, yMax
     path.write_bytes(bytes(data))
-    t0 = time.perf_counter()
-    with pytest.raises(InputError, match="100000x100000 exceeds the limit"):
-        load_hdr(path)
-    with pytest.raises(InputError, match="exceeds the limit"):
-        probe_hdr(path)
-    assert time.perf_counter() - t0 < 1.0
+    tracemalloc.start()
+    try:
+        with pytest.raises(InputError, match="100000x100000 exceeds the limit"):
+            load_hdr(path)
+        with pytest.raises(InputError, match="exceeds the limit"):
+            probe_hdr(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 4 << 20  # 100000² RGB float32 would be 120 GB
 
 
 @pytest.mark.parametrize("mode", ["flat", "rle", "old"])

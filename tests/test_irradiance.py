@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -12,8 +10,9 @@ from iblkit.gpu.textures import create_cube, read_level
 from iblkit.ibl.cubemap import equirect_to_cube, face_size_for, generate_cube_mips
 from iblkit.ibl.irradiance import irradiance, pack_irradiance
 from reference import ibl_ref as ref
+from testenv import SHARED_DATA
 
-HDRI = Path(__file__).resolve().parents[2] / "shared" / "data" / "hdri"
+HDRI = SHARED_DATA / "hdri"
 MAPS = sorted(p.name for p in HDRI.glob("*") if p.suffix in (".exr", ".hdr"))
 
 

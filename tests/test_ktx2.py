@@ -7,7 +7,6 @@ import contextlib
 import json
 import math
 import struct
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,8 +28,9 @@ from iblkit.io.ktx2 import (
     read_ktx2,
     write_ktx2,
 )
+from testenv import SHARED_DATA
 
-GOLDEN = Path(__file__).resolve().parents[2] / "shared" / "data" / "ktx2-golden"
+GOLDEN = SHARED_DATA / "ktx2-golden"
 needs_golden = pytest.mark.skipif(not GOLDEN.is_dir(), reason=f"golden files absent: {GOLDEN}")
 
 # From shared/data/README.md: file -> (vkFormat, size, levels, faces)

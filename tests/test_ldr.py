@@ -16,8 +16,9 @@ from PIL import Image
 from iblkit.errors import InputError
 from iblkit.io import ldr
 from iblkit.io.ldr import LdrImage, load_ldr, to_rgba
+from testenv import SHARED_DATA
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+DATA = SHARED_DATA
 PBR = DATA / "pbr" / "ceramic_small_diamond"
 needs_data = pytest.mark.skipif(not PBR.is_dir(), reason=f"shared test data not found at {PBR}")
 

@@ -4,7 +4,6 @@ against quadrature and its 1/√N convergence, the compare picture, the CLI and 
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -159,11 +158,9 @@ def test_cli_preview_and_compare(env, tmp_path, capsys):
     assert main(["preview", str(tmp_path / "nowhere"), "-o", str(out)]) == 1
 
 
-def test_demo_pictures_are_fast(env, tmp_path):
+def test_demo_pictures_are_written(env, tmp_path):
+    """Their time is measured in benchmarks/bench_checks.py, not asserted here."""
     folder = _bake_folder(env, tmp_path)
-    t0 = time.perf_counter()
     written = write_demo_pictures(folder, tmp_path / "demo")
-    elapsed = time.perf_counter() - t0
     assert [p.name for p in written] == ["preview.png", "compare.png"]
     assert Image.open(written[1]).size == (3 * 480, 240)
-    assert elapsed < 20, elapsed

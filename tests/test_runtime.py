@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,8 +14,9 @@ from iblkit.io.ktx2 import read_ktx2
 from iblkit.runtime import EnvironmentLighting, ResourceRegistry, StaleHandleError, upload_ktx2
 from iblkit.runtime.upload import choose_format
 from reference.shading_ref import texel_directions, write_products
+from testenv import SHARED_DATA
 
-GOLDEN = Path(__file__).resolve().parents[2] / "shared" / "data" / "ktx2-golden"
+GOLDEN = SHARED_DATA / "ktx2-golden"
 
 
 @pytest.fixture

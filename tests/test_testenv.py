@@ -1,0 +1,61 @@
+"""The test harness's own rules: where shared data is found, and no adapter on CI fails."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from testenv import SHARED_ENV, find_shared_dir, in_ci, no_adapter_outcome
+
+
+def make_shared(root: Path) -> Path:
+    (root / "shared" / "data").mkdir(parents=True)
+    return root / "shared"
+
+
+def test_shared_dir_is_found_upwards_from_any_clone_location(tmp_path):
+    shared = make_shared(tmp_path / "work")
+    clone_tests = tmp_path / "work" / "deep" / "clones" / "iblkit" / "tests"
+    clone_tests.mkdir(parents=True)
+    assert find_shared_dir(clone_tests, {}) == shared.resolve()
+    # the repository beside shared/ (the old fixed layout) is one case of the search
+    beside = tmp_path / "work" / "iblkit" / "tests"
+    beside.mkdir(parents=True)
+    assert find_shared_dir(beside, {}) == shared.resolve()
+
+
+def test_shared_dir_without_data_is_not_taken(tmp_path):
+    (tmp_path / "a" / "shared").mkdir(parents=True)  # no data/ inside: not the shared folder
+    outer = make_shared(tmp_path)
+    start = tmp_path / "a" / "repo"
+    start.mkdir()
+    assert find_shared_dir(start, {}) == outer.resolve()
+
+
+def test_environment_variable_wins_over_the_search(tmp_path):
+    make_shared(tmp_path)
+    elsewhere = tmp_path / "elsewhere"
+    assert find_shared_dir(tmp_path, {SHARED_ENV: str(elsewhere)}) == elsewhere.resolve()
+
+
+def test_no_shared_dir_gives_none(tmp_path):
+    start = tmp_path / "lonely"
+    start.mkdir()
+    found = find_shared_dir(start, {})
+    # a shared/ above tmp_path on this machine would be found; none may lie inside tmp_path
+    assert found is None or tmp_path.resolve() not in found.parents
+
+
+@pytest.mark.parametrize(("value", "ci"), [("true", True), ("1", True), ("TRUE", True),
+                                           ("", False), ("false", False), ("0", False)])
+def test_ci_flag(value, ci):
+    assert in_ci({"CI": value}) is ci
+
+
+def test_missing_adapter_skips_locally_and_fails_on_ci():
+    err = RuntimeError("no Vulkan loader")
+    outcome, why = no_adapter_outcome(err, {})
+    assert outcome == "skip" and "no Vulkan loader" in why
+    outcome, why = no_adapter_outcome(err, {"CI": "true"})
+    assert outcome == "fail" and "no Vulkan loader" in why and "CI" in why
