@@ -253,3 +253,38 @@ def test_bc6h_default_beats_fast_on_real_maps(ctx, shared_data, name):
     for product, bar in zip(("skybox", "prefiltered"), BC6H_BAR[name], strict=True):
         assert default[product] < bar, product
         assert default[product] < fast[product], product  # fails if default acts as fast
+
+
+def test_skybox_keeps_the_energy_of_off_centre_suns(ctx, tmp_path):
+    """Suns (σ 1.2 px) in the outer quarter of 16² edge texels, where the solid angle per face
+    area changes fastest: each texel must weight its taps by solid angle (|d|^-3), or a sun's
+    energy (Σ texel · exact texel solid angle) is off by several per cent."""
+    face = 16
+    # (direction in face coordinates (s, t) on faces +X, -Y, +Z, -X): s, t near the edges
+    spots = [(0, 0.97, 0.06), (3, -0.03, 0.97), (4, -0.97, -0.45), (1, 0.6, -0.97)]
+    table = {0: lambda s, t: (1, -t, -s), 1: lambda s, t: (-1, -t, s),
+             3: lambda s, t: (s, -1, -t), 4: lambda s, t: (s, -t, 1)}
+    d = ibl_ref.equirect_dirs(H, W)
+    om = ibl_ref.equirect_solid_angles(H, W)[:, None]
+    k = 1.0 / (2 * (1.2 * 2 * np.pi / W) ** 2)
+    rgb = np.zeros((H, W, 3))
+    suns = []
+    for f, s, t in spots:
+        mu = np.array(table[f](s, t), float)
+        mu /= np.linalg.norm(mu)
+        lobe = np.exp(k * (d @ mu - 1)).astype(np.float16).astype(np.float64)
+        rgb += lobe[..., None] * 1000.0
+        suns.append((mu, float(np.sum(lobe * om) * 1000.0)))
+    path = write_exr(tmp_path / "suns.exr", rgb)
+    recipe = BakeRecipe(**{**RECIPE.__dict__, "face_size": face})
+    bake = bake_environment(path, recipe=recipe, use_cache=False)
+    sky = bake_ref.decode_half_rgba(read_ktx2(bake.paths["skybox"]).levels[0], 6, face)
+    texel_om = ibl_ref.cube_texel_solid_angles(face)
+    dirs = ibl_ref.face_dirs(face)
+    errors = []
+    for mu, energy in suns:
+        near = dirs @ mu > np.cos(0.35)  # the sun's texel and its neighbours, nothing else
+        got = float(np.sum(sky[..., 0][near] * np.broadcast_to(texel_om, near.shape)[near]))
+        errors.append(got / energy - 1)
+    print(f"\nsun energy errors: {np.round(errors, 4)}")
+    assert np.max(np.abs(errors)) < 3e-3  # lavapipe: 1.4e-3; unweighted taps: 3.2–3.5 %
