@@ -52,8 +52,28 @@ def compare_to_direct(ctx, name: str, size: int) -> None:
         f"ref {want[2].mean(axis=(0, 1)).round(4)} clamp-1000 "
         f"{clamped.mean(axis=(0, 1)).round(4)}; rel rms {rms:.4f} max {worst:.4f}"
     )
-    assert rms <= 0.01
-    assert worst <= 0.03
+    limit_rms, limit_max = LIMITS[size].get(name.split(".")[0].removesuffix("_rgbe"),
+                                            LIMITS[size]["other"])
+    assert rms <= limit_rms
+    assert worst <= limit_max
+
+
+#: (rel. rms, max rel.) per map and output size: about 2x what lavapipe achieves (2026-12-15:
+#: 4² city 0.07 % / 0.16 %, courtyard 0.02 / 0.06, forest 0.02 / 0.09, interior 0.07 / 0.20,
+#: studio 0.03 / 0.09, sunrise 0.11 / 0.45), so an unweighted cluster direction (interior
+#: 0.18 / 0.75, sunrise 0.35 / 1.8) fails; maps without a figure get the former 1 % / 3 %.
+LIMITS: dict[int, dict[str, tuple[float, float]]] = {
+    4: {"blender_city": (0.0014, 0.0032), "blender_courtyard": (0.0005, 0.0012),
+        "blender_forest": (0.0005, 0.0018), "blender_interior": (0.0014, 0.004),
+        "blender_studio": (0.0006, 0.0018), "blender_sunrise": (0.0022, 0.009),
+        "other": (0.01, 0.03)},
+    # 32² (slow): city 0.07 / 0.17, courtyard 0.02 / 0.09, forest 0.02 / 0.16, interior
+    # 0.07 / 0.27, studio 0.03 / 0.24, sunrise 0.12 / 2.5 (unweighted: city max 0.87, sunrise 10)
+    32: {"blender_city": (0.0014, 0.0034), "blender_courtyard": (0.0005, 0.0018),
+         "blender_forest": (0.0005, 0.0032), "blender_interior": (0.0014, 0.0054),
+         "blender_studio": (0.0006, 0.0048), "blender_sunrise": (0.0024, 0.05),
+         "other": (0.01, 0.03)},
+}
 
 
 def test_constant_environment(ctx):
