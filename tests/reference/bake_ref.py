@@ -70,7 +70,8 @@ def cube_texel_means(img: np.ndarray, n: int, sub: int = 16, shift_px: float = 0
     Each texel is cut into sub × sub cells; each cell's bilinear value at its centre is
     weighted by its exact solid angle (the area-element integral, no |d|^-3 shortcut). The
     slack is the same mean of half the change across ±shift_px in u plus that in v: a GPU's
-    f32 atan2/asin place taps about that far off (lavapipe's asin: ~0.03 px at 512 × 256).
+    f32 atan2/asin place taps about that far off (lavapipe's asin: ~0.03 px at 512 × 256);
+    plus the bound for hardware bilinear weights of FILTER_BITS (NVIDIA keeps 8 bits).
     """
     fine = n * sub
     om = ibl_ref.cube_texel_solid_angles(fine)
@@ -92,7 +93,8 @@ def cube_texel_means(img: np.ndarray, n: int, sub: int = 16, shift_px: float = 0
 
         mean[f] = per_texel(look(u, v))
         slack[f] = per_texel(0.5 * (np.abs(look(u + du, v) - look(u - du, v))
-                                    + np.abs(look(u, v + dv) - look(u, v - dv))))
+                                    + np.abs(look(u, v + dv) - look(u, v - dv)))
+                             + ibl_ref.bilinear_weight_bound(img, u, v))
     return mean, slack
 
 
