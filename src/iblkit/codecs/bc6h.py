@@ -18,9 +18,9 @@ import wgpu
 from iblkit.codecs.bc6h_decode import MODES, header_layout
 from iblkit.errors import GpuError, UsageError
 from iblkit.gpu.kernels import begin, record_pass, submit_if_owned
-from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, read_buffer, uniform_from
+from iblkit.gpu.resources import COPY_SRC, STORAGE, UNIFORM, buffer_from, read_buffer
 
-#: Override constants of the kernel per quality setting (see the kernel's header).
+#: Search settings of the kernel per quality (its Params uniform; see the kernel's header).
 QUALITY: dict[str, dict[str, float]] = {
     # the best-ranked partition, each job's cheapest-to-quantise mode, no refit
     "fast": {"PARTS_KEPT": 1, "MODES_KEPT": 1, "FIT_ITERS": 1, "REFINE": 0, "EXIT_ERR": 0.01},
@@ -30,6 +30,8 @@ QUALITY: dict[str, dict[str, float]] = {
     # every mode on all 32 partitions
     "best": {"PARTS_KEPT": 32, "MODES_KEPT": 14, "FIT_ITERS": 3, "REFINE": 1, "EXIT_ERR": 0.0},
 }
+#: Modes searched (bit k: mode 11 + k, mode 1 + k) unless a setting says otherwise.
+_MODES = {"ONE_MODES": 0xF, "TWO_MODES": 0x3FF}
 BLOCK_BYTES = 16
 _WORKGROUP = 8
 _layout_buffers: weakref.WeakKeyDictionary[Any, Any] = weakref.WeakKeyDictionary()
@@ -82,6 +84,14 @@ class Bc6hResult:
         return [read_buffer(ctx, lv.buffer, lv.nbytes) for lv in self.levels]
 
 
+def search_params(bw: int, bh: int, layer_base: int, mip: int, quality: str) -> bytes:
+    """The kernel's Params uniform: block grid, first layer, source mip, search settings."""
+    q = {**_MODES, **QUALITY[quality]}
+    head = np.array([bw, bh, 0, layer_base, mip, q["ONE_MODES"], q["TWO_MODES"],
+                     q["PARTS_KEPT"], q["FIT_ITERS"], q["MODES_KEPT"], q["REFINE"]], "<u4")
+    return head.tobytes() + np.array([q["EXIT_ERR"]], "<f4").tobytes()
+
+
 def _check(ctx: Any, texture: Any, quality: str) -> None:
     if quality not in QUALITY:
         raise UsageError(f"quality {quality!r}", f"use one of {', '.join(QUALITY)}")
@@ -105,10 +115,16 @@ def encode_bc6h(
     waited for. ``timer`` (a PassTimer) times each pass as ``"bc6h"``.
     """
     _check(ctx, texture, quality)
-    pipeline = ctx.pipeline("bc6h_encode", **QUALITY[quality])
+    # one pipeline for every quality and level: the settings and the mip are uniforms, and the
+    # source is bound with its whole chain, so lavapipe compiles one variant, not one per
+    # quality and another for views that start above mip 0
+    pipeline = ctx.pipeline("bc6h_encode")
     layout = _layout_buffer(ctx)
     layers = texture.depth_or_array_layers
     chosen = range(texture.mip_level_count) if mips is None else sorted(set(mips))
+    view = texture.create_view(dimension="2d-array", base_mip_level=0,
+                               mip_level_count=texture.mip_level_count, base_array_layer=0,
+                               array_layer_count=layers)
     enc, owned = begin(ctx, encoder)
     levels: list[Bc6hLevel] = []
     for mip in chosen:
@@ -119,8 +135,6 @@ def encode_bc6h(
         level = Bc6hLevel(mip, w, h, layers, None)
         level.buffer = ctx.device.create_buffer(size=max(16, level.nbytes),
                                                 usage=STORAGE | COPY_SRC)
-        view = texture.create_view(dimension="2d-array", base_mip_level=mip, mip_level_count=1,
-                                   base_array_layer=0, array_layer_count=layers)
         layer_bytes = bw * bh * BLOCK_BYTES
         # one dispatch for all layers when the level fits a binding, else one per layer
         groups = [(0, layers)] if level.nbytes <= ctx.max_storage_binding else [
@@ -130,7 +144,7 @@ def encode_bc6h(
             raise GpuError(ctx.info.label, f"a {w}x{h} bc6h layer does not fit a storage binding")
         for first, count in groups:
             size = count * layer_bytes
-            params = uniform_from(ctx, bw, bh, 0, first)
+            params = buffer_from(ctx, search_params(bw, bh, first, mip, quality), UNIFORM)
             bg = ctx.device.create_bind_group(
                 layout=pipeline.get_bind_group_layout(0),
                 entries=[

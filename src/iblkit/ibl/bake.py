@@ -307,9 +307,7 @@ def _kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool
     if cubes:
         specs += [(name, "main", {}) for name in _CUBE_SHADERS if name != "common"]
         if recipe.compress:
-            from iblkit.codecs.bc6h import QUALITY
-
-            specs.append(("bc6h_encode", "main", dict(QUALITY[recipe.bc6h_quality])))
+            specs.append(("bc6h_encode", "main", {}))
             specs.append(("bc6h_rmsle", "main", {}))
     if lut:
         specs.append(("brdf_lut", "main", {}))

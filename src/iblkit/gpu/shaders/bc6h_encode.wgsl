@@ -13,16 +13,23 @@
 // exact weighted error decides. The anchor orientation is fixed per job before quantisation
 // and never fed back into the fit, so the fit's axis keeps its sign.
 
-override ONE_MODES: u32 = 0xFu;     // bit k: mode 11 + k
-override TWO_MODES: u32 = 0x3FFu;   // bit k: mode 1 + k
-override PARTS_KEPT: u32 = 4u;      // partitions given the full two-region mode search
-override FIT_ITERS: u32 = 2u;       // LS iterations for the candidates
-override MODES_KEPT: u32 = 14u;     // modes fully evaluated per job (cheapest to quantise first)
-override REFINE: u32 = 1u;          // rounds of refitting a job's winner to its own indices
-override EXIT_ERR: f32 = 0.0;       // no two-region search below this one-region error
+// The search knobs are uniforms, not override constants: with constant trip counts lavapipe's
+// compiler unrolled the job and mode-slot loops (every fit, quantisation and index search
+// copied per job and slot), which took seconds of LLVM time per variant on a CPU, and one
+// pipeline now serves every quality.
 override TONEMAP_WEIGHT: f32 = 1.0; // share of the tonemapped-8-bit error in the metric
 
-struct Params { bw: u32, bh: u32, out_base: u32, layer_base: u32 }
+struct Params {
+    bw: u32, bh: u32, out_base: u32, layer_base: u32,
+    mip: u32,          // level of src read (src is bound with its whole mip chain)
+    one_modes: u32,    // bit k: mode 11 + k
+    two_modes: u32,    // bit k: mode 1 + k
+    parts_kept: u32,   // partitions given the full two-region mode search
+    fit_iters: u32,    // LS iterations for the candidates
+    modes_kept: u32,   // modes fully evaluated per job (cheapest to quantise first)
+    refine: u32,       // rounds of refitting a job's winner to its own indices
+    exit_err: f32,     // no two-region search below this one-region error
+}
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var src: texture_2d_array<f32>;
@@ -67,7 +74,7 @@ fn is_nan_or_inf(x: f32) -> bool {
 
 fn load_texel(i: u32, p: vec2<i32>, layer: i32, size: vec2<i32>) {
     let q = clamp(p, vec2<i32>(0), size - 1);
-    let v = textureLoad(src, q, layer, 0).rgb;
+    let v = textureLoad(src, q, layer, i32(params.mip)).rgb;
     var h: vec3<f32>;
     var w: vec3<f32>;
     for (var c = 0u; c < 3u; c++) {
@@ -417,7 +424,7 @@ fn line_residual(s: vec4<f32>, dd: vec3<f32>, dx: vec3<f32>) -> f32 {
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if gid.x >= params.bw || gid.y >= params.bh { return; }
     let layer = gid.z + params.layer_base;
-    let size = vec2<i32>(textureDimensions(src).xy);
+    let size = vec2<i32>(textureDimensions(src, params.mip).xy);
     let origin = vec2<i32>(gid.xy) * 4;
     for (var i = 0u; i < 16u; i++) {
         load_texel(i, origin + vec2<i32>(i32(i & 3u), i32(i >> 2u)), i32(layer), size);
@@ -433,7 +440,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     // rank the two-region partitions by the residual of a line fit to each subset, from
     // per-texel moments (deviations from texel 0 keep the f32 sums well conditioned)
     var perr: array<f32, 32>;
-    let two_region = TWO_MODES != 0u && PARTS_KEPT > 0u;
+    let two_region = params.two_modes != 0u && params.parts_kept > 0u;
     if two_region {
         var mw: array<f32, 16>;
         var md: array<vec3<f32>, 16>;
@@ -468,16 +475,16 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
     }
     // job 0: one region (modes 11-14); job r > 0: the r-th best partition (modes 1-10)
-    let jobs = 1u + select(0u, min(PARTS_KEPT, 32u), two_region);
+    let jobs = 1u + select(0u, min(params.parts_kept, 32u), two_region);
     for (var job = 0u; job < jobs; job++) {
         var mask = 0u;
         var part = 0u;
-        var modes = ONE_MODES << 10u;
+        var modes = params.one_modes << 10u;
         if job > 0u {
-            if best_err * wmax <= EXIT_ERR { break; }
-            modes = TWO_MODES;
+            if best_err * wmax <= params.exit_err { break; }
+            modes = params.two_modes;
             part = job - 1u;
-            if PARTS_KEPT < 32u {
+            if params.parts_kept < 32u {
                 // take the lowest remaining error and retire it (ties: lower index)
                 var pe = 3.4e38;
                 for (var q = 0u; q < 32u; q++) { if perr[q] < pe { pe = perr[q]; part = q; } }
@@ -490,7 +497,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let levels = select(8u, 16u, job == 0u);
         var fit: array<vec3<f32>, 4>;
         for (var s = 0u; s < regions; s++) {
-            let ab = fit_subset(mask, s, levels, FIT_ITERS);
+            let ab = fit_subset(mask, s, levels, params.fit_iters);
             fit[2u * s] = ab[0];
             fit[2u * s + 1u] = ab[1];
         }
@@ -514,11 +521,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 mcost[mi] = quantize_cost(mi, ws0, ws1);
             }
         }
-        // the MODES_KEPT cheapest modes, then REFINE refits of the job's winner to its indices
+        // the modes_kept cheapest modes, then `refine` refits of the job's winner to its indices
         let before = best_err;
-        for (var slot = 0u; slot < MODES_KEPT + REFINE; slot++) {
+        for (var slot = 0u; slot < params.modes_kept + params.refine; slot++) {
             var mi = best_mode;
-            if slot < MODES_KEPT {
+            if slot < params.modes_kept {
                 var mc = 3.4e38;
                 for (var m = 0u; m < 14u; m++) { if mcost[m] < mc { mc = mcost[m]; mi = m; } }
                 if mc >= 3.4e38 { continue; }
