@@ -14,6 +14,7 @@ _STAGE_NAMES = {
     "load": "load HDR",
     "alias_table": "alias table",
     "record": "record GPU work",
+    "compile": "compiling GPU kernels (first run on this machine)",
     "gpu": "GPU: cube, mips, irradiance, prefilter, BC6H",
     "readback": "read back + quality",
     "write": "write KTX2",

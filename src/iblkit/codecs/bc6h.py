@@ -165,6 +165,21 @@ def encode_bc6h(
     return Bc6hResult(levels, quality)
 
 
+def prime(ctx: Any) -> None:
+    """Have the driver compile the encoder now, and wait for it.
+
+    lavapipe compiles a pipeline to machine code at its first dispatch, for a key that
+    includes the bound texture's shape class (power-of-two size, layer count, one or more
+    mips): one tiny 2-mip cube dispatch gives the code that every bake's (power-of-two,
+    6-layer, mip-chained) skybox and prefiltered encodes reuse.
+    """
+    from iblkit.gpu.resources import wait_idle
+    from iblkit.gpu.textures import create_cube
+
+    encode_bc6h(ctx, create_cube(ctx, 8, mips=2, label="bc6h-prime"), quality="fast", mips=[0])
+    wait_idle(ctx)
+
+
 def upload_half(ctx: Any, rgb_half: np.ndarray) -> Any:
     """A 1-mip rgba16float 2-D array texture holding (layers, h, w, 3|4) half data."""
     arr = np.asarray(rgb_half)

@@ -80,9 +80,11 @@ def _info_of(adapter: Any) -> AdapterInfo:
 def _enumerate() -> list[Any]:
     import wgpu
 
+    from iblkit.gpu import driver_cache
     from iblkit.gpu._headless import quiet_display_probes
 
     quiet_display_probes()
+    driver_cache.prepare()
 
     try:
         return list(wgpu.gpu.enumerate_adapters_sync())
@@ -159,6 +161,7 @@ class GpuContext:
         except Exception as exc:
             raise GpuError(self.info.label, f"cannot create a device: {exc}") from exc
         self.queue = self.device.queue
+        _keep_driver_cache(self.info)
         self.limits = {k: int(v) for k, v in dict(self.device.limits).items() if v is not None}
         self._pipelines: dict[tuple, Future] = {}
         self._lock = threading.Lock()
@@ -230,6 +233,22 @@ class GpuContext:
         return self.device.create_compute_pipeline(
             label=f"{shader}:{entry_point}", layout="auto", compute=compute
         )
+
+
+_settle_registered = False
+
+
+def _keep_driver_cache(info: AdapterInfo) -> None:
+    """On Mesa drivers, let the shader cache writes of this process land before it exits."""
+    global _settle_registered
+    if _settle_registered or "mesa" not in f"{info.driver} {info.name}".lower():
+        return
+    import atexit
+
+    from iblkit.gpu.driver_cache import settle
+
+    atexit.register(settle)
+    _settle_registered = True
 
 
 _contexts: dict[str | None, GpuContext] = {}

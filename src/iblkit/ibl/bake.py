@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import logging
 import platform
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -253,6 +254,7 @@ def bake_environment(
     source_info: dict[str, Any] = {"path": str(src), "hash": src_hash, "width": width,
                                    "height": height}
     ctx.warm(_kernels_needed(recipe, cubes=not hits["cubemaps"], lut=not hits["brdf_lut"]))
+    primer = _prime_encoder(ctx) if recipe.compress and not hits["cubemaps"] else None
     if not (hits["cubemaps"] and hits["alias_table"]):
         try:
             with timed("load"):
@@ -272,7 +274,7 @@ def bake_environment(
             if not hits["alias_table"]:
                 alias_job = pool.submit(_build_alias, img.pixels, src, cache, alias_key, timed)
             if not hits["cubemaps"]:
-                products, q, ms = _bake_cubes(ctx, img.pixels, face, recipe, timed)
+                products, q, ms = _bake_cubes(ctx, img.pixels, face, recipe, timed, primer)
                 quality.update(q)
                 gpu_ms.update(ms)
                 with timed("write"):
@@ -312,6 +314,64 @@ def _kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool
     if lut:
         specs.append(("brdf_lut", "main", {}))
     return specs
+
+
+#: How long the bake waits silently for the encoder's compile before it says it is compiling.
+_COMPILE_NOTICE_S = 0.3
+
+
+@dataclass
+class _Primer:
+    """The encoder's first dispatch on a worker: pipeline created, then compiled and run."""
+
+    created: threading.Event = field(default_factory=threading.Event)
+    done: threading.Event = field(default_factory=threading.Event)
+
+
+def _prime_encoder(ctx: Any) -> _Primer | None:
+    """On a CPU driver, compile the BC6H encoder on a worker while the HDR loads.
+
+    lavapipe compiles at the first dispatch (seconds when its shader cache is cold); GPU
+    drivers compile when the pipeline is created, which ``ctx.warm`` already overlaps.
+    Failures surface in the bake's own encode.
+    """
+    if ctx.info.adapter_type != "CPU":
+        return None
+    primer = _Primer()
+
+    def run() -> None:
+        from iblkit.codecs.bc6h import prime
+
+        try:
+            ctx.pipeline("bc6h_encode")
+            primer.created.set()
+            prime(ctx)
+        except Exception as exc:  # the bake's own encode reports it properly
+            log.debug("priming the BC6H encoder failed: %s", exc)
+        finally:
+            primer.created.set()
+            primer.done.set()
+
+    threading.Thread(target=run, daemon=True, name="iblkit-prime-bc6h").start()
+    return primer
+
+
+def _await_compile(primer: _Primer | None, timed: Any) -> None:
+    """Wait for the encoder's driver compile; one that is not quick is a stage of its own.
+
+    A warm dispatch of the tiny primer takes milliseconds, so a dispatch still running after
+    ``_COMPILE_NOTICE_S`` is the driver compiling (a cold shader cache).
+    """
+    if primer is None:
+        return
+    primer.created.wait()
+    t0 = time.perf_counter()
+    if primer.done.wait(_COMPILE_NOTICE_S):
+        return
+    stage = timed("compile")
+    with stage:
+        stage.t0 = t0  # the stage's time includes the silent wait above
+        primer.done.wait()
 
 
 class _Stage:
@@ -360,7 +420,8 @@ def _half_levels(ctx: Any, tex: Any, mips: int) -> list[bytes]:
     return [read_level(ctx, tex, m).astype("<f2").tobytes() for m in range(mips)]
 
 
-def _bake_cubes(ctx: Any, rgb: np.ndarray, face: int, recipe: BakeRecipe, timed: Any
+def _bake_cubes(ctx: Any, rgb: np.ndarray, face: int, recipe: BakeRecipe, timed: Any,
+                primer: _Primer | None = None,
                 ) -> tuple[dict[str, Ktx2Texture], dict[str, Any], dict[str, float]]:
     """Record every cube stage into one encoder, submit once, read back the products."""
     from iblkit.codecs.bc6h_quality import bc6h_rmsle
@@ -390,6 +451,7 @@ def _bake_cubes(ctx: Any, rgb: np.ndarray, face: int, recipe: BakeRecipe, timed:
             encoded["prefiltered"] = encode_bc6h(ctx, spec, quality=recipe.bc6h_quality,
                                                  encoder=enc, timer=timer)
         timer.resolve(enc)
+    _await_compile(primer, timed)
     with timed("gpu"):
         ctx.queue.submit([enc.finish()])
         wait_idle(ctx)
