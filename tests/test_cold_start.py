@@ -108,9 +108,9 @@ def test_slow_driver_compile_is_a_stage_with_its_whole_time():
     timed = _Timed()
     from iblkit.ibl.bake import _await_compile
 
-    _await_compile(_primer(0.8), timed)
+    _await_compile(_primer(1.5), timed)
     assert timed.events == [("compile", "start"), ("compile", "done")]
-    assert timed.wall["compile"] >= 750  # includes the silent first part of the wait
+    assert timed.wall["compile"] >= 1400  # includes the silent first part of the wait
 
 
 def test_quick_compile_shows_no_stage():

@@ -317,7 +317,7 @@ def _kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool
 
 
 #: How long the bake waits silently for the encoder's compile before it says it is compiling.
-_COMPILE_NOTICE_S = 0.3
+_COMPILE_NOTICE_S = 1.0
 
 
 @dataclass
