@@ -134,10 +134,12 @@ def _enumerate(spec: str | None = None, *, listing: bool = False,
     t0 = time.perf_counter()
     import wgpu
 
+    from iblkit.gpu import driver_cache
     from iblkit.gpu._cffi_types import speed_up_wgpu
     from iblkit.gpu._headless import quiet_display_probes
 
     quiet_display_probes()
+    driver_cache.prepare()
     speed_up_wgpu()  # imports wgpu-native's backend, whose cffi cdef parses wgpu.h
     t1 = time.perf_counter()
     try:
@@ -226,6 +228,7 @@ class GpuContext:
         except Exception as exc:
             raise GpuError(self.info.label, f"cannot create a device: {exc}") from exc
         self.queue = self.device.queue
+        _keep_driver_cache(self.info)
         self.limits = {k: int(v) for k, v in dict(self.device.limits).items() if v is not None}
         self.open_ms["device"] = (time.perf_counter() - t_device) * 1e3
         #: Driver compile time (ms) per pipeline label, on whichever thread compiled it, and
@@ -309,6 +312,22 @@ class GpuContext:
         self.compiled_at[label] = time.perf_counter()
         self.compile_ms[label] = (self.compiled_at[label] - t0) * 1e3
         return pipeline
+
+
+_settle_registered = False
+
+
+def _keep_driver_cache(info: AdapterInfo) -> None:
+    """On Mesa drivers, let the shader cache writes of this process land before it exits."""
+    global _settle_registered
+    if _settle_registered or "mesa" not in f"{info.driver} {info.name}".lower():
+        return
+    import atexit
+
+    from iblkit.gpu.driver_cache import settle
+
+    atexit.register(settle)
+    _settle_registered = True
 
 
 _contexts: dict[str | None, GpuContext] = {}

@@ -309,9 +309,11 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
     except BaseException:
         opening.compile([])  # nothing to compile: let the worker finish
         raise
+    # on a CPU driver the worker also compiles the BC6H encoder by a first dispatch
+    primer = _Primer() if recipe.compress and not hits["cubemaps"] else None
     with timed("warm", announce=False):
         opening.compile(_kernels_needed(recipe, cubes=not hits["cubemaps"],
-                                        lut=not hits["brdf_lut"]))
+                                        lut=not hits["brdf_lut"]), primer)
     built: dict[str, Ktx2Texture] = {}  # products made now: the manifest reads no file back
     if not (hits["cubemaps"] and hits["alias_table"]):
         try:
@@ -334,7 +336,7 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
                 alias_job = pool.submit(_build_alias, img.pixels, src, cache, alias_key, notify,
                                         background)
             if not hits["cubemaps"]:
-                products, q, ms = _bake_cubes(ctx, img.pixels, face, recipe, timed)
+                products, q, ms = _bake_cubes(ctx, img.pixels, face, recipe, timed, primer)
                 quality.update(q)
                 gpu_ms.update(ms)
                 built.update(products)
@@ -373,8 +375,9 @@ class _GpuOpening:
         self._background = background
         threading.Thread(target=self._work, daemon=True, name="iblkit-open-gpu").start()
 
-    def compile(self, specs: list[tuple[str, str, dict[str, float]]]) -> None:
-        self._specs.set_result(specs)
+    def compile(self, specs: list[tuple[str, str, dict[str, float]]],
+                primer: _Primer | None = None) -> None:
+        self._specs.set_result((specs, primer))
 
     def result(self) -> Any:
         """The context; a failure to open it is raised here, where the bake needs the GPU."""
@@ -389,7 +392,10 @@ class _GpuOpening:
             return
         self._background["open_gpu"] = (time.perf_counter() - t0) * 1e3
         self._ctx.set_result(ctx)
-        ctx.warm(self._specs.result())
+        specs, primer = self._specs.result()
+        if primer is not None:
+            _prime_encoder(ctx, primer)
+        ctx.warm(specs)
 
 
 def _encode(tex: Ktx2Texture, recipe: BakeRecipe) -> bytes:
@@ -433,13 +439,71 @@ def _kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool
     if cubes:
         specs += [(name, "main", {}) for name in _CUBE_SHADERS if name != "common"]
         if recipe.compress:
-            from iblkit.codecs.bc6h import QUALITY
-
-            specs.append(("bc6h_encode", "main", dict(QUALITY[recipe.bc6h_quality])))
+            specs.append(("bc6h_encode", "main", {}))
             specs.append(("bc6h_rmsle", "main", {}))
     if lut:
         specs.append(("brdf_lut", "main", {}))
     return specs
+
+
+#: How long the bake waits silently for the encoder's compile before it says it is compiling.
+_COMPILE_NOTICE_S = 1.0
+
+
+@dataclass
+class _Primer:
+    """The encoder's first dispatch on a worker: pipeline created, then compiled and run."""
+
+    created: threading.Event = field(default_factory=threading.Event)
+    done: threading.Event = field(default_factory=threading.Event)
+
+
+def _prime_encoder(ctx: Any, primer: _Primer) -> None:
+    """On a CPU driver, compile the BC6H encoder on a worker while the HDR loads.
+
+    lavapipe compiles at the first dispatch (seconds when its shader cache is cold); GPU
+    drivers compile when the pipeline is created, which ``ctx.warm`` already overlaps, so
+    there the primer is done at once. Failures surface in the bake's own encode.
+    """
+    if ctx.info.adapter_type != "CPU":
+        primer.created.set()
+        primer.done.set()
+        return
+
+    def run() -> None:
+        from iblkit.codecs.bc6h import prime
+
+        try:
+            ctx.pipeline("bc6h_encode")
+            primer.created.set()
+            prime(ctx)
+        except Exception as exc:  # the bake's own encode reports it properly
+            log.debug("priming the BC6H encoder failed: %s", exc)
+        finally:
+            primer.created.set()
+            primer.done.set()
+
+    threading.Thread(target=run, daemon=True, name="iblkit-prime-bc6h").start()
+
+
+def _await_compile(primer: _Primer | None, timed: Any) -> None:
+    """Wait for the encoder's driver compile; one that is not quick is a stage of its own.
+
+    A warm dispatch of the tiny primer takes milliseconds, so a dispatch still running after
+    ``_COMPILE_NOTICE_S`` is the driver compiling (a cold shader cache).
+    """
+    if primer is None:
+        return
+    primer.created.wait()
+    t0 = time.perf_counter()
+    if primer.done.wait(_COMPILE_NOTICE_S):
+        return
+    silent_ms = (time.perf_counter() - t0) * 1e3
+    with timed("compile", announce=True):
+        primer.done.wait()
+    clock = current_clock()
+    if clock is not None:  # the stage's time includes the silent wait above
+        clock.ms["compile"] = clock.ms.get("compile", 0.0) + silent_ms
 
 
 def _valid_ktx2(path: Path) -> bool:
@@ -474,7 +538,8 @@ def _half_levels(ctx: Any, tex: Any, mips: int) -> list[bytes]:
     return [read_level(ctx, tex, m).astype("<f2").tobytes() for m in range(mips)]
 
 
-def _bake_cubes(ctx: Any, rgb: np.ndarray, face: int, recipe: BakeRecipe, timed: Any
+def _bake_cubes(ctx: Any, rgb: np.ndarray, face: int, recipe: BakeRecipe, timed: Any,
+                primer: _Primer | None = None,
                 ) -> tuple[dict[str, Ktx2Texture], dict[str, Any], dict[str, float]]:
     """Record every cube stage into one encoder, submit once, read back the products."""
     with timed("record"):
@@ -504,6 +569,7 @@ def _bake_cubes(ctx: Any, rgb: np.ndarray, face: int, recipe: BakeRecipe, timed:
             encoded["prefiltered"] = encode_bc6h(ctx, spec, quality=recipe.bc6h_quality,
                                                  encoder=enc, timer=timer)
         timer.resolve(enc)
+    _await_compile(primer, timed)
     with timed("gpu"):
         ctx.queue.submit([enc.finish()])
         wait_idle(ctx)
