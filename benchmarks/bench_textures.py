@@ -1,6 +1,10 @@
 """BC7 / BC5 quality and speed: iblkit presets against raw ispc-texcomp, etcpak and quicktex.
 
     python benchmarks/bench_textures.py [--quick] [--runs N] [--json OUT]
+    python benchmarks/bench_textures.py --corpus [--size N] [--pbr-crop N] [--gpu]
+
+``--corpus`` runs the corpus table instead (benchmarks/texture_corpus.py): every BC7 encoder
+and preset on every corpus image, RGB and alpha PSNR and wall time, in one run.
 
 Images: the shared PBR set (base colour and roughness for BC7, the normal map for BC5,
 16-bit sources rounded to 8 bits) and a "natural photo" stand-in: there is no photo in the
@@ -237,6 +241,10 @@ def markdown(result: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--corpus", action="store_true", help="the corpus table (see above)")
+    ap.add_argument("--size", type=int, default=256, help="generated corpus images, N² texels")
+    ap.add_argument("--pbr-crop", type=int, default=512, help="central N² crop of the PBR maps")
+    ap.add_argument("--gpu", action="store_true", help="corpus: add iblkit's GPU encoders")
     ap.add_argument("--quick", action="store_true", help="fewer profiles and uber levels")
     ap.add_argument("--runs", type=int, default=3, help="runs per timing (median)")
     ap.add_argument("--json", type=Path, metavar="OUT", help="also write the results as JSON")
@@ -244,6 +252,15 @@ def main(argv: list[str] | None = None) -> int:
     if not PBR.is_dir():
         print(f"shared data not found at {PBR}", file=sys.stderr)
         return 1
+    if args.corpus:
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script
+        from benchmarks import bench_corpus
+
+        result = bench_corpus.run(PBR, args.size, args.pbr_crop, max(1, args.runs), args.gpu)
+        print(bench_corpus.markdown(result))
+        if args.json:
+            args.json.write_text(json.dumps(result, indent=2))
+        return 0
     result = run(args.quick, max(1, args.runs))
     print(markdown(result))
     env = result["environment"]

@@ -19,6 +19,7 @@ from iblkit.codecs.bc7 import (
     IspcBc7Encoder,
     decode_bc7,
     encode_etcpak_strip,
+    to_blocks,
 )
 from iblkit.codecs.encoder import BlockEncoder, block_count, pad_to_blocks
 from iblkit.io.ldr import LdrImage
@@ -99,14 +100,35 @@ def test_bc5_edge_blocks_replicate_edge_texels():
 
 def test_strips_equal_one_whole_image_call():
     img = smooth_image(300, 200)  # several strips, ragged last strip
-    data = IspcBc7Encoder("fast").encode(img)
+    data = IspcBc7Encoder("fast", opaque_exact=False).encode(img)
     pad = pad_to_blocks(img)
     whole = ispc_texcomp.compress_blocks_bc7(
         ispc_texcomp.RGBASurface(pad.tobytes(), pad.shape[1], pad.shape[0]),
         ispc_texcomp.BC7EncSettings.from_profile("fast"),
     )
     assert data == whole
-    assert IspcBc7Encoder("fast").encode(img) == data  # deterministic
+    assert IspcBc7Encoder("fast", opaque_exact=False).encode(img) == data  # deterministic
+    exact = IspcBc7Encoder("fast").encode(img)
+    assert exact == IspcBc7Encoder("fast").encode(img)
+
+
+@pytest.mark.parametrize("profile", ["veryfast", "basic", "slow"])
+def test_ispc_opaque_blocks_decode_alpha_255(profile):
+    img = smooth_image(64, 64, seed=1)
+    pad = pad_to_blocks(img)
+    raw = IspcBc7Encoder(profile, opaque_exact=False).encode(img)
+    raw_dec = t2d_bc7(raw, 64, 64)
+    assert np.any(raw_dec[..., 3] == 254)  # ispc-texcomp's mode-6 p-bits
+    data = IspcBc7Encoder(profile).encode(img)
+    dec = t2d_bc7(data, 64, 64)
+    np.testing.assert_array_equal(decode_bc7(data, 64, 64), dec)
+    assert np.all(dec[..., 3] == 255)
+    # Only the alpha-254 blocks change; the refit costs little RGB.
+    a = np.frombuffer(raw, np.uint8).reshape(-1, 16)
+    b = np.frombuffer(data, np.uint8).reshape(-1, 16)
+    raw_bad = np.any(to_blocks(raw_dec)[..., 3] != 255, axis=1)
+    np.testing.assert_array_equal(a[~raw_bad], b[~raw_bad])
+    assert psnr(pad[..., :3], dec[..., :3]) > psnr(pad[..., :3], raw_dec[..., :3]) - 1.0
 
 
 @pytest.mark.parametrize("profile", ["veryfast", "basic", "slow"])
@@ -117,7 +139,7 @@ def test_bc7_quality_and_decoders_agree(profile):
     theirs = t2d_bc7(data, 64, 64)
     np.testing.assert_array_equal(ours, theirs)  # imagecodecs vs texture2ddecoder
     assert psnr(img[..., :3], theirs[..., :3]) > 40
-    assert np.all(theirs[..., 3] >= 254)  # mode-6 p-bits: see iblkit.codecs.bc7
+    assert np.all(theirs[..., 3] == 255)  # opaque_exact: see iblkit.codecs.bc7
 
 
 def test_bc7_alpha_profile_keeps_alpha():
@@ -221,10 +243,12 @@ def test_etcpak_keeps_alpha_and_opaque_blocks_of_alpha_images():
 def test_preset_recipes_name_encoder_and_version():
     digests = {recipe_digest(recipe(Role.COLOR, p, "keep")) for p in BC7_PRESETS}
     assert len(digests) == len(BC7_PRESETS)  # switching the encoder misses the cache
-    for p in ("fast", "default", "best"):
+    for p in ("etcpak-fast", "etcpak", "etcpak-best"):
         enc = recipe(Role.COLOR, p, "keep")["encoder"]
         assert enc.startswith("etcpak-bc7-uber") and enc.endswith(f"@{etcpak.__version__}")
-    assert recipe(Role.COLOR, "ispc-basic", "keep")["encoder"].startswith("ispc-bc7-basic@")
+    for p, profile in (("fast", "veryfast"), ("default", "basic"), ("best", "slow")):
+        enc = recipe(Role.COLOR, p, "keep")["encoder"]
+        assert enc == f"ispc-bc7-{profile}+opaque-exact@{ispc_texcomp.__version__}"
 
 
 @pytest.mark.parametrize("preset", ["fast", "default"])

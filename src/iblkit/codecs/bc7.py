@@ -1,8 +1,10 @@
-"""BC7 encoding through etcpak (bc7enc) or ispc-texcomp, and a BC7 decoder.
+"""BC7 encoding through ispc-texcomp or etcpak (bc7enc), and a BC7 decoder.
 
-The presets use etcpak's bc7enc with linear RGB weights (higher RGB PSNR in the stored
-encoding than its perceptual YCbCr weights on colour images; the measurements behind the
-presets are in docs/textures.md). etcpak holds the GIL, so its strips run in worker processes.
+The plain presets (fast, default, best) are ispc-texcomp's veryfast, basic and slow
+profiles; the ``etcpak*`` presets use etcpak's bc7enc with linear RGB weights (higher RGB
+PSNR in the stored encoding than its perceptual YCbCr weights on colour images). The corpus
+measurements behind the choice are in docs/textures.md. etcpak holds the GIL, so its strips
+run in worker processes.
 
 Opaque texels must decode with alpha exactly 255. bc7enc codes opaque blocks in mode 1 or 6;
 mode 6 stores alpha as 7 bits plus a p-bit shared with RGB, and bc7enc picks the p-bits for RGB,
@@ -15,8 +17,9 @@ avoids that without losing 1.5–3 dB of RGB PSNR, so every opaque source block 
 - optional extra bc7enc passes: ``alpha-weighted`` (alpha path forced, alpha weighted 100×,
   so it picks modes 5/6/7 with alpha 255) and ``mode1`` (mode 1 only).
 
-Blocks with alpha take the least-error candidate. ispc-texcomp stays available (``ispc-*``
-presets); its mode-6 blocks keep the alpha-254 behaviour.
+Blocks with alpha take the least-error candidate. ispc-texcomp has the same mode-6 habit; its
+opaque p-bit-0 mode-6 blocks get the same refit (no candidate passes: ispc-texcomp's Python
+binding cannot restrict the modes).
 """
 
 from __future__ import annotations
@@ -40,10 +43,15 @@ ETCPAK_PASSES = ("alpha-weighted", "mode1")
 #: cost more than it saves.
 PROCESS_MIN_TEXELS = 128 * 128
 
+#: ispc-texcomp (opaque alpha kept exact) behind the plain names: on the corpus table of
+#: docs/textures.md no etcpak setting stays within 0.05 dB of ispc-texcomp ``basic``.
 BC7_PRESETS: dict[str, tuple[str, object, tuple[str, ...]]] = {
-    "fast": ("etcpak", 0, ()),
-    "default": ("etcpak", 1, ("alpha-weighted",)),
-    "best": ("etcpak", 4, ETCPAK_PASSES),
+    "fast": ("ispc", "veryfast", ()),
+    "default": ("ispc", "basic", ()),
+    "best": ("ispc", "slow", ()),
+    "etcpak-fast": ("etcpak", 0, ()),
+    "etcpak": ("etcpak", 1, ("alpha-weighted",)),
+    "etcpak-best": ("etcpak", 4, ETCPAK_PASSES),
     "ispc-veryfast": ("ispc", "veryfast", ()),
     "ispc-basic": ("ispc", "basic", ()),
     "ispc-slow": ("ispc", "slow", ()),
@@ -64,14 +72,21 @@ def bc7_encoder(preset: str, *, alpha: bool) -> BlockEncoder:
 
 
 class IspcBc7Encoder:
-    """BC7 blocks from ispc-texcomp, run in parallel horizontal strips."""
+    """BC7 blocks from ispc-texcomp, run in parallel horizontal strips.
+
+    With ``opaque_exact`` (the default) opaque source blocks that ispc-texcomp coded in mode 6
+    with a p-bit 0 (alpha 254) are refitted with both p-bits 1 (``refit_opaque_mode6``).
+    """
 
     block_bytes = 16
     version = ispc_texcomp.__version__
 
-    def __init__(self, profile: str = "basic", *, alpha: bool = False) -> None:
+    def __init__(
+        self, profile: str = "basic", *, alpha: bool = False, opaque_exact: bool = True
+    ) -> None:
         self.profile = f"alpha_{profile}" if alpha else profile
-        self.name = f"ispc-bc7-{self.profile}"
+        self.opaque_exact = opaque_exact
+        self.name = f"ispc-bc7-{self.profile}" + ("+opaque-exact" if opaque_exact else "")
         # from_profile validates the name; a bad one raises ValueError here, not mid-batch.
         self._settings = ispc_texcomp.BC7EncSettings.from_profile(self.profile)
 
@@ -82,7 +97,10 @@ class IspcBc7Encoder:
         surface = ispc_texcomp.RGBASurface(pixels, w, h)
         blocks = ispc_texcomp.compress_blocks_bc7(surface, self._settings)
         del surface, pixels
-        return blocks
+        if not self.opaque_exact:
+            return blocks
+        raw = np.frombuffer(blocks, np.uint8).reshape(-1, 16)
+        return refit_opaque_mode6(raw, to_blocks(strip)).tobytes()
 
     def encode(self, rgba_u8: np.ndarray) -> bytes:
         """Encode (H, W, 4) uint8 RGBA; edge blocks replicate edge texels."""
