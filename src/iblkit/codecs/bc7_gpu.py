@@ -1,0 +1,135 @@
+"""GPU BC7 encoder: host side of ``shaders/bc7_encode.wgsl``.
+
+Input levels are (H, W, 4) uint8 RGBA arrays (the same the CPU encoders take); each goes to
+the GPU as packed RGBA8 in one buffer, every level is one dispatch, and all levels of all
+textures given to :func:`encode_bc7_levels` share one submission. Output per level:
+⌈W/4⌉·⌈H/4⌉ 16-byte blocks, row-major (a KTX2 level). Search and settings: docs/textures.md.
+"""
+
+from __future__ import annotations
+
+import weakref
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from iblkit.codecs.bc7_tables import table_words
+from iblkit.codecs.encoder import block_count
+from iblkit.errors import GpuError, UsageError
+from iblkit.gpu.kernels import PassTimer, begin, record_pass, submit_if_owned
+from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, read_buffer, uniform_from
+
+#: Search effort per quality setting (the kernel's Params; see its header).
+GPU_QUALITY: dict[str, dict[str, int]] = {
+    "fast": {"parts2": 2, "parts3": 1, "iters": 1, "rotations": 1, "refine": 0},
+    "default": {"parts2": 6, "parts3": 3, "iters": 2, "rotations": 4, "refine": 1},
+    "best": {"parts2": 16, "parts3": 8, "iters": 3, "rotations": 4, "refine": 3},
+}
+ALL_MODES = 0xFF
+#: Bump when the kernel changes the bytes it writes.
+KERNEL_VERSION = 1
+BLOCK_BYTES = 16
+_WORKGROUP = 8
+_ALIGN = 256  # min storage buffer offset alignment (WebGPU's default limit)
+_tables: weakref.WeakKeyDictionary[Any, Any] = weakref.WeakKeyDictionary()
+
+
+def _table_buffer(ctx: Any) -> Any:
+    buf = _tables.get(ctx)
+    if buf is None:
+        buf = buffer_from(ctx, table_words())
+        _tables[ctx] = buf
+    return buf
+
+
+def _aligned(n: int) -> int:
+    return -(-n // _ALIGN) * _ALIGN
+
+
+def encode_bc7_levels(
+    ctx: Any,
+    levels: Sequence[np.ndarray],
+    *,
+    quality: str = "default",
+    timer: PassTimer | None = None,
+) -> list[bytes]:
+    """BC7 blocks of each (H, W, 4) uint8 level, in one submission (one dispatch each)."""
+    if quality not in GPU_QUALITY:
+        raise UsageError(f"quality {quality!r}", f"use one of {', '.join(GPU_QUALITY)}")
+    if not levels:
+        return []
+    pipeline = ctx.pipeline("bc7_encode")
+    q = GPU_QUALITY[quality]
+    tables = _table_buffer(ctx)
+    # One input and one output buffer; each level starts at an aligned offset.
+    in_offsets, out_offsets, in_size, out_size = [], [], 0, 0
+    for lv in levels:
+        if lv.ndim != 3 or lv.shape[2] != 4 or lv.dtype != np.uint8:
+            raise UsageError("bc7 level", f"expected (H, W, 4) uint8, got {lv.shape} {lv.dtype}")
+        h, w = lv.shape[:2]
+        in_offsets.append(in_size)
+        out_offsets.append(out_size)
+        in_size += _aligned(h * w * 4)
+        out_size += _aligned(block_count(w, h) * BLOCK_BYTES)
+    limit = ctx.max_storage_binding
+    if max(lv.shape[0] * lv.shape[1] * 4 for lv in levels) > limit:
+        raise GpuError(ctx.info.label, "a BC7 level does not fit a storage binding")
+    packed = np.zeros(in_size, np.uint8)
+    for lv, off in zip(levels, in_offsets, strict=True):
+        packed[off : off + lv.size] = np.ascontiguousarray(lv).reshape(-1)
+    src = buffer_from(ctx, packed)
+    dst = ctx.device.create_buffer(size=max(16, out_size), usage=STORAGE | COPY_SRC)
+    enc, owned = begin(ctx, None)
+    for lv, ioff, ooff in zip(levels, in_offsets, out_offsets, strict=True):
+        h, w = lv.shape[:2]
+        bw, bh = (w + 3) // 4, (h + 3) // 4
+        params = uniform_from(ctx, bw, bh, w, h, q["parts2"], q["parts3"], q["iters"],
+                              q["rotations"], q["refine"], ALL_MODES, 0, 0)
+        group = ctx.device.create_bind_group(
+            layout=pipeline.get_bind_group_layout(0),
+            entries=[
+                {"binding": 0, "resource": {"buffer": params, "offset": 0, "size": params.size}},
+                {"binding": 1, "resource": {"buffer": src, "offset": ioff,
+                                            "size": -(-w * h * 4 // 16) * 16}},
+                {"binding": 2, "resource": {"buffer": tables, "offset": 0, "size": tables.size}},
+                {"binding": 3, "resource": {"buffer": dst, "offset": ooff,
+                                            "size": bw * bh * BLOCK_BYTES}},
+            ],
+        )
+        dims = (-(-bw // _WORKGROUP), -(-bh // _WORKGROUP), 1)
+        record_pass(enc, pipeline, group, dims, timer=timer, name="bc7")
+    submit_if_owned(ctx, enc, owned, timer)
+    raw = read_buffer(ctx, dst, max(16, out_size))
+    return [raw[off : off + block_count(lv.shape[1], lv.shape[0]) * BLOCK_BYTES]
+            for lv, off in zip(levels, out_offsets, strict=True)]
+
+
+class GpuBc7Encoder:
+    """The :class:`~iblkit.codecs.encoder.BlockEncoder` face of the GPU kernel."""
+
+    block_bytes = BLOCK_BYTES
+
+    def __init__(self, quality: str = "default", ctx: Any = None) -> None:
+        if quality not in GPU_QUALITY:
+            raise UsageError(f"quality {quality!r}", f"use one of {', '.join(GPU_QUALITY)}")
+        self.quality = quality
+        self.name = f"iblkit-gpu-bc7-{quality}"
+        self.version = str(KERNEL_VERSION)
+        self._ctx = ctx
+
+    @property
+    def ctx(self) -> Any:
+        if self._ctx is None:
+            from iblkit.gpu import get_context
+
+            self._ctx = get_context()
+        return self._ctx
+
+    def encode(self, rgba_u8: np.ndarray) -> bytes:
+        """Encode (H, W, 4) uint8 RGBA; edge blocks replicate edge texels."""
+        return encode_bc7_levels(self.ctx, [np.asarray(rgba_u8)], quality=self.quality)[0]
+
+    def encode_levels(self, levels: Sequence[np.ndarray]) -> list[bytes]:
+        """Encode a whole mip chain in one submission."""
+        return encode_bc7_levels(self.ctx, levels, quality=self.quality)
