@@ -26,11 +26,12 @@ GPU_QUALITY: dict[str, dict[str, int]] = {
     "default": {"parts2": 6, "parts3": 3, "iters": 2, "rotations": 4, "refine": 1},
     "best": {"parts2": 16, "parts3": 8, "iters": 3, "rotations": 4, "refine": 3},
 }
-ALL_MODES = 0xFF
+#: Mode groups, one pass each, in this order (mode 6 first: a cheap, good bound that prunes
+#: the partitioned searches). See the kernel's note on ``errs``.
+PASSES = (0x70, 0x8A, 0x05)
 #: Bump when the kernel changes the bytes it writes.
 KERNEL_VERSION = 1
 BLOCK_BYTES = 16
-_WORKGROUP = 8
 _ALIGN = 256  # min storage buffer offset alignment (WebGPU's default limit)
 _tables: weakref.WeakKeyDictionary[Any, Any] = weakref.WeakKeyDictionary()
 
@@ -41,6 +42,14 @@ def _table_buffer(ctx: Any) -> Any:
         buf = buffer_from(ctx, table_words())
         _tables[ctx] = buf
     return buf
+
+
+def _whole(buf: Any, binding: int) -> dict[str, Any]:
+    return {"binding": binding, "resource": {"buffer": buf, "offset": 0, "size": buf.size}}
+
+
+def _range(buf: Any, binding: int, offset: int, size: int) -> dict[str, Any]:
+    return {"binding": binding, "resource": {"buffer": buf, "offset": offset, "size": size}}
 
 
 def _aligned(n: int) -> int:
@@ -54,12 +63,27 @@ def encode_bc7_levels(
     quality: str = "default",
     timer: PassTimer | None = None,
 ) -> list[bytes]:
-    """BC7 blocks of each (H, W, 4) uint8 level, in one submission (one dispatch each)."""
+    """BC7 blocks of each (H, W, 4) uint8 level, all levels in one submission."""
+    return encode_bc7_detailed(ctx, levels, quality=quality, timer=timer)[0]
+
+
+def encode_bc7_detailed(
+    ctx: Any,
+    levels: Sequence[np.ndarray],
+    *,
+    quality: str = "default",
+    timer: PassTimer | None = None,
+    passes: Sequence[int] = PASSES,
+    group_side: int = 8,
+) -> tuple[list[bytes], list[np.ndarray]]:
+    """:func:`encode_bc7_levels` plus the kernel's squared RGBA error of every block (float32
+    per level, row-major); ``passes`` (mode masks) and ``group_side`` (blocks per workgroup
+    side) are for tests, which check that neither changes the bytes it should not."""
     if quality not in GPU_QUALITY:
         raise UsageError(f"quality {quality!r}", f"use one of {', '.join(GPU_QUALITY)}")
     if not levels:
-        return []
-    pipeline = ctx.pipeline("bc7_encode")
+        return [], []
+    pipeline = ctx.pipeline("bc7_encode", WG=group_side)
     q = GPU_QUALITY[quality]
     tables = _table_buffer(ctx)
     # One input and one output buffer; each level starts at an aligned offset.
@@ -80,29 +104,38 @@ def encode_bc7_levels(
         packed[off : off + lv.size] = np.ascontiguousarray(lv).reshape(-1)
     src = buffer_from(ctx, packed)
     dst = ctx.device.create_buffer(size=max(16, out_size), usage=STORAGE | COPY_SRC)
+    err_offsets = [0]
+    for lv in levels:
+        err_offsets.append(err_offsets[-1] + _aligned(block_count(lv.shape[1], lv.shape[0]) * 4))
+    errs = ctx.device.create_buffer(size=max(16, err_offsets[-1]), usage=STORAGE | COPY_SRC)
     enc, owned = begin(ctx, None)
-    for lv, ioff, ooff in zip(levels, in_offsets, out_offsets, strict=True):
+    for lv, ioff, ooff, eoff in zip(levels, in_offsets, out_offsets, err_offsets, strict=False):
         h, w = lv.shape[:2]
         bw, bh = (w + 3) // 4, (h + 3) // 4
-        params = uniform_from(ctx, bw, bh, w, h, q["parts2"], q["parts3"], q["iters"],
-                              q["rotations"], q["refine"], ALL_MODES, 0, 0)
-        group = ctx.device.create_bind_group(
-            layout=pipeline.get_bind_group_layout(0),
-            entries=[
-                {"binding": 0, "resource": {"buffer": params, "offset": 0, "size": params.size}},
-                {"binding": 1, "resource": {"buffer": src, "offset": ioff,
-                                            "size": -(-w * h * 4 // 16) * 16}},
-                {"binding": 2, "resource": {"buffer": tables, "offset": 0, "size": tables.size}},
-                {"binding": 3, "resource": {"buffer": dst, "offset": ooff,
-                                            "size": bw * bh * BLOCK_BYTES}},
-            ],
-        )
-        dims = (-(-bw // _WORKGROUP), -(-bh // _WORKGROUP), 1)
-        record_pass(enc, pipeline, group, dims, timer=timer, name="bc7")
+        for i, modes in enumerate(passes):
+            params = uniform_from(ctx, bw, bh, w, h, q["parts2"], q["parts3"], q["iters"],
+                                  q["rotations"], q["refine"], modes, int(i == 0), 0)
+            group = ctx.device.create_bind_group(
+                layout=pipeline.get_bind_group_layout(0),
+                entries=[
+                    _whole(params, 0),
+                    _range(src, 1, ioff, -(-w * h * 4 // 16) * 16),
+                    _whole(tables, 2),
+                    _range(dst, 3, ooff, bw * bh * BLOCK_BYTES),
+                    _range(errs, 4, eoff, -(-bw * bh * 4 // 16) * 16),
+                ],
+            )
+            dims = (-(-bw // group_side), -(-bh // group_side), 1)
+            record_pass(enc, pipeline, group, dims, timer=timer, name="bc7")
     submit_if_owned(ctx, enc, owned, timer)
     raw = read_buffer(ctx, dst, max(16, out_size))
-    return [raw[off : off + block_count(lv.shape[1], lv.shape[0]) * BLOCK_BYTES]
-            for lv, off in zip(levels, out_offsets, strict=True)]
+    err_raw = np.frombuffer(read_buffer(ctx, errs, max(16, err_offsets[-1])), np.float32)
+    blocks, errors = [], []
+    for lv, off, eoff in zip(levels, out_offsets, err_offsets, strict=False):
+        n = block_count(lv.shape[1], lv.shape[0])
+        blocks.append(raw[off : off + n * BLOCK_BYTES])
+        errors.append(err_raw[eoff // 4 : eoff // 4 + n].copy())
+    return blocks, errors
 
 
 class GpuBc7Encoder:

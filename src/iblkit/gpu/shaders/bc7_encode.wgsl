@@ -24,7 +24,8 @@ struct Params {
     rotations: u32,  // channel rotations tried in modes 4 and 5 (1: none)
     refine: u32,     // rounds of +-1 steps on each quantised endpoint channel
     modes: u32,      // bit m: mode m is tried
-    _pad0: u32, _pad1: u32,
+    first: u32,      // 1: no earlier pass; 0: start from the block and error of `err`/`out`
+    _pad: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -33,6 +34,10 @@ struct Params {
 // [128, 192): anchors (byte 0: two-subset subset 1, bytes 1, 2: three-subset subsets 1, 2)
 @group(0) @binding(2) var<storage, read> tables: array<u32>;
 @group(0) @binding(3) var<storage, read_write> out: array<vec4<u32>>;
+// Squared error of each block in `out`: the search runs as several passes over mode groups
+// (on Mesa 22.3 lavapipe, one pass trying all eight modes skipped loops late in the
+// invocation: packed blocks came out truncated).
+@group(0) @binding(4) var<storage, read_write> errs: array<f32>;
 
 const W2 = array<u32, 4>(0u, 21u, 43u, 64u);
 const W3 = array<u32, 8>(0u, 9u, 18u, 27u, 37u, 46u, 55u, 64u);
@@ -43,7 +48,9 @@ const BIG: f32 = 3.0e38;
 var<private> orig: array<vec4<f32>, 16>;  // the block's texels, 0..255
 var<private> px: array<vec4<f32>, 16>;    // the texels as fitted (channels rotated, modes 4/5)
 var<private> sub: array<u32, 16>;         // subset of each texel in the current partition
-var<private> cidx: array<u32, 16>;        // candidate indices (colour, or all channels)
+var<private> cidx: array<u32, 16>;
+var<private> tidx: array<u32, 16>;        // indices of the candidate under evaluation
+var<private> bidx: array<u32, 16>;        // indices of the best candidate of a subset fit        // candidate indices (colour, or all channels)
 var<private> aidx: array<u32, 16>;        // candidate scalar-channel indices (modes 4/5)
 var<private> q0: array<vec4<u32>, 3>;     // candidate quantised endpoints per subset
 var<private> q1: array<vec4<u32>, 3>;     // (modes 4/5: [0] colour, [1] scalar channel)
@@ -77,8 +84,13 @@ fn dequantize(q: vec4<u32>, cb: u32, ab: u32, has_p: bool, p: u32) -> vec4<u32> 
     var e: vec4<u32>;
     for (var c = 0u; c < 4u; c++) {
         let b = chan_bits(c, cb, ab);
-        if b == 0u { e[c] = 255u; continue; }
-        if has_p { e[c] = expand((q[c] << 1u) | p, b + 1u); } else { e[c] = expand(q[c], b); }
+        if b == 0u {
+            e[c] = 255u;
+        } else if has_p {
+            e[c] = expand((q[c] << 1u) | p, b + 1u);
+        } else {
+            e[c] = expand(q[c], b);
+        }
     }
     return e;
 }
@@ -88,12 +100,12 @@ fn quantize(x: vec4<f32>, cb: u32, ab: u32, has_p: bool, p: u32) -> vec4<u32> {
     var q = vec4<u32>(0u);
     for (var c = 0u; c < 4u; c++) {
         let b = chan_bits(c, cb, ab);
-        if b == 0u { continue; }
-        let n = b + select(0u, 1u, has_p);
-        let top = f32((1u << n) - 1u);
-        let v = clamp(x[c], 0.0, 255.0) * top / 255.0;
-        let k = select(v, (v - f32(p)) * 0.5, has_p);
-        q[c] = u32(clamp(round(k), 0.0, f32((1u << b) - 1u)));
+        if b > 0u {
+            let n = b + select(0u, 1u, has_p);
+            let v = clamp(x[c], 0.0, 255.0) * f32((1u << n) - 1u) / 255.0;
+            let k = select(v, (v - f32(p)) * 0.5, has_p);
+            q[c] = u32(clamp(round(k), 0.0, f32((1u << b) - 1u)));
+        }
     }
     return q;
 }
@@ -106,31 +118,31 @@ fn decode_ch(e0: vec4<u32>, e1: vec4<u32>, w: u32) -> vec4<f32> {
 
 // Squared error (channels in `cm`) of the texels of subset `s` against the palette of decoded
 // endpoints e0, e1 with `ib`-bit indices; the chosen indices go to *ix.
-fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32,
-               ix: ptr<function, array<u32, 16>>) -> f32 {
+fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32) -> f32 {
     let top = (1u << ib) - 1u;
     let d = (vec4<f32>(e1) - vec4<f32>(e0)) * cm;
     let dd = dot(d, d);
     var err = 0.0;
     for (var i = 0u; i < 16u; i++) {
-        if sub[i] != s { continue; }
-        var guess = 0u;
-        if dd > 0.0 {
-            let t = dot((px[i] - vec4<f32>(e0)) * cm, d) / dd;
-            guess = u32(clamp(round(t * f32(top)), 0.0, f32(top)));
+        if sub[i] == s {
+            var guess = 0u;
+            if dd > 0.0 {
+                let t = dot((px[i] - vec4<f32>(e0)) * cm, d) / dd;
+                guess = u32(clamp(round(t * f32(top)), 0.0, f32(top)));
+            }
+            // The palette is nearly uniform: the nearest entry is the projection's or a neighbour.
+            var best = BIG;
+            var bi = guess;
+            let lo = select(guess - 1u, 0u, guess == 0u);
+            let hi = min(guess + 1u, top);
+            for (var k = lo; k <= hi; k++) {
+                let diff = (decode_ch(e0, e1, weight(ib, k)) - px[i]) * cm;
+                let e = dot(diff, diff);
+                if e < best { best = e; bi = k; }
+            }
+            tidx[i] = bi;
+            err += best;
         }
-        // The palette is nearly uniform: the nearest entry is the projection's or a neighbour.
-        var best = BIG;
-        var bi = guess;
-        let lo = select(guess - 1u, 0u, guess == 0u);
-        let hi = min(guess + 1u, top);
-        for (var k = lo; k <= hi; k++) {
-            let diff = (decode_ch(e0, e1, weight(ib, k)) - px[i]) * cm;
-            let e = dot(diff, diff);
-            if e < best { best = e; bi = k; }
-        }
-        (*ix)[i] = bi;
-        err += best;
     }
     return err;
 }
@@ -145,11 +157,12 @@ fn axis_endpoints(s: u32, cm: vec4<f32>, e1: ptr<function, vec4<f32>>) -> vec4<f
     var lo = vec4<f32>(255.0);
     var hi = vec4<f32>(0.0);
     for (var i = 0u; i < 16u; i++) {
-        if sub[i] != s { continue; }
-        n += 1.0;
-        mean += px[i];
-        lo = min(lo, px[i]);
-        hi = max(hi, px[i]);
+        if sub[i] == s {
+            n += 1.0;
+            mean += px[i];
+            lo = min(lo, px[i]);
+            hi = max(hi, px[i]);
+        }
     }
     mean = mean / max(n, 1.0);
     var c0 = vec4<f32>(0.0);  // covariance rows
@@ -157,19 +170,19 @@ fn axis_endpoints(s: u32, cm: vec4<f32>, e1: ptr<function, vec4<f32>>) -> vec4<f
     var c2 = vec4<f32>(0.0);
     var c3 = vec4<f32>(0.0);
     for (var i = 0u; i < 16u; i++) {
-        if sub[i] != s { continue; }
-        let v = (px[i] - mean) * cm;
-        c0 += v * v.x;
-        c1 += v * v.y;
-        c2 += v * v.z;
-        c3 += v * v.w;
+        if sub[i] == s {
+            let v = (px[i] - mean) * cm;
+            c0 += v * v.x;
+            c1 += v * v.y;
+            c2 += v * v.z;
+            c3 += v * v.w;
+        }
     }
     var axis = (hi - lo) * cm;
     for (var k = 0u; k < 4u; k++) {
         let m = vec4<f32>(dot(c0, axis), dot(c1, axis), dot(c2, axis), dot(c3, axis));
         let len = length(m);
-        if len <= 1e-12 { break; }
-        axis = m / len;
+        if len > 1e-12 { axis = m / len; }
     }
     let len = length(axis);
     if len <= 1e-12 {
@@ -180,18 +193,18 @@ fn axis_endpoints(s: u32, cm: vec4<f32>, e1: ptr<function, vec4<f32>>) -> vec4<f
     var tmin = BIG;
     var tmax = -BIG;
     for (var i = 0u; i < 16u; i++) {
-        if sub[i] != s { continue; }
-        let t = dot((px[i] - mean) * cm, axis);
-        tmin = min(tmin, t);
-        tmax = max(tmax, t);
+        if sub[i] == s {
+            let t = dot((px[i] - mean) * cm, axis);
+            tmin = min(tmin, t);
+            tmax = max(tmax, t);
+        }
     }
     *e1 = clamp(mean + axis * tmax, vec4<f32>(0.0), vec4<f32>(255.0));
     return clamp(mean + axis * tmin, vec4<f32>(0.0), vec4<f32>(255.0));
 }
 
 // Least-squares endpoints of subset s for fixed indices ix; returns e0 and writes e1.
-fn refit(s: u32, ib: u32, ix: ptr<function, array<u32, 16>>, e1: ptr<function, vec4<f32>>)
-    -> vec4<f32> {
+fn refit(s: u32, ib: u32, e1: ptr<function, vec4<f32>>) -> vec4<f32> {
     var saa = 0.0;
     var sab = 0.0;
     var sbb = 0.0;
@@ -200,16 +213,17 @@ fn refit(s: u32, ib: u32, ix: ptr<function, array<u32, 16>>, e1: ptr<function, v
     var sx = vec4<f32>(0.0);
     var n = 0.0;
     for (var i = 0u; i < 16u; i++) {
-        if sub[i] != s { continue; }
-        let b = f32(weight(ib, (*ix)[i])) / 64.0;
-        let a = 1.0 - b;
-        saa += a * a;
-        sab += a * b;
-        sbb += b * b;
-        xa += px[i] * a;
-        xb += px[i] * b;
-        sx += px[i];
-        n += 1.0;
+        if sub[i] == s {
+            let b = f32(weight(ib, bidx[i])) / 64.0;
+            let a = 1.0 - b;
+            saa += a * a;
+            sab += a * b;
+            sbb += b * b;
+            xa += px[i] * a;
+            xb += px[i] * b;
+            sx += px[i];
+            n += 1.0;
+        }
     }
     let det = saa * sbb - sab * sab;
     if abs(det) < 1e-6 {
@@ -229,8 +243,6 @@ fn fit_subset(s: u32, slot: u32, cm: vec4<f32>, cb: u32, ab: u32, pbt: u32, ib: 
     var f1: vec4<f32>;
     var f0 = axis_endpoints(s, cm, &f1);
     var best = BIG;
-    var bidx: array<u32, 16>;
-    var tidx: array<u32, 16>;
     var bq0 = vec4<u32>(0u);
     var bq1 = vec4<u32>(0u);
     var bp = vec2<u32>(0u);
@@ -238,71 +250,68 @@ fn fit_subset(s: u32, slot: u32, cm: vec4<f32>, cb: u32, ab: u32, pbt: u32, ib: 
     let combos = select(select(4u, 2u, pbt == 1u), 1u, pbt == 0u);
     // Opaque blocks: modes with alpha and p-bits (6, 7) need both p-bits 1 to decode 255.
     let force_p = opaque && ab > 0u && has_p;
-    let steps = select(0u, 16u * params.refine, params.refine > 0u);
+    let steps = 16u * params.refine;
     // Candidates: per iteration every p-bit combination of the float fit, then the refinement
     // steps (endpoint e, channel c, direction) around the best so far.
     let iters = params.iters;
     let total = (iters + 1u) * combos + steps;
     var step_improved = false;
+    var done = false;
+    let fits = (iters + 1u) * combos;
     for (var k = 0u; k < total; k++) {
-        var c0: vec4<u32>;
-        var c1: vec4<u32>;
-        var p: vec2<u32>;
-        if k < (iters + 1u) * combos {
+        var c0 = vec4<u32>(0u);
+        var c1 = vec4<u32>(0u);
+        var p = vec2<u32>(0u);
+        var live = !done && best > 0.0;
+        if k < fits {
             let pc = k % combos;
-            if pc == 0u && k > 0u {
-                if best == 0.0 { k = (iters + 1u) * combos - 1u; continue; }
-                f0 = refit(s, ib, &bidx, &f1);
-            }
+            if pc == 0u && k > 0u && live { f0 = refit(s, ib, &f1); }
             p = vec2<u32>(pc & 1u, select(pc >> 1u, pc & 1u, pbt == 1u));
             if force_p {
-                if pc > 0u { continue; }
+                live = live && pc == 0u;
                 p = vec2<u32>(1u, 1u);
             }
             c0 = quantize(f0, cb, ab, has_p, p.x);
             c1 = quantize(f1, cb, ab, has_p, p.y);
         } else {
-            let j = (k - (iters + 1u) * combos) % 16u;
+            let j = (k - fits) % 16u;
             if j == 0u {
                 // a round without improvement ends the refinement
-                if k > (iters + 1u) * combos && !step_improved { break; }
+                if k > fits && !step_improved { done = true; live = false; }
                 step_improved = false;
             }
-            if best == 0.0 { break; }
             let ch = (j >> 1u) & 3u;
-            if cm[ch] == 0.0 { continue; }
             c0 = bq0;
             c1 = bq1;
             p = bp;
             let lim = (1u << chan_bits(ch, cb, ab)) - 1u;
             var v = select(c0[ch], c1[ch], j >= 8u);
-            if (j & 1u) == 0u {
-                if v == 0u { continue; }
-                v -= 1u;
-            } else {
-                if v >= lim { continue; }
-                v += 1u;
-            }
+            let down = (j & 1u) == 0u;
+            live = live && cm[ch] != 0.0 && select((v < lim), (v > 0u), down);
+            v = select(v + 1u, v - 1u, down);
             if j >= 8u { c1[ch] = v; } else { c0[ch] = v; }
         }
-        let ev0 = dequantize(c0, cb, ab, has_p, p.x);
-        let ev1 = dequantize(c1, cb, ab, has_p, p.y);
-        let err = eval_subset(s, cm, ev0, ev1, ib, &tidx);
-        if err < best {
-            best = err;
-            bidx = tidx;
-            bq0 = c0;
-            bq1 = c1;
-            bp = p;
-            step_improved = true;
+        if live {
+            let ev0 = dequantize(c0, cb, ab, has_p, p.x);
+            let ev1 = dequantize(c1, cb, ab, has_p, p.y);
+            let err = eval_subset(s, cm, ev0, ev1, ib);
+            if err < best {
+                best = err;
+                bidx = tidx;
+                bq0 = c0;
+                bq1 = c1;
+                bp = p;
+                step_improved = true;
+            }
         }
     }
     q0[slot] = bq0;
     q1[slot] = bq1;
     qp[slot] = bp;
     for (var i = 0u; i < 16u; i++) {
-        if sub[i] != s { continue; }
-        if scalar { aidx[i] = bidx[i]; } else { cidx[i] = bidx[i]; }
+        if sub[i] == s {
+            if scalar { aidx[i] = bidx[i]; } else { cidx[i] = bidx[i]; }
+        }
     }
     return best;
 }
@@ -332,12 +341,13 @@ fn partition_cost(ns: u32, part: u32) -> f32 {
         var c2 = vec4<f32>(0.0);
         var c3 = vec4<f32>(0.0);
         for (var i = 0u; i < 16u; i++) {
-            if sub[i] != s { continue; }
-            let v = px[i] - mean;
-            c0 += v * v.x;
-            c1 += v * v.y;
-            c2 += v * v.z;
-            c3 += v * v.w;
+            if sub[i] == s {
+                let v = px[i] - mean;
+                c0 += v * v.x;
+                c1 += v * v.y;
+                c2 += v * v.z;
+                c3 += v * v.w;
+            }
         }
         let total = c0.x + c1.y + c2.z + c3.w;
         var axis = vec4<f32>(0.577, 0.577, 0.577, 0.1);
@@ -345,8 +355,7 @@ fn partition_cost(ns: u32, part: u32) -> f32 {
         for (var k = 0u; k < 4u; k++) {
             let m = vec4<f32>(dot(c0, axis), dot(c1, axis), dot(c2, axis), dot(c3, axis));
             lambda = length(m);
-            if lambda <= 1e-12 { break; }
-            axis = m / lambda;
+            if lambda > 1e-12 { axis = m / lambda; }
         }
         cost += max(total - lambda, 0.0);
     }
@@ -357,15 +366,16 @@ var<private> cost2: array<f32, 64>;
 var<private> cost3: array<f32, 64>;
 
 // The k-th best unchosen partition among the first `count` of `ns` subsets; marks it chosen.
-fn next_partition(ns: u32, count: u32, chosen: ptr<function, vec2<u32>>) -> u32 {
+var<private> chosen: vec2<u32>;  // partitions already tried by the current mode
+
+fn next_partition(ns: u32, count: u32) -> u32 {
     var bi = 0u;
     var bc = BIG;
     for (var p = 0u; p < count; p++) {
-        if ((*chosen)[p >> 5u] & (1u << (p & 31u))) != 0u { continue; }
         let c = select(cost3[p], cost2[p], ns == 2u);
-        if c < bc { bc = c; bi = p; }
+        if (chosen[p >> 5u] & (1u << (p & 31u))) == 0u && c < bc { bc = c; bi = p; }
     }
-    (*chosen)[bi >> 5u] |= 1u << (bi & 31u);
+    chosen[bi >> 5u] |= 1u << (bi & 31u);
     return bi;
 }
 
@@ -395,15 +405,17 @@ fn orient(ns: u32, part: u32, slot_base: u32, ib: u32, scalar: bool) {
     for (var s = 0u; s < ns; s++) {
         let a = anchor(ns, part, s);
         let cur = select(cidx[a], aidx[a], scalar);
-        if cur <= (top >> 1u) { continue; }
-        let slot = slot_base + s;
-        let t = q0[slot];
-        q0[slot] = q1[slot];
-        q1[slot] = t;
-        qp[slot] = qp[slot].yx;
-        for (var i = 0u; i < 16u; i++) {
-            if sub[i] != s { continue; }
-            if scalar { aidx[i] = top - aidx[i]; } else { cidx[i] = top - cidx[i]; }
+        if cur > (top >> 1u) {
+            let slot = slot_base + s;
+            let t = q0[slot];
+            q0[slot] = q1[slot];
+            q1[slot] = t;
+            qp[slot] = qp[slot].yx;
+            for (var i = 0u; i < 16u; i++) {
+                if sub[i] == s {
+                    if scalar { aidx[i] = top - aidx[i]; } else { cidx[i] = top - cidx[i]; }
+                }
+            }
         }
     }
 }
@@ -494,17 +506,16 @@ fn try_shared(mode: u32, part_count: u32) {
     let cm = select(vec4<f32>(1.0, 1.0, 1.0, 0.0), vec4<f32>(1.0), ab > 0u);
     let base = select(alpha_fixed_error(), 0.0, ab > 0u);
     if base >= best_err { return; }
-    var chosen = vec2<u32>(0u, 0u);
+    chosen = vec2<u32>(0u, 0u);
     let tries = select(min(part_count, select(params.parts3, params.parts2, ns == 2u)), 1u,
                        ns == 1u);
     for (var t = 0u; t < tries; t++) {
         var part = 0u;
-        if ns > 1u { part = next_partition(ns, part_count, &chosen); }
+        if ns > 1u { part = next_partition(ns, part_count); }
         set_partition(ns, part);
         var err = base;
         for (var s = 0u; s < ns; s++) {
-            err += fit_subset(s, s, cm, cb, ab, pbt, ib, false);
-            if err >= best_err { break; }
+            if err < best_err { err += fit_subset(s, s, cm, cb, ab, pbt, ib, false); }
         }
         if err < best_err { pack_shared(mode, ns, part, cb, ab, pbt, ib, pb, err); }
     }
@@ -530,9 +541,10 @@ fn try_separate(mode: u32) {
                 let scalar = g == 1u;
                 let cm = select(vec4<f32>(1.0, 1.0, 1.0, 0.0), vec4<f32>(0.0, 0.0, 0.0, 1.0),
                                 scalar);
-                err += fit_subset(0u, g, cm, select(cb, 0u, scalar), select(0u, ab, scalar), 0u,
-                                  select(cib, aib, scalar), scalar);
-                if err >= best_err { break; }
+                if err < best_err {
+                    err += fit_subset(0u, g, cm, select(cb, 0u, scalar), select(0u, ab, scalar),
+                                      0u, select(cib, aib, scalar), scalar);
+                }
             }
             if err < best_err { pack_separate(mode, rot, im, cb, ab, cib, aib, err); }
         }
@@ -555,26 +567,39 @@ fn load_block(bx: u32, by: u32) {
 // Mode 6 first: a cheap, good bound that prunes the partitioned searches.
 const ORDER = array<u32, 8>(6u, 5u, 4u, 1u, 3u, 7u, 0u, 2u);
 
-@compute @workgroup_size(8, 8, 1)
+// Blocks per workgroup side (tests run 1 and 8 and compare the bytes).
+override WG: u32 = 8u;
+
+@compute @workgroup_size(WG, WG, 1)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if gid.x >= params.bw || gid.y >= params.bh { return; }
     load_block(gid.x, gid.y);
+    let at = gid.y * params.bw + gid.x;
     best_err = BIG;
     best_block = vec4<u32>(0u);
+    if params.first == 0u {
+        best_err = errs[at];
+        best_block = out[at];
+    }
     var ranked = 0u;  // bit 2 / 3: two- / three-subset partitions ranked
     for (var k = 0u; k < 8u; k++) {
         let mode = ORDER[k];
-        if (params.modes & (1u << mode)) == 0u || best_err == 0.0 { continue; }
-        if mode == 4u || mode == 5u { try_separate(mode); continue; }
-        let ns = select(select(2u, 3u, mode == 0u || mode == 2u), 1u, mode == 6u);
-        if ns > 1u && (ranked & (1u << ns)) == 0u {
-            ranked |= 1u << ns;
-            for (var p = 0u; p < 64u; p++) {
-                let c = partition_cost(ns, p);
-                if ns == 2u { cost2[p] = c; } else { cost3[p] = c; }
+        if (params.modes & (1u << mode)) != 0u && best_err > 0.0 {
+            if mode == 4u || mode == 5u {
+                try_separate(mode);
+            } else {
+                let ns = select(select(2u, 3u, mode == 0u || mode == 2u), 1u, mode == 6u);
+                if ns > 1u && (ranked & (1u << ns)) == 0u {
+                    ranked |= 1u << ns;
+                    for (var p = 0u; p < 64u; p++) {
+                        let c = partition_cost(ns, p);
+                        if ns == 2u { cost2[p] = c; } else { cost3[p] = c; }
+                    }
+                }
+                try_shared(mode, select(64u, 16u, mode == 0u));
             }
         }
-        try_shared(mode, select(64u, 16u, mode == 0u));
     }
-    out[gid.y * params.bw + gid.x] = best_block;
+    out[at] = best_block;
+    errs[at] = best_err;
 }
