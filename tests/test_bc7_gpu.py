@@ -1,0 +1,201 @@
+"""GPU BC7 encoder: tables, every mode's bit layout (two independent decoders and the driver's
+sampler), the kernel's own error against the decoded error, opaque alpha, determinism."""
+
+from __future__ import annotations
+
+import imagecodecs
+import numpy as np
+import pytest
+import texture2ddecoder
+
+from iblkit.codecs.bc7 import IspcBc7Encoder, to_blocks
+from iblkit.codecs.bc7_gpu import (
+    BLOCK_BYTES,
+    GpuBc7Encoder,
+    encode_bc7_detailed,
+    encode_bc7_levels,
+)
+from iblkit.codecs.bc7_tables import ANCHOR2, ANCHOR3, PARTITIONS2, PARTITIONS3
+from iblkit.codecs.encoder import pad_to_blocks
+from reference.mips_ref import psnr
+
+gpu = pytest.importorskip("iblkit.gpu")
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    try:
+        return gpu.get_context()
+    except Exception as exc:  # no adapter at all
+        pytest.skip(f"no GPU adapter: {exc}")
+
+
+def t2d(data: bytes, w: int, h: int) -> np.ndarray:
+    out = np.frombuffer(texture2ddecoder.decode_bc7(data, w, h), np.uint8).reshape(h, w, 4)
+    return out[..., [2, 1, 0, 3]]
+
+
+def both_decoders(data: bytes, w: int, h: int) -> np.ndarray:
+    ours = imagecodecs.bcn_decode(data, 7, shape=(h, w, 4))
+    theirs = t2d(data, w, h)
+    np.testing.assert_array_equal(ours, theirs)
+    return theirs
+
+
+def block_sse(img: np.ndarray, dec: np.ndarray) -> np.ndarray:
+    d = to_blocks(img).astype(np.int64) - to_blocks(dec)
+    return np.sum(d * d, axis=(1, 2))
+
+
+def modes_of(data: bytes) -> np.ndarray:
+    first = np.frombuffer(data, np.uint8)[::BLOCK_BYTES].astype(np.int64)
+    return np.array([(int(b) & -int(b)).bit_length() - 1 if b else 8 for b in first])
+
+
+def sample_images(n: int = 32) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(7)
+    y, x = np.mgrid[0:n, 0:n] / (n - 1)
+    smooth = np.stack([x, y, 1 - x * y, 0.5 + 0.5 * x], -1)
+    opaque = np.round(smooth * 255).astype(np.uint8)
+    opaque[..., 3] = 255
+    alpha = np.round(smooth * 255).astype(np.uint8)
+    noise = rng.integers(0, 256, (n, n, 4), dtype=np.uint8)
+    edges = np.where((np.sin(7 * x + 3 * y) > 0)[..., None], [200, 30, 40, 255],
+                     [10, 90, 220, 255]).astype(np.uint8)
+    return {"opaque": opaque, "alpha": alpha, "noise": noise, "edges": edges}
+
+
+def _block(fields: list[tuple[int, int]]) -> bytes:
+    value, pos = 0, 0
+    for v, n in fields:
+        value |= (v & ((1 << n) - 1)) << pos
+        pos += n
+    assert pos == 128
+    return value.to_bytes(16, "little")
+
+
+@pytest.mark.parametrize("p", range(64))
+def test_partition_tables_match_texture2ddecoder(p):
+    # Mode 1: subset 1 red, subset 0 black; all index bits 1: anchors decode differently.
+    head = [(2, 2), (p, 6)] + [(v, 6) for v in (0, 0, 63, 63)] + [(0, 6)] * 8 + [(0, 2)]
+    sub = t2d(_block([*head, (0, 46)]), 4, 4).reshape(16, 4)[:, 0] > 128
+    assert [int(s) for s in sub] == [(PARTITIONS2[p] >> 2 * i) & 3 for i in range(16)]
+    head = [(2, 2), (p, 6)] + [(v, 6) for v in (0, 63, 0, 63)] + [(0, 6)] * 8 + [(0, 2)]
+    ones = t2d(_block([*head, ((1 << 46) - 1, 46)]), 4, 4).reshape(16, 4)[:, 0]
+    assert [i for i in range(16) if ones[i] < 200] == [0, ANCHOR2[p]]
+    # Mode 2: green tells the subset (0, 15, 31); anchors have one index bit less.
+    head = [(4, 3), (p, 6)] + [(v, 5) for v in (0, 31) * 3]
+    head += [(v, 5) for v in (0, 0, 15, 15, 31, 31)] + [(0, 5)] * 6
+    dec = t2d(_block([*head, ((1 << 29) - 1, 29)]), 4, 4).reshape(16, 4)
+    subs = np.round(dec[:, 1] / 127.5).astype(int)
+    assert list(subs) == [(PARTITIONS3[p] >> 2 * i) & 3 for i in range(16)]
+    anchors = sorted(i for i in range(16) if dec[i, 0] < 200)
+    assert anchors == sorted({0, *ANCHOR3[p]})
+    assert subs[ANCHOR3[p][0]] == 1 and subs[ANCHOR3[p][1]] == 2
+
+
+def test_decoders_agree_and_kernel_error_is_the_decoded_error(ctx):
+    imgs = list(sample_images().values())
+    blocks, errors = encode_bc7_detailed(ctx, imgs, quality="fast")
+    for img, data, err in zip(imgs, blocks, errors, strict=True):
+        dec = both_decoders(data, 32, 32)
+        np.testing.assert_allclose(err, block_sse(img, dec), rtol=1e-6)
+
+
+@pytest.mark.parametrize("mode", range(8))
+def test_each_mode_alone_packs_what_it_measured(ctx, mode):
+    imgs = sample_images(16)
+    seen_rot, seen_imode = set(), set()
+    for img in imgs.values():
+        blocks, errors = encode_bc7_detailed(ctx, [img], quality="default", passes=(1 << mode,))
+        assert set(modes_of(blocks[0])) == {mode}
+        dec = both_decoders(blocks[0], 16, 16)
+        np.testing.assert_allclose(errors[0], block_sse(img, dec), rtol=1e-6)
+        if mode in (4, 5):
+            raw = np.frombuffer(blocks[0], np.uint8).reshape(-1, 16)
+            bits = (raw[:, 0].astype(int) >> (mode + 1)) | (raw[:, 1].astype(int) << (7 - mode))
+            seen_rot |= set(bits & 3)
+            seen_imode |= set((bits >> 2) & 1) if mode == 4 else set()
+    if mode in (4, 5):
+        assert seen_rot == {0, 1, 2, 3}  # every rotation is used somewhere
+    if mode == 4:
+        assert seen_imode == {0, 1}  # and both index modes
+
+
+def test_opaque_blocks_decode_alpha_255(ctx):
+    imgs = sample_images()
+    img = imgs["noise"].copy()
+    img[:16, :, 3] = 255  # top half opaque
+    for src in (imgs["opaque"], imgs["edges"], img):
+        for q in ("fast", "default"):
+            dec = both_decoders(encode_bc7_levels(ctx, [src], quality=q)[0], 32, 32)
+            opaque = np.all(to_blocks(src)[..., 3] == 255, axis=1)
+            assert np.all(to_blocks(dec)[opaque][..., 3] == 255)
+
+
+def test_deterministic_across_runs_groups_and_batching(ctx):
+    imgs = sample_images()
+    one = [encode_bc7_levels(ctx, [im])[0] for im in imgs.values()]
+    batch = encode_bc7_levels(ctx, list(imgs.values()))
+    assert one == batch
+    assert encode_bc7_detailed(ctx, list(imgs.values()), group_side=1)[0] == batch
+
+
+def test_edge_blocks_replicate_edge_texels(ctx):
+    img = sample_images()["alpha"][:10, :7]
+    assert (encode_bc7_levels(ctx, [img])[0]
+            == encode_bc7_levels(ctx, [pad_to_blocks(img)])[0])
+    assert len(GpuBc7Encoder(ctx=ctx).encode(img)) == 3 * 2 * BLOCK_BYTES
+
+
+def test_quality_not_below_ispc_slow(ctx):
+    # The issue's target on small cases: within 0.2 dB of ispc-texcomp slow, RGB and alpha.
+    for name, img in sample_images().items():
+        alpha = name in ("alpha", "noise")
+        ours = both_decoders(encode_bc7_levels(ctx, [img])[0], 32, 32)
+        ref = t2d(IspcBc7Encoder("slow", alpha=alpha, opaque_exact=False).encode(img), 32, 32)
+        assert psnr(img[..., :3], ours[..., :3]) >= psnr(img[..., :3], ref[..., :3]) - 0.2
+        if alpha:
+            assert psnr(img[..., 3], ours[..., 3]) >= psnr(img[..., 3], ref[..., 3]) - 0.2
+
+
+_SAMPLE_WGSL = """
+@group(0) @binding(0) var tex: texture_2d<f32>;
+@group(0) @binding(1) var<storage, read_write> out: array<u32>;
+@compute @workgroup_size(1)
+fn main(@builtin(global_invocation_id) g: vec3<u32>) {
+    let w = textureDimensions(tex).x;
+    out[g.y * w + g.x] = pack4x8unorm(textureLoad(tex, vec2<i32>(g.xy), 0));
+}
+"""
+
+
+def test_driver_bc7_sampling_matches(ctx):
+    if not ctx.has("texture-compression-bc"):
+        pytest.skip("adapter has no texture-compression-bc")
+    import wgpu
+
+    img = sample_images()["noise"]
+    data = encode_bc7_levels(ctx, [img])[0]
+    dev = ctx.device
+    tex = dev.create_texture(size=(32, 32, 1), format="bc7-rgba-unorm",
+                             usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST)
+    ctx.queue.write_texture({"texture": tex}, data, {"bytes_per_row": 8 * 16, "rows_per_image": 8},
+                            (32, 32, 1))
+    out = dev.create_buffer(size=32 * 32 * 4,
+                            usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_SRC)
+    module = dev.create_shader_module(code=_SAMPLE_WGSL)
+    pipe = dev.create_compute_pipeline(layout="auto", compute={"module": module,
+                                                               "entry_point": "main"})
+    group = dev.create_bind_group(layout=pipe.get_bind_group_layout(0), entries=[
+        {"binding": 0, "resource": tex.create_view()},
+        {"binding": 1, "resource": {"buffer": out, "offset": 0, "size": out.size}}])
+    enc = dev.create_command_encoder()
+    cp = enc.begin_compute_pass()
+    cp.set_pipeline(pipe)
+    cp.set_bind_group(0, group)
+    cp.dispatch_workgroups(32, 32, 1)
+    cp.end()
+    ctx.queue.submit([enc.finish()])
+    got = np.frombuffer(ctx.queue.read_buffer(out), np.uint8).reshape(32, 32, 4)
+    np.testing.assert_array_equal(got, both_decoders(data, 32, 32))
