@@ -16,7 +16,8 @@ import numpy as np
 
 from iblkit.codecs.bc7_tables import table_words
 from iblkit.codecs.encoder import block_count
-from iblkit.errors import GpuError, UsageError
+from iblkit.codecs.gpu_levels import aligned, byte_range, layout_levels, pack_texels, whole
+from iblkit.errors import UsageError
 from iblkit.gpu.kernels import PassTimer, begin, record_pass, submit_if_owned
 from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, read_buffer, uniform_from
 
@@ -32,7 +33,6 @@ PASSES = (0x70, 0x8A, 0x05)
 #: Bump when the kernel changes the bytes it writes.
 KERNEL_VERSION = 1
 BLOCK_BYTES = 16
-_ALIGN = 256  # min storage buffer offset alignment (WebGPU's default limit)
 _tables: weakref.WeakKeyDictionary[Any, Any] = weakref.WeakKeyDictionary()
 
 
@@ -42,18 +42,6 @@ def _table_buffer(ctx: Any) -> Any:
         buf = buffer_from(ctx, table_words())
         _tables[ctx] = buf
     return buf
-
-
-def _whole(buf: Any, binding: int) -> dict[str, Any]:
-    return {"binding": binding, "resource": {"buffer": buf, "offset": 0, "size": buf.size}}
-
-
-def _range(buf: Any, binding: int, offset: int, size: int) -> dict[str, Any]:
-    return {"binding": binding, "resource": {"buffer": buf, "offset": offset, "size": size}}
-
-
-def _aligned(n: int) -> int:
-    return -(-n // _ALIGN) * _ALIGN
 
 
 def encode_bc7_levels(
@@ -86,30 +74,16 @@ def encode_bc7_detailed(
     pipeline = ctx.pipeline("bc7_encode", WG=group_side)
     q = GPU_QUALITY[quality]
     tables = _table_buffer(ctx)
-    # One input and one output buffer; each level starts at an aligned offset.
-    in_offsets, out_offsets, in_size, out_size = [], [], 0, 0
-    for lv in levels:
-        if lv.ndim != 3 or lv.shape[2] != 4 or lv.dtype != np.uint8:
-            raise UsageError("bc7 level", f"expected (H, W, 4) uint8, got {lv.shape} {lv.dtype}")
-        h, w = lv.shape[:2]
-        in_offsets.append(in_size)
-        out_offsets.append(out_size)
-        in_size += _aligned(h * w * 4)
-        out_size += _aligned(block_count(w, h) * BLOCK_BYTES)
-    limit = ctx.max_storage_binding
-    if max(lv.shape[0] * lv.shape[1] * 4 for lv in levels) > limit:
-        raise GpuError(ctx.info.label, "a BC7 level does not fit a storage binding")
-    packed = np.zeros(in_size, np.uint8)
-    for lv, off in zip(levels, in_offsets, strict=True):
-        packed[off : off + lv.size] = np.ascontiguousarray(lv).reshape(-1)
-    src = buffer_from(ctx, packed)
-    dst = ctx.device.create_buffer(size=max(16, out_size), usage=STORAGE | COPY_SRC)
+    layout = layout_levels(ctx, levels, BLOCK_BYTES)
+    src = buffer_from(ctx, pack_texels(levels, layout))
+    dst = ctx.device.create_buffer(size=max(16, layout.block_bytes), usage=STORAGE | COPY_SRC)
     err_offsets = [0]
     for lv in levels:
-        err_offsets.append(err_offsets[-1] + _aligned(block_count(lv.shape[1], lv.shape[0]) * 4))
+        err_offsets.append(err_offsets[-1] + aligned(block_count(lv.shape[1], lv.shape[0]) * 4))
     errs = ctx.device.create_buffer(size=max(16, err_offsets[-1]), usage=STORAGE | COPY_SRC)
     enc, owned = begin(ctx, None)
-    for lv, ioff, ooff, eoff in zip(levels, in_offsets, out_offsets, err_offsets, strict=False):
+    offsets = zip(layout.texel_offsets, layout.block_offsets, err_offsets, strict=False)
+    for lv, (ioff, ooff, eoff) in zip(levels, offsets, strict=False):
         h, w = lv.shape[:2]
         bw, bh = (w + 3) // 4, (h + 3) // 4
         for i, modes in enumerate(passes):
@@ -118,20 +92,20 @@ def encode_bc7_detailed(
             group = ctx.device.create_bind_group(
                 layout=pipeline.get_bind_group_layout(0),
                 entries=[
-                    _whole(params, 0),
-                    _range(src, 1, ioff, -(-w * h * 4 // 16) * 16),
-                    _whole(tables, 2),
-                    _range(dst, 3, ooff, bw * bh * BLOCK_BYTES),
-                    _range(errs, 4, eoff, -(-bw * bh * 4 // 16) * 16),
+                    whole(params, 0),
+                    byte_range(src, 1, ioff, w * h * 4),
+                    whole(tables, 2),
+                    byte_range(dst, 3, ooff, bw * bh * BLOCK_BYTES),
+                    byte_range(errs, 4, eoff, bw * bh * 4),
                 ],
             )
             dims = (-(-bw // group_side), -(-bh // group_side), 1)
             record_pass(enc, pipeline, group, dims, timer=timer, name="bc7")
     submit_if_owned(ctx, enc, owned, timer)
-    raw = read_buffer(ctx, dst, max(16, out_size))
+    raw = read_buffer(ctx, dst, max(16, layout.block_bytes))
     err_raw = np.frombuffer(read_buffer(ctx, errs, max(16, err_offsets[-1])), np.float32)
     blocks, errors = [], []
-    for lv, off, eoff in zip(levels, out_offsets, err_offsets, strict=False):
+    for lv, off, eoff in zip(levels, layout.block_offsets, err_offsets, strict=False):
         n = block_count(lv.shape[1], lv.shape[0])
         blocks.append(raw[off : off + n * BLOCK_BYTES])
         errors.append(err_raw[eoff // 4 : eoff // 4 + n].copy())

@@ -1,0 +1,79 @@
+"""GPU BC5 encoder: host side of ``shaders/bc5_encode.wgsl`` (channels R and G).
+
+Same input and output conventions as :mod:`iblkit.codecs.bc7_gpu`: (H, W, 4) uint8 levels,
+row-major 16-byte blocks per level, every level of a call in one submission.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from iblkit.codecs.encoder import block_count
+from iblkit.codecs.gpu_levels import byte_range, layout_levels, pack_texels, whole
+from iblkit.gpu.kernels import PassTimer, begin, record_pass, submit_if_owned
+from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, read_buffer, uniform_from
+
+#: Endpoint search radius around each channel's min and max (both BC4 modes).
+RADIUS = 4
+#: Bump when the kernel changes the bytes it writes.
+KERNEL_VERSION = 1
+BLOCK_BYTES = 16
+_WORKGROUP = 8
+
+
+def encode_bc5_levels(
+    ctx: Any, levels: Sequence[np.ndarray], *, timer: PassTimer | None = None
+) -> list[bytes]:
+    """BC5 blocks (R, G) of each (H, W, 4) uint8 level, all levels in one submission."""
+    if not levels:
+        return []
+    pipeline = ctx.pipeline("bc5_encode")
+    layout = layout_levels(ctx, levels, BLOCK_BYTES)
+    src = buffer_from(ctx, pack_texels(levels, layout))
+    dst = ctx.device.create_buffer(size=max(16, layout.block_bytes), usage=STORAGE | COPY_SRC)
+    enc, owned = begin(ctx, None)
+    for lv, ioff, ooff in zip(levels, layout.texel_offsets, layout.block_offsets, strict=True):
+        h, w = lv.shape[:2]
+        bw, bh = (w + 3) // 4, (h + 3) // 4
+        params = uniform_from(ctx, bw, bh, w, h, RADIUS, 0, 0, 0)
+        group = ctx.device.create_bind_group(
+            layout=pipeline.get_bind_group_layout(0),
+            entries=[whole(params, 0), byte_range(src, 1, ioff, w * h * 4),
+                     byte_range(dst, 2, ooff, bw * bh * BLOCK_BYTES)],
+        )
+        dims = (-(-bw // _WORKGROUP), -(-bh // _WORKGROUP), 1)
+        record_pass(enc, pipeline, group, dims, timer=timer, name="bc5")
+    submit_if_owned(ctx, enc, owned, timer)
+    raw = read_buffer(ctx, dst, max(16, layout.block_bytes))
+    return [raw[off : off + block_count(lv.shape[1], lv.shape[0]) * BLOCK_BYTES]
+            for lv, off in zip(levels, layout.block_offsets, strict=True)]
+
+
+class GpuBc5Encoder:
+    """The :class:`~iblkit.codecs.encoder.BlockEncoder` face of the GPU BC5 kernel."""
+
+    block_bytes = BLOCK_BYTES
+    name = f"iblkit-gpu-bc5-r{RADIUS}"
+    version = str(KERNEL_VERSION)
+
+    def __init__(self, ctx: Any = None) -> None:
+        self._ctx = ctx
+
+    @property
+    def ctx(self) -> Any:
+        if self._ctx is None:
+            from iblkit.gpu import get_context
+
+            self._ctx = get_context()
+        return self._ctx
+
+    def encode(self, rgba_u8: np.ndarray) -> bytes:
+        """Encode channels R and G of (H, W, 4) uint8; edge blocks replicate edge texels."""
+        return encode_bc5_levels(self.ctx, [np.asarray(rgba_u8)])[0]
+
+    def encode_levels(self, levels: Sequence[np.ndarray]) -> list[bytes]:
+        """Encode a whole mip chain in one submission."""
+        return encode_bc5_levels(self.ctx, levels)
