@@ -194,9 +194,9 @@ def test_process_textures_dedups_and_keeps_order(tmp_path, cache, monkeypatch):
     calls = []
     original = process_mod.build_texture
 
-    def counting(img, role, preset, normal_y):
+    def counting(img, role, *args, **kwargs):
         calls.append((img.path.name, role))
-        return original(img, role, preset, normal_y)
+        return original(img, role, *args, **kwargs)
 
     monkeypatch.setattr(process_mod, "build_texture", counting)
     seen = []

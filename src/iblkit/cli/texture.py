@@ -13,6 +13,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from iblkit.text import printable
+from iblkit.texture.encoders import ENCODERS
 from iblkit.texture.process import NORMAL_Y, PRESETS, Role, TextureResult
 
 
@@ -29,6 +30,11 @@ def add_common_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--normal-y", choices=NORMAL_Y, default="keep",
         help="flip the green channel of normal maps (use 'flip' for DirectX-style sources)",
+    )
+    p.add_argument(
+        "--encoder", choices=ENCODERS, default="auto",
+        help="block encoder: the GPU's (WGSL), the CPU's, or auto = GPU on a real GPU, CPU on a "
+             "CPU driver (default: %(default)s)",
     )
     p.add_argument("--no-cache", action="store_true", help="ignore cached results, rebuild")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
@@ -55,6 +61,7 @@ def options(args: argparse.Namespace) -> dict[str, object]:
         "preset": args.preset,
         "normal_y": args.normal_y,
         "use_cache": not args.no_cache,
+        "encoder": getattr(args, "encoder", "auto"),
     }
 
 

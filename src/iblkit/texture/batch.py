@@ -136,6 +136,7 @@ def process_textures(
     normal_y: str = "keep",
     cache: Cache | None = None,
     use_cache: bool = True,
+    encoder: str = "auto",
 ) -> list[TextureResult]:
     """Process textures in parallel; results come back in the order of ``items``.
 
@@ -162,7 +163,7 @@ def process_textures(
         res = process_texture(
             it.path, it.role, output_dir=output_dir, preset=preset, normal_y=normal_y,
             cache=cache, use_cache=use_cache, name=names[i], label=it.label,
-            source_hash=hashes[i],
+            source_hash=hashes[i], encoder=encoder,
         )
         if progress is not None:
             progress(res)
@@ -230,7 +231,7 @@ def process_path(
     """A folder of images or a .gltf/.glb asset: (results, notes about skipped entries).
 
     ``options`` are passed to :func:`process_textures` (output_dir, preset, normal_y, cache,
-    use_cache).
+    use_cache, encoder).
     """
     with collect_items(path) as (items, notes):
         return process_textures(items, jobs, progress, **options), notes  # type: ignore[arg-type]

@@ -22,8 +22,8 @@ import xxhash
 
 from iblkit.atomic import atomic_write_bytes
 from iblkit.cache import Cache, content_hash
-from iblkit.codecs.bc5 import BC5_ENCODERS, DEFAULT_BC5, decode_bc5
-from iblkit.codecs.bc7 import BC7_PRESETS, bc7_encoder, decode_bc7
+from iblkit.codecs.bc5 import decode_bc5
+from iblkit.codecs.bc7 import BC7_PRESETS, decode_bc7
 from iblkit.codecs.encoder import BlockEncoder, block_count
 from iblkit.errors import FormatError, InputError, UsageError
 from iblkit.formats import VkFormat
@@ -31,6 +31,7 @@ from iblkit.io.ktx2 import Ktx2Texture, encode_ktx2, read_ktx2
 from iblkit.io.ldr import LdrImage, load_ldr, to_rgba
 from iblkit.names import safe_stem
 from iblkit.texture import mips
+from iblkit.texture.encoders import color_encoder, normal_encoder, resolve_encoder
 from iblkit.texture.quality import color_quality, normal_quality
 
 log = logging.getLogger(__name__)
@@ -76,6 +77,7 @@ class TextureResult:
     quality: dict[str, float] = field(default_factory=dict)
     seconds: float = 0.0
     cache_hit: bool = False
+    encoder: str = ""  # the block encoder that wrote the file (name@version)
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready dict (``inf`` PSNR becomes ``None``)."""
@@ -99,17 +101,14 @@ def as_role(role: Role | str) -> Role:
         raise UsageError(f"role {role!r}", f"unknown role; expected one of {names}") from None
 
 
-def encoder_id(role: Role, preset: str) -> str:
+def encoder_id(role: Role, preset: str, kind: str = "cpu") -> str:
     """Encoder name and version as recorded in the recipe (alpha profiles follow the content,
     which the source hash already covers)."""
-    if role is Role.NORMAL:
-        enc = BC5_ENCODERS[DEFAULT_BC5]
-        return f"{enc.name}@{enc.version}"
-    enc = bc7_encoder(preset, alpha=False)
+    enc = normal_encoder(kind) if role is Role.NORMAL else color_encoder(kind, preset, alpha=False)
     return f"{enc.name}@{enc.version}"
 
 
-def recipe(role: Role, preset: str, normal_y: str) -> dict[str, object]:
+def recipe(role: Role, preset: str, normal_y: str, kind: str = "cpu") -> dict[str, object]:
     """Everything that changes the output bytes, apart from the source itself."""
     r: dict[str, object] = {
         "recipe": RECIPE_VERSION,
@@ -117,7 +116,7 @@ def recipe(role: Role, preset: str, normal_y: str) -> dict[str, object]:
         "format": ROLE_FORMAT[role].name,
         "filter": mips.FILTER_NAME,
         "preset": preset,
-        "encoder": encoder_id(role, preset),
+        "encoder": encoder_id(role, preset, kind),
     }
     if role is Role.NORMAL:
         r["normal_y"] = normal_y
@@ -197,8 +196,10 @@ def _normal_levels(img: LdrImage, flip_y: bool) -> tuple[list[np.ndarray], list[
 
 def _encode(encoder: BlockEncoder, levels: list[np.ndarray]) -> list[bytes]:
     out = []
-    for lv in levels:
-        data = encoder.encode(lv)
+    # GPU encoders take the whole chain in one submission.
+    batch = getattr(encoder, "encode_levels", None)
+    encoded = batch(levels) if batch is not None else [encoder.encode(lv) for lv in levels]
+    for lv, data in zip(levels, encoded, strict=True):
         expected = block_count(lv.shape[1], lv.shape[0]) * encoder.block_bytes
         if len(data) != expected:  # a wrapper bug must not become a corrupt file
             raise RuntimeError(f"{encoder.name}: {len(data)} bytes for {expected} expected")
@@ -211,16 +212,18 @@ def _decode_all(decoder, blocks: list[bytes], levels: list[np.ndarray]) -> list[
 
 
 def build_texture(
-    img: LdrImage, role: Role, preset: str = "default", normal_y: str = "keep"
+    img: LdrImage, role: Role, preset: str = "default", normal_y: str = "keep",
+    encoder: str = "cpu",
 ) -> tuple[list[bytes], list[np.ndarray], dict[str, float]]:
-    """Encode a decoded image: (blocks per level, uint8 levels fed to the encoder, quality)."""
+    """Encode a decoded image: (blocks per level, uint8 levels fed to the encoder, quality).
+    ``encoder`` is a resolved kind, ``cpu`` or ``gpu`` (texture/encoders.py)."""
     if role is Role.NORMAL:
         levels, true_normals = _normal_levels(img, normal_y == "flip")
-        blocks = _encode(BC5_ENCODERS[DEFAULT_BC5](), levels)
+        blocks = _encode(normal_encoder(encoder), levels)
         decoded = _decode_all(decode_bc5, blocks, levels)
         return blocks, levels, normal_quality(levels, decoded, true_normals)
     levels, alpha = _color_levels(img) if role is Role.COLOR else _linear_levels(img)
-    blocks = _encode(bc7_encoder(preset, alpha=alpha), levels)
+    blocks = _encode(color_encoder(encoder, preset, alpha=alpha), levels)
     decoded = _decode_all(decode_bc7, blocks, levels)
     return blocks, levels, color_quality(levels, decoded, alpha=alpha)
 
@@ -257,6 +260,7 @@ def _result_from_file(
         quality=_read_kv_json(tex, QUALITY_KEY),
         seconds=seconds,
         cache_hit=hit,
+        encoder=str(_read_kv_json(tex, RECIPE_KEY).get("encoder", "")),
     )
 
 
@@ -272,6 +276,7 @@ def process_texture(
     name: str | None = None,
     label: str | None = None,
     source_hash: str | None = None,
+    encoder: str = "auto",
 ) -> TextureResult:
     """Process one texture file into a KTX2 file with a full mip chain.
 
@@ -279,15 +284,18 @@ def process_texture(
     cache entry itself. ``use_cache=False`` skips the lookup and, when an ``output_dir`` is
     given, leaves the cache untouched. ``label`` replaces the path in the result (embedded
     glTF images); ``source_hash`` saves hashing the file again when the caller already did.
+    ``encoder``: ``cpu``, ``gpu`` or ``auto`` (GPU encoders on a real GPU, see
+    texture/encoders.py); the result's ``encoder`` and the file's recipe name the one that ran.
     """
     t0 = time.perf_counter()
     src = Path(path)
     role = as_role(role)
     _check_settings(preset, normal_y)
+    kind = resolve_encoder(encoder, preset)
     if not src.is_file():
         raise InputError(src, "no such file")
     cache = cache if cache is not None else Cache()
-    digest = recipe_digest(recipe(role, preset, normal_y))
+    digest = recipe_digest(recipe(role, preset, normal_y, kind))
     key = cache_key(source_hash or content_hash(src), role, digest)
     stem = safe_stem(name or src.stem)  # names may come from untrusted assets
     out_path = Path(output_dir) / f"{stem}.ktx2" if output_dir is not None else None
@@ -303,8 +311,8 @@ def process_texture(
             log.warning("%s: unusable cache entry, rebuilding (%s)", hit, exc)
 
     img = load_ldr(src)
-    blocks, levels, quality = build_texture(img, role, preset, normal_y)
-    rec = recipe(role, preset, normal_y)
+    blocks, levels, quality = build_texture(img, role, preset, normal_y, encoder=kind)
+    rec = recipe(role, preset, normal_y, kind)
     rec["source_size"] = [int(img.pixels.shape[1]), int(img.pixels.shape[0])]
     h, w = levels[0].shape[:2]
     tex = Ktx2Texture(
@@ -332,4 +340,5 @@ def process_texture(
         quality=quality,
         seconds=time.perf_counter() - t0,
         cache_hit=False,
+        encoder=str(rec["encoder"]),
     )

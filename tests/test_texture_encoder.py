@@ -1,0 +1,105 @@
+"""``encoder`` = cpu / gpu / auto for textures: the choice, the bytes, the recipe, the CLI."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import iblkit.texture.encoders as encoders
+from iblkit.cache import Cache
+from iblkit.codecs.bc5_gpu import encode_bc5_levels
+from iblkit.codecs.bc7_gpu import encode_bc7_levels
+from iblkit.errors import UsageError
+from iblkit.io.ktx2 import read_ktx2
+from iblkit.io.ldr import load_ldr
+from iblkit.texture.batch import process_textures
+from iblkit.texture.encoders import resolve_encoder
+from iblkit.texture.process import Role, build_texture, process_texture
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    from iblkit.gpu import get_context
+
+    try:
+        return get_context()
+    except Exception as exc:
+        pytest.skip(f"no GPU adapter: {exc}")
+
+
+def png(path: Path, h: int = 24, w: int = 20, seed: int = 0) -> Path:
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:h, 0:w]
+    img = np.stack([x * 9, y * 7, 255 - x * y % 256], -1) + rng.integers(0, 8, (h, w, 3))
+    Image.fromarray(np.clip(img, 0, 255).astype(np.uint8)).save(path)
+    return path
+
+
+def test_resolve(monkeypatch, ctx):
+    assert resolve_encoder("cpu", "default") == "cpu"
+    assert resolve_encoder("gpu", "best") == "gpu"
+    assert resolve_encoder("auto", "ispc-basic") == "cpu"  # a CPU encoder's own preset
+    monkeypatch.setattr(encoders, "_real_gpu", lambda: True)
+    assert resolve_encoder("auto", "default") == "gpu"
+    monkeypatch.setattr(encoders, "_real_gpu", lambda: False)
+    assert resolve_encoder("auto", "default") == "cpu"
+    with pytest.raises(UsageError, match="no GPU encoder"):
+        resolve_encoder("gpu", "etcpak")
+    with pytest.raises(UsageError, match="expected one of"):
+        resolve_encoder("fpga", "default")
+
+
+def test_auto_is_cpu_on_a_cpu_driver(ctx):
+    want = "gpu" if ctx.info.adapter_type != "CPU" else "cpu"
+    assert resolve_encoder("auto", "default") == want
+
+
+@pytest.mark.parametrize("role", [Role.COLOR, Role.NORMAL])
+def test_gpu_encoder_writes_its_blocks_and_says_so(tmp_path, ctx, role):
+    src = png(tmp_path / "t.png")
+    cache = Cache(tmp_path / "cache")
+    res = process_texture(src, role, encoder="gpu", cache=cache)
+    kind = "bc5" if role is Role.NORMAL else "bc7"
+    assert res.encoder.startswith(f"iblkit-gpu-{kind}-")
+    tex = read_ktx2(res.output)
+    assert json.loads(bytes(tex.key_values["iblkit.recipe"]))["encoder"] == res.encoder
+    # The file holds what the GPU encoder gives for the pipeline's levels, all levels at once.
+    blocks, levels, _ = build_texture(load_ldr(src), role, encoder="gpu")
+    encode = encode_bc5_levels if role is Role.NORMAL else encode_bc7_levels
+    assert [bytes(b) for b in tex.levels] == blocks == encode(ctx, levels)
+    cpu = process_texture(src, role, encoder="cpu", cache=cache)
+    assert cpu.output != res.output and not cpu.encoder.startswith("iblkit-gpu")
+    hit = process_texture(src, role, encoder="gpu", cache=cache)
+    assert hit.cache_hit and hit.encoder == res.encoder and hit.output == res.output
+
+
+def test_batch_passes_the_choice(tmp_path, ctx):
+    a, b = png(tmp_path / "a.png"), png(tmp_path / "b.png", seed=1)
+    out = process_textures([(a, "color"), (b, "linear")], output_dir=tmp_path / "o",
+                           cache=Cache(tmp_path / "c"), encoder="gpu")
+    assert all(r.encoder.startswith("iblkit-gpu-bc7-default@") for r in out)
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "iblkit", *args], capture_output=True,
+                          text=True, timeout=300, env={**os.environ})
+
+
+def test_cli_encoder_option(tmp_path, ctx):
+    src = png(tmp_path / "c.png")
+    r = run_cli("texture", str(src), "--role", "color", "--encoder", "gpu", "--preset", "fast",
+                "--json", "--no-cache", "-o", str(tmp_path / "o"))
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["results"][0]["encoder"].startswith("iblkit-gpu-bc7-fast@")
+    r = run_cli("texture", str(src), "--role", "color", "--encoder", "gpu", "--preset",
+                "etcpak", "--no-cache", "-o", str(tmp_path / "o2"))
+    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("iblkit: error:")]
+    assert r.returncode != 0 and len(errors) == 1 and "no GPU encoder" in errors[0]
+    assert not (tmp_path / "o2").exists() or not any((tmp_path / "o2").iterdir())
