@@ -14,6 +14,7 @@ from iblkit.codecs.bc7_gpu import (
     GpuBc7Encoder,
     encode_bc7_detailed,
     encode_bc7_levels,
+    plan_passes,
 )
 from iblkit.codecs.bc7_tables import ANCHOR2, ANCHOR3, PARTITIONS2, PARTITIONS3
 from iblkit.codecs.encoder import pad_to_blocks
@@ -107,7 +108,8 @@ def test_each_mode_alone_packs_what_it_measured(ctx, mode):
     imgs = sample_images(16)
     seen_rot, seen_imode = set(), set()
     for img in imgs.values():
-        blocks, errors = encode_bc7_detailed(ctx, [img], quality="default", passes=(1 << mode,))
+        passes = [p for p in plan_passes("default") if p[0] == 1 << mode]
+        blocks, errors = encode_bc7_detailed(ctx, [img], quality="default", passes=passes)
         assert set(modes_of(blocks[0])) == {mode}
         dec = both_decoders(blocks[0], 16, 16)
         np.testing.assert_allclose(errors[0], block_sse(img, dec), rtol=1e-6)

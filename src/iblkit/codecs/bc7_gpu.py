@@ -21,15 +21,34 @@ from iblkit.errors import UsageError
 from iblkit.gpu.kernels import PassTimer, begin, record_pass, submit_if_owned
 from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, read_buffer, uniform_from
 
-#: Search effort per quality setting (the kernel's Params; see its header).
+#: Search effort per quality setting: two- and three-subset partitions fitted (best-ranked
+#: first), least-squares refits and +-1 refinement rounds per fit, rotations of modes 4/5.
 GPU_QUALITY: dict[str, dict[str, int]] = {
-    "fast": {"parts2": 2, "parts3": 1, "iters": 1, "rotations": 1, "refine": 0},
-    "default": {"parts2": 6, "parts3": 3, "iters": 2, "rotations": 4, "refine": 1},
-    "best": {"parts2": 16, "parts3": 8, "iters": 3, "rotations": 4, "refine": 3},
+    "fast": {"parts2": 4, "parts3": 2, "iters": 1, "rotations": 1, "refine": 0},
+    "default": {"parts2": 32, "parts3": 8, "iters": 2, "rotations": 4, "refine": 1},
+    "best": {"parts2": 64, "parts3": 16, "iters": 2, "rotations": 4, "refine": 2},
 }
-#: Mode groups, one pass each, in this order (mode 6 first: a cheap, good bound that prunes
-#: the partitioned searches). See the kernel's note on ``errs``.
-PASSES = (0x70, 0x8A, 0x05)
+#: Modes in search order: mode 6 first, a cheap, good bound that prunes the others.
+MODE_ORDER = (6, 5, 4, 1, 3, 7, 0, 2)
+#: Partitions fitted per pass (see the kernel's note on passes).
+PARTS_PER_PASS = 4
+
+
+def plan_passes(quality: str) -> list[tuple[int, int, int]]:
+    """(mode mask, first rank, partitions) of each pass of a quality setting. A mode that
+    tries all its partitions takes them by number (no ranking)."""
+    q = GPU_QUALITY[quality]
+    out = []
+    for mode in MODE_ORDER:
+        count = {0: min(16, q["parts3"]), 2: q["parts3"]}.get(mode, q["parts2"])
+        if mode in (4, 5, 6):
+            out.append((1 << mode, 0, 1))
+            continue
+        out += [(1 << mode, r, min(PARTS_PER_PASS, count - r))
+                for r in range(0, count, PARTS_PER_PASS)]
+    return out
+
+
 #: Bump when the kernel changes the bytes it writes.
 KERNEL_VERSION = 1
 BLOCK_BYTES = 16
@@ -61,18 +80,19 @@ def encode_bc7_detailed(
     *,
     quality: str = "default",
     timer: PassTimer | None = None,
-    passes: Sequence[int] = PASSES,
+    passes: Sequence[tuple[int, int, int]] | None = None,
     group_side: int = 8,
 ) -> tuple[list[bytes], list[np.ndarray]]:
     """:func:`encode_bc7_levels` plus the kernel's squared RGBA error of every block (float32
-    per level, row-major); ``passes`` (mode masks) and ``group_side`` (blocks per workgroup
-    side) are for tests, which check that neither changes the bytes it should not."""
+    per level, row-major). ``passes`` ((mode mask, first rank, partitions), default
+    :func:`plan_passes`) and ``group_side`` (blocks per workgroup side) are for tests."""
     if quality not in GPU_QUALITY:
         raise UsageError(f"quality {quality!r}", f"use one of {', '.join(GPU_QUALITY)}")
     if not levels:
         return [], []
     pipeline = ctx.pipeline("bc7_encode", WG=group_side)
     q = GPU_QUALITY[quality]
+    passes = plan_passes(quality) if passes is None else passes
     tables = _table_buffer(ctx)
     layout = layout_levels(ctx, levels, BLOCK_BYTES)
     src = buffer_from(ctx, pack_texels(levels, layout))
@@ -86,9 +106,11 @@ def encode_bc7_detailed(
     for lv, (ioff, ooff, eoff) in zip(levels, offsets, strict=False):
         h, w = lv.shape[:2]
         bw, bh = (w + 3) // 4, (h + 3) // 4
-        for i, modes in enumerate(passes):
-            params = uniform_from(ctx, bw, bh, w, h, q["parts2"], q["parts3"], q["iters"],
-                                  q["rotations"], q["refine"], modes, int(i == 0), 0)
+        for i, (modes, rank_first, parts) in enumerate(passes):
+            all_parts = 16 if modes == 1 else 64
+            in_order = int(q["parts3" if modes in (1, 4) else "parts2"] >= all_parts)
+            params = uniform_from(ctx, bw, bh, w, h, parts, rank_first, q["iters"],
+                                  q["rotations"], q["refine"], modes, int(i == 0), in_order)
             group = ctx.device.create_bind_group(
                 layout=pipeline.get_bind_group_layout(0),
                 entries=[

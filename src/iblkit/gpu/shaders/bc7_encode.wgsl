@@ -1,31 +1,35 @@
-// BC7 encoder: one invocation per 4x4 block of one 8-bit RGBA level.
+// BC7 encoder: one invocation per 4x4 block of one 8-bit RGBA level, one pass per search
+// step (see `Params`); each pass starts from the block and error the previous one left in
+// `out` / `errs` and keeps the better.
 //
 // Texels come from a buffer of packed RGBA8 (R in the low byte), clamped to the level (edge
-// replication, like the CPU encoders). Every mode is tried (bit m of `modes`): the 64 two-subset
+// replication, like the CPU encoders). A pass tries the modes of `modes`. The 64 two-subset
 // partitions (modes 1, 3, 7) and the 64 three-subset ones (mode 2; mode 0 has the first 16)
-// are ranked by the residual of a line fit per subset, the best parts2 / parts3 get the full
-// fit; modes 4 and 5 try `rotations` channel rotations and mode 4 both index modes. A full fit
-// per subset: principal-axis endpoints, then `iters` least-squares refits to the chosen indices;
-// each fit is quantised with every allowed p-bit combination and indices picked against the
-// exact decoded palette, then `refine` rounds of +-1 steps on each stored endpoint value
-// keep what lowers the error. The least squared RGBA error wins. Opaque blocks decode with alpha
-// exactly 255: modes 6 and 7 keep both p-bits 1 there, the others reach 255 by construction.
-// All arithmetic is per invocation and in a fixed order, so a driver gives the same bytes on
-// every run.
+// are ranked by the variance left off each subset's principal axis; a pass fits the ranks
+// [rank_first, rank_first + parts). Modes 4 and 5 try `rotations` channel rotations, mode 4
+// both index modes. A fit per subset: principal-axis endpoints, then `iters` least-squares
+// refits to the chosen indices; each is quantised with every allowed p-bit combination and
+// its indices picked against the exact decoded palette; then `refine` rounds of +-1 steps on
+// each stored endpoint value keep what lowers the error. The least squared RGBA error wins.
+// Opaque blocks decode with alpha exactly 255: modes 6 and 7 keep both p-bits 1 there, the
+// others reach 255 by construction. Arithmetic is per invocation in a fixed order, so the
+// bytes do not depend on the run or the workgroup size.
+//
+// Why passes: on Mesa 22.3 lavapipe, invocations that ran the whole search skipped loops late
+// in the invocation (blocks came out truncated); short passes run correctly there. The search
+// effort is in the uniform, not override constants, so one pipeline serves every quality
+// setting and the driver compiles it once.
 
-// The search effort comes from the uniform (not override constants), so one pipeline
-// serves every quality setting; loop bounds stay dynamic, which also keeps the driver's
-// compile short.
 struct Params {
     bw: u32, bh: u32, width: u32, height: u32,
-    parts2: u32,     // two-subset partitions fully fitted (best-ranked first)
-    parts3: u32,     // three-subset partitions fully fitted (modes 0 and 2)
+    parts: u32,      // partitions fully fitted in this pass (modes 0-3, 7) ...
+    rank_first: u32, // ... starting at this rank (0: the best-ranked)
     iters: u32,      // least-squares refits per subset fit
     rotations: u32,  // channel rotations tried in modes 4 and 5 (1: none)
     refine: u32,     // rounds of +-1 steps on each quantised endpoint channel
     modes: u32,      // bit m: mode m is tried
     first: u32,      // 1: no earlier pass; 0: start from the block and error of `err`/`out`
-    _pad: u32,
+    in_order: u32,   // 1: partitions by number, unranked (a pass of an exhaustive search)
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -34,9 +38,7 @@ struct Params {
 // [128, 192): anchors (byte 0: two-subset subset 1, bytes 1, 2: three-subset subsets 1, 2)
 @group(0) @binding(2) var<storage, read> tables: array<u32>;
 @group(0) @binding(3) var<storage, read_write> out: array<vec4<u32>>;
-// Squared error of each block in `out`: the search runs as several passes over mode groups
-// (on Mesa 22.3 lavapipe, one pass trying all eight modes skipped loops late in the
-// invocation: packed blocks came out truncated).
+// Squared error of each block in `out`, carried from pass to pass.
 @group(0) @binding(4) var<storage, read_write> errs: array<f32>;
 
 const W2 = array<u32, 4>(0u, 21u, 43u, 64u);
@@ -507,11 +509,16 @@ fn try_shared(mode: u32, part_count: u32) {
     let base = select(alpha_fixed_error(), 0.0, ab > 0u);
     if base >= best_err { return; }
     chosen = vec2<u32>(0u, 0u);
-    let tries = select(min(part_count, select(params.parts3, params.parts2, ns == 2u)), 1u,
-                       ns == 1u);
+    let skip = select(min(params.rank_first, part_count), 0u, ns == 1u);
+    if params.in_order == 0u {
+        for (var t = 0u; t < skip; t++) { _ = next_partition(ns, part_count); }
+    }
+    let tries = select(min(part_count - skip, params.parts), 1u, ns == 1u);
     for (var t = 0u; t < tries; t++) {
         var part = 0u;
-        if ns > 1u { part = next_partition(ns, part_count); }
+        if ns > 1u {
+            if params.in_order == 1u { part = skip + t; } else { part = next_partition(ns, part_count); }
+        }
         set_partition(ns, part);
         var err = base;
         for (var s = 0u; s < ns; s++) {
@@ -589,7 +596,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 try_separate(mode);
             } else {
                 let ns = select(select(2u, 3u, mode == 0u || mode == 2u), 1u, mode == 6u);
-                if ns > 1u && (ranked & (1u << ns)) == 0u {
+                if ns > 1u && (ranked & (1u << ns)) == 0u && params.in_order == 0u {
                     ranked |= 1u << ns;
                     for (var p = 0u; p < 64u; p++) {
                         let c = partition_cost(ns, p);
