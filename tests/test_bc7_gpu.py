@@ -201,3 +201,17 @@ def test_driver_bc7_sampling_matches(ctx):
     ctx.queue.submit([enc.finish()])
     got = np.frombuffer(ctx.queue.read_buffer(out), np.uint8).reshape(32, 32, 4)
     np.testing.assert_array_equal(got, both_decoders(data, 32, 32))
+
+
+def test_strips_and_batches_keep_the_bytes(ctx):
+    from iblkit.codecs.gpu_levels import encode_in_batches
+
+    imgs = sample_images()
+    levels = [imgs["noise"], imgs["opaque"][:18, :30], imgs["alpha"][:5, :3]]
+    whole = encode_bc7_levels(ctx, levels, quality="fast")
+
+    def fast(c, lv):
+        return encode_bc7_detailed(c, lv, quality="fast")[0]
+
+    # 1 KiB per submission: a 32-wide level becomes strips of 8 rows, one batch per strip.
+    assert encode_in_batches(ctx, levels, fast, max_bytes=1024) == whole

@@ -12,7 +12,13 @@ from typing import Any
 import numpy as np
 
 from iblkit.codecs.encoder import block_count
-from iblkit.codecs.gpu_levels import byte_range, layout_levels, pack_texels, whole
+from iblkit.codecs.gpu_levels import (
+    byte_range,
+    encode_in_batches,
+    layout_levels,
+    pack_texels,
+    whole,
+)
 from iblkit.gpu.kernels import PassTimer, begin, record_pass, submit_if_owned
 from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, read_buffer, uniform_from
 
@@ -27,7 +33,12 @@ _WORKGROUP = 8
 def encode_bc5_levels(
     ctx: Any, levels: Sequence[np.ndarray], *, timer: PassTimer | None = None
 ) -> list[bytes]:
-    """BC5 blocks (R, G) of each (H, W, 4) uint8 level, all levels in one submission."""
+    """BC5 blocks (R, G) of each (H, W, 4) uint8 level: as few submissions as fit a storage
+    binding (levels larger than one are cut into strips of block rows; same bytes)."""
+    return encode_in_batches(ctx, levels, lambda c, lv: _encode(c, lv, timer))
+
+
+def _encode(ctx: Any, levels: Sequence[np.ndarray], timer: PassTimer | None) -> list[bytes]:
     if not levels:
         return []
     pipeline = ctx.pipeline("bc5_encode")

@@ -16,7 +16,14 @@ import numpy as np
 
 from iblkit.codecs.bc7_tables import table_words
 from iblkit.codecs.encoder import block_count
-from iblkit.codecs.gpu_levels import aligned, byte_range, layout_levels, pack_texels, whole
+from iblkit.codecs.gpu_levels import (
+    aligned,
+    byte_range,
+    encode_in_batches,
+    layout_levels,
+    pack_texels,
+    whole,
+)
 from iblkit.errors import UsageError
 from iblkit.gpu.kernels import PassTimer, begin, record_pass, submit_if_owned
 from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, read_buffer, uniform_from
@@ -70,8 +77,11 @@ def encode_bc7_levels(
     quality: str = "default",
     timer: PassTimer | None = None,
 ) -> list[bytes]:
-    """BC7 blocks of each (H, W, 4) uint8 level, all levels in one submission."""
-    return encode_bc7_detailed(ctx, levels, quality=quality, timer=timer)[0]
+    """BC7 blocks of each (H, W, 4) uint8 level: as few submissions as fit a storage binding
+    (levels larger than one are cut into strips of block rows; the bytes stay the same)."""
+    return encode_in_batches(
+        ctx, levels, lambda c, lv: encode_bc7_detailed(c, lv, quality=quality, timer=timer)[0]
+    )
 
 
 def encode_bc7_detailed(

@@ -67,3 +67,49 @@ def byte_range(buf: Any, binding: int, offset: int, size: int) -> dict[str, Any]
     """A bind group entry for ``size`` bytes (rounded up to 16) of ``buf`` from ``offset``."""
     return {"binding": binding,
             "resource": {"buffer": buf, "offset": offset, "size": -(-size // 16) * 16}}
+
+
+def strips(levels: Sequence[np.ndarray], max_bytes: int) -> tuple[list[np.ndarray], list[int]]:
+    """Levels cut into full-width strips of whole block rows, each at most ``max_bytes`` of
+    texels (a storage binding), and the level each strip belongs to. Blocks never straddle a
+    strip, so the strips' blocks concatenate to the level's: the bytes do not change."""
+    pieces, owners = [], []
+    for i, lv in enumerate(levels):
+        h, w = lv.shape[:2]
+        rows = max(4, (max_bytes // (w * 4)) // 4 * 4)
+        if w * 4 * 4 > max_bytes:
+            raise GpuError("gpu block level", f"a {w}-texel row of blocks exceeds {max_bytes} B")
+        for y in range(0, h, rows):
+            pieces.append(lv[y : y + rows])
+            owners.append(i)
+    return pieces, owners
+
+
+def batches(pieces: Sequence[np.ndarray], max_bytes: int) -> list[list[int]]:
+    """Consecutive runs of pieces whose texels total at most ``max_bytes`` (at least one piece
+    each): one submission per run keeps the GPU busy and the memory bounded."""
+    runs: list[list[int]] = []
+    total = 0
+    for i, p in enumerate(pieces):
+        size = aligned(p.size)
+        if not runs or total + size > max_bytes:
+            runs.append([])
+            total = 0
+        runs[-1].append(i)
+        total += size
+    return runs
+
+
+def encode_in_batches(
+    ctx: Any, levels: Sequence[np.ndarray], encode: Any, max_bytes: int | None = None
+) -> list[bytes]:
+    """Run ``encode(ctx, pieces) -> list[bytes]`` over strips and batches of ``levels`` (at
+    most ``max_bytes`` of texels per submission, default a storage binding) and join the blocks
+    per level."""
+    limit = min(ctx.max_storage_binding, max_bytes or ctx.max_storage_binding)
+    pieces, owners = strips(levels, limit)
+    out: list[list[bytes]] = [[] for _ in levels]
+    for run in batches(pieces, limit):
+        for i, data in zip(run, encode(ctx, [pieces[i] for i in run]), strict=True):
+            out[owners[i]].append(data)
+    return [b"".join(parts) for parts in out]
