@@ -24,7 +24,12 @@ import numpy as np
 
 from iblkit.codecs.bc5_gpu import encode_bc5_levels
 from iblkit.codecs.bc7 import IspcBc7Encoder
-from iblkit.codecs.bc7_gpu import GPU_QUALITY, encode_bc7_detailed
+from iblkit.codecs.bc7_gpu import (
+    GPU_QUALITY,
+    encode_bc7_detailed,
+    encode_bc7_levels,
+    plan_passes,
+)
 from iblkit.gpu import PassTimer, get_context
 from iblkit.texture import mips
 
@@ -56,7 +61,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quality", default=",".join(GPU_QUALITY))
     args = ap.parse_args(argv)
     ctx = get_context()
-    print(f"adapter: {ctx.info.label}; timestamps: {ctx.has('timestamp-query')}")
+    print(f"adapter: {ctx.info.label}; timestamps: {ctx.has('timestamp-query')}; "
+          f"max storage binding {ctx.max_storage_binding >> 20} MiB")
     levels = chain(args.size, alpha=False)
     texels = sum(lv.shape[0] * lv.shape[1] for lv in levels)
     crop = np.ascontiguousarray(levels[0][:256, :256])
@@ -67,18 +73,18 @@ def main(argv: list[str] | None = None) -> int:
     c = min(512, args.size)
     ref_crop = np.ascontiguousarray(levels[0][:c, :c])
     slow = imagecodecs.bcn_decode(IspcBc7Encoder("slow").encode(ref_crop), 7, shape=(c, c, 4))
-    print("ispc-texcomp slow (opaque-exact) on the 512² crop: RGB "
+    print("ispc-texcomp slow (opaque-exact) on the base crop (up to 512²): RGB "
           f"{psnr(ref_crop[..., :3], slow[..., :3]):.2f} dB")
     print("| encoder | quality | GPU ms (median) | Gtexel/s | wall s | deterministic "
-          "| base RGB PSNR (512² crop) |")
+          "| base RGB PSNR (same crop) |")
     print("|---|---|---|---|---|---|---|")
     for q in args.quality.split(","):
         gpu_ms, walls, outs = [], [], []
         encode_bc7_detailed(ctx, levels[-3:], quality=q)  # compile, warm
         for _ in range(args.runs):
-            timer = PassTimer(ctx)
+            timer = PassTimer(ctx, capacity=len(plan_passes(q)) * len(levels) + 8)
             t0 = time.perf_counter()
-            blocks, _ = encode_bc7_detailed(ctx, levels, quality=q, timer=timer)
+            blocks = encode_bc7_levels(ctx, levels, quality=q, timer=timer)
             walls.append(time.perf_counter() - t0)
             res = timer.results()
             gpu_ms.append(res.get("bc7", walls[-1] * 1e3))
@@ -88,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| iblkit gpu bc7 | {q} | {ms:.1f} | {texels / ms / 1e6:.2f} | "
               f"{statistics.median(walls):.2f} | {all(o == outs[0] for o in outs)} | "
               f"{psnr(ref_crop[..., :3], dec[..., :3]):.2f} |")
-    timer = PassTimer(ctx)
+    timer = PassTimer(ctx, capacity=len(levels) + 8)
     t0 = time.perf_counter()
     encode_bc5_levels(ctx, levels, timer=timer)
     wall = time.perf_counter() - t0
