@@ -35,24 +35,24 @@ GPU_QUALITY: dict[str, dict[str, int]] = {
     "default": {"parts2": 32, "parts3": 8, "iters": 2, "rotations": 4, "refine": 1},
     "best": {"parts2": 64, "parts3": 16, "iters": 2, "rotations": 4, "refine": 2},
 }
-#: Modes in search order: mode 6 first, a cheap, good bound that prunes the others.
-MODE_ORDER = (6, 5, 4, 1, 3, 7, 0, 2)
 #: Partitions fitted per pass (see the kernel's note on passes).
 PARTS_PER_PASS = 4
 
 
 def plan_passes(quality: str) -> list[tuple[int, int, int]]:
-    """(mode mask, first rank, partitions) of each pass of a quality setting. A mode that
-    tries all its partitions takes them by number (no ranking)."""
+    """(mode mask, first rank, partitions) of each pass of a quality setting. Modes that share
+    a ranking (1, 3, 7 and 0, 2) and fit at most ``PARTS_PER_PASS`` partitions each share a
+    pass; a mode that tries all its partitions takes them by number (no ranking)."""
     q = GPU_QUALITY[quality]
-    out = []
-    for mode in MODE_ORDER:
-        count = {0: min(16, q["parts3"]), 2: q["parts3"]}.get(mode, q["parts2"])
-        if mode in (4, 5, 6):
-            out.append((1 << mode, 0, 1))
+    out: list[tuple[int, int, int]] = [(1 << m, 0, 1) for m in (6, 5, 4)]
+    for group, count in (((1, 3, 7), q["parts2"]), ((0, 2), q["parts3"])):
+        if count <= PARTS_PER_PASS:
+            out.append((sum(1 << m for m in group), 0, count))
             continue
-        out += [(1 << mode, r, min(PARTS_PER_PASS, count - r))
-                for r in range(0, count, PARTS_PER_PASS)]
+        for mode in group:
+            n = min(16, count) if mode == 0 else count
+            out += [(1 << mode, r, min(PARTS_PER_PASS, n - r))
+                    for r in range(0, n, PARTS_PER_PASS)]
     return out
 
 
@@ -117,6 +117,7 @@ def encode_bc7_detailed(
         h, w = lv.shape[:2]
         bw, bh = (w + 3) // 4, (h + 3) // 4
         for i, (modes, rank_first, parts) in enumerate(passes):
+            # a pass of a mode that tries all its partitions takes them by number
             all_parts = 16 if modes == 1 else 64
             in_order = int(q["parts3" if modes in (1, 4) else "parts2"] >= all_parts)
             params = uniform_from(ctx, bw, bh, w, h, parts, rank_first, q["iters"],
