@@ -17,6 +17,7 @@ from iblkit.codecs.bc7 import (
     ETCPAK_PASSES,
     EtcpakBc7Encoder,
     IspcBc7Encoder,
+    bc7_encoder,
     decode_bc7,
     encode_etcpak_strip,
     to_blocks,
@@ -238,6 +239,16 @@ def test_etcpak_keeps_alpha_and_opaque_blocks_of_alpha_images():
         assert psnr(img[:, 32:, 3], dec[:, 32:, 3]) > 40
         assert np.all(dec[:, :32, 3] == 255)  # opaque source blocks stay exactly opaque
         assert psnr(img[..., :3], dec[..., :3]) > 38
+
+
+@pytest.mark.parametrize("preset", ["fast", "default", "best"])
+def test_ispc_presets_keep_opaque_blocks_of_alpha_images(preset):
+    img = smooth_image(32, 64, seed=6)
+    img[:, 32:, 3] = np.where(np.arange(32) % 7 < 3, 0, 255).astype(np.uint8)[None, :]
+    dec = t2d_bc7(bc7_encoder(preset, alpha=True).encode(img), 64, 32)
+    opaque = np.all(to_blocks(img)[..., 3] == 255, axis=1)
+    assert np.all(to_blocks(dec)[opaque][..., 3] == 255)
+    assert psnr(img[:, 32:, 3], dec[:, 32:, 3]) > 30
 
 
 def test_preset_recipes_name_encoder_and_version():
