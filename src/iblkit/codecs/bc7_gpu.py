@@ -56,6 +56,23 @@ def plan_passes(quality: str) -> list[tuple[int, int, int]]:
     return out
 
 
+def _in_order(q: dict[str, int], modes: int) -> bool:
+    """Whether a pass's mode tries all its partitions (then by number, unranked)."""
+    if modes & 0x01:
+        return q["parts3"] >= 16
+    if modes & 0x04:
+        return q["parts3"] >= 64
+    return q["parts2"] >= 64
+
+
+def rank_counts(quality: str) -> tuple[int, int, int]:
+    """Ranked partition ids kept per block: two-subset, mode 0's, three-subset (0 where a
+    mode tries all its partitions by number)."""
+    q = GPU_QUALITY[quality]
+    return (0 if q["parts2"] >= 64 else q["parts2"], 0 if q["parts3"] >= 16 else q["parts3"],
+            0 if q["parts3"] >= 64 else q["parts3"])
+
+
 #: Bump when the kernel changes the bytes it writes.
 KERNEL_VERSION = 1
 BLOCK_BYTES = 16
@@ -111,17 +128,26 @@ def encode_bc7_detailed(
     for lv in levels:
         err_offsets.append(err_offsets[-1] + aligned(block_count(lv.shape[1], lv.shape[0]) * 4))
     errs = ctx.device.create_buffer(size=max(16, err_offsets[-1]), usage=STORAGE | COPY_SRC)
+    k2, k0, k3 = rank_counts(quality)
+    stride = (k2 + k0 + k3 + 3) // 4 * 4  # bytes of ranked ids per block
+    rank_offsets = [0]
+    for lv in levels:
+        n = block_count(lv.shape[1], lv.shape[0])
+        rank_offsets.append(rank_offsets[-1] + aligned(max(1, n * stride)))
+    ranks = ctx.device.create_buffer(size=max(16, rank_offsets[-1]), usage=STORAGE)
     enc, owned = begin(ctx, None)
-    offsets = zip(layout.texel_offsets, layout.block_offsets, err_offsets, strict=False)
-    for lv, (ioff, ooff, eoff) in zip(levels, offsets, strict=False):
+    offsets = zip(layout.texel_offsets, layout.block_offsets, err_offsets, rank_offsets,
+                  strict=False)
+    steps = ([(0, 0, 0)] if k2 + k0 + k3 else []) + list(passes)  # the rank pass first
+    for lv, (ioff, ooff, eoff, roff) in zip(levels, offsets, strict=False):
         h, w = lv.shape[:2]
         bw, bh = (w + 3) // 4, (h + 3) // 4
-        for i, (modes, rank_first, parts) in enumerate(passes):
-            # a pass of a mode that tries all its partitions takes them by number
-            all_parts = 16 if modes == 1 else 64
-            in_order = int(q["parts3" if modes in (1, 4) else "parts2"] >= all_parts)
+        for i, (modes, rank_first, parts) in enumerate(steps):
+            rank_pass = int(modes == 0)
+            first = int(i == int(bool(k2 + k0 + k3)))
             params = uniform_from(ctx, bw, bh, w, h, parts, rank_first, q["iters"],
-                                  q["rotations"], q["refine"], modes, int(i == 0), in_order)
+                                  q["rotations"], q["refine"], modes, first,
+                                  int(_in_order(q, modes)), rank_pass, k2, k0, k3)
             group = ctx.device.create_bind_group(
                 layout=pipeline.get_bind_group_layout(0),
                 entries=[
@@ -130,6 +156,7 @@ def encode_bc7_detailed(
                     whole(tables, 2),
                     byte_range(dst, 3, ooff, bw * bh * BLOCK_BYTES),
                     byte_range(errs, 4, eoff, bw * bh * 4),
+                    byte_range(ranks, 5, roff, max(16, bw * bh * stride)),
                 ],
             )
             dims = (-(-bw // group_side), -(-bh // group_side), 1)

@@ -5,8 +5,8 @@
 // Texels come from a buffer of packed RGBA8 (R in the low byte), clamped to the level (edge
 // replication, like the CPU encoders). A pass tries the modes of `modes`. The 64 two-subset
 // partitions (modes 1, 3, 7) and the 64 three-subset ones (mode 2; mode 0 has the first 16)
-// are ranked by the variance left off each subset's principal axis; a pass fits the ranks
-// [rank_first, rank_first + parts). Modes 4 and 5 try `rotations` channel rotations, mode 4
+// are ranked by the variance left off each subset's principal axis (once per block, by the
+// rank pass, into `ranks`); a pass fits the ranks [rank_first, rank_first + parts). Modes 4 and 5 try `rotations` channel rotations, mode 4
 // both index modes. A fit per subset: principal-axis endpoints, then `iters` least-squares
 // refits to the chosen indices; each is quantised with every allowed p-bit combination and
 // its indices picked against the exact decoded palette; then `refine` rounds of +-1 steps on
@@ -30,6 +30,10 @@ struct Params {
     modes: u32,      // bit m: mode m is tried
     first: u32,      // 1: no earlier pass; 0: start from the block and error of `err`/`out`
     in_order: u32,   // 1: partitions by number, unranked (a pass of an exhaustive search)
+    rank_pass: u32,  // 1: only rank the partitions into `ranks` (the first pass)
+    k2: u32,         // ranked ids kept per block: two-subset, ...
+    k0: u32,         // ... three-subset among the first 16 (mode 0), ...
+    k3: u32,         // ... three-subset (mode 2); list order k2, k0, k3, 4 ids per word
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -40,6 +44,9 @@ struct Params {
 @group(0) @binding(3) var<storage, read_write> out: array<vec4<u32>>;
 // Squared error of each block in `out`, carried from pass to pass.
 @group(0) @binding(4) var<storage, read_write> errs: array<f32>;
+// Each block's best-ranked partition ids, written once by the rank pass: the ranking costs
+// about as much as a pass's fits, so the search passes read it instead.
+@group(0) @binding(5) var<storage, read_write> ranks: array<u32>;
 
 const W2 = array<u32, 4>(0u, 21u, 43u, 64u);
 const W3 = array<u32, 8>(0u, 9u, 18u, 27u, 37u, 46u, 55u, 64u);
@@ -510,14 +517,12 @@ fn try_shared(mode: u32, part_count: u32) {
     if base >= best_err { return; }
     chosen = vec2<u32>(0u, 0u);
     let skip = select(min(params.rank_first, part_count), 0u, ns == 1u);
-    if params.in_order == 0u {
-        for (var t = 0u; t < skip; t++) { _ = next_partition(ns, part_count); }
-    }
     let tries = select(min(part_count - skip, params.parts), 1u, ns == 1u);
+    let list = select(select(params.k2 + params.k0, params.k2, mode == 0u), 0u, ns == 2u);
     for (var t = 0u; t < tries; t++) {
         var part = 0u;
         if ns > 1u {
-            if params.in_order == 1u { part = skip + t; } else { part = next_partition(ns, part_count); }
+            if params.in_order == 1u { part = skip + t; } else { part = ranked_id(list + skip + t); }
         }
         set_partition(ns, part);
         var err = base;
@@ -559,6 +564,40 @@ fn try_separate(mode: u32) {
     for (var i = 0u; i < 16u; i++) { px[i] = orig[i]; }
 }
 
+var<private> rank_base: u32;  // this block's first word in `ranks`
+
+fn rank_stride() -> u32 {
+    return (params.k2 + params.k0 + params.k3 + 3u) / 4u;
+}
+
+fn ranked_id(j: u32) -> u32 {
+    return (ranks[rank_base + (j >> 2u)] >> (8u * (j & 3u))) & 0xFFu;
+}
+
+// Write the best k ids of `ns` subsets among the first `count` partitions from list slot j0.
+fn write_ranks(ns: u32, count: u32, k: u32, j0: u32) {
+    chosen = vec2<u32>(0u, 0u);
+    var word = 0u;
+    for (var t = 0u; t < k; t++) {
+        let j = j0 + t;
+        if (j & 3u) == 0u { word = 0u; } else { word = ranks[rank_base + (j >> 2u)]; }
+        word |= next_partition(ns, count) << (8u * (j & 3u));
+        ranks[rank_base + (j >> 2u)] = word;
+    }
+}
+
+fn rank_partitions() {
+    if params.k2 > 0u {
+        for (var p = 0u; p < 64u; p++) { cost2[p] = partition_cost(2u, p); }
+        write_ranks(2u, 64u, params.k2, 0u);
+    }
+    if params.k0 + params.k3 > 0u {
+        for (var p = 0u; p < 64u; p++) { cost3[p] = partition_cost(3u, p); }
+        write_ranks(3u, 16u, params.k0, params.k2);
+        write_ranks(3u, 64u, params.k3, params.k2 + params.k0);
+    }
+}
+
 fn load_block(bx: u32, by: u32) {
     opaque = true;
     for (var i = 0u; i < 16u; i++) {
@@ -582,27 +621,23 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if gid.x >= params.bw || gid.y >= params.bh { return; }
     load_block(gid.x, gid.y);
     let at = gid.y * params.bw + gid.x;
+    rank_base = at * rank_stride();
     best_err = BIG;
     best_block = vec4<u32>(0u);
     if params.first == 0u {
         best_err = errs[at];
         best_block = out[at];
     }
-    var ranked = 0u;  // bit 2 / 3: two- / three-subset partitions ranked
+    if params.rank_pass == 1u {
+        rank_partitions();
+        return;
+    }
     for (var k = 0u; k < 8u; k++) {
         let mode = ORDER[k];
         if (params.modes & (1u << mode)) != 0u && best_err > 0.0 {
             if mode == 4u || mode == 5u {
                 try_separate(mode);
             } else {
-                let ns = select(select(2u, 3u, mode == 0u || mode == 2u), 1u, mode == 6u);
-                if ns > 1u && (ranked & (1u << ns)) == 0u && params.in_order == 0u {
-                    ranked |= 1u << ns;
-                    for (var p = 0u; p < 64u; p++) {
-                        let c = partition_cost(ns, p);
-                        if ns == 2u { cost2[p] = c; } else { cost3[p] = c; }
-                    }
-                }
                 try_shared(mode, select(64u, 16u, mode == 0u));
             }
         }
