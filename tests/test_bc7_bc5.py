@@ -278,3 +278,48 @@ def test_reported_psnr_matches_independent_decode(preset):
         d = lv[..., :3].astype(np.float64) - dec[..., :3]
         sse, count = sse + np.sum(d * d), count + d.size
     assert quality["psnr_rgb_all"] == pytest.approx(10 * np.log10(255**2 * count / sse), abs=1e-9)
+
+
+def test_opaque_refit_keeps_each_blocks_best_round():
+    from iblkit.codecs.bc7 import refit_opaque_mode6
+
+    img = smooth_image(64, 64, seed=8)
+    raw = np.frombuffer(IspcBc7Encoder("basic", opaque_exact=False).encode(img), np.uint8)
+    raw = raw.reshape(-1, 16)
+    texels = to_blocks(img)
+    once = refit_opaque_mode6(raw, texels, rounds=0)
+    more = refit_opaque_mode6(raw, texels, rounds=3)
+    assert np.any(once != raw)  # some blocks needed the refit
+    e_once = block_sse(img, t2d_bc7(once.tobytes(), 64, 64))
+    e_more = block_sse(img, t2d_bc7(more.tobytes(), 64, 64))
+    assert np.all(e_more <= e_once) and np.sum(e_more) < np.sum(e_once)
+    assert np.all(t2d_bc7(more.tobytes(), 64, 64)[..., 3] == 255)
+
+
+def test_opaque_refit_endpoints_are_optimal_for_their_indices():
+    # Brute force over every odd-value endpoint pair: for fixed indices (rounds=0) the refit's
+    # endpoints give the least squared error per channel.
+    from iblkit.codecs.bc7 import refit_opaque_mode6
+
+    img = smooth_image(32, 32, seed=9)
+    raw = np.frombuffer(IspcBc7Encoder("basic", opaque_exact=False).encode(img), np.uint8)
+    raw = raw.reshape(-1, 16)
+    fixed = refit_opaque_mode6(raw, to_blocks(img), rounds=0)
+    changed = np.nonzero(np.any(fixed != raw, axis=1))[0][:12]
+    assert len(changed) > 0
+    w4 = np.array([0, 4, 9, 13, 17, 21, 26, 30, 34, 38, 43, 47, 51, 55, 60, 64])
+    k = np.arange(128)
+    v0, v1 = np.meshgrid(2 * k + 1, 2 * k + 1, indexing="ij")
+    for b in changed:
+        value = int.from_bytes(fixed[b].tobytes(), "little")
+        idx = [(value >> 65) & 7] + [(value >> (68 + 4 * t)) & 15 for t in range(15)]
+        wi = w4[idx]
+        for c in range(3):
+            e0 = 2 * ((value >> (7 + 14 * c)) & 127) + 1
+            e1 = 2 * ((value >> (14 + 14 * c)) & 127) + 1
+            x = to_blocks(img)[b, :, c].astype(np.int64)
+            dec = ((64 - wi) * e0 + wi * e1 + 32) >> 6
+            got = np.sum((dec - x) ** 2)
+            pal = ((64 - wi)[None, None] * v0[..., None] + wi[None, None] * v1[..., None] + 32) >> 6
+            best = np.min(np.sum((pal - x) ** 2, axis=-1))
+            assert got == best

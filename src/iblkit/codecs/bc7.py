@@ -12,8 +12,9 @@ so about half of the texels of the shared base colour decode to alpha 254. No bc
 avoids that without losing 1.5–3 dB of RGB PSNR, so every opaque source block gets the best
 (least squared RGBA error) of these candidates that decodes to alpha 255:
 
-- the plain encoding, its mode-6 blocks with p-bits 0 refitted with both p-bits 1 (least-squares
-  endpoints on odd values, then re-selected indices, twice);
+- the plain encoding, its mode-6 blocks with p-bits 0 refitted with both p-bits 1 (per
+  channel the best odd-value endpoint pair within two steps of the least-squares optimum,
+  then each texel's nearest decoded palette entry, twice);
 - optional extra bc7enc passes: ``alpha-weighted`` (alpha path forced, alpha weighted 100×,
   so it picks modes 5/6/7 with alpha 255) and ``mode1`` (mode 1 only).
 
@@ -37,7 +38,7 @@ from iblkit.codecs.encoder import (
 )
 
 #: Bump when the candidate selection or the mode-6 refit changes the bytes.
-ETCPAK_RECIPE = 1
+ETCPAK_RECIPE = 2
 ETCPAK_PASSES = ("alpha-weighted", "mode1")
 #: Levels smaller than this (texels) are encoded in-process: the worker round trip would
 #: cost more than it saves.
@@ -227,11 +228,14 @@ def _fit_odd_endpoints(x: np.ndarray, idx: np.ndarray) -> np.ndarray:
     e1 = np.where(solvable, (saa * xb - sab * xa) / safe_det, mean)
     best = np.full(e0.shape, np.inf, np.float32)
     ends = np.zeros((2, *e0.shape), np.int32)
-    # The least-squares optimum rounded both ways on the odd grid.
-    for r0 in (np.floor, np.ceil):
-        k0 = np.clip(r0((e0 - 1) / 2), 0, 127).astype(np.int32)
-        for r1 in (np.floor, np.ceil):
-            k1 = np.clip(r1((e1 - 1) / 2), 0, 127).astype(np.int32)
+    # Channels are independent for fixed indices: every odd-grid pair within 2 steps of the
+    # least-squares optimum, the least error per channel wins.
+    c0 = np.round((e0 - 1) / 2).astype(np.int32)
+    c1 = np.round((e1 - 1) / 2).astype(np.int32)
+    for d0 in range(-2, 3):
+        k0 = np.clip(c0 + d0, 0, 127)
+        for d1 in range(-2, 3):
+            k1 = np.clip(c1 + d1, 0, 127)
             d = ((64 - wi) * (2 * k0 + 1)[..., None] + wi * (2 * k1 + 1)[..., None] + 32) >> 6
             err = ((d - x) ** 2).sum(2).astype(np.float32)
             better = err < best
@@ -242,14 +246,21 @@ def _fit_odd_endpoints(x: np.ndarray, idx: np.ndarray) -> np.ndarray:
 
 
 def _select_indices(x: np.ndarray, ends: np.ndarray) -> np.ndarray:
-    """Indices for odd endpoints ``ends`` (2, 3, M): each texel of ``x`` (3, M, 16) projected
-    on the endpoint segment, rounded to the nearest of the 16 interpolation weights."""
-    e0, e1 = (2 * ends + 1).astype(np.float32)
-    axis = e1 - e0
-    norm = (axis * axis).sum(0)
-    t = ((x - e0[..., None]) * axis[..., None]).sum(0) / np.maximum(norm, 1e-6)[:, None]
-    midpoints = (_W4[1:] + _W4[:-1]) / 128.0
-    return np.searchsorted(midpoints, t).astype(np.int32)
+    """Indices for odd endpoints ``ends`` (2, 3, M): for each texel of ``x`` (3, M, 16) the
+    entry of the decoded 16-entry palette with the least squared RGB error."""
+    e0, e1 = (2 * ends + 1).astype(np.int32)
+    w = _W4.astype(np.int32)
+    palette = ((64 - w) * e0[..., None] + w * e1[..., None] + 32) >> 6  # (3, M, 16)
+    diff = x[:, :, :, None].astype(np.int32) - palette[:, :, None, :]  # (3, M, texel, entry)
+    return np.argmin(np.sum(diff * diff, axis=0), axis=2).astype(np.int32)
+
+
+def _pair_error(x: np.ndarray, ends: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Squared RGB error per block of odd endpoints ``ends`` (2, 3, M) with indices ``idx``."""
+    wi = _W4[idx].astype(np.int32)
+    e0, e1 = (2 * ends + 1).astype(np.int32)
+    d = ((64 - wi) * e0[..., None] + wi * e1[..., None] + 32) >> 6
+    return np.sum((d - x) ** 2, axis=(0, 2)).astype(np.float64)
 
 
 def refit_opaque_mode6(blocks: np.ndarray, texels: np.ndarray, rounds: int = 2) -> np.ndarray:
@@ -269,8 +280,17 @@ def refit_opaque_mode6(blocks: np.ndarray, texels: np.ndarray, rounds: int = 2) 
     idx = np.stack(
         [_field(bits, 65, 3)] + [_field(bits, 68 + 4 * t, 4) for t in range(15)], axis=1
     )
+    best_err = np.full(len(idx), np.inf)
+    best_ends = np.zeros((2, 3, len(idx)), np.int32)
+    best_idx = idx.copy()
     for step in range(rounds + 1):
+        # Each round's (endpoints, indices) pair is a valid block: keep each block's best.
         ends = _fit_odd_endpoints(x, idx)
+        err = _pair_error(x, ends, idx)
+        better = err < best_err
+        best_err = np.where(better, err, best_err)
+        best_ends[:, :, better] = ends[:, :, better]
+        best_idx[better] = idx[better]
         if step == rounds:
             break
         idx = _select_indices(x, ends)
@@ -278,6 +298,7 @@ def refit_opaque_mode6(blocks: np.ndarray, texels: np.ndarray, rounds: int = 2) 
         # the endpoints accordingly).
         swap = idx[:, 0] >= 8
         idx[swap] = 15 - idx[swap]
+    ends, idx = best_ends, best_idx
     for c in range(3):
         _put(bits, 7 + 14 * c, 7, ends[0, c])
         _put(bits, 14 + 14 * c, 7, ends[1, c])
