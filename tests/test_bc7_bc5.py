@@ -17,8 +17,10 @@ from iblkit.codecs.bc7 import (
     ETCPAK_PASSES,
     EtcpakBc7Encoder,
     IspcBc7Encoder,
+    bc7_encoder,
     decode_bc7,
     encode_etcpak_strip,
+    to_blocks,
 )
 from iblkit.codecs.encoder import BlockEncoder, block_count, pad_to_blocks
 from iblkit.io.ldr import LdrImage
@@ -99,14 +101,35 @@ def test_bc5_edge_blocks_replicate_edge_texels():
 
 def test_strips_equal_one_whole_image_call():
     img = smooth_image(300, 200)  # several strips, ragged last strip
-    data = IspcBc7Encoder("fast").encode(img)
+    data = IspcBc7Encoder("fast", opaque_exact=False).encode(img)
     pad = pad_to_blocks(img)
     whole = ispc_texcomp.compress_blocks_bc7(
         ispc_texcomp.RGBASurface(pad.tobytes(), pad.shape[1], pad.shape[0]),
         ispc_texcomp.BC7EncSettings.from_profile("fast"),
     )
     assert data == whole
-    assert IspcBc7Encoder("fast").encode(img) == data  # deterministic
+    assert IspcBc7Encoder("fast", opaque_exact=False).encode(img) == data  # deterministic
+    exact = IspcBc7Encoder("fast").encode(img)
+    assert exact == IspcBc7Encoder("fast").encode(img)
+
+
+@pytest.mark.parametrize("profile", ["veryfast", "basic", "slow"])
+def test_ispc_opaque_blocks_decode_alpha_255(profile):
+    img = smooth_image(64, 64, seed=1)
+    pad = pad_to_blocks(img)
+    raw = IspcBc7Encoder(profile, opaque_exact=False).encode(img)
+    raw_dec = t2d_bc7(raw, 64, 64)
+    assert np.any(raw_dec[..., 3] == 254)  # ispc-texcomp's mode-6 p-bits
+    data = IspcBc7Encoder(profile).encode(img)
+    dec = t2d_bc7(data, 64, 64)
+    np.testing.assert_array_equal(decode_bc7(data, 64, 64), dec)
+    assert np.all(dec[..., 3] == 255)
+    # Only the alpha-254 blocks change; the refit costs little RGB.
+    a = np.frombuffer(raw, np.uint8).reshape(-1, 16)
+    b = np.frombuffer(data, np.uint8).reshape(-1, 16)
+    raw_bad = np.any(to_blocks(raw_dec)[..., 3] != 255, axis=1)
+    np.testing.assert_array_equal(a[~raw_bad], b[~raw_bad])
+    assert psnr(pad[..., :3], dec[..., :3]) > psnr(pad[..., :3], raw_dec[..., :3]) - 1.0
 
 
 @pytest.mark.parametrize("profile", ["veryfast", "basic", "slow"])
@@ -117,7 +140,7 @@ def test_bc7_quality_and_decoders_agree(profile):
     theirs = t2d_bc7(data, 64, 64)
     np.testing.assert_array_equal(ours, theirs)  # imagecodecs vs texture2ddecoder
     assert psnr(img[..., :3], theirs[..., :3]) > 40
-    assert np.all(theirs[..., 3] >= 254)  # mode-6 p-bits: see iblkit.codecs.bc7
+    assert np.all(theirs[..., 3] == 255)  # opaque_exact: see iblkit.codecs.bc7
 
 
 def test_bc7_alpha_profile_keeps_alpha():
@@ -218,13 +241,25 @@ def test_etcpak_keeps_alpha_and_opaque_blocks_of_alpha_images():
         assert psnr(img[..., :3], dec[..., :3]) > 38
 
 
+@pytest.mark.parametrize("preset", ["fast", "default", "best"])
+def test_ispc_presets_keep_opaque_blocks_of_alpha_images(preset):
+    img = smooth_image(32, 64, seed=6)
+    img[:, 32:, 3] = np.where(np.arange(32) % 7 < 3, 0, 255).astype(np.uint8)[None, :]
+    dec = t2d_bc7(bc7_encoder(preset, alpha=True).encode(img), 64, 32)
+    opaque = np.all(to_blocks(img)[..., 3] == 255, axis=1)
+    assert np.all(to_blocks(dec)[opaque][..., 3] == 255)
+    assert psnr(img[:, 32:, 3], dec[:, 32:, 3]) > 30
+
+
 def test_preset_recipes_name_encoder_and_version():
     digests = {recipe_digest(recipe(Role.COLOR, p, "keep")) for p in BC7_PRESETS}
     assert len(digests) == len(BC7_PRESETS)  # switching the encoder misses the cache
-    for p in ("fast", "default", "best"):
+    for p in ("etcpak-fast", "etcpak", "etcpak-best"):
         enc = recipe(Role.COLOR, p, "keep")["encoder"]
         assert enc.startswith("etcpak-bc7-uber") and enc.endswith(f"@{etcpak.__version__}")
-    assert recipe(Role.COLOR, "ispc-basic", "keep")["encoder"].startswith("ispc-bc7-basic@")
+    for p, profile in (("fast", "veryfast"), ("default", "basic"), ("best", "slow")):
+        enc = recipe(Role.COLOR, p, "keep")["encoder"]
+        assert enc == f"ispc-bc7-{profile}+opaque-exact@{ispc_texcomp.__version__}"
 
 
 @pytest.mark.parametrize("preset", ["fast", "default"])
@@ -243,3 +278,48 @@ def test_reported_psnr_matches_independent_decode(preset):
         d = lv[..., :3].astype(np.float64) - dec[..., :3]
         sse, count = sse + np.sum(d * d), count + d.size
     assert quality["psnr_rgb_all"] == pytest.approx(10 * np.log10(255**2 * count / sse), abs=1e-9)
+
+
+def test_opaque_refit_keeps_each_blocks_best_round():
+    from iblkit.codecs.bc7 import refit_opaque_mode6
+
+    img = smooth_image(64, 64, seed=8)
+    raw = np.frombuffer(IspcBc7Encoder("basic", opaque_exact=False).encode(img), np.uint8)
+    raw = raw.reshape(-1, 16)
+    texels = to_blocks(img)
+    once = refit_opaque_mode6(raw, texels, rounds=0)
+    more = refit_opaque_mode6(raw, texels, rounds=3)
+    assert np.any(once != raw)  # some blocks needed the refit
+    e_once = block_sse(img, t2d_bc7(once.tobytes(), 64, 64))
+    e_more = block_sse(img, t2d_bc7(more.tobytes(), 64, 64))
+    assert np.all(e_more <= e_once) and np.sum(e_more) < np.sum(e_once)
+    assert np.all(t2d_bc7(more.tobytes(), 64, 64)[..., 3] == 255)
+
+
+def test_opaque_refit_endpoints_are_optimal_for_their_indices():
+    # Brute force over every odd-value endpoint pair: for fixed indices (rounds=0) the refit's
+    # endpoints give the least squared error per channel.
+    from iblkit.codecs.bc7 import refit_opaque_mode6
+
+    img = smooth_image(32, 32, seed=9)
+    raw = np.frombuffer(IspcBc7Encoder("basic", opaque_exact=False).encode(img), np.uint8)
+    raw = raw.reshape(-1, 16)
+    fixed = refit_opaque_mode6(raw, to_blocks(img), rounds=0)
+    changed = np.nonzero(np.any(fixed != raw, axis=1))[0][:12]
+    assert len(changed) > 0
+    w4 = np.array([0, 4, 9, 13, 17, 21, 26, 30, 34, 38, 43, 47, 51, 55, 60, 64])
+    k = np.arange(128)
+    v0, v1 = np.meshgrid(2 * k + 1, 2 * k + 1, indexing="ij")
+    for b in changed:
+        value = int.from_bytes(fixed[b].tobytes(), "little")
+        idx = [(value >> 65) & 7] + [(value >> (68 + 4 * t)) & 15 for t in range(15)]
+        wi = w4[idx]
+        for c in range(3):
+            e0 = 2 * ((value >> (7 + 14 * c)) & 127) + 1
+            e1 = 2 * ((value >> (14 + 14 * c)) & 127) + 1
+            x = to_blocks(img)[b, :, c].astype(np.int64)
+            dec = ((64 - wi) * e0 + wi * e1 + 32) >> 6
+            got = np.sum((dec - x) ** 2)
+            pal = ((64 - wi)[None, None] * v0[..., None] + wi[None, None] * v1[..., None] + 32) >> 6
+            best = np.min(np.sum((pal - x) ** 2, axis=-1))
+            assert got == best

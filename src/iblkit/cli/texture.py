@@ -17,6 +17,7 @@ from iblkit.cli import progress as stage
 from iblkit.cli.checks import add_zstd_option, input_file, output_folder, positive_int
 from iblkit.errors import UsageError
 from iblkit.text import printable
+from iblkit.texture.encoders import ENCODERS
 from iblkit.texture.process import FORMAT_CHOICES, NORMAL_Y, PRESETS, Role, TextureResult
 
 #: What ``--jobs`` defaults to, as --help says it.
@@ -56,6 +57,11 @@ def add_common_options(p: argparse.ArgumentParser) -> None:
         "texture; inputs are told apart by their file names (glTF: by material slots)",
     )
     add_zstd_option(p)
+    p.add_argument(
+        "--encoder", choices=ENCODERS, default="auto",
+        help="block encoder: the GPU's (WGSL), the CPU's, or auto = GPU on a real GPU, CPU on a "
+             "CPU driver (default: %(default)s)",
+    )
     p.add_argument("--no-cache", action="store_true", help="ignore cached results, rebuild")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
 
@@ -102,6 +108,7 @@ def options(args: argparse.Namespace) -> dict[str, object]:
         "format": args.format,
         "max_size": args.max_size,
         "mips": not args.no_mips,
+        "encoder": getattr(args, "encoder", "auto"),
     }
 
 

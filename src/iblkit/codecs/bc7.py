@@ -1,8 +1,10 @@
-"""BC7 encoding through etcpak (bc7enc) or ispc-texcomp, and a BC7 decoder.
+"""BC7 encoding through ispc-texcomp or etcpak (bc7enc), and a BC7 decoder.
 
-The presets use etcpak's bc7enc with linear RGB weights (higher RGB PSNR in the stored
-encoding than its perceptual YCbCr weights on colour images; the measurements behind the
-presets are in docs/textures.md). etcpak holds the GIL, so its strips run in worker processes.
+The plain presets (fast, default, best) are ispc-texcomp's veryfast, basic and slow
+profiles; the ``etcpak*`` presets use etcpak's bc7enc with linear RGB weights (higher RGB
+PSNR in the stored encoding than its perceptual YCbCr weights on colour images). The corpus
+measurements behind the choice are in docs/textures.md. etcpak holds the GIL, so its strips
+run in worker processes.
 
 Opaque texels must decode with alpha exactly 255. bc7enc codes opaque blocks in mode 1 or 6;
 mode 6 stores alpha as 7 bits plus a p-bit shared with RGB, and bc7enc picks the p-bits for RGB,
@@ -10,13 +12,15 @@ so about half of the texels of the shared base colour decode to alpha 254. No bc
 avoids that without losing 1.5–3 dB of RGB PSNR, so every opaque source block gets the best
 (least squared RGBA error) of these candidates that decodes to alpha 255:
 
-- the plain encoding, its mode-6 blocks with p-bits 0 refitted with both p-bits 1 (least-squares
-  endpoints on odd values, then re-selected indices, twice);
+- the plain encoding, its mode-6 blocks with p-bits 0 refitted with both p-bits 1 (per
+  channel the best odd-value endpoint pair within two steps of the least-squares optimum,
+  then each texel's nearest decoded palette entry, twice);
 - optional extra bc7enc passes: ``alpha-weighted`` (alpha path forced, alpha weighted 100×,
   so it picks modes 5/6/7 with alpha 255) and ``mode1`` (mode 1 only).
 
-Blocks with alpha take the least-error candidate. ispc-texcomp stays available (``ispc-*``
-presets); its mode-6 blocks keep the alpha-254 behaviour.
+Blocks with alpha take the least-error candidate. ispc-texcomp has the same mode-6 habit; its
+opaque p-bit-0 mode-6 blocks get the same refit (no candidate passes: ispc-texcomp's Python
+binding cannot restrict the modes).
 """
 
 from __future__ import annotations
@@ -34,16 +38,21 @@ from iblkit.codecs.encoder import (
 )
 
 #: Bump when the candidate selection or the mode-6 refit changes the bytes.
-ETCPAK_RECIPE = 1
+ETCPAK_RECIPE = 2
 ETCPAK_PASSES = ("alpha-weighted", "mode1")
 #: Levels smaller than this (texels) are encoded in-process: the worker round trip would
 #: cost more than it saves.
 PROCESS_MIN_TEXELS = 128 * 128
 
+#: ispc-texcomp (opaque alpha kept exact) behind the plain names: on the corpus table of
+#: docs/textures.md no etcpak setting stays within 0.05 dB of ispc-texcomp ``basic``.
 BC7_PRESETS: dict[str, tuple[str, object, tuple[str, ...]]] = {
-    "fast": ("etcpak", 0, ()),
-    "default": ("etcpak", 1, ("alpha-weighted",)),
-    "best": ("etcpak", 4, ETCPAK_PASSES),
+    "fast": ("ispc", "veryfast", ()),
+    "default": ("ispc", "basic", ()),
+    "best": ("ispc", "slow", ()),
+    "etcpak-fast": ("etcpak", 0, ()),
+    "etcpak": ("etcpak", 1, ("alpha-weighted",)),
+    "etcpak-best": ("etcpak", 4, ETCPAK_PASSES),
     "ispc-veryfast": ("ispc", "veryfast", ()),
     "ispc-basic": ("ispc", "basic", ()),
     "ispc-slow": ("ispc", "slow", ()),
@@ -64,14 +73,21 @@ def bc7_encoder(preset: str, *, alpha: bool) -> BlockEncoder:
 
 
 class IspcBc7Encoder:
-    """BC7 blocks from ispc-texcomp, run in parallel horizontal strips."""
+    """BC7 blocks from ispc-texcomp, run in parallel horizontal strips.
+
+    With ``opaque_exact`` (the default) opaque source blocks that ispc-texcomp coded in mode 6
+    with a p-bit 0 (alpha 254) are refitted with both p-bits 1 (``refit_opaque_mode6``).
+    """
 
     block_bytes = 16
     version = ispc_texcomp.__version__
 
-    def __init__(self, profile: str = "basic", *, alpha: bool = False) -> None:
+    def __init__(
+        self, profile: str = "basic", *, alpha: bool = False, opaque_exact: bool = True
+    ) -> None:
         self.profile = f"alpha_{profile}" if alpha else profile
-        self.name = f"ispc-bc7-{self.profile}"
+        self.opaque_exact = opaque_exact
+        self.name = f"ispc-bc7-{self.profile}" + ("+opaque-exact" if opaque_exact else "")
         # from_profile validates the name; a bad one raises ValueError here, not mid-batch.
         self._settings = ispc_texcomp.BC7EncSettings.from_profile(self.profile)
 
@@ -82,7 +98,10 @@ class IspcBc7Encoder:
         surface = ispc_texcomp.RGBASurface(pixels, w, h)
         blocks = ispc_texcomp.compress_blocks_bc7(surface, self._settings)
         del surface, pixels
-        return blocks
+        if not self.opaque_exact:
+            return blocks
+        raw = np.frombuffer(blocks, np.uint8).reshape(-1, 16)
+        return refit_opaque_mode6(raw, to_blocks(strip)).tobytes()
 
     def encode(self, rgba_u8: np.ndarray) -> bytes:
         """Encode (H, W, 4) uint8 RGBA; edge blocks replicate edge texels."""
@@ -209,11 +228,14 @@ def _fit_odd_endpoints(x: np.ndarray, idx: np.ndarray) -> np.ndarray:
     e1 = np.where(solvable, (saa * xb - sab * xa) / safe_det, mean)
     best = np.full(e0.shape, np.inf, np.float32)
     ends = np.zeros((2, *e0.shape), np.int32)
-    # The least-squares optimum rounded both ways on the odd grid.
-    for r0 in (np.floor, np.ceil):
-        k0 = np.clip(r0((e0 - 1) / 2), 0, 127).astype(np.int32)
-        for r1 in (np.floor, np.ceil):
-            k1 = np.clip(r1((e1 - 1) / 2), 0, 127).astype(np.int32)
+    # Channels are independent for fixed indices: every odd-grid pair within 2 steps of the
+    # least-squares optimum, the least error per channel wins.
+    c0 = np.round((e0 - 1) / 2).astype(np.int32)
+    c1 = np.round((e1 - 1) / 2).astype(np.int32)
+    for d0 in range(-2, 3):
+        k0 = np.clip(c0 + d0, 0, 127)
+        for d1 in range(-2, 3):
+            k1 = np.clip(c1 + d1, 0, 127)
             d = ((64 - wi) * (2 * k0 + 1)[..., None] + wi * (2 * k1 + 1)[..., None] + 32) >> 6
             err = ((d - x) ** 2).sum(2).astype(np.float32)
             better = err < best
@@ -224,14 +246,21 @@ def _fit_odd_endpoints(x: np.ndarray, idx: np.ndarray) -> np.ndarray:
 
 
 def _select_indices(x: np.ndarray, ends: np.ndarray) -> np.ndarray:
-    """Indices for odd endpoints ``ends`` (2, 3, M): each texel of ``x`` (3, M, 16) projected
-    on the endpoint segment, rounded to the nearest of the 16 interpolation weights."""
-    e0, e1 = (2 * ends + 1).astype(np.float32)
-    axis = e1 - e0
-    norm = (axis * axis).sum(0)
-    t = ((x - e0[..., None]) * axis[..., None]).sum(0) / np.maximum(norm, 1e-6)[:, None]
-    midpoints = (_W4[1:] + _W4[:-1]) / 128.0
-    return np.searchsorted(midpoints, t).astype(np.int32)
+    """Indices for odd endpoints ``ends`` (2, 3, M): for each texel of ``x`` (3, M, 16) the
+    entry of the decoded 16-entry palette with the least squared RGB error."""
+    e0, e1 = (2 * ends + 1).astype(np.int32)
+    w = _W4.astype(np.int32)
+    palette = ((64 - w) * e0[..., None] + w * e1[..., None] + 32) >> 6  # (3, M, 16)
+    diff = x[:, :, :, None].astype(np.int32) - palette[:, :, None, :]  # (3, M, texel, entry)
+    return np.argmin(np.sum(diff * diff, axis=0), axis=2).astype(np.int32)
+
+
+def _pair_error(x: np.ndarray, ends: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Squared RGB error per block of odd endpoints ``ends`` (2, 3, M) with indices ``idx``."""
+    wi = _W4[idx].astype(np.int32)
+    e0, e1 = (2 * ends + 1).astype(np.int32)
+    d = ((64 - wi) * e0[..., None] + wi * e1[..., None] + 32) >> 6
+    return np.sum((d - x) ** 2, axis=(0, 2)).astype(np.float64)
 
 
 def refit_opaque_mode6(blocks: np.ndarray, texels: np.ndarray, rounds: int = 2) -> np.ndarray:
@@ -251,8 +280,17 @@ def refit_opaque_mode6(blocks: np.ndarray, texels: np.ndarray, rounds: int = 2) 
     idx = np.stack(
         [_field(bits, 65, 3)] + [_field(bits, 68 + 4 * t, 4) for t in range(15)], axis=1
     )
+    best_err = np.full(len(idx), np.inf)
+    best_ends = np.zeros((2, 3, len(idx)), np.int32)
+    best_idx = idx.copy()
     for step in range(rounds + 1):
+        # Each round's (endpoints, indices) pair is a valid block: keep each block's best.
         ends = _fit_odd_endpoints(x, idx)
+        err = _pair_error(x, ends, idx)
+        better = err < best_err
+        best_err = np.where(better, err, best_err)
+        best_ends[:, :, better] = ends[:, :, better]
+        best_idx[better] = idx[better]
         if step == rounds:
             break
         idx = _select_indices(x, ends)
@@ -260,6 +298,7 @@ def refit_opaque_mode6(blocks: np.ndarray, texels: np.ndarray, rounds: int = 2) 
         # the endpoints accordingly).
         swap = idx[:, 0] >= 8
         idx[swap] = 15 - idx[swap]
+    ends, idx = best_ends, best_idx
     for c in range(3):
         _put(bits, 7 + 14 * c, 7, ends[0, c])
         _put(bits, 14 + 14 * c, 7, ends[1, c])

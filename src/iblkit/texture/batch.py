@@ -250,7 +250,7 @@ def process_path(
     """A folder of images or a .gltf/.glb asset: (results, notes about skipped entries).
 
     ``options`` are passed to :func:`process_textures` (output_dir, preset, normal_y, cache,
-    use_cache).
+    use_cache, encoder).
     """
     with collect_items(path) as (items, notes):
         return process_textures(items, jobs, progress, **options), notes  # type: ignore[arg-type]

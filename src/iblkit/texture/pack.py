@@ -22,6 +22,7 @@ from iblkit.cache import Cache, content_hash
 from iblkit.errors import InputError, UsageError
 from iblkit.io.ldr import LdrImage, load_ldr
 from iblkit.texture.batch import TextureItem
+from iblkit.texture.encoders import resolve_encoder
 from iblkit.texture.gltf import load_gltf
 from iblkit.texture.gltf_roles import METALLIC_ROUGHNESS, OCCLUSION, material_maps
 from iblkit.texture.process import (
@@ -127,6 +128,7 @@ def pack_orm(
     mips: bool = True,
     zstd: int | None = None,
     label: str | None = None,
+    encoder: str = "auto",
 ) -> TextureResult:
     """Pack separate occlusion / roughness / metallic maps into one ORM texture.
 
@@ -145,6 +147,7 @@ def pack_orm(
     opts = OutputOptions(format=format, max_size=max_size, mips=mips, zstd=zstd)
     check_settings(preset, "keep")
     opts.check(Role.LINEAR)
+    kind = resolve_encoder(encoder, preset)
     given = [v for v in inputs.values() if v is not None]
     for src in given:
         if not src.path.is_file():
@@ -164,7 +167,8 @@ def pack_orm(
         return packed_image(inputs, Path(shown))
 
     return produce(load, source_hash, Role.LINEAR, out_path=out_path, shown=shown, preset=preset,
-                   normal_y="keep", options=opts, cache=cache, use_cache=use_cache, t0=t0)
+                   normal_y="keep", options=opts, cache=cache, use_cache=use_cache, t0=t0,
+                   kind=kind)
 
 
 def inputs_by_name(files: list[Path]) -> dict[str, Path]:

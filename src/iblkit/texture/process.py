@@ -26,8 +26,8 @@ from iblkit.atomic import atomic_write_bytes
 from iblkit.cache import Cache, content_hash
 from iblkit.codecs.bc1 import bc1_encoder, decode_bc1
 from iblkit.codecs.bc4 import Bc4Encoder, decode_bc4
-from iblkit.codecs.bc5 import BC5_ENCODERS, DEFAULT_BC5, decode_bc5
-from iblkit.codecs.bc7 import BC7_PRESETS, bc7_encoder, decode_bc7
+from iblkit.codecs.bc5 import decode_bc5
+from iblkit.codecs.bc7 import BC7_PRESETS, decode_bc7
 from iblkit.codecs.encoder import BlockEncoder, block_count
 from iblkit.errors import FormatError, InputError, UsageError
 from iblkit.formats import VkFormat
@@ -42,10 +42,11 @@ from iblkit.io.ktx2 import (
 from iblkit.io.ldr import LdrImage, load_ldr, to_rgba
 from iblkit.names import safe_stem
 from iblkit.texture import mips
+from iblkit.texture.encoders import color_encoder, normal_encoder, resolve_encoder
 from iblkit.texture.formats import FORMAT_CHOICES, encoding_for
+from iblkit.texture.quality import channel_quality, color_quality, normal_quality
 
 __all__ = ["FORMAT_CHOICES", "OutputOptions", "Role", "TextureResult", "process_texture"]
-from iblkit.texture.quality import channel_quality, color_quality, normal_quality
 
 log = logging.getLogger(__name__)
 
@@ -115,6 +116,7 @@ class TextureResult:
     #: "none" or "zstd"; with zstd, ``zstd_ratio`` is raw level bytes over stored level bytes
     supercompression: str = "none"
     zstd_ratio: float | None = None
+    encoder: str = ""  # the block encoder that wrote the file (name@version)
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready dict (``inf`` PSNR becomes ``None``)."""
@@ -138,25 +140,28 @@ def as_role(role: Role | str) -> Role:
         raise UsageError(f"role {role!r}", f"unknown role; expected one of {names}") from None
 
 
-def _block_encoder(codec: str, preset: str, alpha: bool) -> BlockEncoder:
+def _block_encoder(codec: str, preset: str, alpha: bool, kind: str = "cpu") -> BlockEncoder:
+    """The block encoder for a codec; ``kind`` (``cpu``/``gpu``) matters for BC7 and BC5,
+    which have GPU encoders (texture/encoders.py); BC4 and BC1 are CPU encoders only."""
     if codec == "bc5":
-        return BC5_ENCODERS[DEFAULT_BC5]()
+        return normal_encoder(kind)
     if codec == "bc4":
         return Bc4Encoder()
     if codec == "bc1":
         return bc1_encoder(preset)
-    return bc7_encoder(preset, alpha=alpha)
+    return color_encoder(kind, preset, alpha=alpha)
 
 
-def encoder_id(role: Role, preset: str, fmt: str = "auto") -> str:
+def encoder_id(role: Role, preset: str, fmt: str = "auto", kind: str = "cpu") -> str:
     """Encoder name and version as recorded in the recipe (alpha profiles follow the content,
     which the source hash already covers)."""
-    enc = _block_encoder(encoding_for(role.value, fmt).codec, preset, alpha=False)
+    enc = _block_encoder(encoding_for(role.value, fmt).codec, preset, alpha=False, kind=kind)
     return f"{enc.name}@{enc.version}"
 
 
 def recipe(
-    role: Role, preset: str, normal_y: str, options: OutputOptions | None = None
+    role: Role, preset: str, normal_y: str, options: OutputOptions | None = None,
+    kind: str = "cpu",
 ) -> dict[str, object]:
     """Everything that changes the output bytes, apart from the source itself. Options left at
     their defaults add no key, so the digests of earlier settings (and their caches) hold."""
@@ -167,7 +172,7 @@ def recipe(
         "format": encoding_for(role.value, opts.format).vk_format.name,
         "filter": mips.FILTER_NAME,
         "preset": preset,
-        "encoder": encoder_id(role, preset, opts.format),
+        "encoder": encoder_id(role, preset, opts.format, kind),
     }
     if role is Role.NORMAL:
         r["normal_y"] = normal_y
@@ -276,8 +281,10 @@ def _normal_levels(
 
 def _encode(encoder: BlockEncoder, levels: list[np.ndarray]) -> list[bytes]:
     out = []
-    for lv in levels:
-        data = encoder.encode(lv)
+    # GPU encoders take the whole chain in one submission.
+    batch = getattr(encoder, "encode_levels", None)
+    encoded = batch(levels) if batch is not None else [encoder.encode(lv) for lv in levels]
+    for lv, data in zip(levels, encoded, strict=True):
         expected = block_count(lv.shape[1], lv.shape[0]) * encoder.block_bytes
         if len(data) != expected:  # a wrapper bug must not become a corrupt file
             raise RuntimeError(f"{encoder.name}: {len(data)} bytes for {expected} expected")
@@ -295,14 +302,16 @@ def build_texture(
     preset: str = "default",
     normal_y: str = "keep",
     options: OutputOptions | None = None,
+    encoder: str = "cpu",
 ) -> tuple[list[bytes], list[np.ndarray], dict[str, float]]:
-    """Encode a decoded image: (blocks per level, uint8 levels fed to the encoder, quality)."""
+    """Encode a decoded image: (blocks per level, uint8 levels fed to the encoder, quality).
+    ``encoder`` is a resolved kind, ``cpu`` or ``gpu`` (texture/encoders.py)."""
     opts = options or OutputOptions()
     size: Sizes = (opts.max_size, opts.mips)
     codec = encoding_for(role.value, opts.format).codec
     if role is Role.NORMAL:
         levels, true_normals = _normal_levels(img, normal_y == "flip", size)
-        blocks = _encode(BC5_ENCODERS[DEFAULT_BC5](), levels)
+        blocks = _encode(_block_encoder("bc5", preset, False, encoder), levels)
         decoded = _decode_all(decode_bc5, blocks, levels)
         return blocks, levels, normal_quality(levels, decoded, true_normals)
     if role is Role.MASK:
@@ -317,11 +326,11 @@ def build_texture(
         blocks = _encode(bc1_encoder(preset), levels)
         quality = color_quality(levels, _decode_all(decode_bc1, blocks, levels), alpha=False)
         # what BC7 would have given on the base level, for the size/quality trade-off
-        (bc7_base,) = _encode(bc7_encoder(preset, alpha=False), levels[:1])
+        (bc7_base,) = _encode(color_encoder(encoder, preset, alpha=False), levels[:1])
         bc7_decoded = _decode_all(decode_bc7, [bc7_base], levels[:1])
         bc7 = color_quality(levels[:1], bc7_decoded, alpha=False)
         return blocks, levels, {**quality, "bc7_psnr_rgb": bc7["psnr_rgb"]}
-    blocks = _encode(bc7_encoder(preset, alpha=alpha), levels)
+    blocks = _encode(color_encoder(encoder, preset, alpha=alpha), levels)
     decoded = _decode_all(decode_bc7, blocks, levels)
     return blocks, levels, color_quality(levels, decoded, alpha=alpha)
 
@@ -360,6 +369,7 @@ def _result_from_file(
         seconds=seconds,
         cache_hit=hit,
         **_supercompression(tex.supercompression == SUPERCOMPRESSION_ZSTD, data),
+        encoder=str(_read_kv_json(tex, RECIPE_KEY).get("encoder", "")),
     )
 
 
@@ -385,6 +395,7 @@ def process_texture(
     max_size: int | None = None,
     mips: bool = True,
     zstd: int | None = None,
+    encoder: str = "auto",
 ) -> TextureResult:
     """Process one texture file into a KTX2 file with a full mip chain.
 
@@ -393,6 +404,8 @@ def process_texture(
     given, leaves the cache untouched. ``label`` replaces the path in the result (embedded
     glTF images); ``source_hash`` saves hashing the file again when the caller already did.
     ``format``, ``max_size``, ``mips`` and ``zstd`` are the :class:`OutputOptions`.
+    ``encoder``: ``cpu``, ``gpu`` or ``auto`` (GPU encoders on a real GPU, see
+    texture/encoders.py); the result's ``encoder`` and the file's recipe name the one that ran.
     """
     t0 = time.perf_counter()
     src = Path(path)
@@ -400,6 +413,7 @@ def process_texture(
     opts = OutputOptions(format=format, max_size=max_size, mips=mips, zstd=zstd)
     check_settings(preset, normal_y)
     opts.check(role)
+    kind = resolve_encoder(encoder, preset)
     if not src.is_file():
         raise InputError(src, "is a directory, not a file" if src.is_dir() else "no such file")
     stem = safe_stem(name or src.stem)  # names may come from untrusted assets
@@ -407,7 +421,7 @@ def process_texture(
     return produce(
         lambda: load_ldr(src), source_hash or content_hash(src), role,
         out_path=out_path, shown=label or str(src), preset=preset, normal_y=normal_y,
-        options=opts, cache=cache, use_cache=use_cache, t0=t0,
+        options=opts, cache=cache, use_cache=use_cache, t0=t0, kind=kind,
     )
 
 
@@ -424,12 +438,14 @@ def produce(
     cache: Cache | None,
     use_cache: bool,
     t0: float | None = None,
+    kind: str = "cpu",
 ) -> TextureResult:
     """The cached pipeline behind :func:`process_texture`, for any image source: ``load`` is
-    called only on a cache miss; ``source_hash`` must identify what it returns."""
+    called only on a cache miss; ``source_hash`` must identify what it returns. ``kind`` is
+    the resolved block encoder (``cpu``/``gpu``)."""
     t0 = time.perf_counter() if t0 is None else t0
     cache = cache if cache is not None else Cache()
-    rec = recipe(role, preset, normal_y, options)
+    rec = recipe(role, preset, normal_y, options, kind)
     key = cache_key(source_hash, role, recipe_digest(rec), options.format)
 
     hit = cache.get(CACHE_CATEGORY, key, ".ktx2") if use_cache else None
@@ -442,7 +458,7 @@ def produce(
             log.warning("%s: unusable cache entry, rebuilding (%s)", hit, exc)
 
     img = load()
-    blocks, levels, quality = build_texture(img, role, preset, normal_y, options)
+    blocks, levels, quality = build_texture(img, role, preset, normal_y, options, encoder=kind)
     rec["source_size"] = [int(img.pixels.shape[1]), int(img.pixels.shape[0])]
     h, w = levels[0].shape[:2]
     vk = encoding_for(role.value, options.format).vk_format
@@ -472,4 +488,5 @@ def produce(
         seconds=time.perf_counter() - t0,
         cache_hit=False,
         **_supercompression(options.zstd is not None, data),
+        encoder=str(rec["encoder"]),
     )

@@ -1,0 +1,115 @@
+"""Shared host side of the GPU block encoders: levels packed into one buffer, bind ranges.
+
+Each level of (H, W, 4) uint8 texels starts at a 256-byte-aligned offset of one input buffer
+(WebGPU's default min storage buffer offset alignment), and its blocks at an aligned offset of
+one output buffer, so every level binds as its own range and all share one submission.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from iblkit.codecs.encoder import block_count
+from iblkit.errors import GpuError, UsageError
+
+ALIGN = 256
+
+
+def aligned(n: int) -> int:
+    return -(-n // ALIGN) * ALIGN
+
+
+@dataclass
+class LevelLayout:
+    """Byte offsets of each level's texels (input) and blocks (output), and the totals."""
+
+    texel_offsets: list[int]
+    block_offsets: list[int]
+    texel_bytes: int
+    block_bytes: int
+
+
+def layout_levels(ctx: Any, levels: Sequence[np.ndarray], block_bytes: int) -> LevelLayout:
+    """Check the levels and place them; a level too big for one storage binding is an error."""
+    t_off, b_off, t_total, b_total = [], [], 0, 0
+    for lv in levels:
+        if lv.ndim != 3 or lv.shape[2] != 4 or lv.dtype != np.uint8:
+            raise UsageError("gpu block level",
+                             f"expected (H, W, 4) uint8, got {lv.shape} {lv.dtype}")
+        h, w = lv.shape[:2]
+        if h * w * 4 > ctx.max_storage_binding:
+            raise GpuError(ctx.info.label, f"a {w}x{h} level does not fit a storage binding")
+        t_off.append(t_total)
+        b_off.append(b_total)
+        t_total += aligned(h * w * 4)
+        b_total += aligned(block_count(w, h) * block_bytes)
+    return LevelLayout(t_off, b_off, t_total, b_total)
+
+
+def pack_texels(levels: Sequence[np.ndarray], layout: LevelLayout) -> np.ndarray:
+    """The input buffer's bytes: each level's RGBA8 texels row-major at its offset."""
+    packed = np.zeros(max(16, layout.texel_bytes), np.uint8)
+    for lv, off in zip(levels, layout.texel_offsets, strict=True):
+        packed[off : off + lv.size] = np.ascontiguousarray(lv).reshape(-1)
+    return packed
+
+
+def whole(buf: Any, binding: int) -> dict[str, Any]:
+    """A bind group entry for all of ``buf``."""
+    return {"binding": binding, "resource": {"buffer": buf, "offset": 0, "size": buf.size}}
+
+
+def byte_range(buf: Any, binding: int, offset: int, size: int) -> dict[str, Any]:
+    """A bind group entry for ``size`` bytes (rounded up to 16) of ``buf`` from ``offset``."""
+    return {"binding": binding,
+            "resource": {"buffer": buf, "offset": offset, "size": -(-size // 16) * 16}}
+
+
+def strips(levels: Sequence[np.ndarray], max_bytes: int) -> tuple[list[np.ndarray], list[int]]:
+    """Levels cut into full-width strips of whole block rows, each at most ``max_bytes`` of
+    texels (a storage binding), and the level each strip belongs to. Blocks never straddle a
+    strip, so the strips' blocks concatenate to the level's: the bytes do not change."""
+    pieces, owners = [], []
+    for i, lv in enumerate(levels):
+        h, w = lv.shape[:2]
+        rows = max(4, (max_bytes // (w * 4)) // 4 * 4)
+        if w * 4 * 4 > max_bytes:
+            raise GpuError("gpu block level", f"a {w}-texel row of blocks exceeds {max_bytes} B")
+        for y in range(0, h, rows):
+            pieces.append(lv[y : y + rows])
+            owners.append(i)
+    return pieces, owners
+
+
+def batches(pieces: Sequence[np.ndarray], max_bytes: int) -> list[list[int]]:
+    """Consecutive runs of pieces whose texels total at most ``max_bytes`` (at least one piece
+    each): one submission per run keeps the GPU busy and the memory bounded."""
+    runs: list[list[int]] = []
+    total = 0
+    for i, p in enumerate(pieces):
+        size = aligned(p.size)
+        if not runs or total + size > max_bytes:
+            runs.append([])
+            total = 0
+        runs[-1].append(i)
+        total += size
+    return runs
+
+
+def encode_in_batches(
+    ctx: Any, levels: Sequence[np.ndarray], encode: Any, max_bytes: int | None = None
+) -> list[bytes]:
+    """Run ``encode(ctx, pieces) -> list[bytes]`` over strips and batches of ``levels`` (at
+    most ``max_bytes`` of texels per submission, default a storage binding) and join the blocks
+    per level."""
+    limit = min(ctx.max_storage_binding, max_bytes or ctx.max_storage_binding)
+    pieces, owners = strips(levels, limit)
+    out: list[list[bytes]] = [[] for _ in levels]
+    for run in batches(pieces, limit):
+        for i, data in zip(run, encode(ctx, [pieces[i] for i in run]), strict=True):
+            out[owners[i]].append(data)
+    return [b"".join(parts) for parts in out]
