@@ -110,6 +110,8 @@ def print_summary(bake: EnvironmentBake) -> None:
         console.print(f"[yellow]clamped {q['clamped_texels']} texels above 65504[/]")
     console.print(f"adapter: {m['adapter']['name']} ({m['adapter']['backend']}, "
                   f"{m['adapter']['adapter_type']})")
+    for w in m.get("warnings") or ():
+        console.print(f"[yellow]warning: {escape(printable(w))}[/]")
 
 
 def _grouped(gpu: dict[str, float]) -> dict[str, float]:

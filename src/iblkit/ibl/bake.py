@@ -255,6 +255,7 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
             from iblkit.io.hdr import probe_hdr
 
             width, height = probe_hdr(src)
+            warnings = _source_warnings(src, width, height)
     except InputError as exc:
         if not fallback:
             raise
@@ -287,6 +288,10 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
             cube_key = f"{src_hash}_{digest(recipe.cube_fields(face))}"
             lut_key = f"brdf_lut_{digest(recipe.lut_fields())}"
             alias_key = f"{src_hash}_{digest(alias_fields())}_alias_table"
+            from iblkit.ibl.bake_sh import build_sh, cached_sh, sh_key
+
+            sh_k = sh_key(src_hash)
+            sh_block = cached_sh(cache, sh_k) if use_cache else None
 
             files: dict[str, Path] = {}
             hits = {"cubemaps": False, "brdf_lut": False, "alias_table": False}
@@ -315,7 +320,7 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
         opening.compile(_kernels_needed(recipe, cubes=not hits["cubemaps"],
                                         lut=not hits["brdf_lut"]), primer)
     built: dict[str, Ktx2Texture] = {}  # products made now: the manifest reads no file back
-    if not (hits["cubemaps"] and hits["alias_table"]):
+    if not (hits["cubemaps"] and hits["alias_table"] and sh_block is not None):
         try:
             with timed("load"):
                 from iblkit.io.hdr import load_hdr
@@ -335,6 +340,9 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
             if not hits["alias_table"]:
                 alias_job = pool.submit(_build_alias, img.pixels, src, cache, alias_key, notify,
                                         background)
+            # after the alias table on the same worker: off this thread's wall time
+            sh_job = (pool.submit(build_sh, img.pixels, cache, sh_k, background)
+                      if sh_block is None else None)
             if not hits["cubemaps"]:
                 products, q, ms = _bake_cubes(ctx, img.pixels, face, recipe, timed, primer)
                 quality.update(q)
@@ -347,6 +355,9 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
             if alias_job is not None:
                 with timed("alias_wait", announce=False):
                     files["alias_table"] = alias_job.result()
+            if sh_job is not None:
+                with timed("alias_wait", announce=False):
+                    sh_block = sh_job.result()
         with timed("free", announce=False):
             del img
     ctx = gpu()
@@ -361,7 +372,17 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
         manifest = _manifest(ctx, recipe, face, source_info, files, hits, quality, gpu_ms, wall,
                              t_start, fallback=False, known=built)
         manifest["timings_ms"].update(_extra_timings(ctx, clock, background))
+        manifest.update(sh=sh_block, warnings=warnings)
     return _finish(files, manifest, hits, output_dir, fallback=False)
+
+
+def _source_warnings(src: Path, width: int, height: int) -> list[str]:
+    from iblkit.ibl.source_checks import source_warnings
+
+    found = source_warnings(src, width, height)
+    for w in found:
+        log.warning("%s", w)
+    return found
 
 
 class _GpuOpening:
