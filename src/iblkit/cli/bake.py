@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
 from iblkit.cli.checks import add_zstd_option, output_folder, positive_int
 from iblkit.cli.progress import stage_progress
 from iblkit.ibl.bake import BC6H_QUALITIES, BakeRecipe, EnvironmentBake, bake_environment
+from iblkit.ibl.bake_source import SourceOptions
+from iblkit.io.cube_input import LAYOUTS
 from iblkit.text import printable
 
 
@@ -43,11 +46,35 @@ def recipe_from(args: argparse.Namespace) -> BakeRecipe:
                       bc6h_quality=args.quality, zstd=args.zstd)
 
 
+def source_from(args: argparse.Namespace) -> SourceOptions:
+    return SourceOptions(layout=args.layout, nonfinite=args.nonfinite, rotate=args.rotate)
+
+
+def finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bake", help="bake skybox, irradiance, prefiltered, BRDF LUT, alias table",
                        description="Bake the image-based-lighting products of an equirect HDR "
                        "(.hdr or .exr) into KTX2 files and a manifest.json.")
-    p.add_argument("env", help="equirectangular HDR environment (.hdr or .exr)")
+    p.add_argument("env", help="environment: an equirect HDR (.hdr or .exr), a folder of six "
+                   "faces (px nx py ny pz nz or posx negx ...), a 4:3 or 3:4 cube cross, or a "
+                   "KTX2 cubemap (docs/input.md)")
+    p.add_argument("--layout", choices=LAYOUTS, default="auto",
+                   help="how to read ENV (default: auto: a folder is faces, KTX2 content a cube, "
+                   "an image of exactly 4:3 or 3:4 a cross, anything else an equirect)")
+    p.add_argument("--rotate", type=finite_float, default=0.0, metavar="DEG",
+                   help="turn the environment about +Y by DEG degrees (+90 takes +X to -Z)")
+    p.add_argument("--nonfinite", choices=("error", "repair"), default="error",
+                   help="NaN/Inf pixels: an error (default), or repaired (NaN and -Inf to 0, "
+                   "+Inf to 65504) and counted in the summary and manifest")
     p.add_argument("-o", "--output", type=Path, default=None,
                    help="output folder (default: ./<name>_ibl)")
     p.add_argument("--allow-fallback", action="store_true",
@@ -61,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
     with stage_progress(not args.json) as notify:
         bake = bake_environment(args.env, output_dir=out, recipe=recipe_from(args),
                                 use_cache=not args.no_cache, fallback=args.allow_fallback,
-                                progress=notify)
+                                progress=notify, source=source_from(args))
     if args.json:
         print(json.dumps(bake.manifest, indent=2))
     else:
@@ -106,6 +133,9 @@ def print_summary(bake: EnvironmentBake) -> None:
     q = m.get("quality", {})
     if "rmsle" in q:
         console.print("BC6H RMSLE: " + ", ".join(f"{k} {v:.4f}" for k, v in q["rmsle"].items()))
+    if q.get("nonfinite_repaired"):
+        console.print(f"[yellow]repaired {q['nonfinite_repaired']} non-finite pixels "
+                      "(NaN/-Inf to 0, +Inf to 65504)[/]")
     if q.get("clamped_texels"):
         console.print(f"[yellow]clamped {q['clamped_texels']} texels above 65504[/]")
     console.print(f"adapter: {m['adapter']['name']} ({m['adapter']['backend']}, "

@@ -35,6 +35,7 @@ from iblkit.cache import Cache, content_hash
 from iblkit.errors import InputError, UsageError
 from iblkit.formats import VkFormat
 from iblkit.gpu.kernels import shader_source
+from iblkit.ibl.bake_source import SourceOptions, load_source, probe_source
 from iblkit.ibl.manifest import MANIFEST_NAME, invalidate_manifest
 from iblkit.io.ktx2 import (
     SUPERCOMPRESSION_ZSTD,
@@ -215,22 +216,26 @@ def bake_environment(
     cache: Cache | None = None,
     progress: Progress | None = None,
     adapter: str | None = None,
+    source: SourceOptions | None = None,
 ) -> EnvironmentBake:
-    """Bake the IBL products of an equirect HDR (.hdr or .exr).
+    """Bake the IBL products of an equirect HDR (.hdr or .exr) or a cube input.
 
     Products go to the cache; with ``output_dir`` they are also written there with a
     ``manifest.json``. With ``fallback=True`` an HDR that cannot be loaded gives 1×1 grey
-    cubemaps (and a warning and ``manifest["fallback"]``) instead of an error.
+    cubemaps (and a warning and ``manifest["fallback"]``) instead of an error. ``source``
+    picks the input's layout (equirect, six faces, cross, KTX2 cube), the NaN/Inf policy and
+    a rotation about +Y (``iblkit.ibl.bake_source``).
     """
     notify = progress or (lambda stage, event: None)
     clock = StageClock(notify)
     with clock.active():  # pipeline waits and the upload report to it from below
-        return _bake(path, output_dir, recipe, use_cache, fallback, cache, notify, adapter, clock)
+        return _bake(path, output_dir, recipe, use_cache, fallback, cache, notify, adapter, clock,
+                     source or SourceOptions())
 
 
 def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRecipe | None,
           use_cache: bool, fallback: bool, cache: Cache | None, notify: Progress,
-          adapter: str | None, clock: StageClock) -> EnvironmentBake:
+          adapter: str | None, clock: StageClock, opts: SourceOptions) -> EnvironmentBake:
     with clock.stage("setup"):
         from iblkit.gpu import get_context
 
@@ -251,11 +256,9 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
         with timed("hash"):
             if src is None:
                 raise InputError("environment", "no path given")
-            src_hash = content_hash(src)
-            from iblkit.io.hdr import probe_hdr
-
-            width, height = probe_hdr(src)
-            warnings = _source_warnings(src, width, height)
+            probe = probe_source(src, opts)
+            src_hash, src_key, width, height = probe.hash, probe.key, probe.width, probe.height
+            warnings = _source_warnings(src, width, height, probe.layout)
     except InputError as exc:
         if not fallback:
             raise
@@ -285,12 +288,12 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
                             "e.g. %d, loses nothing)", src, width, height, face,
                             recipe.prefilter_size,
                             max(1, min(face * TINY_SOURCE_RATIO, recipe.prefilter_size)))
-            cube_key = f"{src_hash}_{digest(recipe.cube_fields(face))}"
+            cube_key = f"{src_key}_{digest(recipe.cube_fields(face))}"
             lut_key = f"brdf_lut_{digest(recipe.lut_fields())}"
-            alias_key = f"{src_hash}_{digest(alias_fields())}_alias_table"
+            alias_key = f"{src_key}_{digest(alias_fields())}_alias_table"
             from iblkit.ibl.bake_sh import build_sh, cached_sh, sh_key
 
-            sh_k = sh_key(src_hash)
+            sh_k = sh_key(src_key)
             sh_block = cached_sh(cache, sh_k) if use_cache else None
 
             files: dict[str, Path] = {}
@@ -310,7 +313,8 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
             quality: dict[str, Any] = {}
             gpu_ms: dict[str, float] = {}
             source_info: dict[str, Any] = {"path": str(src), "hash": src_hash, "width": width,
-                                           "height": height}
+                                           "height": height, "layout": probe.layout,
+                                           "rotate": opts.rotate, "nonfinite": opts.nonfinite}
     except BaseException:
         opening.compile([])  # nothing to compile: let the worker finish
         raise
@@ -323,15 +327,16 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
     if not (hits["cubemaps"] and hits["alias_table"] and sh_block is not None):
         try:
             with timed("load"):
-                from iblkit.io.hdr import load_hdr
-
-                img = load_hdr(src, keep_half=True)  # uploaded as half; alias reads it
+                # an EXR stays half (uploaded as half; alias reads it)
+                img = load_source(src, probe, opts)
         except InputError as exc:
             if not fallback:
                 raise
             return _bake_fallback(gpu(), exc, recipe, cache, output_dir, notify, wall, t_start)
         ctx = gpu()
         quality["negatives_clamped"] = img.negatives_clamped
+        if opts.nonfinite == "repair":
+            quality["nonfinite_repaired"] = img.nonfinite_repaired
         source_info["format"] = img.source_format
         # the alias table is CPU work (numpy, mostly outside the GIL): build it on a worker
         # thread while this one records, runs and reads back the GPU stages
@@ -376,10 +381,13 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
     return _finish(files, manifest, hits, output_dir, fallback=False)
 
 
-def _source_warnings(src: Path, width: int, height: int) -> list[str]:
+def _source_warnings(src: Path, width: int, height: int, opts_layout: str = "equirect"
+                     ) -> list[str]:
     from iblkit.ibl.source_checks import source_warnings
 
     found = source_warnings(src, width, height)
+    if opts_layout != "equirect":
+        found = []  # a cube input is resampled to 2:1
     for w in found:
         log.warning("%s", w)
     return found

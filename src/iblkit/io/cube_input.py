@@ -1,0 +1,272 @@
+"""Cube-map inputs: six face images, a horizontal or vertical cross, or a KTX2 cubemap.
+
+Every layout is read into (6, F, F, 3) float32 faces in iblkit's order and orientation
+(+X, −X, +Y, −Y, +Z, −Z, each face as Vulkan/D3D sample it: docs/architecture.md), then
+resampled to a 4F × 2F equirect that the usual bake takes (docs/input.md, "Cube inputs").
+
+- faces: a folder holding exactly one image per face, named ``px nx py ny pz nz`` or
+  ``posx negx posy negy posz negz`` (any case, optionally after a prefix and ``_``/``-``/``.``,
+  e.g. ``sky_px.exr``), in any format the loaders read (EXR, Radiance .hdr; PNG/JPEG/TGA are
+  sRGB-decoded to linear).
+- cross: an image of exactly 4F × 3F (horizontal) or 3F × 4F (vertical) with the faces in the
+  conventional cells: +Y above +Z; −X, +Z, +X, −Z along the middle row (horizontal); the
+  vertical cross has −Y below +Z and −Z below it, turned by 180° so its edges meet −Y's.
+- ktx2: a cubemap (faceCount 6) of RGBA16F, RGBA32F, B10G11R11 or BC6H; level 0 is used.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import xxhash
+
+from iblkit.errors import InputError, UsageError
+
+LAYOUTS = ("auto", "equirect", "faces", "cross", "ktx2")
+FACE_NAMES = (("px", "posx"), ("nx", "negx"), ("py", "posy"), ("ny", "negy"),
+              ("pz", "posz"), ("nz", "negz"))
+_KTX2_MAGIC = b"\xabKTX 20\xbb\r\n\x1a\n"
+_HDR_MAGICS = (b"\x76\x2f\x31\x01", b"#?")
+#: Cells (row, column) of each face in a horizontal (4 × 3) and vertical (3 × 4) cross.
+H_CROSS = ((1, 2), (1, 0), (0, 1), (2, 1), (1, 1), (1, 3))
+V_CROSS = ((1, 2), (1, 0), (0, 1), (2, 1), (1, 1), (3, 1))
+
+
+@dataclass(frozen=True, eq=False)
+class CubeImage:
+    """Faces (6, F, F, 3) float32, and what sanitising them counted."""
+
+    faces: np.ndarray
+    layout: str
+    negatives_clamped: int
+    nonfinite_repaired: int
+
+
+def detect_layout(path: str | Path, layout: str = "auto") -> str:
+    """The layout of ``path``: a folder → faces, KTX2 content → ktx2, an image of exactly
+    4:3 or 3:4 → cross, anything else → equirect. An explicit ``layout`` is taken as given."""
+    if layout not in LAYOUTS:
+        raise UsageError(f"layout {layout!r}", f"expected one of {', '.join(LAYOUTS)}")
+    if layout != "auto":
+        return layout
+    p = Path(path)
+    if p.is_dir():
+        return "faces"
+    if _magic(p, len(_KTX2_MAGIC)) == _KTX2_MAGIC:
+        return "ktx2"
+    try:
+        w, h = _image_size(p)
+    except InputError:
+        return "equirect"  # the equirect loader gives the precise error
+    return "cross" if (w * 3 == h * 4 or w * 4 == h * 3) else "equirect"
+
+
+def face_files(folder: Path) -> list[Path]:
+    """The six face files of a folder, in face order; anything missing or doubled is an error."""
+    found: list[Path] = []
+    files = [f for f in sorted(folder.iterdir()) if f.is_file()]
+    for names in FACE_NAMES:
+        pattern = re.compile(rf"^(?:.*[_.\-])?(?:{'|'.join(names)})$", re.IGNORECASE)
+        hits = [f for f in files if pattern.match(f.stem)]
+        if len(hits) != 1:
+            listed = ", ".join(h.name for h in hits)
+            what = f"{len(hits)} files ({listed})" if hits else "no file"
+            raise InputError(folder, f"{what} for face {names[0]} (expected one named "
+                             f"{names[0]} or {names[1]}, e.g. {names[0]}.exr)")
+        found.append(hits[0])
+    return found
+
+
+def cube_hash(path: str | Path, layout: str) -> str:
+    """XXH3-128 of the input: the file's, or for a folder, of its six faces' hashes in order."""
+    from iblkit.cache import content_hash
+
+    p = Path(path)
+    if layout != "faces":
+        return content_hash(p)
+    h = xxhash.xxh3_128(b"iblkit-cube-faces")
+    for f in face_files(p):
+        h.update(content_hash(f).encode())
+    return h.hexdigest()
+
+
+def probe_cube(path: str | Path, layout: str) -> int:
+    """The face size F, read from headers where the format allows."""
+    p = Path(path)
+    if layout == "faces":
+        sizes = {_image_size(f) for f in face_files(p)}
+        if len(sizes) != 1 or next(iter(sizes))[0] != next(iter(sizes))[1]:
+            raise InputError(p, "faces must be square and all the same size, got "
+                             + ", ".join(f"{w}x{h}" for w, h in sorted(sizes)))
+        return next(iter(sizes))[0]
+    if layout == "cross":
+        w, h = _image_size(p)
+        return _cross_face(p, w, h)[0]
+    if layout == "ktx2":
+        return _read_cube_ktx2(p).width
+    raise UsageError(f"layout {layout!r}", "not a cube layout")
+
+
+def load_cube(path: str | Path, layout: str, *, nonfinite: str = "error") -> CubeImage:
+    """Read a cube input into float32 faces in iblkit's order and orientation."""
+    p = Path(path)
+    if layout == "ktx2":
+        from iblkit.ibl.decode import decode_level
+
+        tex = _read_cube_ktx2(p)
+        faces = np.ascontiguousarray(decode_level(tex, 0)[..., :3], np.float32)
+        neg, bad = _sanitise(faces, p, nonfinite)
+        return CubeImage(faces, layout, neg, bad)
+    if layout == "faces":
+        size = probe_cube(p, layout)
+        faces = np.empty((6, size, size, 3), np.float32)
+        neg = bad = 0
+        for i, f in enumerate(face_files(p)):
+            img, n, b = _load_rgb(f, nonfinite)
+            faces[i] = img
+            neg, bad = neg + n, bad + b
+        return CubeImage(faces, layout, neg, bad)
+    if layout == "cross":
+        img, neg, bad = _load_rgb(p, nonfinite)
+        h, w = img.shape[:2]
+        f, cells = _cross_face(p, w, h)
+        faces = np.stack([img[r * f:(r + 1) * f, c * f:(c + 1) * f] for r, c in cells])
+        if cells is V_CROSS:
+            faces[5] = faces[5, ::-1, ::-1]  # stored turned by 180°
+        return CubeImage(np.ascontiguousarray(faces, np.float32), layout, neg, bad)
+    raise UsageError(f"layout {layout!r}", "not a cube layout")
+
+
+def cube_to_equirect(faces: np.ndarray, samples: int | None = None) -> np.ndarray:
+    """(6, F, F, 3) → (2F, 4F, 3) float32: each equirect pixel the mean of samples × samples
+    equal-solid-angle sub-patches (uniform in φ and in sin(latitude)), each the cube texel
+    it falls in. ``samples`` defaults to 4 up to F = 512 and 2 above (sub-samples at most
+    ~0.4 of a texel apart at a face's centre, the widest texels)."""
+    f = faces.shape[1]
+    k = samples or (4 if f <= 512 else 2)
+    h, w = 2 * f, 4 * f
+    out = np.empty((h, w, 3), np.float32)
+    sub = (np.arange(k) + 0.5) / k
+    phi = ((np.arange(w)[:, None] + sub[None, :]).reshape(-1) / w - 0.5) * 2.0 * math.pi
+    cos_p, sin_p = np.cos(phi), np.sin(phi)
+    rows = max(1, (1 << 22) // (w * k * k))
+    flat = faces.reshape(-1, 3)
+    for r0 in range(0, h, rows):
+        r1 = min(h, r0 + rows)
+        # sin(latitude) uniform within each row band: equal areas
+        top = np.cos(np.arange(r0, r1) * math.pi / h)
+        bottom = np.cos(np.arange(r0 + 1, r1 + 1) * math.pi / h)
+        sy = (top[:, None] + (bottom - top)[:, None] * sub[None, :]).reshape(-1)
+        cy = np.sqrt(np.maximum(0.0, 1.0 - sy * sy))
+        d = np.stack([cy[:, None] * cos_p[None, :], np.broadcast_to(sy[:, None],
+                      (sy.size, phi.size)), cy[:, None] * sin_p[None, :]], -1)
+        idx = _texel_index(d, f)
+        vals = flat[idx].astype(np.float64)  # (rows·k, w·k, 3)
+        vals = vals.reshape(r1 - r0, k, w, k, 3).mean(axis=(1, 3))
+        out[r0:r1] = vals
+    return out
+
+
+def _texel_index(d: np.ndarray, f: int) -> np.ndarray:
+    """Flat index face·F² + row·F + column of the texel each direction falls in."""
+    x, y, z = d[..., 0], d[..., 1], d[..., 2]
+    ax, ay, az = np.abs(x), np.abs(y), np.abs(z)
+    xm = (ax >= ay) & (ax >= az)
+    ym = ~xm & (ay >= az)
+    zm = ~xm & ~ym
+    face = np.where(xm, np.where(x > 0, 0, 1), np.where(ym, np.where(y > 0, 2, 3),
+                                                          np.where(z > 0, 4, 5)))
+    ma = np.where(xm, ax, np.where(ym, ay, az))
+    s = np.select([xm & (x > 0), xm, ym, zm & (z > 0)], [-z, z, x, x], -x) / ma
+    t = np.select([xm, ym & (y > 0), ym], [-y, z, -z], -y) / ma
+    col = np.clip(((s + 1.0) * 0.5 * f).astype(np.int64), 0, f - 1)
+    row = np.clip(((t + 1.0) * 0.5 * f).astype(np.int64), 0, f - 1)
+    return (face * f + row) * f + col
+
+
+def _cross_face(p: Path, w: int, h: int) -> tuple[int, tuple[tuple[int, int], ...]]:
+    if w * 3 == h * 4 and w % 4 == 0:
+        return w // 4, H_CROSS
+    if w * 4 == h * 3 and w % 3 == 0:
+        return w // 3, V_CROSS
+    raise InputError(p, f"a cube cross must be 4F×3F or 3F×4F, got {w}x{h}")
+
+
+def _read_cube_ktx2(p: Path):
+    from iblkit.formats import VkFormat, format_info
+    from iblkit.io.ktx2 import read_ktx2
+
+    tex = read_ktx2(p)
+    if tex.face_count != 6:
+        raise InputError(p, f"a KTX2 cube input needs 6 faces, this has {tex.face_count}")
+    ok = (VkFormat.R16G16B16A16_SFLOAT, VkFormat.R32G32B32A32_SFLOAT,
+          VkFormat.B10G11R11_UFLOAT_PACK32, VkFormat.BC6H_UFLOAT_BLOCK,
+          VkFormat.BC6H_SFLOAT_BLOCK)
+    if tex.vk_format not in ok:
+        raise InputError(p, f"{format_info(tex.vk_format).name} is not an HDR cube format "
+                         "(RGBA16F, RGBA32F, B10G11R11 or BC6H)")
+    return tex
+
+
+def _magic(p: Path, n: int) -> bytes:
+    try:
+        with p.open("rb") as fh:
+            return fh.read(n)
+    except OSError as exc:
+        raise InputError(p, f"cannot read: {(exc.strerror or str(exc)).lower()}") from exc
+
+
+def _is_hdr(p: Path) -> bool:
+    head = _magic(p, 4)
+    return any(head.startswith(m) for m in _HDR_MAGICS)
+
+
+def _image_size(p: Path) -> tuple[int, int]:
+    if _is_hdr(p):
+        from iblkit.io.hdr import probe_hdr
+
+        return probe_hdr(p)
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(p) as im:
+            return im.size
+    except (OSError, UnidentifiedImageError) as exc:
+        raise InputError(p, "not an hdr, exr, png, jpeg or tga image") from exc
+
+
+def _load_rgb(p: Path, nonfinite: str) -> tuple[np.ndarray, int, int]:
+    """(H, W, 3) float32 linear radiance of one image, with its sanitising counts."""
+    if _is_hdr(p):
+        from iblkit.io.hdr import load_hdr
+
+        img = load_hdr(p, nonfinite=nonfinite)
+        return img.pixels, img.negatives_clamped, img.nonfinite_repaired
+    from iblkit.io.ldr import load_ldr, to_rgba
+    from iblkit.texture.mips import srgb_to_linear
+
+    img = load_ldr(p)
+    rgb = to_rgba(img)[..., :3].astype(np.float32) / np.iinfo(img.pixels.dtype).max
+    return np.ascontiguousarray(srgb_to_linear(rgb), np.float32), 0, 0
+
+
+def _sanitise(faces: np.ndarray, p: Path, nonfinite: str) -> tuple[int, int]:
+    """The HDR loader's policies for decoded KTX2 faces: negatives → 0, NaN/Inf error or
+    repaired (NaN, −Inf → 0; +Inf → 65504)."""
+    bad = ~np.isfinite(faces)
+    n_bad = int(bad.any(-1).sum())
+    if n_bad and nonfinite != "repair":
+        raise InputError(p, f"{n_bad} texels with non-finite values (--nonfinite repair "
+                         "replaces them)")
+    if n_bad:
+        pos_inf = np.isposinf(faces)
+        faces[bad] = 0.0
+        faces[pos_inf] = 65504.0
+    neg = faces < 0
+    n_neg = int(neg.any(-1).sum())
+    faces[neg] = 0.0
+    return n_neg, n_bad
