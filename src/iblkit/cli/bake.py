@@ -134,7 +134,7 @@ def print_summary(bake: EnvironmentBake) -> None:
     if "rmsle" in q:
         console.print("BC6H RMSLE: " + ", ".join(f"{k} {v:.4f}" for k, v in q["rmsle"].items()))
     if q.get("nonfinite_repaired"):
-        console.print(f"[yellow]repaired {q['nonfinite_repaired']} non-finite pixels "
+        console.print(f"[yellow]repaired {q['nonfinite_repaired']} non-finite values "
                       "(NaN/-Inf to 0, +Inf to 65504)[/]")
     if q.get("clamped_texels"):
         console.print(f"[yellow]clamped {q['clamped_texels']} texels above 65504[/]")

@@ -258,15 +258,14 @@ def _sanitise(faces: np.ndarray, p: Path, nonfinite: str) -> tuple[int, int]:
     """The HDR loader's policies for decoded KTX2 faces: negatives → 0, NaN/Inf error or
     repaired (NaN, −Inf → 0; +Inf → 65504)."""
     bad = ~np.isfinite(faces)
-    n_bad = int(bad.any(-1).sum())
+    n_bad = int(np.count_nonzero(bad))  # values, as the HDR loader counts them
     if n_bad and nonfinite != "repair":
-        raise InputError(p, f"{n_bad} texels with non-finite values (--nonfinite repair "
-                         "replaces them)")
+        raise InputError(p, f"{n_bad} non-finite values (--nonfinite repair replaces them)")
     if n_bad:
         pos_inf = np.isposinf(faces)
         faces[bad] = 0.0
         faces[pos_inf] = 65504.0
     neg = faces < 0
-    n_neg = int(neg.any(-1).sum())
+    n_neg = int(np.count_nonzero(neg))
     faces[neg] = 0.0
     return n_neg, n_bad
