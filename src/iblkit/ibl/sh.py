@@ -70,7 +70,7 @@ def project_equirect(rgb: np.ndarray) -> np.ndarray:
     rows = np.empty((h, 5, 3))
     for r0 in range(0, h, _ROWS):
         block = np.asarray(rgb[r0:r0 + _ROWS, :, :3], np.float64)
-        rows[r0:r0 + _ROWS] = np.einsum("hwc,wk->hkc", block, trig)
+        rows[r0:r0 + _ROWS] = np.matmul(block.transpose(0, 2, 1), trig).transpose(0, 2, 1)
     s = np.clip(np.cos(np.arange(h + 1) * math.pi / h), -1.0, 1.0)  # sin(lat) at row edges
     c = np.sqrt(1.0 - s * s)
 

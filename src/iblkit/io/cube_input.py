@@ -141,51 +141,50 @@ def load_cube(path: str | Path, layout: str, *, nonfinite: str = "error") -> Cub
     raise UsageError(f"layout {layout!r}", "not a cube layout")
 
 
-def cube_to_equirect(faces: np.ndarray, samples: int | None = None) -> np.ndarray:
+def cube_to_equirect(faces: np.ndarray, samples: int = 2) -> np.ndarray:
     """(6, F, F, 3) → (2F, 4F, 3) float32: each equirect pixel the mean of samples × samples
     equal-solid-angle sub-patches (uniform in φ and in sin(latitude)), each the cube texel
-    it falls in. ``samples`` defaults to 4 up to F = 512 and 2 above (sub-samples at most
-    ~0.4 of a texel apart at a face's centre, the widest texels)."""
+    its centre falls in. An equirect pixel of a 4F-wide map spans 0.79 of a face-centre
+    texel, so the default 2 × 2 puts the sub-samples 0.39 of a texel apart there."""
     f = faces.shape[1]
-    k = samples or (4 if f <= 512 else 2)
+    k = samples
     h, w = 2 * f, 4 * f
     out = np.empty((h, w, 3), np.float32)
     sub = (np.arange(k) + 0.5) / k
     phi = ((np.arange(w)[:, None] + sub[None, :]).reshape(-1) / w - 0.5) * 2.0 * math.pi
-    cos_p, sin_p = np.cos(phi), np.sin(phi)
-    rows = max(1, (1 << 22) // (w * k * k))
-    flat = faces.reshape(-1, 3)
+    cos_p, sin_p = np.cos(phi).astype(np.float32), np.sin(phi).astype(np.float32)
+    rows = max(1, (1 << 20) // (w * k * k))
+    flat = faces.reshape(-1, 3).astype(np.float32, copy=False)
     for r0 in range(0, h, rows):
         r1 = min(h, r0 + rows)
         # sin(latitude) uniform within each row band: equal areas
         top = np.cos(np.arange(r0, r1) * math.pi / h)
         bottom = np.cos(np.arange(r0 + 1, r1 + 1) * math.pi / h)
-        sy = (top[:, None] + (bottom - top)[:, None] * sub[None, :]).reshape(-1)
+        sy = (top[:, None] + (bottom - top)[:, None] * sub[None, :]).reshape(-1, 1)
         cy = np.sqrt(np.maximum(0.0, 1.0 - sy * sy))
-        d = np.stack([cy[:, None] * cos_p[None, :], np.broadcast_to(sy[:, None],
-                      (sy.size, phi.size)), cy[:, None] * sin_p[None, :]], -1)
-        idx = _texel_index(d, f)
-        vals = flat[idx].astype(np.float64)  # (rows·k, w·k, 3)
-        vals = vals.reshape(r1 - r0, k, w, k, 3).mean(axis=(1, 3))
-        out[r0:r1] = vals
+        idx = _texel_index((cy * cos_p).astype(np.float32),
+                           np.broadcast_to(sy.astype(np.float32), (sy.size, phi.size)),
+                           (cy * sin_p).astype(np.float32), f)
+        vals = flat[idx]  # (rows·k, w·k, 3)
+        out[r0:r1] = vals.reshape(r1 - r0, k, w, k, 3).mean(axis=(1, 3), dtype=np.float64)
     return out
 
 
-def _texel_index(d: np.ndarray, f: int) -> np.ndarray:
-    """Flat index face·F² + row·F + column of the texel each direction falls in."""
-    x, y, z = d[..., 0], d[..., 1], d[..., 2]
+def _texel_index(x: np.ndarray, y: np.ndarray, z: np.ndarray, f: int) -> np.ndarray:
+    """Flat index face·F² + row·F + column of the texel each direction falls in (the major
+    axis rule of docs/architecture.md's face table)."""
     ax, ay, az = np.abs(x), np.abs(y), np.abs(z)
     xm = (ax >= ay) & (ax >= az)
     ym = ~xm & (ay >= az)
-    zm = ~xm & ~ym
-    face = np.where(xm, np.where(x > 0, 0, 1), np.where(ym, np.where(y > 0, 2, 3),
-                                                          np.where(z > 0, 4, 5)))
     ma = np.where(xm, ax, np.where(ym, ay, az))
-    s = np.select([xm & (x > 0), xm, ym, zm & (z > 0)], [-z, z, x, x], -x) / ma
-    t = np.select([xm, ym & (y > 0), ym], [-y, z, -z], -y) / ma
-    col = np.clip(((s + 1.0) * 0.5 * f).astype(np.int64), 0, f - 1)
-    row = np.clip(((t + 1.0) * 0.5 * f).astype(np.int64), 0, f - 1)
-    return (face * f + row) * f + col
+    face = np.where(xm, np.where(x > 0, 0, 1),
+                    np.where(ym, np.where(y > 0, 2, 3), np.where(z > 0, 4, 5)))
+    sn = np.where(xm, np.where(x > 0, -z, z), np.where(ym | (z > 0), x, -x))
+    tn = np.where(ym, np.where(y > 0, z, -z), -y)
+    half = 0.5 * f
+    col = np.clip(((sn / ma + 1.0) * half).astype(np.int32), 0, f - 1)
+    row = np.clip(((tn / ma + 1.0) * half).astype(np.int32), 0, f - 1)
+    return (face.astype(np.int64) * f + row) * f + col
 
 
 def _cross_face(p: Path, w: int, h: int) -> tuple[int, tuple[tuple[int, int], ...]]:
