@@ -676,7 +676,7 @@ def _bake_fallback(ctx: Any, error: InputError, recipe: BakeRecipe, cache: Cache
         files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", _encode(tex, recipe))
     manifest = _manifest(ctx, recipe, 1, {"path": str(error.what), "error": str(error)}, files,
                          hits, {}, gpu_ms, wall, t_start, fallback=True)
-    manifest.update(sh=None, warnings=[f"FALLBACK: {error}"])
+    manifest.update(sh=None, warnings=[])  # the fallback has its own flag and error
     return _finish(files, manifest, hits, output_dir, fallback=True)
 
 
