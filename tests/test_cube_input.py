@@ -162,9 +162,11 @@ def test_cube_to_equirect_keeps_constants_and_follows_directions():
     want = ibl_ref.equirect_dirs(2 * f, 4 * f) @ a
     # each pixel is an area mean of texels: within a texel's change of the function
     assert np.abs(eq[..., 0] - want).max() < 2.0 / f * np.linalg.norm(a) * 1.5
-    # and the energy stays (exact band solid angles on both sides)
-    np.testing.assert_allclose(ibl_ref.equirect_energy(eq), ibl_ref.cube_energy(faces),
-                               rtol=2e-3, atol=2e-3)
+    # the energy of a positive map stays, within the sub-sampling's noise (white noise is the
+    # worst case: 0.4 % at F = 64)
+    noise = np.random.default_rng(1).gamma(0.5, 1.0, (6, f, f, 3)).astype(np.float32)
+    np.testing.assert_allclose(ibl_ref.equirect_energy(cube_to_equirect(noise)),
+                               ibl_ref.cube_energy(noise), rtol=1e-2)
 
 
 @pytest.mark.parametrize("case", ["faces-px", "hcross", "vcross", "ktx2-f16"])
