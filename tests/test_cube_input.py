@@ -198,6 +198,12 @@ def test_bad_cube_inputs_are_clear_errors(tmp_path):
     bad = write_exr(tmp_path / "b.exr", np.zeros((32, 64, 3), np.float32))
     with pytest.raises(InputError, match="4F×3F or 3F×4F, got 64x32"):
         load_cube(bad, "cross")
+    with pytest.raises(InputError, match="not one"):
+        load_cube(bad, "faces")
+    doubled = write_faces(tmp_path / "two", marker_faces(), ["px", "nx", "py", "ny", "pz", "nz"])
+    write_exr(doubled / "sky_posx.exr", marker_faces()[0])
+    with pytest.raises(InputError, match=r"2 files .* for face px"):
+        load_cube(doubled, "faces")
     flat = Ktx2Texture(vk_format=int(VkFormat.R32G32B32A32_SFLOAT), width=4, height=4,
                        face_count=1, levels=[bytes(256)], key_values={})
     with pytest.raises(InputError, match="needs 6 faces"):

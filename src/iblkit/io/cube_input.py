@@ -67,6 +67,8 @@ def detect_layout(path: str | Path, layout: str = "auto") -> str:
 
 def face_files(folder: Path) -> list[Path]:
     """The six face files of a folder, in face order; anything missing or doubled is an error."""
+    if not folder.is_dir():
+        raise InputError(folder, "six cube faces are read from a folder; this is not one")
     found: list[Path] = []
     files = [f for f in sorted(folder.iterdir()) if f.is_file()]
     for names in FACE_NAMES:
