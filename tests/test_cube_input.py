@@ -198,6 +198,8 @@ def test_bad_cube_inputs_are_clear_errors(tmp_path):
     bad = write_exr(tmp_path / "b.exr", np.zeros((32, 64, 3), np.float32))
     with pytest.raises(InputError, match="4F×3F or 3F×4F, got 64x32"):
         load_cube(bad, "cross")
+    (tmp_path / "unrelated").mkdir()
+    assert detect_layout(tmp_path / "unrelated") == "equirect"  # its error: a directory
     with pytest.raises(InputError, match="not one"):
         load_cube(bad, "faces")
     doubled = write_faces(tmp_path / "two", marker_faces(), ["px", "nx", "py", "ny", "pz", "nz"])

@@ -47,15 +47,21 @@ class CubeImage:
 
 
 def detect_layout(path: str | Path, layout: str = "auto") -> str:
-    """The layout of ``path``: a folder → faces, KTX2 content → ktx2, an image of exactly
+    """The layout of ``path``: a folder with face-named files → faces, KTX2 content → ktx2,
+    an image of exactly
     4:3 or 3:4 → cross, anything else → equirect. An explicit ``layout`` is taken as given."""
     if layout not in LAYOUTS:
         raise UsageError(f"layout {layout!r}", f"expected one of {', '.join(LAYOUTS)}")
     if layout != "auto":
         return layout
     p = Path(path)
-    if p.is_dir():
-        return "faces"
+    if p.is_dir():  # a folder without any face-named file stays "is a directory, not a file"
+        try:
+            names = [f.stem for f in p.iterdir()]
+        except OSError:
+            return "equirect"
+        return "faces" if any(_face_pattern(n).match(stem) for stem in names
+                              for n in FACE_NAMES) else "equirect"
     if _magic(p, len(_KTX2_MAGIC)) == _KTX2_MAGIC:
         return "ktx2"
     try:
@@ -72,7 +78,7 @@ def face_files(folder: Path) -> list[Path]:
     found: list[Path] = []
     files = [f for f in sorted(folder.iterdir()) if f.is_file()]
     for names in FACE_NAMES:
-        pattern = re.compile(rf"^(?:.*[_.\-])?(?:{'|'.join(names)})$", re.IGNORECASE)
+        pattern = _face_pattern(names)
         hits = [f for f in files if pattern.match(f.stem)]
         if len(hits) != 1:
             listed = ", ".join(h.name for h in hits)
@@ -81,6 +87,10 @@ def face_files(folder: Path) -> list[Path]:
                              f"{names[0]} or {names[1]}, e.g. {names[0]}.exr)")
         found.append(hits[0])
     return found
+
+
+def _face_pattern(names: tuple[str, str]) -> re.Pattern[str]:
+    return re.compile(rf"^(?:.*[_.\-])?(?:{'|'.join(names)})$", re.IGNORECASE)
 
 
 def cube_hash(path: str | Path, layout: str) -> str:
