@@ -111,6 +111,21 @@ def test_engine_forms_give_the_same_irradiance() -> None:
     np.testing.assert_allclose((sh.polynomials(n) * signed_k) @ fil, E, rtol=1e-12)
 
 
+def test_filament_cube_frame_is_iblkits():
+    """Filament's libs/ibl face directions (cx right, cy up the image) are our face table, so
+    cmgen's coefficients of a cube compare with ours without a change of frame."""
+    n = 4
+    c = (np.arange(n) + 0.5) / n * 2 - 1
+    cy, cx = np.meshgrid(-c, c, indexing="ij")  # cy = 1 − 2(y + ½)/n: up the image
+    one = np.ones_like(cx)
+    filament = np.stack([np.stack(v, -1) for v in (
+        (one, cy, -cx), (-one, cy, cx), (cx, one, -cy), (cx, -one, cy), (cx, cy, one),
+        (-cx, cy, -one))])
+    filament /= np.linalg.norm(filament, axis=-1, keepdims=True)
+    np.testing.assert_allclose(filament, ibl_ref.face_dirs(n), atol=1e-12)
+    np.testing.assert_allclose(sh.face_directions(n), ibl_ref.face_dirs(n), atol=1e-12)
+
+
 def test_sh_block_is_json_ready() -> None:
     import json
 
