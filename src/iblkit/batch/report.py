@@ -1,0 +1,56 @@
+"""The batch report: one record per item, a summary, written atomically as JSON."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from iblkit.atomic import atomic_write_bytes
+
+REPORT_NAME = "batch-report.json"
+#: Keys of every item record (the report's schema; docs/batch.md describes them).
+RECORD_KEYS = ("input", "kind", "role", "name", "outputs", "cache_hit", "seconds", "encoder",
+               "adapter", "error", "node", "input_shipped", "attempts")
+
+
+@dataclass
+class BatchReport:
+    """What a batch did: its records in SPEC order, notes on skipped entries, wall time."""
+
+    spec: str
+    output: Path
+    executor: str
+    records: list[dict[str, Any]]
+    notes: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+    path: Path | None = None
+
+    @property
+    def failed(self) -> list[dict[str, Any]]:
+        return [r for r in self.records if r["error"] is not None]
+
+    def summary(self) -> dict[str, Any]:
+        n = len(self.records)
+        return {
+            "items": n,
+            "ok": n - len(self.failed),
+            "failed": len(self.failed),
+            "cache_hits": sum(bool(r["cache_hit"]) for r in self.records),
+            "env": sum(r["kind"] == "env" for r in self.records),
+            "textures": sum(r["kind"] == "texture" for r in self.records),
+            "seconds": round(self.seconds, 3),
+            "items_per_s": round(n / self.seconds, 3) if self.seconds > 0 else None,
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"spec": self.spec, "output": str(self.output), "executor": self.executor,
+                "summary": self.summary(), "notes": self.notes, "items": self.records}
+
+    def write(self) -> Path:
+        """Write ``<output>/batch-report.json`` (atomically) and return its path."""
+        self.path = self.output / REPORT_NAME
+        text = json.dumps(self.to_dict(), indent=2, ensure_ascii=False) + "\n"
+        atomic_write_bytes(self.path, text.encode("utf-8"))
+        return self.path

@@ -1,0 +1,134 @@
+"""What a batch SPEC names: a folder, a glob, a .txt/.json list, or .gltf/.glb files.
+
+Environment maps (.hdr, .exr) are baked; images are material textures whose role comes from
+the file name (as ``iblkit textures`` infers it) or from a glTF material slot. Every entry
+becomes one :class:`BatchItem` with a unique output name; an entry that cannot be used
+becomes an item that already carries its error, so one bad entry never stops the others.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from iblkit.errors import InputError
+from iblkit.names import safe_stem
+from iblkit.texture.batch import IMAGE_SUFFIXES, gltf_items, infer_role
+
+ENV_SUFFIXES = (".hdr", ".exr")
+GLTF_SUFFIXES = (".gltf", ".glb")
+_GLOB_CHARS = set("*?[")
+#: (kind, path, label, role, error, output stem before de-duplication)
+_Raw = tuple[str, Path, str, "str | None", "str | None", str]
+
+
+@dataclass(frozen=True)
+class BatchItem:
+    """One unit of work: bake an environment map (``kind == "env"``) or compress a texture."""
+
+    kind: str  # "env" or "texture"
+    path: Path
+    name: str  # output stem, unique per kind (ignoring case)
+    label: str  # what the report calls the input
+    role: str | None = None  # texture role value
+    error: str | None = None  # set when the entry cannot be processed at all
+
+
+def collect(spec: str | Path, scratch: Path) -> tuple[list[BatchItem], list[str]]:
+    """Items and notes (skipped entries) of ``spec``; embedded glTF images go into ``scratch``.
+
+    Raises :class:`InputError` only when the SPEC itself cannot be read.
+    """
+    text = str(spec)
+    p = Path(spec)
+    if _GLOB_CHARS & set(text) and not p.exists():
+        files = [Path(f) for f in sorted(glob.glob(text, recursive=True))]
+        if not files:
+            raise InputError(text, "the glob matches no file")
+    elif p.is_dir():
+        files = sorted(f for f in p.iterdir() if f.is_file())
+    elif p.suffix.lower() in (".txt", ".json"):
+        files = _listed(p)
+    elif p.suffix.lower() in GLTF_SUFFIXES or p.suffix.lower() in ENV_SUFFIXES:
+        files = [p]
+    elif not p.exists():
+        raise InputError(p, "no such file or folder")
+    else:
+        raise InputError(p, "expected a folder, a glob, a .txt or .json list, or .gltf/.glb")
+    raw: list[_Raw] = []
+    notes: list[str] = []
+    for i, f in enumerate(files):
+        raw += _entries(f, scratch / f"gltf{i}", notes)
+    return _named(raw), notes
+
+
+def _listed(p: Path) -> list[Path]:
+    """Paths of a text list (one per line, ``#`` comments) or a JSON array of strings;
+    relative paths are relative to the list's folder."""
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(p, f"cannot read the list: {getattr(exc, 'strerror', None) or exc}"
+                         ) from exc
+    if p.suffix.lower() == ".json":
+        try:
+            entries = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise InputError(p, f"not valid JSON: {exc.msg} at line {exc.lineno}") from exc
+        if not isinstance(entries, list) or not all(isinstance(e, str) for e in entries):
+            raise InputError(p, "expected a JSON array of path strings")
+    else:
+        entries = [ln.strip() for ln in text.splitlines()]
+        entries = [e for e in entries if e and not e.startswith("#")]
+    if not entries:
+        raise InputError(p, "the list names no file")
+    return [p.parent / e for e in entries]
+
+
+def _entries(f: Path, scratch: Path, notes: list[str]
+             ) -> list[_Raw]:
+    """(kind, path, label, role, error) of one file of the SPEC."""
+    suffix = f.suffix.lower()
+    if suffix in ENV_SUFFIXES:
+        return [("env", f, str(f), None, None, f.stem)]
+    if suffix in IMAGE_SUFFIXES:
+        role = infer_role(f.name)
+        if role is None:
+            notes.append(f"{f.name}: role not recognised from the file name, skipped")
+            return []
+        return [("texture", f, str(f), role.value, None, f.stem)]
+    if suffix in GLTF_SUFFIXES:
+        try:
+            scratch.mkdir(parents=True, exist_ok=True)
+            items, more = gltf_items(f, scratch)
+        except InputError as exc:
+            return [("texture", f, str(f), None, exc.why or str(exc), f.stem)]
+        notes += more
+        return [("texture", it.path, it.label or str(it.path), it.role.value, None,
+                 it.name or it.path.stem)
+                for it in items]
+    if f.is_dir():
+        notes.append(f"{f}: a folder, skipped (name its files, or give it as the SPEC)")
+    elif not f.exists():
+        return [("texture", f, str(f), None, "no such file", f.stem)]
+    else:
+        notes.append(f"{f.name}: not an environment map, image or glTF asset, skipped")
+    return []
+
+
+def _named(raw: list[_Raw]) -> list[BatchItem]:
+    """Unique output names per kind: the stem, then the stem and role, then a number."""
+    taken: set[tuple[str, str]] = set()
+    items = []
+    for kind, path, label, role, error, stem in raw:
+        base = safe_stem(stem)
+        for name in (base, f"{base}_{role}", *(f"{base}_{n}" for n in range(2, 10_000))):
+            if role is None and name == f"{base}_{role}":
+                continue
+            if (kind, name.casefold()) not in taken:
+                break
+        taken.add((kind, name.casefold()))
+        items.append(BatchItem(kind, path, name, label, role, error))
+    return items

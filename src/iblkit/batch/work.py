@@ -1,0 +1,190 @@
+"""One batch item, the same on every executor: stage the outputs, then move them into place.
+
+A worker writes an item's outputs into a private staging folder and renames them into the
+output folder only once the item is complete, so a worker killed mid-item leaves nothing
+but its staging folder (removed when the batch ends) and the retry writes the same bytes.
+
+A worker sees the driver's output folder when the batch's marker file is there (a shared
+filesystem); otherwise it stages in a local temporary folder and returns the files' bytes,
+which the driver places. Inputs are read in place when the worker sees the same content
+(same XXH3-128), else fetched from the driver (Ray's object store).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import tempfile
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from iblkit.batch.spec import BatchItem
+from iblkit.cache import content_hash
+from iblkit.errors import IblkitError, InputError
+from iblkit.text import printable
+
+#: Test hook: ``KIND=MARKER,...``; the first item of KIND to reach the hook creates MARKER
+#: and SIGKILLs its own worker after staging its outputs (a worker killed mid-item).
+KILL_ENV = "IBLKIT_BATCH_KILL_ONCE"
+
+
+@dataclass(frozen=True)
+class Task:
+    """An item with everything a worker needs, picklable."""
+
+    item: BatchItem
+    out_dir: str  # the batch output folder as the driver sees it
+    marker: str  # file name in out_dir that proves a worker sees the same folder
+    staging: str  # staging folder name inside out_dir
+    recipe: Any = None  # BakeRecipe for env items
+    texture_options: dict[str, Any] = field(default_factory=dict)
+    use_cache: bool = True
+    source_hash: str | None = None  # None: read the path as it is (local executor)
+
+
+def output_rel(item: BatchItem) -> str:
+    """Where an item's outputs go, relative to the batch output folder."""
+    return f"env/{item.name}" if item.kind == "env" else f"textures/{item.name}.ktx2"
+
+
+def run_task(task: Task, fetch: Callable[[], bytes] | None = None) -> dict[str, Any]:
+    """Process one item: ``{"record": {...}, "files": {rel: bytes} or None}``.
+
+    Failures of the item (an :class:`IblkitError`, or a bug) become the record's one-line
+    ``error``; only a dying worker escapes, for the executor to retry.
+    """
+    t0 = time.perf_counter()
+    item = task.item
+    record: dict[str, Any] = {
+        "input": item.label, "kind": item.kind, "role": item.role, "name": item.name,
+        "outputs": [], "cache_hit": False, "seconds": 0.0, "encoder": None,
+        "adapter": None, "error": item.error, "node": socket.gethostname(),
+        "input_shipped": False,
+    }
+    files = None
+    if item.error is None:
+        out = Path(task.out_dir)
+        shared = (out / task.marker).is_file()
+        base = out / task.staging if shared else None
+        if base is not None:
+            base.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(prefix="iblkit-item-", dir=base) as tmp:
+            try:
+                src = _input(task, fetch, Path(tmp), record)
+                staged = _process(task, src, Path(tmp) / "out", record)
+                _fault_hook(item.kind, staged)
+                rel = output_rel(item)
+                record["outputs"] = _listing(staged, rel)
+                if shared:
+                    place(staged, out / rel)
+                else:
+                    files = {r: (staged / Path(r).name if staged.is_dir() else staged)
+                             .read_bytes() for r in record["outputs"]}
+            except IblkitError as exc:
+                record["error"] = printable(exc)
+            except Exception as exc:  # a bug: report it, keep the batch going
+                last = traceback.extract_tb(exc.__traceback__)[-1]
+                record["error"] = printable(f"internal error: {type(exc).__name__}: {exc} "
+                                            f"({Path(last.filename).name}:{last.lineno})")
+    if record["error"] is not None:
+        record["outputs"] = []
+    record["seconds"] = round(time.perf_counter() - t0, 4)
+    return {"record": record, "files": files}
+
+
+def _input(task: Task, fetch: Callable[[], bytes] | None, tmp: Path,
+           record: dict[str, Any]) -> Path:
+    p = task.item.path
+    if task.source_hash is None:
+        return p
+    try:
+        if p.is_file() and content_hash(p) == task.source_hash:
+            return p
+    except (OSError, IblkitError):
+        pass
+    if fetch is None:
+        raise InputError(p, "not readable on this worker and not shipped")
+    local = tmp / f"input{p.suffix.lower()}"
+    local.write_bytes(fetch())
+    record["input_shipped"] = True
+    return local
+
+
+def _process(task: Task, src: Path, staged: Path, record: dict[str, Any]) -> Path:
+    """Run the item into ``staged``; the staged output (the env folder, the KTX2 file)."""
+    item = task.item
+    if item.kind == "env":
+        from iblkit import bake_environment
+
+        bake = bake_environment(src, output_dir=staged, recipe=task.recipe,
+                                use_cache=task.use_cache)
+        record["cache_hit"] = all(bake.cache_hits.values())
+        record["adapter"] = bake.manifest["adapter"]["name"]
+        recipe = bake.manifest["recipe"]
+        record["encoder"] = (f"BC6H {recipe['bc6h_quality']}" if recipe["compress"]
+                             else "RGBA16F")
+        return staged
+    from iblkit import process_texture
+
+    staged.mkdir()
+    res = process_texture(src, item.role or "", output_dir=staged, name=item.name,
+                          label=item.label, use_cache=task.use_cache, **task.texture_options)
+    record["cache_hit"] = res.cache_hit
+    record["encoder"] = res.vk_format
+    record["adapter"] = "cpu"
+    return staged / f"{item.name}.ktx2"
+
+
+def _listing(staged: Path, rel: str) -> list[str]:
+    if staged.is_dir():
+        return sorted(f"{rel}/{f.name}" for f in staged.iterdir() if f.is_file())
+    return [rel]
+
+
+def place(staged: Path, target: Path) -> None:
+    """Move a staged file or folder to ``target`` by rename (a previous one is replaced)."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    if staged.is_dir() and target.is_dir():
+        old = staged.with_name(staged.name + ".old")
+        os.replace(target, old)
+        os.replace(staged, target)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(staged, target)
+
+
+def place_files(files: dict[str, bytes], out: Path, staging: str, rel: str) -> None:
+    """The driver's side of a worker that did not see ``out``: write, then place."""
+    base = out / staging
+    base.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix="iblkit-item-", dir=base))
+    try:
+        staged = tmp / "out"
+        if len(files) == 1 and rel in files:
+            staged.write_bytes(files[rel])
+        else:
+            staged.mkdir()
+            for r, data in files.items():
+                (staged / Path(r).name).write_bytes(data)
+        place(staged, out / rel)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _fault_hook(kind: str, staged: Path) -> None:
+    spec = os.environ.get(KILL_ENV, "")
+    for entry in filter(None, spec.split(",")):
+        want, _, marker = entry.partition("=")
+        if want != kind or not marker:
+            continue
+        try:
+            os.close(os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        except FileExistsError:
+            return
+        os.kill(os.getpid(), signal.SIGKILL)

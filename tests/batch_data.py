@@ -1,0 +1,41 @@
+"""Small libraries for the batch tests: tiny equirects and textures, and the bake recipe."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import OpenEXR
+from PIL import Image
+
+#: Bake options that keep a lavapipe bake under a second (CLI flags and the same recipe).
+BAKE_FLAGS = ("--samples", "16", "--face-size", "16", "--prefilter-size", "16",
+              "--prefilter-mips", "5")
+TEXTURE_ROLES = ("basecolor", "normal", "roughness", "orm")
+
+
+def recipe():
+    from iblkit import BakeRecipe
+
+    return BakeRecipe(face_size=16, prefilter_size=16, prefilter_mips=5, samples=16)
+
+
+def make_library(folder: Path, envs: int, textures: int, size: int = 64) -> Path:
+    """``envs`` 64×32 EXR equirects and ``textures`` PNGs (cycling through the roles)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(17)
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    for i in range(envs):
+        rgb = (rng.random((32, 64, 3)) * (1 + 3 * i)).astype(np.float32)
+        OpenEXR.File(header, {"RGB": rgb}).write(str(folder / f"sky{i:02d}.exr"))
+    for i in range(textures):
+        px = (rng.random((size, size, 3)) * 255).astype(np.uint8)
+        role = TEXTURE_ROLES[i % len(TEXTURE_ROLES)]
+        Image.fromarray(px).save(folder / f"mat{i:02d}_{role}.png")
+    return folder
+
+
+def product_bytes(out: Path) -> dict[str, bytes]:
+    """Every product of a batch output folder (manifests and the report hold timings)."""
+    return {str(f.relative_to(out)): f.read_bytes() for f in sorted(out.rglob("*"))
+            if f.is_file() and f.name not in ("manifest.json", "batch-report.json")}
