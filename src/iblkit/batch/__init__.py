@@ -12,6 +12,7 @@ import shutil
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -67,8 +68,9 @@ def run_batch(
             raise
         if on_items is not None:
             on_items(items, notes)
-        tasks = [Task(it, str(out), marker, staging, recipe, dict(texture_options or {}),
-                      use_cache) for it in items]
+        # workers may run elsewhere (another cwd): they get absolute paths, the report labels
+        tasks = [Task(replace(it, path=it.path.absolute()), str(out), marker, staging,
+                      recipe, dict(texture_options or {}), use_cache) for it in items]
         records: list[dict[str, Any] | None] = [None] * len(tasks)
         lock = threading.Lock()
 

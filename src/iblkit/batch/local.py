@@ -22,9 +22,7 @@ def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None]
     tex = [i for i, t in enumerate(tasks) if t.item.kind != "env"]
 
     def finish(i: int) -> None:
-        record = run_task(tasks[i])["record"]
-        record["attempts"] = 1
-        done(i, record)
+        done(i, run_task(tasks[i])["record"])
 
     def bakes() -> None:
         for i in env:
