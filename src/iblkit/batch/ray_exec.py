@@ -12,7 +12,9 @@ worker released; the batch never waits forever.
 from __future__ import annotations
 
 import collections
+import contextlib
 import logging
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
@@ -87,6 +89,14 @@ def run_ray(
     ray = _import_ray()
     if retries < 0 or item_timeout <= 0:
         raise UsageError("--retries/--item-timeout", "must be >= 0 and > 0")
+    # Ray's error printer writes to stdout (e.g. "worker died"): keep stdout for --json
+    with contextlib.redirect_stdout(sys.stderr):
+        _run_ray(ray, tasks, done, address, actors, gpus_per_actor, retries, item_timeout)
+
+
+def _run_ray(ray: Any, tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None],
+             address: str | None, actors: int | None, gpus_per_actor: float | None,
+             retries: int, item_timeout: float) -> None:
     started = not ray.is_initialized()
     if started:
         try:
@@ -176,6 +186,10 @@ class _Run:
             for ref in ready:
                 self._collect(ref)
             self._expire()
+            if not env:  # no bake left: give the actors' CPUs and GPUs back to the tasks
+                for actor in self.free:
+                    ray.kill(actor, no_restart=True)
+                self.free.clear()
 
     def _collect(self, ref: Any) -> None:
         ray = self.ray

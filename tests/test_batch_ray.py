@@ -1,0 +1,113 @@
+"""``iblkit batch --executor ray`` against a real 2-CPU Ray cluster on loopback (issue 17).
+
+The head, its workers and the drivers run in a private network and PID namespace with only
+``lo`` (Ray would otherwise register the machine's external address), started by
+tests/ray_scenarios.py; a batch of 22 items plus a corrupt one must equal the local
+executor's products byte for byte while a bake actor and a texture worker are SIGKILLed
+mid-item, and two batches sharing a cache folder at once must both come out whole.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from batch_data import BAKE_FLAGS, make_library, product_bytes, recipe
+from testenv import in_ci
+
+HERE = Path(__file__).resolve().parent
+
+
+def _need_ray() -> None:
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        why = "Ray is not installed (pip install -e '.[ray]')"
+        if in_ci():
+            pytest.fail(why, pytrace=False)
+        pytest.skip(why)
+
+
+def _namespace_ok() -> str | None:
+    """None when a private network + PID namespace can be made, else why not."""
+    if shutil.which("unshare") is None or shutil.which("ip") is None:
+        return "needs unshare and ip (util-linux, iproute2)"
+    probe = subprocess.run(["unshare", "-n", "-p", "-m", "-f", "--mount-proc", "--kill-child",
+                            "sh", "-c", "ip link set lo up && ip -o addr show"],
+                           capture_output=True, text=True, timeout=30)
+    if probe.returncode != 0:
+        return f"cannot make a private network namespace: {probe.stderr.strip()[:200]}"
+    if any(" lo " not in f" {ln.split()[1]} " for ln in probe.stdout.splitlines()):
+        return "the namespace has interfaces other than lo"
+    return None
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    _need_ray()
+    why = _namespace_ok()
+    if why:
+        pytest.skip(f"Ray cluster tests need loopback-only networking: {why}")
+    work = tmp_path_factory.mktemp("ray")
+    lib = make_library(work / "lib", envs=6, textures=16)
+    (lib / "corrupt.exr").write_bytes(b"\x76\x2f\x31\x01" + b"\0" * 64)  # EXR magic, no body
+    (work / "plan.json").write_text(json.dumps({"library": str(lib), "flags": BAKE_FLAGS}))
+    subprocess.run(["unshare", "-n", "-p", "-m", "-f", "--mount-proc", "--kill-child", "sh",
+                    "-c", 'ip link set lo up && exec "$0" "$1" "$2"', sys.executable,
+                    str(HERE / "ray_scenarios.py"), str(work)], timeout=600, check=False)
+    results = json.loads((work / "results.json").read_text())
+    assert results["start"]["rc"] == 0, results["start"]["stderr"]
+    assert results["node_address"] == "127.0.0.1"
+    # the reference: the local executor, its own cold cache
+    from iblkit.batch import run_batch
+
+    local = run_batch(lib, work / "out-local", recipe=recipe())
+    return {"work": work, "results": results, "local": local,
+            "want": product_bytes(work / "out-local")}
+
+
+def _report(run: dict) -> dict:
+    assert run["rc"] == 1, run["stderr"]  # the corrupt item fails, the rest finish
+    return json.loads(run["stdout"])
+
+
+def _check_batch(run: dict, out: Path, want: dict) -> dict:
+    report = _report(run)
+    assert report["summary"]["items"] == 23 and report["summary"]["failed"] == 1
+    (bad,) = report_failed = [r for r in report["items"] if r["error"]]
+    assert bad["name"] == "corrupt" and "corrupt.exr" in bad["error"], report_failed
+    assert product_bytes(out) == want
+    leftovers = [p.name for p in out.rglob("*") if p.name.startswith(".")]
+    assert leftovers == []  # no staging folder, marker or temporary file
+    return report
+
+
+def test_local_reference_is_complete(runs):
+    assert len(runs["want"]) == 6 * 5 + 16
+    assert runs["local"].summary()["failed"] == 1
+
+
+def test_killed_workers_are_survived_with_identical_bytes(runs):
+    work = runs["work"]
+    assert (work / "killed-env").exists() and (work / "killed-texture").exists()
+    report = _check_batch(runs["results"]["killed"], work / "out-killed", runs["want"])
+    assert report["executor"] == "ray"
+    assert not any(r["cache_hit"] for r in report["items"])  # --no-cache: all rebuilt
+
+
+def test_two_batches_sharing_a_cache_stay_consistent(runs):
+    work = runs["work"]
+    for k, run in enumerate(runs["results"]["shared"], 1):
+        _check_batch(run, work / f"out-shared{k}", runs["want"])
+    cache = work / "ray-cache"
+    entries = [p for p in cache.rglob("*") if p.is_file()]
+    assert entries and not [p for p in entries if p.name.endswith(".tmp")]
+    # every cached texture is one whole file equal to a product of the batch
+    products = set(runs["want"].values())
+    ktx2 = [p for p in entries if p.suffix == ".ktx2"]
+    assert ktx2 and all(p.read_bytes() in products for p in ktx2)
