@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Sets up a fresh Debian/Ubuntu machine for iblkit: system packages only when missing
 # (Python venv support, a Vulkan loader and, when no Vulkan driver is present, Mesa's CPU
-# driver lavapipe), then a virtual environment in .venv with iblkit and its test extras.
+# driver lavapipe), then a virtual environment in .venv with iblkit, its test extras and
+# the Ray extra.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -14,6 +15,8 @@ for d in /usr/share/vulkan/icd.d /etc/vulkan/icd.d /usr/local/share/vulkan/icd.d
 done
 [ -n "${VK_DRIVER_FILES:-}${VK_ICD_FILENAMES:-}" ] && has_icd=1
 [ "$has_icd" = 1 ] || need_apt+=(mesa-vulkan-drivers)
+# the Ray cluster tests bring up `lo` in a private network namespace (unshare is util-linux)
+command -v ip >/dev/null || need_apt+=(iproute2)
 
 if [ ${#need_apt[@]} -gt 0 ]; then
   echo "setup: installing system packages: ${need_apt[*]}"
@@ -28,5 +31,6 @@ if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv
 fi
 .venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q -e ".[test]"
+# ray: the optional `iblkit[ray]` executor, so its cluster tests run (about 80 MB, ~10 s)
+.venv/bin/python -m pip install -q -e ".[test,ray]"
 echo "setup: done ($(.venv/bin/iblkit --version))"

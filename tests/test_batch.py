@@ -115,3 +115,35 @@ def test_bad_spec_is_one_error_line(tmp_path, spec, why):
     assert run.returncode == 1
     assert run.stderr.strip().splitlines()[-1].endswith(why)
     assert not (tmp_path / "out").exists()
+
+
+def test_worker_without_shared_folders_ships_bytes(tmp_path):
+    """A worker that sees neither the input nor the output folder (another node without the
+    shared filesystem) gets the input from the driver and returns the files it made; the
+    driver places them: the same bytes as a worker on the shared folder."""
+    from dataclasses import replace
+
+    from iblkit.batch.work import Task, output_rel, place_files, run_task
+    from iblkit.cache import content_hash
+
+    lib = make_library(tmp_path / "lib", envs=1, textures=1)
+    items, _ = collect(lib, tmp_path / "s")
+    shared, alone = tmp_path / "shared", tmp_path / "alone"
+    for out in (shared, alone):
+        out.mkdir()
+    (shared / ".m").write_bytes(b"")
+    for item in items:
+        data = item.path.read_bytes()
+        task = Task(item, str(shared), ".m", ".st", recipe(), {}, True, content_hash(data))
+        assert run_task(task)["files"] is None  # placed by the worker itself
+        gone = replace(item, path=tmp_path / "elsewhere" / item.path.name)
+        remote = replace(task, item=gone, out_dir=str(alone))
+        result = run_task(remote, fetch=lambda d=data: d)
+        assert result["record"]["error"] is None and result["record"]["input_shipped"]
+        assert not (alone / output_rel(item)).exists()
+        place_files(result["files"], alone, ".st", output_rel(item))
+        # without a way to fetch, the item fails on its own, with a reason
+        lost = run_task(replace(remote, use_cache=False))["record"]["error"]
+        assert "not readable on this worker" in lost
+    (shared / ".m").unlink()
+    assert product_bytes(alone) == product_bytes(shared) and len(product_bytes(alone)) == 6
