@@ -65,8 +65,10 @@ def main(work: Path) -> None:
                                env=env, timeout=240)
         # two batches at once, sharing the (cold) cache folder of the workers
         with ThreadPoolExecutor(2) as pool:
-            runs = [pool.submit(sh, *batch, "-o", str(work / f"out-shared{k}"), env=env,
-                                timeout=240) for k in (1, 2)]
+            # the second also trusts the shared filesystem: the driver ships no input
+            runs = [pool.submit(sh, *batch, "-o", str(work / f"out-shared{k}"), *extra,
+                                env=env, timeout=240)
+                    for k, extra in ((1, ()), (2, ("--shared-inputs",)))]
             results["shared"] = [r.result() for r in runs]
     finally:
         results["stop"] = sh(str(BIN / "ray"), "stop", "--force", env=env, timeout=60)

@@ -44,8 +44,9 @@ def run_batch(
 
     ``progress(record)`` is called once per finished item, ``on_items(items, notes)`` once
     they are known. ``ray_options`` go to :func:`iblkit.batch.ray_exec.run_ray` (address,
-    actors, gpus_per_actor, retries, item_timeout). Item failures are in the records, never
-    raised; an :class:`~iblkit.errors.IblkitError` means the batch itself could not run.
+    actors, gpus_per_actor, retries, item_timeout, shared_inputs). Item failures are in the
+    records, never raised; an :class:`~iblkit.errors.IblkitError` means the batch itself
+    could not run.
     """
     if executor not in EXECUTORS:
         raise UsageError(executor, f"unknown executor; choose one of {', '.join(EXECUTORS)}")

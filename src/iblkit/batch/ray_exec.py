@@ -83,20 +83,25 @@ def run_ray(
     gpus_per_actor: float | None = None,
     retries: int = 2,
     item_timeout: float = 1800.0,
+    shared_inputs: bool = False,
 ) -> None:
     """Run every task on the Ray cluster at ``address``; ``done(index, record)`` as each
-    finishes. Connects (or starts a local Ray when no address is known) and disconnects."""
+    finishes. Connects (or starts a local Ray when no address is known) and disconnects.
+
+    ``shared_inputs``: every worker sees the inputs at the driver's paths, so the driver
+    neither reads nor ships them (it would otherwise read the whole library once)."""
     ray = _import_ray()
     if retries < 0 or item_timeout <= 0:
         raise UsageError("--retries/--item-timeout", "must be >= 0 and > 0")
     # Ray's error printer writes to stdout (e.g. "worker died"): keep stdout for --json
     with contextlib.redirect_stdout(sys.stderr):
-        _run_ray(ray, tasks, done, address, actors, gpus_per_actor, retries, item_timeout)
+        _run_ray(ray, tasks, done, address, actors, gpus_per_actor, retries, item_timeout,
+                 shared_inputs)
 
 
 def _run_ray(ray: Any, tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None],
              address: str | None, actors: int | None, gpus_per_actor: float | None,
-             retries: int, item_timeout: float) -> None:
+             retries: int, item_timeout: float, shared_inputs: bool) -> None:
     started = not ray.is_initialized()
     if started:
         try:
@@ -105,7 +110,8 @@ def _run_ray(ray: Any, tasks: Sequence[Task], done: Callable[[int, dict[str, Any
             raise IblkitError(f"ray cluster {address or '(auto)'}",
                               f"cannot connect: {_first_line(exc)}") from exc
     try:
-        _Run(ray, tasks, done, actors, gpus_per_actor, retries, item_timeout).loop()
+        _Run(ray, tasks, done, actors, gpus_per_actor, retries, item_timeout,
+             shared_inputs).loop()
     finally:
         if started:
             ray.shutdown()
@@ -114,8 +120,9 @@ def _run_ray(ray: Any, tasks: Sequence[Task], done: Callable[[int, dict[str, Any
 class _Run:
     def __init__(self, ray: Any, tasks: Sequence[Task], done: Callable[[int, dict], None],
                  actors: int | None, gpus_per_actor: float | None, retries: int,
-                 item_timeout: float) -> None:
+                 item_timeout: float, shared_inputs: bool) -> None:
         self.ray, self.tasks, self.done = ray, tasks, done
+        self.shared_inputs = shared_inputs
         self.retries, self.item_timeout = retries, item_timeout
         resources = ray.cluster_resources()
         gpus, cpus = float(resources.get("GPU", 0)), float(resources.get("CPU", 1))
@@ -149,14 +156,15 @@ class _Run:
         if task.item.error is not None:
             self.done(i, _failed(task, task.item.error))
             return False
-        try:  # read once: the hash tells workers whether their copy is the same file
-            data = task.item.path.read_bytes()
-        except OSError as exc:
-            self.done(i, _failed(task, f"{task.item.label}: cannot read: "
-                                 f"{exc.strerror or exc}"))
-            return False
-        ship = replace(task, source_hash=content_hash(data))
-        refs = [self.ray.put(data)]
+        ship, refs = task, []
+        if not self.shared_inputs:
+            try:  # read once: the hash tells workers whether their copy is the same file
+                data = task.item.path.read_bytes()
+            except OSError as exc:
+                self.done(i, _failed(task, f"{task.item.label}: cannot read: "
+                                     f"{exc.strerror or exc}"))
+                return False
+            ship, refs = replace(task, source_hash=content_hash(data)), [self.ray.put(data)]
         ref = (actor.run.remote(ship, refs) if actor is not None
                else self.texture.remote(ship, refs))
         self.pending[ref] = (i, actor, time.monotonic())

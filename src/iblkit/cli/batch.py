@@ -63,6 +63,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--item-timeout", type=float, default=1800.0, metavar="S",
                    help="ray: an item still unfinished after S seconds (e.g. its node "
                    "vanished) is reported as failed (default 1800)")
+    p.add_argument("--shared-inputs", action="store_true",
+                   help="ray: every worker sees the inputs at these paths (shared "
+                   "filesystem): the driver neither reads nor ships them")
     add_recipe_options(p)
     p.add_argument("--preset", choices=PRESETS, default="default", help="BC7 effort")
     p.add_argument("--normal-y", choices=NORMAL_Y, default="keep",
@@ -86,7 +89,7 @@ def _ray_options(args: argparse.Namespace) -> dict[str, Any]:
         return {}
     return {"address": args.address, "actors": args.actors,
             "gpus_per_actor": args.gpus_per_actor, "retries": args.retries,
-            "item_timeout": args.item_timeout}
+            "item_timeout": args.item_timeout, "shared_inputs": args.shared_inputs}
 
 
 def run(args: argparse.Namespace) -> int:
