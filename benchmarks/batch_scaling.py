@@ -38,7 +38,7 @@ def _library(work: Path, envs: int, textures: int, size: int) -> Path:
 def _batch(lib: Path, out: Path, cache: Path, flags: list[str], extra: list[str]) -> dict:
     env = {**os.environ, "IBLKIT_CACHE_DIR": str(cache)}
     t0 = time.perf_counter()
-    p = subprocess.run([str(Path(sys.executable).parent / "iblkit"), "batch", str(lib), "-o",
+    p = subprocess.run([sys.executable, "-m", "iblkit", "batch", str(lib), "-o",
                         str(out), "-q", "--json", *flags, *extra], capture_output=True,
                        text=True, env=env, timeout=3600)
     wall = time.perf_counter() - t0
@@ -67,11 +67,12 @@ def inside(args: argparse.Namespace, work: Path) -> dict:
     results = {"inputs_bytes": inputs, "cpus": os.cpu_count(), "runs": {}}
     results["runs"]["local"] = _batch(lib, work / "o-local", work / "c-local", flags, [])
     os.environ.update(RAY_AUTH_TOKEN=secrets.token_hex(32), RAY_USAGE_STATS_ENABLED="0")
-    ray_bin = str(Path(sys.executable).parent / "ray")
+    # as modules, not console scripts: the GPU host installs wheels with --target, no venv
+    ray_cli = [sys.executable, "-m", "ray.scripts.scripts"]
     for n in args.actors:
         # a cluster per pool size: its workers take IBLKIT_CACHE_DIR (a cold one) at start
         cache = work / f"c-ray{n}"
-        start = [ray_bin, "start", "--head", f"--port={PORT}", f"--num-cpus={os.cpu_count()}",
+        start = [*ray_cli, "start", "--head", f"--port={PORT}", f"--num-cpus={os.cpu_count()}",
                  "--include-dashboard=false", "--disable-usage-stats",
                  f"--temp-dir={work / 'ray'}", *(["--num-gpus=0"] if args.no_gpu else [])]
         try:
@@ -83,7 +84,7 @@ def inside(args: argparse.Namespace, work: Path) -> dict:
             results["runs"][f"ray-{n}-actors"] = _batch(lib, work / f"o-ray{n}", cache, flags,
                                                         extra)
         finally:
-            subprocess.run([ray_bin, "stop", "--force"], capture_output=True, timeout=120)
+            subprocess.run([*ray_cli, "stop", "--force"], capture_output=True, timeout=120)
     return results
 
 
