@@ -2,12 +2,12 @@
 fresh output folder and a cold cache (issue 17).
 
     python -m benchmarks.batch_scaling [--envs 8] [--textures 24] [--size 256] [--actors 1,2]
-        [--gpus-per-actor F] [--full-bake] [--json FILE]
+        [--gpus-per-actor F] [--num-gpus N] [--full-bake] [--json FILE]
 
 Ray runs on a cluster started here with only loopback networking: the script re-runs itself
 in a private network + PID namespace (root, `unshare`), starts a head with the machine's
-CPUs (and GPUs, unless --no-gpu), and stops it. Per-item costs (median seconds of bakes and
-of textures, input and output bytes) feed the model in docs/scaling.md.
+CPUs (and GPUs: --num-gpus, else Ray's detection), and stops it. Per-item costs (median
+seconds of bakes and of textures, input and output bytes) feed the model in docs/scaling.md.
 """
 
 from __future__ import annotations
@@ -58,7 +58,20 @@ def _batch(lib: Path, out: Path, cache: Path, flags: list[str], extra: list[str]
                                                    if r["kind"] == "env"), None)}
 
 
+def _loopback_up() -> None:
+    """``ip link set lo up`` without iproute2 (the GPU host's image may lack it)."""
+    import fcntl
+    import socket
+    import struct
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        flags = struct.unpack("16sH", fcntl.ioctl(s, 0x8913, struct.pack("16sH", b"lo", 0))
+                              [:18])[1]  # SIOCGIFFLAGS
+        fcntl.ioctl(s, 0x8914, struct.pack("16sH", b"lo", flags | 1))  # SIOCSIFFLAGS, IFF_UP
+
+
 def inside(args: argparse.Namespace, work: Path) -> dict:
+    _loopback_up()
     lib = _library(work, args.envs, args.textures, args.size)
     flags = [] if args.full_bake else ["--samples", "64", "--prefilter-size", "64",
                                        "--prefilter-mips", "7"]
@@ -74,7 +87,8 @@ def inside(args: argparse.Namespace, work: Path) -> dict:
         cache = work / f"c-ray{n}"
         start = [*ray_cli, "start", "--head", f"--port={PORT}", f"--num-cpus={os.cpu_count()}",
                  "--include-dashboard=false", "--disable-usage-stats",
-                 f"--temp-dir={work / 'ray'}", *(["--num-gpus=0"] if args.no_gpu else [])]
+                 f"--temp-dir={work / 'ray'}",
+                 *([f"--num-gpus={args.num_gpus}"] if args.num_gpus is not None else [])]
         try:
             subprocess.run(start, check=True, capture_output=True, timeout=120,
                            env={**os.environ, "IBLKIT_CACHE_DIR": str(cache)})
@@ -95,7 +109,8 @@ def main() -> None:
     p.add_argument("--size", type=int, default=256, help="texture side (px)")
     p.add_argument("--actors", default="1,2", help="comma-separated Ray actor pool sizes")
     p.add_argument("--gpus-per-actor", type=float)
-    p.add_argument("--no-gpu", action="store_true", help="a CPU-only Ray head (lavapipe)")
+    p.add_argument("--num-gpus", type=int,
+                   help="GPUs the Ray head offers (default: Ray's detection; 0: lavapipe)")
     p.add_argument("--full-bake", action="store_true", help="default bake recipe")
     p.add_argument("--json", type=Path)
     p.add_argument("--inside", type=Path, help=argparse.SUPPRESS)
@@ -106,10 +121,10 @@ def main() -> None:
         return
     work = Path(tempfile.mkdtemp(prefix="iblkit-batch-bench-"))
     try:
-        argv = [a for a in sys.argv[1:]]
+        argv = sys.argv[1:]
         subprocess.run(["unshare", "-n", "-p", "-m", "-f", "--mount-proc", "--kill-child",
-                        "sh", "-c", 'ip link set lo up && exec "$@"', "sh", sys.executable,
-                        "-m", "benchmarks.batch_scaling", *argv, "--inside", str(work)],
+                        sys.executable, "-m", "benchmarks.batch_scaling", *argv,
+                        "--inside", str(work)],
                        check=True, cwd=ROOT, timeout=3600)
         result = json.loads((work / "result.json").read_text())
     finally:

@@ -147,3 +147,19 @@ def test_worker_without_shared_folders_ships_bytes(tmp_path):
         assert "not readable on this worker" in lost
     (shared / ".m").unlink()
     assert product_bytes(alone) == product_bytes(shared) and len(product_bytes(alone)) == 6
+
+
+def test_ray_options_need_the_ray_executor(tmp_path):
+    lib = make_library(tmp_path / "lib", envs=0, textures=1)
+    run = batch(str(lib), "-o", str(tmp_path / "out"), "--address", "127.0.0.1:1")
+    assert run.returncode == 2
+    assert run.stderr.strip() == "iblkit: error: --address: needs --executor ray"
+
+
+def test_ray_executor_without_ray_is_one_clear_error(monkeypatch):
+    from iblkit.batch.ray_exec import run_ray
+    from iblkit.errors import UsageError
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if not installed
+    with pytest.raises(UsageError, match=r"Ray is not installed; pip install 'iblkit\[ray\]'"):
+        run_ray([], lambda i, r: None)
