@@ -70,6 +70,11 @@ def main(work: Path) -> None:
                                 env=env, timeout=240)
                     for k, extra in ((1, ()), (2, ("--shared-inputs",)))]
             results["shared"] = [r.result() for r in runs]
+        # an item that cannot finish in time (as on a vanished node) is reported, not awaited
+        listed = work / "timeout.txt"
+        listed.write_text(f"{plan['library']}/sky00.exr\n{plan['library']}/mat00_basecolor.png\n")
+        results["timeout"] = sh(*batch[:2], str(listed), *batch[3:], "-o", str(work / "out-t"),
+                                "--no-cache", "--item-timeout", "0.5", env=env, timeout=120)
     finally:
         results["stop"] = sh(str(BIN / "ray"), "stop", "--force", env=env, timeout=60)
         (work / "results.json").write_text(json.dumps(results, indent=1))

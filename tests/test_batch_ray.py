@@ -111,3 +111,12 @@ def test_two_batches_sharing_a_cache_stay_consistent(runs):
     products = set(runs["want"].values())
     ktx2 = [p for p in entries if p.suffix == ".ktx2"]
     assert ktx2 and all(p.read_bytes() in products for p in ktx2)
+
+
+def test_an_item_past_its_deadline_is_reported_not_awaited(runs):
+    run = runs["results"]["timeout"]
+    assert run["rc"] == 1 and run["seconds"] < 60, run["stderr"]
+    report = json.loads(run["stdout"])
+    (bake,) = [r for r in report["items"] if r["kind"] == "env"]
+    assert bake["error"].endswith("no result after 0.5 s (its node may be gone)")
+    assert bake["outputs"] == [] and not (runs["work"] / "out-t" / "env").exists()
