@@ -49,6 +49,9 @@ def test_batch_equals_single_items_and_reports_the_bad_one(library, tmp_path, mo
     assert got == want
     report = json.loads((out / "batch-report.json").read_text())
     assert report["summary"]["items"] == 7 and report["summary"]["failed"] == 1
+    from iblkit.batch.report import RECORD_KEYS
+
+    assert all(tuple(r) == RECORD_KEYS for r in report["items"])  # the documented schema
     by_name = {r["name"]: r for r in report["items"]}
     assert by_name["broken"]["error"].startswith(str(library / "broken.exr"))
     assert by_name["broken"]["outputs"] == []

@@ -60,13 +60,7 @@ def run_batch(
     marker, staging = f".iblkit-batch-{batch_id}", f".iblkit-staging-{batch_id}"
     (out / marker).write_bytes(b"")
     try:
-        try:
-            items, notes = collect(spec, out / staging / "inputs")
-        except BaseException:
-            (out / marker).unlink(missing_ok=True)
-            if created:  # a SPEC that cannot be read leaves nothing behind
-                shutil.rmtree(out, ignore_errors=True)
-            raise
+        items, notes = collect(spec, out / staging / "inputs")
         if on_items is not None:
             on_items(items, notes)
         # workers may run elsewhere (another cwd): they get absolute paths, the report labels
@@ -89,10 +83,19 @@ def run_batch(
             from iblkit.batch.local import run_local
 
             run_local(tasks, done, jobs)
-    finally:
-        (out / marker).unlink(missing_ok=True)
-        shutil.rmtree(out / staging, ignore_errors=True)
+    except BaseException:
+        _clean(out, marker, staging)
+        # a batch that could not run (unreadable SPEC, no cluster) leaves no empty folder
+        if created and not any(out.iterdir()):
+            out.rmdir()
+        raise
+    _clean(out, marker, staging)
     report = BatchReport(str(spec), out, executor, [r for r in records if r is not None],
                          notes, time.perf_counter() - t0)
     report.write()
     return report
+
+
+def _clean(out: Path, marker: str, staging: str) -> None:
+    (out / marker).unlink(missing_ok=True)
+    shutil.rmtree(out / staging, ignore_errors=True)
