@@ -123,12 +123,14 @@ def test_pipeline_compiles_are_reported_and_waits_attributed(tmp_path, monkeypat
 def test_manifest_of_a_fresh_bake_reads_no_product_back(ctx, tmp_path, monkeypatch):
     from iblkit.formats import format_info
     from iblkit.ibl import bake as bake_module
+    from iblkit.ibl import products as products_module
     from iblkit.io.ktx2 import read_ktx2
 
     decoded: list[str] = []
     real = bake_module.decode_ktx2
-    monkeypatch.setattr(bake_module, "decode_ktx2",
-                        lambda data, source="": decoded.append(source) or real(data, source))
+    for module in (bake_module, products_module):  # every decode the bake could reach
+        monkeypatch.setattr(module, "decode_ktx2",
+                            lambda data, source="": decoded.append(source) or real(data, source))
     env = write_exr(tmp_path / "c.exr", np.full((32, 64, 3), 0.5, np.float32))
     bake = bake_environment(env, output_dir=tmp_path / "out", recipe=SMALL, use_cache=False)
     assert decoded == []

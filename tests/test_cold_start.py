@@ -97,9 +97,9 @@ class _Timed:
 
 
 def _primer(delay_s: float):
-    from iblkit.ibl.bake import _Primer
+    from iblkit.ibl.warmup import Primer
 
-    p = _Primer()
+    p = Primer()
     p.created.set()
     threading.Timer(delay_s, p.done.set).start()
     return p
@@ -107,20 +107,20 @@ def _primer(delay_s: float):
 
 def test_slow_driver_compile_is_a_stage_with_its_whole_time():
     timed = _Timed()
-    from iblkit.ibl.bake import _await_compile
+    from iblkit.ibl.warmup import await_compile
 
     with timed.clock.active():
-        _await_compile(_primer(1.5), timed)
+        await_compile(_primer(1.5), timed)
     assert timed.events == [("compile", "start"), ("compile", "done")]
     assert timed.wall["compile"] >= 1400  # includes the silent first part of the wait
 
 
 def test_quick_compile_shows_no_stage():
     timed = _Timed()
-    from iblkit.ibl.bake import _await_compile
+    from iblkit.ibl.warmup import await_compile
 
-    _await_compile(_primer(0.01), timed)
-    _await_compile(None, timed)
+    await_compile(_primer(0.01), timed)
+    await_compile(None, timed)
     assert timed.events == [] and timed.wall == {}
 
 

@@ -10,8 +10,11 @@ import xxhash
 
 from iblkit.cli import main
 from iblkit.errors import FormatError, InputError
+from iblkit.gpu.device import AdapterInfo
 from iblkit.ibl import bake as bake_mod
-from iblkit.ibl.manifest import verify_bake
+from iblkit.ibl import outputs as outputs_mod
+from iblkit.ibl.manifest import Manifest, ProductEntry, Source, Timings, verify_bake
+from iblkit.ibl.recipe import BakeRecipe
 
 PRODUCTS = ("skybox", "irradiance", "prefiltered", "brdf_lut", "alias_table")
 
@@ -27,8 +30,13 @@ def _sources(folder: Path, seed: int) -> dict[str, Path]:
     return files
 
 
-def _manifest(files: dict[str, Path]) -> dict:
-    return {"products": {k: {"file": p.name, "bytes": p.stat().st_size} for k, p in files.items()}}
+def _manifest(files: dict[str, Path]) -> Manifest:
+    """Entries without hashes: the hashes must come from the copies in the bake folder."""
+    return Manifest(
+        fallback=False, source=Source(path="env.hdr"), recipe=BakeRecipe(), face_size=1,
+        adapter=AdapterInfo("test", "test", "Vulkan", "CPU", "test", 0, 0), cache_hits={},
+        products={k: ProductEntry(file=p.name, bytes=p.stat().st_size) for k, p in files.items()},
+        timings=Timings())
 
 
 def _finish(files: dict[str, Path], out: Path) -> bake_mod.EnvironmentBake:
@@ -86,8 +94,8 @@ def test_killed_rebake_leaves_no_stale_manifest(tmp_path, monkeypatch, fail_at) 
         return write
 
     # every write into the output folder: product copies and the manifest
-    monkeypatch.setattr(bake_mod, "atomic_write_bytes", flaky(bake_mod.atomic_write_bytes))
-    monkeypatch.setattr(bake_mod, "atomic_place", flaky(bake_mod.atomic_place))
+    monkeypatch.setattr(outputs_mod, "atomic_write_bytes", flaky(outputs_mod.atomic_write_bytes))
+    monkeypatch.setattr(outputs_mod, "atomic_place", flaky(outputs_mod.atomic_place))
     with pytest.raises(OSError, match="injected"):
         _finish(_sources(tmp_path / "cache", 4), out)
     assert not (out / "manifest.json").exists()
@@ -141,3 +149,22 @@ def test_runtime_bake_folder_reads_plain_names(tmp_path) -> None:
     _finish(_sources(tmp_path / "cache", 5), tmp_path / "out")
     bake = bake_from_folder(tmp_path / "out")
     assert bake.paths["skybox"] == tmp_path / "out" / "skybox.ktx2"
+
+
+def test_typed_manifest_gives_the_json_layout(tmp_path) -> None:
+    """The JSON keeps the layout readers know: keys in this order, unset fields absent."""
+    files = _sources(tmp_path / "cache", 6)
+    man = _manifest(files)
+    man.quality.rmsle = {"skybox": 0.01}
+    man.timings.gpu = {"prefilter[0]": 1.23456}
+    doc = man.to_dict()
+    assert list(doc) == ["iblkit", "fallback", "source", "recipe", "adapter", "versions",
+                         "cache_hits", "products", "timings_ms", "quality"]
+    assert doc["source"] == {"path": "env.hdr"}
+    assert doc["quality"] == {"rmsle": {"skybox": 0.01}}
+    assert doc["recipe"]["face_size"] == 1 and doc["recipe"]["samples"] == 1024
+    assert list(doc["timings_ms"]) == ["gpu", "gpu_timed", "wall", "total_wall"]
+    assert doc["timings_ms"]["gpu"] == {"prefilter[0]": 1.235}
+    assert doc["timings_ms"]["gpu_timed"] is True
+    assert doc["products"]["skybox"] == {"file": "6_skybox", "bytes": 200}
+    assert json.loads(man.to_json()) == doc

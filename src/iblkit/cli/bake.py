@@ -74,42 +74,43 @@ def print_summary(bake: EnvironmentBake) -> None:
     from rich.markup import escape
     from rich.table import Table
 
-    m = bake.manifest
+    m = bake.record
+    assert m is not None  # a bake made by this process
     # keep file names whole when the output is not a terminal (logs, CI)
     console = Console(width=None if sys.stdout.isatty() else 120)
     if bake.fallback:
-        why = escape(printable(m["source"].get("error")))  # quotes the input's path
+        why = escape(printable(m.source.error))  # quotes the input's path
         console.print(f"[bold red]FALLBACK[/]: {why} — wrote 1x1 grey environment products")
     table = Table(title=f"iblkit bake → {bake.manifest_path.parent if bake.manifest_path else ''}",
                   title_justify="left")
-    zstd = any("zstd_ratio" in p for p in m["products"].values())
+    zstd = any(p.zstd_ratio is not None for p in m.products.values())
     columns = ["product", "size", "format", "levels", "bytes", *(["zstd ratio"] if zstd else []),
                "file"]
     for col in columns:
         table.add_column(col, justify="left" if col in ("product", "size", "format", "file")
                          else "right")
-    for name, p in m["products"].items():
-        size = (f"{p['width']}²×{p['faces']}" if p.get("faces") == 6 else
-                f"{p.get('width', '')}×{p.get('height', '')}") if "width" in p else "-"
-        ratio = [f"{p['zstd_ratio']:.2f}×" if "zstd_ratio" in p else "-"] if zstd else []
-        table.add_row(name, size, p.get("format", "alias table"), str(p.get("levels", "-")),
-                      f"{p['bytes']:,}", *ratio, p["file"])
+    for name, p in m.products.items():
+        size = "-" if p.width is None else (f"{p.width}²×{p.faces}" if p.faces == 6 else
+                                            f"{p.width}×{p.height}")
+        ratio = [f"{p.zstd_ratio:.2f}×" if p.zstd_ratio is not None else "-"] if zstd else []
+        table.add_row(name, size, p.format or "alias table",
+                      "-" if p.levels is None else str(p.levels), f"{p.bytes:,}", *ratio, p.file)
     console.print(table)
-    hits = ", ".join(f"{k} {'hit' if v else 'miss'}" for k, v in m["cache_hits"].items())
-    t = m["timings_ms"]
-    stages = ", ".join(f"{k} {v:.0f} ms" for k, v in t["wall"].items())
+    hits = ", ".join(f"{k} {'hit' if v else 'miss'}" for k, v in m.cache_hits.items())
+    t = m.timings
+    stages = ", ".join(f"{k} {v:.0f} ms" for k, v in t.wall.items())
     console.print(f"cache: {hits}")
-    console.print(f"wall: {stages}; total {t['total_wall']:.0f} ms")
-    if t["gpu"]:
-        gpu = ", ".join(f"{k} {v:.1f}" for k, v in _grouped(t["gpu"]).items())
+    console.print(f"wall: {stages}; total {t.total_wall:.0f} ms")
+    if t.gpu:
+        gpu = ", ".join(f"{k} {v:.1f}" for k, v in _grouped(t.gpu).items())
         console.print(f"GPU ms: {gpu}")
-    q = m.get("quality", {})
-    if "rmsle" in q:
-        console.print("BC6H RMSLE: " + ", ".join(f"{k} {v:.4f}" for k, v in q["rmsle"].items()))
-    if q.get("clamped_texels"):
-        console.print(f"[yellow]clamped {q['clamped_texels']} texels above 65504[/]")
-    console.print(f"adapter: {m['adapter']['name']} ({m['adapter']['backend']}, "
-                  f"{m['adapter']['adapter_type']})")
+    q = m.quality
+    if q.rmsle is not None:
+        console.print("BC6H RMSLE: " + ", ".join(f"{k} {v:.4f}" for k, v in q.rmsle.items()))
+    if q.clamped_texels:
+        console.print(f"[yellow]clamped {q.clamped_texels} texels above 65504[/]")
+    a = m.adapter
+    console.print(f"adapter: {a.name} ({a.backend}, {a.adapter_type})")
 
 
 def _grouped(gpu: dict[str, float]) -> dict[str, float]:

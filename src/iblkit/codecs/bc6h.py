@@ -20,6 +20,9 @@ from iblkit.errors import GpuError, UsageError
 from iblkit.gpu.kernels import begin, record_pass, submit_if_owned
 from iblkit.gpu.resources import COPY_SRC, STORAGE, UNIFORM, buffer_from, read_buffer
 
+#: The kernels this stage dispatches (recipe digests and warm-up lists come from these).
+SHADERS = ("bc6h_encode",)
+
 #: Search settings of the kernel per quality (its Params uniform; see the kernel's header).
 QUALITY: dict[str, dict[str, float]] = {
     # the best-ranked partition, each job's cheapest-to-quantise mode, no refit

@@ -14,6 +14,9 @@ import numpy as np
 from iblkit.gpu.kernels import record_pass
 from iblkit.gpu.resources import STORAGE, bind, empty_buffer, read_buffer, uniform_from
 
+#: The kernels this stage dispatches (recipe digests and warm-up lists come from these).
+SHADERS = ("bc6h_rmsle",)
+
 BLOCK_BYTES = 16
 
 

@@ -19,6 +19,9 @@ from iblkit.gpu.kernels import PassTimer, begin, record_pass, submit_if_owned
 from iblkit.gpu.resources import bind, buffer_from, uniform_from
 from iblkit.gpu.textures import create_2d, read_level
 
+#: The kernels this stage dispatches (recipe digests and warm-up lists come from these).
+SHADERS = ("brdf_lut",)
+
 GEOMETRIES = ("smith-schlick", "height-correlated")
 ESTIMATORS = ("quadrature", "hammersley")
 

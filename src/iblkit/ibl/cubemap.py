@@ -22,6 +22,9 @@ from iblkit.gpu.resources import UNIFORM, bind, buffer_from
 from iblkit.gpu.textures import create_2d, create_cube, mip_count, storage_view
 from iblkit.timing import section
 
+#: The kernels this stage dispatches (recipe digests and warm-up lists come from these).
+SHADERS = ("equirect_to_cube", "cube_downsample")
+
 HALF_MAX = 65504.0
 UPLOAD_BLOCK_TEXELS = 1 << 20  # texels per write_texture block: 8 MB of rgba16float
 MAX_FACE_SIZE = 2048

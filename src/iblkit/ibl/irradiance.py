@@ -17,6 +17,9 @@ from iblkit.gpu.kernels import begin, record_pass, submit_if_owned
 from iblkit.gpu.resources import STORAGE, bind, empty_buffer, uniform_from
 from iblkit.gpu.textures import create_cube, storage_view
 
+#: The kernels this stage dispatches (recipe digests and warm-up lists come from these).
+SHADERS = ("irradiance_clusters", "irradiance")
+
 #: Cluster face size: 6 * 64^2 clusters summed per output texel. At 32 the grazing sun of
 #: blender_sunrise reached 3.8 % max error (2.6 % at 64), for a quarter of the time.
 CLUSTER_SIZE = 64

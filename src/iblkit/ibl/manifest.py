@@ -1,6 +1,8 @@
-"""The bake folder's ``manifest.json``: invalidation before products change, and verification.
+"""The bake folder's ``manifest.json``: the typed record, invalidation, and verification.
 
-Each product entry records ``file`` (a plain name in the bake folder), ``bytes`` and
+:class:`Manifest` is what a bake reports, built from the textures it holds in memory (a
+product file is hashed, streamed, but never decoded back); ``to_dict()`` is the JSON. Each
+product entry records ``file`` (a plain name in the bake folder), ``bytes`` and
 ``xxh3_128`` (the content hash of the file as written). :func:`verify_bake` checks every
 product against it; ``iblkit info --verify DIR`` prints its lines.
 """
@@ -10,14 +12,165 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-from dataclasses import dataclass
+import platform
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from iblkit.cache import content_hash
 from iblkit.errors import FormatError, IblkitError, InputError
+from iblkit.ibl.recipe import BakeRecipe
+from iblkit.io.ktx2 import SUPERCOMPRESSION_ZSTD, Ktx2Texture, stored_ratio
+
+if TYPE_CHECKING:
+    from iblkit.gpu.device import AdapterInfo
 
 MANIFEST_NAME = "manifest.json"
 _HEX32 = frozenset("0123456789abcdef")
+
+
+def _present(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """The pairs whose value is set, in order: absent fields stay out of the JSON."""
+    return {k: v for k, v in pairs if v is not None}
+
+
+@dataclass
+class ProductEntry:
+    """One product file: its name in the bake folder, size, hash, and texture description."""
+
+    file: str
+    bytes: int
+    xxh3_128: str | None = None
+    format: str | None = None  # the texture fields are None for the alias table
+    width: int | None = None
+    height: int | None = None
+    faces: int | None = None
+    levels: int | None = None
+    supercompression: str | None = None
+    zstd_ratio: float | None = None
+
+    @classmethod
+    def of(cls, path: Path, tex: Ktx2Texture | None) -> ProductEntry:
+        """The entry of ``path``, described from ``tex`` (None: not a texture)."""
+        from iblkit.cache import content_hash
+        from iblkit.formats import format_info
+
+        # streamed: the products are not read back whole (8k: 128 MB)
+        entry = cls(file=path.name, bytes=path.stat().st_size, xxh3_128=content_hash(path))
+        if tex is not None:
+            entry.format = format_info(tex.vk_format).name
+            entry.width, entry.height = tex.width, tex.height
+            entry.faces, entry.levels = tex.face_count, tex.level_count
+            if tex.supercompression == SUPERCOMPRESSION_ZSTD:
+                entry.supercompression = "zstd"
+                entry.zstd_ratio = round(stored_ratio(path.read_bytes()), 4)
+        return entry
+
+    def to_dict(self) -> dict[str, Any]:
+        return _present(list(asdict(self).items()))
+
+
+@dataclass
+class Source:
+    """The input: its path and hash, size and format, or the error a fallback replaced."""
+
+    path: str
+    hash: str | None = None
+    width: int | None = None
+    height: int | None = None
+    format: str | None = None
+    error: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return _present(list(asdict(self).items()))
+
+
+@dataclass
+class Quality:
+    """What the bake measured: clamps, BC6H RMSLE per product, the irradiance mean."""
+
+    negatives_clamped: int | None = None
+    clamped_texels: int | None = None
+    rmsle: dict[str, float] | None = None
+    irradiance_mean: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return _present(list(asdict(self).items()))
+
+
+def _ms(d: dict[str, float]) -> dict[str, float]:
+    return {k: round(v, 3) for k, v in d.items()}
+
+
+@dataclass
+class Timings:
+    """``timings_ms``: GPU passes, the call's wall stages and, for a GPU bake, the rest.
+
+    ``startup``, ``open_gpu`` and ``background`` are None for a fallback bake.
+    """
+
+    gpu: dict[str, float] = field(default_factory=dict)
+    wall: dict[str, float] = field(default_factory=dict)
+    total_wall: float = 0.0
+    startup: dict[str, Any] | None = None
+    open_gpu: dict[str, float] | None = None
+    background: dict[str, Any] | None = None
+    unattributed: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return _present([("gpu", _ms(self.gpu)), ("gpu_timed", bool(self.gpu)),
+                         ("wall", _ms(self.wall)), ("total_wall", round(self.total_wall, 3)),
+                         ("startup", self.startup), ("open_gpu", self.open_gpu),
+                         ("background", self.background),
+                         ("unattributed", None if self.unattributed is None
+                          else round(self.unattributed, 3))])
+
+
+@dataclass
+class Manifest:
+    """What a bake made, from what, with which settings, on which adapter, how fast."""
+
+    fallback: bool
+    source: Source
+    recipe: BakeRecipe
+    face_size: int  # the recipe's, or the one chosen from the source's width
+    adapter: AdapterInfo
+    cache_hits: dict[str, bool]
+    products: dict[str, ProductEntry]
+    timings: Timings
+    quality: Quality = field(default_factory=Quality)
+    iblkit: str = ""
+    versions: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.iblkit or not self.versions:
+            import numpy as np
+            import wgpu
+
+            from iblkit._version import __version__
+
+            self.iblkit = self.iblkit or __version__
+            self.versions = self.versions or {
+                "iblkit": __version__, "wgpu": wgpu.__version__, "numpy": np.__version__,
+                "python": platform.python_version()}
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON object of ``manifest.json`` (and ``iblkit bake --json``)."""
+        return {
+            "iblkit": self.iblkit,
+            "fallback": self.fallback,
+            "source": self.source.to_dict(),
+            "recipe": {**asdict(self.recipe), "face_size": self.face_size},
+            "adapter": self.adapter.to_dict(),
+            "versions": dict(self.versions),
+            "cache_hits": dict(self.cache_hits),
+            "products": {k: v.to_dict() for k, v in self.products.items()},
+            "timings_ms": self.timings.to_dict(),
+            "quality": self.quality.to_dict(),
+        }
+
+    def to_json(self) -> bytes:
+        return (json.dumps(self.to_dict(), indent=2) + "\n").encode()
 
 
 def invalidate_manifest(path: Path) -> None:

@@ -23,6 +23,9 @@ from iblkit.gpu.kernels import PassTimer, begin, record_pass, submit_if_owned
 from iblkit.gpu.resources import bind, buffer_from, uniform_from
 from iblkit.gpu.textures import create_cube, cube_view, storage_view
 
+#: The kernels this stage dispatches (recipe digests and warm-up lists come from these).
+SHADERS = ("prefilter",)
+
 #: Constant source-lod bias added to 1/2 log2(Omega_s / Omega_p) (+1 is Filament's K = 4).
 DEFAULT_MIP_BIAS = 0.0
 

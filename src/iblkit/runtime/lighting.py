@@ -51,7 +51,7 @@ def bake_from_folder(folder: str | Path) -> Any:
 
     paths = {name: folder / product_file(manifest_path, name, entry)
              for name, entry in products.items() if isinstance(entry, dict)}
-    return EnvironmentBake(paths=paths, manifest=manifest, manifest_path=manifest_path,
+    return EnvironmentBake(paths=paths, loaded=manifest, manifest_path=manifest_path,
                            fallback=bool(manifest.get("fallback", False)))
 
 
@@ -63,8 +63,8 @@ def resolve_bake(source: Source) -> Any:
     if isinstance(source, EnvironmentBake):
         return source
     if isinstance(source, Mapping):
-        return EnvironmentBake(paths={k: Path(v) for k, v in source.items()}, manifest={},
-                               manifest_path=None, fallback=False)
+        return EnvironmentBake(paths={k: Path(v) for k, v in source.items()}, manifest_path=None,
+                               fallback=False)
     path = Path(source)
     if path.is_dir():
         return bake_from_folder(path)

@@ -1,0 +1,132 @@
+"""What decides the bytes of a bake's products: the recipe, its digests and its kernels.
+
+A recipe digest covers everything that changes the bytes (sizes, sample counts, encoder
+settings, the format version and the WGSL sources of the kernels), so a changed parameter or
+kernel never serves a stale file. The kernels come from each stage module's ``SHADERS``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import xxhash
+
+from iblkit.errors import UsageError
+from iblkit.gpu.kernels import shader_source
+from iblkit.io.ktx2 import ZSTD_LEVELS, Ktx2Texture, encode_ktx2
+
+#: Bumped whenever the bytes of any product change for the same inputs and parameters.
+FORMAT_VERSION = 1
+BC6H_QUALITIES = ("fast", "default", "best")
+
+
+@dataclass(frozen=True)
+class BakeRecipe:
+    """Everything that decides the bytes of the products."""
+
+    face_size: int | None = None  # None: min(bit_ceil(W // 4), 2048)
+    irradiance_size: int = 32
+    prefilter_size: int = 512
+    prefilter_mips: int = 10
+    samples: int = 1024
+    lut_size: int = 256
+    lut_geometry: str = "smith-schlick"
+    compress: bool = True
+    bc6h_quality: str = "default"
+    zstd: int | None = None  # zstd level 1..22 for every KTX2 product; None: no supercompression
+
+    def validate(self) -> None:
+        checks = [
+            (self.face_size is None or (1 <= self.face_size <= 2048
+                                        and self.face_size & (self.face_size - 1) == 0),
+             f"face size {self.face_size} must be a power of two from 1 to 2048"),
+            (1 <= self.samples <= 1 << 16, f"samples {self.samples} must be 1..65536"),
+            (self.prefilter_size >= 1 and self.prefilter_size & (self.prefilter_size - 1) == 0,
+             f"prefilter size {self.prefilter_size} must be a power of two"),
+            (1 <= self.prefilter_mips <= self.prefilter_size.bit_length(),
+             f"prefilter mips {self.prefilter_mips} must be 1..{self.prefilter_size.bit_length()}"),
+            (4 <= self.irradiance_size <= 256, "irradiance size must be 4..256"),
+            (4 <= self.lut_size <= 1024, "LUT size must be 4..1024"),
+            (self.bc6h_quality in BC6H_QUALITIES,
+             f"BC6H quality {self.bc6h_quality!r} must be one of {', '.join(BC6H_QUALITIES)}"),
+            (self.zstd is None or (not isinstance(self.zstd, bool) and self.zstd in ZSTD_LEVELS),
+             f"zstd level {self.zstd!r} must be an integer from 1 to 22"),
+        ]
+        for ok, why in checks:
+            if not ok:
+                raise UsageError("bake recipe", why)
+
+    def cube_fields(self, face_size: int) -> dict[str, Any]:
+        d = asdict(self)
+        d["face_size"] = face_size
+        for k in ("lut_size", "lut_geometry"):
+            d.pop(k)
+        if self.zstd is None:  # the digests of unsupercompressed bakes stay what they were
+            d.pop("zstd")
+        d["kernels"] = sources_digest(cube_shaders())
+        if self.compress:
+            d["encoder"] = sources_digest(encoder_shaders())
+        return {"format_version": FORMAT_VERSION, **d}
+
+    def lut_fields(self) -> dict[str, Any]:
+        d = {"format_version": FORMAT_VERSION, "size": self.lut_size,
+             "geometry": self.lut_geometry, "kernels": sources_digest(lut_shaders())}
+        return d if self.zstd is None else {**d, "zstd": self.zstd}
+
+    def encode(self, tex: Ktx2Texture) -> bytes:
+        """The KTX2 bytes of a product, supercompressed as the recipe says."""
+        return encode_ktx2(tex, zstd_level=self.zstd)
+
+
+def alias_fields() -> dict[str, Any]:
+    from iblkit.ibl import alias
+
+    return {"format_version": FORMAT_VERSION, "alias_version": alias.VERSION}
+
+
+def cube_shaders() -> tuple[str, ...]:
+    """The kernels whose sources decide the cube products (``common`` first, as always)."""
+    from iblkit.ibl import cubemap, irradiance, prefilter
+
+    return ("common", *cubemap.SHADERS, *irradiance.SHADERS, *prefilter.SHADERS)
+
+
+def encoder_shaders() -> tuple[str, ...]:
+    from iblkit.codecs import bc6h
+
+    return bc6h.SHADERS
+
+
+def lut_shaders() -> tuple[str, ...]:
+    from iblkit.ibl import brdf_lut
+
+    return ("common", *brdf_lut.SHADERS)
+
+
+def sources_digest(names: tuple[str, ...]) -> str:
+    h = xxhash.xxh3_64()
+    for name in names:
+        h.update(shader_source(name).encode())
+    return h.hexdigest()
+
+
+def digest(fields: dict[str, Any]) -> str:
+    """Short digest of a recipe: 12 hex characters of XXH3-64 over canonical JSON."""
+    return xxhash.xxh3_64(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool
+                   ) -> list[tuple[str, str, dict[str, float]]]:
+    """The pipelines a bake will use, so the driver compiles them while the HDR loads."""
+    from iblkit.codecs import bc6h_quality
+
+    names: list[str] = []
+    if cubes:
+        names += [n for n in cube_shaders() if n != "common"]
+        if recipe.compress:
+            names += [*encoder_shaders(), *bc6h_quality.SHADERS]
+    if lut:
+        names += [n for n in lut_shaders() if n != "common"]
+    return [(name, "main", {}) for name in names]

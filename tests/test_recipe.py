@@ -1,0 +1,61 @@
+"""Recipe digests and warm-up lists come from the stage modules' ``SHADERS`` (issue 20)."""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import re
+
+import pytest
+
+from iblkit.gpu import kernels
+from iblkit.ibl import recipe as recipe_mod
+from iblkit.ibl.recipe import BakeRecipe, digest, kernels_needed
+
+STAGES = ("iblkit.ibl.cubemap", "iblkit.ibl.irradiance", "iblkit.ibl.prefilter",
+          "iblkit.ibl.brdf_lut", "iblkit.codecs.bc6h", "iblkit.codecs.bc6h_quality")
+_PIPELINE = re.compile(r"""\.pipeline\(\s*["'](\w+)["']""")
+
+
+@pytest.mark.parametrize("name", STAGES)
+def test_stage_declares_every_kernel_it_dispatches(name):
+    module = importlib.import_module(name)
+    used = set(_PIPELINE.findall(inspect.getsource(module)))
+    assert used, f"{name} dispatches no kernel by name: the check would see nothing"
+    assert used == set(module.SHADERS)
+
+
+def test_warm_list_covers_every_stage_kernel():
+    names = {n for n, _, _ in kernels_needed(BakeRecipe(), cubes=True, lut=True)}
+    declared = {s for m in STAGES for s in importlib.import_module(m).SHADERS}
+    assert names == declared
+    assert {n for n, _, _ in kernels_needed(BakeRecipe(compress=False), cubes=True,
+                                            lut=False)} == declared - {
+        "bc6h_encode", "bc6h_rmsle", "brdf_lut"}
+
+
+@pytest.mark.parametrize("kernel, fields", [
+    ("prefilter", "cube"), ("irradiance_clusters", "cube"), ("equirect_to_cube", "cube"),
+    ("bc6h_encode", "cube"), ("brdf_lut", "lut"), ("common", "cube"), ("common", "lut"),
+])
+def test_a_changed_kernel_changes_its_digest(monkeypatch, kernel, fields):
+    rec = BakeRecipe()
+
+    def digests() -> str:
+        return digest(rec.cube_fields(64) if fields == "cube" else rec.lut_fields())
+
+    before = digests()
+    real = kernels.shader_source
+    monkeypatch.setattr(recipe_mod, "shader_source",
+                        lambda n: real(n) + ("// changed\n" if n == kernel else ""))
+    assert digests() != before
+
+
+def test_rmsle_kernel_does_not_change_product_digests(monkeypatch):
+    """The quality pass measures the products; it does not make their bytes."""
+    rec = BakeRecipe()
+    before = digest(rec.cube_fields(64))
+    real = kernels.shader_source
+    monkeypatch.setattr(recipe_mod, "shader_source",
+                        lambda n: real(n) + ("// changed\n" if n == "bc6h_rmsle" else ""))
+    assert digest(rec.cube_fields(64)) == before
