@@ -339,6 +339,9 @@ class _FakeDevice:
     def create_buffer(self, **kw):
         return _FakeObj(self.log, "buffer", "alias")
 
+    def create_buffer_with_data(self, **kw):  # resources.buffer_from
+        return _FakeObj(self.log, "buffer", "alias")
+
     def create_sampler(self, **kw):
         return _FakeSampler(self.log)
 

@@ -13,12 +13,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import wgpu
 
 from iblkit.codecs.bc6h_decode import MODES, header_layout
 from iblkit.errors import GpuError, UsageError
 from iblkit.gpu.kernels import begin, record_pass, submit_if_owned
 from iblkit.gpu.resources import COPY_SRC, STORAGE, UNIFORM, buffer_from, read_buffer
+from iblkit.gpu.textures import upload
 
 #: The kernels this stage dispatches (recipe digests and warm-up lists come from these).
 SHADERS = ("bc6h_encode",)
@@ -191,18 +191,7 @@ def upload_half(ctx: Any, rgb_half: np.ndarray) -> Any:
     arr = arr.astype(np.float16, copy=False)
     if arr.shape[-1] == 3:
         arr = np.concatenate([arr, np.ones((*arr.shape[:-1], 1), np.float16)], axis=-1)
-    layers, h, w, _ = arr.shape
-    tex = ctx.device.create_texture(
-        label="bc6h-input", size=(w, h, layers), mip_level_count=1, dimension="2d",
-        format="rgba16float",
-        usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST,
-    )
-    ctx.queue.write_texture(
-        {"texture": tex, "mip_level": 0, "origin": (0, 0, 0)},
-        np.ascontiguousarray(arr), {"offset": 0, "bytes_per_row": w * 8, "rows_per_image": h},
-        (w, h, layers),
-    )
-    return tex
+    return upload(ctx, arr, "rgba16float", label="bc6h-input")
 
 
 def encode_bc6h_array(ctx: Any, rgb_half: np.ndarray, quality: str = "default") -> bytes:

@@ -258,13 +258,16 @@ class GpuContext:
             "limits": dict(sorted(self.limits.items())),
         }
 
-    def pipeline(self, shader: str, entry_point: str = "main", **constants: float) -> Any:
+    def pipeline(self, shader: str, entry_point: str = "main", *, code: str | None = None,
+                 **constants: float) -> Any:
         """The compute pipeline for ``shaders/<shader>.wgsl`` (cached, auto layout).
 
-        Compiling is done outside the cache lock, so :meth:`warm` can compile several
-        pipelines at once; a second caller of the same key waits for the first.
+        ``code`` is generated WGSL to compile instead (``shader`` then only labels it), e.g.
+        the preview's registry bindings followed by its kernel. Compiling is done outside the
+        cache lock, so :meth:`warm` can compile several pipelines at once; a second caller of
+        the same key waits for the first.
         """
-        key = (shader, entry_point, tuple(sorted(constants.items())))
+        key = (shader, entry_point, tuple(sorted(constants.items())), code)
         with self._lock:
             pending = self._pipelines.get(key)
             owner = pending is None
@@ -276,7 +279,7 @@ class GpuContext:
         with section("pipelines"):  # the calling thread waits for (or does) the compile
             if owner:
                 try:
-                    pending.set_result(self._compile(shader, entry_point, constants))
+                    pending.set_result(self._compile(shader, entry_point, constants, code))
                 except BaseException as exc:
                     with self._lock:
                         del self._pipelines[key]
@@ -298,11 +301,13 @@ class GpuContext:
         with contextlib.suppress(Exception):
             self.pipeline(shader, entry, **constants)
 
-    def _compile(self, shader: str, entry_point: str, constants: dict[str, float]) -> Any:
+    def _compile(self, shader: str, entry_point: str, constants: dict[str, float],
+                 code: str | None = None) -> Any:
         from iblkit.gpu.kernels import shader_source
 
         t0 = time.perf_counter()
-        module = self.device.create_shader_module(label=shader, code=shader_source(shader))
+        module = self.device.create_shader_module(
+            label=shader, code=shader_source(shader) if code is None else code)
         compute: dict[str, Any] = {"module": module, "entry_point": entry_point}
         if constants:
             compute["constants"] = dict(constants)

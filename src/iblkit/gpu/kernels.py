@@ -8,7 +8,7 @@ Hammersley points, GGX sampling), so every kernel shares one definition of each 
 from __future__ import annotations
 
 import re
-import time
+from collections.abc import Mapping, Sequence
 from functools import cache
 from importlib import resources
 from typing import Any
@@ -76,13 +76,14 @@ def storage_chunks(
 
 
 class PassTimer:
-    """GPU time per named compute pass through timestamp queries, wall clock otherwise.
+    """GPU time per named compute pass through timestamp queries.
 
-    Usage: pass ``timer.writes("stage")`` as ``timestamp_writes`` to ``begin_compute_pass``,
-    call ``timer.resolve(encoder)`` before ``encoder.finish()``, and after the submission
-    ``timer.results()`` gives milliseconds per name (summed over passes of the same name).
-    Without the timestamp-query feature ``writes`` returns None and ``results`` is empty; use
-    ``gpu_timed`` is False to report wall time instead.
+    Usage: pass ``timer.writes("stage")`` as ``timestamp_writes`` to ``begin_compute_pass``
+    (``record_pass`` does), call ``timer.resolve(command_encoder)`` before ``finish()``, and
+    after the submission ``timer.results()`` gives milliseconds per name (summed over passes
+    of the same name). Without the timestamp-query feature ``gpu_timed`` is False, ``writes``
+    returns None and ``results`` is empty: there is no wall-clock stand-in (wall time per
+    stage is :mod:`iblkit.timing`'s).
     """
 
     def __init__(self, ctx: Any, capacity: int = 256) -> None:
@@ -137,41 +138,26 @@ class PassTimer:
         return out
 
 
-class WallTimer:
-    """Wall-clock milliseconds per named step, for hosts and adapters without timestamps."""
-
-    def __init__(self) -> None:
-        self.ms: dict[str, float] = {}
-
-    def __call__(self, name: str) -> _WallScope:
-        return _WallScope(self, name)
-
-
-class _WallScope:
-    def __init__(self, owner: WallTimer, name: str) -> None:
-        self._owner, self._name = owner, name
-
-    def __enter__(self) -> None:
-        self._t0 = time.perf_counter()
-
-    def __exit__(self, *exc: object) -> None:
-        dt = (time.perf_counter() - self._t0) * 1e3
-        self._owner.ms[self._name] = self._owner.ms.get(self._name, 0.0) + dt
-
-
 def record_pass(
     encoder: Any,
     pipeline: Any,
-    group: Any,
+    groups: Any,
     workgroups: tuple[int, int, int],
     *,
+    offsets: Mapping[int, Sequence[int]] | None = None,
     timer: PassTimer | None = None,
     name: str = "",
 ) -> None:
-    """Record one compute pass: one pipeline, bind group 0, one dispatch (timed as ``name``)."""
+    """Record one compute pass: one pipeline, its bind groups, one dispatch (timed as ``name``).
+
+    ``groups`` is a bind group (group 0) or a sequence of them (group i at position i);
+    ``offsets`` gives the dynamic offsets of a group whose layout has them.
+    """
+    bound = list(groups) if isinstance(groups, (list, tuple)) else [groups]
     cp = encoder.begin_compute_pass(timestamp_writes=timer.writes(name) if timer else None)
     cp.set_pipeline(pipeline)
-    cp.set_bind_group(0, group)
+    for index, group in enumerate(bound):
+        cp.set_bind_group(index, group, list((offsets or {}).get(index, ())))
     cp.dispatch_workgroups(*workgroups)
     cp.end()
 

@@ -18,10 +18,8 @@ def buffer_from(ctx: Any, data: np.ndarray | bytes, usage: int = STORAGE | COPY_
     """A GPU buffer holding ``data`` (padded to a multiple of 16 bytes)."""
     raw = data.tobytes() if isinstance(data, np.ndarray) else bytes(data)
     size = max(16, -(-len(raw) // 16) * 16)
-    buf = ctx.device.create_buffer(size=size, usage=usage | COPY_DST)
-    if raw:
-        ctx.queue.write_buffer(buf, 0, raw)
-    return buf
+    # mapped at creation and filled there: no staging copy through the queue
+    return ctx.device.create_buffer_with_data(data=raw.ljust(size, b"\0"), usage=usage | COPY_DST)
 
 
 def uniform_from(ctx: Any, *values: float | int, dtype: str = "u4") -> Any:
@@ -40,11 +38,15 @@ def read_buffer(ctx: Any, buf: Any, size: int | None = None, offset: int = 0) ->
 
 
 def bind(ctx: Any, pipeline: Any, entries: Mapping[int, Any], group: int = 0) -> Any:
-    """A bind group for ``pipeline``'s auto layout; buffers are bound whole, views as given."""
+    """A bind group for ``pipeline``'s auto layout by slot number; buffers are bound whole,
+    ``(buffer, offset, size)`` as that range, views and samplers as given."""
     out = []
     for binding, res in sorted(entries.items()):
         if isinstance(res, wgpu.GPUBuffer):
             res = {"buffer": res, "offset": 0, "size": res.size}
+        elif isinstance(res, tuple):
+            buf, offset, size = res
+            res = {"buffer": buf, "offset": offset, "size": size}
         out.append({"binding": binding, "resource": res})
     return ctx.device.create_bind_group(
         layout=pipeline.get_bind_group_layout(group), entries=out

@@ -39,11 +39,25 @@ def create_cube(
 
 
 def create_2d(ctx: Any, width: int, height: int, fmt: str, usage: int = CUBE_USAGE,
-              mips: int = 1, label: str = "texture") -> Any:
+              mips: int = 1, label: str = "texture", layers: int = 1) -> Any:
+    """A 2-D texture (an array of ``layers`` when more than one)."""
     return ctx.device.create_texture(
-        label=label, size=(width, height, 1), mip_level_count=mips, dimension="2d",
+        label=label, size=(width, height, layers), mip_level_count=mips, dimension="2d",
         format=fmt, usage=usage,
     )
+
+
+#: What an uploaded input texture is used for: sampled or loaded by kernels, written once.
+INPUT_USAGE = wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST
+
+
+def upload(ctx: Any, data: np.ndarray, fmt: str, *, usage: int = INPUT_USAGE,
+           label: str = "texture") -> Any:
+    """A one-mip 2-D (array) texture holding (layers, h, w, channels) data of ``fmt``'s type."""
+    layers, h, w = np.shape(data)[:3]
+    tex = create_2d(ctx, w, h, fmt, usage=usage, label=label, layers=layers)
+    write_level(ctx, tex, data)
+    return tex
 
 
 def cube_view(tex: Any, base_mip: int = 0, mips: int | None = None) -> Any:

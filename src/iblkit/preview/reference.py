@@ -12,10 +12,9 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import wgpu
 
 from iblkit.errors import UsageError
-from iblkit.gpu.kernels import record_pass, shader_source
+from iblkit.gpu.kernels import record_pass
 from iblkit.gpu.resources import (
     COPY_SRC,
     STORAGE,
@@ -25,7 +24,8 @@ from iblkit.gpu.resources import (
     empty_buffer,
     read_buffer,
 )
-from iblkit.preview.render import Scene, _check_size, compute_pipeline
+from iblkit.gpu.textures import upload
+from iblkit.preview.render import Scene, _check_size
 
 #: LUT geometry names (BakeRecipe.lut_geometry) -> the shader's GEOMETRY constant.
 GEOMETRIES = {"smith-schlick": 0, "height-correlated": 1}
@@ -44,14 +44,7 @@ def upload_equirect(ctx: Any, rgb: np.ndarray) -> Any:
         raise UsageError(f"equirect {w}x{h}", f"exceeds the adapter's {limit} texture size")
     rgba = np.ones((h, w, 4), np.float32)
     rgba[..., :3] = np.maximum(rgb, 0.0)
-    tex = ctx.device.create_texture(
-        label="reference-equirect", size=(w, h, 1), format="rgba32float",
-        usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST,
-    )
-    ctx.queue.write_texture({"texture": tex, "mip_level": 0, "origin": (0, 0, 0)}, rgba,
-                            {"offset": 0, "bytes_per_row": w * 16, "rows_per_image": h},
-                            (w, h, 1))
-    return tex
+    return upload(ctx, rgba[None], "rgba32float", label="reference-equirect")
 
 
 def render_reference(lighting: Any, equirect: np.ndarray, width: int = 480, height: int = 240,
@@ -72,8 +65,7 @@ def render_reference(lighting: Any, equirect: np.ndarray, width: int = 480, heig
                                                                     "smith-schlick")
     if geometry not in GEOMETRIES:
         raise UsageError(f"geometry {geometry!r}", f"expected one of {', '.join(GEOMETRIES)}")
-    pipeline = compute_pipeline(ctx, shader_source("reference"), "reference",
-                                GEOMETRY=GEOMETRIES[geometry])
+    pipeline = ctx.pipeline("reference", GEOMETRY=GEOMETRIES[geometry])
     env = upload_equirect(ctx, equirect)
     out = empty_buffer(ctx, width * height * 16, STORAGE | COPY_SRC)
     enc = ctx.device.create_command_encoder(label="reference")

@@ -17,7 +17,7 @@ import numpy as np
 
 from iblkit.atomic import atomic_write_bytes
 from iblkit.errors import UsageError
-from iblkit.gpu.kernels import shader_source
+from iblkit.gpu.kernels import record_pass, shader_source
 from iblkit.gpu.resources import (
     COPY_SRC,
     STORAGE,
@@ -29,7 +29,6 @@ from iblkit.gpu.resources import (
 )
 
 _WG = 8
-_pipelines: dict[tuple, Any] = {}
 
 
 @dataclass(frozen=True)
@@ -79,20 +78,6 @@ class Scene:
         return buf.tobytes()
 
 
-def compute_pipeline(ctx: Any, code: str, label: str, **constants: float) -> Any:
-    """A cached compute pipeline (auto layout) for generated WGSL ``code``."""
-    key = (id(ctx.device), code, tuple(sorted(constants.items())))
-    found = _pipelines.get(key)
-    if found is None:
-        module = ctx.device.create_shader_module(label=label, code=code)
-        stage: dict[str, Any] = {"module": module, "entry_point": "main"}
-        if constants:
-            stage["constants"] = dict(constants)
-        found = ctx.device.create_compute_pipeline(label=label, layout="auto", compute=stage)
-        _pipelines[key] = found
-    return found
-
-
 def _check_size(width: int, height: int) -> None:
     if not (1 <= width <= 8192 and 1 <= height <= 8192):
         raise UsageError(f"{width}x{height}", "preview size must be 1..8192 on each side")
@@ -106,21 +91,17 @@ def render_split_sum(lighting: Any, width: int = 480, height: int = 240, *,
     ctx = lighting.ctx
     idx = lighting.indices
     code = lighting.registry.wgsl(group=1) + shader_source("preview")
-    pipeline = compute_pipeline(ctx, code, "preview")
+    pipeline = ctx.pipeline("preview", code=code)
     uniform = buffer_from(ctx, scene.pack(
         width, height, yaw_deg=yaw_deg, mip_count=lighting.prefiltered_mip_count,
         slots=(idx["skybox"], idx["irradiance"], idx["prefiltered"], idx["brdf_lut"])), UNIFORM)
     out = empty_buffer(ctx, width * height * 16, STORAGE | COPY_SRC)
     group0 = bind(ctx, pipeline, {0: uniform, 1: lighting.sampler, 2: out})
     group1 = lighting.registry.bind_group(pipeline.get_bind_group_layout(1))
-    enc = ctx.device.create_command_encoder(label="preview")
-    cpass = enc.begin_compute_pass()
-    cpass.set_pipeline(pipeline)
-    cpass.set_bind_group(0, group0)
-    cpass.set_bind_group(1, group1)
-    cpass.dispatch_workgroups(-(-width // _WG), -(-height // _WG), 1)
-    cpass.end()
-    ctx.queue.submit([enc.finish()])
+    command_encoder = ctx.device.create_command_encoder(label="preview")
+    record_pass(command_encoder, pipeline, (group0, group1),
+                (-(-width // _WG), -(-height // _WG), 1))
+    ctx.queue.submit([command_encoder.finish()])
     raw = read_buffer(ctx, out, width * height * 16)
     return np.frombuffer(raw, np.float32).reshape(height, width, 4).copy()
 
