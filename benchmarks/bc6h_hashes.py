@@ -25,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     from iblkit.codecs.bc6h import QUALITY, encode_bc6h
     from iblkit.gpu import get_context
     from iblkit.ibl.cubemap import equirect_to_cube, generate_cube_mips
-    from iblkit.ibl.prefilter import prefilter
+    from iblkit.ibl.prefilter import PrefilterConfig, prefilter
     from iblkit.io.hdr import load_hdr
 
     ctx = get_context()
@@ -34,7 +34,7 @@ def main(argv: list[str] | None = None) -> int:
         img = load_hdr(args.data / f"{name}.exr")
         cube = equirect_to_cube(ctx, img.pixels, 256).texture
         generate_cube_mips(ctx, cube)
-        spec = prefilter(ctx, cube, size=128, mip_count=8, samples=256)
+        spec = prefilter(ctx, cube, PrefilterConfig(size=128, mip_count=8, samples=256))
         for kind, tex in (("cube", cube), ("prefiltered", spec)):
             for quality in QUALITY:
                 whole = xxhash.xxh3_64()

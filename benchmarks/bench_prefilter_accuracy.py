@@ -34,6 +34,7 @@ from iblkit.ibl.prefilter import (  # noqa: E402
     DEFAULT_MIP_BIAS,
     DEFAULT_TAP_BUDGET,
     GROUP_SIZE,
+    PrefilterConfig,
     mip_roughness,
     prefilter,
 )
@@ -106,9 +107,9 @@ def main() -> None:
         want = reference(env, size, mips)
         first = None
         for label, sel, lanes in variants:
-            out = prefilter(ctx, src, size=size, mip_count=mips, samples=args.samples,
-                            mip_bias=args.bias, alpha_bias=args.alpha_bias,
-                            budget=args.budget, mip_select=sel, max_lanes=lanes)
+            out = prefilter(ctx, src, PrefilterConfig(size=size, mip_count=mips,
+                            samples=args.samples, mip_bias=args.bias, alpha_bias=args.alpha_bias,
+                            budget=args.budget, mip_select=sel, max_lanes=lanes))
             got = luminance(ctx, out, mips)
             cells = " | ".join(f"{e.mean():.2e} / {np.percentile(e, 95):.2e}"
                                for e in errors(got, want))

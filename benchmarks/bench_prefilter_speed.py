@@ -30,6 +30,7 @@ from iblkit.gpu.textures import read_level
 from iblkit.ibl.cubemap import equirect_to_cube, face_size_for, generate_cube_mips
 from iblkit.ibl.prefilter import (
     GROUP_SIZE,
+    PrefilterConfig,
     lanes_per_texel,
     mip_roughness,
     prefilter,
@@ -48,8 +49,8 @@ def timed_run(ctx, source, size: int, mips: int, max_lanes: int) -> tuple[list[f
     """Per-mip GPU ms (or one wall figure in mip 0's place) and the wall ms of one run."""
     timer = PassTimer(ctx)
     t0 = time.perf_counter()
-    prefilter(ctx, source, size=size, mip_count=mips, samples=SAMPLES, max_lanes=max_lanes,
-              timer=timer)
+    prefilter(ctx, source, PrefilterConfig(size=size, mip_count=mips, samples=SAMPLES,
+              max_lanes=max_lanes), timer=timer)
     wait_idle(ctx)
     wall = (time.perf_counter() - t0) * 1e3
     got = timer.results()
@@ -81,8 +82,8 @@ def main() -> None:
         samples = sum(t * n for t, n in zip(taps, texels, strict=True))
         outputs, runs = {}, {name: [] for name, _ in SCHEDULES}
         for name, max_lanes in SCHEDULES:
-            out = prefilter(ctx, src, size=size, mip_count=mips, samples=SAMPLES,
-                            max_lanes=max_lanes)
+            out = prefilter(ctx, src, PrefilterConfig(size=size, mip_count=mips, samples=SAMPLES,
+                            max_lanes=max_lanes))
             outputs[name] = [read_level(ctx, out, m)[..., :3].astype(np.float64)
                              for m in range(mips)]
         for _ in range(args.repeat):  # alternate, so drifting clocks or load hit both alike

@@ -27,7 +27,7 @@ def _cases(ctx: Any) -> dict[str, Callable[[], None]]:
     from iblkit.ibl.brdf_lut import brdf_lut
     from iblkit.ibl.cubemap import equirect_to_cube, generate_cube_mips
     from iblkit.ibl.irradiance import irradiance
-    from iblkit.ibl.prefilter import prefilter
+    from iblkit.ibl.prefilter import PrefilterConfig, prefilter
 
     rng = np.random.default_rng(1)
     rgb = rng.random((8, 16, 3), np.float32) * 4
@@ -50,7 +50,8 @@ def _cases(ctx: Any) -> dict[str, Callable[[], None]]:
         "equirect_to_cube": run(lambda: state.update(cube=equirect_to_cube(ctx, rgb, 8).texture)),
         "cube_downsample": run(lambda: generate_cube_mips(ctx, cube())),
         "irradiance": run(lambda: irradiance(ctx, cube(), size=4)),
-        "prefilter": run(lambda: prefilter(ctx, cube(), size=4, mip_count=1, samples=16)),
+        "prefilter": run(lambda: prefilter(ctx, cube(), PrefilterConfig(size=4, mip_count=1,
+                                           samples=16))),
         "brdf_lut": run(lambda: brdf_lut(ctx, size=8, samples=64)),
     }
     tex = upload_half(ctx, half)

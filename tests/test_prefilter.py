@@ -15,6 +15,7 @@ from iblkit.ibl.prefilter import (
     MAX_TAPS,
     MIN_TAPS_PER_LANE,
     TARGET_THREADS,
+    PrefilterConfig,
     effective_samples,
     hammersley,
     lanes_per_texel,
@@ -109,11 +110,12 @@ def test_shared_taps_match_one_thread_per_texel(ctx):
     env = smooth_env(ref.equirect_dirs(256, 128)[0]) + noise
     src = cube_from_equirect(ctx, env, 32)
     size, mips = 12, 4  # faces 12, 6, 3, 1: tiles overhang every face
-    base = [read_level(ctx, prefilter(ctx, src, size=size, mip_count=mips, samples=64,
-                                      max_lanes=1), m)[..., :3].astype(np.float64)
+    base = [read_level(ctx, prefilter(ctx, src, PrefilterConfig(size=size, mip_count=mips,
+                                      samples=64, max_lanes=1)), m)[..., :3].astype(np.float64)
             for m in range(mips)]
     for max_lanes in (2, 8, 64, GROUP_SIZE):
-        out = prefilter(ctx, src, size=size, mip_count=mips, samples=64, max_lanes=max_lanes)
+        out = prefilter(ctx, src, PrefilterConfig(size=size, mip_count=mips, samples=64,
+                        max_lanes=max_lanes))
         for m in range(mips):
             got = read_level(ctx, out, m)[..., :3].astype(np.float64)
             # only the float32 summation order differs: at most one float16 step apart
@@ -126,7 +128,7 @@ def test_constant_environment_stays_constant(ctx, size, mips):
     face = 32
     level = np.full((6, face, face, 3), 1.5)
     src = ref.upload_cube(ctx, ref.box_mips(level))
-    out = prefilter(ctx, src, size=size, mip_count=mips, samples=256)
+    out = prefilter(ctx, src, PrefilterConfig(size=size, mip_count=mips, samples=256))
     for m in range(mips):
         got = read_level(ctx, out, m)[..., :3].astype(np.float64)
         assert np.max(np.abs(got / 1.5 - 1)) < 1e-3, m
@@ -136,13 +138,15 @@ def test_mip0_is_a_filtered_resample(ctx):
     rng = np.random.default_rng(5)
     big = rng.random((6, 64, 64, 3)) * 4
     chain = ref.box_mips(big.astype(np.float16).astype(np.float64))
-    out = prefilter(ctx, ref.upload_cube(ctx, chain), size=16, mip_count=1, samples=64)
+    out = prefilter(ctx, ref.upload_cube(ctx, chain), PrefilterConfig(size=16, mip_count=1,
+                    samples=64))
     got = read_level(ctx, out, 0)[..., :3].astype(np.float64)
     # 64 -> 16: each output texel is the mean of the 4x4 source texels it covers
     np.testing.assert_allclose(got, chain[2], rtol=2e-3, atol=2e-3)
 
     small = rng.random((6, 8, 8, 3)).astype(np.float16).astype(np.float64)
-    out = prefilter(ctx, ref.upload_cube(ctx, ref.box_mips(small)), size=16, mip_count=1)
+    out = prefilter(ctx, ref.upload_cube(ctx, ref.box_mips(small)), PrefilterConfig(size=16,
+                    mip_count=1))
     got = read_level(ctx, out, 0)[..., :3].astype(np.float64)
     # 8 -> 16: bilinear; compare where the 2x2 footprint stays inside the face
     c = (np.arange(16) + 0.5) / 16 * 8 - 0.5
@@ -160,8 +164,8 @@ def test_mip0_is_a_filtered_resample(ctx):
 def test_matches_direct_summation(ctx):
     env = smooth_env(ref.equirect_dirs(256, 128)[0])
     size, mips = 16, 5
-    out = prefilter(ctx, cube_from_equirect(ctx, env, 64), size=size, mip_count=mips,
-                    samples=1024)
+    out = prefilter(ctx, cube_from_equirect(ctx, env, 64), PrefilterConfig(size=size,
+                    mip_count=mips, samples=1024))
     errs = rel_errors(ctx, out, env, size, mips)
     for m, e in errs.items():
         print(f"mip {m} r={mip_roughness(m, mips):.2f}: mean {e.mean():.2e} "
@@ -176,10 +180,11 @@ def test_mip_selection_lowers_error(ctx, budget):
     env = smooth_env(ref.equirect_dirs(256, 128)[0]) + noise
     src = cube_from_equirect(ctx, env, 64)
     size, mips, n = 16, 5, 128
-    with_sel = rel_errors(ctx, prefilter(ctx, src, size=size, mip_count=mips, samples=n,
-                                         budget=budget), env, size, mips)
-    without = rel_errors(ctx, prefilter(ctx, src, size=size, mip_count=mips, samples=n,
-                                        budget=budget, mip_select=False), env, size, mips)
+    with_sel = rel_errors(ctx, prefilter(ctx, src, PrefilterConfig(size=size, mip_count=mips,
+                                         samples=n, budget=budget)), env, size, mips)
+    without = rel_errors(ctx, prefilter(ctx, src, PrefilterConfig(size=size, mip_count=mips,
+                                        samples=n, budget=budget, mip_select=False)), env, size,
+                                        mips)
     for m in range(1, mips):
         if mip_roughness(m, mips) >= 0.3:
             assert with_sel[m].mean() < without[m].mean(), m
@@ -196,11 +201,12 @@ def test_tap_budget_lowers_error_on_a_sun(ctx):
     env = sun_env(ref.equirect_dirs(256, 128)[0])
     src = cube_from_equirect(ctx, env, 64)
     size, mips, n = 16, 5, 64
-    new = rel_errors(ctx, prefilter(ctx, src, size=size, mip_count=mips, samples=n),
+    new = rel_errors(ctx, prefilter(ctx, src, PrefilterConfig(size=size, mip_count=mips,
+                                    samples=n)),
                      env, size, mips)
     # the earlier rule: `samples` taps everywhere, no alpha bias
-    old = rel_errors(ctx, prefilter(ctx, src, size=size, mip_count=mips, samples=n, budget=0,
-                                    alpha_bias=0.0), env, size, mips)
+    old = rel_errors(ctx, prefilter(ctx, src, PrefilterConfig(size=size, mip_count=mips,
+                                    samples=n, budget=0, alpha_bias=0.0)), env, size, mips)
     for m in range(1, mips):
         print(f"mip {m}: mean {old[m].mean():.2e} -> {new[m].mean():.2e}")
         assert new[m].mean() < 0.5 * old[m].mean(), m
@@ -211,8 +217,8 @@ def test_records_into_a_given_encoder(ctx):
     src = ref.upload_cube(ctx, ref.box_mips(np.full((6, 8, 8, 3), 2.0)))
     enc = ctx.device.create_command_encoder()
     timer = PassTimer(ctx)
-    out = prefilter(ctx, src, size=8, mip_count=mip_count(8), samples=32, encoder=enc,
-                    timer=timer)
+    out = prefilter(ctx, src, PrefilterConfig(size=8, mip_count=mip_count(8), samples=32),
+                    command_encoder=enc, timer=timer)
     timer.resolve(enc)
     ctx.queue.submit([enc.finish()])
     got = read_level(ctx, out, 3)[..., :3].astype(np.float64)
@@ -224,9 +230,9 @@ def test_records_into_a_given_encoder(ctx):
 def test_bad_arguments(ctx):
     src = ref.upload_cube(ctx, ref.box_mips(np.ones((6, 4, 4, 3))))
     with pytest.raises(UsageError):
-        prefilter(ctx, src, size=16, mip_count=int(math.log2(16)) + 2)
+        prefilter(ctx, src, PrefilterConfig(size=16, mip_count=int(math.log2(16)) + 2))
     with pytest.raises(UsageError):
-        prefilter(ctx, src, size=16, samples=0)
+        prefilter(ctx, src, PrefilterConfig(size=16, samples=0))
     for lanes in (0, 3, 2 * GROUP_SIZE):
         with pytest.raises(UsageError, match="max_lanes"):
-            prefilter(ctx, src, size=16, mip_count=1, max_lanes=lanes)
+            prefilter(ctx, src, PrefilterConfig(size=16, mip_count=1, max_lanes=lanes))

@@ -59,3 +59,28 @@ def test_rmsle_kernel_does_not_change_product_digests(monkeypatch):
     monkeypatch.setattr(recipe_mod, "shader_source",
                         lambda n: real(n) + ("// changed\n" if n == "bc6h_rmsle" else ""))
     assert digest(rec.cube_fields(64)) == before
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("bc6h_quality", "fastest", "BC6H quality 'fastest' must be one of fast, default, best"),
+    ("lut_geometry", "ggx", "LUT geometry 'ggx' must be one of smith-schlick, "
+                            "height-correlated"),
+])
+def test_recipe_choices_are_checked_before_any_work(field, value, message):
+    from iblkit.errors import UsageError
+
+    with pytest.raises(UsageError, match=message):
+        BakeRecipe(**{field: value}).validate()
+
+
+def test_one_recipe_digest_for_bakes_and_textures():
+    import xxhash
+
+    from iblkit.cache import recipe_digest
+    from iblkit.texture import process
+
+    fields = {"b": [1, 2], "a": "x"}
+    # the canonical form, written out: sorted keys, no spaces
+    want = xxhash.xxh3_64(b'{"a":"x","b":[1,2]}').hexdigest()[:12]
+    assert recipe_digest(fields) == want == recipe_digest(dict(reversed(fields.items())))
+    assert digest is recipe_digest and process.recipe_digest is recipe_digest

@@ -53,7 +53,7 @@ def run(opts: Options) -> dict[str, Any]:
     from iblkit.gpu.resources import wait_idle
     from iblkit.gpu.textures import read_level
     from iblkit.ibl.cubemap import equirect_to_cube, face_size_for, generate_cube_mips
-    from iblkit.ibl.prefilter import mip_roughness, prefilter, prefilter_taps
+    from iblkit.ibl.prefilter import PrefilterConfig, mip_roughness, prefilter, prefilter_taps
     from iblkit.io.hdr import load_hdr
 
     src = require(data_dir() / "hdri" / "blender_sunrise.exr")
@@ -66,7 +66,8 @@ def run(opts: Options) -> dict[str, Any]:
     rows = []
 
     def once(size: int, mips: int, timer: Any = None) -> list[np.ndarray]:
-        out = prefilter(ctx, source, size=size, mip_count=mips, samples=SAMPLES, timer=timer)
+        out = prefilter(ctx, source, PrefilterConfig(size=size, mip_count=mips, samples=SAMPLES),
+                        timer=timer)
         return [read_level(ctx, out, m)[..., :3] for m in range(mips)]
 
     for i, (size, mips) in enumerate(configs(opts.quick)):

@@ -9,9 +9,11 @@ marked root, never through symlinks, so a mistyped ``IBLKIT_CACHE_DIR`` cannot w
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import stat
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,6 +40,13 @@ _EXT = re.compile(r"(\.[a-z0-9]+)?")
 _NAME_MAX = 255
 _NOFOLLOW_DIR = getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_DIRECTORY", 0)
 _DIR_FD = bool(os.unlink in os.supports_dir_fd and os.scandir in os.supports_fd and _NOFOLLOW_DIR)
+
+
+def recipe_digest(fields: Mapping[str, object]) -> str:
+    """A recipe's part of a cache key: 12 hex digits of XXH3-64 over its canonical JSON
+    (sorted keys, no spaces), for the bake's products and the material textures alike."""
+    canonical = json.dumps(fields, sort_keys=True, separators=(",", ":"))
+    return xxhash.xxh3_64_hexdigest(canonical.encode())[:12]
 
 
 def cache_root() -> Path:

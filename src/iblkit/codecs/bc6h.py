@@ -10,21 +10,30 @@ from __future__ import annotations
 import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from iblkit.choices import Bc6hQuality
 from iblkit.codecs.bc6h_decode import MODES, header_layout
 from iblkit.errors import GpuError, UsageError
+from iblkit.gpu.bindings import bind, uniform
 from iblkit.gpu.kernels import begin, record_pass, submit_if_owned
-from iblkit.gpu.resources import COPY_SRC, STORAGE, UNIFORM, buffer_from, read_buffer
+from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, read_buffer
 from iblkit.gpu.textures import upload
+
+if TYPE_CHECKING:
+    from iblkit.gpu.device import GpuContext
 
 #: The kernels this stage dispatches (recipe digests and warm-up lists come from these).
 SHADERS = ("bc6h_encode",)
+#: ``Params`` of shaders/bc6h_encode.wgsl: block grid, first layer, source mip, settings.
+PARAMS = np.dtype([(name, "<u4") for name in (
+    "bw", "bh", "out_base", "layer_base", "mip", "one_modes", "two_modes", "parts_kept",
+    "fit_iters", "modes_kept", "refine")] + [("exit_err", "<f4")])
 
 #: Search settings of the kernel per quality (its Params uniform; see the kernel's header).
-QUALITY: dict[str, dict[str, float]] = {
+QUALITY: dict[Bc6hQuality, dict[str, float]] = {
     # the best-ranked partition, each job's cheapest-to-quantise mode, no refit
     "fast": {"PARTS_KEPT": 1, "MODES_KEPT": 1, "FIT_ITERS": 1, "REFINE": 0, "EXIT_ERR": 0.01},
     # the 2 best-ranked partitions, one refit of each job's winner
@@ -49,7 +58,7 @@ def layout_table() -> np.ndarray:
     return table.reshape(-1)
 
 
-def _layout_buffer(ctx: Any) -> Any:
+def _layout_buffer(ctx: GpuContext) -> Any:
     buf = _layout_buffers.get(ctx)
     if buf is None:
         buf = buffer_from(ctx, layout_table())
@@ -77,9 +86,9 @@ class Bc6hResult:
     """The BC6H levels of one texture, in GPU buffers (STORAGE | COPY_SRC), base first."""
 
     levels: list[Bc6hLevel]
-    quality: str
+    quality: Bc6hQuality
 
-    def read_levels(self, ctx: Any) -> list[bytes]:
+    def read_levels(self, ctx: GpuContext) -> list[bytes]:
         """Each level's blocks (all layers concatenated, +X..−Z for a cube), base first.
 
         Call after the encoder that recorded the passes was submitted.
@@ -87,15 +96,16 @@ class Bc6hResult:
         return [read_buffer(ctx, lv.buffer, lv.nbytes) for lv in self.levels]
 
 
-def search_params(bw: int, bh: int, layer_base: int, mip: int, quality: str) -> bytes:
+def search_params(ctx: GpuContext, bw: int, bh: int, layer_base: int, mip: int,
+                  quality: Bc6hQuality) -> Any:
     """The kernel's Params uniform: block grid, first layer, source mip, search settings."""
     q = {**_MODES, **QUALITY[quality]}
-    head = np.array([bw, bh, 0, layer_base, mip, q["ONE_MODES"], q["TWO_MODES"],
-                     q["PARTS_KEPT"], q["FIT_ITERS"], q["MODES_KEPT"], q["REFINE"]], "<u4")
-    return head.tobytes() + np.array([q["EXIT_ERR"]], "<f4").tobytes()
+    return uniform(ctx, "bc6h_encode", "params", PARAMS, bw=bw, bh=bh, out_base=0,
+                   layer_base=layer_base, mip=mip,
+                   **{k.lower(): v for k, v in q.items()})
 
 
-def _check(ctx: Any, texture: Any, quality: str) -> None:
+def _check(ctx: GpuContext, texture: Any, quality: Bc6hQuality) -> None:
     if quality not in QUALITY:
         raise UsageError(f"quality {quality!r}", f"use one of {', '.join(QUALITY)}")
     if texture.format != "rgba16float":
@@ -104,17 +114,17 @@ def _check(ctx: Any, texture: Any, quality: str) -> None:
 
 
 def encode_bc6h(
-    ctx: Any,
+    ctx: GpuContext,
     texture: Any,
     *,
-    quality: str = "default",
-    encoder: Any = None,
+    quality: Bc6hQuality = "default",
+    command_encoder: Any = None,
     timer: Any = None,
     mips: Sequence[int] | None = None,
 ) -> Bc6hResult:
     """Encode mips of an rgba16float texture (all by default) to BC6H UF16 blocks on the GPU.
 
-    With ``encoder`` the passes are only recorded into it; otherwise they are submitted and
+    With ``command_encoder`` the passes are only recorded into it; otherwise they are submitted and
     waited for. ``timer`` (a PassTimer) times each pass as ``"bc6h"``.
     """
     _check(ctx, texture, quality)
@@ -128,7 +138,7 @@ def encode_bc6h(
     view = texture.create_view(dimension="2d-array", base_mip_level=0,
                                mip_level_count=texture.mip_level_count, base_array_layer=0,
                                array_layer_count=layers)
-    enc, owned = begin(ctx, encoder)
+    command_encoder, owned = begin(ctx, command_encoder)
     levels: list[Bc6hLevel] = []
     for mip in chosen:
         if not 0 <= mip < texture.mip_level_count:
@@ -147,28 +157,18 @@ def encode_bc6h(
             raise GpuError(ctx.info.label, f"a {w}x{h} bc6h layer does not fit a storage binding")
         for first, count in groups:
             size = count * layer_bytes
-            params = buffer_from(ctx, search_params(bw, bh, first, mip, quality), UNIFORM)
-            bg = ctx.device.create_bind_group(
-                layout=pipeline.get_bind_group_layout(0),
-                entries=[
-                    {"binding": 0, "resource": {"buffer": params, "offset": 0,
-                                                "size": params.size}},
-                    {"binding": 1, "resource": view},
-                    {"binding": 2, "resource": {"buffer": layout, "offset": 0,
-                                                "size": layout.size}},
-                    {"binding": 3, "resource": {"buffer": level.buffer,
-                                                "offset": first * layer_bytes,
-                                                "size": -(-size // 16) * 16}},
-                ],
-            )
+            bg = bind(ctx, pipeline, "bc6h_encode",
+                      params=search_params(ctx, bw, bh, first, mip, quality), src=view,
+                      layout_table=layout,
+                      out=(level.buffer, first * layer_bytes, -(-size // 16) * 16))
             dims = (-(-bw // _WORKGROUP), -(-bh // _WORKGROUP), count)
-            record_pass(enc, pipeline, bg, dims, timer=timer, name="bc6h")
+            record_pass(command_encoder, pipeline, bg, dims, timer=timer, name="bc6h")
         levels.append(level)
-    submit_if_owned(ctx, enc, owned, timer)
+    submit_if_owned(ctx, command_encoder, owned, timer)
     return Bc6hResult(levels, quality)
 
 
-def prime(ctx: Any) -> None:
+def prime(ctx: GpuContext) -> None:
     """Have the driver compile the encoder now, and wait for it.
 
     lavapipe compiles a pipeline to machine code at its first dispatch, for a key that
@@ -183,7 +183,7 @@ def prime(ctx: Any) -> None:
     wait_idle(ctx)
 
 
-def upload_half(ctx: Any, rgb_half: np.ndarray) -> Any:
+def upload_half(ctx: GpuContext, rgb_half: np.ndarray) -> Any:
     """A 1-mip rgba16float 2-D array texture holding (layers, h, w, 3|4) half data."""
     arr = np.asarray(rgb_half)
     if arr.ndim != 4 or arr.shape[-1] not in (3, 4):
@@ -194,7 +194,8 @@ def upload_half(ctx: Any, rgb_half: np.ndarray) -> Any:
     return upload(ctx, arr, "rgba16float", label="bc6h-input")
 
 
-def encode_bc6h_array(ctx: Any, rgb_half: np.ndarray, quality: str = "default") -> bytes:
+def encode_bc6h_array(ctx: GpuContext, rgb_half: np.ndarray,
+                      quality: Bc6hQuality = "default") -> bytes:
     """Upload (layers, h, w, 3|4) half data and return its BC6H blocks, layers back to back."""
     tex = upload_half(ctx, rgb_half)
     return encode_bc6h(ctx, tex, quality=quality).read_levels(ctx)[0]

@@ -7,20 +7,27 @@ independent of ours. Without ``texture-compression-bc`` the numpy decoder is use
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from iblkit.gpu.bindings import bind, uniform
 from iblkit.gpu.kernels import record_pass
-from iblkit.gpu.resources import STORAGE, bind, empty_buffer, read_buffer, uniform_from
+from iblkit.gpu.resources import STORAGE, empty_buffer, read_buffer
+
+if TYPE_CHECKING:
+    from iblkit.gpu.device import GpuContext
 
 #: The kernels this stage dispatches (recipe digests and warm-up lists come from these).
 SHADERS = ("bc6h_rmsle",)
+#: ``Params`` of shaders/bc6h_rmsle.wgsl.
+PARAMS = np.dtype([("width", "<u4"), ("height", "<u4"), ("groups_x", "<u4"),
+                   ("groups_y", "<u4")])
 
 BLOCK_BYTES = 16
 
 
-def bc6h_rmsle(ctx: Any, source: Any, levels: list[bytes], mips: list[int]) -> float:
+def bc6h_rmsle(ctx: GpuContext, source: Any, levels: list[bytes], mips: list[int]) -> float:
     """RMSLE over all texels and RGB of ``levels`` (BC6H bytes of ``source``'s ``mips``)."""
     layers = source.depth_or_array_layers
     base_w, base_h = max(1, source.width >> mips[0]), max(1, source.height >> mips[0])
@@ -34,7 +41,7 @@ def bc6h_rmsle(ctx: Any, source: Any, levels: list[bytes], mips: list[int]) -> f
         usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST,
     )
     pipe = ctx.pipeline("bc6h_rmsle")
-    enc = ctx.device.create_command_encoder(label="bc6h rmsle")
+    command_encoder = ctx.device.create_command_encoder(label="bc6h rmsle")
     outputs = []
     for i, (mip, blob) in enumerate(zip(mips, levels, strict=True)):
         w, h = max(1, source.width >> mip), max(1, source.height >> mip)
@@ -46,15 +53,18 @@ def bc6h_rmsle(ctx: Any, source: Any, levels: list[bytes], mips: list[int]) -> f
         )
         gx, gy = -(-w // 8), -(-h // 8)
         partial = empty_buffer(ctx, gx * gy * layers * 4, STORAGE | wgpu.BufferUsage.COPY_SRC)
-        group = bind(ctx, pipe, {
-            0: uniform_from(ctx, w, h, gx, gy),
-            1: source.create_view(dimension="2d-array", base_mip_level=mip, mip_level_count=1),
-            2: blocks.create_view(dimension="2d-array", base_mip_level=i, mip_level_count=1),
-            3: partial,
-        })
-        record_pass(enc, pipe, group, (gx, gy, layers))
+        group = bind(
+            ctx, pipe, "bc6h_rmsle",
+            params=uniform(ctx, "bc6h_rmsle", "params", PARAMS, width=w, height=h,
+                           groups_x=gx, groups_y=gy),
+            source=source.create_view(dimension="2d-array", base_mip_level=mip,
+                                      mip_level_count=1),
+            decoded=blocks.create_view(dimension="2d-array", base_mip_level=i,
+                                       mip_level_count=1),
+            partial=partial)
+        record_pass(command_encoder, pipe, group, (gx, gy, layers))
         outputs.append((partial, gx * gy * layers, w * h * layers))
-    ctx.queue.submit([enc.finish()])
+    ctx.queue.submit([command_encoder.finish()])
     total, count = 0.0, 0
     for buf, n, texels in outputs:
         sums = np.frombuffer(read_buffer(ctx, buf, 4 * n), np.float32)
@@ -63,7 +73,7 @@ def bc6h_rmsle(ctx: Any, source: Any, levels: list[bytes], mips: list[int]) -> f
     return float(np.sqrt(total / max(count, 1)))
 
 
-def _rmsle_numpy(ctx: Any, source: Any, levels: list[bytes], mips: list[int]) -> float:
+def _rmsle_numpy(ctx: GpuContext, source: Any, levels: list[bytes], mips: list[int]) -> float:
     from iblkit.codecs.bc6h_decode import decode_bc6h
     from iblkit.gpu.textures import read_level
 

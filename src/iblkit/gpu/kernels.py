@@ -11,9 +11,12 @@ import re
 from collections.abc import Mapping, Sequence
 from functools import cache
 from importlib import resources
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from iblkit.gpu.device import GpuContext
 
 MAX_WORKGROUPS_PER_DIM = 65535
 _INCLUDE = re.compile(r"^//!include\s+(\w+)\s*$", re.MULTILINE)
@@ -86,7 +89,7 @@ class PassTimer:
     stage is :mod:`iblkit.timing`'s).
     """
 
-    def __init__(self, ctx: Any, capacity: int = 256) -> None:
+    def __init__(self, ctx: GpuContext, capacity: int = 256) -> None:
         self._ctx = ctx
         self.gpu_timed = ctx.has("timestamp-query")
         self._names: list[str] = []
@@ -116,12 +119,12 @@ class PassTimer:
             "end_of_pass_write_index": 2 * i + 1,
         }
 
-    def resolve(self, encoder: Any) -> None:
+    def resolve(self, command_encoder: Any) -> None:
         n = len(self._names)
         if not self.gpu_timed or n == self._resolved:
             return
         start = self._resolved
-        encoder.resolve_query_set(
+        command_encoder.resolve_query_set(
             self._query_set, 2 * start, 2 * (n - start), self._resolve_buf, 16 * start
         )
         self._resolved = n
@@ -139,7 +142,7 @@ class PassTimer:
 
 
 def record_pass(
-    encoder: Any,
+    command_encoder: Any,
     pipeline: Any,
     groups: Any,
     workgroups: tuple[int, int, int],
@@ -154,7 +157,7 @@ def record_pass(
     ``offsets`` gives the dynamic offsets of a group whose layout has them.
     """
     bound = list(groups) if isinstance(groups, (list, tuple)) else [groups]
-    cp = encoder.begin_compute_pass(timestamp_writes=timer.writes(name) if timer else None)
+    cp = command_encoder.begin_compute_pass(timestamp_writes=timer.writes(name) if timer else None)
     cp.set_pipeline(pipeline)
     for index, group in enumerate(bound):
         cp.set_bind_group(index, group, list((offsets or {}).get(index, ())))
@@ -162,20 +165,21 @@ def record_pass(
     cp.end()
 
 
-def begin(ctx: Any, encoder: Any | None) -> tuple[Any, bool]:
-    """The encoder to record into and whether this stage owns (and so must submit) it."""
-    if encoder is not None:
-        return encoder, False
+def begin(ctx: GpuContext, command_encoder: Any | None) -> tuple[Any, bool]:
+    """The command encoder to record into and whether this stage owns (and so must submit) it."""
+    if command_encoder is not None:
+        return command_encoder, False
     return ctx.device.create_command_encoder(), True
 
 
-def submit_if_owned(ctx: Any, encoder: Any, owned: bool, timer: PassTimer | None) -> None:
-    """Submit a stage's own encoder; a caller-supplied encoder is left for the caller.
+def submit_if_owned(ctx: GpuContext, command_encoder: Any, owned: bool,
+                    timer: PassTimer | None) -> None:
+    """Submit a stage's own command encoder; a caller-supplied one is left for the caller.
 
     Read-backs (``read_level``, ``PassTimer.results``) wait for the submission.
     """
     if not owned:
         return
     if timer is not None:
-        timer.resolve(encoder)
-    ctx.queue.submit([encoder.finish()])
+        timer.resolve(command_encoder)
+    ctx.queue.submit([command_encoder.finish()])

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import wgpu
+
+if TYPE_CHECKING:
+    from iblkit.gpu.device import GpuContext
 
 STORAGE = wgpu.BufferUsage.STORAGE
 COPY_SRC = wgpu.BufferUsage.COPY_SRC
@@ -14,7 +17,7 @@ COPY_DST = wgpu.BufferUsage.COPY_DST
 UNIFORM = wgpu.BufferUsage.UNIFORM
 
 
-def buffer_from(ctx: Any, data: np.ndarray | bytes, usage: int = STORAGE | COPY_DST) -> Any:
+def buffer_from(ctx: GpuContext, data: np.ndarray | bytes, usage: int = STORAGE | COPY_DST) -> Any:
     """A GPU buffer holding ``data`` (padded to a multiple of 16 bytes)."""
     raw = data.tobytes() if isinstance(data, np.ndarray) else bytes(data)
     size = max(16, -(-len(raw) // 16) * 16)
@@ -22,22 +25,22 @@ def buffer_from(ctx: Any, data: np.ndarray | bytes, usage: int = STORAGE | COPY_
     return ctx.device.create_buffer_with_data(data=raw.ljust(size, b"\0"), usage=usage | COPY_DST)
 
 
-def uniform_from(ctx: Any, *values: float | int, dtype: str = "u4") -> Any:
+def uniform_from(ctx: GpuContext, *values: float | int, dtype: str = "u4") -> Any:
     """A uniform buffer of scalars (one dtype), padded to 16 bytes."""
     arr = np.array(values, dtype=dtype)
     return buffer_from(ctx, arr, UNIFORM | COPY_DST)
 
 
-def empty_buffer(ctx: Any, size: int, usage: int = STORAGE | COPY_SRC) -> Any:
+def empty_buffer(ctx: GpuContext, size: int, usage: int = STORAGE | COPY_SRC) -> Any:
     return ctx.device.create_buffer(size=max(16, -(-size // 16) * 16), usage=usage)
 
 
-def read_buffer(ctx: Any, buf: Any, size: int | None = None, offset: int = 0) -> bytes:
+def read_buffer(ctx: GpuContext, buf: Any, size: int | None = None, offset: int = 0) -> bytes:
     """Copy ``size`` bytes of a COPY_SRC buffer back to the host."""
     return bytes(ctx.queue.read_buffer(buf, offset, size))
 
 
-def bind(ctx: Any, pipeline: Any, entries: Mapping[int, Any], group: int = 0) -> Any:
+def bind(ctx: GpuContext, pipeline: Any, entries: Mapping[int, Any], group: int = 0) -> Any:
     """A bind group for ``pipeline``'s auto layout by slot number; buffers are bound whole,
     ``(buffer, offset, size)`` as that range, views and samplers as given."""
     out = []
@@ -53,7 +56,7 @@ def bind(ctx: Any, pipeline: Any, entries: Mapping[int, Any], group: int = 0) ->
     )
 
 
-def wait_idle(ctx: Any) -> None:
+def wait_idle(ctx: GpuContext) -> None:
     """Block until all submitted work is done.
 
     A read-back of a tiny buffer waits for the queue; wgpu-py's on_submitted_work_done

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import wgpu
+
+if TYPE_CHECKING:
+    from iblkit.gpu.device import GpuContext
 
 CUBE_USAGE = (
     wgpu.TextureUsage.TEXTURE_BINDING
@@ -28,7 +31,7 @@ def mip_count(size: int) -> int:
 
 
 def create_cube(
-    ctx: Any, size: int, mips: int = 1, fmt: str = "rgba16float", usage: int = CUBE_USAGE,
+    ctx: GpuContext, size: int, mips: int = 1, fmt: str = "rgba16float", usage: int = CUBE_USAGE,
     label: str = "cube",
 ) -> Any:
     """A 6-layer 2-D array texture usable as a cube view and as per-mip storage views."""
@@ -38,7 +41,7 @@ def create_cube(
     )
 
 
-def create_2d(ctx: Any, width: int, height: int, fmt: str, usage: int = CUBE_USAGE,
+def create_2d(ctx: GpuContext, width: int, height: int, fmt: str, usage: int = CUBE_USAGE,
               mips: int = 1, label: str = "texture", layers: int = 1) -> Any:
     """A 2-D texture (an array of ``layers`` when more than one)."""
     return ctx.device.create_texture(
@@ -51,7 +54,7 @@ def create_2d(ctx: Any, width: int, height: int, fmt: str, usage: int = CUBE_USA
 INPUT_USAGE = wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST
 
 
-def upload(ctx: Any, data: np.ndarray, fmt: str, *, usage: int = INPUT_USAGE,
+def upload(ctx: GpuContext, data: np.ndarray, fmt: str, *, usage: int = INPUT_USAGE,
            label: str = "texture") -> Any:
     """A one-mip 2-D (array) texture holding (layers, h, w, channels) data of ``fmt``'s type."""
     layers, h, w = np.shape(data)[:3]
@@ -79,7 +82,7 @@ def _layout(tex: Any, mip: int) -> tuple[int, int, int, int]:
     return w, h, tex.depth_or_array_layers, bpt
 
 
-def read_level(ctx: Any, tex: Any, mip: int = 0) -> np.ndarray:
+def read_level(ctx: GpuContext, tex: Any, mip: int = 0) -> np.ndarray:
     """Read one mip of a texture back as (layers, h, w, channels) in its own numeric type."""
     w, h, layers, bpt = _layout(tex, mip)
     raw = ctx.queue.read_texture(
@@ -91,7 +94,7 @@ def read_level(ctx: Any, tex: Any, mip: int = 0) -> np.ndarray:
     return np.frombuffer(raw, dtype=dtype).reshape(layers, h, w, ch).copy()
 
 
-def write_level(ctx: Any, tex: Any, data: np.ndarray, mip: int = 0) -> None:
+def write_level(ctx: GpuContext, tex: Any, data: np.ndarray, mip: int = 0) -> None:
     """Upload (layers, h, w, channels) data of the texture's numeric type into one mip."""
     w, h, layers, bpt = _layout(tex, mip)
     arr = np.ascontiguousarray(data)

@@ -323,29 +323,29 @@ def _bake_cubes(ctx: GpuContext, rgb: np.ndarray, face: int, recipe: BakeRecipe,
         from iblkit.gpu.textures import read_level
         from iblkit.ibl.cubemap import equirect_to_cube, generate_cube_mips
         from iblkit.ibl.irradiance import irradiance, pack_irradiance
-        from iblkit.ibl.prefilter import prefilter
+        from iblkit.ibl.prefilter import PrefilterConfig, prefilter
 
         timer = PassTimer(ctx)
-        enc = ctx.device.create_command_encoder(label="bake")
-        cube = equirect_to_cube(ctx, rgb, face, encoder=enc, timer=timer)
-        generate_cube_mips(ctx, cube.texture, encoder=enc, timer=timer)
-        irr = irradiance(ctx, cube.texture, size=recipe.irradiance_size, encoder=enc,
-                         timer=timer)
-        spec = prefilter(ctx, cube.texture, size=recipe.prefilter_size,
-                         mip_count=recipe.prefilter_mips, samples=recipe.samples, encoder=enc,
-                         timer=timer)
+        command_encoder = ctx.device.create_command_encoder(label="bake")
+        cube = equirect_to_cube(ctx, rgb, face, command_encoder=command_encoder, timer=timer)
+        generate_cube_mips(ctx, cube.texture, command_encoder=command_encoder, timer=timer)
+        irr = irradiance(ctx, cube.texture, size=recipe.irradiance_size,
+                         command_encoder=command_encoder, timer=timer)
+        spec = prefilter(ctx, cube.texture, PrefilterConfig(size=recipe.prefilter_size,
+                         mip_count=recipe.prefilter_mips, samples=recipe.samples),
+                         command_encoder=command_encoder, timer=timer)
         encoded: dict[str, Any] = {}
         if recipe.compress:
             from iblkit.codecs.bc6h import encode_bc6h
 
             encoded["skybox"] = encode_bc6h(ctx, cube.texture, quality=recipe.bc6h_quality,
-                                            mips=[0], encoder=enc, timer=timer)
+                                            mips=[0], command_encoder=command_encoder, timer=timer)
             encoded["prefiltered"] = encode_bc6h(ctx, spec, quality=recipe.bc6h_quality,
-                                                 encoder=enc, timer=timer)
-        timer.resolve(enc)
+                                                 command_encoder=command_encoder, timer=timer)
+        timer.resolve(command_encoder)
     await_compile(primer, timed)
     with timed("gpu"):
-        ctx.queue.submit([enc.finish()])
+        ctx.queue.submit([command_encoder.finish()])
         wait_idle(ctx)
     with timed("readback"):
         irr_level = read_level(ctx, irr, 0)

@@ -9,21 +9,28 @@ err by up to ~1e-2 near grazing angles. ``estimator="hammersley"`` reproduces th
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from iblkit.choices import LUT_ESTIMATORS, LUT_GEOMETRIES, LutEstimator, LutGeometry
 from iblkit.errors import UsageError
 from iblkit.formats import pack_rg16_unorm
+from iblkit.gpu.bindings import bind, uniform
 from iblkit.gpu.kernels import PassTimer, begin, record_pass, submit_if_owned
-from iblkit.gpu.resources import bind, buffer_from, uniform_from
+from iblkit.gpu.resources import buffer_from
 from iblkit.gpu.textures import create_2d, read_level
+
+if TYPE_CHECKING:
+    from iblkit.gpu.device import GpuContext
 
 #: The kernels this stage dispatches (recipe digests and warm-up lists come from these).
 SHADERS = ("brdf_lut",)
+#: ``Params`` of shaders/brdf_lut.wgsl.
+PARAMS = np.dtype([("size", "<u4"), ("n_theta", "<u4"), ("n_phi", "<u4"), ("flags", "<u4")])
 
-GEOMETRIES = ("smith-schlick", "height-correlated")
-ESTIMATORS = ("quadrature", "hammersley")
+GEOMETRIES = LUT_GEOMETRIES
+ESTIMATORS = LUT_ESTIMATORS
 
 #: Azimuth nodes per polar node; the polar order is samples / (2 segments * N_PHI).
 N_PHI = 8
@@ -42,9 +49,10 @@ def _check(size: int, samples: int, geometry: str, estimator: str) -> None:
 
 
 def brdf_lut(
-    ctx: Any, *, size: int = 256, samples: int = 1024, geometry: str = "smith-schlick",
-    multiscatter: bool = False, estimator: str = "quadrature", encoder: Any = None,
-    timer: PassTimer | None = None,
+    ctx: GpuContext, *, size: int = 256, samples: int = 1024,
+    geometry: LutGeometry = "smith-schlick", multiscatter: bool = False,
+    estimator: LutEstimator = "quadrature",
+    command_encoder: Any = None, timer: PassTimer | None = None,
 ) -> Any:
     """Record (or run) the LUT kernel; returns a size x size rg32float texture.
 
@@ -62,20 +70,25 @@ def brdf_lut(
         pipe = ctx.pipeline("brdf_lut")
         nodes = np.concatenate([np.stack(np.polynomial.legendre.leggauss(n), axis=1)
                                 for n in (n_theta, N_PHI)]).astype(np.float32)
-        entries = {0: uniform_from(ctx, size, n_theta, N_PHI, flags),
-                   1: buffer_from(ctx, nodes), 2: out.create_view()}
+        params = uniform(ctx, "brdf_lut", "params", PARAMS, size=size, n_theta=n_theta,
+                         n_phi=N_PHI, flags=flags)
+        group = bind(ctx, pipe, "brdf_lut", params=params, nodes=buffer_from(ctx, nodes),
+                     dst=out.create_view())
     else:
         pipe = ctx.pipeline("brdf_lut", "hammersley_main")
-        entries = {0: uniform_from(ctx, size, samples, 0, flags), 2: out.create_view()}
-    group = bind(ctx, pipe, entries)
-    enc, owned = begin(ctx, encoder)
+        # this estimator reads its sample count from the n_theta slot
+        params = uniform(ctx, "brdf_lut", "params", PARAMS, size=size, n_theta=samples,
+                         n_phi=0, flags=flags)
+        group = bind(ctx, pipe, "brdf_lut", entry_point="hammersley_main", params=params,
+                     dst=out.create_view())
+    command_encoder, owned = begin(ctx, command_encoder)
     groups = -(-size // 8)
-    record_pass(enc, pipe, group, (groups, groups, 1), timer=timer, name="brdf_lut")
-    submit_if_owned(ctx, enc, owned, timer)
+    record_pass(command_encoder, pipe, group, (groups, groups, 1), timer=timer, name="brdf_lut")
+    submit_if_owned(ctx, command_encoder, owned, timer)
     return out
 
 
-def brdf_lut_rg16(ctx: Any, **kwargs: Any) -> np.ndarray:
+def brdf_lut_rg16(ctx: GpuContext, **kwargs: Any) -> np.ndarray:
     """The LUT quantised to R16G16 unorm: uint16 (size, size, 2), row 0 = smallest roughness."""
     tex = brdf_lut(ctx, **kwargs)
     return pack_rg16_unorm(read_level(ctx, tex, 0)[0])

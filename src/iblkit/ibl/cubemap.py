@@ -11,19 +11,25 @@ exactly constant. The sampler repeats in u, so the -X seam wraps instead of clam
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import wgpu
 
 from iblkit.errors import GpuError, InputError
+from iblkit.gpu.bindings import bind, uniform
 from iblkit.gpu.kernels import begin, record_pass, submit_if_owned
-from iblkit.gpu.resources import UNIFORM, bind, buffer_from
 from iblkit.gpu.textures import create_2d, create_cube, mip_count, storage_view
 from iblkit.timing import section
 
+if TYPE_CHECKING:
+    from iblkit.gpu.device import GpuContext
+
 #: The kernels this stage dispatches (recipe digests and warm-up lists come from these).
 SHADERS = ("equirect_to_cube", "cube_downsample")
+#: ``Params`` of shaders/equirect_to_cube.wgsl.
+PARAMS = np.dtype([("size", "<u4"), ("max_sub", "<u4"), ("eq_width", "<f4"),
+                   ("eq_height", "<f4"), ("spacing", "<f4")])
 
 HALF_MAX = 65504.0
 UPLOAD_BLOCK_TEXELS = 1 << 20  # texels per write_texture block: 8 MB of rgba16float
@@ -55,7 +61,7 @@ def face_size_for(width: int) -> int:
     return min(1 << max(0, quarter - 1).bit_length(), MAX_FACE_SIZE)
 
 
-def _upload_equirect(ctx: Any, rgb: np.ndarray) -> tuple[Any, int]:
+def _upload_equirect(ctx: GpuContext, rgb: np.ndarray) -> tuple[Any, int]:
     h, w = rgb.shape[:2]
     limit = ctx.limits.get("max-texture-dimension-2d", 8192)
     if w > limit or h > limit:
@@ -104,7 +110,8 @@ def _upload_equirect(ctx: Any, rgb: np.ndarray) -> tuple[Any, int]:
 
 
 def equirect_to_cube(
-    ctx: Any, rgb: np.ndarray, face_size: int, *, encoder: Any = None, timer: Any = None
+    ctx: GpuContext, rgb: np.ndarray, face_size: int, *, command_encoder: Any = None,
+    timer: Any = None,
 ) -> CubeResult:
     """Resample an (H, W, 3) float32 (or float16) equirect into mip 0 of a new full-chain cube."""
     if rgb.ndim != 3 or rgb.shape[2] != 3 or min(rgb.shape[:2]) < 1:
@@ -122,36 +129,28 @@ def equirect_to_cube(
         address_mode_u="repeat",
         address_mode_v="clamp-to-edge",
     )
-    params = (
-        np.array([face_size, MAX_TAPS_PER_AXIS], "u4").tobytes()
-        + np.array([w, h, TAP_SPACING], "f4").tobytes()
-    )
+    params = uniform(ctx, "equirect_to_cube", "params", PARAMS, size=face_size,
+                     max_sub=MAX_TAPS_PER_AXIS, eq_width=w, eq_height=h, spacing=TAP_SPACING)
     pipe = ctx.pipeline("equirect_to_cube")
-    group = bind(
-        ctx,
-        pipe,
-        {
-            0: buffer_from(ctx, params, UNIFORM),
-            1: eq.create_view(),
-            2: sampler,
-            3: storage_view(cube, 0),
-        },
-    )
-    enc, owned = begin(ctx, encoder)
+    group = bind(ctx, pipe, "equirect_to_cube", params=params, equirect=eq.create_view(),
+                 eq_sampler=sampler, dst=storage_view(cube, 0))
+    command_encoder, owned = begin(ctx, command_encoder)
     groups = -(-face_size // _WG)
-    record_pass(enc, pipe, group, (groups, groups, 6), timer=timer, name="equirect_to_cube")
-    submit_if_owned(ctx, enc, owned, timer)
+    record_pass(command_encoder, pipe, group, (groups, groups, 6), timer=timer,
+                name="equirect_to_cube")
+    submit_if_owned(ctx, command_encoder, owned, timer)
     return CubeResult(texture=cube, face_size=face_size, clamped_texels=clamped)
 
 
-def generate_cube_mips(ctx: Any, texture: Any, *, encoder: Any = None, timer: Any = None) -> None:
+def generate_cube_mips(ctx: GpuContext, texture: Any, *, command_encoder: Any = None,
+                       timer: Any = None) -> None:
     """Fill mips 1.. of a cube from mip 0: each level the per-face 2x2 box average of the last."""
     pipe = ctx.pipeline("cube_downsample")
-    enc, owned = begin(ctx, encoder)
+    command_encoder, owned = begin(ctx, command_encoder)
     for level in range(1, texture.mip_level_count):
-        group = bind(
-            ctx, pipe, {0: storage_view(texture, level - 1), 1: storage_view(texture, level)}
-        )
+        group = bind(ctx, pipe, "cube_downsample", src=storage_view(texture, level - 1),
+                     dst=storage_view(texture, level))
         groups = -(-max(1, texture.width >> level) // _WG)
-        record_pass(enc, pipe, group, (groups, groups, 6), timer=timer, name="cube_mips")
-    submit_if_owned(ctx, enc, owned, timer)
+        record_pass(command_encoder, pipe, group, (groups, groups, 6), timer=timer,
+                    name="cube_mips")
+    submit_if_owned(ctx, command_encoder, owned, timer)

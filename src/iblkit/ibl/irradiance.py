@@ -8,17 +8,24 @@ sampling noise), so suns keep their full energy and their position to well under
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from iblkit.errors import UsageError
+from iblkit.gpu.bindings import bind, uniform
 from iblkit.gpu.kernels import begin, record_pass, submit_if_owned
-from iblkit.gpu.resources import STORAGE, bind, empty_buffer, uniform_from
+from iblkit.gpu.resources import STORAGE, empty_buffer
 from iblkit.gpu.textures import create_cube, storage_view
+
+if TYPE_CHECKING:
+    from iblkit.gpu.device import GpuContext
 
 #: The kernels this stage dispatches (recipe digests and warm-up lists come from these).
 SHADERS = ("irradiance_clusters", "irradiance")
+#: ``Params`` of shaders/irradiance_clusters.wgsl and shaders/irradiance.wgsl.
+CLUSTER_PARAMS = np.dtype([("m", "<u4"), ("ratio", "<u4"), ("pad0", "<u4"), ("pad1", "<u4")])
+SUM_PARAMS = np.dtype([("size", "<u4"), ("count", "<u4"), ("pad0", "<u4"), ("pad1", "<u4")])
 
 #: Cluster face size: 6 * 64^2 clusters summed per output texel. At 32 the grazing sun of
 #: blender_sunrise reached 3.8 % max error (2.6 % at 64), for a quarter of the time.
@@ -30,12 +37,12 @@ _WG = 8
 
 
 def irradiance(
-    ctx: Any,
+    ctx: GpuContext,
     cube_texture: Any,
     *,
     size: int = 32,
     cluster_size: int = CLUSTER_SIZE,
-    encoder: Any = None,
+    command_encoder: Any = None,
     timer: Any = None,
 ) -> Any:
     """A new rgba16float 6-layer size x size texture of E/pi from mip 0 of ``cube_texture``."""
@@ -49,25 +56,25 @@ def irradiance(
     out = create_cube(ctx, size, label="irradiance")
     reduce_pipe = ctx.pipeline("irradiance_clusters")
     reduce_group = bind(
-        ctx,
-        reduce_pipe,
-        {0: uniform_from(ctx, m, ratio, 0, 0), 1: storage_view(cube_texture, 0), 2: clusters},
-    )
+        ctx, reduce_pipe, "irradiance_clusters",
+        params=uniform(ctx, "irradiance_clusters", "params", CLUSTER_PARAMS, m=m, ratio=ratio,
+                       pad0=0, pad1=0),
+        src=storage_view(cube_texture, 0), clusters=clusters)
     sum_pipe = ctx.pipeline("irradiance")
     sum_group = bind(
-        ctx,
-        sum_pipe,
-        {0: uniform_from(ctx, size, count, 0, 0), 1: clusters, 2: storage_view(out, 0)},
-    )
-    enc, owned = begin(ctx, encoder)
+        ctx, sum_pipe, "irradiance",
+        params=uniform(ctx, "irradiance", "params", SUM_PARAMS, size=size, count=count,
+                       pad0=0, pad1=0),
+        clusters=clusters, dst=storage_view(out, 0))
+    command_encoder, owned = begin(ctx, command_encoder)
     # the sum kernel does 2x2 output texels per invocation
     for name, pipe, group, n in (
         ("irradiance_clusters", reduce_pipe, reduce_group, m),
         ("irradiance", sum_pipe, sum_group, -(-size // 2)),
     ):
         groups = -(-n // _WG)
-        record_pass(enc, pipe, group, (groups, groups, 6), timer=timer, name=name)
-    submit_if_owned(ctx, enc, owned, timer)
+        record_pass(command_encoder, pipe, group, (groups, groups, 6), timer=timer, name=name)
+    submit_if_owned(ctx, command_encoder, owned, timer)
     return out
 
 

@@ -14,17 +14,26 @@ sums in a fixed order. See docs/prefilter.md.
 from __future__ import annotations
 
 import math
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from iblkit.errors import UsageError
+from iblkit.gpu.bindings import bind, uniform
 from iblkit.gpu.kernels import PassTimer, begin, record_pass, submit_if_owned
-from iblkit.gpu.resources import bind, buffer_from, uniform_from
+from iblkit.gpu.resources import buffer_from
 from iblkit.gpu.textures import create_cube, cube_view, storage_view
+
+if TYPE_CHECKING:
+    from iblkit.gpu.device import GpuContext
 
 #: The kernels this stage dispatches (recipe digests and warm-up lists come from these).
 SHADERS = ("prefilter",)
+#: ``Params`` of shaders/prefilter.wgsl.
+PARAMS = np.dtype([("face", "<u4"), ("count", "<u4"), ("inv_weight", "<f4"),
+                   ("lanes_log2", "<u4"), ("tile_w_log2", "<u4"), ("tile_h_log2", "<u4"),
+                   ("pad0", "<u4"), ("pad1", "<u4")])
 
 #: Constant source-lod bias added to 1/2 log2(Omega_s / Omega_p) (+1 is Filament's K = 4).
 DEFAULT_MIP_BIAS = 0.0
@@ -163,27 +172,51 @@ def prefilter_taps(
     return taps.astype(np.float32)
 
 
+@dataclass(frozen=True)
+class PrefilterConfig:
+    """The prefilter's algorithm settings (what decides its texels).
+
+    ``samples`` is the minimum GGX tap count per texel: small faces get more, up to
+    ``budget`` texture samples per mip, and ``adaptive`` lets low-roughness mips on big faces
+    use fewer (``tap_count``). ``mip_bias``/``alpha_bias``/``mip_select`` steer the source-mip
+    choice (``prefilter_taps``). Up to ``max_lanes`` threads share one texel's taps
+    (``lanes_per_texel``; 1 is one thread per texel, the earlier schedule).
+    """
+
+    size: int = 512
+    mip_count: int = 10
+    samples: int = 1024
+    mip_bias: float = DEFAULT_MIP_BIAS
+    mip_select: bool = True
+    adaptive: bool = True
+    budget: int = DEFAULT_TAP_BUDGET
+    alpha_bias: float = DEFAULT_ALPHA_BIAS
+    max_lanes: int = GROUP_SIZE
+
+    def validate(self) -> None:
+        size, mip_count, samples = self.size, self.mip_count, self.samples
+        if size < 1 or mip_count < 1 or mip_count > size.bit_length() or samples < 1:
+            raise UsageError("prefilter", f"bad size {size}, mip_count {mip_count} or samples "
+                             f"{samples}")
+        if not 1 <= self.max_lanes <= GROUP_SIZE or self.max_lanes & (self.max_lanes - 1):
+            raise UsageError("prefilter", f"max_lanes {self.max_lanes} must be a power of two "
+                             f"in 1..{GROUP_SIZE}")
+
+
 def prefilter(
-    ctx: Any, source_cube: Any, *, size: int = 512, mip_count: int = 10, samples: int = 1024,
-    mip_bias: float = DEFAULT_MIP_BIAS, mip_select: bool = True, adaptive: bool = True,
-    budget: int = DEFAULT_TAP_BUDGET, alpha_bias: float = DEFAULT_ALPHA_BIAS,
-    max_lanes: int = GROUP_SIZE, encoder: Any = None, timer: PassTimer | None = None,
+    ctx: GpuContext, source_cube: Any, config: PrefilterConfig | None = None, *,
+    command_encoder: Any = None, timer: PassTimer | None = None,
 ) -> Any:
     """Record (or run) the GGX prefilter of ``source_cube``; returns the rgba16float cube.
 
     ``source_cube`` is a 6-layer rgba16float texture with a mip chain (the more mips, the
-    better mip selection works). ``samples`` is the minimum GGX tap count per texel: small
-    faces get more, up to ``budget`` texture samples per mip, and ``adaptive`` lets
-    low-roughness mips on big faces use fewer (``tap_count``). Up to ``max_lanes`` threads
-    share one texel's taps (``lanes_per_texel``; 1 is one thread per texel, the earlier
-    schedule). One compute pass per output mip, named ``prefilter[m]``.
+    better mip selection works). ``config`` holds the settings (default: the bake's); with
+    ``command_encoder`` the passes are only recorded into it. One compute pass per output
+    mip, named ``prefilter[m]``.
     """
-    if size < 1 or mip_count < 1 or mip_count > size.bit_length() or samples < 1:
-        raise UsageError("prefilter", f"bad size {size}, mip_count {mip_count} or samples "
-                         f"{samples}")
-    if not 1 <= max_lanes <= GROUP_SIZE or max_lanes & (max_lanes - 1):
-        raise UsageError("prefilter", f"max_lanes {max_lanes} must be a power of two in "
-                         f"1..{GROUP_SIZE}")
+    cfg = config or PrefilterConfig()
+    cfg.validate()
+    size, mip_count, samples = cfg.size, cfg.mip_count, cfg.samples
     dev = ctx.device
     src_size = source_cube.width
     src_mips = source_cube.mip_level_count
@@ -195,26 +228,22 @@ def prefilter(
     )
     src_view = cube_view(source_cube)
     pipe = ctx.pipeline("prefilter")
-    enc, owned = begin(ctx, encoder)
+    command_encoder, owned = begin(ctx, command_encoder)
     for m in range(mip_count):
         face = max(1, size >> m)
         taps = prefilter_taps(mip_roughness(m, mip_count), samples, src_size, src_mips, face,
-                              mip_bias=mip_bias, mip_select=mip_select, adaptive=adaptive,
-                              budget=budget, alpha_bias=alpha_bias)
-        lanes = lanes_per_texel(6 * face * face, len(taps), max_lanes)
+                              mip_bias=cfg.mip_bias, mip_select=cfg.mip_select,
+                              adaptive=cfg.adaptive, budget=cfg.budget,
+                              alpha_bias=cfg.alpha_bias)
+        lanes = lanes_per_texel(6 * face * face, len(taps), cfg.max_lanes)
         tile_w, tile_h = tile_shape(lanes)
-        params = np.zeros(8, dtype=np.uint32)
-        params[0], params[1] = face, len(taps)
-        params[2:3] = np.array([1.0 / float(taps[:, 2].sum())], dtype=np.float32).view(np.uint32)
-        params[3], params[4], params[5] = lanes.bit_length() - 1, tile_w, tile_h
-        group = bind(ctx, pipe, {
-            0: uniform_from(ctx, *params),
-            1: buffer_from(ctx, taps),
-            2: src_view,
-            3: sampler,
-            4: storage_view(out, m),
-        })
+        params = uniform(ctx, "prefilter", "params", PARAMS, face=face, count=len(taps),
+                         inv_weight=1.0 / float(taps[:, 2].sum()),
+                         lanes_log2=lanes.bit_length() - 1, tile_w_log2=tile_w,
+                         tile_h_log2=tile_h, pad0=0, pad1=0)
+        group = bind(ctx, pipe, "prefilter", params=params, taps=buffer_from(ctx, taps),
+                     src=src_view, src_sampler=sampler, dst=storage_view(out, m))
         groups = (-(-face >> tile_w), -(-face >> tile_h), 6)
-        record_pass(enc, pipe, group, groups, timer=timer, name=f"prefilter[{m}]")
-    submit_if_owned(ctx, enc, owned, timer)
+        record_pass(command_encoder, pipe, group, groups, timer=timer, name=f"prefilter[{m}]")
+    submit_if_owned(ctx, command_encoder, owned, timer)
     return out

@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,6 +23,9 @@ from iblkit.io.ktx2 import (
     decode_ktx2,
 )
 from iblkit.timing import section
+
+if TYPE_CHECKING:
+    from iblkit.gpu.device import GpuContext
 
 log = logging.getLogger("iblkit.bake")
 FALLBACK_GREY = 0.1
@@ -40,7 +43,7 @@ def lut_texture(data: np.ndarray, size: int) -> Ktx2Texture:
                        key_values={})
 
 
-def half_levels(ctx: Any, tex: Any, mips: int) -> list[bytes]:
+def half_levels(ctx: GpuContext, tex: Any, mips: int) -> list[bytes]:
     """The first ``mips`` levels of a half-float GPU cube, as little-endian bytes."""
     from iblkit.gpu.textures import read_level
 

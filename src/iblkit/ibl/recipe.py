@@ -7,19 +7,19 @@ kernel never serves a stale file. The kernels come from each stage module's ``SH
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import xxhash
 
+from iblkit.cache import recipe_digest
+from iblkit.choices import BC6H_QUALITIES, LUT_GEOMETRIES, Bc6hQuality, LutGeometry
 from iblkit.errors import UsageError
 from iblkit.gpu.kernels import shader_source
 from iblkit.io.ktx2 import ZSTD_LEVELS, Ktx2Texture, encode_ktx2
 
 #: Bumped whenever the bytes of any product change for the same inputs and parameters.
 FORMAT_VERSION = 1
-BC6H_QUALITIES = ("fast", "default", "best")
 
 
 @dataclass(frozen=True)
@@ -32,9 +32,9 @@ class BakeRecipe:
     prefilter_mips: int = 10
     samples: int = 1024
     lut_size: int = 256
-    lut_geometry: str = "smith-schlick"
+    lut_geometry: LutGeometry = "smith-schlick"
     compress: bool = True
-    bc6h_quality: str = "default"
+    bc6h_quality: Bc6hQuality = "default"
     zstd: int | None = None  # zstd level 1..22 for every KTX2 product; None: no supercompression
 
     def validate(self) -> None:
@@ -49,6 +49,8 @@ class BakeRecipe:
              f"prefilter mips {self.prefilter_mips} must be 1..{self.prefilter_size.bit_length()}"),
             (4 <= self.irradiance_size <= 256, "irradiance size must be 4..256"),
             (4 <= self.lut_size <= 1024, "LUT size must be 4..1024"),
+            (self.lut_geometry in LUT_GEOMETRIES,
+             f"LUT geometry {self.lut_geometry!r} must be one of {', '.join(LUT_GEOMETRIES)}"),
             (self.bc6h_quality in BC6H_QUALITIES,
              f"BC6H quality {self.bc6h_quality!r} must be one of {', '.join(BC6H_QUALITIES)}"),
             (self.zstd is None or (not isinstance(self.zstd, bool) and self.zstd in ZSTD_LEVELS),
@@ -112,9 +114,7 @@ def sources_digest(names: tuple[str, ...]) -> str:
     return h.hexdigest()
 
 
-def digest(fields: dict[str, Any]) -> str:
-    """Short digest of a recipe: 12 hex characters of XXH3-64 over canonical JSON."""
-    return xxhash.xxh3_64(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:12]
+digest = recipe_digest  # the bake's name for it
 
 
 def kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool

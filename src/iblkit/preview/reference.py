@@ -9,17 +9,18 @@ heuristic (docs/runtime.md). The error falls as 1/√samples.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from iblkit.choices import LutGeometry
 from iblkit.errors import UsageError
+from iblkit.gpu.bindings import bind
 from iblkit.gpu.kernels import record_pass
 from iblkit.gpu.resources import (
     COPY_SRC,
     STORAGE,
     UNIFORM,
-    bind,
     buffer_from,
     empty_buffer,
     read_buffer,
@@ -27,13 +28,16 @@ from iblkit.gpu.resources import (
 from iblkit.gpu.textures import upload
 from iblkit.preview.render import Scene, _check_size
 
+if TYPE_CHECKING:
+    from iblkit.gpu.device import GpuContext
+
 #: LUT geometry names (BakeRecipe.lut_geometry) -> the shader's GEOMETRY constant.
 GEOMETRIES = {"smith-schlick": 0, "height-correlated": 1}
 #: Samples (per strategy) per dispatch: bounds the time of one GPU submission's work item.
 CHUNK = 32
 
 
-def upload_equirect(ctx: Any, rgb: np.ndarray) -> Any:
+def upload_equirect(ctx: GpuContext, rgb: np.ndarray) -> Any:
     """An rgba32float 2-D texture of (H, W, 3) radiance, read with textureLoad (no filtering)."""
     rgb = np.asarray(rgb, np.float32)
     if rgb.ndim != 3 or rgb.shape[2] != 3:
@@ -49,7 +53,7 @@ def upload_equirect(ctx: Any, rgb: np.ndarray) -> Any:
 
 def render_reference(lighting: Any, equirect: np.ndarray, width: int = 480, height: int = 240,
                      *, samples: int = 256, scene: Scene | None = None, yaw_deg: float = 0.0,
-                     seed: int = 0, geometry: str | None = None) -> np.ndarray:
+                     seed: int = 0, geometry: LutGeometry | None = None) -> np.ndarray:
     """(height, width, 4) float32: mean radiance of each sphere pixel (0 on the background)
     and, in alpha, sphere id + 1. ``equirect`` must be the map the alias table was built from.
     ``geometry`` defaults to the bake's LUT geometry (manifest recipe), else smith-schlick.
@@ -68,17 +72,17 @@ def render_reference(lighting: Any, equirect: np.ndarray, width: int = 480, heig
     pipeline = ctx.pipeline("reference", GEOMETRY=GEOMETRIES[geometry])
     env = upload_equirect(ctx, equirect)
     out = empty_buffer(ctx, width * height * 16, STORAGE | COPY_SRC)
-    enc = ctx.device.create_command_encoder(label="reference")
+    command_encoder = ctx.device.create_command_encoder(label="reference")
     keep = []  # uniform buffers and bind groups live until the submission is done
     for first in range(0, samples, CHUNK):
         uniform = buffer_from(ctx, scene.pack(width, height, yaw_deg=yaw_deg,
                                               spp=min(CHUNK, samples - first),
                                               first_sample=first, seed=seed), UNIFORM)
-        group = bind(ctx, pipeline, {0: uniform, 1: out, 2: env.create_view(),
-                                     3: lighting.alias_buffer})
+        group = bind(ctx, pipeline, "reference", scene=uniform, accum=out,
+                     env_map=env.create_view(), alias_table=lighting.alias_buffer)
         keep.append((uniform, group))
-        record_pass(enc, pipeline, group, (-(-width // 8), -(-height // 8), 1))
-    ctx.queue.submit([enc.finish()])
+        record_pass(command_encoder, pipeline, group, (-(-width // 8), -(-height // 8), 1))
+    ctx.queue.submit([command_encoder.finish()])
     raw = read_buffer(ctx, out, width * height * 16)
     env.destroy()
     img = np.frombuffer(raw, np.float32).reshape(height, width, 4).copy()

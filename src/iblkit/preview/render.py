@@ -17,18 +17,25 @@ import numpy as np
 
 from iblkit.atomic import atomic_write_bytes
 from iblkit.errors import UsageError
+from iblkit.gpu.bindings import bind, check_uniform, pack
 from iblkit.gpu.kernels import record_pass, shader_source
 from iblkit.gpu.resources import (
     COPY_SRC,
     STORAGE,
     UNIFORM,
-    bind,
     buffer_from,
     empty_buffer,
     read_buffer,
 )
 
 _WG = 8
+#: ``Scene`` of shaders/preview_scene.wgsl (96 bytes).
+SCENE = np.dtype(
+    [(n, "<u4") for n in ("width", "height", "columns", "spp")]
+    + [(n, "<f4") for n in ("cam_z", "tan_half_y", "radius", "spacing", "row_gap", "yaw_sin",
+                            "yaw_cos", "mip_count", "albedo", "dielectric_f0")]
+    + [("seed", "<u4"), ("first_sample", "<u4"), ("metal_f0", "<f4", (4,)),
+       ("slots", "<u4", (4,))])
 
 
 @dataclass(frozen=True)
@@ -65,17 +72,14 @@ class Scene:
         if self.columns < 2:
             raise UsageError("preview scene", "needs at least 2 roughness columns")
         yaw = math.radians(yaw_deg)
-        buf = np.zeros(24, np.uint32)
-        f = buf.view(np.float32)
-        buf[0:4] = (width, height, self.columns, spp)
-        f[4:14] = (self.camera_z(width, height), math.tan(math.radians(self.fov_y_deg) / 2),
-                   self.radius, self.spacing, self.row_gap, math.sin(yaw), math.cos(yaw),
-                   float(mip_count), self.albedo, self.dielectric_f0)
-        buf[14:16] = (seed, first_sample)
-        f[16:19] = self.metal_f0
-        f[19] = 1.0
-        buf[20:24] = slots
-        return buf.tobytes()
+        check_uniform(SCENE, "preview", "scene")
+        return pack(SCENE, width=width, height=height, columns=self.columns, spp=spp,
+                    cam_z=self.camera_z(width, height),
+                    tan_half_y=math.tan(math.radians(self.fov_y_deg) / 2), radius=self.radius,
+                    spacing=self.spacing, row_gap=self.row_gap, yaw_sin=math.sin(yaw),
+                    yaw_cos=math.cos(yaw), mip_count=float(mip_count), albedo=self.albedo,
+                    dielectric_f0=self.dielectric_f0, seed=seed, first_sample=first_sample,
+                    metal_f0=(*self.metal_f0, 1.0), slots=slots)
 
 
 def _check_size(width: int, height: int) -> None:
@@ -96,7 +100,8 @@ def render_split_sum(lighting: Any, width: int = 480, height: int = 240, *,
         width, height, yaw_deg=yaw_deg, mip_count=lighting.prefiltered_mip_count,
         slots=(idx["skybox"], idx["irradiance"], idx["prefiltered"], idx["brdf_lut"])), UNIFORM)
     out = empty_buffer(ctx, width * height * 16, STORAGE | COPY_SRC)
-    group0 = bind(ctx, pipeline, {0: uniform, 1: lighting.sampler, 2: out})
+    group0 = bind(ctx, pipeline, "preview", scene=uniform, ibl_sampler=lighting.sampler,
+                  out_rgba=out)
     group1 = lighting.registry.bind_group(pipeline.get_bind_group_layout(1))
     command_encoder = ctx.device.create_command_encoder(label="preview")
     record_pass(command_encoder, pipeline, (group0, group1),

@@ -14,12 +14,15 @@ import json
 import logging
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from iblkit.errors import FormatError, IblkitError, InputError, UsageError
 from iblkit.io.ktx2 import Ktx2Texture, read_ktx2
 from iblkit.runtime.registry import Handle, ResourceRegistry
 from iblkit.runtime.upload import Uploaded, constant_texture, upload_ktx2
+
+if TYPE_CHECKING:
+    from iblkit.gpu.device import GpuContext
 
 log = logging.getLogger("iblkit.runtime")
 
@@ -74,7 +77,7 @@ def resolve_bake(source: Source) -> Any:
 class EnvironmentLighting:
     """The IBL products of one environment on the GPU; use :meth:`load`."""
 
-    def __init__(self, ctx: Any, registry: ResourceRegistry | None = None) -> None:
+    def __init__(self, ctx: GpuContext, registry: ResourceRegistry | None = None) -> None:
         self._ctx = ctx
         self._owns_registry = registry is None
         self.registry = registry if registry is not None else ResourceRegistry(ctx)
@@ -98,7 +101,7 @@ class EnvironmentLighting:
     # -- construction -------------------------------------------------------------------------
 
     @classmethod
-    def load(cls, ctx: Any, bake_or_paths: Source, registry: ResourceRegistry | None = None,
+    def load(cls, ctx: GpuContext, bake_or_paths: Source, registry: ResourceRegistry | None = None,
              *, fallback: bool = False) -> EnvironmentLighting:
         """Upload and register a bake's products. A failure raises its IblkitError, or with
         ``fallback=True`` gives the grey fallback with ``fallback_reason`` set."""

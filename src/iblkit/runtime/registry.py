@@ -22,11 +22,14 @@ Binding paths (docs/runtime.md):
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import wgpu
 
 from iblkit.errors import GpuError, IblkitError
+
+if TYPE_CHECKING:
+    from iblkit.gpu.device import GpuContext
 
 KINDS = ("texture", "cube")
 
@@ -56,7 +59,7 @@ class _SlotArray:
 class ResourceRegistry:
     """Slots for sampled textures, handed out by index; see the module docstring."""
 
-    def __init__(self, ctx: Any, texture_slots: int = 4, cube_slots: int = 8) -> None:
+    def __init__(self, ctx: GpuContext, texture_slots: int = 4, cube_slots: int = 8) -> None:
         if texture_slots < 1 or cube_slots < 1:
             raise GpuError("resource registry", "needs at least one slot of each kind")
         limit = ctx.limits.get("max-sampled-textures-per-shader-stage", 16)

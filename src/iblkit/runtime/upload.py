@@ -8,7 +8,7 @@ reason, so callers can report every conversion.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import wgpu
@@ -16,6 +16,9 @@ import wgpu
 from iblkit.errors import FormatError
 from iblkit.formats import VkFormat, format_info
 from iblkit.io.ktx2 import Ktx2Texture
+
+if TYPE_CHECKING:
+    from iblkit.gpu.device import GpuContext
 
 USAGE = wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST
 
@@ -34,7 +37,7 @@ class Uploaded:
     conversion: str | None  # why the data was decoded instead of uploaded as stored
 
 
-def choose_format(ctx: Any, vk: int) -> tuple[str, str | None]:
+def choose_format(ctx: GpuContext, vk: int) -> tuple[str, str | None]:
     """(wgpu format, reason for decoding or None) for sampling a stored ``vk`` format."""
     info = format_info(vk)
     if vk in (VkFormat.BC6H_UFLOAT_BLOCK, VkFormat.BC6H_SFLOAT_BLOCK):
@@ -55,7 +58,7 @@ def choose_format(ctx: Any, vk: int) -> tuple[str, str | None]:
     raise FormatError(info.name, "not an IBL product format")
 
 
-def upload_ktx2(ctx: Any, tex: Ktx2Texture, *, cube: bool, label: str) -> Uploaded:
+def upload_ktx2(ctx: GpuContext, tex: Ktx2Texture, *, cube: bool, label: str) -> Uploaded:
     """Create a texture for ``tex`` (6 layers when ``cube``) and upload every level."""
     want_faces = 6 if cube else 1
     if tex.face_count != want_faces:
@@ -77,7 +80,7 @@ def upload_ktx2(ctx: Any, tex: Ktx2Texture, *, cube: bool, label: str) -> Upload
     return Uploaded(gpu, view, info.name, fmt, tex.width, tex.height, tex.level_count, reason)
 
 
-def _write_stored(ctx: Any, gpu: Any, tex: Ktx2Texture, level: int, info: Any) -> None:
+def _write_stored(ctx: GpuContext, gpu: Any, tex: Ktx2Texture, level: int, info: Any) -> None:
     w, h = tex.level_extent(level)
     bw, bh = -(-w // info.block_width), -(-h // info.block_height)
     data = tex.levels[level]
@@ -93,7 +96,7 @@ def _write_stored(ctx: Any, gpu: Any, tex: Ktx2Texture, level: int, info: Any) -
     )
 
 
-def _write_decoded(ctx: Any, gpu: Any, tex: Ktx2Texture, level: int, fmt: str) -> None:
+def _write_decoded(ctx: GpuContext, gpu: Any, tex: Ktx2Texture, level: int, fmt: str) -> None:
     from iblkit.ibl.decode import decode_level
 
     px = decode_level(tex, level).astype(np.float32)
@@ -112,7 +115,8 @@ def _write_decoded(ctx: Any, gpu: Any, tex: Ktx2Texture, level: int, fmt: str) -
     )
 
 
-def constant_texture(ctx: Any, value: tuple[float, ...], *, cube: bool, label: str) -> Uploaded:
+def constant_texture(ctx: GpuContext, value: tuple[float, ...], *, cube: bool,
+                     label: str) -> Uploaded:
     """A 1×1 rgba16float texture (6 faces when ``cube``) holding ``value`` (RGBA)."""
     faces = 6 if cube else 1
     gpu = ctx.device.create_texture(label=label, size=(1, 1, faces), dimension="2d",

@@ -20,10 +20,9 @@ from enum import Enum
 from pathlib import Path
 
 import numpy as np
-import xxhash
 
 from iblkit.atomic import atomic_write_bytes
-from iblkit.cache import Cache, content_hash
+from iblkit.cache import Cache, content_hash, recipe_digest
 from iblkit.codecs.bc1 import bc1_encoder, decode_bc1
 from iblkit.codecs.bc4 import Bc4Encoder, decode_bc4
 from iblkit.codecs.bc5 import BC5_ENCODERS, DEFAULT_BC5, decode_bc5
@@ -151,8 +150,8 @@ def _block_encoder(codec: str, preset: str, alpha: bool) -> BlockEncoder:
 def encoder_id(role: Role, preset: str, fmt: str = "auto") -> str:
     """Encoder name and version as recorded in the recipe (alpha profiles follow the content,
     which the source hash already covers)."""
-    enc = _block_encoder(encoding_for(role.value, fmt).codec, preset, alpha=False)
-    return f"{enc.name}@{enc.version}"
+    block_encoder = _block_encoder(encoding_for(role.value, fmt).codec, preset, alpha=False)
+    return f"{block_encoder.name}@{block_encoder.version}"
 
 
 def recipe(
@@ -178,12 +177,6 @@ def recipe(
     if opts.zstd is not None:
         r["zstd"] = opts.zstd
     return r
-
-
-def recipe_digest(rec: dict[str, object]) -> str:
-    """First 12 hex digits of XXH3-64 over the canonical JSON of a recipe."""
-    canonical = json.dumps(rec, sort_keys=True, separators=(",", ":"))
-    return xxhash.xxh3_64_hexdigest(canonical.encode())[:12]
 
 
 def cache_key(source_hash: str, role: Role, digest: str, fmt: str = "auto") -> str:
@@ -274,13 +267,14 @@ def _normal_levels(
     return [_rgba_u8(v * 0.5 + 0.5, None) for v in chain], chain
 
 
-def _encode(encoder: BlockEncoder, levels: list[np.ndarray]) -> list[bytes]:
+def _encode(block_encoder: BlockEncoder, levels: list[np.ndarray]) -> list[bytes]:
     out = []
     for lv in levels:
-        data = encoder.encode(lv)
-        expected = block_count(lv.shape[1], lv.shape[0]) * encoder.block_bytes
+        data = block_encoder.encode(lv)
+        expected = block_count(lv.shape[1], lv.shape[0]) * block_encoder.block_bytes
         if len(data) != expected:  # a wrapper bug must not become a corrupt file
-            raise RuntimeError(f"{encoder.name}: {len(data)} bytes for {expected} expected")
+            raise RuntimeError(f"{block_encoder.name}: {len(data)} bytes for {expected} "
+                               "expected")
         out.append(data)
     return out
 

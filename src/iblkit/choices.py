@@ -1,0 +1,20 @@
+"""The string choices of public settings: a ``Literal`` alias each, and its values in order.
+
+Kept free of imports so the command line can offer them without loading the GPU layer.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, get_args
+
+#: BC6H encoder effort (codecs/bc6h.py ``QUALITY``).
+Bc6hQuality = Literal["fast", "default", "best"]
+BC6H_QUALITIES: tuple[Bc6hQuality, ...] = get_args(Bc6hQuality)
+
+#: Smith geometry term of the split-sum BRDF LUT.
+LutGeometry = Literal["smith-schlick", "height-correlated"]
+LUT_GEOMETRIES: tuple[LutGeometry, ...] = get_args(LutGeometry)
+
+#: How the BRDF LUT integrates: Gauss-Legendre quadrature, or the seed's Hammersley samples.
+LutEstimator = Literal["quadrature", "hammersley"]
+LUT_ESTIMATORS: tuple[LutEstimator, ...] = get_args(LutEstimator)
