@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.harness import Options, row
+from benchmarks.api import Options, row
 
 SAMPLE_WGSL = """
 struct Params { size: u32, taps: u32, pad0: u32, pad1: u32 }
@@ -199,7 +199,8 @@ def floors(workloads: dict[str, Any]) -> dict[str, Any] | None:
 
 
 def markdown(lim: dict[str, Any] | None) -> list[str]:
-    from benchmarks.harness import _fmt, _table
+    from benchmarks.report import fmt as _fmt
+    from benchmarks.report import table as _table
 
     if not lim or not lim["items"]:
         return []

@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.harness import SkipWorkload, reap
+from benchmarks.api import SkipWorkload
+from benchmarks.children import reap
 
 
 @dataclass

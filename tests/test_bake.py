@@ -9,6 +9,7 @@ import OpenEXR
 import pytest
 import xxhash
 
+from helpers import write_exr
 from iblkit.cache import Cache
 from iblkit.errors import InputError, UsageError
 from iblkit.formats import VkFormat
@@ -18,12 +19,6 @@ from iblkit.io.ktx2 import read_ktx2
 
 SMALL = BakeRecipe(face_size=16, irradiance_size=8, prefilter_size=16, prefilter_mips=5,
                    samples=64, lut_size=16, compress=False)
-
-
-def write_exr(path, rgb: np.ndarray) -> str:
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    OpenEXR.File(header, {"RGB": np.ascontiguousarray(rgb, np.float32)}).write(str(path))
-    return str(path)
 
 
 @pytest.fixture()

@@ -17,9 +17,9 @@ bugs each check catches).
 from __future__ import annotations
 
 import numpy as np
-import OpenEXR
 import pytest
 
+from helpers import write_exr
 from iblkit.ibl.bake import BakeRecipe, bake_environment
 from iblkit.io.ktx2 import read_ktx2
 from reference import alias_ref, bake_ref, ibl_ref, specular_ref
@@ -56,12 +56,6 @@ def marker_env() -> np.ndarray:
     for s, gain in zip(stars, rng.uniform(5, 30, len(stars)), strict=True):
         out = out + gain * np.exp(k * (d @ s - 1))[..., None] * np.array([1.0, 0.9, 0.8])
     return out.astype(np.float16).astype(np.float64)
-
-
-def write_exr(path, rgb: np.ndarray) -> str:
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    OpenEXR.File(header, {"RGB": np.ascontiguousarray(rgb, np.float32)}).write(str(path))
-    return str(path)
 
 
 @pytest.fixture(scope="module")

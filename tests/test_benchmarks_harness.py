@@ -149,3 +149,15 @@ def test_upsample_is_bilinear_and_wraps():
     # the first column sits a quarter pixel left of pixel 0: 3/4 of it, 1/4 of the last (wrap)
     np.testing.assert_allclose(big[0, 0], 0.75 * rgb[0, 0] + 0.25 * rgb[0, 3])
     np.testing.assert_allclose(bake.upsample(np.ones((2, 4, 3), np.float32), 4), 1.0)
+
+
+def test_workloads_do_not_import_the_harness():
+    """The harness runs the workloads; they use benchmarks.api, so there is no import circle."""
+    import subprocess
+
+    code = ("import sys, benchmarks.workloads, benchmarks.limits, benchmarks.peers; "
+            "print('benchmarks.harness' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "False"

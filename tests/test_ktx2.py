@@ -502,46 +502,66 @@ def test_builder_makes_valid_files():
     }
 
 
-def test_rejects_header_rules(bc7_file):
-    rejects(bc7_file[:79], "too short")
-    rejects(b"", "too short")
-    rejects(b"\x00" + bc7_file[1:], "bad identifier")
-    rejects(set_field(bc7_file, "vk", 1), "unsupported vkFormat 1")
-    rejects(set_field(bc7_file, "vk", 0), "unsupported vkFormat 0")
-    rejects(set_field(bc7_file, "type_size", 4), "typeSize 4")
-    rejects(set_field(bc7_file, "w", 0), "pixelWidth is 0")
-    rejects(set_field(bc7_file, "h", 0), "1-D")
-    rejects(set_field(bc7_file, "depth", 1), "3-D")
-    rejects(set_field(bc7_file, "layers", 2), "array textures are not supported")
-    rejects(set_field(bc7_file, "faces", 2), "faceCount is 2")
-    rejects(set_field(bc7_file, "levels", 0), "forbidden for block-compressed")
-    rejects(set_field(bc7_file, "levels", 5), "exceeds the full mip chain of 4")
-    rejects(set_field(bc7_file, "levels", 0xFFFFFFFF), "exceeds the full mip chain")
-    rejects(set_field(bc7_file, "scheme", 1), "supercompression scheme 1")
-    rejects(set_field(bc7_file, "scheme", 3), "supercompression scheme 3")
-    rejects(patched(bc7_file, 72, "<Q", 4), "global data")
-    half = encode_ktx2(make_texture(HALF, 4, 4))
-    rejects(set_field(half, "levels", 0), "generate mipmaps")
-    rejects(set_field(half, "type_size", 1), "typeSize 1")
-    cube_shape = encode_ktx2(make_texture(HALF, 8, 4, 1, 1))
-    rejects(set_field(cube_shape, "faces", 6), "square")
+def _half(width: int = 4, height: int = 4) -> bytes:
+    return encode_ktx2(make_texture(HALF, width, height))
 
 
-def test_rejects_level_index_rules(bc7_file):
-    index = level_index(bc7_file)
-    rejects(bc7_file[:-1], "truncated: level 0 ends")
-    rejects(bc7_file[:100], "truncated: level index")
-    rejects(patched(bc7_file, 80, "<Q", 2**63), "truncated: level 0")
-    rejects(patched(bc7_file, 88, "<Q", 2**40), "level 0: byteLength")
-    rejects(patched(bc7_file, 96, "<Q", index[0][2] + 16), "uncompressedByteLength")
+#: (id, file from the valid 8x8 BC7 file with 3 levels, what the error says)
+HEADER_RULES = [
+    ("short", lambda f: f[:79], "too short"),
+    ("empty", lambda f: b"", "too short"),
+    ("identifier", lambda f: b"\x00" + f[1:], "bad identifier"),
+    ("vk-1", lambda f: set_field(f, "vk", 1), "unsupported vkFormat 1"),
+    ("vk-0", lambda f: set_field(f, "vk", 0), "unsupported vkFormat 0"),
+    ("type-size", lambda f: set_field(f, "type_size", 4), "typeSize 4"),
+    ("width-0", lambda f: set_field(f, "w", 0), "pixelWidth is 0"),
+    ("1-d", lambda f: set_field(f, "h", 0), "1-D"),
+    ("3-d", lambda f: set_field(f, "depth", 1), "3-D"),
+    ("array", lambda f: set_field(f, "layers", 2), "array textures are not supported"),
+    ("faces-2", lambda f: set_field(f, "faces", 2), "faceCount is 2"),
+    ("levels-0-bc", lambda f: set_field(f, "levels", 0), "forbidden for block-compressed"),
+    ("levels-5", lambda f: set_field(f, "levels", 5), "exceeds the full mip chain of 4"),
+    ("levels-max", lambda f: set_field(f, "levels", 0xFFFFFFFF), "exceeds the full mip chain"),
+    ("scheme-1", lambda f: set_field(f, "scheme", 1), "supercompression scheme 1"),
+    ("scheme-3", lambda f: set_field(f, "scheme", 3), "supercompression scheme 3"),
+    ("global-data", lambda f: patched(f, 72, "<Q", 4), "global data"),
+    ("levels-0-half", lambda f: set_field(_half(), "levels", 0), "generate mipmaps"),
+    ("type-size-half", lambda f: set_field(_half(), "type_size", 1), "typeSize 1"),
+    ("cube-not-square", lambda f: set_field(_half(8, 4), "faces", 6), "square"),
+]
+
+
+@pytest.mark.parametrize(("mutate", "match"), [pytest.param(m, t, id=i)
+                                               for i, m, t in HEADER_RULES])
+def test_rejects_header_rules(bc7_file, mutate, match):
+    rejects(mutate(bc7_file), match)
+
+
+LEVEL_INDEX_RULES = [
+    ("truncated-level", lambda f: f[:-1], "truncated: level 0 ends"),
+    ("truncated-index", lambda f: f[:100], "truncated: level index"),
+    ("offset-huge", lambda f: patched(f, 80, "<Q", 2**63), "truncated: level 0"),
+    ("length-huge", lambda f: patched(f, 88, "<Q", 2**40), "level 0: byteLength"),
+    ("uncompressed-length",
+     lambda f: patched(f, 96, "<Q", level_index(f)[0][2] + 16), "uncompressedByteLength"),
     # level 1 moved onto level 0 (both stay aligned): overlap
-    rejects(patched(bc7_file, 80 + 24, "<Q", index[0][0]), "level 0 overlaps")
-    rejects(patched(bc7_file, 80 + 48, "<Q", 0), "overlaps the header")
-    rejects(patched(bc7_file, 80, "<Q", index[0][0] - 4), "not aligned to 16")
+    ("overlap", lambda f: patched(f, 80 + 24, "<Q", level_index(f)[0][0]), "level 0 overlaps"),
+    ("over-header", lambda f: patched(f, 80 + 48, "<Q", 0), "overlaps the header"),
+    ("unaligned", lambda f: patched(f, 80, "<Q", level_index(f)[0][0] - 4),
+     "not aligned to 16"),
     # base level written first: not smallest first
-    rejects(build(BC7, 8, 8, 1, [bytes(64), bytes(16)], order=[0, 1]), "smallest first")
+    ("order", lambda f: build(BC7, 8, 8, 1, [bytes(64), bytes(16)], order=[0, 1]),
+     "smallest first"),
     # scheme 0 with packed (unaligned) levels
-    rejects(build(HALF, 3, 1, 1, [bytes(24), bytes(8)], align=1), "not aligned to 8")
+    ("packed", lambda f: build(HALF, 3, 1, 1, [bytes(24), bytes(8)], align=1),
+     "not aligned to 8"),
+]
+
+
+@pytest.mark.parametrize(("mutate", "match"), [pytest.param(m, t, id=i)
+                                               for i, m, t in LEVEL_INDEX_RULES])
+def test_rejects_level_index_rules(bc7_file, mutate, match):
+    rejects(mutate(bc7_file), match)
 
 
 def test_rejects_dfd_rules(bc7_file):

@@ -108,8 +108,9 @@ def test_cli_bad_zstd_is_a_usage_error(tmp_path, bad, capsys):
 
 
 def test_bake_zstd_products(ctx, tmp_path):
+    from helpers import write_exr
     from iblkit.ibl.bake import BakeRecipe, bake_environment
-    from test_bake import SMALL, write_exr
+    from test_bake import SMALL
 
     env = write_exr(tmp_path / "e.exr", np.random.default_rng(1).random((32, 64, 3)) * 4)
     plain = bake_environment(env, recipe=SMALL, output_dir=tmp_path / "a")

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from benchmarks import limits
-from benchmarks.harness import Run
+from benchmarks.api import Run
 from benchmarks.workloads import alias as alias_wl
 from benchmarks.workloads import bake, codecs, prefilter
 
@@ -134,7 +134,8 @@ def derive(workloads: dict[str, Any]) -> dict[str, Any]:
 
 
 def derived_markdown(record: dict[str, Any]) -> list[str]:
-    from benchmarks.harness import _fmt, _table
+    from benchmarks.report import fmt as _fmt
+    from benchmarks.report import table as _table
 
     lines: list[str] = []
     comps = record.get("comparisons", [])

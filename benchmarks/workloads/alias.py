@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.harness import Options, data_dir, require, row
+from benchmarks.api import Options, data_dir, require, row
 
 
 def run(opts: Options) -> dict[str, Any]:

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.harness import Options, Run, SkipWorkload, data_dir, require, row
+from benchmarks.api import Options, Run, SkipWorkload, data_dir, require, row
 from benchmarks.workloads.prefilter import BAKE_1K
 
 

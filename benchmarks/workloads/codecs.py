@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.harness import Options, data_dir, require, row
+from benchmarks.api import Options, data_dir, require, row
 
 #: (iblkit row, peer row, quality key) pairs compared in the summary.
 TEXTURE_PAIRS = (

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.harness import Options, SkipWorkload, data_dir, require, row
+from benchmarks.api import Options, SkipWorkload, data_dir, require, row
 
 SAMPLES = 1024
 #: (face size, mip count): the peer's reference figure is 256² × 8; iblkit's default 512² × 10.
@@ -249,7 +249,8 @@ def _errors(got: np.ndarray, ref: np.ndarray) -> dict[str, float]:
 
 
 def accuracy_markdown(entry: dict[str, Any] | None) -> list[str]:
-    from benchmarks.harness import _fmt, _table
+    from benchmarks.report import fmt as _fmt
+    from benchmarks.report import table as _table
 
     if not entry or entry.get("status") != "ok":
         return []
