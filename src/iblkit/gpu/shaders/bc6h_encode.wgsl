@@ -122,41 +122,6 @@ fn nearest_level(i: u32, a: vec3<f32>, b: vec3<f32>, levels: u32) -> u32 {
     return u32(clamp(round(t * f32(levels - 1u)), 0.0, f32(levels - 1u)));
 }
 
-// One weighted least-squares solve for subset s: the endpoints that best fit its texels at
-// their levels, each texel's level being the nearest on (a, b) or, with `given`, the
-// candidate's index (cidx). A singular channel (all texels on one level) keeps its a and b.
-fn least_squares(mask: u32, s: u32, levels: u32, a: vec3<f32>, b: vec3<f32>, given: bool)
-        -> array<vec3<f32>, 2> {
-    var a00 = vec3<f32>(0.0);
-    var a01 = vec3<f32>(0.0);
-    var a11 = vec3<f32>(0.0);
-    var b0 = vec3<f32>(0.0);
-    var b1 = vec3<f32>(0.0);
-    for (var i = 0u; i < 16u; i++) {
-        if in_subset(mask, s, i) {
-            var k: u32;
-            if given { k = cidx[i]; } else { k = nearest_level(i, a, b, levels); }
-            let u = level_weight(levels, k);
-            let w = tw[i];
-            a00 += w * (1.0 - u) * (1.0 - u);
-            a01 += w * (1.0 - u) * u;
-            a11 += w * u * u;
-            b0 += w * (1.0 - u) * tx[i];
-            b1 += w * u * tx[i];
-        }
-    }
-    let det = a00 * a11 - a01 * a01;
-    var ra = a;
-    var rb = b;
-    for (var c = 0u; c < 3u; c++) {
-        if det[c] > 1e-6 * a00[c] * a11[c] && det[c] > 0.0 {
-            ra[c] = clamp((a11[c] * b0[c] - a01[c] * b1[c]) / det[c], 0.0, HALF_MAX_BITS);
-            rb[c] = clamp((a00[c] * b1[c] - a01[c] * b0[c]) / det[c], 0.0, HALF_MAX_BITS);
-        }
-    }
-    return array<vec3<f32>, 2>(ra, rb);
-}
-
 // Weighted PCA endpoints of one subset, then `iters` rounds of weighted least squares.
 // Returns the fitted pair and writes nothing else; `levels` is 8 or 16.
 fn fit_subset(mask: u32, s: u32, levels: u32, iters: u32) -> array<vec3<f32>, 2> {
@@ -202,9 +167,30 @@ fn fit_subset(mask: u32, s: u32, levels: u32, iters: u32) -> array<vec3<f32>, 2>
     var a = clamp(mean + tmin * axis, vec3<f32>(0.0), vec3<f32>(HALF_MAX_BITS));
     var b = clamp(mean + tmax * axis, vec3<f32>(0.0), vec3<f32>(HALF_MAX_BITS));
     for (var it = 0u; it < iters; it++) {
-        let ab = least_squares(mask, s, levels, a, b, false);
-        a = ab[0];
-        b = ab[1];
+        var a00 = vec3<f32>(0.0);
+        var a01 = vec3<f32>(0.0);
+        var a11 = vec3<f32>(0.0);
+        var b0 = vec3<f32>(0.0);
+        var b1 = vec3<f32>(0.0);
+        for (var i = 0u; i < 16u; i++) {
+            if in_subset(mask, s, i) {
+                let u = level_weight(levels, nearest_level(i, a, b, levels));
+                let w = tw[i];
+                a00 += w * (1.0 - u) * (1.0 - u);
+                a01 += w * (1.0 - u) * u;
+                a11 += w * u * u;
+                b0 += w * (1.0 - u) * tx[i];
+                b1 += w * u * tx[i];
+            }
+        }
+        let det = a00 * a11 - a01 * a01;
+        for (var c = 0u; c < 3u; c++) {
+            // a singular system (all texels on one level) keeps the previous endpoints
+            if det[c] > 1e-6 * a00[c] * a11[c] && det[c] > 0.0 {
+                a[c] = clamp((a11[c] * b0[c] - a01[c] * b1[c]) / det[c], 0.0, HALF_MAX_BITS);
+                b[c] = clamp((a00[c] * b1[c] - a01[c] * b0[c]) / det[c], 0.0, HALF_MAX_BITS);
+            }
+        }
     }
     return array<vec3<f32>, 2>(a, b);
 }
@@ -335,9 +321,31 @@ fn keep_if_best(err: f32, mi: u32, part: u32) {
 // cidx expects).
 fn refit_to_indices(mask: u32, regions: u32, levels: u32) {
     for (var s = 0u; s < regions; s++) {
-        let ab = least_squares(mask, s, levels, fe[2u * s], fe[2u * s + 1u], true);
-        fe[2u * s] = ab[0];
-        fe[2u * s + 1u] = ab[1];
+        var a00 = vec3<f32>(0.0);
+        var a01 = vec3<f32>(0.0);
+        var a11 = vec3<f32>(0.0);
+        var b0 = vec3<f32>(0.0);
+        var b1 = vec3<f32>(0.0);
+        for (var i = 0u; i < 16u; i++) {
+            if in_subset(mask, s, i) {
+                let u = level_weight(levels, cidx[i]);
+                let w = tw[i];
+                a00 += w * (1.0 - u) * (1.0 - u);
+                a01 += w * (1.0 - u) * u;
+                a11 += w * u * u;
+                b0 += w * (1.0 - u) * tx[i];
+                b1 += w * u * tx[i];
+            }
+        }
+        let det = a00 * a11 - a01 * a01;
+        for (var c = 0u; c < 3u; c++) {
+            if det[c] > 1e-6 * a00[c] * a11[c] && det[c] > 0.0 {
+                fe[2u * s][c] = clamp((a11[c] * b0[c] - a01[c] * b1[c]) / det[c], 0.0,
+                                      HALF_MAX_BITS);
+                fe[2u * s + 1u][c] = clamp((a00[c] * b1[c] - a01[c] * b0[c]) / det[c], 0.0,
+                                           HALF_MAX_BITS);
+            }
+        }
     }
 }
 
