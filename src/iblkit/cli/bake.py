@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
-from iblkit.cli.checks import add_zstd_option, output_folder, positive_int
+from iblkit.cli.checks import add_zstd_option, finite_float, output_folder, positive_int
 from iblkit.cli.progress import stage_progress
 from iblkit.ibl.bake import BC6H_QUALITIES, BakeRecipe, EnvironmentBake, bake_environment
 from iblkit.ibl.bake_source import SourceOptions
@@ -48,16 +47,6 @@ def recipe_from(args: argparse.Namespace) -> BakeRecipe:
 
 def source_from(args: argparse.Namespace) -> SourceOptions:
     return SourceOptions(layout=args.layout, nonfinite=args.nonfinite, rotate=args.rotate)
-
-
-def finite_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-    return value
 
 
 def register(sub: argparse._SubParsersAction) -> None:
