@@ -19,7 +19,9 @@ def add_recipe_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", type=positive_int, default=1024,
                    help="GGX samples per texel (1024)")
     p.add_argument("--face-size", type=positive_int, default=None,
-                   help="skybox face size (default min(bit_ceil(W/4), 2048))")
+                   help="skybox face size, a power of two 16..4096 (default "
+                   "min(bit_ceil(W/4), 2048)); above 2048 the summary and manifest report "
+                   "peak memory and time")
     p.add_argument("--prefilter-size", type=positive_int, default=512,
                    help="prefiltered base size (512)")
     p.add_argument("--prefilter-mips", type=positive_int, default=10,
@@ -73,9 +75,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    recipe = recipe_from(args)
+    recipe.validate()  # a bad size is a usage error before the input is read
     out = output_folder(args.output or Path(f"{Path(args.env).stem}_ibl"))
     with stage_progress(not args.json) as notify:
-        bake = bake_environment(args.env, output_dir=out, recipe=recipe_from(args),
+        bake = bake_environment(args.env, output_dir=out, recipe=recipe,
                                 use_cache=not args.no_cache, fallback=args.allow_fallback,
                                 progress=notify, source=source_from(args))
     if args.json:
@@ -128,6 +132,10 @@ def print_summary(bake: EnvironmentBake) -> None:
                       "(NaN/-Inf to 0, +Inf to 65504)[/]")
     if q.clamped_texels:
         console.print(f"[yellow]clamped {q.clamped_texels} texels above 65504[/]")
+    if m.resources is not None:
+        r = m.resources
+        console.print(f"large skybox {m.face_size}²: peak memory {r['peak_rss_mib']:.0f} MiB, "
+                      f"bake {r['total_wall_ms'] / 1e3:.1f} s")
     a = m.adapter
     console.print(f"adapter: {a.name} ({a.backend}, {a.adapter_type})")
     for w in m.warnings:

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from iblkit.cache import Cache
-from iblkit.errors import InputError
+from iblkit.errors import InputError, UsageError
 from iblkit.formats import VkFormat
 from iblkit.ibl import products as prod
 from iblkit.ibl.bake_source import SourceOptions, load_source, probe_source
@@ -36,6 +36,7 @@ from iblkit.ibl.outputs import place_outputs
 from iblkit.ibl.recipe import (
     BC6H_QUALITIES,
     FORMAT_VERSION,
+    LARGE_FACE_SIZE,
     BakeRecipe,
     alias_fields,
     digest,
@@ -204,6 +205,8 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
                             "e.g. %d, loses nothing)", src, width, height, face,
                             recipe.prefilter_size,
                             max(1, min(face * TINY_SOURCE_RATIO, recipe.prefilter_size)))
+            if face > LARGE_FACE_SIZE:  # WebGPU promises 8192, but a driver may offer less
+                _check_face_fits(opening.result(), face)
             cube_key = f"{src_key}_{digest(recipe.cube_fields(face))}"
             lut_key = f"brdf_lut_{digest(recipe.lut_fields())}"
             alias_key = f"{src_key}_{digest(alias_fields())}_alias_table"
@@ -300,7 +303,32 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
                              wall, t_start, fallback=False)
         _extra_timings(manifest.timings, ctx, clock, background)
         manifest.sh, manifest.warnings = sh_block, warnings
+        if face > LARGE_FACE_SIZE:
+            manifest.resources = {"peak_rss_mib": round(peak_rss_mib(), 1),
+                                  "total_wall_ms": round(manifest.timings.total_wall, 3)}
     return _finish(files, manifest, hits, output_dir, fallback=False)
+
+
+def _check_face_fits(ctx: GpuContext, face: int) -> None:
+    most = ctx.limits.get("max-texture-dimension-2d", 8192)
+    if face > most:
+        raise UsageError(f"--face-size {face}",
+                         f"adapter {ctx.info.name} allows 2D textures up to {most} texels")
+
+
+def peak_rss_mib() -> float:
+    """This process's peak resident memory so far (VmHWM; getrusage where /proc is absent)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    import resource
+    import sys
+
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB, bytes on macOS
+    return peak / (1 << 20) if sys.platform == "darwin" else peak / 1024
 
 
 def _source_warnings(src: Path, width: int, height: int, layout: str = "equirect"

@@ -147,6 +147,8 @@ class Manifest:
     versions: dict[str, str] = field(default_factory=dict)
     sh: dict[str, Any] | None = None  # order-2 SH of the source (ibl/sh.py), None: fallback
     warnings: list[str] = field(default_factory=list)
+    #: Faces above 2048 only: peak resident memory (process high-water mark) and wall time.
+    resources: dict[str, float] | None = None
 
     def __post_init__(self) -> None:
         if not self.iblkit or not self.versions:
@@ -175,6 +177,7 @@ class Manifest:
             "quality": self.quality.to_dict(),
             "sh": self.sh,
             "warnings": list(self.warnings),
+            **({"resources": dict(self.resources)} if self.resources is not None else {}),
         }
 
     def to_json(self) -> bytes:

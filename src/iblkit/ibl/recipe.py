@@ -18,6 +18,11 @@ from iblkit.errors import UsageError
 from iblkit.gpu.kernels import shader_source
 from iblkit.io.ktx2 import ZSTD_LEVELS, Ktx2Texture, encode_ktx2
 
+#: Bounds of an explicit ``face_size`` (the default rule stays capped at 2048).
+MIN_FACE_SIZE, MAX_FACE_SIZE = 16, 4096
+#: Faces above this size get the bake's peak memory and time in the summary and manifest.
+LARGE_FACE_SIZE = 2048
+
 #: Bumped whenever the bytes of any product change for the same inputs and parameters.
 FORMAT_VERSION = 1
 
@@ -39,9 +44,10 @@ class BakeRecipe:
 
     def validate(self) -> None:
         checks = [
-            (self.face_size is None or (1 <= self.face_size <= 2048
+            (self.face_size is None or (MIN_FACE_SIZE <= self.face_size <= MAX_FACE_SIZE
                                         and self.face_size & (self.face_size - 1) == 0),
-             f"face size {self.face_size} must be a power of two from 1 to 2048"),
+             f"face size {self.face_size} must be a power of two from {MIN_FACE_SIZE} to "
+             f"{MAX_FACE_SIZE}"),
             (1 <= self.samples <= 1 << 16, f"samples {self.samples} must be 1..65536"),
             (self.prefilter_size >= 1 and self.prefilter_size & (self.prefilter_size - 1) == 0,
              f"prefilter size {self.prefilter_size} must be a power of two"),
