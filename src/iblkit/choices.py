@@ -15,6 +15,10 @@ BC6H_QUALITIES: tuple[Bc6hQuality, ...] = get_args(Bc6hQuality)
 LutGeometry = Literal["smith-schlick", "height-correlated"]
 LUT_GEOMETRIES: tuple[LutGeometry, ...] = get_args(LutGeometry)
 
+#: What the BRDF LUT stores: split-sum (A, B), or Filament's multiple-scattering DFG (B, A + B).
+LutLayout = Literal["split-sum", "multiscatter"]
+LUT_LAYOUTS: tuple[LutLayout, ...] = get_args(LutLayout)
+
 #: How the BRDF LUT integrates: Gauss-Legendre quadrature, or the seed's Hammersley samples.
 LutEstimator = Literal["quadrature", "hammersley"]
 LUT_ESTIMATORS: tuple[LutEstimator, ...] = get_args(LutEstimator)

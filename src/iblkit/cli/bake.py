@@ -7,10 +7,12 @@ import json
 import sys
 from pathlib import Path
 
+from iblkit.choices import LUT_LAYOUTS
 from iblkit.cli.checks import add_zstd_option, finite_float, output_folder, positive_int
 from iblkit.cli.progress import stage_progress
 from iblkit.ibl.bake import BC6H_QUALITIES, BakeRecipe, EnvironmentBake, bake_environment
 from iblkit.ibl.bake_source import SourceOptions
+from iblkit.ibl.recipe import MAX_LUT_SIZE, MIN_LUT_SIZE
 from iblkit.io.cube_input import LAYOUTS
 from iblkit.text import printable
 
@@ -28,6 +30,11 @@ def add_recipe_options(p: argparse.ArgumentParser) -> None:
                    help="prefiltered mip count (10)")
     p.add_argument("--lut-geometry", choices=("smith-schlick", "height-correlated"),
                    default="smith-schlick", help="geometry term of the BRDF LUT")
+    p.add_argument("--lut", choices=LUT_LAYOUTS, default="split-sum",
+                   help="BRDF LUT layout: split-sum (A, B) (default), or multiscatter, "
+                   "Filament's DFG (B, A + B) for energy compensation (docs/ibl.md)")
+    p.add_argument("--lut-size", type=positive_int, default=256,
+                   help=f"BRDF LUT size, {MIN_LUT_SIZE}..{MAX_LUT_SIZE} (256)")
     p.add_argument("--no-compress", action="store_true",
                    help="keep skybox and prefiltered as RGBA16F instead of BC6H")
     p.add_argument("--quality", choices=BC6H_QUALITIES, default="default",
@@ -43,7 +50,8 @@ def add_recipe_options(p: argparse.ArgumentParser) -> None:
 def recipe_from(args: argparse.Namespace) -> BakeRecipe:
     return BakeRecipe(face_size=args.face_size, samples=args.samples,
                       prefilter_size=args.prefilter_size, prefilter_mips=args.prefilter_mips,
-                      lut_geometry=args.lut_geometry, compress=not args.no_compress,
+                      lut_geometry=args.lut_geometry, lut_layout=args.lut,
+                      lut_size=args.lut_size, compress=not args.no_compress,
                       bc6h_quality=args.quality, zstd=args.zstd)
 
 

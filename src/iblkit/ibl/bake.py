@@ -437,7 +437,7 @@ def _bake_lut(ctx: GpuContext, recipe: BakeRecipe, timed: Any
     timer = PassTimer(ctx)
     with timed("brdf_lut"):
         data = brdf_lut_rg16(ctx, size=recipe.lut_size, geometry=recipe.lut_geometry,
-                             timer=timer)
+                             multiscatter=recipe.lut_layout == "multiscatter", timer=timer)
     return prod.lut_texture(data, recipe.lut_size), timer.results()
 
 

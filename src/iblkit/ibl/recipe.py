@@ -13,13 +13,21 @@ from typing import Any
 import xxhash
 
 from iblkit.cache import recipe_digest
-from iblkit.choices import BC6H_QUALITIES, LUT_GEOMETRIES, Bc6hQuality, LutGeometry
+from iblkit.choices import (
+    BC6H_QUALITIES,
+    LUT_GEOMETRIES,
+    LUT_LAYOUTS,
+    Bc6hQuality,
+    LutGeometry,
+    LutLayout,
+)
 from iblkit.errors import UsageError
 from iblkit.gpu.kernels import shader_source
 from iblkit.io.ktx2 import ZSTD_LEVELS, Ktx2Texture, encode_ktx2
 
 #: Bounds of an explicit ``face_size`` (the default rule stays capped at 2048).
 MIN_FACE_SIZE, MAX_FACE_SIZE = 16, 4096
+MIN_LUT_SIZE, MAX_LUT_SIZE = 16, 1024
 #: Faces above this size get the bake's peak memory and time in the summary and manifest.
 LARGE_FACE_SIZE = 2048
 
@@ -38,6 +46,7 @@ class BakeRecipe:
     samples: int = 1024
     lut_size: int = 256
     lut_geometry: LutGeometry = "smith-schlick"
+    lut_layout: LutLayout = "split-sum"
     compress: bool = True
     bc6h_quality: Bc6hQuality = "default"
     zstd: int | None = None  # zstd level 1..22 for every KTX2 product; None: no supercompression
@@ -54,7 +63,10 @@ class BakeRecipe:
             (1 <= self.prefilter_mips <= self.prefilter_size.bit_length(),
              f"prefilter mips {self.prefilter_mips} must be 1..{self.prefilter_size.bit_length()}"),
             (4 <= self.irradiance_size <= 256, "irradiance size must be 4..256"),
-            (4 <= self.lut_size <= 1024, "LUT size must be 4..1024"),
+            (MIN_LUT_SIZE <= self.lut_size <= MAX_LUT_SIZE,
+             f"LUT size {self.lut_size} must be {MIN_LUT_SIZE}..{MAX_LUT_SIZE}"),
+            (self.lut_layout in LUT_LAYOUTS,
+             f"LUT layout {self.lut_layout!r} must be one of {', '.join(LUT_LAYOUTS)}"),
             (self.lut_geometry in LUT_GEOMETRIES,
              f"LUT geometry {self.lut_geometry!r} must be one of {', '.join(LUT_GEOMETRIES)}"),
             (self.bc6h_quality in BC6H_QUALITIES,
@@ -69,7 +81,7 @@ class BakeRecipe:
     def cube_fields(self, face_size: int) -> dict[str, Any]:
         d = asdict(self)
         d["face_size"] = face_size
-        for k in ("lut_size", "lut_geometry"):
+        for k in ("lut_size", "lut_geometry", "lut_layout"):
             d.pop(k)
         if self.zstd is None:  # the digests of unsupercompressed bakes stay what they were
             d.pop("zstd")
@@ -81,6 +93,8 @@ class BakeRecipe:
     def lut_fields(self) -> dict[str, Any]:
         d = {"format_version": FORMAT_VERSION, "size": self.lut_size,
              "geometry": self.lut_geometry, "kernels": sources_digest(lut_shaders())}
+        if self.lut_layout != "split-sum":  # the default's digest stays what it was
+            d["layout"] = self.lut_layout
         return d if self.zstd is None else {**d, "zstd": self.zstd}
 
     def encode(self, tex: Ktx2Texture) -> bytes:

@@ -1,0 +1,62 @@
+"""`iblkit bake --lut multiscatter` and `--lut-size` (issue 16 item 4)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from helpers import write_exr
+from iblkit.cli import main
+from iblkit.gpu.textures import read_level
+from iblkit.ibl.brdf_lut import brdf_lut, brdf_lut_rg16
+from iblkit.ibl.recipe import FORMAT_VERSION, BakeRecipe, digest, lut_shaders, sources_digest
+from iblkit.io.ktx2 import read_ktx2
+
+SMALL = ["--face-size", "16", "--prefilter-size", "16", "--prefilter-mips", "5", "--samples",
+         "16", "--no-compress"]
+
+
+def _bake_lut(tmp_path, name: str, *flags: str) -> tuple[np.ndarray, dict]:
+    env = write_exr(tmp_path / "e.exr", np.full((16, 32, 3), 0.5, np.float32))
+    out = tmp_path / name
+    assert main(["bake", env, "-o", str(out), "--json", *SMALL, *flags]) == 0
+    tex = read_ktx2(out / "brdf_lut.ktx2")
+    lut = np.frombuffer(tex.levels[0], "<u2").reshape(tex.height, tex.width, 2)
+    return lut, json.loads((out / "manifest.json").read_text())
+
+
+def test_multiscatter_lut_is_the_apis_dfg_table(ctx, tmp_path):
+    lut, m = _bake_lut(tmp_path, "ms", "--lut", "multiscatter", "--lut-size", "32")
+    assert lut.shape == (32, 32, 2)
+    assert m["recipe"]["lut_layout"] == "multiscatter" and m["recipe"]["lut_size"] == 32
+    np.testing.assert_array_equal(lut, brdf_lut_rg16(ctx, size=32, multiscatter=True))
+    # independently: the DFG layout is (B, A + B) of the split-sum table, to within rounding
+    a, b = np.moveaxis(read_level(ctx, brdf_lut(ctx, size=32), 0)[0][..., :2], -1, 0)
+    expect = np.stack([b, a + b], axis=-1) * 65535
+    assert np.abs(lut.astype(np.float64) - expect).max() <= 2
+
+
+def test_default_lut_bytes_and_key_are_unchanged(ctx, tmp_path, capsys):
+    lut, m = _bake_lut(tmp_path, "default", "--lut-size", "16")
+    assert m["recipe"]["lut_layout"] == "split-sum"
+    np.testing.assert_array_equal(lut, brdf_lut_rg16(ctx, size=16))
+    assert not np.array_equal(lut, brdf_lut_rg16(ctx, size=16, multiscatter=True))
+    # the key older bakes were cached under: no "layout" field for the default
+    old = {"format_version": FORMAT_VERSION, "size": 256, "geometry": "smith-schlick",
+           "kernels": sources_digest(lut_shaders())}
+    assert digest(BakeRecipe().lut_fields()) == digest(old)
+    assert digest(BakeRecipe(lut_layout="multiscatter").lut_fields()) != digest(old)
+
+
+@pytest.mark.parametrize("argv", [["--lut-size", "8"], ["--lut-size", "2048"],
+                                  ["--lut-size", "0"], ["--lut", "dfg"]])
+def test_bad_lut_options_are_usage_errors(argv, tmp_path, capsys):
+    try:
+        code = main(["bake", str(tmp_path / "missing.exr"), *argv])
+    except SystemExit as exc:  # argparse's own refusals
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err
+    assert err.count("iblkit: error:") == 1 and "missing.exr" not in err
