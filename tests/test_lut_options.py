@@ -60,3 +60,23 @@ def test_bad_lut_options_are_usage_errors(argv, tmp_path, capsys):
     assert code == 2
     err = capsys.readouterr().err
     assert err.count("iblkit: error:") == 1 and "missing.exr" not in err
+
+
+def test_preview_reads_a_multiscatter_lut_as_dfg(ctx, tmp_path):
+    from iblkit.preview.render import render_split_sum
+    from iblkit.runtime import EnvironmentLighting
+
+    rgb = np.full((16, 32, 3), 0.2, np.float32)
+    rgb[:8] = 1.0  # a brighter sky than ground: the spheres' shading varies
+    env = write_exr(tmp_path / "e.exr", rgb)
+    renders = []
+    for layout in ("split-sum", "multiscatter"):
+        out = tmp_path / layout
+        assert main(["bake", env, "-o", str(out), *SMALL, "--lut", layout, "--lut-size", "32"]
+                    ) == 0
+        with EnvironmentLighting.load(ctx, out) as light:
+            renders.append(render_split_sum(light, 64, 32))
+    split, dfg = renders
+    assert (split[..., 3] > 0).any()  # spheres were hit
+    # the same F0 A + B from either layout, to within the LUTs' 16-bit rounding
+    np.testing.assert_allclose(dfg, split, atol=2e-4)

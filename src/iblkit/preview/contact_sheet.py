@@ -73,7 +73,9 @@ def contact_sheet(bake: Any, path: str | Path, *, exposure: float = 0.0, cell: i
     x += sky.shape[1] + _PAD
     _tile(canvas, draw, irr, (x, y), "irradiance (E/pi)")
     x += irr.shape[1] + _PAD
-    _tile(canvas, draw, lut_img, (x, y), "BRDF LUT (A, B); x = N.V, y = roughness up")
+    dfg = bake.manifest.get("recipe", {}).get("lut_layout") == "multiscatter"
+    _tile(canvas, draw, lut_img, (x, y), f"BRDF LUT {'DFG' if dfg else '(A, B)'}; "
+          "x = N.V, y = roughness up")
     y += row1_h + _PAD
     for m, img in enumerate(spec):
         col, row = m % per_row, m // per_row

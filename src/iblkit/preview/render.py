@@ -95,7 +95,9 @@ def render_split_sum(lighting: Any, width: int = 480, height: int = 240, *,
     ctx = lighting.ctx
     idx = lighting.indices
     code = lighting.registry.wgsl(group=1) + shader_source("preview")
-    pipeline = ctx.pipeline("preview", code=code)
+    # a multiscatter LUT stores (B, A + B): the kernel takes F0 A + B as mix(x, y, F0)
+    dfg = lighting.manifest.get("recipe", {}).get("lut_layout") == "multiscatter"
+    pipeline = ctx.pipeline("preview", code=code, **({"LUT_DFG": 1.0} if dfg else {}))
     uniform = buffer_from(ctx, scene.pack(
         width, height, yaw_deg=yaw_deg, mip_count=lighting.prefiltered_mip_count,
         slots=(idx["skybox"], idx["irradiance"], idx["prefiltered"], idx["brdf_lut"])), UNIFORM)

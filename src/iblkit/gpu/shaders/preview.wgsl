@@ -1,9 +1,12 @@
 // Split-sum preview: the skybox behind the sphere grid of preview_scene.wgsl, each sphere lit
 //   diffuse  = irradiance(N) * albedo                      (irradiance stores E / pi)
 //   specular = prefiltered(R, lod = r (M - 1)) * (F0 A + B),  (A, B) = LUT(N.V, r)
+// or, for a multiscatter (DFG) LUT storing (B, A + B), the same F0 A + B as mix(x, y, F0).
 // The host prepends the resource registry's declarations (group 1): products are addressed by
 // their registry slot index through registry_sample_cube / registry_sample_2d.
 //!include preview_scene
+
+override LUT_DFG: f32 = 0.0; // 1: the LUT holds Filament's DFG layout (bake --lut multiscatter)
 
 @group(0) @binding(1) var ibl_sampler: sampler;
 @group(0) @binding(2) var<storage, read_write> out_rgba: array<vec4<f32>>;
@@ -27,7 +30,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let pre = registry_sample_cube(scene.slots.z, ibl_sampler, to_env(r), lod).rgb;
         let ab = registry_sample_2d(scene.slots.w, ibl_sampler,
                                     vec2<f32>(n_dot_v, m.roughness), 0.0).rg;
-        rgb = irr * m.albedo + pre * (m.f0 * ab.x + ab.y);
+        var scale = m.f0 * ab.x + ab.y;
+        if LUT_DFG > 0.5 {
+            scale = mix(vec3<f32>(ab.x), vec3<f32>(ab.y), m.f0);
+        }
+        rgb = irr * m.albedo + pre * scale;
         tag = f32(hit.id + 1);
     }
     out_rgba[gid.y * scene.width + gid.x] = vec4<f32>(rgb, tag);
