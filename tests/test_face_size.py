@@ -69,3 +69,14 @@ def test_a_4096_skybox_bakes_and_reports_memory_and_time(ctx, tmp_path, capsys):
     # six 4096² RGBA16F faces alone are 384 MiB: the high-water mark must be above that
     assert m["resources"]["peak_rss_mib"] > 384
     assert m["resources"]["total_wall_ms"] > 0
+
+
+def test_a_bake_over_the_adapters_limit_stops_before_writing(ctx, tmp_path, monkeypatch,
+                                                             capsys):
+    env = write_exr(tmp_path / "e.exr", np.full((16, 32, 3), 0.5, np.float32))
+    monkeypatch.setitem(ctx.limits, "max-texture-dimension-2d", 2048)
+    code = main(["bake", env, "-o", str(tmp_path / "out"), "--face-size", "4096", *SMALL])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert err.count("iblkit: error:") == 1 and "--face-size 4096" in err and "2048" in err
+    assert not (tmp_path / "out").exists()
