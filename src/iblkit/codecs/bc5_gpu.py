@@ -13,6 +13,7 @@ import numpy as np
 
 from iblkit.codecs.encoder import block_count
 from iblkit.codecs.gpu_levels import (
+    GpuEncoderBase,
     byte_range,
     encode_in_batches,
     layout_levels,
@@ -63,7 +64,7 @@ def _encode(ctx: Any, levels: Sequence[np.ndarray], timer: PassTimer | None) -> 
             for lv, off in zip(levels, layout.block_offsets, strict=True)]
 
 
-class GpuBc5Encoder:
+class GpuBc5Encoder(GpuEncoderBase):
     """The :class:`~iblkit.codecs.encoder.BlockEncoder` face of the GPU BC5 kernel."""
 
     block_bytes = BLOCK_BYTES
@@ -72,14 +73,6 @@ class GpuBc5Encoder:
 
     def __init__(self, ctx: Any = None) -> None:
         self._ctx = ctx
-
-    @property
-    def ctx(self) -> Any:
-        if self._ctx is None:
-            from iblkit.gpu import get_context
-
-            self._ctx = get_context()
-        return self._ctx
 
     def encode(self, rgba_u8: np.ndarray) -> bytes:
         """Encode channels R and G of (H, W, 4) uint8; edge blocks replicate edge texels."""

@@ -17,6 +17,7 @@ import numpy as np
 from iblkit.codecs.bc7_tables import table_words
 from iblkit.codecs.encoder import block_count
 from iblkit.codecs.gpu_levels import (
+    GpuEncoderBase,
     aligned,
     byte_range,
     encode_in_batches,
@@ -172,7 +173,7 @@ def encode_bc7_detailed(
     return blocks, errors
 
 
-class GpuBc7Encoder:
+class GpuBc7Encoder(GpuEncoderBase):
     """The :class:`~iblkit.codecs.encoder.BlockEncoder` face of the GPU kernel."""
 
     block_bytes = BLOCK_BYTES
@@ -184,14 +185,6 @@ class GpuBc7Encoder:
         self.name = f"iblkit-gpu-bc7-{quality}"
         self.version = str(KERNEL_VERSION)
         self._ctx = ctx
-
-    @property
-    def ctx(self) -> Any:
-        if self._ctx is None:
-            from iblkit.gpu import get_context
-
-            self._ctx = get_context()
-        return self._ctx
 
     def encode(self, rgba_u8: np.ndarray) -> bytes:
         """Encode (H, W, 4) uint8 RGBA; edge blocks replicate edge texels."""

@@ -113,3 +113,18 @@ def encode_in_batches(
         for i, data in zip(run, encode(ctx, [pieces[i] for i in run]), strict=True):
             out[owners[i]].append(data)
     return [b"".join(parts) for parts in out]
+
+
+class GpuEncoderBase:
+    """Shared by the GPU block encoders: the context is opened on first use (so building an
+    encoder, e.g. for its name in a recipe, never starts a device)."""
+
+    _ctx: Any = None
+
+    @property
+    def ctx(self) -> Any:
+        if self._ctx is None:
+            from iblkit.gpu import get_context
+
+            self._ctx = get_context()
+        return self._ctx
