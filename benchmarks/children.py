@@ -22,7 +22,10 @@ MARKER = "@@iblkit-bench@@ "
 
 
 def _hwm_mb() -> float | None:
-    """This process's peak resident set so far (VmHWM), in MB; None off Linux."""
+    """This process's peak resident set so far (VmHWM), in MB; None off Linux.
+
+    Not iblkit.timing.peak_rss_mib: the child must not import iblkit before the workload's
+    timed part starts (it would move iblkit's import out of the "launch → call" figures)."""
     try:
         for line in Path("/proc/self/status").read_text().splitlines():
             if line.startswith("VmHWM:"):

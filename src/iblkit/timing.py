@@ -15,6 +15,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 from iblkit import _IMPORTED_AT as IMPORTED_AT  # perf_counter() at iblkit's first import
@@ -108,3 +109,17 @@ def startup_ms(call_start: float) -> dict[str, Any]:
         "process_to_call": None if age is None else round(max(0.0, age - before), 1),
         "import_to_call": round((call_start - IMPORTED_AT) * 1e3, 3),
     }
+
+
+def peak_rss_mib() -> float:
+    """This process's peak resident memory so far (VmHWM; getrusage where /proc is absent)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    import resource
+
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB, bytes on macOS
+    return peak / (1 << 20) if sys.platform == "darwin" else peak / 1024

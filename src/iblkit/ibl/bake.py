@@ -44,7 +44,7 @@ from iblkit.ibl.recipe import (
 )
 from iblkit.ibl.warmup import GpuOpening, Primer, await_compile
 from iblkit.io.ktx2 import Ktx2Texture, decode_ktx2
-from iblkit.timing import StageClock, section, startup_ms
+from iblkit.timing import StageClock, peak_rss_mib, section, startup_ms
 
 if TYPE_CHECKING:
     from iblkit.gpu.device import GpuContext
@@ -314,21 +314,6 @@ def _check_face_fits(ctx: GpuContext, face: int) -> None:
     if face > most:
         raise UsageError(f"--face-size {face}",
                          f"adapter {ctx.info.name} allows 2D textures up to {most} texels")
-
-
-def peak_rss_mib() -> float:
-    """This process's peak resident memory so far (VmHWM; getrusage where /proc is absent)."""
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) / 1024
-    except OSError:
-        pass
-    import resource
-    import sys
-
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB, bytes on macOS
-    return peak / (1 << 20) if sys.platform == "darwin" else peak / 1024
 
 
 def _source_warnings(src: Path, width: int, height: int, layout: str = "equirect"
