@@ -157,3 +157,25 @@ def test_exr_bytes_limit_counts_every_part(tmp_path, monkeypatch):
     monkeypatch.setenv(ENV_VAR, str(need - 1))
     with pytest.raises(InputError, match="more than the limit"):
         probe_hdr(path)
+
+
+def test_environment_maps_get_the_larger_source_limit(tmp_path, monkeypatch) -> None:
+    """A 9000² RGB EXR (972 MB as counted: over the KTX2 default, a plausible HDRI) passes the
+    header checks; the same declared size as KTX2 data would not."""
+    import struct
+
+    from helpers import write_exr
+    from iblkit.limits import DEFAULT_MAX_SOURCE_BYTES
+
+    monkeypatch.delenv(ENV_VAR, raising=False)
+    path = Path(write_exr(tmp_path / "big.exr", np.ones((8, 8, 3), np.float32)))
+    data = bytearray(path.read_bytes())
+    tag = b"dataWindow\x00box2i\x00"
+    at = data.find(tag) + len(tag) + 4
+    data[at + 8 : at + 16] = struct.pack("<ii", 8999, 8999)  # xMax, yMax
+    path.write_bytes(bytes(data))
+    need = 9000 * 9000 * 3 * 4
+    assert DEFAULT_MAX_IMAGE_BYTES < need < DEFAULT_MAX_SOURCE_BYTES
+    assert probe_hdr(path) == (9000, 9000)
+    with pytest.raises(InputError, match="more than the limit"):
+        probe_hdr(path, max_bytes=DEFAULT_MAX_IMAGE_BYTES)
