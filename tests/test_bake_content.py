@@ -222,28 +222,31 @@ BC6H_BAR = {"markers": (0.05, 0.12), "blender_courtyard": (0.03, 0.06),
             "blender_sunrise": (0.012, 0.036)}
 
 
-def test_bc6h_products_keep_faces_and_meet_the_bar(ctx, baked, tmp_path):
+@pytest.mark.parametrize("encoder", ["gpu", "cpu"])
+def test_bc6h_products_keep_faces_and_meet_the_bar(ctx, baked, tmp_path, encoder):
     src = write_exr(tmp_path / "markers.exr", marker_env())
-    comp = bake_products(src, BakeRecipe(**{**RECIPE.__dict__, "compress": True}))
+    comp = bake_products(src, BakeRecipe(**{**RECIPE.__dict__, "compress": True,
+                                            "bc6h_encoder": encoder}))
     errs = bc6h_errors(comp, baked)
-    print(f"\nBC6H default on the marker map: {errs}")
+    print(f"\nBC6H default ({encoder}) on the marker map: {errs}")
     sky_bar, spec_bar = BC6H_BAR["markers"]
     assert errs["skybox"] < sky_bar and errs["prefiltered"] < spec_bar
     assert errs["worst_face"] < 1.5 * spec_bar  # a face out of order is far off
 
 
+@pytest.mark.parametrize("encoder", ["gpu", "cpu"])
 @pytest.mark.parametrize("name", ["blender_courtyard", "blender_sunrise"])
-def test_bc6h_default_beats_fast_on_real_maps(ctx, shared_data, name):
+def test_bc6h_default_beats_fast_on_real_maps(ctx, shared_data, name, encoder):
     path = shared_data / "hdri" / f"{name}.exr"
     if not path.exists():
         pytest.skip(f"{path} not found")
     recipe = BakeRecipe(**{**RECIPE.__dict__, "face_size": FACE})
     plain = bake_products(path, recipe)
-    fast = bc6h_errors(bake_products(path, BakeRecipe(**{**recipe.__dict__, "compress": True,
-                                                         "bc6h_quality": "fast"})), plain)
-    default = bc6h_errors(bake_products(path, BakeRecipe(**{**recipe.__dict__,
-                                                            "compress": True})), plain)
-    print(f"\n{name}: fast {fast}\n{name}: default {default}")
+    comp = {**recipe.__dict__, "compress": True, "bc6h_encoder": encoder}
+    fast = bc6h_errors(bake_products(path, BakeRecipe(**{**comp, "bc6h_quality": "fast"})),
+                       plain)
+    default = bc6h_errors(bake_products(path, BakeRecipe(**comp)), plain)
+    print(f"\n{name} ({encoder}): fast {fast}\n{name} ({encoder}): default {default}")
     for product, bar in zip(("skybox", "prefiltered"), BC6H_BAR[name], strict=True):
         assert default[product] < bar, product
         assert default[product] < fast[product], product  # fails if default acts as fast

@@ -55,7 +55,8 @@ def test_batch_equals_single_items_and_reports_the_bad_one(library, tmp_path, mo
     by_name = {r["name"]: r for r in report["items"]}
     assert by_name["broken"]["error"].startswith(str(library / "broken.exr"))
     assert by_name["broken"]["outputs"] == []
-    assert by_name["sky00"]["encoder"] == "BC6H default" and by_name["sky00"]["adapter"]
+    assert by_name["sky00"]["encoder"] in ("BC6H default (cpu)", "BC6H default (gpu)")
+    assert by_name["sky00"]["adapter"]
     assert by_name["mat00_basecolor"]["outputs"] == ["textures/mat00_basecolor.ktx2"]
     assert report["notes"] == ["notes.md: not an environment map, image or glTF asset, skipped"]
     # staging folders and markers are gone; the second run resumes from the cache

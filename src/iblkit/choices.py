@@ -11,6 +11,11 @@ from typing import Literal, get_args
 Bc6hQuality = Literal["fast", "default", "best"]
 BC6H_QUALITIES: tuple[Bc6hQuality, ...] = get_args(Bc6hQuality)
 
+#: Which BC6H encoder makes the IBL products: auto (the WGSL kernel on a real GPU,
+#: ispc-texcomp on a CPU driver), gpu (codecs/bc6h.py) or cpu (codecs/bc6h_cpu.py).
+Bc6hEncoder = Literal["auto", "gpu", "cpu"]
+BC6H_ENCODERS: tuple[Bc6hEncoder, ...] = get_args(Bc6hEncoder)
+
 #: Smith geometry term of the split-sum BRDF LUT.
 LutGeometry = Literal["smith-schlick", "height-correlated"]
 LUT_GEOMETRIES: tuple[LutGeometry, ...] = get_args(LutGeometry)

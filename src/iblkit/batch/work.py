@@ -127,8 +127,8 @@ def _process(task: Task, src: Path, staged: Path, record: dict[str, Any]) -> Pat
         record["cache_hit"] = all(bake.cache_hits.values())
         record["adapter"] = bake.manifest["adapter"]["name"]
         recipe = bake.manifest["recipe"]
-        record["encoder"] = (f"BC6H {recipe['bc6h_quality']}" if recipe["compress"]
-                             else "RGBA16F")
+        record["encoder"] = (f"BC6H {recipe['bc6h_quality']} ({recipe['bc6h_encoder']})"
+                             if recipe["compress"] else "RGBA16F")
         return staged
     from iblkit import process_texture
 

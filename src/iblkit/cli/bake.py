@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from iblkit.choices import LUT_LAYOUTS
+from iblkit.choices import BC6H_ENCODERS, LUT_LAYOUTS
 from iblkit.cli.checks import add_zstd_option, finite_float, output_folder, positive_int
 from iblkit.cli.progress import stage_progress
 from iblkit.ibl.bake import BC6H_QUALITIES, BakeRecipe, EnvironmentBake, bake_environment
@@ -42,6 +42,10 @@ def add_recipe_options(p: argparse.ArgumentParser) -> None:
                    "time for a small gain: a full bake on a 2-core CPU (lavapipe) took 39.4 s "
                    "against 5.8 s for the default, for RMSLE 0.0041 against 0.0045 "
                    "(docs/bc6h.md)")
+    p.add_argument("--encoder", choices=BC6H_ENCODERS, default="auto",
+                   help="BC6H encoder: auto (default: iblkit's GPU kernel on a real GPU, "
+                   "ispc-texcomp on a CPU driver such as lavapipe, where the kernel's "
+                   "first-run compile costs seconds), gpu or cpu (docs/bc6h.md)")
     add_zstd_option(p)
     p.add_argument("--no-cache", action="store_true", help="ignore cached products")
     p.add_argument("--json", action="store_true", help="print the manifest as JSON")
@@ -52,7 +56,7 @@ def recipe_from(args: argparse.Namespace) -> BakeRecipe:
                       prefilter_size=args.prefilter_size, prefilter_mips=args.prefilter_mips,
                       lut_geometry=args.lut_geometry, lut_layout=args.lut,
                       lut_size=args.lut_size, compress=not args.no_compress,
-                      bc6h_quality=args.quality, zstd=args.zstd)
+                      bc6h_quality=args.quality, bc6h_encoder=args.encoder, zstd=args.zstd)
 
 
 def source_from(args: argparse.Namespace) -> SourceOptions:
@@ -134,7 +138,9 @@ def print_summary(bake: EnvironmentBake) -> None:
         console.print(f"GPU ms: {gpu}")
     q = m.quality
     if q.rmsle is not None:
-        console.print("BC6H RMSLE: " + ", ".join(f"{k} {v:.4f}" for k, v in q.rmsle.items()))
+        by = {"gpu": "GPU encoder", "cpu": "CPU encoder, ispc-texcomp"}.get(m.bc6h_encoder or "")
+        console.print("BC6H RMSLE: " + ", ".join(f"{k} {v:.4f}" for k, v in q.rmsle.items())
+                      + (f" ({by})" if by else ""))
     if q.nonfinite_repaired:
         console.print(f"[yellow]repaired {q.nonfinite_repaired} non-finite values "
                       "(NaN/-Inf to 0, +Inf to 65504)[/]")

@@ -39,6 +39,7 @@ from iblkit.ibl.recipe import (
     LARGE_FACE_SIZE,
     BakeRecipe,
     alias_fields,
+    bc6h_encoder_for,
     digest,
     kernels_needed,
 )
@@ -207,7 +208,15 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
                             max(1, min(face * TINY_SOURCE_RATIO, recipe.prefilter_size)))
             if face > LARGE_FACE_SIZE:  # WebGPU promises 8192, but a driver may offer less
                 _check_face_fits(opening.result(), face)
-            cube_key = f"{src_key}_{digest(recipe.cube_fields(face))}"
+            choice = recipe.bc6h_encoder if recipe.compress else "gpu"
+
+            def encoder_kind() -> str:  # "auto" needs the adapter: waits for the opening
+                return (bc6h_encoder_for(choice, gpu().info.adapter_type) if choice == "auto"
+                        else choice)
+
+            def cube_key(kind: str) -> str:
+                return f"{src_key}_{digest(recipe.cube_fields(face, kind))}"
+
             lut_key = f"brdf_lut_{digest(recipe.lut_fields())}"
             alias_key = f"{src_key}_{digest(alias_fields())}_alias_table"
             from iblkit.ibl.bake_sh import build_sh, cached_sh, sh_key
@@ -219,18 +228,18 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
             # every texture product, cached or built now: the manifest reads no file back
             textures: dict[str, Ktx2Texture] = {}
             hits = {"cubemaps": False, "brdf_lut": False, "alias_table": False}
+            kind = None if choice == "auto" else choice
             if use_cache:
-                found = {p: cache.get(CATEGORY, f"{cube_key}_{p}", ".ktx2") for p in CUBE_PRODUCTS}
-                cached: dict[str, Ktx2Texture] = {}
-                for p in CUBE_PRODUCTS:  # stops at the first missing or broken entry
-                    tex = prod.read_cached_ktx2(found[p]) if all(found.values()) else None
-                    if tex is None:
-                        break
-                    cached[p] = tex
-                if len(cached) == len(CUBE_PRODUCTS):
-                    files.update(found)  # type: ignore[arg-type]
-                    textures.update(cached)
-                    hits["cubemaps"] = True
+                # with "auto" both encoders' entries may exist; only a hit needs the adapter
+                # now, a miss resolves it when the GPU is needed anyway
+                if any(cache.get(CATEGORY, f"{cube_key(k)}_{CUBE_PRODUCTS[0]}", ".ktx2")
+                       for k in ([kind] if kind else ["gpu", "cpu"])):
+                    kind = encoder_kind()
+                    hit = _cached_cubes(cache, cube_key(kind))
+                    if hit is not None:
+                        files.update(hit[0])
+                        textures.update(hit[1])
+                        hits["cubemaps"] = True
                 lut = cache.get(CATEGORY, lut_key, ".ktx2")
                 lut_tex = prod.read_cached_ktx2(lut)
                 if lut and lut_tex is not None:
@@ -247,10 +256,15 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
         opening.compile([])  # nothing to compile: let the worker finish
         raise
     # on a CPU driver the worker also compiles the BC6H encoder by a first dispatch
-    primer = Primer() if recipe.compress and not hits["cubemaps"] else None
+    def gpu_encodes(ctx: GpuContext) -> bool:
+        return bc6h_encoder_for(choice, ctx.info.adapter_type) == "gpu"
+
+    primer = (Primer(wanted=gpu_encodes) if recipe.compress and not hits["cubemaps"]
+              else None)
     with timed("warm", announce=False):
-        opening.compile(kernels_needed(recipe, cubes=not hits["cubemaps"],
-                                       lut=not hits["brdf_lut"]), primer)
+        opening.compile(lambda ctx: kernels_needed(
+            recipe, cubes=not hits["cubemaps"], lut=not hits["brdf_lut"],
+            encoder="gpu" if gpu_encodes(ctx) else "cpu"), primer)
     if not (hits["cubemaps"] and hits["alias_table"] and sh_block is not None):
         try:
             with timed("load"):
@@ -276,12 +290,15 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
             sh_job = (pool.submit(build_sh, img.pixels, cache, sh_k, background)
                       if sh_block is None else None)
             if not hits["cubemaps"]:
-                built, ms = _bake_cubes(ctx, img.pixels, face, recipe, timed, quality, primer)
+                kind = encoder_kind()
+                built, ms = _bake_cubes(ctx, img.pixels, face, recipe, timed, quality, primer,
+                                        encoder=kind)
                 gpu_ms.update(ms)
                 with timed("write"):
                     for name, tex in built.items():
                         data, textures[name] = prod.encode(tex, recipe)
-                        files[name] = cache.put(CATEGORY, f"{cube_key}_{name}", ".ktx2", data)
+                        files[name] = cache.put(CATEGORY, f"{cube_key(kind)}_{name}", ".ktx2",
+                                                data)
             if alias_job is not None:
                 with timed("alias_wait", announce=False):
                     files["alias_table"] = alias_job.result()
@@ -301,12 +318,29 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
     with timed("manifest", announce=False):
         manifest = _manifest(ctx, recipe, face, source, files, textures, hits, quality, gpu_ms,
                              wall, t_start, fallback=False)
+        if recipe.compress:
+            manifest.bc6h_encoder = kind or encoder_kind()
         _extra_timings(manifest.timings, ctx, clock, background)
         manifest.sh, manifest.warnings = sh_block, warnings
         if face > LARGE_FACE_SIZE:
             manifest.resources = {"peak_rss_mib": round(peak_rss_mib(), 1),
                                   "total_wall_ms": round(manifest.timings.total_wall, 3)}
     return _finish(files, manifest, hits, output_dir, fallback=False)
+
+
+def _cached_cubes(cache: Cache, key: str
+                  ) -> tuple[dict[str, Path], dict[str, Ktx2Texture]] | None:
+    """The cube products under ``key`` if all exist and parse (a broken one is rebuilt)."""
+    found = {p: cache.get(CATEGORY, f"{key}_{p}", ".ktx2") for p in CUBE_PRODUCTS}
+    if not all(found.values()):
+        return None
+    cached: dict[str, Ktx2Texture] = {}
+    for p in CUBE_PRODUCTS:  # stops at the first broken entry
+        tex = prod.read_cached_ktx2(found[p])
+        if tex is None:
+            return None
+        cached[p] = tex
+    return found, cached  # type: ignore[return-value]
 
 
 def _check_face_fits(ctx: GpuContext, face: int) -> None:
@@ -353,9 +387,14 @@ def _build_alias(rgb: np.ndarray, src: Path, cache: Cache, key: str, notify: Pro
 
 
 def _bake_cubes(ctx: GpuContext, rgb: np.ndarray, face: int, recipe: BakeRecipe, timed: Any,
-                quality: Quality, primer: Primer | None = None,
+                quality: Quality, primer: Primer | None = None, *, encoder: str = "gpu",
                 ) -> tuple[dict[str, Ktx2Texture], dict[str, float]]:
-    """Record every cube stage into one encoder, submit once, read back the products."""
+    """Record every cube stage into one encoder, submit once, read back the products.
+
+    With ``encoder="cpu"`` BC6H is not recorded: the half levels are read back and encoded
+    by ispc-texcomp (codecs/bc6h_cpu.py).
+    """
+    gpu_bc6h = recipe.compress and encoder == "gpu"
     with timed("record"):
         from iblkit.codecs.bc6h_quality import bc6h_rmsle
         from iblkit.gpu.kernels import PassTimer
@@ -375,7 +414,7 @@ def _bake_cubes(ctx: GpuContext, rgb: np.ndarray, face: int, recipe: BakeRecipe,
                          mip_count=recipe.prefilter_mips, samples=recipe.samples),
                          command_encoder=command_encoder, timer=timer)
         encoded: dict[str, Any] = {}
-        if recipe.compress:
+        if gpu_bc6h:
             from iblkit.codecs.bc6h import encode_bc6h
 
             encoded["skybox"] = encode_bc6h(ctx, cube.texture, quality=recipe.bc6h_quality,
@@ -397,8 +436,11 @@ def _bake_cubes(ctx: GpuContext, rgb: np.ndarray, face: int, recipe: BakeRecipe,
         quality.clamped_texels = cube.clamped_texels
         if recipe.compress:
             vk = VkFormat.BC6H_UFLOAT_BLOCK
-            sky_levels = encoded["skybox"].read_levels(ctx)
-            spec_levels = encoded["prefiltered"].read_levels(ctx)
+            if gpu_bc6h:
+                sky_levels = encoded["skybox"].read_levels(ctx)
+                spec_levels = encoded["prefiltered"].read_levels(ctx)
+            else:
+                sky_levels, spec_levels = _encode_cpu(ctx, cube.texture, spec, recipe, timed)
             quality.rmsle = {
                 "skybox": bc6h_rmsle(ctx, cube.texture, sky_levels, [0]),
                 "prefiltered": bc6h_rmsle(ctx, spec, spec_levels,
@@ -412,6 +454,19 @@ def _bake_cubes(ctx: GpuContext, rgb: np.ndarray, face: int, recipe: BakeRecipe,
         products["prefiltered"] = prod.cube_texture(vk, recipe.prefilter_size, spec_levels)
     quality.irradiance_mean = float(np.asarray(irr_level, np.float32)[..., :3].mean())
     return products, timer.results()
+
+
+def _encode_cpu(ctx: GpuContext, sky: Any, spec: Any, recipe: BakeRecipe, timed: Any
+                ) -> tuple[list[bytes], list[bytes]]:
+    """The skybox's and prefiltered chain's BC6H levels from ispc-texcomp, in one pool."""
+    from iblkit.codecs.bc6h_cpu import encode_levels
+    from iblkit.gpu.textures import read_level
+
+    halves = [read_level(ctx, sky, 0)] + [read_level(ctx, spec, m)
+                                          for m in range(recipe.prefilter_mips)]
+    with timed("bc6h_cpu"):
+        levels = encode_levels(halves, recipe.bc6h_quality)
+    return levels[:1], levels[1:]
 
 
 def _bake_lut(ctx: GpuContext, recipe: BakeRecipe, timed: Any

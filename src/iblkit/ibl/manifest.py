@@ -149,6 +149,8 @@ class Manifest:
     warnings: list[str] = field(default_factory=list)
     #: Faces above 2048 only: peak resident memory (process high-water mark) and wall time.
     resources: dict[str, float] | None = None
+    #: The BC6H encoder the recipe's choice resolved to ("gpu" or "cpu"); None: uncompressed.
+    bc6h_encoder: str | None = None
 
     def __post_init__(self) -> None:
         if not self.iblkit or not self.versions:
@@ -168,7 +170,7 @@ class Manifest:
             "iblkit": self.iblkit,
             "fallback": self.fallback,
             "source": self.source.to_dict(),
-            "recipe": {**asdict(self.recipe), "face_size": self.face_size},
+            "recipe": self._recipe_dict(),
             "adapter": self.adapter.to_dict(),
             "versions": dict(self.versions),
             "cache_hits": dict(self.cache_hits),
@@ -179,6 +181,19 @@ class Manifest:
             "warnings": list(self.warnings),
             **({"resources": dict(self.resources)} if self.resources is not None else {}),
         }
+
+    def _recipe_dict(self) -> dict[str, Any]:
+        """The recipe as baked: the face size and BC6H encoder it resolved to."""
+        d = {**asdict(self.recipe), "face_size": self.face_size}
+        if self.bc6h_encoder is None:
+            d.pop("bc6h_encoder")
+        else:
+            d["bc6h_encoder"] = self.bc6h_encoder
+            from iblkit.ibl.recipe import cpu_encoder_name
+
+            d["bc6h_encoder_name"] = ("iblkit-wgsl" if self.bc6h_encoder == "gpu"
+                                      else cpu_encoder_name(self.recipe.bc6h_quality))
+        return d
 
     def to_json(self) -> bytes:
         return (json.dumps(self.to_dict(), indent=2) + "\n").encode()

@@ -14,9 +14,11 @@ import xxhash
 
 from iblkit.cache import recipe_digest
 from iblkit.choices import (
+    BC6H_ENCODERS,
     BC6H_QUALITIES,
     LUT_GEOMETRIES,
     LUT_LAYOUTS,
+    Bc6hEncoder,
     Bc6hQuality,
     LutGeometry,
     LutLayout,
@@ -49,6 +51,9 @@ class BakeRecipe:
     lut_layout: LutLayout = "split-sum"
     compress: bool = True
     bc6h_quality: Bc6hQuality = "default"
+    #: "auto" resolves per adapter (:func:`bc6h_encoder_for`); the products' bytes, cache key
+    #: and manifest follow the resolved encoder
+    bc6h_encoder: Bc6hEncoder = "auto"
     zstd: int | None = None  # zstd level 1..22 for every KTX2 product; None: no supercompression
 
     def validate(self) -> None:
@@ -71,6 +76,8 @@ class BakeRecipe:
              f"LUT geometry {self.lut_geometry!r} must be one of {', '.join(LUT_GEOMETRIES)}"),
             (self.bc6h_quality in BC6H_QUALITIES,
              f"BC6H quality {self.bc6h_quality!r} must be one of {', '.join(BC6H_QUALITIES)}"),
+            (self.bc6h_encoder in BC6H_ENCODERS,
+             f"BC6H encoder {self.bc6h_encoder!r} must be one of {', '.join(BC6H_ENCODERS)}"),
             (self.zstd is None or (not isinstance(self.zstd, bool) and self.zstd in ZSTD_LEVELS),
              f"zstd level {self.zstd!r} must be an integer from 1 to 22"),
         ]
@@ -78,16 +85,20 @@ class BakeRecipe:
             if not ok:
                 raise UsageError("bake recipe", why)
 
-    def cube_fields(self, face_size: int) -> dict[str, Any]:
+    def cube_fields(self, face_size: int, encoder: str = "gpu") -> dict[str, Any]:
+        """The cube products' key fields; ``encoder`` is the resolved BC6H encoder."""
         d = asdict(self)
         d["face_size"] = face_size
-        for k in ("lut_size", "lut_geometry", "lut_layout"):
+        # the choice itself is not a byte-deciding field: the encoder it resolves to is, and
+        # the GPU encoder's digest stays what it was before the choice existed
+        for k in ("lut_size", "lut_geometry", "lut_layout", "bc6h_encoder"):
             d.pop(k)
         if self.zstd is None:  # the digests of unsupercompressed bakes stay what they were
             d.pop("zstd")
         d["kernels"] = sources_digest(cube_shaders())
         if self.compress:
-            d["encoder"] = sources_digest(encoder_shaders())
+            d["encoder"] = (sources_digest(encoder_shaders()) if encoder == "gpu"
+                            else cpu_encoder_name(self.bc6h_quality))
         return {"format_version": FORMAT_VERSION, **d}
 
     def lut_fields(self) -> dict[str, Any]:
@@ -115,6 +126,20 @@ def cube_shaders() -> tuple[str, ...]:
     return ("common", *cubemap.SHADERS, *irradiance.SHADERS, *prefilter.SHADERS)
 
 
+def bc6h_encoder_for(choice: Bc6hEncoder, adapter_type: str) -> str:
+    """``gpu`` or ``cpu``: ``auto`` is the WGSL kernel on a real GPU and ispc-texcomp on a
+    CPU driver, where the kernel's LLVM compile outweighs a small bake (docs/bc6h.md)."""
+    if choice != "auto":
+        return choice
+    return "cpu" if adapter_type == "CPU" else "gpu"
+
+
+def cpu_encoder_name(quality: Bc6hQuality) -> str:
+    from iblkit.codecs import bc6h_cpu
+
+    return bc6h_cpu.encoder_name(quality)
+
+
 def encoder_shaders() -> tuple[str, ...]:
     from iblkit.codecs import bc6h
 
@@ -137,16 +162,20 @@ def sources_digest(names: tuple[str, ...]) -> str:
 digest = recipe_digest  # the bake's name for it
 
 
-def kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool
+def kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool, encoder: str = "gpu"
                    ) -> list[tuple[str, str, dict[str, float]]]:
-    """The pipelines a bake will use, so the driver compiles them while the HDR loads."""
+    """The pipelines a bake will use, so the driver compiles them while the HDR loads.
+
+    ``encoder`` is the resolved BC6H encoder: the CPU one needs only the quality kernel.
+    """
     from iblkit.codecs import bc6h_quality
 
     names: list[str] = []
     if cubes:
         names += [n for n in cube_shaders() if n != "common"]
         if recipe.compress:
-            names += [*encoder_shaders(), *bc6h_quality.SHADERS]
+            names += [*(encoder_shaders() if encoder == "gpu" else ()),
+                      *bc6h_quality.SHADERS]
     if lut:
         names += [n for n in lut_shaders() if n != "common"]
     return [(name, "main", {}) for name in names]

@@ -31,10 +31,23 @@ KernelSpec = tuple[str, str, dict[str, float]]
 
 @dataclass
 class Primer:
-    """The encoder's first dispatch on a worker: pipeline created, then compiled and run."""
+    """The encoder's first dispatch on a worker: pipeline created, then compiled and run.
+
+    ``wanted`` says, once the context exists, whether the bake will run the GPU encoder at
+    all (``auto`` resolves per adapter); if not, the primer is done at once.
+    """
 
     created: threading.Event = field(default_factory=threading.Event)
     done: threading.Event = field(default_factory=threading.Event)
+    wanted: Callable[[GpuContext], bool] = lambda ctx: True
+
+    def skip(self) -> None:
+        self.created.set()
+        self.done.set()
+
+
+#: The kernels to compile ahead, or a function of the opened context giving them.
+Specs = list[KernelSpec] | Callable[["GpuContext"], list[KernelSpec]]
 
 
 class GpuOpening:
@@ -43,12 +56,12 @@ class GpuOpening:
     def __init__(self, get_context: Callable[[str | None], GpuContext], adapter: str | None,
                  background: dict[str, float]) -> None:
         self._ctx: Future[GpuContext] = Future()
-        self._specs: Future[tuple[list[KernelSpec], Primer | None]] = Future()
+        self._specs: Future[tuple[Specs, Primer | None]] = Future()
         self._open = lambda: get_context(adapter)
         self._background = background
         threading.Thread(target=self._work, daemon=True, name="iblkit-open-gpu").start()
 
-    def compile(self, specs: list[KernelSpec], primer: Primer | None = None) -> None:
+    def compile(self, specs: Specs, primer: Primer | None = None) -> None:
         self._specs.set_result((specs, primer))
 
     def result(self) -> GpuContext:
@@ -67,7 +80,7 @@ class GpuOpening:
         specs, primer = self._specs.result()
         if primer is not None:
             prime_encoder(ctx, primer)
-        ctx.warm(specs)
+        ctx.warm(specs(ctx) if callable(specs) else specs)
 
 
 def prime_encoder(ctx: GpuContext, primer: Primer) -> None:
@@ -77,9 +90,8 @@ def prime_encoder(ctx: GpuContext, primer: Primer) -> None:
     drivers compile when the pipeline is created, which ``ctx.warm`` already overlaps, so
     there the primer is done at once. Failures surface in the bake's own encode.
     """
-    if ctx.info.adapter_type != "CPU":
-        primer.created.set()
-        primer.done.set()
+    if ctx.info.adapter_type != "CPU" or not primer.wanted(ctx):
+        primer.skip()
         return
 
     def run() -> None:

@@ -1,0 +1,90 @@
+"""BC6H (UF16) on the CPU with ispc-texcomp: the IBL products' encoder on CPU drivers.
+
+On lavapipe the WGSL encoder (codecs/bc6h.py) costs one LLVM compile of 5–7 CPU seconds
+on a machine's first bake, more than a small bake's whole warm time; ispc-texcomp needs no
+compile. Input is what the GPU encoder reads: half-float levels of a cube or 2-D array,
+(layers, h, w, 3|4). Values are clamped to [0, 65504] (NaN to 0) and texels outside a level
+replicate its edge, as the GPU kernel's clamped loads do. Each level becomes 16-byte blocks,
+row-major per layer with the layers back to back: exactly a KTX2 level. Profile choice per
+quality and its measurements: docs/bc6h.md ("CPU encoder").
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+
+import ispc_texcomp
+import numpy as np
+
+from iblkit.choices import Bc6hQuality
+from iblkit.errors import UsageError
+
+#: ispc-texcomp BC6H profile per iblkit quality (measured against the GPU encoder: bc6h.md).
+PROFILES: dict[Bc6hQuality, str] = {"fast": "basic", "default": "slow", "best": "veryslow"}
+VERSION = ispc_texcomp.__version__
+BLOCK_BYTES = 16
+#: Rows of blocks per native call: enough calls to keep every core busy on a 512² level.
+_STRIP_BLOCK_ROWS = 8
+
+
+def encoder_name(quality: Bc6hQuality) -> str:
+    """What the manifest and the cache key call the encoder of ``quality``."""
+    return f"ispc-texcomp {VERSION} bc6h {PROFILES[quality]}"
+
+
+def _settings(quality: Bc6hQuality) -> ispc_texcomp.BC6HEncSettings:
+    if quality not in PROFILES:
+        raise UsageError(f"quality {quality!r}", f"use one of {', '.join(PROFILES)}")
+    return ispc_texcomp.BC6HEncSettings.from_profile(PROFILES[quality])
+
+
+def _prepared(level: np.ndarray) -> np.ndarray:
+    """(layers, H, W, 4) float16, clamped, padded to whole blocks by edge replication."""
+    arr = np.asarray(level)
+    if arr.ndim != 4 or arr.shape[-1] not in (3, 4):
+        raise UsageError("bc6h input", f"expected (layers, h, w, 3|4), got {arr.shape}")
+    rgb = np.nan_to_num(arr[..., :3].astype(np.float32), nan=0.0, posinf=65504.0)
+    rgb = np.clip(rgb, 0.0, 65504.0)
+    ph, pw = -rgb.shape[1] % 4, -rgb.shape[2] % 4
+    if ph or pw:
+        rgb = np.pad(rgb, ((0, 0), (0, ph), (0, pw), (0, 0)), mode="edge")
+    out = np.ones((*rgb.shape[:3], 4), np.float16)  # alpha is ignored by BC6H
+    out[..., :3] = rgb
+    return out
+
+
+def _encode_strip(strip: np.ndarray, settings: ispc_texcomp.BC6HEncSettings) -> bytes:
+    h, w = strip.shape[:2]
+    pixels = np.ascontiguousarray(strip).tobytes()  # the surface borrows it: keep it alive
+    surface = ispc_texcomp.RGBASurface(pixels, w, h, w * 8)
+    blocks = ispc_texcomp.compress_blocks_bc6h(surface, settings)
+    del surface, pixels
+    return blocks
+
+
+def encode_levels(levels: Sequence[np.ndarray], quality: Bc6hQuality = "default",
+                  threads: int | None = None) -> list[bytes]:
+    """BC6H blocks of each half-float level (layers, h, w, 3|4), base first.
+
+    Strips of every level share one thread pool (ispc-texcomp releases the GIL); row-major
+    block order makes the strips' concatenation the bytes of one whole-layer call.
+    """
+    settings = _settings(quality)
+    rows = _STRIP_BLOCK_ROWS * 4
+    jobs: list[tuple[int, np.ndarray]] = []
+    for i, level in enumerate(levels):
+        padded = _prepared(level)
+        for layer in padded:
+            jobs += [(i, layer[y:y + rows]) for y in range(0, layer.shape[0], rows)]
+    workers = max(1, min(threads or os.cpu_count() or 1, len(jobs)))
+    if workers == 1:
+        parts = [_encode_strip(s, settings) for _, s in jobs]
+    else:
+        with ThreadPoolExecutor(workers, thread_name_prefix="iblkit-bc6h") as pool:
+            parts = list(pool.map(lambda job: _encode_strip(job[1], settings), jobs))
+    out: list[list[bytes]] = [[] for _ in levels]
+    for (i, _), part in zip(jobs, parts, strict=True):
+        out[i].append(part)
+    return [b"".join(p) for p in out]
