@@ -69,7 +69,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--face", type=int, default=128)
     ap.add_argument("--quick", action="store_true", help="two maps, no GPU best")
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--margin", type=float, default=0.10,
+                    help="how much higher a CPU profile's mean RMSLE may be (0.10: 10 %%)")
+    ap.add_argument("--from-json", type=Path, help="only summarise an earlier --json run")
     args = ap.parse_args(argv)
+    if args.from_json:
+        results = json.loads(args.from_json.read_text())
+        print(summary(results))
+        print(choice(results, args.margin))
+        return 0
     ctx = get_context()
     maps = sorted(HDRI.glob("*.exr"))[: 2 if args.quick else None]
     gpu_q = GPU_QUALITIES[:2] if args.quick else GPU_QUALITIES
@@ -92,6 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         results["maps"][path.stem] = rows
         print(json.dumps({"map": path.stem, **rows}), flush=True)
     print(summary(results))
+    print(choice(results, args.margin))
     if args.json:
         args.json.write_text(json.dumps(results, indent=2))
     return 0
@@ -112,6 +121,28 @@ def summary(results: dict[str, Any]) -> str:
                  if "prefiltered_mtexel_per_cpu_s" in maps[0][name] else "–")
         lines.append(f"| {name} | {m['skybox']:.5f} | {m['prefiltered']:.5f} | "
                      f"{rel['skybox']:.3f}, {rel['prefiltered']:.3f} | {worst:.3f} | {speed} |")
+    return "\n".join(lines)
+
+
+def _mean_ratio(maps: list[dict[str, Any]], name: str, ref: str) -> float:
+    return float(np.mean([r[name][p] / r[ref][p] for r in maps
+                          for p in ("skybox", "prefiltered")]))
+
+
+def choice(results: dict[str, Any], margin: float) -> str:
+    """Per GPU quality: the fastest ispc profile whose mean RMSLE (over maps and both
+    products) is within ``margin`` of that quality's, else the slowest profile."""
+    maps = list(results["maps"].values())
+    lines = [f"| GPU quality | fastest ispc profile within {margin:.0%} | mean RMSLE ÷ GPU |",
+             "|---|---|---:|"]
+    for q in GPU_QUALITIES:
+        if f"gpu {q}" not in maps[0]:
+            continue
+        ratios = {p: _mean_ratio(maps, f"ispc {p}", f"gpu {q}") for p in ISPC_PROFILES}
+        ok = [p for p in ISPC_PROFILES if ratios[p] <= 1 + margin]
+        pick = ok[0] if ok else ISPC_PROFILES[-1]
+        note = "" if ok else " (none within: the slowest)"
+        lines.append(f"| {q} | {pick}{note} | {ratios[pick]:.3f} |")
     return "\n".join(lines)
 
 

@@ -21,8 +21,11 @@ import numpy as np
 from iblkit.choices import Bc6hQuality
 from iblkit.errors import UsageError
 
-#: ispc-texcomp BC6H profile per iblkit quality (measured against the GPU encoder: bc6h.md).
-PROFILES: dict[Bc6hQuality, str] = {"fast": "basic", "default": "slow", "best": "veryslow"}
+#: ispc-texcomp BC6H profile per iblkit quality: the fastest whose mean RMSLE on bake products
+#: of the six shared maps is within 10 % of the same GPU quality's (default: basic, +7.7 %;
+#: slow and veryslow gain 1-2 points at 4-10x the time), else the slowest (best: veryslow,
+#: +10.8 %). Measurements: docs/bc6h.md, "CPU encoder".
+PROFILES: dict[Bc6hQuality, str] = {"fast": "fast", "default": "basic", "best": "veryslow"}
 VERSION = ispc_texcomp.__version__
 BLOCK_BYTES = 16
 #: Rows of blocks per native call: enough calls to keep every core busy on a 512² level.
