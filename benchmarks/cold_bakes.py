@@ -6,7 +6,8 @@ Each sequence gets a fresh, empty Mesa shader cache (``MESA_SHADER_CACHE_DIR`` a
 ``XDG_CACHE_HOME`` in a new temp folder); each bake in it gets a fresh ``IBLKIT_CACHE_DIR``
 and output folder, so only the driver's cache carries over: run 1 is a first bake on a fresh
 machine, run 2 the next one, run 3 warm. Prints one JSON object per bake: process wall and
-CPU seconds (user + system of the child), the bake's own ``compile`` stage and encoder.
+CPU seconds (user + system of the child), the bake's own ``compile`` stage, its encoder and
+its wall stages of 0.3 s or more.
 Default inputs: the bundled 512×256 sample and shared/data/hdri/blender_sunrise.exr.
 """
 
@@ -56,7 +57,8 @@ def bake_once(env: Path, mesa: Path, extra: list[str]) -> dict[str, Any]:
     stages = manifest.get("timings_ms", {}).get("wall", {})
     return {"wall_s": round(wall, 2), "cpu_s": round(cpu, 2),
             "compile_s": round(stages.get("compile", 0.0) / 1e3, 2),
-            "encoder": manifest.get("recipe", {}).get("bc6h_encoder", "gpu")}
+            "encoder": manifest.get("recipe", {}).get("bc6h_encoder", "gpu"),
+            "stages_s": {k: round(v / 1e3, 1) for k, v in stages.items() if v >= 300}}
 
 
 def main(argv: list[str] | None = None) -> int:

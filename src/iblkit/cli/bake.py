@@ -39,9 +39,10 @@ def add_recipe_options(p: argparse.ArgumentParser) -> None:
                    help="keep skybox and prefiltered as RGBA16F instead of BC6H")
     p.add_argument("--quality", choices=BC6H_QUALITIES, default="default",
                    help="BC6H encoder effort (default: %(default)s). 'best' costs about 7x the "
-                   "time for a small gain: a full bake on a 2-core CPU (lavapipe) took 39.4 s "
-                   "against 5.8 s for the default, for RMSLE 0.0041 against 0.0045 "
-                   "(docs/bc6h.md)")
+                   "time for a small gain: with the GPU encoder a full bake on a 2-core CPU "
+                   "(lavapipe) took 39.4 s against 5.8 s for the default, for RMSLE 0.0041 "
+                   "against 0.0045; the CPU encoder maps the qualities to ispc-texcomp's fast, "
+                   "basic and veryslow profiles (docs/bc6h.md)")
     p.add_argument("--encoder", choices=BC6H_ENCODERS, default="auto",
                    help="BC6H encoder: auto (default: iblkit's GPU kernel on a real GPU, "
                    "ispc-texcomp on a CPU driver such as lavapipe, where the kernel's "
