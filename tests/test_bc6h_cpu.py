@@ -207,3 +207,9 @@ def test_auto_on_a_cpu_driver_never_compiles_the_gpu_encoder(ctx, sky_env, monke
     compiled = bake.manifest["timings_ms"]["background"]["compile"]
     assert "bc6h_rmsle:main" in compiled and "bc6h_encode:main" not in compiled
     assert "compile" not in bake.manifest["timings_ms"]["wall"]
+
+
+def test_cpu_encode_stage_has_a_display_name():
+    from iblkit.cli.progress import _STAGE_NAMES
+
+    assert "CPU" in _STAGE_NAMES["bc6h_cpu"] and "ispc-texcomp" in _STAGE_NAMES["bc6h_cpu"]

@@ -54,3 +54,18 @@ def test_bad_values_are_usage_errors(argv):
     with pytest.raises(SystemExit) as exc:
         main(["bake", *argv, "x.exr"])
     assert exc.value.code == 2
+
+
+def test_encoder_option_reaches_the_manifest_and_the_summary(ctx, tmp_path, capsys):
+    env = write_exr(tmp_path / "c.exr", np.full((16, 32, 3), 0.5, np.float32))
+    small = [a for a in SMALL if a != "--no-compress"]
+    assert main(["bake", env, "-o", str(tmp_path / "json"), "--json", "--encoder", "cpu",
+                 *small]) == 0
+    m = json.loads(capsys.readouterr().out)
+    assert m["recipe"]["bc6h_encoder"] == "cpu"
+    assert m["recipe"]["bc6h_encoder_name"].startswith("ispc-texcomp ")
+    assert main(["bake", env, "-o", str(tmp_path / "sum"), "--encoder", "gpu", *small]) == 0
+    assert "(GPU encoder)" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as err:  # argparse: a usage error, exit 2
+        main(["bake", env, "--encoder", "ispc"])
+    assert err.value.code == 2
