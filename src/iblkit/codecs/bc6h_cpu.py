@@ -43,18 +43,17 @@ def _settings(quality: Bc6hQuality) -> ispc_texcomp.BC6HEncSettings:
     return ispc_texcomp.BC6HEncSettings.from_profile(PROFILES[quality])
 
 
-def _prepared(level: np.ndarray) -> np.ndarray:
-    """(layers, H, W, 4) float16, clamped, padded to whole blocks by edge replication."""
-    arr = np.asarray(level)
-    if arr.ndim != 4 or arr.shape[-1] not in (3, 4):
-        raise UsageError("bc6h input", f"expected (layers, h, w, 3|4), got {arr.shape}")
-    rgb = np.nan_to_num(arr[..., :3].astype(np.float32), nan=0.0, posinf=65504.0)
-    rgb = np.clip(rgb, 0.0, 65504.0)
-    ph, pw = -rgb.shape[1] % 4, -rgb.shape[2] % 4
-    if ph or pw:
-        rgb = np.pad(rgb, ((0, 0), (0, ph), (0, pw), (0, 0)), mode="edge")
-    out = np.ones((*rgb.shape[:3], 4), np.float16)  # alpha is ignored by BC6H
-    out[..., :3] = rgb
+def _prepared(layer: np.ndarray) -> np.ndarray:
+    """One (h, w, 3|4) layer as (H, W, 4) float16, clamped, padded to whole blocks by edge
+    replication. Stays in float16: a 4096² face in float32 would cost 200 MB more per face."""
+    h, w = layer.shape[:2]
+    out = np.ones((-(-h // 4) * 4, -(-w // 4) * 4, 4), np.float16)  # alpha is ignored by BC6H
+    rgb = out[:h, :w, :3]
+    rgb[...] = layer[..., :3]
+    np.nan_to_num(rgb, copy=False, nan=0.0, posinf=65504.0, neginf=0.0)
+    np.clip(rgb, 0.0, 65504.0, out=rgb)
+    out[h:, :w] = out[h - 1:h, :w]
+    out[:, w:] = out[:, w - 1:w]
     return out
 
 
@@ -78,9 +77,12 @@ def encode_levels(levels: Sequence[np.ndarray], quality: Bc6hQuality = "default"
     rows = _STRIP_BLOCK_ROWS * 4
     jobs: list[tuple[int, np.ndarray]] = []
     for i, level in enumerate(levels):
-        padded = _prepared(level)
-        for layer in padded:
-            jobs += [(i, layer[y:y + rows]) for y in range(0, layer.shape[0], rows)]
+        arr = np.asarray(level)
+        if arr.ndim != 4 or arr.shape[-1] not in (3, 4):
+            raise UsageError("bc6h input", f"expected (layers, h, w, 3|4), got {arr.shape}")
+        for layer in arr:
+            padded = _prepared(layer)
+            jobs += [(i, padded[y:y + rows]) for y in range(0, padded.shape[0], rows)]
     workers = max(1, min(threads or os.cpu_count() or 1, len(jobs)))
     if workers == 1:
         parts = [_encode_strip(s, settings) for _, s in jobs]
