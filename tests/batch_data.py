@@ -35,6 +35,14 @@ def make_library(folder: Path, envs: int, textures: int, size: int = 64) -> Path
     return folder
 
 
+def library_with_strays(folder: Path) -> Path:
+    """Two equirects and four textures, plus a broken EXR and a file that is neither."""
+    lib = make_library(folder, envs=2, textures=4)
+    (lib / "broken.exr").write_bytes(b"not an image at all")
+    (lib / "notes.md").write_text("skipped")
+    return lib
+
+
 def product_bytes(out: Path) -> dict[str, bytes]:
     """Every product of a batch output folder (manifests and the report hold timings)."""
     return {str(f.relative_to(out)): f.read_bytes() for f in sorted(out.rglob("*"))

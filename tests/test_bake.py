@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import logging
+from dataclasses import replace
 
 import numpy as np
 import OpenEXR
@@ -229,3 +231,20 @@ def test_half_exr_bakes_exactly_like_the_same_values_in_float32(ctx, tmp_path):
     assert counts == [3, 3]
     for name in ("skybox", "irradiance", "prefiltered", "alias_table"):
         assert a.paths[name].read_bytes() == b.paths[name].read_bytes(), name
+
+
+# issue 18 item 7: a source far below the face size is upsampled, and says so
+def test_tiny_source_is_reported(tmp_path, caplog):
+    from iblkit.ibl.bake import BakeRecipe, bake_environment
+
+    recipe = BakeRecipe(irradiance_size=8, prefilter_size=16, prefilter_mips=5, samples=16,
+                        lut_size=16, compress=False)
+    with caplog.at_level(logging.WARNING, logger="iblkit.bake"):
+        bake_environment(write_exr(tmp_path / "one.exr", np.ones((1, 1, 3))), recipe=recipe)
+    (rec,) = [r for r in caplog.records if "upsampled" in r.getMessage()]
+    assert "1×1" in rec.getMessage()
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="iblkit.bake"):
+        bake_environment(write_exr(tmp_path / "ok.exr", np.ones((32, 64, 3))),
+                         recipe=replace(recipe, face_size=None))
+    assert not [r for r in caplog.records if "upsampled" in r.getMessage()]

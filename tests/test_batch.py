@@ -1,76 +1,22 @@
-"""``iblkit batch`` with the local executor: same bytes as one bake / one texture at a time,
-SPEC forms, a bad item among good ones, resume from the cache, nothing half-written."""
+"""``iblkit batch`` parts: SPEC forms, distinct names, glTF roles, a worker without the shared
+folders, Ray not installed. The command's runs (same bytes as one bake / one texture at a time,
+a bad item among good ones, resume from the cache, nothing half-written) are in test_cli.py."""
 
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from batch_data import BAKE_FLAGS, make_library, product_bytes, recipe
+from batch_data import library_with_strays, make_library, product_bytes, recipe
 from iblkit.batch.spec import collect
-
-
-def batch(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "iblkit", "batch", *args, *BAKE_FLAGS],
-                          capture_output=True, text=True, timeout=300, env=env)
 
 
 @pytest.fixture(scope="module")
 def library(tmp_path_factory) -> Path:
-    lib = make_library(tmp_path_factory.mktemp("lib"), envs=2, textures=4)
-    (lib / "broken.exr").write_bytes(b"not an image at all")
-    (lib / "notes.md").write_text("skipped")
-    return lib
-
-
-def test_batch_equals_single_items_and_reports_the_bad_one(library, tmp_path, monkeypatch):
-    from iblkit import bake_environment, process_texture
-    from iblkit.texture.batch import infer_role
-
-    out = tmp_path / "out"
-    run = batch(str(library), "-o", str(out), "-q")
-    assert run.returncode == 1, run.stderr
-    errors = [ln for ln in run.stderr.splitlines() if ln.startswith("iblkit: error:")]
-    assert len(errors) == 1 and "broken.exr" in errors[0]
-    # the reference: each item on its own, through the public API, with its own cache
-    monkeypatch.setenv("IBLKIT_CACHE_DIR", str(tmp_path / "ref-cache"))
-    ref = tmp_path / "ref"
-    for f in sorted(library.glob("*.exr")):
-        if f.name != "broken.exr":
-            bake_environment(f, output_dir=ref / "env" / f.stem, recipe=recipe())
-    for f in sorted(library.glob("*.png")):
-        process_texture(f, infer_role(f.name), output_dir=ref / "textures")
-    got, want = product_bytes(out), product_bytes(ref)
-    assert len(want) == 2 * 5 + 4
-    assert got == want
-    report = json.loads((out / "batch-report.json").read_text())
-    assert report["summary"]["items"] == 7 and report["summary"]["failed"] == 1
-    from iblkit.batch.report import RECORD_KEYS
-
-    assert all(tuple(r) == RECORD_KEYS for r in report["items"])  # the documented schema
-    by_name = {r["name"]: r for r in report["items"]}
-    assert by_name["broken"]["error"].startswith(str(library / "broken.exr"))
-    assert by_name["broken"]["outputs"] == []
-    assert by_name["sky00"]["encoder"] == "BC6H default" and by_name["sky00"]["adapter"]
-    assert by_name["mat00_basecolor"]["outputs"] == ["textures/mat00_basecolor.ktx2"]
-    assert report["notes"] == ["notes.md: not an environment map, image or glTF asset, skipped"]
-    # staging folders and markers are gone; the second run resumes from the cache
-    assert sorted(p.name for p in out.iterdir()) == ["batch-report.json", "env", "textures"]
-    again = batch(str(library), "-o", str(out), "-q", "--json")
-    second = json.loads(again.stdout)
-    assert [r["cache_hit"] for r in second["items"] if not r["error"]] == [True] * 6
-    assert product_bytes(out) == want
-
-
-def test_all_good_exits_zero(tmp_path):
-    lib = make_library(tmp_path / "lib", envs=0, textures=2)
-    run = batch(str(lib), "-o", str(tmp_path / "out"), "-q")
-    assert run.returncode == 0, run.stderr
-    assert len(list((tmp_path / "out" / "textures").glob("*.ktx2"))) == 2
+    return library_with_strays(tmp_path_factory.mktemp("lib"))
 
 
 def test_spec_forms_name_the_same_items(library, tmp_path):
@@ -109,17 +55,6 @@ def test_gltf_spec_uses_material_roles(tmp_path):
                                                        "mat01_normal.png": "color"}
 
 
-@pytest.mark.parametrize("spec, why", [
-    ("missing-folder", "no such file or folder"),
-    ("nothing-*.exr", "the glob matches no file"),
-])
-def test_bad_spec_is_one_error_line(tmp_path, spec, why):
-    run = batch(str(tmp_path / spec), "-o", str(tmp_path / "out"))
-    assert run.returncode == 1
-    assert run.stderr.strip().splitlines()[-1].endswith(why)
-    assert not (tmp_path / "out").exists()
-
-
 def test_worker_without_shared_folders_ships_bytes(tmp_path):
     """A worker that sees neither the input nor the output folder (another node without the
     shared filesystem) gets the input from the driver and returns the files it made; the
@@ -150,13 +85,6 @@ def test_worker_without_shared_folders_ships_bytes(tmp_path):
         assert "not readable on this worker" in lost
     (shared / ".m").unlink()
     assert product_bytes(alone) == product_bytes(shared) and len(product_bytes(alone)) == 6
-
-
-def test_ray_options_need_the_ray_executor(tmp_path):
-    lib = make_library(tmp_path / "lib", envs=0, textures=1)
-    run = batch(str(lib), "-o", str(tmp_path / "out"), "--address", "127.0.0.1:1")
-    assert run.returncode == 2
-    assert run.stderr.strip() == "iblkit: error: --address: needs --executor ray"
 
 
 def test_ray_executor_without_ray_is_one_clear_error(monkeypatch):

@@ -1,9 +1,10 @@
-"""Cache: hashing, names, atomic puts under concurrency and SIGKILL, clearing, and the CLI."""
+"""Cache: hashing, names, atomic puts under concurrency and SIGKILL, clearing.
+
+`iblkit cache` itself is tested in test_cli.py.
+"""
 
 from __future__ import annotations
 
-import argparse
-import json
 import multiprocessing as mp
 import os
 import signal
@@ -24,7 +25,6 @@ from iblkit.cache import (
     clear_cache,
     content_hash,
 )
-from iblkit.cli import cache as cli
 from iblkit.errors import CacheError, InputError
 
 PAYLOAD = 6 << 20  # large enough that concurrent writes overlap
@@ -266,72 +266,3 @@ def test_killed_writer_leaves_no_final_file(tmp_path: Path) -> None:
     assert len(temps) == 1 and temps[0].stat().st_size == PAYLOAD
     assert c.remove_stale_temp(max_age_s=0) == 1
     assert list((tmp_path / "ibl").iterdir()) == []
-
-
-# --- CLI handlers --------------------------------------------------------------------------
-
-
-@pytest.fixture
-def env_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Cache:
-    monkeypatch.setenv("IBLKIT_CACHE_DIR", str(tmp_path / "cache"))
-    c = Cache()
-    c.put("ibl", "h_skybox", ".ktx2", b"s" * 2048)
-    c.put("textures", "t_bc7s", ".ktx2", b"t" * 10)
-    return c
-
-
-def test_register_builds_parser() -> None:
-    parser = argparse.ArgumentParser(prog="iblkit")
-    cli.register(parser.add_subparsers(dest="command"))
-    assert parser.parse_args(["cache", "path"]).func is cli.cmd_path
-    args = parser.parse_args(["cache", "ls", "ibl", "--json"])
-    assert args.func is cli.cmd_ls and args.category == "ibl" and args.json
-    args = parser.parse_args(["cache", "clear"])
-    assert args.func is cli.cmd_clear and args.category is None
-    with pytest.raises(SystemExit):
-        parser.parse_args(["cache"])
-
-
-def test_cli_path(env_cache: Cache, capsys: pytest.CaptureFixture[str]) -> None:
-    assert cli.cmd_path(argparse.Namespace()) == 0
-    assert capsys.readouterr().out.strip() == str(env_cache.root)
-
-
-def test_cli_ls_table(env_cache: Cache, capsys: pytest.CaptureFixture[str]) -> None:
-    assert cli.cmd_ls(argparse.Namespace(category=None, json=False)) == 0
-    out = capsys.readouterr().out.splitlines()
-    assert out[0] == f"cache: {env_cache.root}"
-    assert out[1].split() == ["category", "file", "size"]
-    assert out[2].split() == ["ibl", "h_skybox.ktx2", "2.0", "KiB"]
-    assert out[3].split() == ["textures", "t_bc7s.ktx2", "10", "B"]
-    assert out[4] == "total: 2 files, 2.0 KiB"
-
-
-def test_cli_ls_json(env_cache: Cache, capsys: pytest.CaptureFixture[str]) -> None:
-    assert cli.cmd_ls(argparse.Namespace(category="textures", json=True)) == 0
-    doc = json.loads(capsys.readouterr().out)
-    assert doc["root"] == str(env_cache.root) and doc["total_size"] == 10
-    assert [(e["category"], e["file"], e["size"]) for e in doc["entries"]] == [
-        ("textures", "t_bc7s.ktx2", 10)
-    ]
-
-
-def test_cli_clear(env_cache: Cache, capsys: pytest.CaptureFixture[str]) -> None:
-    assert cli.cmd_clear(argparse.Namespace(category="ibl")) == 0
-    out = capsys.readouterr().out.splitlines()
-    assert out == [
-        "removed 1 file (2.0 KiB) from ibl",
-        f"total: removed 1 file (2.0 KiB) from {env_cache.root}",
-    ]
-    assert [e.name for e in env_cache.entries()] == ["t_bc7s.ktx2"]
-    assert cli.cmd_clear(argparse.Namespace(category=None)) == 0
-    out = capsys.readouterr().out.splitlines()
-    assert out[-1] == f"total: removed 1 file (10 B) from {env_cache.root}"
-    assert env_cache.entries() == []
-
-
-def test_cli_errors_propagate(env_cache: Cache) -> None:
-    with pytest.raises(CacheError):
-        cli.cmd_ls(argparse.Namespace(category="../x", json=False))
-    with pytest.raises(CacheError):
-        cli.cmd_clear(argparse.Namespace(category="Bad"))

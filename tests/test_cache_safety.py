@@ -153,17 +153,6 @@ def test_clear_removes_only_entry_names(tmp_path) -> None:
     assert (c.root / "ibl" / "sub" / "k.bin").exists()
 
 
-def test_clear_empty_category_is_an_error(monkeypatch, capsys, tmp_path) -> None:
-    monkeypatch.setenv("IBLKIT_CACHE_DIR", str(tmp_path / "c"))
-    c = Cache()
-    c.put("ibl", "k", ".bin", b"x")
-    with pytest.raises(SystemExit) as exc:  # a usage error: '' is no category
-        main(["cache", "clear", ""])
-    err = capsys.readouterr().err.splitlines()
-    assert exc.value.code == 2 and len(err) == 1 and "invalid choice: ''" in err[0]
-    assert c.get("ibl", "k", ".bin") is not None
-
-
 def test_stale_temps_go_on_open_and_clear(tmp_path) -> None:
     c = Cache(tmp_path / "c")
     c.put("ibl", "k", ".bin", b"x")

@@ -124,12 +124,6 @@ def test_quick_compile_shows_no_stage():
     assert timed.events == [] and timed.wall == {}
 
 
-def test_compile_stage_has_a_display_name():
-    from iblkit.cli.progress import _STAGE_NAMES
-
-    assert "compiling GPU kernels" in _STAGE_NAMES["compile"]
-
-
 def test_upper_mips_encode_exactly_like_the_same_level_on_its_own(ctx):
     """The encoder binds the whole chain and reads the level it is told (one driver variant)."""
     from iblkit.codecs.bc6h import encode_bc6h, upload_half

@@ -128,19 +128,6 @@ def test_huge_unused_number_is_harmless(tmp_path) -> None:
     assert gltf_images(path) == ([], [])
 
 
-def test_unreadable_folder_is_one_line(tmp_path, monkeypatch, capsys) -> None:
-    folder = tmp_path / "locked"
-    folder.mkdir()
-
-    def denied(self):
-        raise PermissionError(13, "Permission denied", str(self))
-
-    monkeypatch.setattr(Path, "iterdir", denied)  # root ignores chmod 000, so simulate it
-    assert main(["textures", str(folder)]) == 1
-    err = capsys.readouterr().err.splitlines()
-    assert err == [f"iblkit: error: {folder}: cannot list folder: Permission denied"]
-
-
 # --- fuzzing ---------------------------------------------------------------------------------
 
 _VALUES = [

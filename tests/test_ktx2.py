@@ -2,25 +2,22 @@
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import math
 import struct
 
-import numpy as np
 import pytest
 import zstandard
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from helpers import make_texture
 from iblkit._version import __version__
-from iblkit.cli import info as info_cli
 from iblkit.errors import FormatError, InputError
 from iblkit.formats import VkFormat
 from iblkit.io import ktx2
 from iblkit.io.ktx2 import (
-    IDENTIFIER,
     Ktx2Texture,
     canonical_dfd,
     decode_ktx2,
@@ -29,6 +26,7 @@ from iblkit.io.ktx2 import (
     read_ktx2,
     write_ktx2,
 )
+from reference.ktx2_ref import FORMAT_FACTS, ref_level_size
 from testenv import SHARED_DATA
 
 GOLDEN = SHARED_DATA / "ktx2-golden"
@@ -48,22 +46,6 @@ GOLDEN_TABLE = {
 }
 
 # Independent facts per format (KTX 2.0 spec): block edge, bytes per block, typeSize.
-FORMAT_FACTS = {
-    37: (1, 4, 1),
-    43: (1, 4, 1),
-    77: (1, 4, 2),
-    97: (1, 8, 2),
-    109: (1, 16, 4),
-    122: (1, 4, 4),
-    131: (4, 8, 1),
-    132: (4, 8, 1),
-    139: (4, 8, 1),
-    141: (4, 16, 1),
-    143: (4, 16, 1),
-    144: (4, 16, 1),
-    145: (4, 16, 1),
-    146: (4, 16, 1),
-}
 
 HEADER = struct.Struct("<12s9I4I2Q")
 IDENT = bytes([0xAB, 0x4B, 0x54, 0x58, 0x20, 0x32, 0x30, 0xBB, 0x0D, 0x0A, 0x1A, 0x0A])
@@ -83,25 +65,8 @@ def level_index(data: bytes) -> list[tuple[int, int, int]]:
     return [struct.unpack_from("<3Q", data, 80 + 24 * i) for i in range(n)]
 
 
-def ref_level_size(vk: int, w: int, h: int, level: int) -> int:
-    """Blocks per dimension max(1, ceil(max(1, dim >> p) / block)), rows tightly packed."""
-    block, nbytes, _ = FORMAT_FACTS[vk]
-    bw = max(1, math.ceil(max(1, w >> level) / block))
-    bh = max(1, math.ceil(max(1, h >> level) / block))
-    return bw * bh * nbytes
-
-
 def golden_bytes(name: str) -> bytes:
     return (GOLDEN / name).read_bytes()
-
-
-def make_texture(vk, w, h, faces=1, levels=1, seed=0, kv=None) -> Ktx2Texture:
-    rng = np.random.default_rng(seed)
-    data = [
-        rng.integers(0, 256, faces * ref_level_size(vk, w, h, i), dtype=np.uint8).tobytes()
-        for i in range(levels)
-    ]
-    return Ktx2Texture(vk, w, h, faces, data, dict(kv or {}))
 
 
 # --- DFDs ------------------------------------------------------------------------------------
@@ -720,43 +685,3 @@ def test_fuzz_garbage(garbage, with_ident):
 def test_memoryview_input():
     data = BASES[0]
     assert decode_ktx2(memoryview(data)) == decode_ktx2(data)
-
-
-# --- `iblkit info` ---------------------------------------------------------------------------
-
-
-def test_info_register_parses_arguments():
-    parser = argparse.ArgumentParser(prog="iblkit")
-    info_cli.register(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(["info", "x.ktx2", "--json"])
-    assert (args.file, args.json, args.func) == ("x.ktx2", True, info_cli.run)
-
-
-def test_info_json_and_text(tmp_path, capsys):
-    tex = make_texture(VkFormat.BC6H_UFLOAT_BLOCK, 8, 8, 6, 4, kv={"note": b"\xff\x00"})
-    path = write_ktx2(tmp_path / "c.ktx2", tex, zstd_level=2)
-    assert info_cli.run(argparse.Namespace(file=str(path), json=True)) == 0
-    d = json.loads(capsys.readouterr().out)
-    assert d["file"] == str(path) and d["format"] == "BC6H_UFLOAT" and d["cubemap"] is True
-    assert d["supercompression"] == "zstd"
-    assert [lv["bytes"] for lv in d["levels"]] == [
-        6 * ref_level_size(143, 8, 8, i) for i in range(4)
-    ]
-    assert d["keyValues"]["note"] == "0xff00"
-    assert d["keyValues"]["KTXorientation"] == "rd"
-    assert info_cli.run(argparse.Namespace(file=str(path), json=False)) == 0
-    text = capsys.readouterr().out
-    assert "BC6H_UFLOAT" in text and "cubemap" in text and "zstd" in text
-    assert f"iblkit {__version__}" in text
-
-
-def test_info_errors_propagate(tmp_path):
-    bad = tmp_path / "bad.ktx2"
-    bad.write_bytes(b"nope")
-    with pytest.raises(FormatError, match="not a KTX2 file"):
-        info_cli.run(argparse.Namespace(file=str(bad), json=False))
-    bad.write_bytes(IDENTIFIER + b"\0" * 4)  # a KTX2 start, cut short
-    with pytest.raises(FormatError, match="too short"):
-        info_cli.run(argparse.Namespace(file=str(bad), json=False))
-    with pytest.raises(InputError):
-        info_cli.run(argparse.Namespace(file=str(tmp_path / "none.ktx2"), json=True))

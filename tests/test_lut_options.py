@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 
 import numpy as np
-import pytest
 
 from helpers import write_exr
 from iblkit.cli import main
@@ -48,18 +47,6 @@ def test_default_lut_bytes_and_key_are_unchanged(ctx, tmp_path, capsys):
            "kernels": sources_digest(lut_shaders())}
     assert digest(BakeRecipe().lut_fields()) == digest(old)
     assert digest(BakeRecipe(lut_layout="multiscatter").lut_fields()) != digest(old)
-
-
-@pytest.mark.parametrize("argv", [["--lut-size", "8"], ["--lut-size", "2048"],
-                                  ["--lut-size", "0"], ["--lut", "dfg"]])
-def test_bad_lut_options_are_usage_errors(argv, tmp_path, capsys):
-    try:
-        code = main(["bake", str(tmp_path / "missing.exr"), *argv])
-    except SystemExit as exc:  # argparse's own refusals
-        code = exc.code
-    assert code == 2
-    err = capsys.readouterr().err
-    assert err.count("iblkit: error:") == 1 and "missing.exr" not in err
 
 
 def test_preview_reads_a_multiscatter_lut_as_dfg(ctx, tmp_path):

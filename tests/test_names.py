@@ -3,26 +3,18 @@
 from __future__ import annotations
 
 import base64
-import io
 import json
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
-from PIL import Image
 
+from helpers import noise_png, png_bytes
 from iblkit.cache import Cache
 from iblkit.errors import UsageError
 from iblkit.names import MAX_STEM_BYTES, safe_stem
 from iblkit.texture.batch import TextureItem, _check_clashes, _output_names, process_path
 from iblkit.texture.process import Role
-
-
-def png_bytes(value: int, size: int = 4) -> bytes:
-    buf = io.BytesIO()
-    Image.fromarray(np.full((size, size, 3), value, np.uint8)).save(buf, format="PNG")
-    return buf.getvalue()
 
 RESERVED = ["CON", "con", "NUL", "nul.txt", "PRN", "AUX", "COM1", "com9", "LPT1", "LPT9.png",
             "CLOCK$"]
@@ -128,20 +120,20 @@ def test_folder_file_names_are_sanitised(tmp_path: Path) -> None:
     assert len(results) == 2
 
 
-def test_cli_textures_keeps_outputs_inside(tmp_path: Path, capsys) -> None:
-    from iblkit.cli import main
+def test_same_output_name_from_two_sources_is_refused_before_work(tmp_path):
+    from iblkit.errors import UsageError
+    from iblkit.texture.batch import TextureItem, process_textures
 
-    work = tmp_path / "a" / "b" / "c" / "work"
-    work.mkdir(parents=True)
-    data = "data:image/png;base64," + base64.b64encode(png_bytes(9)).decode()
-    names = ["../../../../escaped", str(tmp_path / "abs" / "escaped"), "x" * 10_000]
-    doc = {"images": [{"uri": data, "name": n} for n in names],
-           "textures": [{"source": j} for j in range(3)],
-           "materials": [{"normalTexture": {"index": j}} for j in range(3)]}
-    (work / "evil.gltf").write_text(json.dumps(doc))
-    assert main(["textures", str(work / "evil.gltf"), "-o", str(work / "out"), "--json"]) == 0
-    outputs = [Path(r["output"]) for r in json.loads(capsys.readouterr().out)["results"]]
-    # the first two names reduce to "escaped" (one image, one file); the long one is cut
-    assert len(set(outputs)) == 2 and all(p.parent == work / "out" for p in outputs)
-    assert sorted(p.name for p in (work / "out").iterdir()) == sorted({p.name for p in outputs})
-    assert not (tmp_path / "a" / "escaped.ktx2").exists() and not (tmp_path / "abs").exists()
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    one = noise_png(tmp_path / "a" / "t.png", seed=1)
+    two = noise_png(tmp_path / "b" / "t.png", seed=2)
+    out = tmp_path / "out"
+    with pytest.raises(UsageError, match=r"t\.ktx2.*both be written"):
+        process_textures([TextureItem(one, "color"), TextureItem(two, "color")],
+                         output_dir=out)
+    assert not out.exists()
+    # the same file twice is no clash: one output
+    res = process_textures([TextureItem(one, "color"), TextureItem(one, "color")],
+                           output_dir=out)
+    assert res[0].output == res[1].output == out / "t.ktx2"

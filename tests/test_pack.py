@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image
 
+from helpers import gltf_with_separate_maps, pattern, t2d, write_png
+from helpers import orm_maps as maps
 from iblkit.cache import Cache
 from iblkit.errors import InputError, UsageError
 from iblkit.io.ktx2 import read_ktx2
@@ -18,18 +18,11 @@ from iblkit.texture.gltf import gltf_images
 from iblkit.texture.gltf_roles import single_channel_roles
 from iblkit.texture.pack import PackInput, channel_of, orm_name, pack_orm, packed_image
 from reference import mips_ref as ref
-from test_texture import pattern, t2d, write_png
 
 
 @pytest.fixture
 def cache(tmp_path) -> Cache:
     return Cache(tmp_path / "cache")
-
-
-def maps(tmp_path: Path, h: int = 24, w: int = 32) -> dict[str, Path]:
-    grey = {k: np.ascontiguousarray(pattern(h, w, 1, seed=s)[..., 0])
-            for k, s in (("ao", 1), ("roughness", 2), ("metallic", 3))}
-    return {k: write_png(tmp_path / f"rock_{k}.png", v) for k, v in grey.items()}
 
 
 def decoded_base(res) -> np.ndarray:
@@ -98,64 +91,6 @@ def test_names():
     assert orm_name("ceramic_small_diamond_ambient_occlusion.png") == "ceramic_small_diamond_orm"
 
 
-def _cli(argv):
-    from iblkit.cli import texture as cli_texture
-    from iblkit.cli import textures as cli_textures
-
-    parser = argparse.ArgumentParser()
-    sub = parser.add_subparsers()
-    cli_texture.register(sub)
-    cli_textures.register(sub)
-    args = parser.parse_args(argv)
-    return args.func(args)
-
-
-def test_cli_texture_pack_by_file_names(tmp_path, capsys):
-    m = maps(tmp_path)
-    assert _cli(["texture", "--pack", "orm", str(m["metallic"]), str(m["ao"]),
-                 str(m["roughness"]), "-o", str(tmp_path / "o"), "--json"]) == 0
-    (res,) = json.loads(capsys.readouterr().out)["results"]
-    assert Path(res["output"]).name == "rock_orm.ktx2" and res["vk_format"] == "BC7_UNORM_BLOCK"
-    with pytest.raises(UsageError, match="neither occlusion"):
-        _cli(["texture", "--pack", "orm", str(write_png(tmp_path / "x.png", pattern(4, 4)))])
-    with pytest.raises(UsageError, match="--role is required"):
-        _cli(["texture", str(m["ao"])])
-
-
-def test_cli_textures_folder_pack(tmp_path, capsys):
-    folder = tmp_path / "set"
-    folder.mkdir()
-    maps(folder)
-    write_png(folder / "rock_basecolor.png", pattern(24, 32))
-    write_png(folder / "tree_ao.png", pattern(8, 8, 1)[..., 0].copy())  # no partner: stays
-    assert _cli(["textures", str(folder), "--pack", "orm", "--json", "-o",
-                 str(tmp_path / "o")]) == 0
-    results = json.loads(capsys.readouterr().out)["results"]
-    got = sorted((Path(r["output"]).name, r["vk_format"]) for r in results)
-    assert got == [("rock_basecolor.ktx2", "BC7_SRGB_BLOCK"), ("rock_orm.ktx2", "BC7_UNORM_BLOCK"),
-                   ("tree_ao.ktx2", "BC4_UNORM_BLOCK")]
-
-
-def gltf_with_separate_maps(tmp_path: Path) -> Path:
-    write_png(tmp_path / "base.png", pattern(16, 16))
-    write_png(tmp_path / "occ.png", pattern(16, 16, 1)[..., 0].copy())
-    write_png(tmp_path / "mr.png", pattern(16, 16, 3, seed=8))
-    doc = {
-        "asset": {"version": "2.0"},
-        "images": [{"uri": "base.png"}, {"uri": "occ.png"}, {"uri": "mr.png"}],
-        "textures": [{"source": 0}, {"source": 1}, {"source": 2}],
-        "materials": [{
-            "name": "Rock Mat",
-            "pbrMetallicRoughness": {"baseColorTexture": {"index": 0},
-                                     "metallicRoughnessTexture": {"index": 2}},
-            "occlusionTexture": {"index": 1},
-        }],
-    }
-    path = tmp_path / "model.gltf"
-    path.write_text(json.dumps(doc))
-    return path
-
-
 def test_gltf_occlusion_only_image_is_a_mask(tmp_path):
     path = gltf_with_separate_maps(tmp_path)
     images, _ = gltf_images(path)
@@ -167,27 +102,3 @@ def test_gltf_occlusion_only_image_is_a_mask(tmp_path):
     results, _ = process_path(path, cache=Cache(tmp_path / "c"))
     assert [r.vk_format for r in results] == ["BC7_SRGB_BLOCK", "BC7_UNORM_BLOCK",
                                               "BC4_UNORM_BLOCK"]
-
-
-def test_cli_textures_gltf_pack(tmp_path, capsys):
-    path = gltf_with_separate_maps(tmp_path)
-    assert _cli(["textures", str(path), "--pack", "orm", "--json", "-o",
-                 str(tmp_path / "o")]) == 0
-    results = json.loads(capsys.readouterr().out)["results"]
-    assert sorted(Path(r["output"]).name for r in results) == ["Rock_Mat_orm.ktx2", "base.ktx2"]
-    orm = next(r for r in results if r["output"].endswith("_orm.ktx2"))
-    got = t2d(read_ktx2(Path(orm["output"])).levels[0], 16, 16, "bc7")
-    occ = pattern(16, 16, 1)[..., 0]
-    mr = pattern(16, 16, 3, seed=8)
-    assert ref.psnr(occ, got[..., 0]) > 30 and ref.psnr(mr[..., 1:], got[..., 1:3]) > 30
-
-
-def test_folder_pack_size_error_comes_before_any_output(tmp_path):
-    folder = tmp_path / "set"
-    folder.mkdir()
-    m = maps(folder)
-    write_png(m["metallic"], pattern(8, 8, 1)[..., 0].copy())  # 8x8 against 32x24
-    write_png(folder / "rock_basecolor.png", pattern(24, 32))
-    with pytest.raises(InputError, match="differ in size"):
-        _cli(["textures", str(folder), "--pack", "orm", "-o", str(tmp_path / "o")])
-    assert not (tmp_path / "o").exists()

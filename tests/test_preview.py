@@ -1,14 +1,14 @@
 """Preview renders: split-sum against an independent numpy shading, the Monte Carlo reference
-against quadrature and its 1/√N convergence, the compare picture, the CLI and demo pictures."""
+against quadrature and its 1/√N convergence, the compare picture and
+the demo pictures (`iblkit preview`: test_cli.py)."""
 
 from __future__ import annotations
-
-import json
 
 import numpy as np
 import pytest
 from PIL import Image
 
+from helpers import bake_folder
 from iblkit.ibl.alias import AliasTable
 from iblkit.ibl.decode import decode_level
 from iblkit.io.ktx2 import read_ktx2
@@ -182,50 +182,9 @@ def test_default_samples_leave_noise_below_the_error(lighting, env):
     assert max(noise[i] for i in range(6)) < 0.015, noise
 
 
-def _bake_folder(env, tmp_path):
-    """A folder shaped like bake_environment(output_dir=...) output, over the test products."""
-    paths, src, _ = env
-    folder = tmp_path / "bake"
-    folder.mkdir()
-    products = {}
-    for name, p in paths.items():
-        (folder / p.name).write_bytes(p.read_bytes())
-        products[name] = {"file": p.name}
-    (folder / "manifest.json").write_text(json.dumps({
-        "fallback": False, "source": {"path": str(src)}, "products": products,
-        "recipe": {"lut_geometry": "smith-schlick"}}))
-    return folder
-
-
-def test_cli_preview_and_compare(env, tmp_path, capsys):
-    from iblkit.cli import main
-
-    folder = _bake_folder(env, tmp_path)
-    out = tmp_path / "p.png"
-    assert main(["preview", str(folder), "-o", str(out), "--width", "48", "--height", "24",
-                 "--yaw", "90", "--tonemap", "reinhard"]) == 0
-    assert Image.open(out).size == (48, 24)
-    cmp = tmp_path / "c.png"
-    assert main(["preview", str(folder), "-o", str(cmp), "--width", "48", "--height", "24",
-                 "--compare", "--samples", "8"]) == 0
-    width, height = Image.open(cmp).size
-    assert width == 144 and height > 24  # panels plus title band and colour scale
-    lines = [ln for ln in capsys.readouterr().out.splitlines() if "relative RMSE" in ln]
-    assert len(lines) == 12 and "metal r=1.00" in lines[-1]
-    assert all("Monte Carlo noise" in ln for ln in lines)
-    jpg = tmp_path / "c.jpg"
-    assert main(["preview", str(folder), "-o", str(jpg), "--width", "48", "--height", "24",
-                 "--compare", "--samples", "8"]) == 0
-    with Image.open(jpg) as im:
-        assert im.format == "JPEG" and im.size == (width, height)
-    assert main(["preview", str(folder), "-o", str(tmp_path / "r.png"), "--reference",
-                 "--samples", "4", "--width", "16", "--height", "8"]) == 0
-    assert main(["preview", str(tmp_path / "nowhere"), "-o", str(out)]) == 1
-
-
 def test_demo_pictures_are_written(env, tmp_path):
     """Their time is measured in benchmarks/bench_checks.py, not asserted here."""
-    folder = _bake_folder(env, tmp_path)
+    folder = bake_folder(env, tmp_path)
     written = write_demo_pictures(folder, tmp_path / "demo")
     assert [p.name for p in written] == ["preview.png", "compare.png"]
     width, height = Image.open(written[1]).size

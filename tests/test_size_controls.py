@@ -2,19 +2,17 @@
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 
 import numpy as np
 import pytest
 
+from helpers import pattern, t2d, write_png
 from iblkit.cache import Cache
 from iblkit.errors import UsageError
 from iblkit.io.ktx2 import read_ktx2
 from iblkit.texture.process import process_texture
 from reference import mips_ref as ref
-from test_texture import pattern, t2d, write_png
 
 
 @pytest.fixture
@@ -74,24 +72,3 @@ def test_bad_max_size_is_a_usage_error(tmp_path, cache, bad):
     src = write_png(tmp_path / "b.png", pattern(8, 8))
     with pytest.raises(UsageError, match="max size"):
         process_texture(src, "color", cache=cache, max_size=bad)
-
-
-def test_cli_size_and_format_options(tmp_path, capsys):
-    from iblkit.cli import texture as cli_texture
-
-    src = write_png(tmp_path / "x_albedo.png", pattern(40, 80))
-    parser = argparse.ArgumentParser()
-    cli_texture.register(parser.add_subparsers())
-    args = parser.parse_args(["texture", str(src), "--role", "color", "--max-size", "32",
-                              "--no-mips", "--format", "bc1", "--json", "-o", str(tmp_path / "o")])
-    assert args.func(args) == 0
-    (res,) = json.loads(capsys.readouterr().out)["results"]
-    assert (res["width"], res["height"], res["levels"]) == (32, 16, 1)
-    assert res["vk_format"] == "BC1_RGB_SRGB_BLOCK" and res["quality"]["bc7_psnr_rgb"] > 0
-    args = parser.parse_args(["texture", str(src), "--role", "color", "--format", "bc1",
-                              "-o", str(tmp_path / "o")])
-    assert args.func(args) == 0
-    assert "(BC7 " in capsys.readouterr().out
-    for bad in (["--max-size", "2"], ["--format", "bc9"]):
-        with pytest.raises(SystemExit):
-            parser.parse_args(["texture", str(src), "--role", "color", *bad])

@@ -1,47 +1,20 @@
-"""process_texture / process_textures: KTX2 layout, quality figures, cache, errors, CLI."""
+"""process_texture / process_textures: KTX2 layout, quality figures, cache, errors."""
 
 from __future__ import annotations
 
-import argparse
-import json
 from pathlib import Path
 
-import imagecodecs
 import numpy as np
 import pytest
-import texture2ddecoder
-from PIL import Image
 
 import iblkit.texture.process as process_mod
+from helpers import pattern, t2d, write_png
 from iblkit.cache import Cache
 from iblkit.errors import InputError, UsageError
 from iblkit.io.ktx2 import read_ktx2
 from iblkit.texture.batch import TextureItem, process_textures
 from iblkit.texture.process import Role, process_texture
 from reference import mips_ref as ref
-
-
-def t2d(data: bytes, w: int, h: int, kind: str) -> np.ndarray:
-    """Decode one level with texture2ddecoder (BGRA out) and crop to the level size."""
-    pw, ph = -(-w // 4) * 4, -(-h // 4) * 4
-    fn = texture2ddecoder.decode_bc7 if kind == "bc7" else texture2ddecoder.decode_bc5
-    out = np.frombuffer(fn(data, pw, ph), np.uint8).reshape(ph, pw, 4)[:h, :w]
-    return out[..., [2, 1, 0, 3]]
-
-
-def write_png(path: Path, pixels: np.ndarray) -> Path:
-    if pixels.dtype == np.uint16:
-        path.write_bytes(imagecodecs.png_encode(pixels))
-    else:
-        Image.fromarray(pixels).save(path)
-    return path
-
-
-def pattern(h: int, w: int, channels: int = 3, seed: int = 0) -> np.ndarray:
-    y, x = np.mgrid[0:h, 0:w].astype(np.float64)
-    rng = np.random.default_rng(seed)
-    chans = [128 + 90 * np.sin(x / 5 + 6 * p) * np.cos(y / 7 + 3 * p) for p in rng.random(channels)]
-    return np.clip(np.round(np.stack(chans, axis=2)), 0, 255).astype(np.uint8)
 
 
 @pytest.fixture
@@ -208,20 +181,6 @@ def test_process_textures_dedups_and_keeps_order(tmp_path, cache, monkeypatch):
     assert out[1].output.read_bytes() == out[0].output.read_bytes()
     # a.png is used twice (colour, linear): the output names are made unique.
     assert len({r.output for r in out}) == 4
-
-
-def test_cli_texture_json(tmp_path, capsys):
-    from iblkit.cli import texture as cli_texture
-
-    src = write_png(tmp_path / "x_albedo.png", pattern(8, 12))
-    parser = argparse.ArgumentParser()
-    cli_texture.register(parser.add_subparsers())
-    args = parser.parse_args(["texture", str(src), "--role", "color", "-o", str(tmp_path / "o"),
-                              "--json"])
-    assert args.func(args) == 0
-    doc = json.loads(capsys.readouterr().out)
-    (res,) = doc["results"]
-    assert res["role"] == "color" and res["levels"] == 4 and Path(res["output"]).is_file()
 
 
 @pytest.mark.slow

@@ -1,18 +1,14 @@
-"""``encoder`` = cpu / gpu / auto for textures: the choice, the bytes, the recipe, the CLI."""
+"""``encoder`` = cpu / gpu / auto for textures: the choice, the bytes, the recipe
+(``--encoder``: test_cli.py)."""
 
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
-from pathlib import Path
 
-import numpy as np
 import pytest
-from PIL import Image
 
 import iblkit.texture.encoders as encoders
+from helpers import gradient_png as png
 from iblkit.cache import Cache
 from iblkit.codecs.bc5_gpu import encode_bc5_levels
 from iblkit.codecs.bc7_gpu import encode_bc7_levels
@@ -32,14 +28,6 @@ def ctx():
         return get_context()
     except Exception as exc:
         pytest.skip(f"no GPU adapter: {exc}")
-
-
-def png(path: Path, h: int = 24, w: int = 20, seed: int = 0) -> Path:
-    rng = np.random.default_rng(seed)
-    y, x = np.mgrid[0:h, 0:w]
-    img = np.stack([x * 9, y * 7, 255 - x * y % 256], -1) + rng.integers(0, 8, (h, w, 3))
-    Image.fromarray(np.clip(img, 0, 255).astype(np.uint8)).save(path)
-    return path
 
 
 def test_resolve(monkeypatch, ctx):
@@ -85,21 +73,3 @@ def test_batch_passes_the_choice(tmp_path, ctx):
     out = process_textures([(a, "color"), (b, "linear")], output_dir=tmp_path / "o",
                            cache=Cache(tmp_path / "c"), encoder="gpu")
     assert all(r.encoder.startswith("iblkit-gpu-bc7-default@") for r in out)
-
-
-def run_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "iblkit", *args], capture_output=True,
-                          text=True, timeout=300, env={**os.environ})
-
-
-def test_cli_encoder_option(tmp_path, ctx):
-    src = png(tmp_path / "c.png")
-    r = run_cli("texture", str(src), "--role", "color", "--encoder", "gpu", "--preset", "fast",
-                "--json", "--no-cache", "-o", str(tmp_path / "o"))
-    assert r.returncode == 0, r.stderr
-    assert json.loads(r.stdout)["results"][0]["encoder"].startswith("iblkit-gpu-bc7-fast@")
-    r = run_cli("texture", str(src), "--role", "color", "--encoder", "gpu", "--preset",
-                "etcpak", "--no-cache", "-o", str(tmp_path / "o2"))
-    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("iblkit: error:")]
-    assert r.returncode != 0 and len(errors) == 1 and "no GPU encoder" in errors[0]
-    assert not (tmp_path / "o2").exists() or not any((tmp_path / "o2").iterdir())

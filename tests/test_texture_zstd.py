@@ -2,20 +2,19 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 
 import numpy as np
 import pytest
 import zstandard
 
+from helpers import pattern, write_png
 from iblkit.cache import Cache
 from iblkit.errors import UsageError
 from iblkit.io.ktx2 import read_ktx2
 from iblkit.texture.batch import process_textures
 from iblkit.texture.process import process_texture
 from test_ktx_validate import KTX_TOOL, assert_info_agrees, needs_ktx, validate
-from test_texture import pattern, write_png
 
 
 def level_index(data: bytes) -> list[tuple[int, int, int]]:
@@ -79,34 +78,6 @@ def test_process_textures_forwards_zstd(tmp_path, cache):
     assert [r.supercompression for r in out] == ["zstd", "zstd"]
 
 
-def _parse(argv):
-    from iblkit.cli import texture as cli_texture
-
-    parser = argparse.ArgumentParser()
-    cli_texture.register(parser.add_subparsers())
-    return parser.parse_args(argv)
-
-
-def test_cli_zstd_flag(tmp_path, capsys):
-    src = write_png(tmp_path / "c_albedo.png", pattern(12, 12))
-    args = _parse(["texture", str(src), "--role", "color", "-o", str(tmp_path / "o"),
-                   "--json", "--zstd"])
-    assert args.zstd == 3 and args.func(args) == 0
-    (res,) = json.loads(capsys.readouterr().out)["results"]
-    assert res["supercompression"] == "zstd" and res["zstd_ratio"] > 0
-    args = _parse(["texture", str(src), "--role", "color", "-o", str(tmp_path / "p"),
-                   "--zstd", "12"])
-    assert args.zstd == 12 and args.func(args) == 0
-    assert "zstd ratio" in capsys.readouterr().out
-
-
-@pytest.mark.parametrize("bad", ["0", "23", "x"])
-def test_cli_bad_zstd_is_a_usage_error(tmp_path, bad, capsys):
-    with pytest.raises(SystemExit) as exc:
-        _parse(["texture", "f.png", "--role", "color", "--zstd", bad])
-    assert exc.value.code == 2 and "zstd level" in capsys.readouterr().err
-
-
 def test_bake_zstd_products(ctx, tmp_path):
     from helpers import write_exr
     from iblkit.ibl.bake import BakeRecipe, bake_environment
@@ -130,13 +101,3 @@ def test_bake_zstd_products(ctx, tmp_path):
             assert_info_agrees(packed.paths[name])
     with pytest.raises(UsageError, match="zstd level"):
         bake_environment(env, recipe=BakeRecipe(**{**SMALL.__dict__, "zstd": 30}))
-
-
-def test_cli_bake_zstd_option():
-    from iblkit.cli import bake as cli_bake
-
-    parser = argparse.ArgumentParser()
-    cli_bake.register(parser.add_subparsers())
-    assert cli_bake.recipe_from(parser.parse_args(["bake", "e.exr", "--zstd"])).zstd == 3
-    assert cli_bake.recipe_from(parser.parse_args(["bake", "e.exr", "--zstd", "19"])).zstd == 19
-    assert cli_bake.recipe_from(parser.parse_args(["bake", "e.exr"])).zstd is None
