@@ -22,7 +22,6 @@ import os
 import re
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -290,15 +289,19 @@ def test_info_of_a_png_is_not_a_ktx2_file(tmp_path, capsys):
 
 def test_preview_rejects_a_bad_size_before_baking(tmp_path):
     env = write_exr(tmp_path / "e.exr", np.ones((64, 128, 3)))
-    t0 = time.perf_counter()
-    r = run_cli("preview", str(env), "--width", "0", "-o", str(tmp_path / "p.png"))
+    cache = tmp_path / "cache"
+    r = run_cli("preview", str(env), "--width", "0", "-o", str(tmp_path / "p.png"),
+                env={"IBLKIT_CACHE_DIR": str(cache)})
     assert r.returncode == 2 and len(error_lines(r.stderr)) == 1
-    r2 = run_cli("preview", str(env), "--width", "9000", "-o", str(tmp_path / "p.png"))
+    r2 = run_cli("preview", str(env), "--width", "9000", "-o", str(tmp_path / "p.png"),
+                 env={"IBLKIT_CACHE_DIR": str(cache)})
     assert r2.returncode == 2 and "--width 9000" in r2.stderr
-    r3 = run_cli("preview", str(env), "-o", str(tmp_path / "p.gif"))
+    r3 = run_cli("preview", str(env), "-o", str(tmp_path / "p.gif"),
+                 env={"IBLKIT_CACHE_DIR": str(cache)})
     assert r3.returncode == 2 and ".png or .jpg" in r3.stderr
     assert "hash source" not in r.stderr + r2.stderr + r3.stderr  # no bake stage started
-    assert time.perf_counter() - t0 < 30
+    # refused before any work: nothing baked into the cache, no image written
+    assert not any(cache.rglob("*.ktx2")) and not list(tmp_path.glob("p.*"))
 
 
 # --- item 8: quiet when not a terminal, help texts, packaging ---------------------------------
