@@ -11,17 +11,19 @@ from typing import Any
 
 import numpy as np
 
-from iblkit.codecs.encoder import block_count
 from iblkit.codecs.gpu_levels import (
     GpuEncoderBase,
+    Recorded,
     byte_range,
     encode_in_batches,
     layout_levels,
     pack_texels,
+    split_levels,
+    submit_recorded,
     whole,
 )
-from iblkit.gpu.kernels import PassTimer, begin, record_pass, submit_if_owned
-from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, read_buffer, uniform_from
+from iblkit.gpu.kernels import PassTimer, record_pass
+from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, uniform_from
 
 #: Endpoint search radius around each channel's min and max (both BC4 modes).
 RADIUS = 4
@@ -42,11 +44,20 @@ def encode_bc5_levels(
 def _encode(ctx: Any, levels: Sequence[np.ndarray], timer: PassTimer | None) -> list[bytes]:
     if not levels:
         return []
+    enc = ctx.device.create_command_encoder()
+    (out,) = submit_recorded(ctx, enc, [record_bc5(ctx, enc, levels, timer=timer)], timer).wait()
+    return out
+
+
+def record_bc5(
+    ctx: Any, enc: Any, levels: Sequence[np.ndarray], *, timer: PassTimer | None = None
+) -> Recorded:
+    """Record the BC5 pass of each level into ``enc`` (shared with other work of one
+    submission); ``finish`` gives the blocks per level."""
     pipeline = ctx.pipeline("bc5_encode")
     layout = layout_levels(ctx, levels, BLOCK_BYTES)
     src = buffer_from(ctx, pack_texels(levels, layout))
     dst = ctx.device.create_buffer(size=max(16, layout.block_bytes), usage=STORAGE | COPY_SRC)
-    enc, owned = begin(ctx, None)
     for lv, ioff, ooff in zip(levels, layout.texel_offsets, layout.block_offsets, strict=True):
         h, w = lv.shape[:2]
         bw, bh = (w + 3) // 4, (h + 3) // 4
@@ -58,10 +69,8 @@ def _encode(ctx: Any, levels: Sequence[np.ndarray], timer: PassTimer | None) -> 
         )
         dims = (-(-bw // _WORKGROUP), -(-bh // _WORKGROUP), 1)
         record_pass(enc, pipeline, group, dims, timer=timer, name="bc5")
-    submit_if_owned(ctx, enc, owned, timer)
-    raw = read_buffer(ctx, dst, max(16, layout.block_bytes))
-    return [raw[off : off + block_count(lv.shape[1], lv.shape[0]) * BLOCK_BYTES]
-            for lv, off in zip(levels, layout.block_offsets, strict=True)]
+    return Recorded([(dst, max(16, layout.block_bytes))],
+                    lambda raw: split_levels(raw[0], levels, layout.block_offsets, BLOCK_BYTES))
 
 
 class GpuBc5Encoder(GpuEncoderBase):

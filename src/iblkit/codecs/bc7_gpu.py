@@ -18,16 +18,19 @@ from iblkit.codecs.bc7_tables import table_words
 from iblkit.codecs.encoder import block_count
 from iblkit.codecs.gpu_levels import (
     GpuEncoderBase,
+    Recorded,
     aligned,
     byte_range,
     encode_in_batches,
     layout_levels,
     pack_texels,
+    split_levels,
+    submit_recorded,
     whole,
 )
 from iblkit.errors import UsageError
-from iblkit.gpu.kernels import PassTimer, begin, record_pass, submit_if_owned
-from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, read_buffer, uniform_from
+from iblkit.gpu.kernels import PassTimer, record_pass
+from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, uniform_from
 
 #: Search effort per quality setting: two- and three-subset partitions fitted (best-ranked
 #: first), least-squares refits and +-1 refinement rounds per fit, rotations of modes 4/5.
@@ -118,6 +121,27 @@ def encode_bc7_detailed(
         raise UsageError(f"quality {quality!r}", f"use one of {', '.join(GPU_QUALITY)}")
     if not levels:
         return [], []
+    enc = ctx.device.create_command_encoder()
+    rec = record_bc7(ctx, enc, levels, quality=quality, timer=timer, passes=passes,
+                     group_side=group_side, with_errors=True)
+    (out,) = submit_recorded(ctx, enc, [rec], timer).wait()
+    return out
+
+
+def record_bc7(
+    ctx: Any,
+    enc: Any,
+    levels: Sequence[np.ndarray],
+    *,
+    quality: str = "default",
+    timer: PassTimer | None = None,
+    passes: Sequence[tuple[int, int, int]] | None = None,
+    group_side: int = 8,
+    with_errors: bool = False,
+) -> Recorded:
+    """Record the BC7 passes of ``levels`` into the command encoder ``enc`` (shared with other
+    textures and kernels of one submission). Its ``finish`` gives the blocks per level, or
+    (blocks, errors) with ``with_errors``."""
     pipeline = ctx.pipeline("bc7_encode", WG=group_side)
     q = GPU_QUALITY[quality]
     passes = plan_passes(quality) if passes is None else passes
@@ -136,7 +160,6 @@ def encode_bc7_detailed(
         n = block_count(lv.shape[1], lv.shape[0])
         rank_offsets.append(rank_offsets[-1] + aligned(max(1, n * stride)))
     ranks = ctx.device.create_buffer(size=max(16, rank_offsets[-1]), usage=STORAGE)
-    enc, owned = begin(ctx, None)
     offsets = zip(layout.texel_offsets, layout.block_offsets, err_offsets, rank_offsets,
                   strict=False)
     steps = ([(0, 0, 0)] if k2 + k0 + k3 else []) + list(passes)  # the rank pass first
@@ -162,15 +185,22 @@ def encode_bc7_detailed(
             )
             dims = (-(-bw // group_side), -(-bh // group_side), 1)
             record_pass(enc, pipeline, group, dims, timer=timer, name="bc7")
-    submit_if_owned(ctx, enc, owned, timer)
-    raw = read_buffer(ctx, dst, max(16, layout.block_bytes))
-    err_raw = np.frombuffer(read_buffer(ctx, errs, max(16, err_offsets[-1])), np.float32)
-    blocks, errors = [], []
-    for lv, off, eoff in zip(levels, layout.block_offsets, err_offsets, strict=False):
-        n = block_count(lv.shape[1], lv.shape[0])
-        blocks.append(raw[off : off + n * BLOCK_BYTES])
-        errors.append(err_raw[eoff // 4 : eoff // 4 + n].copy())
-    return blocks, errors
+
+    def finish(raw: list[bytes]) -> Any:
+        blocks = split_levels(raw[0], levels, layout.block_offsets, BLOCK_BYTES)
+        if not with_errors:
+            return blocks
+        err_raw = np.frombuffer(raw[1], np.float32)
+        errors = []
+        for lv, eoff in zip(levels, err_offsets, strict=False):
+            n = block_count(lv.shape[1], lv.shape[0])
+            errors.append(err_raw[eoff // 4 : eoff // 4 + n].copy())
+        return blocks, errors
+
+    outputs = [(dst, max(16, layout.block_bytes))]
+    if with_errors:
+        outputs.append((errs, max(16, err_offsets[-1])))
+    return Recorded(outputs, finish)
 
 
 class GpuBc7Encoder(GpuEncoderBase):

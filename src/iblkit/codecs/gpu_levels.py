@@ -7,7 +7,7 @@ one output buffer, so every level binds as its own range and all share one submi
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -98,6 +98,74 @@ def batches(pieces: Sequence[np.ndarray], max_bytes: int) -> list[list[int]]:
         runs[-1].append(i)
         total += size
     return runs
+
+
+def split_levels(raw: bytes, levels: Sequence[np.ndarray], offsets: Sequence[int],
+                 block_bytes: int) -> list[bytes]:
+    """Each level's blocks out of an output buffer laid out by :func:`layout_levels`."""
+    return [raw[off : off + block_count(lv.shape[1], lv.shape[0]) * block_bytes]
+            for lv, off in zip(levels, offsets, strict=True)]
+
+
+@dataclass
+class Recorded:
+    """One kernel's work recorded into a shared command encoder: the buffers to read back
+    (buffer, bytes) and ``finish``, which turns their bytes into the kernel's result."""
+
+    outputs: list[tuple[Any, int]]
+    finish: Callable[[list[bytes]], Any]
+
+
+class Readback:
+    """A submitted command buffer whose outputs were copied into one mappable buffer."""
+
+    def __init__(self, staging: Any, spans: list[list[tuple[int, int]]],
+                 recorded: Sequence[Recorded]) -> None:
+        self._staging, self._spans, self._recorded = staging, spans, recorded
+
+    def wait(self) -> list[Any]:
+        """Block until the GPU is done; each recorded kernel's ``finish`` result, in order."""
+        import wgpu
+
+        self._staging.map_sync(wgpu.MapMode.READ)
+        try:
+            raw = bytes(self._staging.read_mapped(copy=False))
+        finally:
+            self._staging.unmap()
+            self._staging.destroy()
+        return [rec.finish([raw[off : off + size] for off, size in spans])
+                for rec, spans in zip(self._recorded, self._spans, strict=True)]
+
+
+def stage_readback(ctx: Any, enc: Any, recorded: Sequence[Recorded],
+                   timer: Any = None) -> tuple[Any, Readback]:
+    """Copy every output of ``recorded`` into one staging buffer at the end of ``enc``: the
+    finished command buffer (one submission) and its :class:`Readback` (one read-back),
+    however many textures and kernels were recorded."""
+    import wgpu
+
+    spans, total = [], 0
+    for rec in recorded:
+        spans.append([])
+        for _, size in rec.outputs:
+            spans[-1].append((total, size))
+            total += aligned(size)
+    staging = ctx.device.create_buffer(size=max(16, total),
+                                       usage=wgpu.BufferUsage.MAP_READ | wgpu.BufferUsage.COPY_DST)
+    for rec, rec_spans in zip(recorded, spans, strict=True):
+        for (buf, size), (off, _) in zip(rec.outputs, rec_spans, strict=True):
+            enc.copy_buffer_to_buffer(buf, 0, staging, off, size)
+    if timer is not None:
+        timer.resolve(enc)
+    return enc.finish(), Readback(staging, spans, recorded)
+
+
+def submit_recorded(ctx: Any, enc: Any, recorded: Sequence[Recorded],
+                    timer: Any = None) -> Readback:
+    """:func:`stage_readback` and submit at once."""
+    commands, readback = stage_readback(ctx, enc, recorded, timer)
+    ctx.queue.submit([commands])
+    return readback
 
 
 def encode_in_batches(
