@@ -48,7 +48,7 @@ def nothing_to_do(path: Path, notes: list[str]) -> InputError:
 
 
 def run(args: argparse.Namespace) -> int:
-    from iblkit.texture.batch import collect_items, process_textures
+    from iblkit.texture.batch import collect_items, process_textures, shared_submissions
 
     output_folder(args.output)
     with collect_items(args.path) as (items, notes):
@@ -63,11 +63,15 @@ def run(args: argparse.Namespace) -> int:
                 stage.note(note)
             raise nothing_to_do(args.path, notes)
         packed = []
-        if jobs:  # first: a pack whose inputs do not fit fails before the long encodes
-            from iblkit.texture.pack import run_packs
+        opts = options(args)
+        # one GPU queue for packs and textures (when they go to the GPU)
+        with shared_submissions(True, str(opts["encoder"]), str(opts["preset"])) as batcher:
+            if jobs:  # first: a pack whose inputs do not fit fails before the long encodes
+                from iblkit.texture.pack import run_packs
 
-            packed = run_packs(jobs, **options(args))
-        with progress_bar(len(items), args.json) as bar:
-            results = process_textures(items, args.jobs, bar, **options(args)) + packed
+                packed = run_packs(jobs, args.jobs, gpu_batch=batcher or False, **opts)
+            with progress_bar(len(items), args.json) as bar:
+                results = process_textures(items, args.jobs, bar, gpu_batch=batcher or False,
+                                           **opts) + packed
     show_results(results, notes, args.json)
     return 0

@@ -80,13 +80,20 @@ class GpuBc5Encoder(GpuEncoderBase):
     name = f"iblkit-gpu-bc5-r{RADIUS}"
     version = str(KERNEL_VERSION)
 
-    def __init__(self, ctx: Any = None) -> None:
+    def __init__(self, ctx: Any = None, batcher: Any = None) -> None:
         self._ctx = ctx
+        self.batcher = batcher  # a codecs.gpu_batch.GpuBatcher: share its submissions
 
     def encode(self, rgba_u8: np.ndarray) -> bytes:
         """Encode channels R and G of (H, W, 4) uint8; edge blocks replicate edge texels."""
         return encode_bc5_levels(self.ctx, [np.asarray(rgba_u8)])[0]
 
     def encode_levels(self, levels: Sequence[np.ndarray]) -> list[bytes]:
-        """Encode a whole mip chain in one submission."""
+        """Encode a whole mip chain in one submission (or in the batcher's, shared)."""
+        if self.batcher is not None:
+            from iblkit.codecs.gpu_batch import Kernel
+
+            kernel = Kernel(("bc5", RADIUS, KERNEL_VERSION),
+                            lambda ctx, enc, lv, timer: record_bc5(ctx, enc, lv, timer=timer))
+            return self.batcher.encode(kernel, levels)
         return encode_bc5_levels(self.ctx, levels)

@@ -208,18 +208,31 @@ class GpuBc7Encoder(GpuEncoderBase):
 
     block_bytes = BLOCK_BYTES
 
-    def __init__(self, quality: str = "default", ctx: Any = None) -> None:
+    def __init__(self, quality: str = "default", ctx: Any = None, batcher: Any = None) -> None:
         if quality not in GPU_QUALITY:
             raise UsageError(f"quality {quality!r}", f"use one of {', '.join(GPU_QUALITY)}")
         self.quality = quality
         self.name = f"iblkit-gpu-bc7-{quality}"
         self.version = str(KERNEL_VERSION)
         self._ctx = ctx
+        self.batcher = batcher  # a codecs.gpu_batch.GpuBatcher: share its submissions
 
     def encode(self, rgba_u8: np.ndarray) -> bytes:
         """Encode (H, W, 4) uint8 RGBA; edge blocks replicate edge texels."""
         return encode_bc7_levels(self.ctx, [np.asarray(rgba_u8)], quality=self.quality)[0]
 
     def encode_levels(self, levels: Sequence[np.ndarray]) -> list[bytes]:
-        """Encode a whole mip chain in one submission."""
+        """Encode a whole mip chain in one submission (or in the batcher's, shared)."""
+        if self.batcher is not None:
+            return self.batcher.encode(bc7_kernel(self.quality), levels)
         return encode_bc7_levels(self.ctx, levels, quality=self.quality)
+
+
+def bc7_kernel(quality: str) -> Any:
+    """The BC7 kernel of a quality as :class:`~iblkit.codecs.gpu_batch.GpuBatcher` takes it."""
+    from iblkit.codecs.gpu_batch import Kernel
+
+    def record(ctx: Any, enc: Any, levels: Sequence[np.ndarray], timer: Any) -> Recorded:
+        return record_bc7(ctx, enc, levels, quality=quality, timer=timer)
+
+    return Kernel(("bc7", quality, KERNEL_VERSION), record)

@@ -20,10 +20,11 @@ fails is retried one texture at a time: the failure is that texture's alone.
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Hashable, Sequence
+from collections.abc import Callable, Hashable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -104,6 +105,7 @@ class GpuBatcher:
         self._closed = False
         self._thread: threading.Thread | None = None
         self._live: set[_Request] = set()  # queued or in a submission: failed if we crash
+        self._held = 0
 
     @property
     def ctx(self) -> Any:
@@ -118,6 +120,26 @@ class GpuBatcher:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+    @property
+    def queued_texels(self) -> int:
+        """Texels queued and not yet taken into a submission (at most the budget, or one
+        chain larger than it)."""
+        with self._cond:
+            return self._queued
+
+    @contextlib.contextmanager
+    def hold(self) -> Iterator[None]:
+        """Take nothing into a submission inside the block: chains queued meanwhile go out
+        together at its end (up to the budget per submission)."""
+        with self._cond:
+            self._held += 1
+        try:
+            yield
+        finally:
+            with self._cond:
+                self._held -= 1
+                self._cond.notify_all()
 
     def close(self) -> None:
         """Finish what is queued and stop the dispatcher."""
@@ -164,7 +186,9 @@ class GpuBatcher:
         """The oldest queued strips up to the budget (at least one); None when there are none
         (and, with ``block``, only once closed)."""
         with self._cond:
-            while block and not self._pending and not self._closed:
+            while not self._closed and (self._held or (block and not self._pending)):
+                if not block:
+                    return None
                 self._cond.wait()
             batch: list[Item] = []
             total = 0

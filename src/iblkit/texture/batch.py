@@ -1,9 +1,11 @@
 """Many textures at once: folders (role from the file name), glTF assets, parallel processing.
 
 Textures run in a thread pool: the block encoders release the GIL and share one pool of
-strip workers, and numpy releases it in the filters. Entries are de-duplicated by
-(source hash, role) before anything runs, so two entries never write the same cache file
-at the same time; a duplicate gets a copy of its twin's output.
+strip workers, and numpy releases it in the filters. On the GPU path the workers' chains share
+submissions through one :class:`~iblkit.codecs.gpu_batch.GpuBatcher` (a texel budget per
+submission), so while the GPU encodes some textures the workers load, filter and write others.
+Entries are de-duplicated by (source hash, role) before anything runs, so two entries never
+write the same cache file at the same time; a duplicate gets a copy of its twin's output.
 """
 
 from __future__ import annotations
@@ -21,9 +23,11 @@ from typing import Any
 
 from iblkit.atomic import atomic_write_bytes
 from iblkit.cache import Cache, content_hash
+from iblkit.codecs.gpu_batch import GpuBatcher
 from iblkit.errors import InputError, UsageError
 from iblkit.names import safe_stem
 from iblkit.text import printable
+from iblkit.texture.encoders import resolve_encoder
 from iblkit.texture.gltf import gltf_images
 from iblkit.texture.gltf_roles import single_channel_roles
 from iblkit.texture.process import Role, TextureResult, as_role, process_texture
@@ -150,12 +154,16 @@ def process_textures(
     normal_y: str = "keep",
     cache: Cache | None = None,
     use_cache: bool = True,
+    gpu_batch: GpuBatcher | bool = True,
     **encode_options: Any,
 ) -> list[TextureResult]:
     """Process textures in parallel; results come back in the order of ``items``.
 
     ``encode_options`` go to every :func:`process_texture` call as they are (``zstd``, and
-    the other output settings it takes).
+    the other output settings it takes). ``gpu_batch``: on the GPU encoders, ``True`` shares
+    submissions between textures (a :class:`GpuBatcher` with the default texel budget),
+    ``False`` gives each texture its own, a :class:`GpuBatcher` is used as it is (shared with
+    other calls, e.g. ORM packs; the caller closes it). The bytes are the same either way.
 
     ``progress`` is called once per finished texture (from worker threads). The first
     failure is raised once the running textures have finished.
@@ -176,22 +184,24 @@ def process_textures(
     for i, it in enumerate(todo):
         first.setdefault((hashes[i], it.role), i)
     unique = sorted(set(first.values()))
+    with shared_submissions(gpu_batch, str(encode_options.get("encoder", "auto")),
+                            preset) as batcher:
 
-    def run_one(i: int) -> TextureResult:
-        it = todo[i]
-        res = process_texture(
-            it.path, it.role, output_dir=output_dir, preset=preset, normal_y=normal_y,
-            cache=cache, use_cache=use_cache, name=names[i], label=it.label,
-            source_hash=hashes[i], **encode_options,
-        )
-        if progress is not None:
-            progress(res)
-        return res
+        def run_one(i: int) -> TextureResult:
+            it = todo[i]
+            res = process_texture(
+                it.path, it.role, output_dir=output_dir, preset=preset, normal_y=normal_y,
+                cache=cache, use_cache=use_cache, name=names[i], label=it.label,
+                source_hash=hashes[i], batcher=batcher, **encode_options,
+            )
+            if progress is not None:
+                progress(res)
+            return res
 
-    workers = jobs or min(MAX_DEFAULT_JOBS, os.cpu_count() or 1)
-    with ThreadPoolExecutor(max_workers=max(1, min(workers, len(unique) or 1))) as pool:
-        futures = {i: pool.submit(run_one, i) for i in unique}
-        results = {i: f.result() for i, f in futures.items()}
+        workers = jobs or min(MAX_DEFAULT_JOBS, os.cpu_count() or 1)
+        with ThreadPoolExecutor(max_workers=max(1, min(workers, len(unique) or 1))) as pool:
+            futures = {i: pool.submit(run_one, i) for i in unique}
+            results = {i: f.result() for i, f in futures.items()}
 
     out = []
     for i, it in enumerate(todo):
@@ -203,6 +213,23 @@ def process_textures(
         if progress is not None:
             progress(out[-1])
     return out
+
+
+@contextlib.contextmanager
+def shared_submissions(
+    gpu_batch: GpuBatcher | bool, encoder: str, preset: str
+) -> Iterator[GpuBatcher | None]:
+    """The batcher a batch's GPU encoders share: ``gpu_batch`` itself when it is one (left
+    open), a new one closed at the end when ``True`` and the textures go to the GPU, else
+    None (one submission per texture, and the CPU encoders need none)."""
+    if isinstance(gpu_batch, GpuBatcher):
+        yield gpu_batch
+        return
+    if not gpu_batch or resolve_encoder(encoder, preset) != "gpu":
+        yield None
+        return
+    with GpuBatcher() as batcher:
+        yield batcher
 
 
 def _copy_twin(

@@ -12,6 +12,7 @@ tens of seconds for a 1024² chain there against about 2 s for ispc-texcomp basi
 from __future__ import annotations
 
 import logging
+from typing import Any
 
 from iblkit.codecs.bc5 import BC5_ENCODERS, DEFAULT_BC5
 from iblkit.codecs.bc7 import bc7_encoder
@@ -54,19 +55,20 @@ def resolve_encoder(choice: str, preset: str) -> str:
     return "gpu" if _real_gpu() else "cpu"
 
 
-def color_encoder(kind: str, preset: str, *, alpha: bool) -> BlockEncoder:
-    """The BC7 encoder for a resolved kind (``cpu``/``gpu``)."""
+def color_encoder(kind: str, preset: str, *, alpha: bool, batcher: Any = None) -> BlockEncoder:
+    """The BC7 encoder for a resolved kind (``cpu``/``gpu``); a GPU one shares the
+    submissions of ``batcher`` (codecs/gpu_batch.py) when given."""
     if kind == "gpu":
         from iblkit.codecs.bc7_gpu import GpuBc7Encoder
 
-        return GpuBc7Encoder(GPU_PRESETS[preset])
+        return GpuBc7Encoder(GPU_PRESETS[preset], batcher=batcher)
     return bc7_encoder(preset, alpha=alpha)
 
 
-def normal_encoder(kind: str) -> BlockEncoder:
-    """The BC5 encoder for a resolved kind."""
+def normal_encoder(kind: str, batcher: Any = None) -> BlockEncoder:
+    """The BC5 encoder for a resolved kind (``batcher`` as in :func:`color_encoder`)."""
     if kind == "gpu":
         from iblkit.codecs.bc5_gpu import GpuBc5Encoder
 
-        return GpuBc5Encoder()
+        return GpuBc5Encoder(batcher=batcher)
     return BC5_ENCODERS[DEFAULT_BC5]()

@@ -11,17 +11,20 @@ BC7_UNORM by default) and is cached like any texture, keyed by the inputs' hashe
 from __future__ import annotations
 
 import logging
+import os
 import re
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from iblkit.cache import Cache, content_hash
+from iblkit.codecs.gpu_batch import GpuBatcher
 from iblkit.errors import InputError, UsageError
 from iblkit.io.ldr import LdrImage, load_ldr
-from iblkit.texture.batch import TextureItem
+from iblkit.texture.batch import MAX_DEFAULT_JOBS, TextureItem, shared_submissions
 from iblkit.texture.encoders import resolve_encoder
 from iblkit.texture.gltf import load_gltf
 from iblkit.texture.gltf_roles import METALLIC_ROUGHNESS, OCCLUSION, material_maps
@@ -129,12 +132,14 @@ def pack_orm(
     zstd: int | None = None,
     label: str | None = None,
     encoder: str = "auto",
+    batcher: GpuBatcher | None = None,
 ) -> TextureResult:
     """Pack separate occlusion / roughness / metallic maps into one ORM texture.
 
     Each source is a path (grey or red channel) or a :class:`PackInput` naming the channel.
     The output is ``output_dir/<name>.ktx2`` (default name: the first input's stem without
-    its channel word, plus ``_orm``), else the cache entry. Options as in ``process_texture``.
+    its channel word, plus ``_orm``), else the cache entry. Options as in ``process_texture``
+    (``batcher``: GPU submissions shared with other textures).
     """
     t0 = time.perf_counter()
     inputs = {
@@ -168,7 +173,7 @@ def pack_orm(
 
     return produce(load, source_hash, Role.LINEAR, out_path=out_path, shown=shown, preset=preset,
                    normal_y="keep", options=opts, cache=cache, use_cache=use_cache, t0=t0,
-                   kind=kind)
+                   kind=kind, batcher=batcher)
 
 
 def inputs_by_name(files: list[Path]) -> dict[str, Path]:
@@ -249,12 +254,26 @@ def gltf_packs(path: Path, items: list[TextureItem]) -> tuple[list[PackJob], lis
     return list(jobs.values()), rest
 
 
-def run_packs(jobs: list[PackJob], **options: object) -> list[TextureResult]:
-    """``pack_orm`` for each job with the batch's options (``normal_y`` is ignored)."""
+def run_packs(
+    jobs: list[PackJob], workers: int | None = None, *, gpu_batch: GpuBatcher | bool = True,
+    **options: object,
+) -> list[TextureResult]:
+    """``pack_orm`` for each job with the batch's options (``normal_y`` is ignored), several
+    at a time as in ``process_textures`` (same ``workers`` default and ``gpu_batch``: on the
+    GPU the packs share submissions). Results in job order; the first failure is raised once
+    the running packs have finished."""
     options = {k: v for k, v in options.items() if k != "normal_y"}
     names = [job.name for job in jobs]
-    out = []
-    for i, job in enumerate(jobs):
-        name = job.name if names.count(job.name) == 1 else f"{job.name}_{i}"
-        out.append(pack_orm(**job.inputs, name=name, label=job.label, **options))  # type: ignore[arg-type]
-    return out
+    count = workers or min(MAX_DEFAULT_JOBS, os.cpu_count() or 1)
+    with shared_submissions(gpu_batch, str(options.get("encoder", "auto")),
+                            str(options.get("preset", "default"))) as batcher:
+
+        def run_one(i: int) -> TextureResult:
+            job = jobs[i]
+            name = job.name if names.count(job.name) == 1 else f"{job.name}_{i}"
+            return pack_orm(**job.inputs, name=name, label=job.label, batcher=batcher,  # type: ignore[arg-type]
+                            **options)
+
+        with ThreadPoolExecutor(max_workers=max(1, min(count, len(jobs) or 1))) as pool:
+            futures = [pool.submit(run_one, i) for i in range(len(jobs))]
+            return [f.result() for f in futures]

@@ -18,6 +18,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from enum import Enum
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -44,6 +45,9 @@ from iblkit.texture import mips
 from iblkit.texture.encoders import color_encoder, normal_encoder, resolve_encoder
 from iblkit.texture.formats import FORMAT_CHOICES, encoding_for
 from iblkit.texture.quality import channel_quality, color_quality, normal_quality
+
+if TYPE_CHECKING:
+    from iblkit.codecs.gpu_batch import GpuBatcher
 
 __all__ = ["FORMAT_CHOICES", "OutputOptions", "Role", "TextureResult", "process_texture"]
 
@@ -139,16 +143,18 @@ def as_role(role: Role | str) -> Role:
         raise UsageError(f"role {role!r}", f"unknown role; expected one of {names}") from None
 
 
-def _block_encoder(codec: str, preset: str, alpha: bool, kind: str = "cpu") -> BlockEncoder:
+def _block_encoder(codec: str, preset: str, alpha: bool, kind: str = "cpu",
+                   batcher: GpuBatcher | None = None) -> BlockEncoder:
     """The block encoder for a codec; ``kind`` (``cpu``/``gpu``) matters for BC7 and BC5,
-    which have GPU encoders (texture/encoders.py); BC4 and BC1 are CPU encoders only."""
+    which have GPU encoders (texture/encoders.py; ``batcher`` shares their submissions with
+    other textures); BC4 and BC1 are CPU encoders only."""
     if codec == "bc5":
-        return normal_encoder(kind)
+        return normal_encoder(kind, batcher)
     if codec == "bc4":
         return Bc4Encoder()
     if codec == "bc1":
         return bc1_encoder(preset)
-    return color_encoder(kind, preset, alpha=alpha)
+    return color_encoder(kind, preset, alpha=alpha, batcher=batcher)
 
 
 def encoder_id(role: Role, preset: str, fmt: str = "auto", kind: str = "cpu") -> str:
@@ -298,15 +304,17 @@ def build_texture(
     normal_y: str = "keep",
     options: OutputOptions | None = None,
     encoder: str = "cpu",
+    batcher: GpuBatcher | None = None,
 ) -> tuple[list[bytes], list[np.ndarray], dict[str, float]]:
     """Encode a decoded image: (blocks per level, uint8 levels fed to the encoder, quality).
-    ``encoder`` is a resolved kind, ``cpu`` or ``gpu`` (texture/encoders.py)."""
+    ``encoder`` is a resolved kind, ``cpu`` or ``gpu`` (texture/encoders.py); ``batcher``
+    lets the GPU encoders share submissions with other textures (same bytes)."""
     opts = options or OutputOptions()
     size: Sizes = (opts.max_size, opts.mips)
     codec = encoding_for(role.value, opts.format).codec
     if role is Role.NORMAL:
         levels, true_normals = _normal_levels(img, normal_y == "flip", size)
-        blocks = _encode(_block_encoder("bc5", preset, False, encoder), levels)
+        blocks = _encode(_block_encoder("bc5", preset, False, encoder, batcher), levels)
         decoded = _decode_all(decode_bc5, blocks, levels)
         return blocks, levels, normal_quality(levels, decoded, true_normals)
     if role is Role.MASK:
@@ -321,11 +329,12 @@ def build_texture(
         blocks = _encode(bc1_encoder(preset), levels)
         quality = color_quality(levels, _decode_all(decode_bc1, blocks, levels), alpha=False)
         # what BC7 would have given on the base level, for the size/quality trade-off
-        (bc7_base,) = _encode(color_encoder(encoder, preset, alpha=False), levels[:1])
+        (bc7_base,) = _encode(color_encoder(encoder, preset, alpha=False, batcher=batcher),
+                              levels[:1])
         bc7_decoded = _decode_all(decode_bc7, [bc7_base], levels[:1])
         bc7 = color_quality(levels[:1], bc7_decoded, alpha=False)
         return blocks, levels, {**quality, "bc7_psnr_rgb": bc7["psnr_rgb"]}
-    blocks = _encode(color_encoder(encoder, preset, alpha=alpha), levels)
+    blocks = _encode(color_encoder(encoder, preset, alpha=alpha, batcher=batcher), levels)
     decoded = _decode_all(decode_bc7, blocks, levels)
     return blocks, levels, color_quality(levels, decoded, alpha=alpha)
 
@@ -391,6 +400,7 @@ def process_texture(
     mips: bool = True,
     zstd: int | None = None,
     encoder: str = "auto",
+    batcher: GpuBatcher | None = None,
 ) -> TextureResult:
     """Process one texture file into a KTX2 file with a full mip chain.
 
@@ -401,6 +411,8 @@ def process_texture(
     ``format``, ``max_size``, ``mips`` and ``zstd`` are the :class:`OutputOptions`.
     ``encoder``: ``cpu``, ``gpu`` or ``auto`` (GPU encoders on a real GPU, see
     texture/encoders.py); the result's ``encoder`` and the file's recipe name the one that ran.
+    ``batcher`` (codecs/gpu_batch.py): GPU submissions shared with other textures
+    (``process_textures`` passes one; the bytes do not change).
     """
     t0 = time.perf_counter()
     src = Path(path)
@@ -416,7 +428,7 @@ def process_texture(
     return produce(
         lambda: load_ldr(src), source_hash or content_hash(src), role,
         out_path=out_path, shown=label or str(src), preset=preset, normal_y=normal_y,
-        options=opts, cache=cache, use_cache=use_cache, t0=t0, kind=kind,
+        options=opts, cache=cache, use_cache=use_cache, t0=t0, kind=kind, batcher=batcher,
     )
 
 
@@ -434,6 +446,7 @@ def produce(
     use_cache: bool,
     t0: float | None = None,
     kind: str = "cpu",
+    batcher: GpuBatcher | None = None,
 ) -> TextureResult:
     """The cached pipeline behind :func:`process_texture`, for any image source: ``load`` is
     called only on a cache miss; ``source_hash`` must identify what it returns. ``kind`` is
@@ -453,7 +466,8 @@ def produce(
             log.warning("%s: unusable cache entry, rebuilding (%s)", hit, exc)
 
     img = load()
-    blocks, levels, quality = build_texture(img, role, preset, normal_y, options, encoder=kind)
+    blocks, levels, quality = build_texture(img, role, preset, normal_y, options, encoder=kind,
+                                            batcher=batcher)
     rec["source_size"] = [int(img.pixels.shape[1]), int(img.pixels.shape[0])]
     h, w = levels[0].shape[:2]
     vk = encoding_for(role.value, options.format).vk_format
