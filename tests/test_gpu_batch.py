@@ -107,11 +107,13 @@ def test_a_chain_over_the_budget_spans_submissions_within_it(ctx):
     big, small = chain(100, 60, 6), chain(30, 7, 7)  # 7983 texels > the budget
     want = [encode_bc7_levels(ctx, lv, quality="fast") for lv in (big, small)]
     seen = []
-    with GpuBatcher(2048, ctx=ctx, on_submit=seen.append) as batcher:
+    with GpuBatcher(2048, ctx=ctx, on_submit=seen.append, timed=True) as batcher:
         enc = GpuBc7Encoder("fast", ctx, batcher=batcher)
         got = in_threads([lambda: enc.encode_levels(big), lambda: enc.encode_levels(small)])
-    assert got == want
+    assert got == want  # the timestamps' two empty passes change nothing
     assert len(seen) >= 4 and all(s.texels <= 2048 for s in seen)
+    if ctx.has("timestamp-query"):
+        assert all(s.gpu_ms is not None and s.gpu_ms >= 0 for s in seen)
     # every texel went to the GPU once
     assert sum(s.texels for s in seen) == texels(big) + texels(small)
 

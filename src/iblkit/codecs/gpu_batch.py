@@ -36,8 +36,6 @@ from iblkit.errors import UsageError
 #: Texels per submission by default: 128 MiB of RGBA8 input (WebGPU's default storage binding
 #: limit), 16 MiB of BC7 blocks; a 4096² chain (22.4 Mtexel) is one submission.
 DEFAULT_BUDGET = 32 << 20
-#: Timestamp pairs per submission when timed (enough for 600 BC7 levels at `best`).
-TIMED_PASSES = 4096
 
 
 @dataclass(frozen=True)
@@ -59,7 +57,36 @@ class Submission:
     strips: int
     kernels: int
     wall_ms: float  # submit to read-back done
-    gpu_ms: float | None  # sum of its passes' GPU time (timed batchers with timestamps)
+    gpu_ms: float | None  # first pass start to last pass end (timed, with timestamp queries)
+
+
+class SubmissionTimer:
+    """GPU time of one submission, from the start of its first pass to the end of its last:
+    two empty compute passes carry the timestamps (a per-pass timer would run out of
+    queries, 4096 a set, on a large batch). Record :meth:`begin` first and :meth:`end` last,
+    append :attr:`recorded` to what is read back; its result is milliseconds."""
+
+    def __init__(self, ctx: Any) -> None:
+        import wgpu
+
+        self._set = ctx.device.create_query_set(type="timestamp", count=2)
+        self._buf = ctx.device.create_buffer(
+            size=16, usage=wgpu.BufferUsage.QUERY_RESOLVE | wgpu.BufferUsage.COPY_SRC)
+        self.recorded = Recorded([(self._buf, 16)], self._ms)
+
+    def begin(self, enc: Any) -> None:
+        enc.begin_compute_pass(timestamp_writes={
+            "query_set": self._set, "beginning_of_pass_write_index": 0}).end()
+
+    def end(self, enc: Any) -> None:
+        enc.begin_compute_pass(timestamp_writes={
+            "query_set": self._set, "end_of_pass_write_index": 1}).end()
+        enc.resolve_query_set(self._set, 0, 2, self._buf, 0)
+
+    @staticmethod
+    def _ms(raw: list[bytes]) -> float:
+        t0, t1 = (int(t) for t in np.frombuffer(raw[0], np.uint64)[:2])
+        return max(0, t1 - t0) / 1e6  # wgpu timestamps are nanoseconds
 
 
 class _Request:
@@ -217,22 +244,23 @@ class GpuBatcher:
         groups: dict[Hashable, list[Item]] = {}
         for item in batch:
             groups.setdefault(item[0].kernel.key, []).append(item)
-        timer = None
-        if self.timed and ctx.has("timestamp-query"):
-            from iblkit.gpu.kernels import PassTimer
-
-            timer = PassTimer(ctx, TIMED_PASSES)
+        timer = SubmissionTimer(ctx) if self.timed and ctx.has("timestamp-query") else None
         enc = ctx.device.create_command_encoder()
-        recorded = [items[0][0].kernel.record(ctx, enc, [r.pieces[i] for r, i in items], timer)
+        if timer is not None:
+            timer.begin(enc)
+        recorded = [items[0][0].kernel.record(ctx, enc, [r.pieces[i] for r, i in items], None)
                     for items in groups.values()]
-        commands, readback = stage_readback(ctx, enc, recorded, timer)
+        if timer is not None:
+            timer.end(enc)
+            recorded.append(timer.recorded)
+        commands, readback = stage_readback(ctx, enc, recorded)
         return commands, readback, timer, list(groups.values())
 
     def _complete(self, batch: list[Item], staged: Any, t0: float) -> None:
         _, readback, timer, groups = staged
         results = readback.wait()
         wall = (time.perf_counter() - t0) * 1e3
-        gpu = sum(timer.results().values()) if timer is not None else None
+        gpu = results.pop() if timer is not None else None
         for items, blocks in zip(groups, results, strict=True):
             for (req, i), data in zip(items, blocks, strict=True):
                 self._deliver(req, i, data)
