@@ -21,6 +21,7 @@ fails is retried one texture at a time: the failure is that texture's alone.
 from __future__ import annotations
 
 import contextlib
+import logging
 import threading
 import time
 from collections import deque
@@ -32,6 +33,8 @@ import numpy as np
 
 from iblkit.codecs.gpu_levels import Recorded, stage_readback, strips
 from iblkit.errors import UsageError
+
+log = logging.getLogger(__name__)
 
 #: Texels per submission by default: 128 MiB of RGBA8 input (WebGPU's default storage binding
 #: limit), 16 MiB of BC7 blocks; a 4096² chain (22.4 Mtexel) is one submission.
@@ -95,7 +98,8 @@ class _Request:
     def __init__(self, kernel: Kernel, levels: Sequence[np.ndarray], limit: int) -> None:
         self.kernel = kernel
         self.pieces, self.owners = strips(levels, limit)
-        self.parts: list[list[bytes]] = [[] for _ in levels]
+        self.levels = len(levels)
+        self.blocks: list[bytes | None] = [None] * len(self.pieces)  # per strip, as they come
         self.next = 0
         self.left = len(self.pieces)
         self.error: BaseException | None = None
@@ -105,6 +109,13 @@ class _Request:
 
     def texels(self, first: int = 0) -> int:
         return sum(p.shape[0] * p.shape[1] for p in self.pieces[first:])
+
+    def joined(self) -> list[bytes]:
+        """Each level's blocks: its strips' blocks in order."""
+        out: list[list[bytes]] = [[] for _ in range(self.levels)]
+        for owner, data in zip(self.owners, self.blocks, strict=True):
+            out[owner].append(data or b"")
+        return [b"".join(parts) for parts in out]
 
 
 Item = tuple[_Request, int]  # a request and the index of one of its strips
@@ -133,6 +144,7 @@ class GpuBatcher:
         self._thread: threading.Thread | None = None
         self._live: set[_Request] = set()  # queued or in a submission: failed if we crash
         self._held = 0
+        self._crash = ""  # why the dispatcher stopped, if it failed
 
     @property
     def ctx(self) -> Any:
@@ -189,9 +201,11 @@ class GpuBatcher:
         req = _Request(kernel, levels, limit)  # GpuError here: a row wider than the budget
         size = req.texels()
         with self._cond:
-            if self._closed:
-                raise RuntimeError("GpuBatcher is closed")
-            while self._queued and self._queued + size > self.budget:
+            while True:  # closed (or the dispatcher gone) while waiting: nobody would encode
+                if self._closed:
+                    raise RuntimeError(f"GpuBatcher is closed{self._crash}")
+                if not self._queued or self._queued + size <= self.budget:
+                    break
                 self._cond.wait()
             if req.pieces:
                 self._live.add(req)
@@ -205,7 +219,7 @@ class GpuBatcher:
         req.done.wait()
         if req.error is not None:
             raise req.error
-        return [b"".join(p) for p in req.parts]
+        return req.joined()
 
     # --- the dispatcher ------------------------------------------------------------------
 
@@ -268,19 +282,22 @@ class GpuBatcher:
                           len({id(r) for r, _ in batch}), len(batch), len(groups), wall, gpu)
         self.submissions.append(info)
         if self.on_submit is not None:
-            self.on_submit(info)
+            try:
+                self.on_submit(info)
+            except Exception:  # the caller's hook: its bug is not the textures' failure
+                log.exception("GpuBatcher on_submit hook failed")
 
     def _deliver(self, req: _Request, i: int, data: bytes) -> None:
-        if req.error is not None:
+        if req.error is not None or req.blocks[i] is not None:  # failed, or a retry's twin
             return
-        req.parts[req.owners[i]].append(data)
+        req.blocks[i] = data
         req.left -= 1
         if req.left == 0:
             self._live.discard(req)
             req.done.set()
 
     def _fail(self, req: _Request, exc: BaseException) -> None:
-        if req.error is None:
+        if req.error is None and req.left > 0:
             req.error = exc
             self._live.discard(req)
             req.done.set()
@@ -293,7 +310,7 @@ class GpuBatcher:
             by_req.setdefault(id(item[0]), []).append(item)
         for items in by_req.values():
             req = items[0][0]
-            if req.error is not None:
+            if req.error is not None or req.left == 0:
                 continue
             try:
                 staged = self._stage(items)
@@ -337,6 +354,7 @@ class GpuBatcher:
                 self._pending.clear()
                 self._queued = 0
                 self._closed = True
+                self._crash = f" (its dispatcher failed: {exc!r})"
                 self._cond.notify_all()
             for req in waiting:
                 self._fail(req, exc)
