@@ -185,16 +185,18 @@ def test_process_textures_batched_writes_the_same_files(tmp_path, ctx):
     items = sources(tmp_path / "src")
     opts = {"preset": "fast", "encoder": "gpu", "use_cache": False}
     process_textures(items, 2, output_dir=tmp_path / "alone", gpu_batch=False, **opts)
-    seen = []
-    with GpuBatcher(1024, ctx=ctx, on_submit=seen.append) as batcher:
+    seen, queued = [], []
+    with GpuBatcher(1024, ctx=ctx) as batcher:
+        batcher.on_submit = lambda s: (seen.append(s), queued.append(batcher.queued_texels))
         res = process_textures(items, 3, output_dir=tmp_path / "batched", gpu_batch=batcher,
                                **opts)
     assert outputs(tmp_path / "batched") == outputs(tmp_path / "alone")
     assert len(outputs(tmp_path / "alone")) == len(items)
     assert all(s.texels <= 1024 for s in seen)
-    chains = sum(max(1, r.width >> i) * max(1, r.height >> i) for r in res
-                 for i in range(r.levels))
-    assert sum(s.texels for s in seen) == chains  # each level encoded once
+    chains = [sum(max(1, r.width >> i) * max(1, r.height >> i) for i in range(r.levels))
+              for r in res]
+    assert sum(s.texels for s in seen) == sum(chains)  # each level encoded once
+    assert max(queued) <= max(1024, *chains)  # the queue: the budget, or one larger chain
 
 
 def test_a_bad_file_in_a_batch_fails_alone(tmp_path, ctx):
