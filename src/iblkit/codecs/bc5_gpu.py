@@ -17,13 +17,13 @@ from iblkit.codecs.gpu_levels import (
     byte_range,
     encode_in_batches,
     layout_levels,
-    pack_texels,
     split_levels,
     submit_recorded,
+    upload_texels,
     whole,
 )
 from iblkit.gpu.kernels import PassTimer, record_pass
-from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, uniform_from
+from iblkit.gpu.resources import COPY_SRC, STORAGE, uniform_from
 
 #: Endpoint search radius around each channel's min and max (both BC4 modes).
 RADIUS = 4
@@ -56,7 +56,7 @@ def record_bc5(
     submission); ``finish`` gives the blocks per level."""
     pipeline = ctx.pipeline("bc5_encode")
     layout = layout_levels(ctx, levels, BLOCK_BYTES)
-    src = buffer_from(ctx, pack_texels(levels, layout))
+    src = upload_texels(ctx, levels, layout)
     dst = ctx.device.create_buffer(size=max(16, layout.block_bytes), usage=STORAGE | COPY_SRC)
     for lv, ioff, ooff in zip(levels, layout.texel_offsets, layout.block_offsets, strict=True):
         h, w = lv.shape[:2]

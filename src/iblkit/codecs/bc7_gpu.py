@@ -23,9 +23,9 @@ from iblkit.codecs.gpu_levels import (
     byte_range,
     encode_in_batches,
     layout_levels,
-    pack_texels,
     split_levels,
     submit_recorded,
+    upload_texels,
     whole,
 )
 from iblkit.errors import UsageError
@@ -147,7 +147,7 @@ def record_bc7(
     passes = plan_passes(quality) if passes is None else passes
     tables = _table_buffer(ctx)
     layout = layout_levels(ctx, levels, BLOCK_BYTES)
-    src = buffer_from(ctx, pack_texels(levels, layout))
+    src = upload_texels(ctx, levels, layout)
     dst = ctx.device.create_buffer(size=max(16, layout.block_bytes), usage=STORAGE | COPY_SRC)
     err_offsets = [0]
     for lv in levels:

@@ -50,12 +50,19 @@ def layout_levels(ctx: Any, levels: Sequence[np.ndarray], block_bytes: int) -> L
     return LevelLayout(t_off, b_off, t_total, b_total)
 
 
-def pack_texels(levels: Sequence[np.ndarray], layout: LevelLayout) -> np.ndarray:
-    """The input buffer's bytes: each level's RGBA8 texels row-major at its offset."""
-    packed = np.zeros(max(16, layout.texel_bytes), np.uint8)
+def upload_texels(ctx: Any, levels: Sequence[np.ndarray], layout: LevelLayout) -> Any:
+    """The input buffer: each level's RGBA8 texels, row-major, at its offset, written straight
+    into the buffer mapped at creation (no packed copy on the host, whose memory for a
+    submission stays the levels themselves)."""
+    import wgpu
+
+    buf = ctx.device.create_buffer(size=max(16, layout.texel_bytes),
+                                   usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_DST,
+                                   mapped_at_creation=True)
     for lv, off in zip(levels, layout.texel_offsets, strict=True):
-        packed[off : off + lv.size] = np.ascontiguousarray(lv).reshape(-1)
-    return packed
+        buf.write_mapped(np.ascontiguousarray(lv).reshape(-1), off)
+    buf.unmap()
+    return buf
 
 
 def whole(buf: Any, binding: int) -> dict[str, Any]:
