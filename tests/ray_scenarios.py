@@ -1,5 +1,7 @@
 """Run inside a private network namespace (only ``lo``) by tests/test_batch_ray.py: start a
-2-CPU Ray head on 127.0.0.1, run the batch scenarios against it by address, stop it.
+2-CPU Ray head on 127.0.0.1, run the batch scenarios against it by address, stop it. The
+last scenario adds a second node in a PID namespace of its own and SIGKILLs all of it
+mid-batch (a node that disappears).
 
 ``python ray_scenarios.py WORK`` reads WORK/plan.json and writes WORK/results.json. Every
 step has a timeout; the cluster is stopped in ``finally`` (and the namespace's processes die
@@ -20,6 +22,11 @@ from pathlib import Path
 PORT = 6399
 ADDRESS = f"127.0.0.1:{PORT}"
 BIN = Path(sys.executable).parent
+#: Ray's GCS declares a node dead after this many missed 1 s health checks (default 5 of
+#: 3 s): the node-loss scenario waits for that, so keep it short but not hair-trigger on a
+#: busy 2-core machine.
+HEALTH = {"RAY_health_check_period_ms": "1000", "RAY_health_check_timeout_ms": "3000",
+          "RAY_health_check_failure_threshold": "4"}
 
 
 def sh(*args: str, env: dict, timeout: float) -> dict:
@@ -33,6 +40,64 @@ def sh(*args: str, env: dict, timeout: float) -> dict:
             "seconds": round(time.monotonic() - t0, 2)}
 
 
+def wait_nodes(env: dict, count: int, timeout: float) -> bool:
+    code = (f"import ray, time; ray.init(address={ADDRESS!r}, logging_level='ERROR'); "
+            f"t = time.monotonic() + {timeout}\n"
+            f"while sum(n['Alive'] for n in ray.nodes()) != {count} and time.monotonic() < t:"
+            " time.sleep(0.1)\n"
+            f"print(sum(n['Alive'] for n in ray.nodes()) == {count})")
+    r = sh(sys.executable, "-c", code, env=env, timeout=timeout + 60)
+    return r["rc"] == 0 and r["stdout"].strip().endswith("True")
+
+
+def node_loss(work: Path, plan: dict, env: dict, batch: list[str]) -> dict:
+    """A second node joins (2 CPUs and 1 GPU, declared: the bake actor can live only there;
+    textures spill onto it once the head's 2 CPUs are busy); once a bake and a texture are
+    held mid-item on it (the IBLKIT_BATCH_HOLD_ONCE hook, in its environment only), its whole
+    PID namespace is SIGKILLed and the batch must end on its own."""
+    held = {k: work / f"held-{k}" for k in ("env", "texture")}
+    node_env = {**env, "IBLKIT_BATCH_HOLD_ONCE": ",".join(f"{k}={p}" for k, p in held.items())}
+    node_env.pop("IBLKIT_BATCH_KILL_ONCE")
+    result: dict = {"held": []}
+    with open(work / "node2.log", "wb") as log:
+        node = subprocess.Popen(["unshare", "-p", "-m", "-f", "--mount-proc", "--kill-child",
+                                 str(BIN / "ray"), "start", f"--address={ADDRESS}",
+                                 "--num-cpus=2", "--num-gpus=1", "--block"],
+                                env=node_env, stdout=log, stderr=subprocess.STDOUT)
+    try:
+        t_join = time.monotonic()
+        if not wait_nodes(env, 2, timeout=60):
+            return {**result, "rc": "second node did not join"}
+        result["join_seconds"] = round(time.monotonic() - t_join, 2)
+        listed = work / "node-loss.txt"
+        listed.write_text("".join(f"{plan['library']}/{n}\n" for n in plan["node_loss_items"]))
+        t0 = time.monotonic()
+        run = subprocess.Popen([*batch[:2], str(listed), *batch[3:], "-o",
+                                str(work / "out-node"), "--no-cache"], env=env, text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        while time.monotonic() - t0 < 90 and run.poll() is None and not all(
+                p.exists() for p in held.values()):
+            time.sleep(0.1)
+        result["held"] = sorted(k for k, p in held.items() if p.exists())
+        node.kill()  # unshare --kill-child: the node's init, so every process of it, dies
+        node.wait()
+        t_kill = time.monotonic()
+        try:
+            out, err = run.communicate(timeout=120)
+            rc = run.returncode
+        except subprocess.TimeoutExpired:
+            run.kill()
+            out, err = run.communicate()
+            rc = "timeout"
+        result.update(rc=rc, stdout=out[-20000:], stderr=err[-4000:],
+                      seconds_after_kill=round(time.monotonic() - t_kill, 2),
+                      seconds=round(time.monotonic() - t0, 2))
+        return result
+    finally:
+        node.kill()
+        node.wait()
+
+
 def node_address(env: dict) -> str:
     code = (f"import ray; ray.init(address={ADDRESS!r}, logging_level='ERROR'); "
             "print(ray.nodes()[0]['NodeManagerAddress']); ray.shutdown()")
@@ -42,7 +107,7 @@ def node_address(env: dict) -> str:
 
 def main(work: Path) -> None:
     plan = json.loads((work / "plan.json").read_text())
-    env = {**os.environ, "RAY_AUTH_TOKEN": secrets.token_hex(32),
+    env = {**os.environ, **HEALTH, "RAY_AUTH_TOKEN": secrets.token_hex(32),
            "IBLKIT_CACHE_DIR": str(work / "ray-cache"), "RAY_USAGE_STATS_ENABLED": "0",
            # the first env and the first texture item SIGKILL their worker once
            "IBLKIT_BATCH_KILL_ONCE": f"env={work / 'killed-env'},"
@@ -75,6 +140,7 @@ def main(work: Path) -> None:
         listed.write_text(f"{plan['library']}/sky00.exr\n{plan['library']}/mat00_basecolor.png\n")
         results["timeout"] = sh(*batch[:2], str(listed), *batch[3:], "-o", str(work / "out-t"),
                                 "--no-cache", "--item-timeout", "0.5", env=env, timeout=120)
+        results["node_loss"] = node_loss(work, plan, env, batch)
     finally:
         results["stop"] = sh(str(BIN / "ray"), "stop", "--force", env=env, timeout=60)
         (work / "results.json").write_text(json.dumps(results, indent=1))

@@ -4,12 +4,16 @@ The head, its workers and the drivers run in a private network and PID namespace
 ``lo`` (Ray would otherwise register the machine's external address), started by
 tests/ray_scenarios.py; a batch of 22 items plus a corrupt one must equal the local
 executor's products byte for byte while a bake actor and a texture worker are SIGKILLed
-mid-item, and two batches sharing a cache folder at once must both come out whole.
+mid-item, and two batches sharing a cache folder at once must both come out whole. Last, a
+second node joins and is SIGKILLed whole (its own PID namespace) with a bake and a texture
+mid-item on it: the texture is retried on the head, the bakes, which no node left can run,
+are reported as lost with that node, and the batch ends on its own.
 """
 
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -17,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from batch_data import BAKE_FLAGS, make_library, product_bytes, recipe
+from batch_data import BAKE_FLAGS, TEXTURE_ROLES, make_library, product_bytes, recipe
 from testenv import in_ci
 
 HERE = Path(__file__).resolve().parent
@@ -56,9 +60,14 @@ def runs(tmp_path_factory):
     work = tmp_path_factory.mktemp("ray")
     lib = make_library(work / "lib", envs=6, textures=16)
     (lib / "corrupt.exr").write_bytes(b"\x76\x2f\x31\x01" + b"\0" * 64)  # EXR magic, no body
-    (work / "plan.json").write_text(json.dumps({"library": str(lib), "flags": BAKE_FLAGS}))
+    node_loss_items = ["sky00.exr", "sky01.exr",
+                       *(f"mat{i:02d}_{TEXTURE_ROLES[i % 4]}.png" for i in range(8))]
+    (work / "plan.json").write_text(json.dumps({"library": str(lib), "flags": BAKE_FLAGS,
+                                                "node_loss_items": node_loss_items}))
+    # no exec: sh stays the namespace's PID 1 and reaps Ray's orphaned daemons as they die
+    # (`ray stop` would otherwise wait out its 16 s grace period on their zombies)
     subprocess.run(["unshare", "-n", "-p", "-m", "-f", "--mount-proc", "--kill-child", "sh",
-                    "-c", 'ip link set lo up && exec "$0" "$1" "$2"', sys.executable,
+                    "-c", 'ip link set lo up && "$0" "$1" "$2"', sys.executable,
                     str(HERE / "ray_scenarios.py"), str(work)], timeout=600, check=False)
     results = json.loads((work / "results.json").read_text())
     assert results["start"]["rc"] == 0, results["start"]["stderr"]
@@ -120,3 +129,31 @@ def test_an_item_past_its_deadline_is_reported_not_awaited(runs):
     (bake,) = [r for r in report["items"] if r["kind"] == "env"]
     assert bake["error"].endswith("no result after 0.5 s (its node may be gone)")
     assert bake["outputs"] == [] and not (runs["work"] / "out-t" / "env").exists()
+
+
+def test_a_lost_node_is_reported_and_its_work_retried_on_the_node_left(runs):
+    work, run = runs["work"], runs["results"]["node_loss"]
+    # a bake (its actor can live only on the second node: the GPU) and a texture were held
+    # mid-item there when the node was killed
+    assert run["held"] == ["env", "texture"], run
+    assert run["rc"] == 1, run["stderr"]
+    # ended by noticing the loss, not by the item timeout (1800 s by default)
+    assert run["seconds_after_kill"] < 60, run
+    report = json.loads(run["stdout"])
+    items = {r["name"]: r for r in report["items"]}
+    assert len(items) == 10
+    for name in ("sky00", "sky01"):  # held on the lost node, queued behind it
+        error = items[name]["error"]
+        assert re.fullmatch(rf".*{name}\.exr: node 127\.0\.0\.1 \([0-9a-f]{{8}}\) was lost "
+                            r"and no node left can run a bake \(1 CPU, 1 GPU\)", error), error
+        assert items[name]["outputs"] == []
+    textures = [r for r in items.values() if r["kind"] != "env"]
+    assert len(textures) == 8 and not [r["error"] for r in textures if r["error"]]
+    # the held texture came from its retry on the head: same bytes as the local executor
+    out = work / "out-node"
+    want = {k: v for k, v in runs["want"].items()
+            if k.startswith("textures/") and k[9:-5] in items}
+    assert len(want) == 8 and product_bytes(out) == want
+    assert not (out / "env").exists()
+    assert [p.name for p in out.rglob("*") if p.name.startswith(".")] == []
+    assert not list((work / "ray-cache").rglob("*.tmp"))

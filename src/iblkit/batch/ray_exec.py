@@ -2,11 +2,14 @@
 each, a fraction of a GPU each so several can share a card; lavapipe on CPU-only nodes),
 textures as tasks of one CPU each.
 
-A worker or actor that dies mid-item is retried by Ray (``retries`` times); the item's
-outputs are staged and renamed into place only when complete (:mod:`~iblkit.batch.work`),
-so a retry leaves the same bytes as a run without the kill. An item still unfinished after
-``item_timeout`` seconds (a node that vanished, a hung driver) is reported as failed and its
-worker released; the batch never waits forever.
+A worker or actor that dies mid-item, or whose node dies, is retried ``retries`` times on
+the nodes left (textures by Ray, bakes by the driver on a fresh actor); the item's outputs
+are staged and renamed into place only when complete (:mod:`~iblkit.batch.work`), so a retry
+leaves the same bytes as a run without the kill. When a node is lost and no node left can
+hold a bake actor (or a texture task), the items that need one are reported as lost with
+that node at once (:mod:`~iblkit.batch.ray_nodes`) instead of waiting, unscheduled, for a
+node that never comes. An item still unfinished after ``item_timeout`` seconds (a hung
+driver) is reported as failed and its worker released; the batch never waits forever.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from iblkit.batch.ray_nodes import NodeWatch
 from iblkit.batch.work import Task, output_rel, place_files, run_task
 from iblkit.cache import content_hash
 from iblkit.errors import IblkitError, UsageError
@@ -31,6 +35,8 @@ POLL_S = 0.5
 #: Texture tasks in flight per CPU of the cluster: enough to keep every CPU busy while
 #: bounding what the driver has put in the object store.
 TASKS_PER_CPU = 2
+#: The longest the driver waits to fetch a result Ray has reported ready (seconds).
+GET_TIMEOUT_S = 120.0
 
 
 def _import_ray() -> Any:
@@ -133,13 +139,23 @@ class _Run:
         self.frac = gpus_per_actor
         self.n_actors = actors or (max(1, int(gpus // gpus_per_actor)) if gpus_per_actor else 1)
         self.window = max(1, int(cpus * TASKS_PER_CPU))
-        self.baker = ray.remote(num_cpus=1, num_gpus=self.frac, max_restarts=retries,
-                                max_task_retries=retries, max_concurrency=1)(_Baker)
+        # a bake whose actor dies is resubmitted by the driver to a fresh actor, not by Ray:
+        # Ray's actor task retries can all fail within a second against a node that died but
+        # is not yet declared dead, while a fresh actor is only ever placed on a live node
+        self.baker = ray.remote(num_cpus=1, num_gpus=self.frac, max_restarts=0,
+                                max_task_retries=0, max_concurrency=1)(_Baker)
+        self.attempts: collections.Counter[int] = collections.Counter()
         self.texture = ray.remote(num_cpus=1, max_retries=retries)(_texture)
         self.free: list[Any] = []
         self.spawned = 0
         # ref -> (task index, actor or None, submitted at)
         self.pending: dict[Any, tuple[int, Any, float]] = {}
+        self.env = collections.deque(i for i, t in enumerate(tasks) if t.item.kind == "env")
+        self.tex = collections.deque(i for i, t in enumerate(tasks) if t.item.kind != "env")
+        self.nodes = NodeWatch(ray)
+        # why no live node can take a bake / a texture now (after a node loss), else None
+        self.no_bake: str | None = None
+        self.no_texture: str | None = None
 
     def _actor(self) -> Any | None:
         """A free bake actor, made on demand: the pool size, plus one per actor lost."""
@@ -171,9 +187,7 @@ class _Run:
         return True
 
     def loop(self) -> None:
-        env = collections.deque(i for i, t in enumerate(self.tasks) if t.item.kind == "env")
-        tex = collections.deque(i for i, t in enumerate(self.tasks) if t.item.kind != "env")
-        ray = self.ray
+        env, tex, ray = self.env, self.tex, self.ray
         while env or tex or self.pending:
             while env:
                 actor = self._actor()
@@ -194,27 +208,72 @@ class _Run:
             for ref in ready:
                 self._collect(ref)
             self._expire()
+            self._check_nodes()
             if not env:  # no bake left: give the actors' CPUs and GPUs back to the tasks
                 for actor in self.free:
                     ray.kill(actor, no_restart=True)
                 self.free.clear()
+
+    def _check_nodes(self) -> None:
+        """After a node loss, fail what no live node can hold (Ray would wait for it)."""
+        if not self.nodes.refresh() or not self.nodes.lost:
+            return
+        lost = self.nodes.describe_lost()
+        self.no_bake = (None if self.nodes.can_run(1, self.frac) else
+                        f"{lost} and no node left can run a bake (1 CPU, {self.frac:g} GPU)")
+        self.no_texture = (None if self.nodes.can_run(1, 0) else
+                           f"{lost} and no node left can run a texture (1 CPU)")
+        for ref, (i, actor, _) in list(self.pending.items()):
+            why = self.no_bake if actor is not None else self.no_texture
+            if why is None:
+                continue
+            del self.pending[ref]
+            if actor is not None:
+                self.ray.kill(actor, no_restart=True)
+            else:
+                self.ray.cancel(ref, force=True)
+            self.done(i, _failed(self.tasks[i], f"{self.tasks[i].item.label}: {why}"))
+        self._strand_queued()
+
+    def _strand_queued(self) -> None:
+        """Fail the queued items that no live node can take (after a node loss)."""
+        if self.no_bake is not None:
+            for actor in self.free:
+                self.ray.kill(actor, no_restart=True)
+            self.free.clear()
+        for queue, why in ((self.env, self.no_bake), (self.tex, self.no_texture)):
+            while why is not None and queue:
+                i = queue.popleft()
+                self.done(i, _failed(self.tasks[i], f"{self.tasks[i].item.label}: {why}"))
 
     def _collect(self, ref: Any) -> None:
         ray = self.ray
         i, actor, _ = self.pending.pop(ref)
         task = self.tasks[i]
         try:
-            result = ray.get(ref)
+            result = ray.get(ref, timeout=GET_TIMEOUT_S)
             record = result["record"]
             if result["files"] and record["error"] is None:
                 place_files(result["files"], Path(task.out_dir),
                             task.staging, output_rel(task.item))
-        except Exception as exc:  # the worker died more often than the retries allow
-            record = _failed(task, f"{task.item.label}: worker lost after "
-                             f"{self.retries + 1} attempt(s): {_first_line(exc)}")
+        except Exception as exc:  # the worker or its node died (run_task catches the rest)
             if actor is not None:
                 ray.kill(actor, no_restart=True)
                 actor = None
+                self.attempts[i] += 1
+                if self.attempts[i] <= self.retries:  # again, next, on a fresh actor
+                    self.env.appendleft(i)
+                    return
+            # Ray's error names the node by id; the driver may hear of the loss first
+            self.nodes.refresh(force=True)
+            node = self.nodes.named(str(exc))
+            if isinstance(exc, ray.exceptions.NodeDiedError) or (
+                    node is not None and any(k in str(exc) for k in self.nodes.lost)):
+                what = f"lost with {node or 'its node'}"
+            else:
+                what = "worker lost"
+            record = _failed(task, f"{task.item.label}: {what} after {self.retries + 1} "
+                             f"attempt(s): {_first_line(exc)}")
         if actor is not None:
             self.free.append(actor)
         self.done(i, record)

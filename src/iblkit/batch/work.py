@@ -32,6 +32,11 @@ from iblkit.text import printable
 #: Test hook: ``KIND=MARKER,...``; the first item of KIND to reach the hook creates MARKER
 #: and SIGKILLs its own worker after staging its outputs (a worker killed mid-item).
 KILL_ENV = "IBLKIT_BATCH_KILL_ONCE"
+#: Test hook, same form: the first item of KIND creates MARKER after staging its outputs and
+#: then waits up to HOLD_S seconds, so a test can take its node away mid-item (set only in
+#: that node's environment).
+HOLD_ENV = "IBLKIT_BATCH_HOLD_ONCE"
+HOLD_S = 60.0
 
 
 @dataclass(frozen=True)
@@ -178,13 +183,21 @@ def place_files(files: dict[str, bytes], out: Path, staging: str, rel: str) -> N
 
 
 def _fault_hook(kind: str, staged: Path) -> None:
-    spec = os.environ.get(KILL_ENV, "")
-    for entry in filter(None, spec.split(",")):
+    if _first(KILL_ENV, kind):
+        os.kill(os.getpid(), signal.SIGKILL)
+    if _first(HOLD_ENV, kind):
+        time.sleep(HOLD_S)
+
+
+def _first(var: str, kind: str) -> bool:
+    """Whether this is the first item of ``kind`` to claim the marker that ``var`` names."""
+    for entry in filter(None, os.environ.get(var, "").split(",")):
         want, _, marker = entry.partition("=")
         if want != kind or not marker:
             continue
         try:
             os.close(os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
         except FileExistsError:
-            return
-        os.kill(os.getpid(), signal.SIGKILL)
+            return False
+        return True
+    return False
