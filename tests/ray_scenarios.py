@@ -40,21 +40,22 @@ def sh(*args: str, env: dict, timeout: float) -> dict:
             "seconds": round(time.monotonic() - t0, 2)}
 
 
-def wait_nodes(env: dict, count: int, timeout: float) -> bool:
-    code = (f"import ray, time; ray.init(address={ADDRESS!r}, logging_level='ERROR'); "
-            f"t = time.monotonic() + {timeout}\n"
-            f"while sum(n['Alive'] for n in ray.nodes()) != {count} and time.monotonic() < t:"
-            " time.sleep(0.1)\n"
-            f"print(sum(n['Alive'] for n in ray.nodes()) == {count})")
-    r = sh(sys.executable, "-c", code, env=env, timeout=timeout + 60)
-    return r["rc"] == 0 and r["stdout"].strip().endswith("True")
+def joined(node: subprocess.Popen, log: Path, timeout: float) -> bool:
+    """Whether ``ray start`` says the node runs (it does once the GCS has registered it)."""
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end and node.poll() is None:
+        if b"Ray runtime started." in log.read_bytes():
+            return True
+        time.sleep(0.1)
+    return False
 
 
 def node_loss(work: Path, plan: dict, env: dict, batch: list[str]) -> dict:
     """A second node joins (2 CPUs and 1 GPU, declared: the bake actor can live only there;
-    textures spill onto it once the head's 2 CPUs are busy); once a bake and a texture are
-    held mid-item on it (the IBLKIT_BATCH_HOLD_ONCE hook, in its environment only), its whole
-    PID namespace is SIGKILLed and the batch must end on its own."""
+    textures spill onto it once the head's 2 CPUs are busy) in a PID namespace of its own;
+    once a bake and a texture are held mid-item on it (the IBLKIT_BATCH_HOLD_ONCE hook, in
+    its environment only), the namespace is SIGKILLed (every process of the node at once)
+    and the batch must end on its own."""
     held = {k: work / f"held-{k}" for k in ("env", "texture")}
     node_env = {**env, "IBLKIT_BATCH_HOLD_ONCE": ",".join(f"{k}={p}" for k, p in held.items())}
     node_env.pop("IBLKIT_BATCH_KILL_ONCE")
@@ -66,7 +67,7 @@ def node_loss(work: Path, plan: dict, env: dict, batch: list[str]) -> dict:
                                 env=node_env, stdout=log, stderr=subprocess.STDOUT)
     try:
         t_join = time.monotonic()
-        if not wait_nodes(env, 2, timeout=60):
+        if not joined(node, work / "node2.log", timeout=60):
             return {**result, "rc": "second node did not join"}
         result["join_seconds"] = round(time.monotonic() - t_join, 2)
         listed = work / "node-loss.txt"
@@ -79,6 +80,7 @@ def node_loss(work: Path, plan: dict, env: dict, batch: list[str]) -> dict:
                 p.exists() for p in held.values()):
             time.sleep(0.1)
         result["held"] = sorted(k for k, p in held.items() if p.exists())
+        result["held_after"] = round(time.monotonic() - t0, 2)
         node.kill()  # unshare --kill-child: the node's init, so every process of it, dies
         node.wait()
         t_kill = time.monotonic()

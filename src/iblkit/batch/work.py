@@ -32,9 +32,9 @@ from iblkit.text import printable
 #: Test hook: ``KIND=MARKER,...``; the first item of KIND to reach the hook creates MARKER
 #: and SIGKILLs its own worker after staging its outputs (a worker killed mid-item).
 KILL_ENV = "IBLKIT_BATCH_KILL_ONCE"
-#: Test hook, same form: the first item of KIND creates MARKER after staging its outputs and
-#: then waits up to HOLD_S seconds, so a test can take its node away mid-item (set only in
-#: that node's environment).
+#: Test hook, same form: the first item of KIND creates MARKER once its worker has the input,
+#: then waits HOLD_S seconds before processing it, so a test can take its node away mid-item
+#: (set only in that node's environment).
 HOLD_ENV = "IBLKIT_BATCH_HOLD_ONCE"
 HOLD_S = 60.0
 
@@ -82,8 +82,11 @@ def run_task(task: Task, fetch: Callable[[], bytes] | None = None) -> dict[str, 
         with tempfile.TemporaryDirectory(prefix="iblkit-item-", dir=base) as tmp:
             try:
                 src = _input(task, fetch, Path(tmp), record)
+                if _first(HOLD_ENV, item.kind):
+                    time.sleep(HOLD_S)
                 staged = _process(task, src, Path(tmp) / "out", record)
-                _fault_hook(item.kind, staged)
+                if _first(KILL_ENV, item.kind):
+                    os.kill(os.getpid(), signal.SIGKILL)
                 rel = output_rel(item)
                 record["outputs"] = _listing(staged, rel)
                 if shared:
@@ -180,13 +183,6 @@ def place_files(files: dict[str, bytes], out: Path, staging: str, rel: str) -> N
         place(staged, out / rel)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-
-
-def _fault_hook(kind: str, staged: Path) -> None:
-    if _first(KILL_ENV, kind):
-        os.kill(os.getpid(), signal.SIGKILL)
-    if _first(HOLD_ENV, kind):
-        time.sleep(HOLD_S)
 
 
 def _first(var: str, kind: str) -> bool:
