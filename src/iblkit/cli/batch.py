@@ -59,10 +59,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="ray: fraction of a GPU each actor reserves, e.g. 0.25 for four "
                    "actors a card (default 1; 0 on CPU-only clusters)")
     p.add_argument("--retries", type=int, default=2, metavar="N",
-                   help="ray: times an item whose worker died is retried (default 2)")
+                   help="ray: times an item whose worker or node died is retried "
+                   "(default 2)")
     p.add_argument("--item-timeout", type=float, default=1800.0, metavar="S",
-                   help="ray: an item still unfinished after S seconds (e.g. its node "
-                   "vanished) is reported as failed (default 1800)")
+                   help="ray: an item still unfinished after S seconds (e.g. a hung "
+                   "worker) is reported as failed (default 1800)")
     p.add_argument("--shared-inputs", action="store_true",
                    help="ray: every worker sees the inputs at these paths (shared "
                    "filesystem): the driver neither reads nor ships them")
