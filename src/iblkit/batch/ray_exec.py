@@ -247,36 +247,41 @@ class _Run:
                 self.done(i, _failed(self.tasks[i], f"{self.tasks[i].item.label}: {why}"))
 
     def _collect(self, ref: Any) -> None:
-        ray = self.ray
         i, actor, _ = self.pending.pop(ref)
         task = self.tasks[i]
         try:
-            result = ray.get(ref, timeout=GET_TIMEOUT_S)
-            record = result["record"]
-            if result["files"] and record["error"] is None:
-                place_files(result["files"], Path(task.out_dir),
-                            task.staging, output_rel(task.item))
+            result = self.ray.get(ref, timeout=GET_TIMEOUT_S)
         except Exception as exc:  # the worker or its node died (run_task catches the rest)
             if actor is not None:
-                ray.kill(actor, no_restart=True)
-                actor = None
+                self.ray.kill(actor, no_restart=True)
                 self.attempts[i] += 1
                 if self.attempts[i] <= self.retries:  # again, next, on a fresh actor
                     self.env.appendleft(i)
                     return
-            # Ray's error names the node by id; the driver may hear of the loss first
-            self.nodes.refresh(force=True)
-            node = self.nodes.named(str(exc))
-            if isinstance(exc, ray.exceptions.NodeDiedError) or (
-                    node is not None and any(k in str(exc) for k in self.nodes.lost)):
-                what = f"lost with {node or 'its node'}"
-            else:
-                what = "worker lost"
-            record = _failed(task, f"{task.item.label}: {what} after {self.retries + 1} "
-                             f"attempt(s): {_first_line(exc)}")
+            self.done(i, _failed(task, f"{task.item.label}: {self._lost(exc)} after "
+                                 f"{self.retries + 1} attempt(s): {_first_line(exc)}"))
+            return
+        record = result["record"]
+        if result["files"] and record["error"] is None:
+            try:
+                place_files(result["files"], Path(task.out_dir), task.staging,
+                            output_rel(task.item))
+            except OSError as exc:
+                record = _failed(task, f"{task.item.label}: cannot write its outputs in "
+                                 f"{task.out_dir}: {exc.strerror or exc}")
         if actor is not None:
             self.free.append(actor)
         self.done(i, record)
+
+    def _lost(self, exc: BaseException) -> str:
+        """What was lost with the worker: its node, when Ray's error says so."""
+        # Ray's error names the node by id; the driver may hear of the loss first
+        self.nodes.refresh(force=True)
+        node = self.nodes.named(str(exc))
+        if isinstance(exc, self.ray.exceptions.NodeDiedError) or (
+                node is not None and any(k in str(exc) for k in self.nodes.lost)):
+            return f"lost with {node or 'its node'}"
+        return "worker lost"
 
     def _expire(self) -> None:
         now = time.monotonic()

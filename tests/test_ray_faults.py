@@ -1,10 +1,10 @@
-"""The Ray executor's node-loss handling against a stand-in for Ray (issue 17, item 3).
+"""The Ray executor's fault handling against a stand-in for Ray (issue 17, item 3).
 
 tests/test_batch_ray.py kills a real second node; this covers, in milliseconds, what that
-run cannot all reach at once: an item whose retries a node loss used up, a bake that no node
-left can hold, a bake actor that died and is retried on a fresh one, and the node
-bookkeeping itself. The stand-in knows only what the executor asks of Ray: nodes, remote
-functions and actors, wait, get, kill, cancel.
+run cannot all reach at once: an item whose retries a node loss used up, bakes and textures
+that no node left can hold, a bake actor that died and is retried on a fresh one, outputs the
+driver cannot write, and the node bookkeeping itself. The stand-in knows only what the
+executor asks of Ray: nodes, remote functions and actors, wait, get, kill, cancel.
 """
 
 from __future__ import annotations
@@ -208,3 +208,15 @@ def test_node_watch_keeps_the_lost_nodes_and_judges_by_totals():
     assert watch.describe_lost() == (f"nodes 10.0.0.2 ({GPU_NODE[:8]}), 10.0.0.1 "
                                      f"({HEAD[:8]}) were lost")
     assert watch.named("an error naming no node") is None
+
+
+def test_outputs_the_driver_cannot_write_are_the_items_error_not_a_retry(tmp_path):
+    (tmp_path / "out").write_bytes(b"")  # the output folder is a file: nothing can go in
+    (task,) = _tasks(tmp_path, ("texture", "t1"))
+    task = Task(task.item, str(tmp_path / "out"), task.marker, task.staging)
+    ray = StandInRay([_node(HEAD, "10.0.0.1", CPU=2)], lambda kind, name, attempt: {
+        "record": {"name": name, "error": None, "outputs": ["textures/t1.ktx2"]},
+        "files": {"textures/t1.ktx2": b"KTX"}})
+    records = _run(ray, [task], retries=2)
+    assert records["t1"]["error"].startswith(f"t1.x: cannot write its outputs in {tmp_path}")
+    assert ray.attempts == {"t1": 1}
