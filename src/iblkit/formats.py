@@ -13,6 +13,7 @@ class VkFormat(IntEnum):
 
     R8G8B8A8_UNORM = 37
     R8G8B8A8_SRGB = 43
+    R16_SFLOAT = 76
     R16G16_UNORM = 77
     R16G16B16A16_SFLOAT = 97
     R32G32B32A32_SFLOAT = 109
@@ -61,6 +62,7 @@ _FORMATS: dict[int, FormatInfo] = {
     for f in (
         _info(VkFormat.R8G8B8A8_UNORM, 1, 4, 1, "rgba8unorm"),
         _info(VkFormat.R8G8B8A8_SRGB, 1, 4, 1, "rgba8unorm-srgb"),
+        _info(VkFormat.R16_SFLOAT, 1, 2, 2, "r16float"),
         _info(VkFormat.R16G16_UNORM, 1, 4, 2, "rg16unorm"),
         _info(VkFormat.R16G16B16A16_SFLOAT, 1, 8, 2, "rgba16float"),
         _info(VkFormat.R32G32B32A32_SFLOAT, 1, 16, 4, "rgba32float"),

@@ -9,7 +9,7 @@ from iblkit.io.ktx2 import Ktx2Texture
 
 
 def decode_level(tex: Ktx2Texture, level: int = 0) -> np.ndarray:
-    """(faces, h, w, channels) float32 of one level: RGB for HDR formats, RG for the LUT,
+    """(faces, h, w, channels) float32 of one level: RGB for HDR formats, RG for the LUT, R for the sheen LUT,
     RGBA for 8-bit and BC7 formats (sRGB values as stored, scaled to [0, 1])."""
     w = max(1, tex.width >> level)
     h = max(1, tex.height >> level)
@@ -22,6 +22,8 @@ def decode_level(tex: Ktx2Texture, level: int = 0) -> np.ndarray:
         return np.frombuffer(raw, "<f4").reshape(faces, h, w, 4)[..., :3].copy()
     if vk == VkFormat.B10G11R11_UFLOAT_PACK32:
         return unpack_b10g11r11(np.frombuffer(raw, "<u4")).reshape(faces, h, w, 3)
+    if vk == VkFormat.R16_SFLOAT:  # the sheen LUT
+        return half_to_float(np.frombuffer(raw, "<u2")).reshape(faces, h, w, 1).copy()
     if vk == VkFormat.R16G16_UNORM:
         return np.frombuffer(raw, "<u2").reshape(faces, h, w, 2).astype(np.float32) / 65535.0
     if vk in (VkFormat.R8G8B8A8_UNORM, VkFormat.R8G8B8A8_SRGB):

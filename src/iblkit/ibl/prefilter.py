@@ -14,6 +14,7 @@ sums in a fixed order. See docs/prefilter.md.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -203,16 +204,23 @@ class PrefilterConfig:
                              f"in 1..{GROUP_SIZE}")
 
 
+#: Taps of one output mip: (roughness, samples, source size, source mips, face, **settings)
+#: -> (n, 4) float32 (tangent-space direction whose z is the tap's weight, source lod).
+TapRule = Callable[..., np.ndarray]
+
+
 def prefilter(
     ctx: GpuContext, source_cube: Any, config: PrefilterConfig | None = None, *,
     command_encoder: Any = None, timer: PassTimer | None = None,
+    taps_for: TapRule | None = None, label: str = "prefilter",
 ) -> Any:
     """Record (or run) the GGX prefilter of ``source_cube``; returns the rgba16float cube.
 
     ``source_cube`` is a 6-layer rgba16float texture with a mip chain (the more mips, the
     better mip selection works). ``config`` holds the settings (default: the bake's); with
     ``command_encoder`` the passes are only recorded into it. One compute pass per output
-    mip, named ``prefilter[m]``.
+    mip, named ``{label}[m]``. ``taps_for`` replaces :func:`prefilter_taps` (the sheen cube's
+    Charlie taps run through the same kernel).
     """
     cfg = config or PrefilterConfig()
     cfg.validate()
@@ -220,7 +228,8 @@ def prefilter(
     dev = ctx.device
     src_size = source_cube.width
     src_mips = source_cube.mip_level_count
-    out = create_cube(ctx, size, mips=mip_count, label="prefiltered")
+    out = create_cube(ctx, size, mips=mip_count, label=f"{label} cube")
+    rule = taps_for or prefilter_taps
     sampler = dev.create_sampler(
         mag_filter="linear", min_filter="linear", mipmap_filter="linear",
         address_mode_u="clamp-to-edge", address_mode_v="clamp-to-edge",
@@ -231,10 +240,9 @@ def prefilter(
     command_encoder, owned = begin(ctx, command_encoder)
     for m in range(mip_count):
         face = max(1, size >> m)
-        taps = prefilter_taps(mip_roughness(m, mip_count), samples, src_size, src_mips, face,
-                              mip_bias=cfg.mip_bias, mip_select=cfg.mip_select,
-                              adaptive=cfg.adaptive, budget=cfg.budget,
-                              alpha_bias=cfg.alpha_bias)
+        taps = rule(mip_roughness(m, mip_count), samples, src_size, src_mips, face,
+                    mip_bias=cfg.mip_bias, mip_select=cfg.mip_select, adaptive=cfg.adaptive,
+                    budget=cfg.budget, alpha_bias=cfg.alpha_bias)
         lanes = lanes_per_texel(6 * face * face, len(taps), cfg.max_lanes)
         tile_w, tile_h = tile_shape(lanes)
         params = uniform(ctx, "prefilter", "params", PARAMS, face=face, count=len(taps),
@@ -244,6 +252,6 @@ def prefilter(
         group = bind(ctx, pipe, "prefilter", params=params, taps=buffer_from(ctx, taps),
                      src=src_view, src_sampler=sampler, dst=storage_view(out, m))
         groups = (-(-face >> tile_w), -(-face >> tile_h), 6)
-        record_pass(command_encoder, pipe, group, groups, timer=timer, name=f"prefilter[{m}]")
+        record_pass(command_encoder, pipe, group, groups, timer=timer, name=f"{label}[{m}]")
     submit_if_owned(ctx, command_encoder, owned, timer)
     return out

@@ -103,6 +103,7 @@ class _DfdSpec:
 _DFD_SPECS: dict[int, _DfdSpec] = {
     VkFormat.R8G8B8A8_UNORM: _DfdSpec(1, "unorm", (8, 8, 8, 8), (0, 1, 2, _ALPHA)),
     VkFormat.R8G8B8A8_SRGB: _DfdSpec(1, "unorm", (8, 8, 8, 8), (0, 1, 2, _ALPHA)),
+    VkFormat.R16_SFLOAT: _DfdSpec(1, "sfloat", (16,), (0,)),
     VkFormat.R16G16_UNORM: _DfdSpec(1, "unorm", (16, 16), (0, 1)),
     VkFormat.R16G16B16A16_SFLOAT: _DfdSpec(1, "sfloat", (16,) * 4, (0, 1, 2, _ALPHA)),
     VkFormat.R32G32B32A32_SFLOAT: _DfdSpec(1, "sfloat", (32,) * 4, (0, 1, 2, _ALPHA)),
