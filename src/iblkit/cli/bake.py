@@ -35,6 +35,11 @@ def add_recipe_options(p: argparse.ArgumentParser) -> None:
                    "Filament's DFG (B, A + B) for energy compensation (docs/ibl.md)")
     p.add_argument("--lut-size", type=positive_int, default=256,
                    help=f"BRDF LUT size, {MIN_LUT_SIZE}..{MAX_LUT_SIZE} (256)")
+    p.add_argument("--sheen", action="store_true",
+                   help="also bake the KHR_materials_sheen products: a Charlie-prefiltered "
+                   "cube (sheen.ktx2, sizes and mips as prefiltered) and the sheen LUT "
+                   "(sheen_lut.ktx2, R16F directional albedo, Ashikhmin visibility; "
+                   "docs/ibl.md)")
     p.add_argument("--no-compress", action="store_true",
                    help="keep skybox and prefiltered as RGBA16F instead of BC6H")
     p.add_argument("--quality", choices=BC6H_QUALITIES, default="default",
@@ -52,7 +57,7 @@ def recipe_from(args: argparse.Namespace) -> BakeRecipe:
                       prefilter_size=args.prefilter_size, prefilter_mips=args.prefilter_mips,
                       lut_geometry=args.lut_geometry, lut_layout=args.lut,
                       lut_size=args.lut_size, compress=not args.no_compress,
-                      bc6h_quality=args.quality, zstd=args.zstd)
+                      bc6h_quality=args.quality, zstd=args.zstd, sheen=args.sheen)
 
 
 def source_from(args: argparse.Namespace) -> SourceOptions:
@@ -60,7 +65,8 @@ def source_from(args: argparse.Namespace) -> SourceOptions:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bake", help="bake skybox, irradiance, prefiltered, BRDF LUT, alias table",
+    p = sub.add_parser("bake", help="bake skybox, irradiance, prefiltered, BRDF LUT, alias table "
+                       "(and sheen products)",
                        description="Bake the image-based-lighting products of an equirect HDR "
                        "(.hdr or .exr) into KTX2 files and a manifest.json.")
     p.add_argument("env", help="environment: an equirect HDR (.hdr or .exr), a folder of six "

@@ -21,6 +21,7 @@ _STAGE_NAMES = {
     "readback": "read back + quality",
     "write": "write KTX2",
     "brdf_lut": "BRDF LUT",
+    "sheen_lut": "sheen LUT",
 }
 
 _quiet = False

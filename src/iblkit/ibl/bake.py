@@ -4,7 +4,9 @@ Three cache groups hit or miss independently:
 
 - cubemaps (skybox, irradiance, prefiltered), keyed by the HDR's hash and the cube recipe;
 - the BRDF LUT, keyed by its recipe alone;
-- the alias table, keyed by the HDR's hash and its recipe.
+- the alias table, keyed by the HDR's hash and its recipe;
+- with ``recipe.sheen``, the Charlie cube ("sheen", keyed like the cubemaps) and the sheen
+  LUT (keyed by its recipe), each on its own: a bake without sheen keeps its keys and bytes.
 
 The recipe and its digests are in :mod:`iblkit.ibl.recipe`, the KTX2 products in
 :mod:`iblkit.ibl.products`, the manifest in :mod:`iblkit.ibl.manifest`, the bake folder in
@@ -60,6 +62,8 @@ TINY_SOURCE_RATIO = 8
 CATEGORY = "ibl"
 CUBE_PRODUCTS = ("skybox", "irradiance", "prefiltered")
 PRODUCTS = (*CUBE_PRODUCTS, "brdf_lut", "alias_table")
+#: The products ``--sheen`` adds (ibl/sheen.py).
+SHEEN_PRODUCTS = ("sheen", "sheen_lut")
 
 #: Progress callback: (stage, event) with event "start" or "done".
 Progress = Callable[[str, str], None]
@@ -210,6 +214,9 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
             cube_key = f"{src_key}_{digest(recipe.cube_fields(face))}"
             lut_key = f"brdf_lut_{digest(recipe.lut_fields())}"
             alias_key = f"{src_key}_{digest(alias_fields())}_alias_table"
+            sheen_keys = {"sheen": f"{src_key}_{digest(recipe.sheen_fields(face))}_sheen",
+                          "sheen_lut": f"sheen_lut_{digest(recipe.sheen_lut_fields())}"
+                          } if recipe.sheen else {}
             from iblkit.ibl.bake_sh import build_sh, cached_sh, sh_key
 
             sh_k = sh_key(src_key)
@@ -218,7 +225,8 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
             files: dict[str, Path] = {}
             # every texture product, cached or built now: the manifest reads no file back
             textures: dict[str, Ktx2Texture] = {}
-            hits = {"cubemaps": False, "brdf_lut": False, "alias_table": False}
+            hits = {"cubemaps": False, "brdf_lut": False, "alias_table": False,
+                    **dict.fromkeys(sheen_keys, False)}
             if use_cache:
                 found = {p: cache.get(CATEGORY, f"{cube_key}_{p}", ".ktx2") for p in CUBE_PRODUCTS}
                 cached: dict[str, Ktx2Texture] = {}
@@ -238,6 +246,11 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
                 table = cache.get(CATEGORY, alias_key, ".bin")
                 if table and prod.valid_alias(table):
                     files["alias_table"], hits["alias_table"] = table, True
+                for name, key in sheen_keys.items():
+                    entry = cache.get(CATEGORY, key, ".ktx2")
+                    tex = prod.read_cached_ktx2(entry)
+                    if entry and tex is not None:
+                        files[name], textures[name], hits[name] = entry, tex, True
 
             quality = Quality()
             gpu_ms: dict[str, float] = {}
@@ -246,12 +259,16 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
     except BaseException:
         opening.compile([])  # nothing to compile: let the worker finish
         raise
+    need_sheen = recipe.sheen and not hits["sheen"]
+    need_cubes = not hits["cubemaps"] or need_sheen
     # on a CPU driver the worker also compiles the BC6H encoder by a first dispatch
-    primer = Primer() if recipe.compress and not hits["cubemaps"] else None
+    primer = Primer() if recipe.compress and need_cubes else None
     with timed("warm", announce=False):
-        opening.compile(kernels_needed(recipe, cubes=not hits["cubemaps"],
-                                       lut=not hits["brdf_lut"]), primer)
-    if not (hits["cubemaps"] and hits["alias_table"] and sh_block is not None):
+        opening.compile(kernels_needed(recipe, cubes=need_cubes, lut=not hits["brdf_lut"],
+                                       sheen_lut=recipe.sheen and not hits["sheen_lut"]),
+                        primer)
+    if not (hits["cubemaps"] and hits["alias_table"] and sh_block is not None
+            and not need_sheen):
         try:
             with timed("load"):
                 # an EXR stays half (uploaded as half; alias reads it)
@@ -275,13 +292,15 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
             # after the alias table on the same worker: off this thread's wall time
             sh_job = (pool.submit(build_sh, img.pixels, cache, sh_k, background)
                       if sh_block is None else None)
-            if not hits["cubemaps"]:
-                built, ms = _bake_cubes(ctx, img.pixels, face, recipe, timed, quality, primer)
+            if need_cubes:
+                built, ms = _bake_cubes(ctx, img.pixels, face, recipe, timed, quality, primer,
+                                        main=not hits["cubemaps"], sheen=need_sheen)
                 gpu_ms.update(ms)
                 with timed("write"):
                     for name, tex in built.items():
                         data, textures[name] = prod.encode(tex, recipe)
-                        files[name] = cache.put(CATEGORY, f"{cube_key}_{name}", ".ktx2", data)
+                        key = sheen_keys.get(name, f"{cube_key}_{name}")
+                        files[name] = cache.put(CATEGORY, key, ".ktx2", data)
             if alias_job is not None:
                 with timed("alias_wait", announce=False):
                     files["alias_table"] = alias_job.result()
@@ -297,6 +316,12 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
         with timed("write"):
             data, textures["brdf_lut"] = prod.encode(tex, recipe)
             files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", data)
+    if recipe.sheen and not hits["sheen_lut"]:
+        tex, ms = _bake_sheen_lut(ctx, recipe, timed)
+        gpu_ms.update(ms)
+        with timed("write"):
+            data, textures["sheen_lut"] = prod.encode(tex, recipe)
+            files["sheen_lut"] = cache.put(CATEGORY, sheen_keys["sheen_lut"], ".ktx2", data)
 
     with timed("manifest", announce=False):
         manifest = _manifest(ctx, recipe, face, source, files, textures, hits, quality, gpu_ms,
@@ -353,9 +378,13 @@ def _build_alias(rgb: np.ndarray, src: Path, cache: Cache, key: str, notify: Pro
 
 
 def _bake_cubes(ctx: GpuContext, rgb: np.ndarray, face: int, recipe: BakeRecipe, timed: Any,
-                quality: Quality, primer: Primer | None = None,
-                ) -> tuple[dict[str, Ktx2Texture], dict[str, float]]:
-    """Record every cube stage into one encoder, submit once, read back the products."""
+                quality: Quality, primer: Primer | None = None, *, main: bool = True,
+                sheen: bool = False) -> tuple[dict[str, Ktx2Texture], dict[str, float]]:
+    """Record every cube stage into one encoder, submit once, read back the products.
+
+    ``main``: skybox, irradiance and prefiltered; ``sheen``: the Charlie cube, from the
+    same source cube (a bake whose cubemaps were cached builds only that).
+    """
     with timed("record"):
         from iblkit.codecs.bc6h_quality import bc6h_rmsle
         from iblkit.gpu.kernels import PassTimer
@@ -364,53 +393,68 @@ def _bake_cubes(ctx: GpuContext, rgb: np.ndarray, face: int, recipe: BakeRecipe,
         from iblkit.ibl.cubemap import equirect_to_cube, generate_cube_mips
         from iblkit.ibl.irradiance import irradiance, pack_irradiance
         from iblkit.ibl.prefilter import PrefilterConfig, prefilter
+        from iblkit.ibl.sheen import sheen_prefilter
 
         timer = PassTimer(ctx)
         command_encoder = ctx.device.create_command_encoder(label="bake")
         cube = equirect_to_cube(ctx, rgb, face, command_encoder=command_encoder, timer=timer)
         generate_cube_mips(ctx, cube.texture, command_encoder=command_encoder, timer=timer)
-        irr = irradiance(ctx, cube.texture, size=recipe.irradiance_size,
-                         command_encoder=command_encoder, timer=timer)
-        spec = prefilter(ctx, cube.texture, PrefilterConfig(size=recipe.prefilter_size,
-                         mip_count=recipe.prefilter_mips, samples=recipe.samples),
-                         command_encoder=command_encoder, timer=timer)
+        config = PrefilterConfig(size=recipe.prefilter_size, mip_count=recipe.prefilter_mips,
+                                 samples=recipe.samples)
+        cubes: dict[str, Any] = {}  # the prefiltered chains to read back (and encode)
+        if main:
+            irr = irradiance(ctx, cube.texture, size=recipe.irradiance_size,
+                             command_encoder=command_encoder, timer=timer)
+            cubes["prefiltered"] = prefilter(ctx, cube.texture, config,
+                                             command_encoder=command_encoder, timer=timer)
+        if sheen:
+            cubes["sheen"] = sheen_prefilter(ctx, cube.texture, config,
+                                             command_encoder=command_encoder, timer=timer)
         encoded: dict[str, Any] = {}
         if recipe.compress:
             from iblkit.codecs.bc6h import encode_bc6h
 
-            encoded["skybox"] = encode_bc6h(ctx, cube.texture, quality=recipe.bc6h_quality,
-                                            mips=[0], command_encoder=command_encoder, timer=timer)
-            encoded["prefiltered"] = encode_bc6h(ctx, spec, quality=recipe.bc6h_quality,
-                                                 command_encoder=command_encoder, timer=timer)
+            if main:
+                encoded["skybox"] = encode_bc6h(ctx, cube.texture, quality=recipe.bc6h_quality,
+                                                mips=[0], command_encoder=command_encoder,
+                                                timer=timer)
+            for name, chain in cubes.items():
+                encoded[name] = encode_bc6h(ctx, chain, quality=recipe.bc6h_quality,
+                                            command_encoder=command_encoder, timer=timer)
         timer.resolve(command_encoder)
     await_compile(primer, timed)
     with timed("gpu"):
         ctx.queue.submit([command_encoder.finish()])
         wait_idle(ctx)
+    products: dict[str, Ktx2Texture] = {}
     with timed("readback"):
-        irr_level = read_level(ctx, irr, 0)
-        products = {
-            "irradiance": prod.cube_texture(VkFormat.B10G11R11_UFLOAT_PACK32,
-                                            recipe.irradiance_size,
-                                            [pack_irradiance(irr_level)]),
-        }
         quality.clamped_texels = cube.clamped_texels
+        if main:
+            irr_level = read_level(ctx, irr, 0)
+            products["irradiance"] = prod.cube_texture(VkFormat.B10G11R11_UFLOAT_PACK32,
+                                                       recipe.irradiance_size,
+                                                       [pack_irradiance(irr_level)])
+            quality.irradiance_mean = float(np.asarray(irr_level, np.float32)[..., :3].mean())
+        mips = list(range(recipe.prefilter_mips))
         if recipe.compress:
             vk = VkFormat.BC6H_UFLOAT_BLOCK
-            sky_levels = encoded["skybox"].read_levels(ctx)
-            spec_levels = encoded["prefiltered"].read_levels(ctx)
-            quality.rmsle = {
-                "skybox": bc6h_rmsle(ctx, cube.texture, sky_levels, [0]),
-                "prefiltered": bc6h_rmsle(ctx, spec, spec_levels,
-                                          list(range(recipe.prefilter_mips))),
-            }
+            rmsle = dict(quality.rmsle or {})
+            if main:
+                sky_levels = encoded["skybox"].read_levels(ctx)
+                rmsle["skybox"] = bc6h_rmsle(ctx, cube.texture, sky_levels, [0])
+            chains = {name: encoded[name].read_levels(ctx) for name in cubes}
+            for name, levels in chains.items():
+                rmsle[name] = bc6h_rmsle(ctx, cubes[name], levels, mips)
+            quality.rmsle = rmsle
         else:
             vk = VkFormat.R16G16B16A16_SFLOAT
-            sky_levels = prod.half_levels(ctx, cube.texture, 1)
-            spec_levels = prod.half_levels(ctx, spec, recipe.prefilter_mips)
-        products["skybox"] = prod.cube_texture(vk, face, sky_levels)
-        products["prefiltered"] = prod.cube_texture(vk, recipe.prefilter_size, spec_levels)
-    quality.irradiance_mean = float(np.asarray(irr_level, np.float32)[..., :3].mean())
+            if main:
+                sky_levels = prod.half_levels(ctx, cube.texture, 1)
+            chains = {name: prod.half_levels(ctx, tex, len(mips)) for name, tex in cubes.items()}
+        if main:
+            products["skybox"] = prod.cube_texture(vk, face, sky_levels)
+        for name, levels in chains.items():
+            products[name] = prod.cube_texture(vk, recipe.prefilter_size, levels)
     return products, timer.results()
 
 
@@ -426,10 +470,22 @@ def _bake_lut(ctx: GpuContext, recipe: BakeRecipe, timed: Any
     return prod.lut_texture(data, recipe.lut_size), timer.results()
 
 
+def _bake_sheen_lut(ctx: GpuContext, recipe: BakeRecipe, timed: Any
+                    ) -> tuple[Ktx2Texture, dict[str, float]]:
+    from iblkit.gpu.kernels import PassTimer
+    from iblkit.ibl.sheen import sheen_lut_r16f
+
+    timer = PassTimer(ctx)
+    with timed("sheen_lut"):
+        data = sheen_lut_r16f(ctx, size=recipe.lut_size, timer=timer)
+    return prod.sheen_lut_texture(data, recipe.lut_size), timer.results()
+
+
 def _bake_fallback(ctx: GpuContext, error: InputError, recipe: BakeRecipe, cache: Cache,
                    output_dir: str | Path | None, wall: dict[str, float],
                    t_start: float) -> EnvironmentBake:
-    """1×1 grey cubemaps (skybox, irradiance, one-mip prefiltered) and the usual LUT."""
+    """1×1 grey cubemaps (skybox, irradiance, one-mip prefiltered, and sheen with
+    ``recipe.sheen``) and the usual LUTs."""
     log.warning("FALLBACK: %s; using 1x1 grey (%.1f) environment products", error,
                 prod.FALLBACK_GREY)
     files: dict[str, Path] = {}
@@ -438,7 +494,7 @@ def _bake_fallback(ctx: GpuContext, error: InputError, recipe: BakeRecipe, cache
     if recipe.zstd is not None:
         fields["zstd"] = recipe.zstd
     key = f"fallback_{digest(fields)}"
-    for name, tex in prod.fallback_cubes().items():
+    for name, tex in prod.fallback_cubes(sheen=recipe.sheen).items():
         data, textures[name] = recipe.encode(tex), prod.as_stored(tex, recipe)
         files[name] = cache.put(CATEGORY, f"{key}_{name}", ".ktx2", data)
     lut_key = f"brdf_lut_{digest(recipe.lut_fields())}"
@@ -452,6 +508,18 @@ def _bake_fallback(ctx: GpuContext, error: InputError, recipe: BakeRecipe, cache
         tex, gpu_ms = _bake_lut(ctx, recipe, lambda s: section(s))
         data, textures["brdf_lut"] = prod.encode(tex, recipe)
         files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", data)
+    if recipe.sheen:
+        sheen_key = f"sheen_lut_{digest(recipe.sheen_lut_fields())}"
+        hits["sheen_lut"] = False
+        found = cache.get(CATEGORY, sheen_key, ".ktx2")
+        sheen_tex = prod.read_cached_ktx2(found)
+        if found and sheen_tex is not None:
+            files["sheen_lut"], textures["sheen_lut"], hits["sheen_lut"] = found, sheen_tex, True
+        else:
+            tex, ms = _bake_sheen_lut(ctx, recipe, lambda s: section(s))
+            gpu_ms.update(ms)
+            data, textures["sheen_lut"] = prod.encode(tex, recipe)
+            files["sheen_lut"] = cache.put(CATEGORY, sheen_key, ".ktx2", data)
     manifest = _manifest(ctx, recipe, 1, Source(path=str(error.what), error=str(error)), files,
                          textures, hits, Quality(), gpu_ms, wall, t_start, fallback=True)
     return _finish(files, manifest, hits, output_dir, fallback=True)
@@ -461,9 +529,11 @@ def _manifest(ctx: GpuContext, recipe: BakeRecipe, face: int, source: Source,
               files: dict[str, Path], textures: dict[str, Ktx2Texture], hits: dict[str, bool],
               quality: Quality, gpu_ms: dict[str, float], wall: dict[str, float],
               t_start: float, *, fallback: bool) -> Manifest:
+    from iblkit.ibl.sheen import manifest_block
+
     return Manifest(
         fallback=fallback, source=source, recipe=recipe, face_size=face, adapter=ctx.info,
-        cache_hits=hits,
+        cache_hits=hits, sheen=manifest_block(recipe.lut_size) if recipe.sheen else None,
         products={name: ProductEntry.of(p, textures.get(name)) for name, p in files.items()},
         timings=Timings(gpu=dict(gpu_ms), wall=dict(wall),
                         total_wall=(time.perf_counter() - t_start) * 1e3),

@@ -149,6 +149,8 @@ class Manifest:
     warnings: list[str] = field(default_factory=list)
     #: Faces above 2048 only: peak resident memory (process high-water mark) and wall time.
     resources: dict[str, float] | None = None
+    #: ``--sheen`` only: what the sheen products hold (ibl/sheen.py ``manifest_block``).
+    sheen: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if not self.iblkit or not self.versions:
@@ -178,6 +180,7 @@ class Manifest:
             "sh": self.sh,
             "warnings": list(self.warnings),
             **({"resources": dict(self.resources)} if self.resources is not None else {}),
+            **({"sheen": dict(self.sheen)} if self.sheen is not None else {}),
         }
 
     def to_json(self) -> bytes:

@@ -43,6 +43,13 @@ def lut_texture(data: np.ndarray, size: int) -> Ktx2Texture:
                        key_values={})
 
 
+def sheen_lut_texture(data: np.ndarray, size: int) -> Ktx2Texture:
+    """The sheen LUT (R16_SFLOAT, ``size``²) from its half-float codes."""
+    return Ktx2Texture(vk_format=int(VkFormat.R16_SFLOAT), width=size, height=size,
+                       face_count=1, levels=[np.ascontiguousarray(data, "<u2").tobytes()],
+                       key_values={})
+
+
 def half_levels(ctx: GpuContext, tex: Any, mips: int) -> list[bytes]:
     """The first ``mips`` levels of a half-float GPU cube, as little-endian bytes."""
     from iblkit.gpu.textures import read_level
@@ -50,8 +57,8 @@ def half_levels(ctx: GpuContext, tex: Any, mips: int) -> list[bytes]:
     return [read_level(ctx, tex, m).astype("<f2").tobytes() for m in range(mips)]
 
 
-def fallback_cubes() -> dict[str, Ktx2Texture]:
-    """1×1 grey cubemaps: skybox, irradiance and a one-mip prefiltered chain."""
+def fallback_cubes(*, sheen: bool = False) -> dict[str, Ktx2Texture]:
+    """1×1 grey cubemaps: skybox, irradiance and a one-mip prefiltered chain (and sheen)."""
     from iblkit.formats import float_to_half, pack_b10g11r11
 
     grey = np.full((6, 1, 1, 3), FALLBACK_GREY, np.float32)
@@ -62,6 +69,7 @@ def fallback_cubes() -> dict[str, Ktx2Texture]:
         "irradiance": cube_texture(VkFormat.B10G11R11_UFLOAT_PACK32, 1,
                                    [pack_b10g11r11(grey).astype("<u4").tobytes()]),
         "prefiltered": cube_texture(VkFormat.R16G16B16A16_SFLOAT, 1, [half]),
+        **({"sheen": cube_texture(VkFormat.R16G16B16A16_SFLOAT, 1, [half])} if sheen else {}),
     }
 
 

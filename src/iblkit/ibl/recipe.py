@@ -50,6 +50,7 @@ class BakeRecipe:
     compress: bool = True
     bc6h_quality: Bc6hQuality = "default"
     zstd: int | None = None  # zstd level 1..22 for every KTX2 product; None: no supercompression
+    sheen: bool = False  # also the Charlie cube and the sheen LUT (KHR_materials_sheen)
 
     def validate(self) -> None:
         checks = [
@@ -81,8 +82,8 @@ class BakeRecipe:
     def cube_fields(self, face_size: int) -> dict[str, Any]:
         d = asdict(self)
         d["face_size"] = face_size
-        for k in ("lut_size", "lut_geometry", "lut_layout"):
-            d.pop(k)
+        for k in ("lut_size", "lut_geometry", "lut_layout", "sheen"):
+            d.pop(k)  # the sheen products have digests of their own
         if self.zstd is None:  # the digests of unsupercompressed bakes stay what they were
             d.pop("zstd")
         d["kernels"] = sources_digest(cube_shaders())
@@ -95,6 +96,21 @@ class BakeRecipe:
              "geometry": self.lut_geometry, "kernels": sources_digest(lut_shaders())}
         if self.lut_layout != "split-sum":  # the default's digest stays what it was
             d["layout"] = self.lut_layout
+        return d if self.zstd is None else {**d, "zstd": self.zstd}
+
+    def sheen_fields(self, face_size: int) -> dict[str, Any]:
+        """The sheen cube's: the cube recipe (same source cube, sizes, samples, encoder), the
+        sheen stage's version and its kernels (the cube's prefilter runs its taps)."""
+        from iblkit.ibl import sheen
+
+        return {**self.cube_fields(face_size), "product": "sheen", "sheen_version": sheen.VERSION}
+
+    def sheen_lut_fields(self) -> dict[str, Any]:
+        from iblkit.ibl import sheen
+
+        d = {"format_version": FORMAT_VERSION, "size": self.lut_size,
+             "visibility": sheen.VISIBILITY, "sheen_version": sheen.VERSION,
+             "kernels": sources_digest(sheen_lut_shaders())}
         return d if self.zstd is None else {**d, "zstd": self.zstd}
 
     def encode(self, tex: Ktx2Texture) -> bytes:
@@ -127,6 +143,12 @@ def lut_shaders() -> tuple[str, ...]:
     return ("common", *brdf_lut.SHADERS)
 
 
+def sheen_lut_shaders() -> tuple[str, ...]:
+    from iblkit.ibl import sheen
+
+    return ("common", *sheen.SHADERS)
+
+
 def sources_digest(names: tuple[str, ...]) -> str:
     h = xxhash.xxh3_64()
     for name in names:
@@ -137,7 +159,7 @@ def sources_digest(names: tuple[str, ...]) -> str:
 digest = recipe_digest  # the bake's name for it
 
 
-def kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool
+def kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool, sheen_lut: bool = False
                    ) -> list[tuple[str, str, dict[str, float]]]:
     """The pipelines a bake will use, so the driver compiles them while the HDR loads."""
     from iblkit.codecs import bc6h_quality
@@ -149,4 +171,6 @@ def kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool
             names += [*encoder_shaders(), *bc6h_quality.SHADERS]
     if lut:
         names += [n for n in lut_shaders() if n != "common"]
+    if sheen_lut:
+        names += [n for n in sheen_lut_shaders() if n != "common"]
     return [(name, "main", {}) for name in names]

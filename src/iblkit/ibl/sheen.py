@@ -40,9 +40,10 @@ from iblkit.ibl.prefilter import PrefilterConfig, hammersley, prefilter, tap_cou
 if TYPE_CHECKING:
     from iblkit.gpu.device import GpuContext
 
-#: The kernels of the sheen cube (the GGX prefilter's) and of the sheen LUT.
-CUBE_SHADERS = ("prefilter",)
-LUT_SHADERS = ("sheen_lut",)
+#: The kernels this stage dispatches by name (the sheen cube runs the prefilter's).
+SHADERS = ("sheen_lut",)
+#: Bumped when the host-side tap rule or the LUT's definition changes the sheen bytes.
+VERSION = 1
 #: ``Params`` of shaders/sheen_lut.wgsl.
 LUT_PARAMS = np.dtype([("size", "<u4"), ("n_theta", "<u4"), ("n_phi", "<u4"), ("pad", "<u4")])
 #: Azimuth nodes per polar node of the LUT quadrature (polar order: samples / (2 N_PHI)).
@@ -129,6 +130,20 @@ def sheen_prefilter(
     """
     return prefilter(ctx, source_cube, config, command_encoder=command_encoder, timer=timer,
                      taps_for=charlie_taps, label="sheen")
+
+
+def manifest_block(lut_size: int) -> dict[str, Any]:
+    """The manifest's ``sheen`` object: what the "sheen" cube and "sheen_lut" hold."""
+    return {
+        "distribution": DISTRIBUTION,
+        "ndf": "D(h) = (2 + 1/alpha) sin(theta_h)^(1/alpha) / (2 pi), alpha = roughness^2",
+        "mip_roughness": "mip m of M: m / (M - 1), as the prefiltered cube",
+        "mip0_roughness": MIN_ROUGHNESS,
+        "visibility": VISIBILITY,
+        "visibility_formula": "1 / (4 (NdotL + NdotV - NdotL NdotV))",
+        "lut": {"format": "R16_SFLOAT", "size": lut_size, "x": "NdotV", "y": "roughness",
+                "row0": "smallest roughness", "value": "directional albedo E"},
+    }
 
 
 def _check_lut(size: int, samples: int) -> None:

@@ -1,4 +1,5 @@
-"""A contact sheet of a bake: skybox cross, every prefiltered mip, irradiance and the LUT."""
+"""A contact sheet of a bake: skybox cross, every prefiltered mip, irradiance and the LUT,
+and with ``--sheen`` every sheen (Charlie) mip and the sheen LUT."""
 
 from __future__ import annotations
 
@@ -53,6 +54,14 @@ def contact_sheet(bake: Any, path: str | Path, *, exposure: float = 0.0, cell: i
     lut = bake.pixels("brdf_lut")[0]
     lut_rgb = np.concatenate([lut, np.zeros_like(lut[..., :1])], axis=-1)[::-1]  # rough at top
     lut_img = np.round(_resize(lut_rgb, 2 * cell).clip(0, 1) * 255).astype(np.uint8)
+    sheen = "sheen" in bake.paths
+    if sheen:
+        sheen_mips = [tonemap(cube_cross(bake.pixels("sheen", m), small), exposure)
+                      for m in range(bake.texture("sheen").level_count)]
+        # E runs to ~43 at grazing, smooth roughness: shown as E / (1 + E), grey
+        e = bake.pixels("sheen_lut")[0][::-1]
+        sheen_lut = np.round(np.repeat(_resize(e / (1 + e), 2 * cell), 3, axis=-1)
+                             * 255).astype(np.uint8)
 
     row1_h = sky.shape[0] + _LABEL
     per_row = 4
@@ -61,6 +70,10 @@ def contact_sheet(bake: Any, path: str | Path, *, exposure: float = 0.0, cell: i
     width = _PAD * 4 + sky.shape[1] + irr.shape[1] + lut_img.shape[1]
     width = max(width, _PAD + per_row * (spec_w + _PAD))
     height = _PAD * 3 + row1_h + spec_rows * (spec_h + _PAD) + _LABEL
+    if sheen:
+        sheen_rows = -(-len(sheen_mips) // per_row)
+        width = max(width, _PAD + per_row * (spec_w + _PAD) + sheen_lut.shape[1] + _PAD)
+        height += max(sheen_rows * (spec_h + _PAD), sheen_lut.shape[0] + _LABEL + _PAD)
     canvas = Image.new("RGB", (width, height), _BG)
     draw = ImageDraw.Draw(canvas)
     title = f"{bake.manifest['source'].get('path', '')}  -  {bake.manifest['adapter']['name']}"
@@ -82,6 +95,16 @@ def contact_sheet(bake: Any, path: str | Path, *, exposure: float = 0.0, cell: i
         r = m / max(1, mips - 1)
         _tile(canvas, draw, img, (_PAD + col * (spec_w + _PAD), y + row * (spec_h + _PAD)),
               f"prefiltered mip {m} (r = {r:.2f})")
+    if sheen:
+        y += spec_rows * (spec_h + _PAD)
+        count = len(sheen_mips)
+        for m, img in enumerate(sheen_mips):
+            col, row = m % per_row, m // per_row
+            r = m / max(1, count - 1)
+            _tile(canvas, draw, img, (_PAD + col * (spec_w + _PAD), y + row * (spec_h + _PAD)),
+                  f"sheen (Charlie) mip {m} (r = {r:.2f})")
+        _tile(canvas, draw, sheen_lut, (_PAD + per_row * (spec_w + _PAD), y),
+              "sheen LUT E/(1+E); x = N.V, y = r up")
     import io
 
     buf = io.BytesIO()

@@ -53,7 +53,7 @@ def choose_format(ctx: GpuContext, vk: int) -> tuple[str, str | None]:
     if vk == VkFormat.R32G32B32A32_SFLOAT and not ctx.has("float32-filterable"):
         return "rgba16float", "device lacks float32-filterable"
     if vk in (VkFormat.R16G16B16A16_SFLOAT, VkFormat.B10G11R11_UFLOAT_PACK32,
-              VkFormat.R32G32B32A32_SFLOAT):
+              VkFormat.R32G32B32A32_SFLOAT, VkFormat.R16_SFLOAT):
         return info.wgpu_format, None
     raise FormatError(info.name, "not an IBL product format")
 
