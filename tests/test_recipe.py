@@ -13,7 +13,8 @@ from iblkit.ibl import recipe as recipe_mod
 from iblkit.ibl.recipe import BakeRecipe, digest, kernels_needed
 
 STAGES = ("iblkit.ibl.cubemap", "iblkit.ibl.irradiance", "iblkit.ibl.prefilter",
-          "iblkit.ibl.brdf_lut", "iblkit.codecs.bc6h", "iblkit.codecs.bc6h_quality")
+          "iblkit.ibl.brdf_lut", "iblkit.ibl.sheen", "iblkit.codecs.bc6h",
+          "iblkit.codecs.bc6h_quality")
 _PIPELINE = re.compile(r"""\.pipeline\(\s*["'](\w+)["']""")
 
 
@@ -26,29 +27,42 @@ def test_stage_declares_every_kernel_it_dispatches(name):
 
 
 def test_warm_list_covers_every_stage_kernel():
-    names = {n for n, _, _ in kernels_needed(BakeRecipe(), cubes=True, lut=True)}
+    names = {n for n, _, _ in kernels_needed(BakeRecipe(), cubes=True, lut=True,
+                                             sheen_lut=True)}
     declared = {s for m in STAGES for s in importlib.import_module(m).SHADERS}
     assert names == declared
     assert {n for n, _, _ in kernels_needed(BakeRecipe(compress=False), cubes=True,
                                             lut=False)} == declared - {
-        "bc6h_encode", "bc6h_rmsle", "brdf_lut"}
+        "bc6h_encode", "bc6h_rmsle", "brdf_lut", "sheen_lut"}
 
 
 @pytest.mark.parametrize("kernel, fields", [
     ("prefilter", "cube"), ("irradiance_clusters", "cube"), ("equirect_to_cube", "cube"),
     ("bc6h_encode", "cube"), ("brdf_lut", "lut"), ("common", "cube"), ("common", "lut"),
+    ("prefilter", "sheen"), ("sheen_lut", "sheen_lut"), ("common", "sheen_lut"),
 ])
 def test_a_changed_kernel_changes_its_digest(monkeypatch, kernel, fields):
-    rec = BakeRecipe()
+    rec = BakeRecipe(sheen=True)
 
     def digests() -> str:
-        return digest(rec.cube_fields(64) if fields == "cube" else rec.lut_fields())
+        return digest({"cube": lambda: rec.cube_fields(64), "lut": rec.lut_fields,
+                       "sheen": lambda: rec.sheen_fields(64),
+                       "sheen_lut": rec.sheen_lut_fields}[fields]())
 
     before = digests()
     real = kernels.shader_source
     monkeypatch.setattr(recipe_mod, "shader_source",
                         lambda n: real(n) + ("// changed\n" if n == kernel else ""))
     assert digests() != before
+
+
+def test_sheen_lut_kernel_does_not_change_the_other_digests(monkeypatch):
+    rec = BakeRecipe(sheen=True)
+    before = [digest(rec.cube_fields(64)), digest(rec.lut_fields())]
+    real = kernels.shader_source
+    monkeypatch.setattr(recipe_mod, "shader_source",
+                        lambda n: real(n) + ("// changed\n" if n == "sheen_lut" else ""))
+    assert [digest(rec.cube_fields(64)), digest(rec.lut_fields())] == before
 
 
 def test_rmsle_kernel_does_not_change_product_digests(monkeypatch):

@@ -119,3 +119,38 @@ def sheen_albedo_monte_carlo(n_dot_v: float, roughness: float, samples: int,
     h /= np.linalg.norm(h, axis=1, keepdims=True)
     est = charlie_d(1 - h[:, 2] ** 2, alpha) * v_ashikhmin(z, nv) * z * 2 * np.pi
     return float(est.mean()), float(est.std() / np.sqrt(samples))
+
+
+def prefilter_quadrature(env, normals: np.ndarray, alpha: float, order: int = 16,
+                         n_phi: int = 512) -> np.ndarray:
+    """The Charlie-prefiltered value of an analytic environment ``env(dirs) -> rgb`` at unit
+    ``normals`` (k, 3), by quadrature in each normal's frame: composite Gauss-Legendre over the
+    polar angle of l on rings graded towards the horizon (where the lobe of a small alpha
+    lies), the trapezoid rule over the azimuth (exact for the periodic integrand's low
+    harmonics). For lobes narrower than any pixel grid a direct sum could use.
+    """
+    edges = {0.0, np.pi / 2}
+    d = 1e-6
+    while d < np.pi / 2:
+        edges.add(np.pi / 2 - d)
+        d *= 1.4
+    edges = np.array(sorted(edges))
+    th, wth = _gauss(order, edges[:-1], edges[1:])
+    th, wth = th.ravel(), wth.ravel()
+    c = np.cos(th)
+    wgt = charlie_d((1 - c) / 2, alpha) * c * np.sin(th) * wth
+    keep = wgt > wgt.max() * 1e-14
+    th, wgt = th[keep], wgt[keep]
+    phi = 2 * np.pi * np.arange(n_phi) / n_phi
+    out = []
+    for n in np.asarray(normals, dtype=np.float64):
+        up = np.array([0.0, 1.0, 0.0]) if abs(n[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        t = np.cross(up, n)
+        t /= np.linalg.norm(t)
+        b = np.cross(n, t)
+        st = np.sin(th)[:, None, None]
+        dirs = (st * np.cos(phi)[None, :, None] * t + st * np.sin(phi)[None, :, None] * b
+                + np.cos(th)[:, None, None] * n)
+        rad = env(dirs)
+        out.append(np.einsum("i,ijc->c", wgt, rad) / (wgt.sum() * n_phi))
+    return np.array(out)

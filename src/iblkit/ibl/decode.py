@@ -9,8 +9,9 @@ from iblkit.io.ktx2 import Ktx2Texture
 
 
 def decode_level(tex: Ktx2Texture, level: int = 0) -> np.ndarray:
-    """(faces, h, w, channels) float32 of one level: RGB for HDR formats, RG for the LUT, R for the sheen LUT,
-    RGBA for 8-bit and BC7 formats (sRGB values as stored, scaled to [0, 1])."""
+    """(faces, h, w, channels) float32 of one level: RGB for HDR formats, RG for the LUT, R
+    for the sheen LUT, RGBA for 8-bit and BC7 formats (sRGB values as stored, scaled to
+    [0, 1])."""
     w = max(1, tex.width >> level)
     h = max(1, tex.height >> level)
     faces = tex.face_count
