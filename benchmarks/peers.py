@@ -57,10 +57,26 @@ class GltfIblSampler:
     def ggx(self, hdr: Path, out: Path, *, size: int, mips: int, samples: int,
             timeout_s: float = 600.0) -> PeerRun:
         """Filter ``hdr`` (Radiance .hdr) to a GGX cube KTX2 (RGBA16F); runs in out's folder."""
+        return self.filter("GGX", hdr, out, size=size, mips=mips, samples=samples,
+                           timeout_s=timeout_s)
+
+    def charlie(self, hdr: Path, out: Path, *, size: int, mips: int, samples: int,
+                lut: Path | None = None, timeout_s: float = 600.0) -> PeerRun:
+        """The Charlie (sheen) cube, and with ``lut`` its LUT PNG: RGB8 of the cube's face
+        size, the Charlie albedo in blue (its LUT_CharlieUniform: uniform-hemisphere
+        Hammersley half vectors, VisibilityAshikhmin), clipped to [0, 1] by the 8 bits."""
+        extra = ["-outLUT", str(lut)] if lut is not None else []
+        return self.filter("Charlie", hdr, out, size=size, mips=mips, samples=samples,
+                           timeout_s=timeout_s, extra=extra)
+
+    def filter(self, distribution: str, hdr: Path, out: Path, *, size: int, mips: int,
+               samples: int, timeout_s: float = 600.0, extra: list[str] | None = None
+               ) -> PeerRun:
+        """One ``-distribution`` run to a cube KTX2 (RGBA16F); runs in out's folder."""
         cmd = [str(self.binary), "-inputPath", str(hdr), "-outCubeMap", str(out),
-               "-distribution", "GGX", "-sampleCount", str(samples), "-mipLevelCount",
+               "-distribution", distribution, "-sampleCount", str(samples), "-mipLevelCount",
                str(mips), "-cubeMapResolution", str(size), "-targetFormat",
-               "R16G16B16A16_SFLOAT"]
+               "R16G16B16A16_SFLOAT", *(extra or [])]
         log_path = out.with_suffix(".log")
         with log_path.open("wb") as log:
             t0 = time.perf_counter()

@@ -292,6 +292,7 @@ def test_format_table():
     expected = {
         37: ("R8G8B8A8_UNORM", 1, 4, 1, False, "rgba8unorm"),
         43: ("R8G8B8A8_SRGB", 1, 4, 1, True, "rgba8unorm-srgb"),
+        76: ("R16_SFLOAT", 1, 2, 2, False, "r16float"),
         77: ("R16G16_UNORM", 1, 4, 2, False, "rg16unorm"),
         97: ("R16G16B16A16_SFLOAT", 1, 8, 2, False, "rgba16float"),
         109: ("R32G32B32A32_SFLOAT", 1, 16, 4, False, "rgba32float"),

@@ -21,7 +21,7 @@ from test_ktx_validate import needs_ktx, validate
 
 SMALL = BakeRecipe(face_size=16, irradiance_size=8, prefilter_size=16, prefilter_mips=5,
                    samples=64, lut_size=16, compress=False)
-SHEEN = replace(SMALL, sheen=True)
+SHEEN = replace(SMALL, sheen=True, sheen_samples=128)
 
 
 @pytest.fixture()
@@ -88,6 +88,9 @@ def test_a_changed_recipe_rebakes_the_sheen_cube_only(ctx, constant_env):
     changed = bake_environment(constant_env, recipe=replace(SHEEN, samples=32))
     assert changed.cache_hits == {"cubemaps": False, "brdf_lut": True, "alias_table": True,
                                   "sheen": False, "sheen_lut": True}
+    taps = bake_environment(constant_env, recipe=replace(SHEEN, sheen_samples=64))
+    assert taps.cache_hits == {"cubemaps": True, "brdf_lut": True, "alias_table": True,
+                               "sheen": False, "sheen_lut": True}
 
 
 def test_sheen_cube_built_alone_equals_built_beside_the_cubemaps(ctx, lobe_env, tmp_path):
@@ -126,10 +129,12 @@ def test_cli_sheen_flag(ctx, constant_env, tmp_path, capsys):
 
     out = tmp_path / "cli"
     assert main(["bake", str(constant_env), "-o", str(out), "--sheen", "--samples", "64",
+                 "--sheen-samples", "128",
                  "--face-size", "16", "--prefilter-size", "16", "--prefilter-mips", "5",
                  "--lut-size", "16", "--no-compress", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["recipe"]["sheen"] is True and doc["sheen"]["visibility"] == "ashikhmin"
+    assert doc["recipe"]["sheen_samples"] == 128
     assert (out / "sheen.ktx2").is_file() and (out / "sheen_lut.ktx2").is_file()
     plain = tmp_path / "plain"
     assert main(["bake", str(constant_env), "-o", str(plain), "--samples", "64",

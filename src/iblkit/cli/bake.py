@@ -40,6 +40,9 @@ def add_recipe_options(p: argparse.ArgumentParser) -> None:
                    "cube (sheen.ktx2, sizes and mips as prefiltered) and the sheen LUT "
                    "(sheen_lut.ktx2, R16F directional albedo, Ashikhmin visibility; "
                    "docs/ibl.md)")
+    p.add_argument("--sheen-samples", type=positive_int, default=4096,
+                   help="Charlie taps per texel of the sheen cube (4096; its lobe is much "
+                   "wider than GGX's: at 1024 the error is about twice that at 4096)")
     p.add_argument("--no-compress", action="store_true",
                    help="keep skybox and prefiltered as RGBA16F instead of BC6H")
     p.add_argument("--quality", choices=BC6H_QUALITIES, default="default",
@@ -57,7 +60,8 @@ def recipe_from(args: argparse.Namespace) -> BakeRecipe:
                       prefilter_size=args.prefilter_size, prefilter_mips=args.prefilter_mips,
                       lut_geometry=args.lut_geometry, lut_layout=args.lut,
                       lut_size=args.lut_size, compress=not args.no_compress,
-                      bc6h_quality=args.quality, zstd=args.zstd, sheen=args.sheen)
+                      bc6h_quality=args.quality, zstd=args.zstd, sheen=args.sheen,
+                      sheen_samples=args.sheen_samples)
 
 
 def source_from(args: argparse.Namespace) -> SourceOptions:

@@ -21,7 +21,7 @@ import logging
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -408,7 +408,8 @@ def _bake_cubes(ctx: GpuContext, rgb: np.ndarray, face: int, recipe: BakeRecipe,
             cubes["prefiltered"] = prefilter(ctx, cube.texture, config,
                                              command_encoder=command_encoder, timer=timer)
         if sheen:
-            cubes["sheen"] = sheen_prefilter(ctx, cube.texture, config,
+            cubes["sheen"] = sheen_prefilter(ctx, cube.texture,
+                                             replace(config, samples=recipe.sheen_samples),
                                              command_encoder=command_encoder, timer=timer)
         encoded: dict[str, Any] = {}
         if recipe.compress:

@@ -51,6 +51,9 @@ class BakeRecipe:
     bc6h_quality: Bc6hQuality = "default"
     zstd: int | None = None  # zstd level 1..22 for every KTX2 product; None: no supercompression
     sheen: bool = False  # also the Charlie cube and the sheen LUT (KHR_materials_sheen)
+    #: Charlie taps per texel: its lobe (a ring around n's horizon) covers far more of the
+    #: sphere than GGX's, so it needs more taps for the same error (docs/ibl.md)
+    sheen_samples: int = 4096
 
     def validate(self) -> None:
         checks = [
@@ -59,6 +62,8 @@ class BakeRecipe:
              f"face size {self.face_size} must be a power of two from {MIN_FACE_SIZE} to "
              f"{MAX_FACE_SIZE}"),
             (1 <= self.samples <= 1 << 16, f"samples {self.samples} must be 1..65536"),
+            (1 <= self.sheen_samples <= 1 << 16,
+             f"sheen samples {self.sheen_samples} must be 1..65536"),
             (self.prefilter_size >= 1 and self.prefilter_size & (self.prefilter_size - 1) == 0,
              f"prefilter size {self.prefilter_size} must be a power of two"),
             (1 <= self.prefilter_mips <= self.prefilter_size.bit_length(),
@@ -82,7 +87,7 @@ class BakeRecipe:
     def cube_fields(self, face_size: int) -> dict[str, Any]:
         d = asdict(self)
         d["face_size"] = face_size
-        for k in ("lut_size", "lut_geometry", "lut_layout", "sheen"):
+        for k in ("lut_size", "lut_geometry", "lut_layout", "sheen", "sheen_samples"):
             d.pop(k)  # the sheen products have digests of their own
         if self.zstd is None:  # the digests of unsupercompressed bakes stay what they were
             d.pop("zstd")
@@ -103,7 +108,8 @@ class BakeRecipe:
         sheen stage's version and its kernels (the cube's prefilter runs its taps)."""
         from iblkit.ibl import sheen
 
-        return {**self.cube_fields(face_size), "product": "sheen", "sheen_version": sheen.VERSION}
+        return {**self.cube_fields(face_size), "product": "sheen", "sheen_version": sheen.VERSION,
+                "sheen_samples": self.sheen_samples}
 
     def sheen_lut_fields(self) -> dict[str, Any]:
         from iblkit.ibl import sheen
