@@ -14,9 +14,10 @@ from iblkit.formats import VkFormat
 from iblkit.ibl.bake import BakeRecipe, bake_environment
 from iblkit.ibl.manifest import verify_bake
 from iblkit.ibl.recipe import digest
+from iblkit.ibl.sheen import mip_alpha
 from iblkit.io.ktx2 import read_ktx2
 from reference import specular_ref as ref
-from reference.sheen_ref import sheen_albedo
+from reference.sheen_ref import prefilter_quadrature, sheen_albedo
 from test_ktx_validate import needs_ktx, validate
 
 SMALL = BakeRecipe(face_size=16, irradiance_size=8, prefilter_size=16, prefilter_mips=5,
@@ -29,12 +30,32 @@ def constant_env(tmp_path):
     return write_exr(tmp_path / "const.exr", np.full((32, 64, 3), 0.5, np.float32))
 
 
+def lobe(d: np.ndarray) -> np.ndarray:
+    return 0.2 + 3.0 * np.exp(6 * (d @ np.array([0.6, 0.64, 0.48]) - 1))[..., None] * np.array(
+        [1.0, 0.7, 0.4])
+
+
 @pytest.fixture()
 def lobe_env(tmp_path):
-    d = ref.equirect_dirs(128, 64)[0]
-    rgb = 0.2 + 3.0 * np.exp(6 * (d @ np.array([0.6, 0.64, 0.48]) - 1))[..., None] * np.array(
-        [1.0, 0.7, 0.4])
-    return write_exr(tmp_path / "lobe.exr", rgb.astype(np.float32))
+    return write_exr(tmp_path / "lobe.exr", lobe(ref.equirect_dirs(128, 64)[0]).astype(
+        np.float32))
+
+
+def test_sheen_product_holds_the_charlie_lobe_on_the_right_faces(ctx, lobe_env):
+    """The bake's sheen.ktx2 against quadrature of the analytic map, per face and mip (the GGX
+    product of the same bake is far off: the check tells the lobes apart)."""
+    bake = bake_environment(lobe_env, recipe=replace(SHEEN, sheen_samples=1024))
+    rng = np.random.default_rng(2)
+    for m in range(5):
+        face = 16 >> m
+        dirs = ref.cube_face_dirs(face).reshape(-1, 3)
+        pick = rng.choice(len(dirs), size=min(12, len(dirs)), replace=False)
+        want = prefilter_quadrature(lobe, dirs[pick], mip_alpha(m / 4))
+        got = bake.pixels("sheen", m).reshape(-1, 3)[pick]
+        ggx = bake.pixels("prefiltered", m).reshape(-1, 3)[pick]
+        err = np.abs(got - want) / want
+        assert err.mean() < 1e-2 and err.max() < 3e-2, m
+        assert (np.abs(ggx - want) / want).mean() > 5 * err.mean(), m
 
 
 def test_sheen_off_keeps_the_products_keys_and_manifest(ctx, constant_env):
