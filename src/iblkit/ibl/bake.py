@@ -62,8 +62,6 @@ TINY_SOURCE_RATIO = 8
 CATEGORY = "ibl"
 CUBE_PRODUCTS = ("skybox", "irradiance", "prefiltered")
 PRODUCTS = (*CUBE_PRODUCTS, "brdf_lut", "alias_table")
-#: The products ``--sheen`` adds (ibl/sheen.py).
-SHEEN_PRODUCTS = ("sheen", "sheen_lut")
 
 #: Progress callback: (stage, event) with event "start" or "done".
 Progress = Callable[[str, str], None]
