@@ -451,6 +451,31 @@ def test_bad_lut_options_are_usage_errors(argv, tmp_path, capsys):
     assert err.count("iblkit: error:") == 1 and "missing.exr" not in err
 
 
+# --- `iblkit bake --sheen` (issue 16 item 1) ---------------------------------------------
+
+
+def test_cli_sheen_flag(ctx, tmp_path, capsys):
+    from iblkit.cli import main
+
+    constant_env = write_exr(tmp_path / "const.exr", np.full((32, 64, 3), 0.5, np.float32))
+
+    out = tmp_path / "cli"
+    assert main(["bake", str(constant_env), "-o", str(out), "--sheen", "--samples", "64",
+                 "--sheen-samples", "128",
+                 "--face-size", "16", "--prefilter-size", "16", "--prefilter-mips", "5",
+                 "--lut-size", "16", "--no-compress", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["recipe"]["sheen"] is True and doc["sheen"]["visibility"] == "ashikhmin"
+    assert doc["recipe"]["sheen_samples"] == 128
+    assert (out / "sheen.ktx2").is_file() and (out / "sheen_lut.ktx2").is_file()
+    plain = tmp_path / "plain"
+    assert main(["bake", str(constant_env), "-o", str(plain), "--samples", "64",
+                 "--face-size", "16", "--prefilter-size", "16", "--prefilter-mips", "5",
+                 "--lut-size", "16", "--no-compress", "--json"]) == 0
+    assert not (plain / "sheen.ktx2").exists() and "sheen" not in json.loads(
+        capsys.readouterr().out)
+
+
 # --- `iblkit batch` with the local executor --------------------------------------------------
 
 

@@ -145,26 +145,6 @@ def test_fallback_with_sheen_has_grey_sheen_products(ctx, tmp_path):
     assert read_ktx2(bake.paths["sheen_lut"]).vk_format == VkFormat.R16_SFLOAT
 
 
-def test_cli_sheen_flag(ctx, constant_env, tmp_path, capsys):
-    from iblkit.cli import main
-
-    out = tmp_path / "cli"
-    assert main(["bake", str(constant_env), "-o", str(out), "--sheen", "--samples", "64",
-                 "--sheen-samples", "128",
-                 "--face-size", "16", "--prefilter-size", "16", "--prefilter-mips", "5",
-                 "--lut-size", "16", "--no-compress", "--json"]) == 0
-    doc = json.loads(capsys.readouterr().out)
-    assert doc["recipe"]["sheen"] is True and doc["sheen"]["visibility"] == "ashikhmin"
-    assert doc["recipe"]["sheen_samples"] == 128
-    assert (out / "sheen.ktx2").is_file() and (out / "sheen_lut.ktx2").is_file()
-    plain = tmp_path / "plain"
-    assert main(["bake", str(constant_env), "-o", str(plain), "--samples", "64",
-                 "--face-size", "16", "--prefilter-size", "16", "--prefilter-mips", "5",
-                 "--lut-size", "16", "--no-compress", "--json"]) == 0
-    assert not (plain / "sheen.ktx2").exists() and "sheen" not in json.loads(
-        capsys.readouterr().out)
-
-
 def test_contact_sheet_shows_the_sheen_products(ctx, lobe_env, tmp_path):
     from PIL import Image
 
