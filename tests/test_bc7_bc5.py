@@ -257,9 +257,12 @@ def test_preset_recipes_name_encoder_and_version():
     for p in ("etcpak-fast", "etcpak", "etcpak-best"):
         enc = recipe(Role.COLOR, p, "keep")["encoder"]
         assert enc.startswith("etcpak-bc7-uber") and enc.endswith(f"@{etcpak.__version__}")
-    for p, profile in (("fast", "veryfast"), ("default", "basic"), ("best", "slow")):
+    for p, name in (("fast", "veryfast"), ("default", "basic"), ("best", "slow")):
         enc = recipe(Role.COLOR, p, "keep")["encoder"]
-        assert enc == f"ispc-bc7-{profile}+opaque-exact@{ispc_texcomp.__version__}"
+        assert enc.startswith(f"ispc-bc7-{name}+opaque-fit-r")
+        assert enc.endswith(f"@{ispc_texcomp.__version__}")
+    assert "+refine1" in recipe(Role.COLOR, "default", "keep")["encoder"]
+    assert "+refine1" not in recipe(Role.COLOR, "ispc-basic", "keep")["encoder"]
 
 
 @pytest.mark.parametrize("preset", ["fast", "default"])

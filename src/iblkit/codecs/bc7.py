@@ -1,7 +1,9 @@
 """BC7 encoding through ispc-texcomp or etcpak (bc7enc), and a BC7 decoder.
 
 The plain presets (fast, default, best) are ispc-texcomp's veryfast, basic and slow
-profiles; the ``etcpak*`` presets use etcpak's bc7enc with linear RGB weights (higher RGB
+profiles (``default``: basic with one refinement iteration per mode instead of two, which
+pays for the opaque-alpha fit below and, with it, loses nothing against plain basic on the
+corpus); the ``etcpak*`` presets use etcpak's bc7enc with linear RGB weights (higher RGB
 PSNR in the stored encoding than its perceptual YCbCr weights on colour images). The corpus
 measurements behind the choice are in docs/textures.md. etcpak holds the GIL, so its strips
 run in worker processes.
@@ -19,8 +21,10 @@ avoids that without losing 1.5–3 dB of RGB PSNR, so every opaque source block 
   so it picks modes 5/6/7 with alpha 255) and ``mode1`` (mode 1 only).
 
 Blocks with alpha take the least-error candidate. ispc-texcomp has the same mode-6 habit; its
-opaque p-bit-0 mode-6 blocks get the same refit (no candidate passes: ispc-texcomp's Python
-binding cannot restrict the modes).
+opaque p-bit-0 mode-6 blocks get a stronger fit instead (:mod:`iblkit.codecs.bc7_opaque`: a
+search of the odd-endpoint lattice from several starts, exhaustive for grey blocks), and
+the ones that fit still loses on are encoded again by ispc-texcomp with mode 6 off
+(``IspcBc7Encoder``).
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import imagecodecs
 import ispc_texcomp
 import numpy as np
 
+from iblkit.codecs.bc7_opaque import fit_opaque_mode6
 from iblkit.codecs.encoder import (
     BlockEncoder,
     encode_in_process_strips,
@@ -43,12 +48,21 @@ ETCPAK_PASSES = ("alpha-weighted", "mode1")
 #: Levels smaller than this (texels) are encoded in-process: the worker round trip would
 #: cost more than it saves.
 PROCESS_MIN_TEXELS = 128 * 128
+#: Bump when the opaque-alpha fit of the ispc-texcomp encoder changes the bytes.
+OPAQUE_RECIPE = 2
+#: Refinement iterations of the ispc-texcomp profiles whose settings the binding's public
+#: fields plus this count rebuild exactly (checked in the tests); others skip the re-encode.
+PROFILE_REFINE = {"basic": 2, "slow": 4, "alpha_basic": 2, "alpha_slow": 4}
+MODES_0_5 = [True, True, True, False]
+#: Fitted mode-6 blocks that lose more than this squared error against ispc-texcomp's own
+#: (alpha 254) block are encoded again without mode 6 (measured: docs/textures.md).
+REDO_LOSS = 8
 
 #: ispc-texcomp (opaque alpha kept exact) behind the plain names: on the corpus table of
 #: docs/textures.md no etcpak setting stays within 0.05 dB of ispc-texcomp ``basic``.
 BC7_PRESETS: dict[str, tuple[str, object, tuple[str, ...]]] = {
     "fast": ("ispc", "veryfast", ()),
-    "default": ("ispc", "basic", ()),
+    "default": ("ispc", "basic", ("refine1",)),
     "best": ("ispc", "slow", ()),
     "etcpak-fast": ("etcpak", 0, ()),
     "etcpak": ("etcpak", 1, ("alpha-weighted",)),
@@ -68,40 +82,87 @@ def bc7_encoder(preset: str, *, alpha: bool) -> BlockEncoder:
     ispc-texcomp's alpha profiles; the etcpak encoder reads each block's alpha itself."""
     kind, level, passes = BC7_PRESETS[preset]
     if kind == "ispc":
-        return IspcBc7Encoder(str(level), alpha=alpha)
+        return IspcBc7Encoder(str(level), alpha=alpha, refine=1 if "refine1" in passes else None)
     return EtcpakBc7Encoder(int(level), passes=passes)
 
 
 class IspcBc7Encoder:
-    """BC7 blocks from ispc-texcomp, run in parallel horizontal strips.
+    """BC7 blocks from ispc-texcomp, run in parallel horizontal strips (it releases the GIL).
 
-    With ``opaque_exact`` (the default) opaque source blocks that ispc-texcomp coded in mode 6
-    with a p-bit 0 (alpha 254) are refitted with both p-bits 1 (``refit_opaque_mode6``).
+    With ``opaque_exact`` (the default) opaque source blocks decode with alpha exactly 255.
+    ispc-texcomp's opaque mode-6 blocks with a p-bit 0 (alpha 254) are replaced by
+    :func:`~iblkit.codecs.bc7_opaque.fit_opaque_mode6`; where that fit loses more than
+    ``redo_loss`` (squared error per block) against ispc-texcomp's own block, the block is
+    encoded again with the profile's other modes (0-5, alpha 255 by construction) and keeps
+    the better of the two. See docs/textures.md.
     """
 
     block_bytes = 16
     version = ispc_texcomp.__version__
 
     def __init__(
-        self, profile: str = "basic", *, alpha: bool = False, opaque_exact: bool = True
+        self,
+        profile: str = "basic",
+        *,
+        alpha: bool = False,
+        opaque_exact: bool = True,
+        redo_loss: int = REDO_LOSS,
+        refine: int | None = None,
     ) -> None:
         self.profile = f"alpha_{profile}" if alpha else profile
         self.opaque_exact = opaque_exact
-        self.name = f"ispc-bc7-{self.profile}" + ("+opaque-exact" if opaque_exact else "")
+        self.redo_loss = redo_loss
         # from_profile validates the name; a bad one raises ValueError here, not mid-batch.
         self._settings = ispc_texcomp.BC7EncSettings.from_profile(self.profile)
+        known = PROFILE_REFINE.get(self.profile)
+        suffix = f"+opaque-fit-r{OPAQUE_RECIPE}-redo{redo_loss}" if opaque_exact else ""
+        if refine is not None and not alpha:
+            # Fewer refinement iterations in every mode (alpha profiles keep theirs: their
+            # alpha must not fall below the profile's).
+            if known is None:
+                raise ValueError(f"refine needs a profile of {sorted(PROFILE_REFINE)}")
+            self._settings = _with_modes(self._settings, [True] * 4, refine)
+            known = refine
+            suffix += f"+refine{refine}"
+        self._no_mode6 = None if known is None else _with_modes(self._settings, MODES_0_5, known)
+        self.name = f"ispc-bc7-{self.profile}{suffix}"
 
-    def _encode_strip(self, strip: np.ndarray) -> bytes:
+    def _ispc(self, strip: np.ndarray, settings: ispc_texcomp.BC7EncSettings) -> np.ndarray:
         h, w = strip.shape[:2]
         # RGBASurface borrows the buffer: keep the bytes alive until compression returns
         pixels = np.ascontiguousarray(strip).tobytes()
         surface = ispc_texcomp.RGBASurface(pixels, w, h)
-        blocks = ispc_texcomp.compress_blocks_bc7(surface, self._settings)
+        blocks = ispc_texcomp.compress_blocks_bc7(surface, settings)
         del surface, pixels
+        return np.frombuffer(blocks, np.uint8).reshape(-1, 16)
+
+    def _encode_strip(self, strip: np.ndarray) -> bytes:
+        raw = self._ispc(strip, self._settings)
         if not self.opaque_exact:
-            return blocks
-        raw = np.frombuffer(blocks, np.uint8).reshape(-1, 16)
-        return refit_opaque_mode6(raw, to_blocks(strip)).tobytes()
+            return raw.tobytes()
+        texels = to_blocks(strip)
+        opaque = np.all(texels[..., 3] == 255, axis=1)
+        if self._settings.channels == 4:
+            # The alpha profiles' modes 4, 5 and 7 can leave opaque texels below 255 too.
+            dec = to_blocks(imagecodecs.bcn_decode(raw.tobytes(), 7, shape=(*strip.shape[:2], 4)))
+            bad = opaque & np.any(dec[..., 3] != 255, axis=1)
+        else:
+            bad = opaque & _mode6_below_255(raw)
+        if not bad.any():
+            return raw.tobytes()
+        blocks = raw.copy()
+        tb = texels[bad]
+        is6 = (raw[bad, 0] & 0x7F) == 0x40
+        fitted, fit_err = fit_opaque_mode6(tb, np.where(is6[:, None], _mode6_indices(raw[bad]), 0))
+        blocks[bad] = fitted
+        if self._no_mode6 is not None:
+            loss = fit_err - _rgb_error(raw[bad], tb, opaque=False)
+            redo = loss > self.redo_loss
+            if redo.any():
+                other = self._ispc(blocks_to_strip(tb[redo]), self._no_mode6)
+                better = _rgb_error(other, tb[redo]) < fit_err[redo]
+                blocks[np.flatnonzero(bad)[redo][better]] = other[better]
+        return blocks.tobytes()
 
     def encode(self, rgba_u8: np.ndarray) -> bytes:
         """Encode (H, W, 4) uint8 RGBA; edge blocks replicate edge texels."""
@@ -109,6 +170,63 @@ class IspcBc7Encoder:
         if padded.shape[2] != 4:
             raise ValueError("BC7 input must have 4 channels")
         return encode_in_strips(padded, self._encode_strip)
+
+
+def _with_modes(
+    settings: ispc_texcomp.BC7EncSettings, modes: list[bool], refine: int
+) -> ispc_texcomp.BC7EncSettings:
+    """A profile's settings with ispc-texcomp's mode groups (0/2, 1/3/7, 4/5, 6) switched
+    on or off and ``refine`` refinement iterations in every mode (the binding cannot read a
+    profile's own counts back: PROFILE_REFINE holds them)."""
+    return ispc_texcomp.BC7EncSettings(
+        modes, [refine] * 8, settings.skip_mode2,
+        settings.fast_skip_threshold_mode1, settings.fast_skip_threshold_mode3,
+        settings.fast_skip_threshold_mode7, settings.mode45_channel0,
+        settings.refine_iterations_channel, settings.channels,
+    )
+
+
+def _rgb_error(blocks: np.ndarray, texels: np.ndarray, *, opaque: bool = True) -> np.ndarray:
+    """Squared RGB error per block of BC7 ``blocks`` (N, 16) against ``texels`` (N, 16, 4);
+    with ``opaque``, blocks that decode any alpha other than 255 count as infinitely bad."""
+    n = len(blocks)
+    dec = to_blocks(imagecodecs.bcn_decode(blocks.tobytes(), 7, shape=(4, 4 * n, 4)))
+    diff = dec[..., :3].astype(np.int32) - texels[..., :3]
+    err = np.sum(diff * diff, axis=(1, 2)).astype(np.int64)
+    if not opaque:
+        return err
+    return np.where(np.all(dec[..., 3] == 255, axis=1), err, np.iinfo(np.int64).max)
+
+
+def _mode6_below_255(blocks: np.ndarray) -> np.ndarray:
+    """Which blocks are mode 6 with A0 = A1 = 127 and a texel decoding alpha below 255: a
+    p-bit 0 on an endpoint that some texel's weight leans to (P0 = 1, P1 = 0 keeps 255 for
+    indices 0-7). The only way ispc-texcomp's opaque (3-channel) profiles leave alpha below
+    255: modes 0-3 have none, and they code modes 4 and 5 with the source's 255 (checked on
+    the corpus for all four profiles; the alpha profiles are checked by decoding)."""
+    mode6 = (blocks[:, 0] & 0x7F) == 0x40
+    p0, p1 = (blocks[:, 7] >> 7) & 1, blocks[:, 8] & 1
+    out = mode6 & ((p0 & p1) == 0)
+    if out.any():
+        rows = np.flatnonzero(out & (p0 == 1))  # P0 = 1, P1 = 0
+        fine = np.all(_mode6_indices(blocks[rows]) < 8, axis=1)
+        out[rows[fine]] = False
+    return out
+
+
+def _mode6_indices(blocks: np.ndarray) -> np.ndarray:
+    """The 16 4-bit indices of mode-6 blocks (N, 16) uint8 → (N, 16) int32."""
+    bits = np.unpackbits(blocks, axis=1, bitorder="little")
+    idx = [_field(bits, 65, 3)] + [_field(bits, 68 + 4 * t, 4) for t in range(15)]
+    return np.stack(idx, axis=1).astype(np.int32)
+
+
+def blocks_to_strip(texels: np.ndarray) -> np.ndarray:
+    """(N, 16, 4) block texels → a (4, 4N, 4) image holding the blocks side by side (the
+    inverse of :func:`to_blocks` for one block row)."""
+    n = len(texels)
+    rows = texels.reshape(n, 4, 4, 4).transpose(1, 0, 2, 3)
+    return np.ascontiguousarray(rows.reshape(4, 4 * n, 4))
 
 
 class EtcpakBc7Encoder:

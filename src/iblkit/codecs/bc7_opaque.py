@@ -1,0 +1,220 @@
+"""Opaque BC7 mode-6 blocks that decode to alpha exactly 255, fitted in numpy.
+
+Mode 6 stores each endpoint as 7 bits plus a p-bit shared by R, G, B and A. Alpha 255 needs
+A = 127 with both p-bits 1, so every RGB endpoint is odd (2k + 1). ispc-texcomp picks the
+p-bits for RGB alone and leaves many opaque blocks at alpha 254; re-quantising its endpoints
+to odd values costs up to 0.5 dB. This fit searches the odd-endpoint lattice itself: several
+starting segments along the block's principal axis (and the caller's indices, if given),
+each refined by alternating index selection and a least-squares endpoint fit rounded to odd
+values, and keeps each block's least exact (decoder-arithmetic) squared RGB error.
+
+Mode 6 layout (LSB first): mode 7 bits (0b1000000), R0 R1 G0 G1 B0 B1 A0 A1 7 bits each,
+P0, P1, 63 index bits (texel 0 has 3: its top bit is implicitly 0).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# BC7 4-bit interpolation weights (of 64) and the midpoints between them, for selection.
+_W4 = np.array([0, 4, 9, 13, 17, 21, 26, 30, 34, 38, 43, 47, 51, 55, 60, 64], np.int32)
+_MID = (_W4[1:] + _W4[:-1]) / 128.0
+# Nearest index for a projection t quantised to round(256·t) (0..256): a table lookup is
+# several times faster than a search; the exact error of the result is what counts.
+_NEAREST = np.searchsorted(_MID, np.arange(257) / 256).astype(np.int32)
+_WF32 = (_W4 / 64).astype(np.float32)
+#: Offsets (8-bit steps along the principal axis) of the starting segment ends: the
+#: projected extremes, pulled in and pushed out. Several starts find better minima than one
+#: refined longer (measured on the corpus: 4 starts × 2 rounds lose about 2.5 % of squared
+#: error on the base colour's refitted blocks against 3 rounds plus a full palette search,
+#: at half the time).
+_STARTS = ((0.0, 0.0), (-1.0, 1.0), (1.0, -1.0), (-2.0, 2.0))
+_ROUNDS = 2
+
+
+def _exact(x: np.ndarray, e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Squared RGB error per block of odd endpoints e0, e1 (M, 3) with indices idx (M, 16),
+    in the decoders' integer arithmetic; x (M, 16, 3) int32."""
+    w = _W4[idx][..., None]
+    d = ((64 - w) * e0[:, None, :] + w * e1[:, None, :] + 32) >> 6
+    return np.sum((d - x) ** 2, axis=(1, 2))
+
+
+def _select(xf: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
+    """Each texel's index by projection onto the segment e0→e1 (nearest weight)."""
+    d = (e1 - e0).astype(np.float32)
+    dd = np.sum(d * d, axis=1)
+    d /= np.where(dd > 0, dd, 1)[:, None]
+    t = xf @ d[:, :, None]  # (M, 16, 1)
+    t = t[..., 0] - np.sum(e0 * d, axis=1)[:, None]
+    q = np.clip(np.rint(t * 256), 0, 256).astype(np.int32)
+    return _NEAREST[q]
+
+
+def _fit_odd(xf: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares endpoints for fixed indices, per channel the best odd pair among the
+    four floor/ceil roundings of the optimum (scored by the quadratic, without the decoder's
+    rounding)."""
+    b = _WF32[idx]
+    a = 1 - b
+    saa, sab, sbb = (a * a).sum(1), (a * b).sum(1), (b * b).sum(1)  # (M,)
+    xa = (a[:, None, :] @ xf)[:, 0]  # (M, 3)
+    xb = (b[:, None, :] @ xf)[:, 0]
+    det = saa * sbb - sab * sab
+    solvable = det > 1e-6  # one index for all texels: both endpoints take the mean
+    safe = np.where(solvable, det, 1)[:, None]
+    mean = xf.mean(1)
+    s = solvable[:, None]
+    saa, sab, sbb = saa[:, None], sab[:, None], sbb[:, None]
+    c0 = np.where(s, (sbb * xa - sab * xb) / safe, mean)
+    c1 = np.where(s, (saa * xb - sab * xa) / safe, mean)
+    k0 = np.clip(np.floor((c0 - 1) / 2), 0, 126)
+    k1 = np.clip(np.floor((c1 - 1) / 2), 0, 126)
+    best = np.full(c0.shape, np.inf, np.float32)
+    e0 = np.zeros(c0.shape, np.float32)
+    e1 = np.zeros(c0.shape, np.float32)
+    for d0 in (0, 1):
+        v0 = 2 * (k0 + d0) + 1
+        for d1 in (0, 1):
+            v1 = 2 * (k1 + d1) + 1
+            f = saa * v0 * v0 + 2 * sab * v0 * v1 + sbb * v1 * v1 - 2 * (xa * v0 + xb * v1)
+            better = f < best
+            best = np.where(better, f, best)
+            e0 = np.where(better, v0, e0)
+            e1 = np.where(better, v1, e1)
+    return e0.astype(np.int32), e1.astype(np.int32)
+
+
+_GREY_TABLES: tuple[np.ndarray, np.ndarray] | None = None
+#: Grey blocks try every odd endpoint pair within this many odd steps of the block's range.
+_GREY_REACH = 3
+
+
+def _grey_tables() -> tuple[np.ndarray, np.ndarray]:
+    """For odd endpoints 2·k0+1, 2·k1+1 and a value v: the least squared error of the
+    decoded 16-entry palette (err[k0, k1, v], uint16) and its index (idx[k0, k1, v]).
+    8 + 4 MiB, built once per process (about 0.2 s)."""
+    global _GREY_TABLES
+    if _GREY_TABLES is None:
+        v = np.arange(256, dtype=np.int32)
+        e = 2 * np.arange(128, dtype=np.int32) + 1
+        err = np.empty((128, 128, 256), np.uint16)
+        idx = np.empty((128, 128, 256), np.uint8)
+        for k0 in range(128):
+            pal = ((64 - _W4) * e[k0] + _W4 * e[:, None] + 32) >> 6  # (k1, 16)
+            d = (pal[:, :, None] - v) ** 2  # (k1, 16, v)
+            idx[k0] = np.argmin(d, axis=1)
+            err[k0] = np.min(d, axis=1)
+        _GREY_TABLES = err, idx
+    return _GREY_TABLES
+
+
+def _fit_grey(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Exhaustive fit of grey blocks (R = G = B) v (M, 16) uint8 over the odd endpoint pairs
+    near the block's range (the problem is one-dimensional, so a table does it).
+    Returns e0, e1 (M, 3), indices (M, 16) and the squared RGB error (M,)."""
+    err_t, idx_t = _grey_tables()
+    r = np.arange(-_GREY_REACH, _GREY_REACH + 1)
+    lo = (v.min(1).astype(np.int32) - 1) // 2
+    hi = (v.max(1).astype(np.int32) - 1) // 2 + 1
+    k0 = np.clip(lo[:, None, None] + r[None, :, None], 0, 127)  # (M, R, 1)
+    k1 = np.clip(hi[:, None, None] + r[None, None, :], 0, 127)  # (M, 1, R)
+    k0, k1 = np.broadcast_arrays(k0, k1)
+    k0, k1 = k0.reshape(len(v), -1), k1.reshape(len(v), -1)  # (M, pairs)
+    flat = (k0 * 128 + k1)[:, :, None] * 256 + v[:, None, :]  # (M, pairs, 16)
+    err = err_t.reshape(-1)[flat].astype(np.int32).sum(2)
+    best = np.argmin(err, axis=1)
+    rows = np.arange(len(v))
+    b0, b1 = k0[rows, best], k1[rows, best]
+    idx = idx_t.reshape(-1)[flat[rows, best]].astype(np.int32)
+    e0 = np.repeat((2 * b0 + 1)[:, None], 3, axis=1).astype(np.int32)
+    e1 = np.repeat((2 * b1 + 1)[:, None], 3, axis=1).astype(np.int32)
+    return e0, e1, idx, 3 * err[rows, best].astype(np.int64)
+
+
+def _odd(v: np.ndarray) -> np.ndarray:
+    return (2 * np.clip(np.round((v - 1) / 2), 0, 127) + 1).astype(np.int32)
+
+
+def fit_opaque_mode6(
+    texels: np.ndarray, start_idx: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Mode-6 blocks with alpha 255 for opaque texels (M, 16, 4 or 3) uint8.
+
+    ``start_idx`` (M, 16), optional: indices to start one more refinement from (e.g. those of
+    an encoder's own block). Returns the blocks (M, 16) uint8 and their exact squared RGB
+    error (M,) int64 (the decoded alpha is 255 whatever the source alpha).
+    """
+    grey = np.all(texels[..., 0:1] == texels[..., 1:3], axis=(1, 2))
+    if grey.any():
+        blocks = np.empty((len(texels), 16), np.uint8)
+        err = np.empty(len(texels), np.int64)
+        e0, e1, idx, err[grey] = _fit_grey(texels[grey, :, 0])
+        blocks[grey] = pack_mode6(e0, e1, idx)
+        if not grey.all():
+            rest = None if start_idx is None else np.asarray(start_idx)[~grey]
+            blocks[~grey], err[~grey] = fit_opaque_mode6(texels[~grey], rest)
+        return blocks, err
+    x = texels[..., :3].astype(np.int32)
+    xf = x.astype(np.float32)
+    m = len(x)
+    mu = xf.mean(1)
+    c = xf - mu[:, None, :]
+    cov = np.einsum("mki,mkj->mij", c, c)
+    # Principal axis by power iteration from the largest-variance channel.
+    axis = np.eye(3, dtype=np.float32)[np.argmax(np.einsum("mii->mi", cov), axis=1)]
+    for _ in range(4):
+        axis = np.einsum("mij,mj->mi", cov, axis)
+        axis /= np.linalg.norm(axis, axis=1, keepdims=True) + 1e-12
+    t = np.einsum("mkc,mc->mk", c, axis)
+    lo, hi = t.min(1), t.max(1)
+    best_err = np.full(m, np.iinfo(np.int32).max, np.int32)
+    best0 = np.zeros((m, 3), np.int32)
+    best1 = np.zeros((m, 3), np.int32)
+    best_idx = np.zeros((m, 16), np.int32)
+
+    def keep(e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> None:
+        err = _exact(x, e0, e1, idx)
+        better = err < best_err
+        best_err[better] = err[better]
+        best0[better], best1[better], best_idx[better] = e0[better], e1[better], idx[better]
+
+    starts = []
+    for d0, d1 in _STARTS:
+        e0 = _odd(mu + (lo + d0)[:, None] * axis)
+        e1 = _odd(mu + (hi + d1)[:, None] * axis)
+        starts.append(_select(xf, e0, e1))
+    if start_idx is not None:
+        starts.append(np.asarray(start_idx, np.int32))
+    for idx in starts:
+        for _ in range(_ROUNDS):
+            e0, e1 = _fit_odd(xf, idx)
+            idx = _select(xf, e0, e1)
+            keep(e0, e1, idx)
+    return pack_mode6(best0, best1, best_idx), best_err.astype(np.int64)
+
+
+def pack_mode6(e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Mode-6 blocks (M, 16) uint8 from odd RGB endpoints (M, 3), alpha 255 (A = 127, both
+    p-bits 1) and indices (M, 16). A block whose texel 0 has index ≥ 8 gets its endpoints
+    swapped and indices inverted (the same decoded texels: the weights are symmetric)."""
+    idx = idx.astype(np.int64)
+    swap = idx[:, 0] >= 8
+    e0, e1 = np.where(swap[:, None], e1, e0), np.where(swap[:, None], e0, e1)
+    idx = np.where(swap[:, None], 15 - idx, idx)
+    lo = np.full(len(idx), 1 << 6, np.uint64)  # bits 0..63: mode, R0..A1 (shifted), P0
+    hi = np.zeros(len(idx), np.uint64)  # bits 64..127: P1, indices
+    pos = 7
+    for ch in range(3):
+        for e in (e0, e1):
+            lo |= ((e[:, ch] >> 1).astype(np.uint64)) << np.uint64(pos)
+            pos += 7
+    lo |= np.uint64(0x3FFF) << np.uint64(pos)  # A0 = A1 = 127
+    lo |= np.uint64(1) << np.uint64(63)  # P0
+    hi |= np.uint64(1)  # P1 (bit 64)
+    hi |= idx[:, 0].astype(np.uint64) << np.uint64(1)  # bits 65..67
+    for t in range(1, 16):
+        hi |= idx[:, t].astype(np.uint64) << np.uint64(4 * t)  # bits 68 + 4(t-1)
+    out = np.empty((len(idx), 2), "<u8")
+    out[:, 0], out[:, 1] = lo, hi
+    return out.view(np.uint8).reshape(-1, 16)
