@@ -153,11 +153,12 @@ class IspcBc7Encoder:
         blocks = raw.copy()
         tb = texels[bad]
         is6 = (raw[bad, 0] & 0x7F) == 0x40
-        fitted, fit_err = fit_opaque_mode6(tb, np.where(is6[:, None], _mode6_indices(raw[bad]), 0))
+        start = np.where(is6[:, None], _mode6_indices(raw[bad]), 0)
+        raw_err = _rgb_error(raw[bad], tb, opaque=False)
+        fitted, fit_err = fit_opaque_mode6(tb, start)
         blocks[bad] = fitted
         if self._no_mode6 is not None:
-            loss = fit_err - _rgb_error(raw[bad], tb, opaque=False)
-            redo = loss > self.redo_loss
+            redo = fit_err - raw_err > self.redo_loss
             if redo.any():
                 other = self._ispc(blocks_to_strip(tb[redo]), self._no_mode6)
                 better = _rgb_error(other, tb[redo]) < fit_err[redo]

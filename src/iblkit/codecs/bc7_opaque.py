@@ -141,57 +141,77 @@ def fit_opaque_mode6(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Mode-6 blocks with alpha 255 for opaque texels (M, 16, 4 or 3) uint8.
 
-    ``start_idx`` (M, 16), optional: indices to start one more refinement from (e.g. those of
-    an encoder's own block). Returns the blocks (M, 16) uint8 and their exact squared RGB
-    error (M,) int64 (the decoded alpha is 255 whatever the source alpha).
+    ``start_idx`` (M, 16), optional: indices to refine from as well (e.g. those of an
+    encoder's own block); every colour block also tries ``_STARTS``, grey blocks get
+    ``_fit_grey``. Returns the blocks (M, 16) uint8 and their exact squared RGB error (M,)
+    int64 (the decoded alpha is 255 whatever the source alpha).
     """
+    m = len(texels)
+    blocks = np.empty((m, 16), np.uint8)
+    err = np.empty(m, np.int64)
     grey = np.all(texels[..., 0:1] == texels[..., 1:3], axis=(1, 2))
     if grey.any():
-        blocks = np.empty((len(texels), 16), np.uint8)
-        err = np.empty(len(texels), np.int64)
         e0, e1, idx, err[grey] = _fit_grey(texels[grey, :, 0])
         blocks[grey] = pack_mode6(e0, e1, idx)
-        if not grey.all():
-            rest = None if start_idx is None else np.asarray(start_idx)[~grey]
-            blocks[~grey], err[~grey] = fit_opaque_mode6(texels[~grey], rest)
+    rows = np.flatnonzero(~grey)
+    if len(rows) == 0:
         return blocks, err
-    x = texels[..., :3].astype(np.int32)
-    xf = x.astype(np.float32)
-    m = len(x)
-    mu = xf.mean(1)
-    c = xf - mu[:, None, :]
-    cov = np.einsum("mki,mkj->mij", c, c)
-    # Principal axis by power iteration from the largest-variance channel.
-    axis = np.eye(3, dtype=np.float32)[np.argmax(np.einsum("mii->mi", cov), axis=1)]
-    for _ in range(4):
-        axis = np.einsum("mij,mj->mi", cov, axis)
-        axis /= np.linalg.norm(axis, axis=1, keepdims=True) + 1e-12
-    t = np.einsum("mkc,mc->mk", c, axis)
-    lo, hi = t.min(1), t.max(1)
-    best_err = np.full(m, np.iinfo(np.int32).max, np.int32)
-    best0 = np.zeros((m, 3), np.int32)
-    best1 = np.zeros((m, 3), np.int32)
-    best_idx = np.zeros((m, 16), np.int32)
-
-    def keep(e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> None:
-        err = _exact(x, e0, e1, idx)
-        better = err < best_err
-        best_err[better] = err[better]
-        best0[better], best1[better], best_idx[better] = e0[better], e1[better], idx[better]
-
-    starts = []
-    for d0, d1 in _STARTS:
-        e0 = _odd(mu + (lo + d0)[:, None] * axis)
-        e1 = _odd(mu + (hi + d1)[:, None] * axis)
-        starts.append(_select(xf, e0, e1))
+    x = texels[rows, :, :3].astype(np.int32)
+    best = _Best(x)
     if start_idx is not None:
-        starts.append(np.asarray(start_idx, np.int32))
-    for idx in starts:
+        best.refine(np.asarray(start_idx, np.int32)[rows])
+    # Skipping these where the first refinement is already close to the encoder's own error
+    # was measured: it loses up to 0.06 dB on the base colour and saves little time.
+    best.refine_starts(np.ones(len(rows), bool))
+    blocks[rows] = pack_mode6(best.e0, best.e1, best.idx)
+    err[rows] = best.err
+    return blocks, err
+
+
+class _Best:
+    """Each colour block's best odd-endpoint mode-6 encoding found so far."""
+
+    def __init__(self, x: np.ndarray) -> None:
+        m = len(x)
+        self.x, self.xf = x, x.astype(np.float32)
+        self.err = np.full(m, np.iinfo(np.int64).max, np.int64)
+        self.e0 = np.zeros((m, 3), np.int32)
+        self.e1 = np.zeros((m, 3), np.int32)
+        self.idx = np.zeros((m, 16), np.int32)
+
+    def refine(self, idx: np.ndarray, rows: np.ndarray | None = None) -> None:
+        """``_ROUNDS`` rounds of fit-then-select from indices ``idx`` of blocks ``rows``."""
+        rows = np.arange(len(self.x)) if rows is None else rows
+        x, xf = self.x[rows], self.xf[rows]
         for _ in range(_ROUNDS):
             e0, e1 = _fit_odd(xf, idx)
             idx = _select(xf, e0, e1)
-            keep(e0, e1, idx)
-    return pack_mode6(best0, best1, best_idx), best_err.astype(np.int64)
+            err = _exact(x, e0, e1, idx)
+            better = err < self.err[rows]
+            r = rows[better]
+            self.err[r], self.e0[r], self.e1[r], self.idx[r] = (
+                err[better], e0[better], e1[better], idx[better])
+
+    def refine_starts(self, which: np.ndarray) -> None:
+        """Refine from the ``_STARTS`` segments along each selected block's principal axis."""
+        rows = np.flatnonzero(which)
+        if len(rows) == 0:
+            return
+        xf = self.xf[rows]
+        mu = xf.mean(1)
+        c = xf - mu[:, None, :]
+        cov = np.einsum("mki,mkj->mij", c, c)
+        # Principal axis by power iteration from the largest-variance channel.
+        axis = np.eye(3, dtype=np.float32)[np.argmax(np.einsum("mii->mi", cov), axis=1)]
+        for _ in range(4):
+            axis = np.einsum("mij,mj->mi", cov, axis)
+            axis /= np.linalg.norm(axis, axis=1, keepdims=True) + 1e-12
+        t = np.einsum("mkc,mc->mk", c, axis)
+        lo, hi = t.min(1), t.max(1)
+        for d0, d1 in _STARTS:
+            e0 = _odd(mu + (lo + d0)[:, None] * axis)
+            e1 = _odd(mu + (hi + d1)[:, None] * axis)
+            self.refine(_select(xf, e0, e1), rows)
 
 
 def pack_mode6(e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> np.ndarray:
