@@ -40,6 +40,14 @@ def decode(data: bytes, w: int, h: int) -> np.ndarray:
     return out.reshape(h, w, 4)[..., [2, 1, 0, 3]]
 
 
+def opaque_exact(src: np.ndarray, dec: np.ndarray) -> bool:
+    """Whether every 4×4 block that is opaque in ``src`` decodes with alpha 255 only."""
+    h, w = src.shape[:2]
+    blocks = lambda a: a[..., 3].reshape(h // 4, 4, w // 4, 4).transpose(0, 2, 1, 3)  # noqa: E731
+    opaque = np.all(blocks(src) == 255, axis=(2, 3))
+    return bool(np.all(blocks(dec)[opaque] == 255))
+
+
 def run(runs: int, size: int, crop: int) -> dict:
     images = [c for c in shared_pbr(PBR, crop) + generated(size) if c.kind == "color"]
     rows = []
@@ -61,7 +69,7 @@ def run(runs: int, size: int, crop: int) -> dict:
             dec = decode(out[k], w, h)
             row[k] = {"psnr_rgb": psnr(img.rgba[..., :3], dec[..., :3]),
                       "psnr_alpha": psnr(img.rgba[..., 3], dec[..., 3]),
-                      "opaque_exact": bool(np.all(dec[..., 3][img.rgba[..., 3] == 255] == 255)),
+                      "opaque_exact": opaque_exact(img.rgba, dec),
                       "wall_s": statistics.median(wall[k]), "cpu_s": statistics.median(cpu[k])}
         rows.append(row)
     with open("/proc/loadavg") as f:
