@@ -14,6 +14,8 @@ P0, P1, 63 index bits (texel 0 has 3: its top bit is implicitly 0).
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 # BC7 4-bit interpolation weights (of 64) and the midpoints between them, for selection.
@@ -86,6 +88,7 @@ def _fit_odd(xf: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 _GREY_TABLES: tuple[np.ndarray, np.ndarray] | None = None
+_GREY_LOCK = threading.Lock()  # strips run on threads: build the tables once
 #: Grey blocks try every odd endpoint pair within this many odd steps of the block's range.
 _GREY_REACH = 3
 
@@ -93,20 +96,27 @@ _GREY_REACH = 3
 def _grey_tables() -> tuple[np.ndarray, np.ndarray]:
     """For odd endpoints 2·k0+1, 2·k1+1 and a value v: the least squared error of the
     decoded 16-entry palette (err[k0, k1, v], uint16) and its index (idx[k0, k1, v]).
-    8 + 4 MiB, built once per process (about 0.2 s)."""
+    8 + 4 MiB, built once per process (about 0.1 s on the 2-core VM)."""
     global _GREY_TABLES
-    if _GREY_TABLES is None:
-        v = np.arange(256, dtype=np.int32)
-        e = 2 * np.arange(128, dtype=np.int32) + 1
-        err = np.empty((128, 128, 256), np.uint16)
-        idx = np.empty((128, 128, 256), np.uint8)
-        for k0 in range(128):
-            pal = ((64 - _W4) * e[k0] + _W4 * e[:, None] + 32) >> 6  # (k1, 16)
-            d = (pal[:, :, None] - v) ** 2  # (k1, 16, v)
-            idx[k0] = np.argmin(d, axis=1)
-            err[k0] = np.min(d, axis=1)
-        _GREY_TABLES = err, idx
-    return _GREY_TABLES
+    with _GREY_LOCK:
+        if _GREY_TABLES is None:
+            v = np.arange(256, dtype=np.int16)
+            e = 2 * np.arange(128, dtype=np.int32) + 1
+            err = np.empty((128, 128, 256), np.uint16)
+            idx = np.empty((128, 128, 256), np.uint8)
+            for k0 in range(128):
+                # Swapping the endpoints reverses the palette (the weights are symmetric):
+                # build k1 >= k0 and mirror.
+                pal = ((64 - _W4) * e[k0] + _W4 * e[k0:, None] + 32) >> 6  # (k1, 16)
+                d = np.abs(pal.astype(np.int16)[:, :, None] - v).astype(np.uint16)
+                d *= d  # at most 255² : fits uint16
+                best = np.argmin(d, axis=1)
+                err[k0, k0:] = np.take_along_axis(d, best[:, None, :], axis=1)[:, 0]
+                idx[k0, k0:] = best
+                err[k0:, k0] = err[k0, k0:]
+                idx[k0:, k0] = 15 - best
+            _GREY_TABLES = err, idx
+        return _GREY_TABLES
 
 
 def _fit_grey(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
