@@ -30,17 +30,20 @@ SHADERS = ("bc6h_encode",)
 #: ``Params`` of shaders/bc6h_encode.wgsl: block grid, first layer, source mip, settings.
 PARAMS = np.dtype([(name, "<u4") for name in (
     "bw", "bh", "out_base", "layer_base", "mip", "one_modes", "two_modes", "parts_kept",
-    "fit_iters", "modes_kept", "refine")] + [("exit_err", "<f4")])
+    "fit_iters", "modes_kept", "refine")] + [("exit_err", "<f4"), ("wide_parts", "<u4"),
+                                               ("wide_perturb", "<u4")])
 
 #: Search settings of the kernel per quality (its Params uniform; see the kernel's header).
 QUALITY: dict[Bc6hQuality, dict[str, float]] = {
     # the best-ranked partition, each job's cheapest-to-quantise mode, no refit
-    "fast": {"PARTS_KEPT": 1, "MODES_KEPT": 1, "FIT_ITERS": 1, "REFINE": 0, "EXIT_ERR": 0.01},
+    "fast": {"PARTS_KEPT": 1, "MODES_KEPT": 1, "FIT_ITERS": 1, "REFINE": 0, "EXIT_ERR": 0.01,
+             "WIDE_PARTS": 4, "WIDE_PERTURB": 1},
     # the 2 best-ranked partitions, one refit of each job's winner
     "default": {"PARTS_KEPT": 2, "MODES_KEPT": 1, "FIT_ITERS": 2, "REFINE": 1,
-                "EXIT_ERR": 0.003},
+                "EXIT_ERR": 0.003, "WIDE_PARTS": 16, "WIDE_PERTURB": 1},
     # every mode on all 32 partitions
-    "best": {"PARTS_KEPT": 32, "MODES_KEPT": 14, "FIT_ITERS": 3, "REFINE": 1, "EXIT_ERR": 0.0},
+    "best": {"PARTS_KEPT": 32, "MODES_KEPT": 14, "FIT_ITERS": 3, "REFINE": 1, "EXIT_ERR": 0.0,
+             "WIDE_PARTS": 32, "WIDE_PERTURB": 2},
 }
 #: Modes searched (bit k: mode 11 + k, mode 1 + k) unless a setting says otherwise.
 _MODES = {"ONE_MODES": 0xF, "TWO_MODES": 0x3FF}

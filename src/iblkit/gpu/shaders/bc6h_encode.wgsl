@@ -18,6 +18,11 @@
 // copied per job and slot), which took seconds of LLVM time per variant on a CPU, and one
 // pipeline now serves every quality.
 override TONEMAP_WEIGHT: f32 = 1.0; // share of the tonemapped-8-bit error in the metric
+// A block is "wide" when its half-space values span more than WIDE_SPAN (6 octaves, a factor
+// 64): there first-order weights misjudge far moves, so its fit weights are floored at
+// WIDE_FLOOR (relative to its largest) and its candidates compared by the exact error.
+const WIDE_SPAN: f32 = 6144.0;
+const WIDE_FLOOR: f32 = 0.1;
 
 struct Params {
     bw: u32, bh: u32, out_base: u32, layer_base: u32,
@@ -29,6 +34,8 @@ struct Params {
     modes_kept: u32,   // modes fully evaluated per job (cheapest to quantise first)
     refine: u32,       // rounds of refitting a job's winner to its own indices
     exit_err: f32,     // no two-region search below this one-region error
+    wide_parts: u32,   // parts_kept is at least this for a wide block
+    wide_perturb: u32, // passes of +-1 endpoint-code search on a wide block's best
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -58,6 +65,11 @@ const HALF_MAX_BITS: f32 = 31743.0; // 0x7BFF, the largest finite half
 
 var<private> tx: array<vec3<f32>, 16>;  // texels in half space
 var<private> tw: array<vec3<f32>, 16>;  // metric weights
+var<private> tl: array<vec3<f32>, 16>;  // ln(1 + x): exact targets of a wide block
+var<private> tt: array<vec3<f32>, 16>;  // scaled tonemapped values: the other exact target
+var<private> exact: bool;               // wide block: candidates compared by exact log error
+var<private> pal_l: array<vec3<f32>, 16>;  // ln(1 + y) of a wide candidate's palette entries
+var<private> pal_t: array<vec3<f32>, 16>;  // and their scaled tonemapped values
 var<private> fe: array<vec3<f32>, 4>;   // float endpoints of the candidate (a0, b0, a1, b1)
 var<private> cq: array<vec3<i32>, 4>;   // quantised endpoints of the candidate
 var<private> cidx: array<u32, 16>;      // indices of the candidate
@@ -96,6 +108,20 @@ fn load_texel(i: u32, p: vec2<i32>, layer: i32, size: vec2<i32>) {
     }
     tx[i] = h;
     tw[i] = w;
+}
+
+// The value of half-space numbers (bit patterns 0..0x7BFF held as f32).
+fn unpack_h(h: vec3<f32>) -> vec3<f32> {
+    let b = vec3<u32>(h);
+    return vec3<f32>(unpack2x16float(b.x).x, unpack2x16float(b.y).x, unpack2x16float(b.z).x);
+}
+
+// 255 sRGB(x / (1 + x)) scaled by 0.0072222 (as in the weights of load_texel).
+fn tonemapped(x: vec3<f32>) -> vec3<f32> {
+    let t = x / (vec3<f32>(1.0) + x);
+    let s = select(1.055 * pow(t, vec3<f32>(1.0 / 2.4)) - 0.055, 12.92 * t,
+                   t <= vec3<f32>(0.0031308));
+    return 255.0 * 0.0072222 * s;
 }
 
 fn in_subset(mask: u32, s: u32, i: u32) -> bool {
@@ -231,9 +257,20 @@ fn decode_texel(ua: vec3<i32>, ub: vec3<i32>, w: i32) -> vec3<f32> {
     return vec3<f32>((mixed * 31) >> vec3<u32>(6u));
 }
 
+// Squared log error of one bright half step ((ln 2 / 1024)^2): exact errors in those units.
+const LOG_STEP2: f32 = 4.5821e-7;
+
 fn texel_error(i: u32, v: vec3<f32>) -> f32 {
     let d = v - tx[i];
     return dot(tw[i], d * d);
+}
+
+// Exact error of texel i decoded as palette entry e (first-order weights misjudge a dark
+// texel moved far up its exponential half scale).
+fn exact_error(i: u32, e: u32) -> f32 {
+    let l = pal_l[e] - tl[i];
+    let p = pal_t[e] - tt[i];
+    return (dot(l, l) + TONEMAP_WEIGHT * dot(p, p)) / LOG_STEP2;
 }
 
 // Indices for the quantised endpoints cq (mode mi, partition mask), written to cidx; returns
@@ -244,6 +281,17 @@ fn assign_indices(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
     let levels = select(16u, 8u, two);
     var ua: array<vec3<i32>, 4>;
     for (var k = 0u; k < 4u; k++) { ua[k] = unquantize3(cq[k], bits); }
+    if exact {
+        // the palette's exact targets once, not per texel and neighbour
+        for (var e = 0u; e < 16u; e++) {
+            let s = e / levels;
+            let k = e % levels;
+            let w = select(W4[k], W3[k], two);
+            let y = unpack_h(decode_texel(ua[2u * s], ua[2u * s + 1u], w));
+            pal_l[e] = log(vec3<f32>(1.0) + y);
+            pal_t[e] = tonemapped(y);
+        }
+    }
     var err = 0.0;
     for (var i = 0u; i < 16u; i++) {
         let s = (mask >> i) & 1u;
@@ -259,8 +307,15 @@ fn assign_indices(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
         var w0: i32;
         var w1: i32;
         if two { w0 = W3[k0]; w1 = W3[k1]; } else { w0 = W4[k0]; w1 = W4[k1]; }
-        let e0 = texel_error(i, decode_texel(qa, qb, w0));
-        let e1 = texel_error(i, decode_texel(qa, qb, w1));
+        var e0: f32;
+        var e1: f32;
+        if exact {
+            e0 = exact_error(i, s * levels + k0);
+            e1 = exact_error(i, s * levels + k1);
+        } else {
+            e0 = texel_error(i, decode_texel(qa, qb, w0));
+            e1 = texel_error(i, decode_texel(qa, qb, w1));
+        }
         if e1 < e0 { cidx[i] = k1; err += e1; } else { cidx[i] = k0; err += e0; }
         if err >= limit { return err; }
     }
@@ -349,6 +404,51 @@ fn refit_to_indices(mask: u32, regions: u32, levels: u32) {
     }
 }
 
+// Whether cq is storable in mode mi: codes in range, deltas within the mode's signed range.
+fn codes_fit(mi: u32, regions: u32) -> bool {
+    let top = (1 << EPB[mi]) - 1;
+    for (var k = 0u; k < 2u * regions; k++) {
+        if any(cq[k] < vec3<i32>(0)) || any(cq[k] > vec3<i32>(top)) { return false; }
+    }
+    if ((TRANSFORMED >> mi) & 1u) == 1u {
+        let db = DBITS[mi];
+        let dmax = vec3<i32>(vec3<u32>(1u) << (vec3<u32>(db & 0xFFu, (db >> 8u) & 0xFFu,
+                                                         (db >> 16u) & 0xFFu) - 1u));
+        for (var k = 1u; k < 2u * regions; k++) {
+            let d = cq[k] - cq[0];
+            if any(d < -dmax) || any(d > dmax - 1) { return false; }
+        }
+    }
+    return true;
+}
+
+// Greedy search of the best candidate's endpoint codes: each code +-1, kept if the exact
+// error drops (rounding each channel to its nearest code is not the best joint choice).
+fn perturb_best(passes: u32) {
+    let mi = best_mode;
+    let two = mi < 10u;
+    let regions = select(1u, 2u, two);
+    let mask = select(0u, PART_MASK[best_part], two);
+    for (var round = 0u; round < passes; round++) {
+        var improved = false;
+        for (var k = 0u; k < 2u * regions; k++) {
+            for (var c = 0u; c < 3u; c++) {
+                for (var step = -1; step <= 1; step += 2) {
+                    cq = best_q;
+                    cq[k][c] += step;
+                    if regions == 1u { cq[2] = cq[0]; cq[3] = cq[1]; }
+                    if !codes_fit(mi, regions) { continue; }
+                    let err = assign_indices(mi, mask, best_part, best_err);
+                    if err < best_err {
+                        best_err = err; best_q = cq; best_idx = cidx; improved = true;
+                    }
+                }
+            }
+        }
+        if !improved { break; }
+    }
+}
+
 fn set_bits(blk: ptr<function, vec4<u32>>, pos: u32, value: u32, n: u32) {
     let word = pos >> 5u;
     let shift = pos & 31u;
@@ -433,6 +533,25 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var wmax = 0.0;
     for (var i = 0u; i < 16u; i++) { wmax = max(wmax, max(tw[i].x, max(tw[i].y, tw[i].z))); }
     for (var i = 0u; i < 16u; i++) { tw[i] = max(tw[i] / wmax, vec3<f32>(1e-7)); }
+    // A wide block (a sun edge: decades in one block) is fitted with floored weights and its
+    // candidates compared by the exact log error; errors are then in LOG_STEP2 units.
+    var hmin = 3.0e38;
+    var hmax = 0.0;
+    for (var i = 0u; i < 16u; i++) {
+        hmin = min(hmin, min(tx[i].x, min(tx[i].y, tx[i].z)));
+        hmax = max(hmax, max(tx[i].x, max(tx[i].y, tx[i].z)));
+    }
+    exact = hmax - hmin > WIDE_SPAN;
+    var err_scale = wmax;
+    if exact {
+        err_scale = LOG_STEP2;
+        for (var i = 0u; i < 16u; i++) {
+            tw[i] = max(tw[i], vec3<f32>(WIDE_FLOOR));
+            let x = unpack_h(tx[i]);
+            tl[i] = log(vec3<f32>(1.0) + x);
+            tt[i] = tonemapped(x);
+        }
+    }
 
     best_err = 3.0e38;
     best_mode = 10u;
@@ -475,21 +594,24 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
     }
     // job 0: one region (modes 11-14); job r > 0: the r-th best partition (modes 1-10)
-    let jobs = 1u + select(0u, min(params.parts_kept, 32u), two_region);
+    var parts_kept = params.parts_kept;
+    if exact { parts_kept = max(parts_kept, params.wide_parts); }
+    let jobs = 1u + select(0u, min(parts_kept, 32u), two_region);
     for (var job = 0u; job < jobs; job++) {
         var mask = 0u;
         var part = 0u;
         var modes = params.one_modes << 10u;
         if job > 0u {
-            if best_err * wmax <= params.exit_err { break; }
+            if best_err * err_scale <= params.exit_err { break; }
             modes = params.two_modes;
             part = job - 1u;
-            if params.parts_kept < 32u {
+            if parts_kept < 32u {
                 // take the lowest remaining error and retire it (ties: lower index)
                 var pe = 3.4e38;
                 for (var q = 0u; q < 32u; q++) { if perr[q] < pe { pe = perr[q]; part = q; } }
                 perr[part] = 3.4e38;
-                if pe >= best_err { break; }
+                // (a wide block's errors are exact, in LOG_STEP2 units)
+                if pe * select(1.0, 0.25 * wmax / LOG_STEP2, exact) >= best_err { break; }
             }
             mask = PART_MASK[part];
         }
@@ -542,6 +664,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             keep_if_best(assign_indices(mi, mask, part, best_err), mi, part);
         }
     }
+    if exact { perturb_best(params.wide_perturb); }
     let layer_blocks = params.bw * params.bh;
     out[params.out_base + gid.z * layer_blocks + gid.y * params.bw + gid.x] = pack_best();
 }
