@@ -2,6 +2,7 @@
 
     python benchmarks/bench_bc6h.py [--quick] [--json OUT] [--no-doc]
     python benchmarks/bench_bc6h.py --speed-only [--size 2048] [--runs 5] [--quality default]
+                                    [--map blender_forest]
 
 Every map in shared/data/hdri is resampled to a cube (iblkit.ibl.cubemap.equirect_to_cube,
 face 256; 64 with --quick) and encoded by iblkit (fast/default/best) and by ispc-texcomp
@@ -163,23 +164,28 @@ def speed_run(args) -> dict:
 
     ctx = get_context()
     n = args.size
-    rng = np.random.default_rng(0)
-    # smooth HDR content: a few octaves of value noise spanning ~6 stops
-    y, x = np.mgrid[0:n, 0:n] / n
-    faces = []
-    for _f in range(6):
-        ph = rng.random(6) * 6.283
-        base = (np.sin(7 * x + ph[0]) * np.cos(5 * y + ph[1]) + 0.3 * np.sin(41 * x * y + ph[2]))
-        rgb = np.stack([np.exp2(3 * base + k) for k in (0.0, 0.3, -0.4)], -1)
-        faces.append(np.concatenate([rgb, np.ones_like(rgb[..., :1])], -1))
-    cube = create_cube(ctx, n, mips=1)
-    write_level(ctx, cube, np.stack(faces).astype(np.float16), 0)
+    if args.map:  # a real map: its sun edges are the encoder's costly "wide" blocks
+        cube = make_cube(ctx, HDRI / f"{args.map}.exr", n)[0]
+    else:
+        rng = np.random.default_rng(0)
+        # smooth HDR content: a few octaves of value noise spanning ~6 stops
+        y, x = np.mgrid[0:n, 0:n] / n
+        faces = []
+        for _f in range(6):
+            ph = rng.random(6) * 6.283
+            base = (np.sin(7 * x + ph[0]) * np.cos(5 * y + ph[1])
+                    + 0.3 * np.sin(41 * x * y + ph[2]))
+            rgb = np.stack([np.exp2(3 * base + k) for k in (0.0, 0.3, -0.4)], -1)
+            faces.append(np.concatenate([rgb, np.ones_like(rgb[..., :1])], -1))
+        cube = create_cube(ctx, n, mips=1)
+        write_level(ctx, cube, np.stack(faces).astype(np.float16), 0)
     times_gpu, times_wall = [], []
     for i in range(args.runs + 1):
         timer = PassTimer(ctx)
         t0 = time.perf_counter()
         enc = ctx.device.create_command_encoder()
-        res = encode_bc6h(ctx, cube, quality=args.quality, command_encoder=enc, timer=timer)
+        res = encode_bc6h(ctx, cube, quality=args.quality, command_encoder=enc, timer=timer,
+                          mips=[0])
         timer.resolve(enc)
         ctx.queue.submit([enc.finish()])
         _wait(ctx, res)
@@ -188,7 +194,8 @@ def speed_run(args) -> dict:
             times_wall.append(wall)
             times_gpu.append(timer.results().get("bc6h", 0.0) / 1e3)
     texels = 6 * n * n
-    out = {"size": n, "quality": args.quality, "adapter": ctx.info.label, "runs": args.runs,
+    out = {"size": n, "quality": args.quality, "map": args.map or "synthetic",
+           "adapter": ctx.info.label, "runs": args.runs,
            "gpu_ms_median": 1e3 * statistics.median(times_gpu),
            "wall_ms_median": 1e3 * statistics.median(times_wall)}
     if out["gpu_ms_median"] > 0:
@@ -226,6 +233,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--size", type=int, default=2048)
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--quality", default="default", choices=OURS)
+    ap.add_argument("--map", help="--speed-only on this shared map's cube (stem, e.g. "
+                    "blender_forest) instead of synthetic content")
     args = ap.parse_args(argv)
     if args.speed_only:
         res = speed_run(args)

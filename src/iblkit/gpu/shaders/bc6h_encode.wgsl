@@ -12,6 +12,10 @@
 // costs least are fully evaluated: indices chosen against the exact decoded palette, the
 // exact weighted error decides. The anchor orientation is fixed per job before quantisation
 // and never fed back into the fit, so the fit's axis keeps its sign.
+//
+// Wide blocks (values spanning more than WIDE_SPAN in half space, e.g. a sun edge) break the
+// first-order weights: they get floored weights, the exact log + tonemap error of the decoded
+// palette, at least params.wide_parts partitions and a +-1 endpoint-code search.
 
 // The search knobs are uniforms, not override constants: with constant trip counts lavapipe's
 // compiler unrolled the job and mode-slot loops (every fit, quantisation and index search
@@ -68,8 +72,6 @@ var<private> tw: array<vec3<f32>, 16>;  // metric weights
 var<private> tl: array<vec3<f32>, 16>;  // ln(1 + x): exact targets of a wide block
 var<private> tt: array<vec3<f32>, 16>;  // scaled tonemapped values: the other exact target
 var<private> exact: bool;               // wide block: candidates compared by exact log error
-var<private> pal_l: array<vec3<f32>, 16>;  // ln(1 + y) of a wide candidate's palette entries
-var<private> pal_t: array<vec3<f32>, 16>;  // and their scaled tonemapped values
 var<private> fe: array<vec3<f32>, 4>;   // float endpoints of the candidate (a0, b0, a1, b1)
 var<private> cq: array<vec3<i32>, 4>;   // quantised endpoints of the candidate
 var<private> cidx: array<u32, 16>;      // indices of the candidate
@@ -265,12 +267,12 @@ fn texel_error(i: u32, v: vec3<f32>) -> f32 {
     return dot(tw[i], d * d);
 }
 
-// Exact error of texel i decoded as palette entry e (first-order weights misjudge a dark
-// texel moved far up its exponential half scale).
-fn exact_error(i: u32, e: u32) -> f32 {
-    let l = pal_l[e] - tl[i];
-    let p = pal_t[e] - tt[i];
-    return (dot(l, l) + TONEMAP_WEIGHT * dot(p, p)) / LOG_STEP2;
+// Exact error of texel i decoded as a palette entry of exact targets l, t (first-order
+// weights misjudge a dark texel moved far up its exponential half scale).
+fn exact_error(i: u32, l: vec3<f32>, t: vec3<f32>) -> f32 {
+    let dl = l - tl[i];
+    let dt = t - tt[i];
+    return (dot(dl, dl) + TONEMAP_WEIGHT * dot(dt, dt)) / LOG_STEP2;
 }
 
 // Indices for the quantised endpoints cq (mode mi, partition mask), written to cidx; returns
@@ -281,17 +283,6 @@ fn assign_indices(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
     let levels = select(16u, 8u, two);
     var ua: array<vec3<i32>, 4>;
     for (var k = 0u; k < 4u; k++) { ua[k] = unquantize3(cq[k], bits); }
-    if exact {
-        // the palette's exact targets once, not per texel and neighbour
-        for (var e = 0u; e < 16u; e++) {
-            let s = e / levels;
-            let k = e % levels;
-            let w = select(W4[k], W3[k], two);
-            let y = unpack_h(decode_texel(ua[2u * s], ua[2u * s + 1u], w));
-            pal_l[e] = log(vec3<f32>(1.0) + y);
-            pal_t[e] = tonemapped(y);
-        }
-    }
     var err = 0.0;
     for (var i = 0u; i < 16u; i++) {
         let s = (mask >> i) & 1u;
@@ -307,19 +298,52 @@ fn assign_indices(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
         var w0: i32;
         var w1: i32;
         if two { w0 = W3[k0]; w1 = W3[k1]; } else { w0 = W4[k0]; w1 = W4[k1]; }
-        var e0: f32;
-        var e1: f32;
-        if exact {
-            e0 = exact_error(i, s * levels + k0);
-            e1 = exact_error(i, s * levels + k1);
-        } else {
-            e0 = texel_error(i, decode_texel(qa, qb, w0));
-            e1 = texel_error(i, decode_texel(qa, qb, w1));
-        }
+        let e0 = texel_error(i, decode_texel(qa, qb, w0));
+        let e1 = texel_error(i, decode_texel(qa, qb, w1));
         if e1 < e0 { cidx[i] = k1; err += e1; } else { cidx[i] = k0; err += e0; }
         if err >= limit { return err; }
     }
     return err;
+}
+
+// assign_indices for a wide block: the same two-neighbour choice, judged by the exact error
+// of each palette entry (computed once per entry, not per texel and neighbour).
+fn assign_indices_exact(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
+    let bits = EPB[mi];
+    let two = mi < 10u;
+    let levels = select(16u, 8u, two);
+    var ua: array<vec3<i32>, 4>;
+    for (var k = 0u; k < 4u; k++) { ua[k] = unquantize3(cq[k], bits); }
+    var pal_l: array<vec3<f32>, 16>;  // ln(1 + y) of the palette entries
+    var pal_t: array<vec3<f32>, 16>;  // and their scaled tonemapped values
+    for (var e = 0u; e < 16u; e++) {
+        let s = e / levels;
+        let k = e % levels;
+        let y = unpack_h(decode_texel(ua[2u * s], ua[2u * s + 1u], select(W4[k], W3[k], two)));
+        pal_l[e] = log(vec3<f32>(1.0) + y);
+        pal_t[e] = tonemapped(y);
+    }
+    var err = 0.0;
+    for (var i = 0u; i < 16u; i++) {
+        let s = (mask >> i) & 1u;
+        let fa = vec3<f32>((ua[2u * s] * 31) >> vec3<u32>(6u));
+        let fb = vec3<f32>((ua[2u * s + 1u] * 31) >> vec3<u32>(6u));
+        var top = levels - 1u;
+        if i == 0u || (two && s == 1u && i == ANCHOR[part]) { top = levels / 2u - 1u; }
+        let t = project(i, fa, fb) * f32(levels - 1u);
+        let k0 = u32(clamp(floor(t), 0.0, f32(top)));
+        let k1 = min(k0 + 1u, top);
+        let e0 = exact_error(i, pal_l[s * levels + k0], pal_t[s * levels + k0]);
+        let e1 = exact_error(i, pal_l[s * levels + k1], pal_t[s * levels + k1]);
+        if e1 < e0 { cidx[i] = k1; err += e1; } else { cidx[i] = k0; err += e0; }
+        if err >= limit { return err; }
+    }
+    return err;
+}
+
+fn assign(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
+    if exact { return assign_indices_exact(mi, mask, part, limit); }
+    return assign_indices(mi, mask, part, limit);
 }
 
 // Orient each subset of fe so its anchor texel sits in the lower half of the palette.
@@ -438,7 +462,7 @@ fn perturb_best(passes: u32) {
                     cq[k][c] += step;
                     if regions == 1u { cq[2] = cq[0]; cq[3] = cq[1]; }
                     if !codes_fit(mi, regions) { continue; }
-                    let err = assign_indices(mi, mask, best_part, best_err);
+                    let err = assign_indices_exact(mi, mask, best_part, best_err);
                     if err < best_err {
                         best_err = err; best_q = cq; best_idx = cidx; improved = true;
                     }
@@ -661,7 +685,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 orient(part, regions);
             }
             quantize_endpoints(mi);
-            keep_if_best(assign_indices(mi, mask, part, best_err), mi, part);
+            keep_if_best(assign(mi, mask, part, best_err), mi, part);
         }
     }
     if exact { perturb_best(params.wide_perturb); }
