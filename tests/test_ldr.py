@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import struct
+import time
 import tracemalloc
 import zlib
 from pathlib import Path
@@ -315,3 +316,36 @@ def test_unsupported_mode(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> No
     monkeypatch.setattr(ldr.Image, "open", lambda *a, **k: Image.new("F", (2, 2)))
     with pytest.raises(InputError, match="unsupported pixel mode F"):
         load_ldr(path)
+
+
+def test_pillows_limit_survives_concurrent_decodes(tmp_path: Path) -> None:
+    # Texture workers decode on threads; a save/restore per call lets an early finisher
+    # restore None over Pillow's limit for the rest of the process.
+    import threading
+
+    from iblkit.io import ldr
+
+    limit = Image.MAX_IMAGE_PIXELS
+    inside = threading.Barrier(2)
+    leave_first = threading.Event()
+    seen_by_second: list[int | None] = []
+
+    def first() -> None:
+        with ldr._own_size_limit():
+            inside.wait()
+            leave_first.wait()
+
+    def second() -> None:
+        with ldr._own_size_limit():
+            inside.wait()
+            leave_first.set()  # the first leaves while the second is still decoding
+            time.sleep(0.05)
+            seen_by_second.append(Image.MAX_IMAGE_PIXELS)
+
+    threads = [threading.Thread(target=f) for f in (first, second)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert seen_by_second == [None]  # still lifted while the second decodes
+    assert limit == Image.MAX_IMAGE_PIXELS

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -84,19 +85,32 @@ def to_rgba(img: LdrImage) -> np.ndarray:
     return out
 
 
+_limit_lock = threading.Lock()
+_limit_users = 0
+_limit_saved: int | None = None
+
+
 @contextlib.contextmanager
 def _own_size_limit() -> Iterator[None]:
     """Replace Pillow's decompression-bomb pixel limit by our per-side limit (checked above).
 
-    Pillow's limit (~179 Mpx) would refuse legitimate 16k textures. The switch is process-wide
-    for the duration of one open and decode.
+    Pillow's limit (~179 Mpx) would refuse legitimate 16k textures. The switch is process-wide,
+    so concurrent decodes (texture worker threads) count themselves in: the first one saves
+    Pillow's value and the last one out restores it, whatever order they finish in.
     """
-    saved = Image.MAX_IMAGE_PIXELS
-    Image.MAX_IMAGE_PIXELS = None
+    global _limit_users, _limit_saved
+    with _limit_lock:
+        if _limit_users == 0:
+            _limit_saved = Image.MAX_IMAGE_PIXELS
+            Image.MAX_IMAGE_PIXELS = None
+        _limit_users += 1
     try:
         yield
     finally:
-        Image.MAX_IMAGE_PIXELS = saved
+        with _limit_lock:
+            _limit_users -= 1
+            if _limit_users == 0:
+                Image.MAX_IMAGE_PIXELS = _limit_saved
 
 
 def _decode_png16(data: bytes, p: Path, width: int, height: int) -> np.ndarray:
