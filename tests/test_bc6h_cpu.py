@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from iblkit.codecs import bc6h_cpu
+from iblkit.formats import VkFormat
 from iblkit.ibl.recipe import BakeRecipe, bc6h_encoder_for, digest, kernels_needed
 
 
@@ -122,6 +123,24 @@ def test_cpu_encoder_compiles_no_encoder_kernel():
                                                               lut=False, encoder="gpu")}
 
 
+def test_sheen_key_builds_on_the_cube_key_of_the_resolved_encoder():
+    sheen = BakeRecipe(sheen=True)
+    for kind in ("gpu", "cpu"):
+        fields = sheen.sheen_fields(64, kind)
+        assert fields["encoder"] == sheen.cube_fields(64, kind)["encoder"]
+        for choice in ("gpu", "cpu", "auto"):  # the choice alone never changes a key
+            assert BakeRecipe(sheen=True, bc6h_encoder=choice).sheen_fields(64, kind) == fields
+    assert digest(sheen.sheen_fields(64, "cpu")) != digest(sheen.sheen_fields(64, "gpu"))
+    plain = BakeRecipe(sheen=True, compress=False)
+    assert plain.sheen_fields(64, "cpu") == plain.sheen_fields(64, "gpu")
+
+
+def test_cpu_encoder_with_sheen_still_needs_the_sheen_lut_kernel():
+    names = {n for n, _, _ in kernels_needed(BakeRecipe(sheen=True), cubes=True, lut=True,
+                                             sheen_lut=True, encoder="cpu")}
+    assert "bc6h_encode" not in names and {"bc6h_rmsle", "sheen_lut"} <= names
+
+
 def test_unknown_encoder_is_a_usage_error():
     from iblkit.errors import UsageError
 
@@ -207,6 +226,65 @@ def test_auto_on_a_cpu_driver_never_compiles_the_gpu_encoder(ctx, sky_env, monke
     compiled = bake.manifest["timings_ms"]["background"]["compile"]
     assert "bc6h_rmsle:main" in compiled and "bc6h_encode:main" not in compiled
     assert "compile" not in bake.manifest["timings_ms"]["wall"]
+
+
+def _sheen_rmsle(tex, ref) -> float:
+    """RMSLE over every level of a BC6H cube (imagecodecs) against its float16 twin."""
+    num = den = 0.0
+    for lv in range(tex.level_count):
+        n = max(1, tex.width >> lv)
+        got = _decode(tex.levels[lv], 6, n, n)
+        want = np.frombuffer(ref.levels[lv], "<f2").reshape(6, n, n, 4)[..., :3]
+        num += _rmsle(got, want.astype(np.float64)) ** 2 * got.size
+        den += got.size
+    return float(np.sqrt(num / den))
+
+
+def test_sheen_bake_under_auto_on_a_cpu_driver_encodes_sheen_with_ispc(ctx, sky_env,
+                                                                      monkeypatch):
+    import iblkit.gpu
+    from iblkit.gpu.device import GpuContext
+    from iblkit.ibl.bake import bake_environment
+
+    if ctx.info.adapter_type != "CPU":
+        pytest.skip("auto takes the GPU encoder on a real GPU")
+    sheen = {"sheen": True, "sheen_samples": 128}
+    plain = bake_environment(sky_env, recipe=_recipe(compress=False, **sheen), use_cache=False)
+    fresh = GpuContext(None)  # nothing compiled yet: the bake's compiles are all listed
+    monkeypatch.setattr(iblkit.gpu, "get_context", lambda adapter=None: fresh)
+    bake = bake_environment(sky_env, recipe=_recipe(**sheen), use_cache=False)
+    m = bake.manifest
+    assert m["recipe"]["bc6h_encoder"] == "cpu" and "sheen" in m
+    assert m["recipe"]["bc6h_encoder_name"] == bc6h_cpu.encoder_name("default")
+    compiled = m["timings_ms"]["background"]["compile"]
+    assert "sheen_lut:main" in compiled and "bc6h_rmsle:main" in compiled
+    assert "bc6h_encode:main" not in compiled and "bc6h" not in m["timings_ms"]["gpu"]
+    tex = bake.texture("sheen")
+    assert tex.vk_format == VkFormat.BC6H_UFLOAT_BLOCK and tex.level_count == 5
+    err = _sheen_rmsle(tex, plain.texture("sheen"))
+    assert err < 0.02
+    assert m["quality"]["rmsle"]["sheen"] == pytest.approx(err, rel=0.05, abs=1e-4)
+
+
+def test_sheen_cube_alone_on_the_cpu_encoder_has_the_bytes_of_a_full_bake(ctx, sky_env,
+                                                                         tmp_path):
+    """Cubemaps cached, sheen missing: only the sheen chain goes through ispc, with the same
+    bytes as when the skybox and prefiltered chain share the pool; each encoder keys its own."""
+    from iblkit.cache import Cache
+    from iblkit.ibl.bake import bake_environment
+
+    sheen = {"sheen": True, "sheen_samples": 128}
+    full = bake_environment(sky_env, recipe=_recipe(bc6h_encoder="cpu", **sheen),
+                            cache=Cache(tmp_path / "own-cache"))  # the shared one stays empty
+    assert not full.cache_hits["cubemaps"] and not full.cache_hits["sheen"]
+    bake_environment(sky_env, recipe=_recipe(bc6h_encoder="cpu"))  # caches the cubemaps
+    alone = bake_environment(sky_env, recipe=_recipe(bc6h_encoder="cpu", **sheen))
+    assert alone.cache_hits["cubemaps"] and not alone.cache_hits["sheen"]
+    assert alone.texture("sheen").levels == full.texture("sheen").levels
+    gpu = bake_environment(sky_env, recipe=_recipe(bc6h_encoder="gpu", **sheen))
+    assert not gpu.cache_hits["sheen"] and gpu.paths["sheen"] != alone.paths["sheen"]
+    again = bake_environment(sky_env, recipe=_recipe(bc6h_encoder="cpu", **sheen))
+    assert again.cache_hits["sheen"] and again.paths["sheen"] == alone.paths["sheen"]
 
 
 def test_cpu_encode_stage_has_a_display_name():

@@ -18,16 +18,19 @@ from iblkit.codecs.bc7_tables import table_words
 from iblkit.codecs.encoder import block_count
 from iblkit.codecs.gpu_levels import (
     GpuEncoderBase,
+    Recorded,
     aligned,
     byte_range,
     encode_in_batches,
     layout_levels,
-    pack_texels,
+    split_levels,
+    submit_recorded,
+    upload_texels,
     whole,
 )
 from iblkit.errors import UsageError
-from iblkit.gpu.kernels import PassTimer, begin, record_pass, submit_if_owned
-from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, read_buffer, uniform_from
+from iblkit.gpu.kernels import PassTimer, record_pass
+from iblkit.gpu.resources import COPY_SRC, STORAGE, buffer_from, uniform_from
 
 #: Search effort per quality setting: two- and three-subset partitions fitted (best-ranked
 #: first), least-squares refits and +-1 refinement rounds per fit, rotations of modes 4/5.
@@ -118,12 +121,33 @@ def encode_bc7_detailed(
         raise UsageError(f"quality {quality!r}", f"use one of {', '.join(GPU_QUALITY)}")
     if not levels:
         return [], []
+    enc = ctx.device.create_command_encoder()
+    rec = record_bc7(ctx, enc, levels, quality=quality, timer=timer, passes=passes,
+                     group_side=group_side, with_errors=True)
+    (out,) = submit_recorded(ctx, enc, [rec], timer).wait()
+    return out
+
+
+def record_bc7(
+    ctx: Any,
+    enc: Any,
+    levels: Sequence[np.ndarray],
+    *,
+    quality: str = "default",
+    timer: PassTimer | None = None,
+    passes: Sequence[tuple[int, int, int]] | None = None,
+    group_side: int = 8,
+    with_errors: bool = False,
+) -> Recorded:
+    """Record the BC7 passes of ``levels`` into the command encoder ``enc`` (shared with other
+    textures and kernels of one submission). Its ``finish`` gives the blocks per level, or
+    (blocks, errors) with ``with_errors``."""
     pipeline = ctx.pipeline("bc7_encode", WG=group_side)
     q = GPU_QUALITY[quality]
     passes = plan_passes(quality) if passes is None else passes
     tables = _table_buffer(ctx)
     layout = layout_levels(ctx, levels, BLOCK_BYTES)
-    src = buffer_from(ctx, pack_texels(levels, layout))
+    src = upload_texels(ctx, levels, layout)
     dst = ctx.device.create_buffer(size=max(16, layout.block_bytes), usage=STORAGE | COPY_SRC)
     err_offsets = [0]
     for lv in levels:
@@ -136,7 +160,6 @@ def encode_bc7_detailed(
         n = block_count(lv.shape[1], lv.shape[0])
         rank_offsets.append(rank_offsets[-1] + aligned(max(1, n * stride)))
     ranks = ctx.device.create_buffer(size=max(16, rank_offsets[-1]), usage=STORAGE)
-    enc, owned = begin(ctx, None)
     offsets = zip(layout.texel_offsets, layout.block_offsets, err_offsets, rank_offsets,
                   strict=False)
     steps = ([(0, 0, 0)] if k2 + k0 + k3 else []) + list(passes)  # the rank pass first
@@ -162,15 +185,22 @@ def encode_bc7_detailed(
             )
             dims = (-(-bw // group_side), -(-bh // group_side), 1)
             record_pass(enc, pipeline, group, dims, timer=timer, name="bc7")
-    submit_if_owned(ctx, enc, owned, timer)
-    raw = read_buffer(ctx, dst, max(16, layout.block_bytes))
-    err_raw = np.frombuffer(read_buffer(ctx, errs, max(16, err_offsets[-1])), np.float32)
-    blocks, errors = [], []
-    for lv, off, eoff in zip(levels, layout.block_offsets, err_offsets, strict=False):
-        n = block_count(lv.shape[1], lv.shape[0])
-        blocks.append(raw[off : off + n * BLOCK_BYTES])
-        errors.append(err_raw[eoff // 4 : eoff // 4 + n].copy())
-    return blocks, errors
+
+    def finish(raw: list[bytes]) -> Any:
+        blocks = split_levels(raw[0], levels, layout.block_offsets, BLOCK_BYTES)
+        if not with_errors:
+            return blocks
+        err_raw = np.frombuffer(raw[1], np.float32)
+        errors = []
+        for lv, eoff in zip(levels, err_offsets, strict=False):
+            n = block_count(lv.shape[1], lv.shape[0])
+            errors.append(err_raw[eoff // 4 : eoff // 4 + n].copy())
+        return blocks, errors
+
+    outputs = [(dst, max(16, layout.block_bytes))]
+    if with_errors:
+        outputs.append((errs, max(16, err_offsets[-1])))
+    return Recorded(outputs, finish)
 
 
 class GpuBc7Encoder(GpuEncoderBase):
@@ -178,18 +208,31 @@ class GpuBc7Encoder(GpuEncoderBase):
 
     block_bytes = BLOCK_BYTES
 
-    def __init__(self, quality: str = "default", ctx: Any = None) -> None:
+    def __init__(self, quality: str = "default", ctx: Any = None, batcher: Any = None) -> None:
         if quality not in GPU_QUALITY:
             raise UsageError(f"quality {quality!r}", f"use one of {', '.join(GPU_QUALITY)}")
         self.quality = quality
         self.name = f"iblkit-gpu-bc7-{quality}"
         self.version = str(KERNEL_VERSION)
         self._ctx = ctx
+        self.batcher = batcher  # a codecs.gpu_batch.GpuBatcher: share its submissions
 
     def encode(self, rgba_u8: np.ndarray) -> bytes:
         """Encode (H, W, 4) uint8 RGBA; edge blocks replicate edge texels."""
         return encode_bc7_levels(self.ctx, [np.asarray(rgba_u8)], quality=self.quality)[0]
 
     def encode_levels(self, levels: Sequence[np.ndarray]) -> list[bytes]:
-        """Encode a whole mip chain in one submission."""
+        """Encode a whole mip chain in one submission (or in the batcher's, shared)."""
+        if self.batcher is not None:
+            return self.batcher.encode(bc7_kernel(self.quality), levels)
         return encode_bc7_levels(self.ctx, levels, quality=self.quality)
+
+
+def bc7_kernel(quality: str) -> Any:
+    """The BC7 kernel of a quality as :class:`~iblkit.codecs.gpu_batch.GpuBatcher` takes it."""
+    from iblkit.codecs.gpu_batch import Kernel
+
+    def record(ctx: Any, enc: Any, levels: Sequence[np.ndarray], timer: Any) -> Recorded:
+        return record_bc7(ctx, enc, levels, quality=quality, timer=timer)
+
+    return Kernel(("bc7", quality, KERNEL_VERSION), record)

@@ -4,7 +4,10 @@ Three cache groups hit or miss independently:
 
 - cubemaps (skybox, irradiance, prefiltered), keyed by the HDR's hash and the cube recipe;
 - the BRDF LUT, keyed by its recipe alone;
-- the alias table, keyed by the HDR's hash and its recipe.
+- the alias table, keyed by the HDR's hash and its recipe;
+- with ``recipe.sheen``, the Charlie cube ("sheen", keyed like the cubemaps, resolved BC6H
+  encoder included) and the sheen LUT (keyed by its recipe), each on its own: a bake without
+  sheen keeps its keys and bytes.
 
 The recipe and its digests are in :mod:`iblkit.ibl.recipe`, the KTX2 products in
 :mod:`iblkit.ibl.products`, the manifest in :mod:`iblkit.ibl.manifest`, the bake folder in
@@ -19,7 +22,7 @@ import logging
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -219,6 +222,11 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
 
             lut_key = f"brdf_lut_{digest(recipe.lut_fields())}"
             alias_key = f"{src_key}_{digest(alias_fields())}_alias_table"
+
+            def sheen_key(kind: str) -> str:  # BC6H like the cubemaps: one key per encoder
+                return f"{src_key}_{digest(recipe.sheen_fields(face, kind))}_sheen"
+
+            sheen_lut_key = f"sheen_lut_{digest(recipe.sheen_lut_fields())}"
             from iblkit.ibl.bake_sh import build_sh, cached_sh, sh_key
 
             sh_k = sh_key(src_key)
@@ -227,7 +235,8 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
             files: dict[str, Path] = {}
             # every texture product, cached or built now: the manifest reads no file back
             textures: dict[str, Ktx2Texture] = {}
-            hits = {"cubemaps": False, "brdf_lut": False, "alias_table": False}
+            hits = {"cubemaps": False, "brdf_lut": False, "alias_table": False,
+                    **dict.fromkeys(("sheen", "sheen_lut") if recipe.sheen else (), False)}
             kind = None if choice == "auto" else choice
             if use_cache:
                 # with "auto" both encoders' entries may exist; only a hit needs the adapter
@@ -247,6 +256,18 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
                 table = cache.get(CATEGORY, alias_key, ".bin")
                 if table and prod.valid_alias(table):
                     files["alias_table"], hits["alias_table"] = table, True
+                if recipe.sheen:
+                    # like the cubemaps: the adapter is asked for only when an entry exists
+                    if kind is None and any(cache.get(CATEGORY, sheen_key(k), ".ktx2")
+                                            for k in ("gpu", "cpu")):
+                        kind = encoder_kind()
+                    sheen_keys = {"sheen_lut": sheen_lut_key,
+                                  **({"sheen": sheen_key(kind)} if kind else {})}
+                    for name, key in sheen_keys.items():
+                        entry = cache.get(CATEGORY, key, ".ktx2")
+                        tex = prod.read_cached_ktx2(entry)
+                        if entry and tex is not None:
+                            files[name], textures[name], hits[name] = entry, tex, True
 
             quality = Quality()
             gpu_ms: dict[str, float] = {}
@@ -255,17 +276,20 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
     except BaseException:
         opening.compile([])  # nothing to compile: let the worker finish
         raise
+    need_sheen = recipe.sheen and not hits["sheen"]
+    need_cubes = not hits["cubemaps"] or need_sheen
     # on a CPU driver the worker also compiles the BC6H encoder by a first dispatch
     def gpu_encodes(ctx: GpuContext) -> bool:
         return bc6h_encoder_for(choice, ctx.info.adapter_type) == "gpu"
 
-    primer = (Primer(wanted=gpu_encodes) if recipe.compress and not hits["cubemaps"]
-              else None)
+    primer = Primer(wanted=gpu_encodes) if recipe.compress and need_cubes else None
     with timed("warm", announce=False):
         opening.compile(lambda ctx: kernels_needed(
-            recipe, cubes=not hits["cubemaps"], lut=not hits["brdf_lut"],
+            recipe, cubes=need_cubes, lut=not hits["brdf_lut"],
+            sheen_lut=recipe.sheen and not hits["sheen_lut"],
             encoder="gpu" if gpu_encodes(ctx) else "cpu"), primer)
-    if not (hits["cubemaps"] and hits["alias_table"] and sh_block is not None):
+    if not (hits["cubemaps"] and hits["alias_table"] and sh_block is not None
+            and not need_sheen):
         try:
             with timed("load"):
                 # an EXR stays half (uploaded as half; alias reads it)
@@ -289,16 +313,18 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
             # after the alias table on the same worker: off this thread's wall time
             sh_job = (pool.submit(build_sh, img.pixels, cache, sh_k, background)
                       if sh_block is None else None)
-            if not hits["cubemaps"]:
+            if need_cubes:
                 kind = encoder_kind()
                 built, ms = _bake_cubes(ctx, img.pixels, face, recipe, timed, quality, primer,
-                                        encoder=kind)
+                                        encoder=kind, main=not hits["cubemaps"],
+                                        sheen=need_sheen)
                 gpu_ms.update(ms)
                 with timed("write"):
                     for name, tex in built.items():
                         data, textures[name] = prod.encode(tex, recipe)
-                        files[name] = cache.put(CATEGORY, f"{cube_key(kind)}_{name}", ".ktx2",
-                                                data)
+                        key = (sheen_key(kind) if name == "sheen"
+                               else f"{cube_key(kind)}_{name}")
+                        files[name] = cache.put(CATEGORY, key, ".ktx2", data)
             if alias_job is not None:
                 with timed("alias_wait", announce=False):
                     files["alias_table"] = alias_job.result()
@@ -314,6 +340,12 @@ def _bake(path: str | Path | None, output_dir: str | Path | None, recipe: BakeRe
         with timed("write"):
             data, textures["brdf_lut"] = prod.encode(tex, recipe)
             files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", data)
+    if recipe.sheen and not hits["sheen_lut"]:
+        tex, ms = _bake_sheen_lut(ctx, recipe, timed)
+        gpu_ms.update(ms)
+        with timed("write"):
+            data, textures["sheen_lut"] = prod.encode(tex, recipe)
+            files["sheen_lut"] = cache.put(CATEGORY, sheen_lut_key, ".ktx2", data)
 
     with timed("manifest", announce=False):
         manifest = _manifest(ctx, recipe, face, source, files, textures, hits, quality, gpu_ms,
@@ -388,11 +420,14 @@ def _build_alias(rgb: np.ndarray, src: Path, cache: Cache, key: str, notify: Pro
 
 def _bake_cubes(ctx: GpuContext, rgb: np.ndarray, face: int, recipe: BakeRecipe, timed: Any,
                 quality: Quality, primer: Primer | None = None, *, encoder: str = "gpu",
+                main: bool = True, sheen: bool = False
                 ) -> tuple[dict[str, Ktx2Texture], dict[str, float]]:
     """Record every cube stage into one encoder, submit once, read back the products.
 
-    With ``encoder="cpu"`` BC6H is not recorded: the half levels are read back and encoded
-    by ispc-texcomp (codecs/bc6h_cpu.py).
+    ``main``: skybox, irradiance and prefiltered; ``sheen``: the Charlie cube, from the
+    same source cube (a bake whose cubemaps were cached builds only that). With
+    ``encoder="cpu"`` BC6H is not recorded: the half levels are read back and encoded by
+    ispc-texcomp (codecs/bc6h_cpu.py).
     """
     gpu_bc6h = recipe.compress and encoder == "gpu"
     with timed("record"):
@@ -403,70 +438,93 @@ def _bake_cubes(ctx: GpuContext, rgb: np.ndarray, face: int, recipe: BakeRecipe,
         from iblkit.ibl.cubemap import equirect_to_cube, generate_cube_mips
         from iblkit.ibl.irradiance import irradiance, pack_irradiance
         from iblkit.ibl.prefilter import PrefilterConfig, prefilter
+        from iblkit.ibl.sheen import sheen_prefilter
 
         timer = PassTimer(ctx)
         command_encoder = ctx.device.create_command_encoder(label="bake")
         cube = equirect_to_cube(ctx, rgb, face, command_encoder=command_encoder, timer=timer)
         generate_cube_mips(ctx, cube.texture, command_encoder=command_encoder, timer=timer)
-        irr = irradiance(ctx, cube.texture, size=recipe.irradiance_size,
-                         command_encoder=command_encoder, timer=timer)
-        spec = prefilter(ctx, cube.texture, PrefilterConfig(size=recipe.prefilter_size,
-                         mip_count=recipe.prefilter_mips, samples=recipe.samples),
-                         command_encoder=command_encoder, timer=timer)
+        config = PrefilterConfig(size=recipe.prefilter_size, mip_count=recipe.prefilter_mips,
+                                 samples=recipe.samples)
+        cubes: dict[str, Any] = {}  # the prefiltered chains to read back (and encode)
+        if main:
+            irr = irradiance(ctx, cube.texture, size=recipe.irradiance_size,
+                             command_encoder=command_encoder, timer=timer)
+            cubes["prefiltered"] = prefilter(ctx, cube.texture, config,
+                                             command_encoder=command_encoder, timer=timer)
+        if sheen:
+            cubes["sheen"] = sheen_prefilter(ctx, cube.texture,
+                                             replace(config, samples=recipe.sheen_samples),
+                                             command_encoder=command_encoder, timer=timer)
         encoded: dict[str, Any] = {}
         if gpu_bc6h:
             from iblkit.codecs.bc6h import encode_bc6h
 
-            encoded["skybox"] = encode_bc6h(ctx, cube.texture, quality=recipe.bc6h_quality,
-                                            mips=[0], command_encoder=command_encoder, timer=timer)
-            encoded["prefiltered"] = encode_bc6h(ctx, spec, quality=recipe.bc6h_quality,
-                                                 command_encoder=command_encoder, timer=timer)
+            if main:
+                encoded["skybox"] = encode_bc6h(ctx, cube.texture, quality=recipe.bc6h_quality,
+                                                mips=[0], command_encoder=command_encoder,
+                                                timer=timer)
+            for name, chain in cubes.items():
+                encoded[name] = encode_bc6h(ctx, chain, quality=recipe.bc6h_quality,
+                                            command_encoder=command_encoder, timer=timer)
         timer.resolve(command_encoder)
     await_compile(primer, timed)
     with timed("gpu"):
         ctx.queue.submit([command_encoder.finish()])
         wait_idle(ctx)
+    products: dict[str, Ktx2Texture] = {}
     with timed("readback"):
-        irr_level = read_level(ctx, irr, 0)
-        products = {
-            "irradiance": prod.cube_texture(VkFormat.B10G11R11_UFLOAT_PACK32,
-                                            recipe.irradiance_size,
-                                            [pack_irradiance(irr_level)]),
-        }
         quality.clamped_texels = cube.clamped_texels
+        if main:
+            irr_level = read_level(ctx, irr, 0)
+            products["irradiance"] = prod.cube_texture(VkFormat.B10G11R11_UFLOAT_PACK32,
+                                                       recipe.irradiance_size,
+                                                       [pack_irradiance(irr_level)])
+            quality.irradiance_mean = float(np.asarray(irr_level, np.float32)[..., :3].mean())
+        mips = list(range(recipe.prefilter_mips))
         if recipe.compress:
             vk = VkFormat.BC6H_UFLOAT_BLOCK
             if gpu_bc6h:
-                sky_levels = encoded["skybox"].read_levels(ctx)
-                spec_levels = encoded["prefiltered"].read_levels(ctx)
+                if main:
+                    sky_levels = encoded["skybox"].read_levels(ctx)
+                chains = {name: encoded[name].read_levels(ctx) for name in cubes}
             else:
-                sky_levels, spec_levels = _encode_cpu(ctx, cube.texture, spec, recipe, timed)
-            quality.rmsle = {
-                "skybox": bc6h_rmsle(ctx, cube.texture, sky_levels, [0]),
-                "prefiltered": bc6h_rmsle(ctx, spec, spec_levels,
-                                          list(range(recipe.prefilter_mips))),
-            }
+                sky_levels, chains = _encode_cpu(ctx, cube.texture if main else None, cubes,
+                                                 recipe, timed)
+            rmsle = dict(quality.rmsle or {})
+            if main:
+                rmsle["skybox"] = bc6h_rmsle(ctx, cube.texture, sky_levels, [0])
+            for name, levels in chains.items():
+                rmsle[name] = bc6h_rmsle(ctx, cubes[name], levels, mips)
+            quality.rmsle = rmsle
         else:
             vk = VkFormat.R16G16B16A16_SFLOAT
-            sky_levels = prod.half_levels(ctx, cube.texture, 1)
-            spec_levels = prod.half_levels(ctx, spec, recipe.prefilter_mips)
-        products["skybox"] = prod.cube_texture(vk, face, sky_levels)
-        products["prefiltered"] = prod.cube_texture(vk, recipe.prefilter_size, spec_levels)
-    quality.irradiance_mean = float(np.asarray(irr_level, np.float32)[..., :3].mean())
+            if main:
+                sky_levels = prod.half_levels(ctx, cube.texture, 1)
+            chains = {name: prod.half_levels(ctx, tex, len(mips)) for name, tex in cubes.items()}
+        if main:
+            products["skybox"] = prod.cube_texture(vk, face, sky_levels)
+        for name, levels in chains.items():
+            products[name] = prod.cube_texture(vk, recipe.prefilter_size, levels)
     return products, timer.results()
 
 
-def _encode_cpu(ctx: GpuContext, sky: Any, spec: Any, recipe: BakeRecipe, timed: Any
-                ) -> tuple[list[bytes], list[bytes]]:
-    """The skybox's and prefiltered chain's BC6H levels from ispc-texcomp, in one pool."""
+def _encode_cpu(ctx: GpuContext, sky: Any | None, chains: dict[str, Any], recipe: BakeRecipe,
+                timed: Any) -> tuple[list[bytes], dict[str, list[bytes]]]:
+    """BC6H levels from ispc-texcomp of the skybox's base (when ``sky`` is given) and of each
+    prefiltered chain (prefiltered, sheen), all in one pool."""
     from iblkit.codecs.bc6h_cpu import encode_levels
     from iblkit.gpu.textures import read_level
 
-    halves = [read_level(ctx, sky, 0)] + [read_level(ctx, spec, m)
-                                          for m in range(recipe.prefilter_mips)]
+    n = recipe.prefilter_mips
+    halves = [read_level(ctx, sky, 0)] if sky is not None else []
+    for tex in chains.values():
+        halves += [read_level(ctx, tex, m) for m in range(n)]
     with timed("bc6h_cpu"):
         levels = encode_levels(halves, recipe.bc6h_quality)
-    return levels[:1], levels[1:]
+    first = 1 if sky is not None else 0
+    out = {name: levels[first + i * n:first + (i + 1) * n] for i, name in enumerate(chains)}
+    return levels[:first], out
 
 
 def _bake_lut(ctx: GpuContext, recipe: BakeRecipe, timed: Any
@@ -481,10 +539,22 @@ def _bake_lut(ctx: GpuContext, recipe: BakeRecipe, timed: Any
     return prod.lut_texture(data, recipe.lut_size), timer.results()
 
 
+def _bake_sheen_lut(ctx: GpuContext, recipe: BakeRecipe, timed: Any
+                    ) -> tuple[Ktx2Texture, dict[str, float]]:
+    from iblkit.gpu.kernels import PassTimer
+    from iblkit.ibl.sheen import sheen_lut_r16f
+
+    timer = PassTimer(ctx)
+    with timed("sheen_lut"):
+        data = sheen_lut_r16f(ctx, size=recipe.lut_size, timer=timer)
+    return prod.sheen_lut_texture(data, recipe.lut_size), timer.results()
+
+
 def _bake_fallback(ctx: GpuContext, error: InputError, recipe: BakeRecipe, cache: Cache,
                    output_dir: str | Path | None, wall: dict[str, float],
                    t_start: float) -> EnvironmentBake:
-    """1×1 grey cubemaps (skybox, irradiance, one-mip prefiltered) and the usual LUT."""
+    """1×1 grey cubemaps (skybox, irradiance, one-mip prefiltered, and sheen with
+    ``recipe.sheen``) and the usual LUTs."""
     log.warning("FALLBACK: %s; using 1x1 grey (%.1f) environment products", error,
                 prod.FALLBACK_GREY)
     files: dict[str, Path] = {}
@@ -493,7 +563,7 @@ def _bake_fallback(ctx: GpuContext, error: InputError, recipe: BakeRecipe, cache
     if recipe.zstd is not None:
         fields["zstd"] = recipe.zstd
     key = f"fallback_{digest(fields)}"
-    for name, tex in prod.fallback_cubes().items():
+    for name, tex in prod.fallback_cubes(sheen=recipe.sheen).items():
         data, textures[name] = recipe.encode(tex), prod.as_stored(tex, recipe)
         files[name] = cache.put(CATEGORY, f"{key}_{name}", ".ktx2", data)
     lut_key = f"brdf_lut_{digest(recipe.lut_fields())}"
@@ -507,6 +577,18 @@ def _bake_fallback(ctx: GpuContext, error: InputError, recipe: BakeRecipe, cache
         tex, gpu_ms = _bake_lut(ctx, recipe, lambda s: section(s))
         data, textures["brdf_lut"] = prod.encode(tex, recipe)
         files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", data)
+    if recipe.sheen:
+        sheen_key = f"sheen_lut_{digest(recipe.sheen_lut_fields())}"
+        hits["sheen_lut"] = False
+        found = cache.get(CATEGORY, sheen_key, ".ktx2")
+        sheen_tex = prod.read_cached_ktx2(found)
+        if found and sheen_tex is not None:
+            files["sheen_lut"], textures["sheen_lut"], hits["sheen_lut"] = found, sheen_tex, True
+        else:
+            tex, ms = _bake_sheen_lut(ctx, recipe, lambda s: section(s))
+            gpu_ms.update(ms)
+            data, textures["sheen_lut"] = prod.encode(tex, recipe)
+            files["sheen_lut"] = cache.put(CATEGORY, sheen_key, ".ktx2", data)
     manifest = _manifest(ctx, recipe, 1, Source(path=str(error.what), error=str(error)), files,
                          textures, hits, Quality(), gpu_ms, wall, t_start, fallback=True)
     return _finish(files, manifest, hits, output_dir, fallback=True)
@@ -516,9 +598,11 @@ def _manifest(ctx: GpuContext, recipe: BakeRecipe, face: int, source: Source,
               files: dict[str, Path], textures: dict[str, Ktx2Texture], hits: dict[str, bool],
               quality: Quality, gpu_ms: dict[str, float], wall: dict[str, float],
               t_start: float, *, fallback: bool) -> Manifest:
+    from iblkit.ibl.sheen import manifest_block
+
     return Manifest(
         fallback=fallback, source=source, recipe=recipe, face_size=face, adapter=ctx.info,
-        cache_hits=hits,
+        cache_hits=hits, sheen=manifest_block(recipe.lut_size) if recipe.sheen else None,
         products={name: ProductEntry.of(p, textures.get(name)) for name, p in files.items()},
         timings=Timings(gpu=dict(gpu_ms), wall=dict(wall),
                         total_wall=(time.perf_counter() - t_start) * 1e3),

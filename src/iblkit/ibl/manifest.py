@@ -151,6 +151,8 @@ class Manifest:
     resources: dict[str, float] | None = None
     #: The BC6H encoder the recipe's choice resolved to ("gpu" or "cpu"); None: uncompressed.
     bc6h_encoder: str | None = None
+    #: ``--sheen`` only: what the sheen products hold (ibl/sheen.py ``manifest_block``).
+    sheen: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if not self.iblkit or not self.versions:
@@ -180,6 +182,7 @@ class Manifest:
             "sh": self.sh,
             "warnings": list(self.warnings),
             **({"resources": dict(self.resources)} if self.resources is not None else {}),
+            **({"sheen": dict(self.sheen)} if self.sheen is not None else {}),
         }
 
     def _recipe_dict(self) -> dict[str, Any]:

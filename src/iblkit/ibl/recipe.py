@@ -55,6 +55,10 @@ class BakeRecipe:
     #: and manifest follow the resolved encoder
     bc6h_encoder: Bc6hEncoder = "auto"
     zstd: int | None = None  # zstd level 1..22 for every KTX2 product; None: no supercompression
+    sheen: bool = False  # also the Charlie cube and the sheen LUT (KHR_materials_sheen)
+    #: Charlie taps per texel: its lobe (a ring around n's horizon) covers far more of the
+    #: sphere than GGX's, so it needs more taps for the same error (docs/ibl.md)
+    sheen_samples: int = 4096
 
     def validate(self) -> None:
         checks = [
@@ -63,6 +67,8 @@ class BakeRecipe:
              f"face size {self.face_size} must be a power of two from {MIN_FACE_SIZE} to "
              f"{MAX_FACE_SIZE}"),
             (1 <= self.samples <= 1 << 16, f"samples {self.samples} must be 1..65536"),
+            (1 <= self.sheen_samples <= 1 << 16,
+             f"sheen samples {self.sheen_samples} must be 1..65536"),
             (self.prefilter_size >= 1 and self.prefilter_size & (self.prefilter_size - 1) == 0,
              f"prefilter size {self.prefilter_size} must be a power of two"),
             (1 <= self.prefilter_mips <= self.prefilter_size.bit_length(),
@@ -90,8 +96,10 @@ class BakeRecipe:
         d = asdict(self)
         d["face_size"] = face_size
         # the choice itself is not a byte-deciding field: the encoder it resolves to is, and
-        # the GPU encoder's digest stays what it was before the choice existed
-        for k in ("lut_size", "lut_geometry", "lut_layout", "bc6h_encoder"):
+        # the GPU encoder's digest stays what it was before the choice existed; the sheen
+        # products have digests of their own
+        for k in ("lut_size", "lut_geometry", "lut_layout", "bc6h_encoder", "sheen",
+                  "sheen_samples"):
             d.pop(k)
         if self.zstd is None:  # the digests of unsupercompressed bakes stay what they were
             d.pop("zstd")
@@ -106,6 +114,22 @@ class BakeRecipe:
              "geometry": self.lut_geometry, "kernels": sources_digest(lut_shaders())}
         if self.lut_layout != "split-sum":  # the default's digest stays what it was
             d["layout"] = self.lut_layout
+        return d if self.zstd is None else {**d, "zstd": self.zstd}
+
+    def sheen_fields(self, face_size: int, encoder: str = "gpu") -> dict[str, Any]:
+        """The sheen cube's: the cube recipe (same source cube, sizes, samples, resolved
+        encoder), the sheen stage's version and its kernels (the cube's prefilter runs its taps)."""
+        from iblkit.ibl import sheen
+
+        return {**self.cube_fields(face_size, encoder), "product": "sheen",
+                "sheen_version": sheen.VERSION, "sheen_samples": self.sheen_samples}
+
+    def sheen_lut_fields(self) -> dict[str, Any]:
+        from iblkit.ibl import sheen
+
+        d = {"format_version": FORMAT_VERSION, "size": self.lut_size,
+             "visibility": sheen.VISIBILITY, "sheen_version": sheen.VERSION,
+             "kernels": sources_digest(sheen_lut_shaders())}
         return d if self.zstd is None else {**d, "zstd": self.zstd}
 
     def encode(self, tex: Ktx2Texture) -> bytes:
@@ -152,6 +176,12 @@ def lut_shaders() -> tuple[str, ...]:
     return ("common", *brdf_lut.SHADERS)
 
 
+def sheen_lut_shaders() -> tuple[str, ...]:
+    from iblkit.ibl import sheen
+
+    return ("common", *sheen.SHADERS)
+
+
 def sources_digest(names: tuple[str, ...]) -> str:
     h = xxhash.xxh3_64()
     for name in names:
@@ -162,7 +192,8 @@ def sources_digest(names: tuple[str, ...]) -> str:
 digest = recipe_digest  # the bake's name for it
 
 
-def kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool, encoder: str = "gpu"
+def kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool, sheen_lut: bool = False,
+                   encoder: str = "gpu"
                    ) -> list[tuple[str, str, dict[str, float]]]:
     """The pipelines a bake will use, so the driver compiles them while the HDR loads.
 
@@ -178,4 +209,6 @@ def kernels_needed(recipe: BakeRecipe, *, cubes: bool, lut: bool, encoder: str =
                       *bc6h_quality.SHADERS]
     if lut:
         names += [n for n in lut_shaders() if n != "common"]
+    if sheen_lut:
+        names += [n for n in sheen_lut_shaders() if n != "common"]
     return [(name, "main", {}) for name in names]
