@@ -227,11 +227,7 @@ class _Run:
             why = self.no_bake if actor is not None else self.no_texture
             if why is None:
                 continue
-            del self.pending[ref]
-            if actor is not None:
-                self.ray.kill(actor, no_restart=True)
-            else:
-                self.ray.cancel(ref, force=True)
+            self._abandon(ref, actor)
             self.done(i, _failed(self.tasks[i], f"{self.tasks[i].item.label}: {why}"))
         self._strand_queued()
 
@@ -283,16 +279,20 @@ class _Run:
             return f"lost with {node or 'its node'}"
         return "worker lost"
 
+    def _abandon(self, ref: Any, actor: Any) -> None:
+        """Stop waiting for ``ref``: kill its bake actor, or cancel its texture task."""
+        del self.pending[ref]
+        if actor is not None:
+            self.ray.kill(actor, no_restart=True)
+        else:
+            self.ray.cancel(ref, force=True)
+
     def _expire(self) -> None:
         now = time.monotonic()
         for ref, (i, actor, t0) in list(self.pending.items()):
             if now - t0 <= self.item_timeout:
                 continue
-            del self.pending[ref]
-            if actor is not None:
-                self.ray.kill(actor, no_restart=True)
-            else:
-                self.ray.cancel(ref, force=True)
+            self._abandon(ref, actor)
             task = self.tasks[i]
             self.done(i, _failed(task, f"{task.item.label}: no result after "
                                  f"{self.item_timeout:g} s (its node may be gone)"))
