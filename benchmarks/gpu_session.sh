@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# Every GPU figure the open issues need, in one device call (about 7 minutes on a started H100).
+# Here, first:
+#   bash benchmarks/gpu_host.sh fetch                       # .whl .gl .devshared
+#   rm -f .devshared/data/hdri/*.hdr                        # stay under the 64 MiB carry limit
+#   mkdir -p .devtmp/pre .devtmp/base .devtmp/fold          # (.devtmp/ in .git/info/exclude)
+#   git archive 752ecef src | tar -x -C .devtmp/pre         # before the wide-block BC6H path
+#   git archive 3f7b568 src | tar -x -C .devtmp/base        # before the BC6H uniforms change
+#   rm -rf .devtmp/*/src/iblkit/data
+#   git show 7fb5391:src/iblkit/gpu/shaders/bc6h_encode.wgsl > .devtmp/fold/bc6h_encode.wgsl
+# Then run `bash benchmarks/gpu_session.sh` on the device, carrying .whl .gl .devshared .devtmp;
+# everything lands in $OUT (log.txt, after.tgz, pytest.txt, hashes). Sections are in priority
+# order, each with its own time limit, so a call cut short still returns the first ones.
+set -o pipefail
+L=$OUT/log.txt
+sec() { echo "=== $* ($(date +%T))" | tee -a $L; }
+sec install
+source benchmarks/gpu_host.sh install >> $L 2>&1; echo "PYTHONPATH=$PYTHONPATH" | tee -a $L
+nvidia-smi --query-gpu=name,driver_version --format=csv,noheader 2>&1 | tee -a $L
+sec bc6h fold and wide blocks
+B="python3 benchmarks/bench_bc6h.py --speed-only --size 2048 --runs 5 --no-doc"
+rm -rf /tmp/fold && cp -r .devtmp/pre/src /tmp/fold && cp .devtmp/fold/bc6h_encode.wgsl /tmp/fold/iblkit/gpu/shaders/
+for m in "" "--map blender_forest"; do
+  echo "--- new (main) $m" | tee -a $L; timeout 25 $B $m 2>&1 | tee -a $L
+  echo "--- pre (752ecef) $m" | tee -a $L; PYTHONPATH=/tmp/site:$PWD/.devtmp/pre/src timeout 25 $B $m 2>&1 | tee -a $L
+done
+echo "--- fold (7fb5391 wgsl on 752ecef)" | tee -a $L; PYTHONPATH=/tmp/site:/tmp/fold timeout 25 $B 2>&1 | tee -a $L
+echo "--- pre again" | tee -a $L; PYTHONPATH=/tmp/site:$PWD/.devtmp/pre/src timeout 25 $B 2>&1 | tee -a $L
+sec bc7 gpu
+timeout 50 python3 benchmarks/bench_bc7_gpu.py --size 4096 --runs 3 2>&1 | tee -a $L
+sec bench bake-1k bake-8k peer
+timeout 120 python3 -m benchmarks run --only bake-1k,bake-8k,gltf-ibl-sampler --no-companions --repeat 3 --timeout 30 --out /tmp/after 2>&1 | tee -a $L
+tar -C /tmp -czf $OUT/after.tgz after 2>/dev/null
+sec prefilter speed
+timeout 40 python3 benchmarks/bench_prefilter_speed.py --repeat 5 2>&1 | tee -a $L
+sec pytest
+timeout 130 python3 -m pytest -q -m "not slow" -p no:cacheprovider -n 14 --timeout 60 tests > $OUT/pytest.txt 2>&1; tail -30 $OUT/pytest.txt >> $L
+sec encoder check
+timeout 60 python3 -m benchmarks.encoder_check 2>&1 | tee -a $L
+sec bc6h hashes
+PYTHONPATH=/tmp/site:$PWD/.devtmp/pre/src timeout 40 python3 -m benchmarks.bc6h_hashes > $OUT/h_pre.txt 2>&1
+PYTHONPATH=/tmp/site:$PWD/.devtmp/base/src timeout 40 python3 -m benchmarks.bc6h_hashes > $OUT/h_base.txt 2>&1
+diff $OUT/h_base.txt $OUT/h_pre.txt > /dev/null && echo "hashes base=pre identical" | tee -a $L || echo "hashes base/pre DIFFER" | tee -a $L
+sec gpu batch
+timeout 40 python3 benchmarks/bench_gpu_batch.py --count 48 --sizes 256,512,1024 --preset default --jobs 8 --runs 3 2>&1 | tee -a $L
+sec sheen cost
+timeout 40 python3 benchmarks/sheen_cost.py 2>&1 | tee -a $L
+sec prefilter accuracy schedules
+timeout 60 python3 benchmarks/bench_prefilter_accuracy.py --schedules 2>&1 | tee -a $L
+sec done
