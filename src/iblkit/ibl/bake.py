@@ -566,29 +566,24 @@ def _bake_fallback(ctx: GpuContext, error: InputError, recipe: BakeRecipe, cache
     for name, tex in prod.fallback_cubes(sheen=recipe.sheen).items():
         data, textures[name] = recipe.encode(tex), prod.as_stored(tex, recipe)
         files[name] = cache.put(CATEGORY, f"{key}_{name}", ".ktx2", data)
-    lut_key = f"brdf_lut_{digest(recipe.lut_fields())}"
     hits = {"cubemaps": False, "brdf_lut": False, "alias_table": False}
     gpu_ms: dict[str, float] = {}
-    lut = cache.get(CATEGORY, lut_key, ".ktx2")
-    lut_tex = prod.read_cached_ktx2(lut)
-    if lut and lut_tex is not None:
-        files["brdf_lut"], textures["brdf_lut"], hits["brdf_lut"] = lut, lut_tex, True
-    else:
-        tex, gpu_ms = _bake_lut(ctx, recipe, lambda s: section(s))
-        data, textures["brdf_lut"] = prod.encode(tex, recipe)
-        files["brdf_lut"] = cache.put(CATEGORY, lut_key, ".ktx2", data)
+    # The LUTs do not depend on the environment: the fallback still ships real ones.
+    luts = [("brdf_lut", recipe.lut_fields(), _bake_lut)]
     if recipe.sheen:
-        sheen_key = f"sheen_lut_{digest(recipe.sheen_lut_fields())}"
-        hits["sheen_lut"] = False
-        found = cache.get(CATEGORY, sheen_key, ".ktx2")
-        sheen_tex = prod.read_cached_ktx2(found)
-        if found and sheen_tex is not None:
-            files["sheen_lut"], textures["sheen_lut"], hits["sheen_lut"] = found, sheen_tex, True
-        else:
-            tex, ms = _bake_sheen_lut(ctx, recipe, lambda s: section(s))
-            gpu_ms.update(ms)
-            data, textures["sheen_lut"] = prod.encode(tex, recipe)
-            files["sheen_lut"] = cache.put(CATEGORY, sheen_key, ".ktx2", data)
+        luts.append(("sheen_lut", recipe.sheen_lut_fields(), _bake_sheen_lut))
+    for name, lut_fields, bake_lut in luts:
+        lut_key = f"{name}_{digest(lut_fields)}"
+        found = cache.get(CATEGORY, lut_key, ".ktx2")
+        found_tex = prod.read_cached_ktx2(found)
+        if found and found_tex is not None:
+            files[name], textures[name], hits[name] = found, found_tex, True
+            continue
+        hits[name] = False
+        tex, ms = bake_lut(ctx, recipe, lambda s: section(s))
+        gpu_ms.update(ms)
+        data, textures[name] = prod.encode(tex, recipe)
+        files[name] = cache.put(CATEGORY, lut_key, ".ktx2", data)
     manifest = _manifest(ctx, recipe, 1, Source(path=str(error.what), error=str(error)), files,
                          textures, hits, Quality(), gpu_ms, wall, t_start, fallback=True)
     return _finish(files, manifest, hits, output_dir, fallback=True)
