@@ -22,16 +22,6 @@ from iblkit.texture.pack import PackInput, PackJob, run_packs
 from iblkit.texture.process import Role
 
 
-@pytest.fixture(scope="module")
-def ctx():
-    from iblkit.gpu import get_context
-
-    try:
-        return get_context()
-    except Exception as exc:
-        pytest.skip(f"no GPU adapter: {exc}")
-
-
 def chain(w: int, h: int, seed: int, alpha: bool = False) -> list[np.ndarray]:
     """Levels down to 1x1 (halving, rounding down), random texels: sizes, not filtering,
     matter here. Odd sizes give partial edge blocks."""

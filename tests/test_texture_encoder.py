@@ -20,16 +20,6 @@ from iblkit.texture.encoders import resolve_encoder
 from iblkit.texture.process import Role, build_texture, process_texture
 
 
-@pytest.fixture(scope="module")
-def ctx():
-    from iblkit.gpu import get_context
-
-    try:
-        return get_context()
-    except Exception as exc:
-        pytest.skip(f"no GPU adapter: {exc}")
-
-
 def test_resolve(monkeypatch, ctx):
     assert resolve_encoder("cpu", "default") == "cpu"
     assert resolve_encoder("gpu", "best") == "gpu"
