@@ -78,11 +78,32 @@ class ChildRun:
     log_tail: str
 
 
+#: Cache categories that hold machine-level start-up data rather than products: a user has them
+#: after the first run on a machine (like Mesa's shader cache), so each cold cache starts with them.
+MACHINE_CATEGORIES = ("wgpu-ffi",)
+
+
+def _carry_machine_caches(src: Path, dst: Path) -> None:
+    """Copy the machine-level cache categories of ``src`` missing from ``dst``."""
+    import shutil
+
+    for cat in MACHINE_CATEGORIES:
+        if (src / cat).is_dir() and not (dst / cat).is_dir():
+            shutil.copytree(src / cat, dst / cat)
+
+
 def launch(name: str, opts: Options, *, timeout_s: float, prepare: bool = False) -> ChildRun:
-    """Run ``python -m benchmarks one NAME --json`` in a fresh process and reap it."""
+    """Run ``python -m benchmarks one NAME --json`` in a fresh process and reap it.
+
+    The child's iblkit cache is new (no products), except for the machine-level categories
+    (:data:`MACHINE_CATEGORIES`), which the first child builds and the later ones start with.
+    """
+    machine = Path(opts.work) / "machine-cache"
     with tempfile.TemporaryDirectory(prefix=f"iblkit-bench-{name}-") as tmp:
         env = dict(os.environ)
-        env["IBLKIT_CACHE_DIR"] = str(Path(tmp) / "cache")
+        cache = Path(tmp) / "cache"
+        _carry_machine_caches(machine, cache)
+        env["IBLKIT_CACHE_DIR"] = str(cache)
         env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(
             os.pathsep)
         cmd = [sys.executable, "-m", "benchmarks", "one", name, "--json", "--work",
@@ -104,6 +125,7 @@ def launch(name: str, opts: Options, *, timeout_s: float, prepare: bool = False)
             status, usage, timed_out = reap(proc, timeout_s)
             process_s = time.perf_counter() - t0
         text = log_path.read_text("utf-8", errors="replace")
+        _carry_machine_caches(cache, machine)
     result = _parse_child(text, status, timed_out, timeout_s)
     peak = usage.ru_maxrss / 1024 if usage is not None else None  # kB on Linux
     tail = "\n".join(line for line in text.splitlines() if not line.startswith(MARKER))[-2000:]

@@ -161,3 +161,19 @@ def test_workloads_do_not_import_the_harness():
                           text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "False"
+
+
+def test_cold_caches_start_with_the_machine_level_entries_only(tmp_path):
+    from benchmarks.children import MACHINE_CATEGORIES, _carry_machine_caches
+
+    child = tmp_path / "child"
+    for cat in (*MACHINE_CATEGORIES, "specular"):
+        (child / cat).mkdir(parents=True)
+        (child / cat / "k.bin").write_bytes(cat.encode())
+    machine = tmp_path / "machine"
+    _carry_machine_caches(child, machine)  # after the first child: kept for the next ones
+    assert sorted(p.name for p in machine.iterdir()) == sorted(MACHINE_CATEGORIES)
+    fresh = tmp_path / "fresh"
+    _carry_machine_caches(machine, fresh)  # before a later child: no products
+    assert sorted(p.name for p in fresh.iterdir()) == sorted(MACHINE_CATEGORIES)
+    assert (fresh / "wgpu-ffi" / "k.bin").read_bytes() == b"wgpu-ffi"

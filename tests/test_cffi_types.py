@@ -70,6 +70,12 @@ def test_wgpu_type_parse_sees_only_the_names_it_uses(monkeypatch):
     pytest.importorskip("wgpu")
     from wgpu.backends.wgpu_native._ffi import ffi
 
+    from iblkit.gpu import prebuilt_ffi
+
+    if prebuilt_ffi.state in ("prebuilt", "built"):  # a compiled FFI: types parse in C
+        assert not speed_up_wgpu() and "pycparser" not in repr(type(ffi).__module__)
+        assert ffi.sizeof("WGPUQuerySetDescriptor[3]") == 3 * ffi.sizeof("WGPUQuerySetDescriptor")
+        return
     assert speed_up_wgpu()
     seen = _parsed_lengths(monkeypatch)
     # a type wgpu-py has probably not parsed yet in this process

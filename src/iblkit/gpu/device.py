@@ -134,13 +134,14 @@ def _enumerate(spec: str | None = None, *, listing: bool = False,
     t0 = time.perf_counter()
     import wgpu
 
-    from iblkit.gpu import driver_cache
+    from iblkit.gpu import driver_cache, prebuilt_ffi
     from iblkit.gpu._cffi_types import speed_up_wgpu
     from iblkit.gpu._headless import quiet_display_probes
 
     quiet_display_probes()
     driver_cache.prepare()
-    speed_up_wgpu()  # imports wgpu-native's backend, whose cffi cdef parses wgpu.h
+    if not prebuilt_ffi.install():  # the backend without parsing wgpu.h in this process
+        speed_up_wgpu()  # else wgpu's cdef parsed it: speed up its later type parses
     t1 = time.perf_counter()
     try:
         _create_instance(spec, listing)
