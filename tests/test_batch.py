@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import json
 import sys
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -94,3 +96,62 @@ def test_ray_executor_without_ray_is_one_clear_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # as if not installed
     with pytest.raises(UsageError, match=r"Ray is not installed; pip install 'iblkit\[ray\]'"):
         run_ray([], lambda i, r: None)
+
+
+def _hold_until_queued(batcher, texels: int, deadline_s: float = 120.0) -> threading.Thread:
+    """Hold ``batcher``'s submissions until ``texels`` are queued (or the deadline passes),
+    so that every chain of the batch is in the queue when the first submission is cut."""
+    held = threading.Event()
+
+    def hold() -> None:
+        with batcher.hold():
+            held.set()
+            end = time.monotonic() + deadline_s
+            while batcher.queued_texels < texels and time.monotonic() < end:
+                time.sleep(0.01)
+
+    thread = threading.Thread(target=hold, daemon=True)
+    thread.start()
+    held.wait()
+    return thread
+
+
+def test_local_batch_shares_gpu_submissions_with_the_same_bytes(ctx, tmp_path):
+    """The local executor's textures on the GPU encoders share one batcher: all five GPU
+    textures (BC7 sRGB and linear, BC5) go out in one submission, the BC4 one stays on the
+    CPU, and the files equal those of one submission per texture."""
+    from iblkit.batch import run_batch
+    from iblkit.codecs.bc5_gpu import GpuBc5Encoder
+    from iblkit.codecs.bc7_gpu import GpuBc7Encoder
+    from iblkit.codecs.gpu_batch import GpuBatcher
+    from iblkit.texture.process import Role, encoder_id
+
+    lib = make_library(tmp_path / "lib", envs=0, textures=6, size=16)
+    opts = {"encoder": "gpu", "preset": "fast"}
+    alone = run_batch(lib, tmp_path / "alone", texture_options=opts, use_cache=False,
+                      jobs=6, gpu_batch=False)
+    assert not alone.failed, alone.failed
+    chain = sum((16 >> i) ** 2 for i in range(5))  # 16² .. 1²
+    gpu_textures = 5  # mat02_roughness is BC4: a CPU encoder
+    seen = []
+    with GpuBatcher(ctx=ctx, on_submit=seen.append) as batcher:
+        holder = _hold_until_queued(batcher, gpu_textures * chain)
+        shared = run_batch(lib, tmp_path / "shared", texture_options=opts, use_cache=False,
+                           jobs=6, gpu_batch=batcher)
+        holder.join()
+    assert not shared.failed, shared.failed
+    assert product_bytes(tmp_path / "shared") == product_bytes(tmp_path / "alone")
+    assert len(product_bytes(tmp_path / "shared")) == 6
+    assert len(seen) == 1 < gpu_textures and seen[0].textures == gpu_textures
+    assert seen[0].texels == gpu_textures * chain  # each level encoded once
+    # the records name the encoder that ran, its format and where it ran
+    bc7 = GpuBc7Encoder("fast", ctx)
+    want = {"basecolor": (f"{bc7.name}@{bc7.version}", "BC7_SRGB_BLOCK", ctx.info.name),
+            "normal": (f"{GpuBc5Encoder.name}@{GpuBc5Encoder.version}", "BC5_UNORM_BLOCK",
+                       ctx.info.name),
+            "roughness": (encoder_id(Role.MASK, "fast"), "BC4_UNORM_BLOCK", "cpu"),
+            "orm": (f"{bc7.name}@{bc7.version}", "BC7_UNORM_BLOCK", ctx.info.name)}
+    for report in (alone, shared):
+        got = [(r["encoder"], r["format"], r["adapter"]) for r in report.records]
+        assert got == [want[r["name"].split("_")[1]] for r in report.records]
+        assert len(got) == 6

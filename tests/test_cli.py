@@ -514,8 +514,8 @@ def test_batch_equals_single_items_and_reports_the_bad_one(library, tmp_path, mo
     for f in sorted(library.glob("*.exr")):
         if f.name != "broken.exr":
             bake_environment(f, output_dir=ref / "env" / f.stem, recipe=recipe())
-    for f in sorted(library.glob("*.png")):
-        process_texture(f, infer_role(f.name), output_dir=ref / "textures")
+    singles = {f.stem: process_texture(f, infer_role(f.name), output_dir=ref / "textures")
+               for f in sorted(library.glob("*.png"))}
     got, want = product_bytes(out), product_bytes(ref)
     assert len(want) == 2 * 5 + 4
     assert got == want
@@ -530,6 +530,10 @@ def test_batch_equals_single_items_and_reports_the_bad_one(library, tmp_path, mo
     assert by_name["sky00"]["encoder"] in ("BC6H default (cpu)", "BC6H default (gpu)")
     assert by_name["sky00"]["adapter"]
     assert by_name["mat00_basecolor"]["outputs"] == ["textures/mat00_basecolor.ktx2"]
+    for stem, res in singles.items():  # the encoder that ran (auto: CPU ones on lavapipe)
+        assert (by_name[stem]["encoder"], by_name[stem]["format"]) == (res.encoder,
+                                                                       res.vk_format)
+        assert res.encoder and res.vk_format.endswith("_BLOCK")
     assert report["notes"] == ["notes.md: not an environment map, image or glTF asset, skipped"]
     # staging folders and markers are gone; the second run resumes from the cache
     assert sorted(p.name for p in out.iterdir()) == ["batch-report.json", "env", "textures"]
@@ -537,6 +541,62 @@ def test_batch_equals_single_items_and_reports_the_bad_one(library, tmp_path, mo
     second = json.loads(again.stdout)
     assert [r["cache_hit"] for r in second["items"] if not r["error"]] == [True] * 6
     assert product_bytes(out) == want
+
+
+def test_batch_gpu_encoder_shares_one_batcher(ctx, tmp_path, monkeypatch, capsys):
+    """`iblkit batch --encoder gpu`: the textures go through one GPU batcher (all of their
+    chains, in its submissions), the files equal one `process_texture` each, the records name
+    each encoder, its format and adapter; the rerun's cache hits ran no encoder."""
+    from iblkit import process_texture
+    from iblkit.batch import local
+    from iblkit.codecs.encoder import is_gpu_encoder
+    from iblkit.texture.batch import infer_role
+
+    made = []
+
+    class Counted(local.GpuBatcher):  # the batcher the executor makes, seen from here
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            made.append(self)
+
+    monkeypatch.setattr(local, "GpuBatcher", Counted)
+    lib = make_library(tmp_path / "lib", envs=0, textures=4, size=16)
+    out = tmp_path / "out"
+    flags = ["--encoder", "gpu", "--preset", "fast", "--jobs", "4", "--json", "-o", str(out)]
+    assert main(["batch", str(lib), *flags]) == 0
+    first = json.loads(capsys.readouterr().out)["items"]
+    ref = tmp_path / "ref"
+    singles = {f.stem: process_texture(f, infer_role(f.name), output_dir=ref / "textures",
+                                       encoder="gpu", preset="fast", use_cache=False)
+               for f in sorted(lib.glob("*.png"))}
+    assert product_bytes(out) == product_bytes(ref) and len(product_bytes(ref)) == 4
+    assert len(made) == 1 and made[0].submissions
+    gpu_chains = [r for r in singles.values() if is_gpu_encoder(r.encoder)]
+    assert len(gpu_chains) == 3  # BC7 sRGB, BC5, BC7 linear; the roughness map is BC4 (CPU)
+    assert sum(s.textures for s in made[0].submissions) >= 3
+    assert sum(s.texels for s in made[0].submissions) == 3 * sum((16 >> i) ** 2
+                                                                for i in range(5))
+    for r in first:
+        res = singles[r["name"]]
+        gpu = is_gpu_encoder(res.encoder)
+        assert (r["encoder"], r["format"], r["adapter"], r["cache_hit"]) == (
+            res.encoder, res.vk_format, ctx.info.name if gpu else "cpu", False)
+        assert r["encoder"].startswith(("iblkit-gpu-bc7-fast@", "iblkit-gpu-bc5-")) == gpu
+    assert main(["batch", str(lib), *flags]) == 0
+    again = json.loads(capsys.readouterr().out)["items"]
+    assert [(r["cache_hit"], r["adapter"]) for r in again] == [(True, "cpu")] * 4
+    assert [r["encoder"] for r in again] == [r["encoder"] for r in first]
+
+
+def test_batch_gpu_encoder_needs_a_gpu_preset(tmp_path):
+    lib = make_library(tmp_path / "lib", envs=0, textures=1)
+    run = batch(str(lib), "-o", str(tmp_path / "out"), "--encoder", "gpu", "--preset",
+                "ispc-basic")
+    assert run.returncode == 2
+    assert error_lines(run.stderr) == ["iblkit: error: --preset ispc-basic: has no GPU "
+                                       "encoder; with --encoder gpu use one of fast, "
+                                       "default, best"]
+    assert not (tmp_path / "out").exists()
 
 
 def test_all_good_exits_zero(tmp_path):

@@ -14,12 +14,15 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from iblkit.batch.report import BatchReport
 from iblkit.batch.spec import BatchItem, collect
 from iblkit.batch.work import Task
 from iblkit.errors import UsageError
+
+if TYPE_CHECKING:
+    from iblkit.codecs.gpu_batch import GpuBatcher
 
 EXECUTORS = ("local", "ray")
 
@@ -35,6 +38,7 @@ def run_batch(
     texture_options: dict[str, Any] | None = None,
     use_cache: bool = True,
     jobs: int | None = None,
+    gpu_batch: GpuBatcher | bool = True,
     progress: Callable[[dict[str, Any]], None] | None = None,
     on_items: Callable[[list[BatchItem], list[str]], None] | None = None,
     **ray_options: Any,
@@ -43,7 +47,10 @@ def run_batch(
     ``output_dir`` (``env/<name>/``, ``textures/<name>.ktx2``) and write its report.
 
     ``progress(record)`` is called once per finished item, ``on_items(items, notes)`` once
-    they are known. ``ray_options`` go to :func:`iblkit.batch.ray_exec.run_ray` (address,
+    they are known. ``gpu_batch`` (local executor): on the GPU block encoders the textures
+    share submissions (``True``: one new :class:`~iblkit.codecs.gpu_batch.GpuBatcher`;
+    ``False``: one per texture; a batcher: used as it is), the bytes are the same either
+    way. ``ray_options`` go to :func:`iblkit.batch.ray_exec.run_ray` (address,
     actors, gpus_per_actor, retries, item_timeout, shared_inputs). Item failures are in the
     records, never raised; an :class:`~iblkit.errors.IblkitError` means the batch itself
     could not run.
@@ -52,6 +59,8 @@ def run_batch(
         raise UsageError(executor, f"unknown executor; choose one of {', '.join(EXECUTORS)}")
     if ray_options and executor != "ray":
         raise UsageError(", ".join(ray_options), "these options need --executor ray")
+    if not isinstance(gpu_batch, bool) and executor != "local":
+        raise UsageError("gpu_batch", "a GpuBatcher is shared by the local executor only")
     t0 = time.perf_counter()
     out = Path(output_dir).absolute()
     created = not out.exists()
@@ -82,7 +91,7 @@ def run_batch(
         else:
             from iblkit.batch.local import run_local
 
-            run_local(tasks, done, jobs)
+            run_local(tasks, done, jobs, gpu_batch)
     except BaseException:
         _clean(out, marker, staging)
         # a batch that could not run (unreadable SPEC, no cluster) leaves no empty folder

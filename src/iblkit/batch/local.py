@@ -1,39 +1,77 @@
 """The local executor: GPU bakes one at a time on this process's device, textures on a
-thread pool (the block encoders release the GIL), both at once."""
+thread pool (the block encoders release the GIL), both at once. On the GPU block encoders
+the textures share submissions through one :class:`~iblkit.codecs.gpu_batch.GpuBatcher`
+(its texel budget bounds what is held for the GPU), as in ``iblkit textures``."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 from iblkit.batch.work import Task, run_task
+from iblkit.codecs.gpu_batch import GpuBatcher
+from iblkit.errors import IblkitError
 
 #: Default parallel textures, as ``iblkit textures``: each large job holds a lot of memory.
 MAX_DEFAULT_JOBS = 4
 
 
 def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None],
-              jobs: int | None = None) -> None:
-    """Run every task; ``done(index, record)`` is called as each finishes (from threads)."""
+              jobs: int | None = None, gpu_batch: GpuBatcher | bool = True) -> None:
+    """Run every task; ``done(index, record)`` is called as each finishes (from threads).
+
+    ``gpu_batch`` as in :func:`iblkit.texture.batch.process_textures`: ``True`` shares the
+    textures' GPU submissions (a new batcher, when their encoder resolves to the GPU),
+    ``False`` gives each its own, a :class:`GpuBatcher` is used as it is (left open)."""
     env = [i for i, t in enumerate(tasks) if t.item.kind == "env"]
     tex = [i for i, t in enumerate(tasks) if t.item.kind != "env"]
 
-    def finish(i: int) -> None:
-        done(i, run_task(tasks[i])["record"])
-
     def bakes() -> None:
         for i in env:
-            finish(i)
+            done(i, run_task(tasks[i])["record"])
 
     gpu = threading.Thread(target=bakes, name="iblkit-batch-gpu")
     gpu.start()
     try:
-        workers = max(1, min(jobs or min(MAX_DEFAULT_JOBS, os.cpu_count() or 1), len(tex) or 1))
-        with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="iblkit-batch") as pool:
-            for f in [pool.submit(finish, i) for i in tex]:
-                f.result()
+        with _texture_batcher([tasks[i] for i in tex], gpu_batch) as batcher:
+
+            def finish(i: int) -> None:
+                done(i, run_task(tasks[i], batcher=batcher)["record"])
+
+            workers = max(1, min(jobs or min(MAX_DEFAULT_JOBS, os.cpu_count() or 1),
+                                 len(tex) or 1))
+            with ThreadPoolExecutor(max_workers=workers,
+                                    thread_name_prefix="iblkit-batch") as pool:
+                for f in [pool.submit(finish, i) for i in tex]:
+                    f.result()
     finally:
         gpu.join()
+
+
+@contextlib.contextmanager
+def _texture_batcher(tasks: Sequence[Task], gpu_batch: GpuBatcher | bool
+                     ) -> Iterator[GpuBatcher | None]:
+    """The batcher the texture tasks share (every task of a batch has the same options)."""
+    if isinstance(gpu_batch, GpuBatcher):
+        yield gpu_batch
+        return
+    if not tasks or not gpu_batch:
+        yield None
+        return
+    from iblkit.texture.encoders import resolve_encoder
+
+    opts = tasks[0].texture_options
+    try:
+        kind = resolve_encoder(str(opts.get("encoder", "auto")),
+                               str(opts.get("preset", "default")))
+    except IblkitError:  # no device, a preset without a GPU form: each item reports it
+        kind = "cpu"
+    if kind != "gpu":  # the CPU encoders need no batcher
+        yield None
+        return
+    with GpuBatcher() as batcher:
+        yield batcher

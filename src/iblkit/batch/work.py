@@ -22,12 +22,17 @@ import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from iblkit.batch.spec import BatchItem
 from iblkit.cache import content_hash
+from iblkit.codecs.encoder import is_gpu_encoder
 from iblkit.errors import IblkitError, InputError
 from iblkit.text import printable
+
+if TYPE_CHECKING:
+    from iblkit.codecs.gpu_batch import GpuBatcher
+    from iblkit.texture.process import TextureResult
 
 #: Test hook: ``KIND=MARKER,...``; the first item of KIND to reach the hook creates MARKER
 #: and SIGKILLs its own worker after staging its outputs (a worker killed mid-item).
@@ -58,9 +63,12 @@ def output_rel(item: BatchItem) -> str:
     return f"env/{item.name}" if item.kind == "env" else f"textures/{item.name}.ktx2"
 
 
-def run_task(task: Task, fetch: Callable[[], bytes] | None = None) -> dict[str, Any]:
+def run_task(task: Task, fetch: Callable[[], bytes] | None = None,
+             batcher: GpuBatcher | None = None) -> dict[str, Any]:
     """Process one item: ``{"record": {...}, "files": {rel: bytes} or None}``.
 
+    ``batcher``: the GPU submissions a texture shares with the executor's other textures
+    (not part of the task: it lives in the process that holds the GPU; same bytes).
     Failures of the item (an :class:`IblkitError`, or a bug) become the record's one-line
     ``error``; only a dying worker escapes, for the executor to retry.
     """
@@ -68,7 +76,7 @@ def run_task(task: Task, fetch: Callable[[], bytes] | None = None) -> dict[str, 
     item = task.item
     record: dict[str, Any] = {
         "input": item.label, "kind": item.kind, "role": item.role, "name": item.name,
-        "outputs": [], "cache_hit": False, "seconds": 0.0, "encoder": None,
+        "outputs": [], "cache_hit": False, "seconds": 0.0, "encoder": None, "format": None,
         "adapter": None, "error": item.error, "node": socket.gethostname(),
         "input_shipped": False,
     }
@@ -84,7 +92,7 @@ def run_task(task: Task, fetch: Callable[[], bytes] | None = None) -> dict[str, 
                 src = _input(task, fetch, Path(tmp), record)
                 if _first(HOLD_ENV, item.kind):
                     time.sleep(HOLD_S)
-                staged = _process(task, src, Path(tmp) / "out", record)
+                staged = _process(task, src, Path(tmp) / "out", record, batcher)
                 if _first(KILL_ENV, item.kind):
                     os.kill(os.getpid(), signal.SIGKILL)
                 rel = output_rel(item)
@@ -124,7 +132,8 @@ def _input(task: Task, fetch: Callable[[], bytes] | None, tmp: Path,
     return local
 
 
-def _process(task: Task, src: Path, staged: Path, record: dict[str, Any]) -> Path:
+def _process(task: Task, src: Path, staged: Path, record: dict[str, Any],
+             batcher: GpuBatcher | None = None) -> Path:
     """Run the item into ``staged``; the staged output (the env folder, the KTX2 file)."""
     item = task.item
     if item.kind == "env":
@@ -137,16 +146,31 @@ def _process(task: Task, src: Path, staged: Path, record: dict[str, Any]) -> Pat
         recipe = bake.manifest["recipe"]
         record["encoder"] = (f"BC6H {recipe['bc6h_quality']} ({recipe['bc6h_encoder']})"
                              if recipe["compress"] else "RGBA16F")
+        record["format"] = bake.manifest["products"].get("skybox", {}).get("format")
         return staged
     from iblkit import process_texture
 
     staged.mkdir()
     res = process_texture(src, item.role or "", output_dir=staged, name=item.name,
-                          label=item.label, use_cache=task.use_cache, **task.texture_options)
+                          label=item.label, use_cache=task.use_cache, batcher=batcher,
+                          **task.texture_options)
     record["cache_hit"] = res.cache_hit
-    record["encoder"] = res.vk_format
-    record["adapter"] = "cpu"
+    record["encoder"] = res.encoder  # the one that wrote the file (on a hit: the cached one)
+    record["format"] = res.vk_format
+    record["adapter"] = _texture_adapter(res, batcher)
     return staged / f"{item.name}.ktx2"
+
+
+def _texture_adapter(res: TextureResult, batcher: GpuBatcher | None) -> str:
+    """The adapter a texture's GPU block encoder ran on; ``cpu`` for the CPU encoders and
+    for cache hits (nothing was encoded)."""
+    if res.cache_hit or not is_gpu_encoder(res.encoder):
+        return "cpu"
+    if batcher is not None:
+        return str(batcher.ctx.info.name)
+    from iblkit.gpu import get_context
+
+    return str(get_context().info.name)  # the context the encoder itself took
 
 
 def _listing(staged: Path, rel: str) -> list[str]:

@@ -17,7 +17,7 @@ from iblkit.io.cube_input import LAYOUTS
 from iblkit.text import printable
 
 
-def add_recipe_options(p: argparse.ArgumentParser) -> None:
+def add_recipe_options(p: argparse.ArgumentParser, encoder_help: str | None = None) -> None:
     p.add_argument("--samples", type=positive_int, default=1024,
                    help="GGX samples per texel (1024)")
     p.add_argument("--face-size", type=positive_int, default=None,
@@ -52,9 +52,9 @@ def add_recipe_options(p: argparse.ArgumentParser) -> None:
                    "against 0.0045; the CPU encoder maps the qualities to ispc-texcomp's fast, "
                    "basic and veryslow profiles (docs/bc6h.md)")
     p.add_argument("--encoder", choices=BC6H_ENCODERS, default="auto",
-                   help="BC6H encoder: auto (default: iblkit's GPU kernel on a real GPU, "
-                   "ispc-texcomp on a CPU driver such as lavapipe, where the kernel's "
-                   "first-run compile costs seconds), gpu or cpu (docs/bc6h.md)")
+                   help=encoder_help or "BC6H encoder: auto (default: iblkit's GPU kernel on a "
+                   "real GPU, ispc-texcomp on a CPU driver such as lavapipe, where the "
+                   "kernel's first-run compile costs seconds), gpu or cpu (docs/bc6h.md)")
     add_zstd_option(p)
     p.add_argument("--no-cache", action="store_true", help="ignore cached products")
     p.add_argument("--json", action="store_true", help="print the manifest as JSON")

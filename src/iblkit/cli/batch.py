@@ -67,7 +67,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--shared-inputs", action="store_true",
                    help="ray: every worker sees the inputs at these paths (shared "
                    "filesystem): the driver neither reads nor ships them")
-    add_recipe_options(p)
+    add_recipe_options(p, encoder_help="BC6H and texture block encoders: auto (default: "
+                       "iblkit's GPU kernels on a real GPU, the CPU encoders on a CPU driver "
+                       "such as lavapipe), gpu or cpu (as 'iblkit bake' and 'iblkit "
+                       "textures'; gpu needs the preset fast, default or best)")
     p.add_argument("--preset", choices=PRESETS, default="default", help="BC7 effort")
     p.add_argument("--normal-y", choices=NORMAL_Y, default="keep",
                    help="flip the green channel of normal maps")
@@ -95,11 +98,17 @@ def _ray_options(args: argparse.Namespace) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     from iblkit.batch import run_batch
+    from iblkit.texture.encoders import GPU_PRESETS
 
+    if args.encoder == "gpu" and args.preset not in GPU_PRESETS:  # once, not once a texture
+        from iblkit.errors import UsageError
+
+        raise UsageError(f"--preset {args.preset}", "has no GPU encoder; with --encoder gpu "
+                         f"use one of {', '.join(GPU_PRESETS)}")
     out = output_folder(args.output)
     texture_options = {"preset": args.preset, "normal_y": args.normal_y, "zstd": args.zstd,
                        "format": args.format, "max_size": args.max_size,
-                       "mips": not args.no_mips}
+                       "mips": not args.no_mips, "encoder": args.encoder}
     with _progress(args.json) as (on_items, advance):
         report = run_batch(args.spec, out, executor=args.executor, recipe=recipe_from(args),
                            texture_options=texture_options, use_cache=not args.no_cache,

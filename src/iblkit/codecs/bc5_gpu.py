@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from iblkit.codecs.encoder import GPU_NAME_PREFIX
 from iblkit.codecs.gpu_levels import (
     GpuEncoderBase,
     Recorded,
@@ -77,7 +78,7 @@ class GpuBc5Encoder(GpuEncoderBase):
     """The :class:`~iblkit.codecs.encoder.BlockEncoder` face of the GPU BC5 kernel."""
 
     block_bytes = BLOCK_BYTES
-    name = f"iblkit-gpu-bc5-r{RADIUS}"
+    name = f"{GPU_NAME_PREFIX}bc5-r{RADIUS}"
     version = str(KERNEL_VERSION)
 
     def __init__(self, ctx: Any = None, batcher: Any = None) -> None:

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from iblkit.codecs.bc7_tables import table_words
-from iblkit.codecs.encoder import block_count
+from iblkit.codecs.encoder import GPU_NAME_PREFIX, block_count
 from iblkit.codecs.gpu_levels import (
     GpuEncoderBase,
     Recorded,
@@ -212,7 +212,7 @@ class GpuBc7Encoder(GpuEncoderBase):
         if quality not in GPU_QUALITY:
             raise UsageError(f"quality {quality!r}", f"use one of {', '.join(GPU_QUALITY)}")
         self.quality = quality
-        self.name = f"iblkit-gpu-bc7-{quality}"
+        self.name = f"{GPU_NAME_PREFIX}bc7-{quality}"
         self.version = str(KERNEL_VERSION)
         self._ctx = ctx
         self.batcher = batcher  # a codecs.gpu_batch.GpuBatcher: share its submissions

@@ -24,6 +24,9 @@ from iblkit.codecs.workers import WorkerError, discard_shared_pool, shared_pool
 # Rows of blocks per work item: small enough to balance two to sixteen cores on a 1024² level,
 # large enough that the per-call overhead of the native encoders stays negligible.
 STRIP_BLOCK_ROWS = 16
+#: How the GPU block encoders' names begin (codecs/bc7_gpu.py, codecs/bc5_gpu.py), so a
+#: recorded ``name@version`` says whether a GPU ran it.
+GPU_NAME_PREFIX = "iblkit-gpu-"
 
 log = logging.getLogger(__name__)
 
@@ -42,6 +45,11 @@ class BlockEncoder(Protocol):
     def encode(self, rgba_u8: np.ndarray) -> bytes:
         """Encode an (H, W, 4) uint8 image into row-major 4×4 blocks."""
         ...
+
+
+def is_gpu_encoder(encoder_id: str) -> bool:
+    """Whether an encoder ``name@version`` (a recipe's ``encoder``) is a GPU block encoder."""
+    return encoder_id.startswith(GPU_NAME_PREFIX)
 
 
 def pad_to_blocks(rgba_u8: np.ndarray) -> np.ndarray:
