@@ -529,6 +529,8 @@ def test_batch_equals_single_items_and_reports_the_bad_one(library, tmp_path, mo
     assert by_name["broken"]["outputs"] == []
     assert by_name["sky00"]["encoder"] in ("BC6H default (cpu)", "BC6H default (gpu)")
     assert by_name["sky00"]["adapter"]
+    sky = read_ktx2(out / "env" / "sky00" / "skybox.ktx2")
+    assert by_name["sky00"]["format"] == VkFormat(sky.vk_format).name == "BC6H_UFLOAT_BLOCK"
     assert by_name["mat00_basecolor"]["outputs"] == ["textures/mat00_basecolor.ktx2"]
     for stem, res in singles.items():  # the encoder that ran (auto: CPU ones on lavapipe)
         assert (by_name[stem]["encoder"], by_name[stem]["format"]) == (res.encoder,

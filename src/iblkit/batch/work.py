@@ -146,7 +146,7 @@ def _process(task: Task, src: Path, staged: Path, record: dict[str, Any],
         recipe = bake.manifest["recipe"]
         record["encoder"] = (f"BC6H {recipe['bc6h_quality']} ({recipe['bc6h_encoder']})"
                              if recipe["compress"] else "RGBA16F")
-        record["format"] = bake.manifest["products"].get("skybox", {}).get("format")
+        record["format"] = _vk_name(bake.manifest["products"].get("skybox", {}).get("format"))
         return staged
     from iblkit import process_texture
 
@@ -159,6 +159,15 @@ def _process(task: Task, src: Path, staged: Path, record: dict[str, Any],
     record["format"] = res.vk_format
     record["adapter"] = _texture_adapter(res, batcher)
     return staged / f"{item.name}.ktx2"
+
+
+def _vk_name(short: str | None) -> str | None:
+    """The Vulkan name of a manifest's short format name (``BC6H_UFLOAT`` →
+    ``BC6H_UFLOAT_BLOCK``), as textures report theirs."""
+    from iblkit.formats import VkFormat, format_info, is_known_format
+
+    return next((vk.name for vk in VkFormat if is_known_format(vk)
+                 and format_info(vk).name == short), None)
 
 
 def _texture_adapter(res: TextureResult, batcher: GpuBatcher | None) -> str:
