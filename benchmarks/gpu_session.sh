@@ -43,6 +43,8 @@ PYTHONPATH=/tmp/site:$PWD/.devtmp/base/src timeout 40 python3 -m benchmarks.bc6h
 diff $OUT/h_base.txt $OUT/h_pre.txt > /dev/null && echo "hashes base=pre identical" | tee -a $L || echo "hashes base/pre DIFFER" | tee -a $L
 sec gpu batch
 timeout 40 python3 benchmarks/bench_gpu_batch.py --count 48 --sizes 256,512,1024 --preset default --jobs 8 --runs 3 2>&1 | tee -a $L
+sec batch textures shared batcher
+timeout 90 python3 benchmarks/bench_batch_textures.py --count 48 --size 1024 --preset default --jobs 8 --runs 3 2>&1 | tee -a $L
 sec sheen cost
 timeout 40 python3 benchmarks/sheen_cost.py 2>&1 | tee -a $L
 sec prefilter accuracy schedules
