@@ -10,13 +10,23 @@
 #   git show 7fb5391:src/iblkit/gpu/shaders/bc6h_encode.wgsl > .devtmp/fold/bc6h_encode.wgsl
 # Then run `bash benchmarks/gpu_session.sh` on the device, carrying .whl .gl .devshared .devtmp;
 # everything lands in $OUT (log.txt, after.tgz, pytest.txt, hashes). Sections are in priority
-# order, each with its own time limit, so a call cut short still returns the first ones.
+# order (issue 13's end-to-end figures first), each with its own time limit, so a call cut
+# short still returns the first ones.
 set -o pipefail
 L=$OUT/log.txt
 sec() { echo "=== $* ($(date +%T))" | tee -a $L; }
 sec install
 source benchmarks/gpu_host.sh install >> $L 2>&1; echo "PYTHONPATH=$PYTHONPATH" | tee -a $L
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader 2>&1 | tee -a $L
+sec bench bake-1k bake-8k peer
+timeout 120 python3 -m benchmarks run --only bake-1k,bake-8k,gltf-ibl-sampler --no-companions --repeat 3 --timeout 30 --out /tmp/after 2>&1 | tee -a $L
+tar -C /tmp -czf $OUT/after.tgz after 2>/dev/null
+sec prefilter speed
+timeout 40 python3 benchmarks/bench_prefilter_speed.py --repeat 5 2>&1 | tee -a $L
+sec bc7 gpu
+timeout 50 python3 benchmarks/bench_bc7_gpu.py --size 4096 --runs 3 2>&1 | tee -a $L
+sec pytest
+timeout 130 python3 -m pytest -q -m "not slow" -p no:cacheprovider -n 14 --timeout 60 tests > $OUT/pytest.txt 2>&1; tail -30 $OUT/pytest.txt >> $L
 sec bc6h fold and wide blocks
 B="python3 benchmarks/bench_bc6h.py --speed-only --size 2048 --runs 5 --no-doc"
 rm -rf /tmp/fold && cp -r .devtmp/pre/src /tmp/fold && cp .devtmp/fold/bc6h_encode.wgsl /tmp/fold/iblkit/gpu/shaders/
@@ -26,27 +36,18 @@ for m in "" "--map blender_forest"; do
 done
 echo "--- fold (7fb5391 wgsl on 752ecef)" | tee -a $L; PYTHONPATH=/tmp/site:/tmp/fold timeout 25 $B 2>&1 | tee -a $L
 echo "--- pre again" | tee -a $L; PYTHONPATH=/tmp/site:$PWD/.devtmp/pre/src timeout 25 $B 2>&1 | tee -a $L
-sec bc7 gpu
-timeout 50 python3 benchmarks/bench_bc7_gpu.py --size 4096 --runs 3 2>&1 | tee -a $L
-sec bench bake-1k bake-8k peer
-timeout 120 python3 -m benchmarks run --only bake-1k,bake-8k,gltf-ibl-sampler --no-companions --repeat 3 --timeout 30 --out /tmp/after 2>&1 | tee -a $L
-tar -C /tmp -czf $OUT/after.tgz after 2>/dev/null
-sec prefilter speed
-timeout 40 python3 benchmarks/bench_prefilter_speed.py --repeat 5 2>&1 | tee -a $L
-sec pytest
-timeout 130 python3 -m pytest -q -m "not slow" -p no:cacheprovider -n 14 --timeout 60 tests > $OUT/pytest.txt 2>&1; tail -30 $OUT/pytest.txt >> $L
 sec encoder check
 timeout 60 python3 -m benchmarks.encoder_check 2>&1 | tee -a $L
+sec prefilter accuracy schedules
+timeout 60 python3 benchmarks/bench_prefilter_accuracy.py --schedules 2>&1 | tee -a $L
+sec batch textures shared batcher
+timeout 90 python3 benchmarks/bench_batch_textures.py --count 48 --size 1024 --preset default --jobs 8 --runs 3 2>&1 | tee -a $L
+sec gpu batch
+timeout 40 python3 benchmarks/bench_gpu_batch.py --count 48 --sizes 256,512,1024 --preset default --jobs 8 --runs 3 2>&1 | tee -a $L
 sec bc6h hashes
 PYTHONPATH=/tmp/site:$PWD/.devtmp/pre/src timeout 40 python3 -m benchmarks.bc6h_hashes > $OUT/h_pre.txt 2>&1
 PYTHONPATH=/tmp/site:$PWD/.devtmp/base/src timeout 40 python3 -m benchmarks.bc6h_hashes > $OUT/h_base.txt 2>&1
 diff $OUT/h_base.txt $OUT/h_pre.txt > /dev/null && echo "hashes base=pre identical" | tee -a $L || echo "hashes base/pre DIFFER" | tee -a $L
-sec gpu batch
-timeout 40 python3 benchmarks/bench_gpu_batch.py --count 48 --sizes 256,512,1024 --preset default --jobs 8 --runs 3 2>&1 | tee -a $L
-sec batch textures shared batcher
-timeout 90 python3 benchmarks/bench_batch_textures.py --count 48 --size 1024 --preset default --jobs 8 --runs 3 2>&1 | tee -a $L
 sec sheen cost
 timeout 40 python3 benchmarks/sheen_cost.py 2>&1 | tee -a $L
-sec prefilter accuracy schedules
-timeout 60 python3 benchmarks/bench_prefilter_accuracy.py --schedules 2>&1 | tee -a $L
 sec done
