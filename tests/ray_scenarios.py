@@ -1,7 +1,8 @@
 """Run inside a private network namespace (only ``lo``) by tests/test_batch_ray.py: start a
 2-CPU Ray head on 127.0.0.1, run the batch scenarios against it by address, stop it. The
-last scenario adds a second node in a PID namespace of its own and SIGKILLs all of it
-mid-batch (a node that disappears).
+node-loss scenario adds a second node in a PID namespace of its own and SIGKILLs all of it
+mid-batch (a node that disappears); the last one starts a fresh head and SIGKILLs its GCS
+and raylet mid-batch (a head that disappears).
 
 ``python ray_scenarios.py WORK`` reads WORK/plan.json and writes WORK/results.json. Every
 step has a timeout; the cluster is stopped in ``finally`` (and the namespace's processes die
@@ -13,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import secrets
+import signal
 import subprocess
 import sys
 import time
@@ -100,6 +102,72 @@ def node_loss(work: Path, plan: dict, env: dict, batch: list[str]) -> dict:
         node.wait()
 
 
+def head_pids(temp_dir: Path) -> dict[str, list[int]]:
+    """The pids of the gcs_server and raylet processes of the head started with
+    ``--temp-dir=temp_dir`` (their command lines name its session folder)."""
+    found: dict[str, list[int]] = {"gcs_server": [], "raylet": []}
+    for proc in Path("/proc").iterdir():
+        try:
+            argv = (proc / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        name = Path(argv[0].decode(errors="replace")).name if argv else ""
+        if name in found and str(temp_dir).encode() in b" ".join(argv):
+            found[name].append(int(proc.name))
+    return found
+
+
+def head_loss(work: Path, plan: dict, env: dict, batch: list[str]) -> dict:
+    """A fresh 3-CPU head whose workers hold the first bake and the first texture
+    (IBLKIT_BATCH_HOLD_ONCE, in the head's environment only); once both are held and the
+    other textures are placed, the head's gcs_server and raylet are SIGKILLed and the batch
+    (a driver on the head, as ``iblkit batch --address`` runs) must end on its own."""
+    held = {k: work / f"head-held-{k}" for k in ("env", "texture")}
+    temp_dir = work / "ray-tmp-head"
+    head_env = {**env, "IBLKIT_BATCH_HOLD_ONCE": ",".join(f"{k}={p}" for k, p in held.items())}
+    head_env.pop("IBLKIT_BATCH_KILL_ONCE")
+    result: dict = {"held": [], "start": sh(
+        str(BIN / "ray"), "start", "--head", f"--port={PORT}", "--num-cpus=3", "--num-gpus=0",
+        "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={temp_dir}",
+        env=head_env, timeout=120)}
+    if result["start"]["rc"] != 0:
+        return {**result, "rc": "head did not start"}
+    result["pids"] = pids = head_pids(temp_dir)
+    if not (pids["gcs_server"] and pids["raylet"]):
+        return {**result, "rc": "head processes not found"}
+    listed = work / "head-loss.txt"
+    items = plan["head_loss_items"]
+    listed.write_text("".join(f"{plan['library']}/{n}\n" for n in items))
+    out = work / "out-head"
+    textures = sum(not n.endswith(".exr") for n in items)
+    t0 = time.monotonic()
+    run = subprocess.Popen([*batch[:2], str(listed), *batch[3:], "-o", str(out), "--no-cache"],
+                           env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+    def placed() -> list[str]:
+        return sorted(p.name for p in (out / "textures").glob("*.ktx2"))
+
+    # every texture but the held one finishes first: those must stay placed
+    while time.monotonic() - t0 < 90 and run.poll() is None and not (
+            all(p.exists() for p in held.values()) and len(placed()) == textures - 1):
+        time.sleep(0.1)
+    result["held"] = sorted(k for k, p in held.items() if p.exists())
+    result["placed_before_kill"] = placed()
+    for pid in pids["gcs_server"] + pids["raylet"]:
+        os.kill(pid, signal.SIGKILL)
+    t_kill = time.monotonic()
+    try:
+        stdout, stderr = run.communicate(timeout=120)
+        rc = run.returncode
+    except subprocess.TimeoutExpired:
+        run.kill()
+        stdout, stderr = run.communicate()
+        rc = "timeout"
+    result.update(rc=rc, stdout=stdout[-20000:], stderr=stderr[-4000:],
+                  seconds_after_kill=round(time.monotonic() - t_kill, 2))
+    return result
+
+
 def node_address(env: dict) -> str:
     code = (f"import ray; ray.init(address={ADDRESS!r}, logging_level='ERROR'); "
             "print(ray.nodes()[0]['NodeManagerAddress']); ray.shutdown()")
@@ -143,6 +211,9 @@ def main(work: Path) -> None:
         results["timeout"] = sh(*batch[:2], str(listed), *batch[3:], "-o", str(work / "out-t"),
                                 "--no-cache", "--item-timeout", "0.5", env=env, timeout=120)
         results["node_loss"] = node_loss(work, plan, env, batch)
+        # the head-loss scenario destroys its cluster: a fresh one, last
+        results["stop_first"] = sh(str(BIN / "ray"), "stop", "--force", env=env, timeout=60)
+        results["head_loss"] = head_loss(work, plan, env, batch)
     finally:
         results["stop"] = sh(str(BIN / "ray"), "stop", "--force", env=env, timeout=60)
         (work / "results.json").write_text(json.dumps(results, indent=1))

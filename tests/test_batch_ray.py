@@ -7,7 +7,9 @@ executor's products byte for byte while a bake actor and a texture worker are SI
 mid-item, and two batches sharing a cache folder at once must both come out whole. Last, a
 second node joins and is SIGKILLed whole (its own PID namespace) with a bake and a texture
 mid-item on it: the texture is retried on the head, the bakes, which no node left can run,
-are reported as lost with that node, and the batch ends on its own.
+are reported as lost with that node, and the batch ends on its own. Then a fresh head's
+GCS and raylet are SIGKILLed with a bake and a texture held on it: the unfinished items are
+reported with the head's address, the finished ones stay placed, and the batch ends.
 """
 
 from __future__ import annotations
@@ -62,8 +64,11 @@ def runs(tmp_path_factory):
     (lib / "corrupt.exr").write_bytes(b"\x76\x2f\x31\x01" + b"\0" * 64)  # EXR magic, no body
     node_loss_items = ["sky00.exr", "sky01.exr",
                        *(f"mat{i:02d}_{TEXTURE_ROLES[i % 4]}.png" for i in range(8))]
+    head_loss_items = ["sky00.exr", "sky01.exr",
+                       *(f"mat{i:02d}_{TEXTURE_ROLES[i % 4]}.png" for i in range(6))]
     (work / "plan.json").write_text(json.dumps({"library": str(lib), "flags": BAKE_FLAGS,
-                                                "node_loss_items": node_loss_items}))
+                                                "node_loss_items": node_loss_items,
+                                                "head_loss_items": head_loss_items}))
     # no exec: sh stays the namespace's PID 1 and reaps Ray's orphaned daemons as they die
     # (`ray stop` would otherwise wait out its 16 s grace period on their zombies)
     subprocess.run(["unshare", "-n", "-p", "-m", "-f", "--mount-proc", "--kill-child", "sh",
@@ -157,3 +162,36 @@ def test_a_lost_node_is_reported_and_its_work_retried_on_the_node_left(runs):
     assert not (out / "env").exists()
     assert [p.name for p in out.rglob("*") if p.name.startswith(".")] == []
     assert not list((work / "ray-cache").rglob("*.tmp"))
+
+
+def test_a_lost_head_is_reported_and_the_batch_ends(runs):
+    work, run = runs["work"], runs["results"]["head_loss"]
+    out = work / "out-head"
+    assert run["held"] == ["env", "texture"], run
+    assert len(run["placed_before_kill"]) == 5, run
+    assert run["rc"] == 1, run["stderr"]
+    # ended by noticing the loss, not by Ray ending the driver (60 s) or the item timeout
+    assert run["seconds_after_kill"] < 60, run
+    report = json.loads(run["stdout"])
+    assert json.loads((out / "batch-report.json").read_text())["items"] == report["items"]
+    assert report["summary"]["items"] == 8 and report["summary"]["failed"] == 3
+    failed = {r["name"]: r for r in report["items"] if r["error"]}
+    held_texture = (set(failed) - {"sky00", "sky01"}).pop()
+    assert set(failed) == {"sky00", "sky01", held_texture}
+    for name, r in failed.items():  # the held bake, the bake queued behind it, the texture
+        assert re.fullmatch(rf".*{name}\.(exr|png): not finished: the head node "
+                            r"127\.0\.0\.1:6399 was lost \(its GCS and the driver's raylet "
+                            r"are gone\)", r["error"]), r
+        assert r["outputs"] == []
+    stderr_errors = [ln for ln in run["stderr"].splitlines() if ln.startswith("iblkit: error:")]
+    assert len(stderr_errors) == 3 and all("the head node 127.0.0.1:6399" in ln
+                                           for ln in stderr_errors), run["stderr"]
+    # what finished before the loss stays placed, with the local executor's bytes
+    done = {r["name"] for r in report["items"] if not r["error"]}
+    assert sorted(f"{n}.ktx2" for n in done) == run["placed_before_kill"]
+    want = {k: v for k, v in runs["want"].items()
+            if k.startswith("textures/") and k[9:-5] in done}
+    assert len(want) == 5 and product_bytes(out) == want
+    assert not (out / "env").exists()
+    assert sorted(p.name for p in out.iterdir()) == ["batch-report.json", "textures"]
+    assert [p.name for p in out.rglob("*") if p.name.startswith(".")] == []

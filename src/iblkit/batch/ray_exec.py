@@ -8,8 +8,11 @@ are staged and renamed into place only when complete (:mod:`~iblkit.batch.work`)
 leaves the same bytes as a run without the kill. When a node is lost and no node left can
 hold a bake actor (or a texture task), the items that need one are reported as lost with
 that node at once (:mod:`~iblkit.batch.ray_nodes`) instead of waiting, unscheduled, for a
-node that never comes. An item still unfinished after ``item_timeout`` seconds (a hung
-driver) is reported as failed and its worker released; the batch never waits forever.
+node that never comes. When the head is lost (its GCS stops answering, or the driver's
+raylet dies with it), every unfinished item is reported with the head's address
+(:mod:`~iblkit.batch.ray_head`) before Ray would end the driver. An item still unfinished
+after ``item_timeout`` seconds (a hung driver) is reported as failed and its worker
+released; the batch never waits forever.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from iblkit.batch.ray_head import HeadWatch
 from iblkit.batch.ray_nodes import NodeWatch
 from iblkit.batch.work import Task, output_rel, place_files, run_task
 from iblkit.cache import content_hash
@@ -153,6 +157,7 @@ class _Run:
         self.env = collections.deque(i for i, t in enumerate(tasks) if t.item.kind == "env")
         self.tex = collections.deque(i for i, t in enumerate(tasks) if t.item.kind != "env")
         self.nodes = NodeWatch(ray)
+        self.head = HeadWatch.of(ray)
         # why no live node can take a bake / a texture now (after a node loss), else None
         self.no_bake: str | None = None
         self.no_texture: str | None = None
@@ -186,18 +191,30 @@ class _Run:
         self.pending[ref] = (i, actor, time.monotonic())
         return True
 
+    def _head_ok(self) -> bool:
+        """Whether Ray may be asked to submit or to call its GCS now (see HeadWatch)."""
+        return self.head.check() is None and self.head.answering
+
     def loop(self) -> None:
         env, tex, ray = self.env, self.tex, self.ray
         while env or tex or self.pending:
-            while env:
+            if self.head.check() is not None:
+                self._head_lost()
+                return
+            # probed before each submission: a put to a dead raylet ends the driver
+            while env and self._head_ok():
                 actor = self._actor()
                 if actor is None:
                     break
                 if not self._submit(env.popleft(), actor):
                     self.free.append(actor)
-            while tex and sum(a is None for _, a, _ in self.pending.values()) < self.window:
+            while (tex and sum(a is None for _, a, _ in self.pending.values()) < self.window
+                   and self._head_ok()):
                 self._submit(tex.popleft(), None)
             if not self.pending:
+                if not self.head.answering:  # the GCS is silent: wait for it, or its grace
+                    time.sleep(POLL_S)
+                    continue
                 if env:  # every actor lost and the budget spent
                     while env:
                         i = env.popleft()
@@ -208,11 +225,28 @@ class _Run:
             for ref in ready:
                 self._collect(ref)
             self._expire()
+            if not self.head.answering:  # ray.nodes() and actor kills need the GCS
+                continue
             self._check_nodes()
             if not env:  # no bake left: give the actors' CPUs and GPUs back to the tasks
                 for actor in self.free:
                     ray.kill(actor, no_restart=True)
                 self.free.clear()
+
+    def _head_lost(self) -> None:
+        """Fail every unfinished item with the head's loss: nothing can run without it,
+        and Ray is asked nothing more (its calls would block, or end the driver)."""
+        why = self.head.lost
+        for i, _, _ in list(self.pending.values()):
+            self.done(i, _failed(self.tasks[i], f"{self.tasks[i].item.label}: not finished: "
+                                 f"{why}"))
+        self.pending.clear()
+        for queue in (self.env, self.tex):
+            while queue:
+                i = queue.popleft()
+                self.done(i, _failed(self.tasks[i], f"{self.tasks[i].item.label}: not "
+                                     f"finished: {why}"))
+        self.free.clear()
 
     def _check_nodes(self) -> None:
         """After a node loss, fail what no live node can hold (Ray would wait for it)."""
@@ -248,6 +282,9 @@ class _Run:
         try:
             result = self.ray.get(ref, timeout=GET_TIMEOUT_S)
         except Exception as exc:  # the worker or its node died (run_task catches the rest)
+            if not self._head_ok():  # with the head: reported as the head's loss, or retried
+                (self.env if actor is not None else self.tex).appendleft(i)
+                return
             if actor is not None:
                 self.ray.kill(actor, no_restart=True)
                 self.attempts[i] += 1
