@@ -123,7 +123,7 @@ def head_loss(work: Path, plan: dict, env: dict, batch: list[str]) -> dict:
     other textures are placed, the head's gcs_server and raylet are SIGKILLed and the batch
     (a driver on the head, as ``iblkit batch --address`` runs) must end on its own."""
     held = {k: work / f"head-held-{k}" for k in ("env", "texture")}
-    temp_dir = work / "ray-tmp-head"
+    temp_dir = work / "rth"  # short: Ray's socket paths under it must fit 107 bytes
     head_env = {**env, "IBLKIT_BATCH_HOLD_ONCE": ",".join(f"{k}={p}" for k, p in held.items())}
     head_env.pop("IBLKIT_BATCH_KILL_ONCE")
     result: dict = {"held": [], "start": sh(

@@ -58,6 +58,20 @@ def answers(address: tuple[str, int] | None) -> bool:
         return False
 
 
+def refuses(address: tuple[str, int] | None) -> bool:
+    """Whether nothing listens at ``address`` (its process is gone). A connect that only
+    times out (a full backlog on a busy machine) is not a refusal."""
+    if address is None:
+        return False
+    try:
+        with socket.create_connection(address, timeout=CONNECT_S):
+            return False
+    except ConnectionRefusedError:
+        return True
+    except OSError:
+        return False
+
+
 class HeadWatch:
     """Whether the cluster's head is lost, judged from the driver: its GCS not answering
     for the grace period, or the driver's own raylet gone (it never comes back)."""
@@ -97,7 +111,7 @@ class HeadWatch:
         if self.lost is not None:
             return self.lost
         now = time.monotonic() if now is None else now
-        if not answers(self.raylet):
+        if refuses(self.raylet):  # the driver's own node: a refusal is its raylet's death
             gcs_up = answers(self.gcs)
             self.lost = (f"the head node {self.address} was lost (its GCS and the driver's "
                          "raylet are gone)" if not gcs_up else
