@@ -1,8 +1,8 @@
 """Run inside a private network namespace (only ``lo``) by tests/test_batch_ray.py: start a
 2-CPU Ray head on 127.0.0.1, run the batch scenarios against it by address, stop it. The
 node-loss scenario adds a second node in a PID namespace of its own and SIGKILLs all of it
-mid-batch (a node that disappears); the last one starts a fresh head and SIGKILLs its GCS
-and raylet mid-batch (a head that disappears).
+mid-batch (a node that disappears); the last two each start a fresh head and SIGKILL its
+gcs_server and raylet, or its gcs_server alone, mid-batch (a head that disappears).
 
 ``python ray_scenarios.py WORK`` reads WORK/plan.json and writes WORK/results.json. Every
 step has a timeout; the cluster is stopped in ``finally`` (and the namespace's processes die
@@ -117,13 +117,16 @@ def head_pids(temp_dir: Path) -> dict[str, list[int]]:
     return found
 
 
-def head_loss(work: Path, plan: dict, env: dict, batch: list[str]) -> dict:
+def head_loss(work: Path, plan: dict, env: dict, batch: list[str], tag: str,
+              kill: tuple[str, ...]) -> dict:
     """A fresh 3-CPU head whose workers hold the first bake and the first texture
     (IBLKIT_BATCH_HOLD_ONCE, in the head's environment only); once both are held and the
-    other textures are placed, the head's gcs_server and raylet are SIGKILLed and the batch
-    (a driver on the head, as ``iblkit batch --address`` runs) must end on its own."""
-    held = {k: work / f"head-held-{k}" for k in ("env", "texture")}
-    temp_dir = work / "rth"  # short: Ray's socket paths under it must fit 107 bytes
+    other textures are placed in WORK/out-TAG, the head's ``kill`` processes (gcs_server,
+    raylet) are SIGKILLed and the batch (a driver on the head, as ``iblkit batch --address``
+    runs) must end on its own. With the raylet left alive, the driver is as one on a worker
+    node whose head machine vanished: only the GCS stops answering."""
+    held = {k: work / f"{tag}-held-{k}" for k in ("env", "texture")}
+    temp_dir = work / f"rt-{tag}"  # short: Ray's socket paths under it must fit 107 bytes
     head_env = {**env, "IBLKIT_BATCH_HOLD_ONCE": ",".join(f"{k}={p}" for k, p in held.items())}
     head_env.pop("IBLKIT_BATCH_KILL_ONCE")
     result: dict = {"held": [], "start": sh(
@@ -135,10 +138,10 @@ def head_loss(work: Path, plan: dict, env: dict, batch: list[str]) -> dict:
     result["pids"] = pids = head_pids(temp_dir)
     if not (pids["gcs_server"] and pids["raylet"]):
         return {**result, "rc": "head processes not found"}
-    listed = work / "head-loss.txt"
+    listed = work / f"{tag}-loss.txt"
     items = plan["head_loss_items"]
     listed.write_text("".join(f"{plan['library']}/{n}\n" for n in items))
-    out = work / "out-head"
+    out = work / f"out-{tag}"
     textures = sum(not n.endswith(".exr") for n in items)
     t0 = time.monotonic()
     run = subprocess.Popen([*batch[:2], str(listed), *batch[3:], "-o", str(out), "--no-cache"],
@@ -153,8 +156,9 @@ def head_loss(work: Path, plan: dict, env: dict, batch: list[str]) -> dict:
         time.sleep(0.1)
     result["held"] = sorted(k for k, p in held.items() if p.exists())
     result["placed_before_kill"] = placed()
-    for pid in pids["gcs_server"] + pids["raylet"]:
-        os.kill(pid, signal.SIGKILL)
+    for name in kill:
+        for pid in pids[name]:
+            os.kill(pid, signal.SIGKILL)
     t_kill = time.monotonic()
     try:
         stdout, stderr = run.communicate(timeout=120)
@@ -211,9 +215,11 @@ def main(work: Path) -> None:
         results["timeout"] = sh(*batch[:2], str(listed), *batch[3:], "-o", str(work / "out-t"),
                                 "--no-cache", "--item-timeout", "0.5", env=env, timeout=120)
         results["node_loss"] = node_loss(work, plan, env, batch)
-        # the head-loss scenario destroys its cluster: a fresh one, last
-        results["stop_first"] = sh(str(BIN / "ray"), "stop", "--force", env=env, timeout=60)
-        results["head_loss"] = head_loss(work, plan, env, batch)
+        # each head-loss scenario destroys its cluster: a fresh one each, last
+        for tag, kill in (("head", ("gcs_server", "raylet")), ("gcs", ("gcs_server",))):
+            results[f"stop_before_{tag}"] = sh(str(BIN / "ray"), "stop", "--force", env=env,
+                                               timeout=60)
+            results[f"{tag}_loss"] = head_loss(work, plan, env, batch, tag, kill)
     finally:
         results["stop"] = sh(str(BIN / "ray"), "stop", "--force", env=env, timeout=60)
         (work / "results.json").write_text(json.dumps(results, indent=1))

@@ -8,8 +8,10 @@ mid-item, and two batches sharing a cache folder at once must both come out whol
 second node joins and is SIGKILLed whole (its own PID namespace) with a bake and a texture
 mid-item on it: the texture is retried on the head, the bakes, which no node left can run,
 are reported as lost with that node, and the batch ends on its own. Then a fresh head's
-GCS and raylet are SIGKILLed with a bake and a texture held on it: the unfinished items are
-reported with the head's address, the finished ones stay placed, and the batch ends.
+gcs_server and raylet (or its gcs_server alone: the driver's raylet lives on, as on a worker
+node whose head vanished) are SIGKILLed with a bake and a texture held on it: the unfinished
+items are reported with the head's address, the finished ones stay placed, and the batch
+ends.
 """
 
 from __future__ import annotations
@@ -164,9 +166,13 @@ def test_a_lost_node_is_reported_and_its_work_retried_on_the_node_left(runs):
     assert not list((work / "ray-cache").rglob("*.tmp"))
 
 
-def test_a_lost_head_is_reported_and_the_batch_ends(runs):
-    work, run = runs["work"], runs["results"]["head_loss"]
-    out = work / "out-head"
+@pytest.mark.parametrize(("tag", "why"), [
+    ("head", r"its GCS and the driver's raylet are gone"),  # noticed at once
+    ("gcs", r"its GCS did not answer for 10 s"),  # after the grace (ray_head.GRACE_S)
+])
+def test_a_lost_head_is_reported_and_the_batch_ends(runs, tag, why):
+    work, run = runs["work"], runs["results"][f"{tag}_loss"]
+    out = work / f"out-{tag}"
     assert run["held"] == ["env", "texture"], run
     assert len(run["placed_before_kill"]) == 5, run
     assert run["rc"] == 1, run["stderr"]
@@ -180,8 +186,7 @@ def test_a_lost_head_is_reported_and_the_batch_ends(runs):
     assert set(failed) == {"sky00", "sky01", held_texture}
     for name, r in failed.items():  # the held bake, the bake queued behind it, the texture
         assert re.fullmatch(rf".*{name}\.(exr|png): not finished: the head node "
-                            r"127\.0\.0\.1:6399 was lost \(its GCS and the driver's raylet "
-                            r"are gone\)", r["error"]), r
+                            rf"127\.0\.0\.1:6399 was lost \({why}\)", r["error"]), r
         assert r["outputs"] == []
     stderr_errors = [ln for ln in run["stderr"].splitlines() if ln.startswith("iblkit: error:")]
     assert len(stderr_errors) == 3 and all("the head node 127.0.0.1:6399" in ln
