@@ -150,6 +150,18 @@ class HeadedRay(StandInRay):
             global_worker=SimpleNamespace(node=node)))
         self.node_calls = 0
         self.submitted: list[str] = []
+        self.refs: dict[str, object] = {}
+        self.fetched: list[object] = []
+        self.before_wait = None  # runs first in every wait (a head lost as results come)
+
+    def wait(self, refs, num_returns, timeout):
+        if self.before_wait is not None:
+            self.before_wait(self)
+        return super().wait(refs, num_returns, timeout)
+
+    def get(self, ref, timeout=None):
+        self.fetched.append(ref)
+        return super().get(ref, timeout)
 
     def nodes(self) -> list[dict]:
         self.node_calls += 1
@@ -157,7 +169,19 @@ class HeadedRay(StandInRay):
 
     def _run(self, kind, task):
         self.submitted.append(task.item.name)
-        return super()._run(kind, task)
+        self.refs[task.item.name] = ref = super()._run(kind, task)
+        return ref
+
+
+def _bounded(ray: StandInRay, tasks: list, retries: int = 0) -> dict[str, dict]:
+    """The executor's loop (tests/test_ray_faults.py), failed if it does not end in 30 s."""
+    result: dict[str, dict] = {}
+    loop = threading.Thread(target=lambda: result.update(_run(ray, tasks, retries)),
+                            daemon=True)
+    loop.start()
+    loop.join(30)
+    assert not loop.is_alive(), "the batch did not end"
+    return result
 
 
 def test_a_lost_head_fails_every_unfinished_item_and_asks_ray_nothing_more(tmp_path, servers):
@@ -176,7 +200,7 @@ def test_a_lost_head_fails_every_unfinished_item_and_asks_ray_nothing_more(tmp_p
     ray = HeadedRay(gcs, raylet, script, lose_head)
     tasks = _tasks(tmp_path, ("env", "e1"), ("env", "e2"), ("texture", "t1"),
                    ("texture", "t2"))
-    records = _run(ray, tasks, retries=2)
+    records = _bounded(ray, tasks, retries=2)
     why = f"not finished: the head node 127.0.0.1:{gcs.port} was lost (its GCS and the driver's "
     for name in ("e1", "e2", "t2"):  # running, queued behind the only actor, running
         assert records[name]["error"] == f"{name}.x: {why}raylet are gone)"
@@ -187,39 +211,51 @@ def test_a_lost_head_fails_every_unfinished_item_and_asks_ray_nothing_more(tmp_p
                                                                 lost["killed"], [])
 
 
+def test_a_result_that_comes_as_the_head_is_lost_is_not_fetched(tmp_path, servers):
+    gcs, raylet = servers
+
+    def lose_head_as_t1_finishes(ray):
+        if "t1" in ray.refs and ray.refs["t1"].outcome is None:
+            raylet.close()
+            gcs.close()
+            ray.refs["t1"].outcome = _ok("t1")
+
+    ray = HeadedRay(gcs, raylet, lambda kind, name, attempt: None, None)
+    ray.before_wait = lose_head_as_t1_finishes
+    records = _bounded(ray, _tasks(tmp_path, ("texture", "t1")))
+    # a fetch may go through the driver's raylet (a large result): a dead one ends the driver
+    assert ray.fetched == []
+    assert records["t1"]["error"].startswith("t1.x: not finished: the head node")
+
+
 def test_a_silent_gcs_pauses_submissions_and_node_polls_until_it_answers(
         tmp_path, servers, monkeypatch):
     gcs, raylet = servers
     monkeypatch.setattr(ray_head, "CHECK_S", 0.0)
     monkeypatch.setattr(ray_head, "GRACE_S", 30.0)
+    monkeypatch.setattr(ray_exec, "POLL_S", 0.01)
+    monkeypatch.setattr(ray_nodes, "POLL_S", 0.0)  # the node table, whenever it may be asked
     monkeypatch.setattr(ray_exec, "TASKS_PER_CPU", 0.5)  # one texture in flight at a time
-    running: list = []
     seen: dict = {}
 
     def script(kind, name, attempt):
-        return None  # finishes when the test says (below)
+        return None if name == "t1" else _ok(name)  # t1 finishes when the GCS goes silent
+
+    def reopen(ray):
+        # what was asked of Ray while the GCS was silent: t1 was collected, nothing else
+        seen.update(node_calls=ray.node_calls, submitted=list(ray.submitted))
+        gcs.open()  # it restarted (GCS fault tolerance)
 
     def silence(ray):
-        if not running:
-            return
-        if "silent_at" not in seen:
+        if "node_calls_at_close" not in seen:
             gcs.close()
-            seen.update(silent_at=time.monotonic(), node_calls=ray.node_calls,
-                        submitted=list(ray.submitted))
-        elif time.monotonic() - seen["silent_at"] > 0.3:
-            # nothing was asked of the GCS or submitted while it was silent
-            seen["quiet"] = (ray.node_calls, ray.submitted) == (seen["node_calls"],
-                                                                 seen["submitted"])
-            seen["silent_at"] = float("inf")
-            gcs.open()  # it restarted (GCS fault tolerance)
-        for ref in running if seen["silent_at"] == float("inf") else ():
-            ref.outcome = _ok("t")
+            seen["node_calls_at_close"] = ray.node_calls
+            threading.Timer(0.3, reopen, args=(ray,)).start()
+            ray.refs["t1"].outcome = _ok("t1")
 
     ray = HeadedRay(gcs, raylet, script, silence)
-    submit = ray._run
-    ray._run = lambda kind, task: running.append(submit(kind, task)) or running[-1]
-    records = _run(ray, _tasks(tmp_path, ("texture", "t1"), ("texture", "t2")), retries=0)
-    assert seen.get("quiet") is True, (records, seen)
+    records = _bounded(ray, _tasks(tmp_path, ("texture", "t1"), ("texture", "t2")))
+    assert seen["submitted"] == ["t1"] and seen["node_calls"] == seen["node_calls_at_close"]
     assert records["t1"]["error"] is None and records["t2"]["error"] is None
     assert ray.submitted == ["t1", "t2"]  # t2 only once the GCS answered again
 

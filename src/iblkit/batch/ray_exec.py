@@ -225,7 +225,7 @@ class _Run:
             for ref in ready:
                 self._collect(ref)
             self._expire()
-            if not self.head.answering:  # ray.nodes() and actor kills need the GCS
+            if not self._head_ok():  # ray.nodes() and actor kills need the GCS
                 continue
             self._check_nodes()
             if not env:  # no bake left: give the actors' CPUs and GPUs back to the tasks
@@ -279,6 +279,9 @@ class _Run:
     def _collect(self, ref: Any) -> None:
         i, actor, _ = self.pending.pop(ref)
         task = self.tasks[i]
+        if self.head.check() is not None:  # a large result is fetched through the raylet
+            (self.env if actor is not None else self.tex).appendleft(i)
+            return
         try:
             result = self.ray.get(ref, timeout=GET_TIMEOUT_S)
         except Exception as exc:  # the worker or its node died (run_task catches the rest)
