@@ -179,3 +179,47 @@ def test_environment_maps_get_the_larger_source_limit(tmp_path, monkeypatch) -> 
     assert probe_hdr(path) == (9000, 9000)
     with pytest.raises(InputError, match="more than the limit"):
         probe_hdr(path, max_bytes=DEFAULT_MAX_IMAGE_BYTES)
+
+
+def _png_header_only(path: Path, width: int, height: int) -> Path:
+    """A PNG whose IHDR declares ``width`` x ``height`` RGBA8 and whose pixel data is a stub."""
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        return struct.pack(">I", len(body)) + kind + body + \
+            struct.pack(">I", zlib.crc32(kind + body) & 0xFFFFFFFF)
+
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 6, 0, 0, 0)
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) +
+                     chunk(b"IDAT", zlib.compress(b"\0" * 64)) + chunk(b"IEND", b""))
+    return path
+
+
+def test_a_texture_declaring_too_many_pixels_is_refused_from_its_header(tmp_path):
+    from iblkit.io.ldr import BYTES_PER_PIXEL, load_ldr
+
+    png = _png_header_only(tmp_path / "bomb.png", 20000, 20000)  # 6.4 GB as counted
+    tracemalloc.start()
+    try:
+        with pytest.raises(InputError, match=f"decoded data would need "
+                                             f"{20000 * 20000 * BYTES_PER_PIXEL} bytes"):
+            load_ldr(png)
+        assert tracemalloc.get_traced_memory()[1] < 16 << 20  # nothing the size of the image
+    finally:
+        tracemalloc.stop()
+
+
+def test_texture_limit_follows_the_variable_and_the_argument(tmp_path, monkeypatch):
+    from PIL import Image
+
+    from iblkit.io.ldr import load_ldr
+
+    png = tmp_path / "t.png"
+    Image.new("RGBA", (256, 256), (10, 20, 30, 255)).save(png)  # 1 MiB as counted
+    monkeypatch.setenv(ENV_VAR, "512K")
+    with pytest.raises(InputError, match="set IBLKIT_MAX_IMAGE_BYTES to allow more"):
+        load_ldr(png)
+    assert load_ldr(png, max_bytes=1 << 20).pixels.shape == (256, 256, 4)
+    monkeypatch.delenv(ENV_VAR)
+    assert load_ldr(png).pixels.shape == (256, 256, 4)

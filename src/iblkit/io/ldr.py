@@ -20,8 +20,12 @@ import numpy as np
 from PIL import Image, UnidentifiedImageError
 
 from iblkit.errors import InputError
+from iblkit.limits import DEFAULT_MAX_SOURCE_BYTES, check_image_bytes, max_image_bytes
 
 MAX_SIDE = 32768
+#: Bytes per pixel counted against the memory limit: the float32 RGBA working image the mip
+#: chain is built from (the decoded 8/16-bit pixels are smaller).
+BYTES_PER_PIXEL = 16
 _FORMATS = ("PNG", "JPEG", "TGA")
 # Pillow modes -> the mode we hand out; anything absent is rejected.
 _CONVERT = {"1": "L", "L": "L", "LA": "LA", "RGB": "RGB", "RGBA": "RGBA", "CMYK": "RGB"}
@@ -40,9 +44,15 @@ class LdrImage:
     srgb_hint: bool | None  # True: sRGB/gAMA 1/2.2 chunk; False: gAMA 1.0; None: no statement
 
 
-def load_ldr(path: str | os.PathLike[str]) -> LdrImage:
-    """Decode a PNG, JPEG or TGA file fully (so truncation is caught), keeping its bit depth."""
+def load_ldr(path: str | os.PathLike[str], *, max_bytes: int | None = None) -> LdrImage:
+    """Decode a PNG, JPEG or TGA file fully (so truncation is caught), keeping its bit depth.
+
+    The header's size is checked first: at most :data:`MAX_SIDE` per side, and
+    :data:`BYTES_PER_PIXEL` per pixel within ``max_bytes`` (default: the limit for sources,
+    :func:`iblkit.limits.max_image_bytes`).
+    """
     p = Path(path)
+    limit = max_image_bytes(max_bytes, default=DEFAULT_MAX_SOURCE_BYTES)
     if p.is_dir():
         raise InputError(p, "is a directory, not an image file")
     try:
@@ -61,6 +71,7 @@ def load_ldr(path: str | os.PathLike[str]) -> LdrImage:
         width, height = im.size
         if not (0 < width <= MAX_SIDE and 0 < height <= MAX_SIDE):
             raise InputError(p, f"size {width}x{height} outside 1..{MAX_SIDE} per side")
+        check_image_bytes(p, width * height * BYTES_PER_PIXEL, limit)
         if im.format == "PNG" and data[12:16] == b"IHDR" and data[24] == 16:  # bit depth
             pixels = _decode_png16(data, p, width, height)
         else:
