@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import wgpu
 
-from iblkit.errors import GpuError, IblkitError, InputError
+from iblkit.errors import FormatError, GpuError, IblkitError, InputError
 from iblkit.ibl.decode import decode_level
 from iblkit.io.ktx2 import read_ktx2
 from iblkit.runtime import EnvironmentLighting, ResourceRegistry, StaleHandleError, upload_ktx2
@@ -388,3 +388,27 @@ def test_destruction_runs_in_strict_order(products):
     assert kinds.count("release sampler") == 1
     light.close()
     assert len(log) == 10
+
+
+def test_a_bake_folder_with_a_changed_product_is_refused(ctx, tmp_path):
+    from helpers import write_exr
+    from iblkit import bake_environment
+    from iblkit.ibl.recipe import BakeRecipe
+
+    small = BakeRecipe(face_size=16, irradiance_size=8, prefilter_size=16, prefilter_mips=5,
+                       samples=64, lut_size=16, compress=False)
+    env = write_exr(tmp_path / "e.exr", np.linspace(0, 2, 32 * 64 * 3, dtype=np.float32)
+                    .reshape(32, 64, 3))
+    out = tmp_path / "bake"
+    bake_environment(env, output_dir=out, recipe=small)
+    reg = ResourceRegistry(ctx)
+    with EnvironmentLighting.load(ctx, out, registry=reg) as light:
+        assert not light.fallback
+    # another valid KTX2 in its place (the irradiance cube) must not load as the skybox
+    (out / "skybox.ktx2").write_bytes((out / "irradiance.ktx2").read_bytes())
+    with pytest.raises(FormatError, match=r"skybox\.ktx2: content differs from manifest\.json"):
+        EnvironmentLighting.load(ctx, out, registry=reg)
+    assert reg.in_use("cube") == 0
+    light = EnvironmentLighting.load(ctx, out, registry=reg, fallback=True)
+    assert light.fallback and "changed after the bake" in light.fallback_reason
+    light.close()

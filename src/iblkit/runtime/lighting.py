@@ -54,8 +54,26 @@ def bake_from_folder(folder: str | Path) -> Any:
 
     paths = {name: folder / product_file(manifest_path, name, entry)
              for name, entry in products.items() if isinstance(entry, dict)}
+    _check_hashes(manifest_path, products, paths)
     return EnvironmentBake(paths=paths, loaded=manifest, manifest_path=manifest_path,
                            fallback=bool(manifest.get("fallback", False)))
+
+
+def _check_hashes(manifest_path: Path, products: dict[str, Any], paths: dict[str, Path]) -> None:
+    """Refuse a product whose bytes are not the ones the manifest recorded (a file replaced or
+    damaged after the bake: another bake's product would load as a valid KTX2). Entries
+    without a hash (manifests of older versions) are not checked."""
+    from iblkit.cache import content_hash
+
+    for name, path in paths.items():
+        expect = products[name].get("xxh3_128")
+        if not isinstance(expect, str) or not path.is_file():
+            continue  # a missing file is reported by its reader
+        got = content_hash(path)
+        if got != expect:
+            raise FormatError(path, f"content differs from {manifest_path.name} (xxh3_128 "
+                                    f"{got}, recorded {expect}): changed after the bake; "
+                                    "bake again")
 
 
 def resolve_bake(source: Source) -> Any:
