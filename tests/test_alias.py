@@ -478,17 +478,104 @@ def test_bucket_pick_is_exact(ctx, count):
     np.testing.assert_array_equal(got_gpu, got_py)
 
 
-@pytest.mark.parametrize("dtype", [np.float32, np.float16])
-def test_threaded_luminance_passes_give_the_serial_bytes(monkeypatch, dtype):
-    from iblkit.ibl import alias
+@pytest.mark.parametrize("dtype", [np.float16, np.float32, np.float64])
+def test_threaded_chunks_give_the_serial_bytes(monkeypatch, dtype):
+    from iblkit.ibl import alias, chunked
 
     rng = np.random.default_rng(11)
-    rgb = rng.gamma(0.4, 3.0, (2 * 333 + 1, 130, 3)).astype(dtype)  # many chunks, a ragged end
-    monkeypatch.setattr(alias, "_LUMA_THREADS", 1)
+    rgb = rng.gamma(0.4, 3.0, (2 * 333 + 1, 131, 3))  # many chunks, ragged row and column
+    rgb[rng.random(rgb.shape[:2]) < 0.3] = 0.0  # black cells: lights of every size
+    rgb = rgb.astype(dtype)
+    # the serial path: one thread, and every pass of the sweep over the whole array at once
+    monkeypatch.setattr(chunked, "threads", 1)
+    monkeypatch.setattr(alias, "_GRAIN", 1 << 40)
     serial = AliasTable.from_equirect(rgb).to_bytes()
-    monkeypatch.setattr(alias, "_LUMA_THREADS", 4)
-    assert AliasTable.from_equirect(rgb).to_bytes() == serial
+    # chunk sizes that divide nothing: 21645 cells in chunks of 7, 13 or 1000 (1001 rows)
+    for threads, grain, rows in [(1, 7, 64), (2, 13, 6), (3, 1000, 2), (3, 7, 64)]:
+        monkeypatch.setattr(chunked, "threads", threads)
+        monkeypatch.setattr(alias, "_GRAIN", grain)
+        monkeypatch.setattr(alias, "_ROW_CHUNK", rows)
+        assert AliasTable.from_equirect(rgb).to_bytes() == serial, (threads, grain, rows)
     # and the cells' luminance is the float64 2x2 mean of the Rec.709 luminance
     ref = np.maximum(rgb.astype(np.float64), 0) @ np.array(alias.LUMA)
     ref = ref[: 2 * 333, :130].reshape(333, 2, 65, 2).mean(axis=(1, 3))
-    np.testing.assert_allclose(alias._cell_luminance(rgb, 65, 333), ref, rtol=1e-6)
+    omega = alias.cell_solid_angles(65, 333)
+    lum, weights, finite = alias._cell_scan(rgb, 65, 333, omega)
+    assert finite
+    np.testing.assert_allclose(lum, ref, rtol=1e-6)
+    np.testing.assert_allclose(weights, ref * omega[:, None], rtol=1e-6)
+
+
+@pytest.mark.parametrize("threads", [1, 2, 3])
+def test_threaded_sweep_gives_the_serial_table(monkeypatch, threads):
+    from iblkit.ibl import alias, chunked
+
+    rng = np.random.default_rng(5)
+    cases = [rng.random(int(rng.integers(1, 400))) ** 6 for _ in range(40)]
+    cases += [np.ones(37), np.full(50, 1e-300), np.r_[np.zeros(30), 5.0, np.zeros(9)]]
+    for w in cases:
+        w[rng.random(w.size) < 0.3] = 0.0
+        if w.sum() == 0:
+            w[-1] = 1.0
+        monkeypatch.setattr(chunked, "threads", 1)
+        monkeypatch.setattr(alias, "_GRAIN", 1 << 40)
+        want_prob, want_alias = alias_from_weights(w)
+        monkeypatch.setattr(chunked, "threads", threads)
+        for grain in (1, 3, 17):
+            monkeypatch.setattr(alias, "_GRAIN", grain)
+            prob, table = alias_from_weights(w)
+            np.testing.assert_array_equal(prob, want_prob)
+            np.testing.assert_array_equal(table, want_alias)
+        # and the table is the one the plain-loop sweep builds
+        seq_prob, seq_alias = sequential_sweep(w)
+        np.testing.assert_array_equal(table, seq_alias)
+        np.testing.assert_allclose(prob, seq_prob, atol=1e-6)
+
+
+def test_nonfinite_values_are_counted_in_every_chunk(monkeypatch):
+    from iblkit.ibl import alias, chunked
+
+    monkeypatch.setattr(chunked, "threads", 3)
+    monkeypatch.setattr(alias, "_ROW_CHUNK", 4)
+    rgb = np.ones((41, 17, 3), np.float32)  # the odd last row and column are checked too
+    rgb[40, 3, 0], rgb[7, 16, 2], rgb[0, 0, 1] = np.nan, np.inf, -np.inf
+    with pytest.raises(InputError, match="3 non-finite radiance values"):
+        AliasTable.from_equirect(rgb, source="env.exr")
+    # finite values whose chunk sum overflows float32 are not an error
+    big = np.full((8, 16, 3), 1e37, np.float32)
+    assert AliasTable.from_equirect(big).total > 0
+
+
+def test_half_input_gives_the_bytes_of_its_float32_values():
+    # the half path reads a lookup table, the float32 path numpy's cast and clamp
+    rng = np.random.default_rng(8)
+    rgb = (rng.standard_normal((67, 45, 3)) * rng.gamma(0.3, 30.0, (67, 45, 1)))
+    rgb = rgb.astype(np.float16)
+    rgb[3, 4] = (-0.0, 0.0, -0.0)
+    rgb[5, 6] = (6.55e4, -6.55e4, 6e-8)  # extremes and a subnormal
+    assert (AliasTable.from_equirect(rgb).to_bytes()
+            == AliasTable.from_equirect(rgb.astype(np.float32)).to_bytes())
+
+
+def test_half_lookup_table_is_the_clamped_float64_value():
+    from iblkit.ibl import alias
+
+    bits = np.arange(1 << 16, dtype=np.uint32).astype(np.uint16)
+    ref = np.array([float(x) for x in bits.view(np.float16)])  # Python floats: exact halves
+    table = alias._half_clamped()
+    finite = np.isfinite(ref)
+    assert finite.sum() == 63488 and np.isnan(table[~finite]).all()
+    np.testing.assert_array_equal(table[finite].astype(np.float64), np.maximum(ref[finite], 0))
+
+
+@pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
+def test_half_nonfinite_values_anywhere_are_found(monkeypatch, value):
+    from iblkit.ibl import alias, chunked
+
+    monkeypatch.setattr(chunked, "threads", 2)
+    monkeypatch.setattr(alias, "_ROW_CHUNK", 4)
+    for y, x in [(0, 0), (12, 7), (40, 5), (9, 16), (40, 16)]:  # odd last row and column too
+        rgb = np.ones((41, 17, 3), np.float16)
+        rgb[y, x, 1] = value
+        with pytest.raises(InputError, match="1 non-finite radiance values"):
+            AliasTable.from_equirect(rgb, source="env.exr")

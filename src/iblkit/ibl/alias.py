@@ -13,13 +13,14 @@ from __future__ import annotations
 import math
 import os
 import struct
-from concurrent.futures import ThreadPoolExecutor
+from functools import cache, partial
 from pathlib import Path
 
 import numpy as np
 
 from iblkit.atomic import atomic_write_bytes
 from iblkit.errors import FormatError, InputError, UsageError
+from iblkit.ibl import chunked
 
 MAGIC = b"IBLKALIA"
 VERSION = 1
@@ -30,9 +31,9 @@ ENTRY_DTYPE = np.dtype([("prob", "<f4"), ("alias", "<u4"), ("pdf", "<f4")])
 #: Flag bit: the map had no energy, so the table samples the sphere uniformly.
 FLAG_UNIFORM = 1
 LUMA = (0.2126, 0.7152, 0.0722)
-_ROW_CHUNK = 64  # source rows per luminance pass: ~6 MB of temporaries per pass at 8k
-#: Threads for the luminance passes (each pass's bytes do not depend on the split).
-_LUMA_THREADS = max(1, min(4, os.cpu_count() or 1))
+_ROW_CHUNK = 16  # source rows per luminance pass: ~5 MB of temporaries per pass at 8k
+#: Fewest cells per chunk of the sweep's passes (chunked.spans caps the chunk count).
+_GRAIN = 1 << 16
 _F32_MAX = float(np.finfo(np.float32).max)
 
 
@@ -53,41 +54,80 @@ def cell_solid_angles(width: int, height: int) -> np.ndarray:
     return (2.0 * np.pi / width) * np.diff(a)
 
 
-def _cell_luminance(rgb: np.ndarray, width: int, height: int) -> np.ndarray:
-    """Mean Rec.709 luminance of each cell's source block (2×2, or 1 along a size-1 axis).
+def _cell_scan(
+    rgb: np.ndarray, width: int, height: int, omega: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """(luminance, weights, finite) of the cells in one pass over the source rows.
 
-    Row chunks are independent and numpy frees the GIL inside each, so they run on a few
-    threads; every chunk does the same operations as a serial pass (same bytes).
+    Luminance is the mean Rec.709 luminance of each cell's source block (2×2, or 1 along a
+    size-1 axis), weights are luminance × the row's solid angle ``omega``, and ``finite`` is
+    False when a per-chunk sum of the source (every row and column, the ignored odd ones
+    too) is not finite: a finite sum proves every value finite without a full-size mask
+    (an overflowing sum of finite values only costs the caller an exact count). Row chunks
+    are independent and run on the shared pool; each does a serial pass's operations on its
+    rows, so the bytes do not depend on the thread count.
     """
     bh = 2 if rgb.shape[0] >= 2 else 1
     bw = 2 if rgb.shape[1] >= 2 else 1
     luma = np.array(LUMA, np.float32)
-    out = np.empty((height, width), np.float64)
+    lum = np.empty((height, width), np.float64)
+    weights = np.empty((height, width), np.float64)
+    scale = 1.0 / (bh * bw)
     step = _ROW_CHUNK // bh
 
-    def chunk(y0: int) -> None:
-        y1 = min(height, y0 + step)
-        blk = rgb[y0 * bh : y1 * bh, : width * bw]
+    def chunk(y0: int, y1: int) -> bool:
+        src = rgb[y0 * bh : y1 * bh if y1 < height else rgb.shape[0]]
+        blk = src[: (y1 - y0) * bh, : width * bw]
         if blk.dtype == np.float16:  # half input (a bake's EXR): the float32 path's values
-            blk = blk.astype(np.float32)
+            pos = np.take(_half_clamped(), blk.view(np.uint16), mode="clip",
+                          out=np.empty(blk.shape, np.float32))
+            # NaN for every non-finite half, so the sum tests them; then the ignored odd
+            # column and row, which the table does not read
+            finite = bool(np.isfinite(np.add.reduce(pos, axis=None))
+                          and np.isfinite(src[:, width * bw :]).all()
+                          and np.isfinite(src[(y1 - y0) * bh :]).all())
+        else:
+            with np.errstate(over="ignore", invalid="ignore"):  # Inf − Inf, sums near max
+                finite = bool(np.isfinite(np.add.reduce(src, axis=None)))
+            pos = np.maximum(blk, np.float32(0))
         with np.errstate(over="ignore"):  # only near FLT_MAX; the caller rejects an inf total
-            lum = np.maximum(blk, np.float32(0)) @ luma
+            cl = pos @ luma
         if bh == 2:
-            lum = np.add(lum[0::2], lum[1::2], dtype=np.float64)
+            cl = np.add(cl[0::2], cl[1::2], dtype=np.float64)
         if bw == 2:
-            lum = lum[:, 0::2] + lum[:, 1::2]
-        out[y0:y1] = lum
+            cl = cl[:, 0::2] + cl[:, 1::2]
+        out = lum[y0:y1]
+        out[...] = cl
+        out *= scale
+        np.multiply(out, omega[y0:y1, None], out=weights[y0:y1])
+        return finite
 
-    starts = range(0, height, step)
-    workers = min(len(starts), _LUMA_THREADS)
-    if workers <= 1:
-        for y0 in starts:
-            chunk(y0)
-    else:
-        with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="iblkit-luma") as pool:
-            list(pool.map(chunk, starts))  # list(): re-raise a chunk's error here
-    out *= 1.0 / (bh * bw)
-    return out
+    parts = [(y0, min(height, y0 + step)) for y0 in range(0, height, step)]
+    finite = all(chunked.run(chunk, parts))
+    return lum, weights, finite
+
+
+@cache
+def _half_clamped() -> np.ndarray:
+    """max(float32(h), 0) for each of the 65536 half bit patterns; NaN for non-finite ones.
+
+    A table lookup is about twice as fast as numpy's half → float32 cast followed by the
+    clamp, and gives the same float32 values (both use numpy's own conversion and maximum).
+    """
+    raw = np.arange(1 << 16, dtype=np.uint32).astype(np.uint16).view(np.float16)
+    raw = raw.astype(np.float32)
+    table = np.maximum(raw, np.float32(0))
+    table[~np.isfinite(raw)] = np.nan
+    return table
+
+
+def _count_nonfinite(rgb: np.ndarray) -> int:
+    """NaN and ±Inf values in ``rgb``, counted in row chunks (no full-size mask)."""
+
+    def chunk(a: int, b: int) -> int:
+        return int(rgb[a:b].size - np.count_nonzero(np.isfinite(rgb[a:b])))
+
+    return sum(chunked.for_spans(chunk, rgb.shape[0], _ROW_CHUNK))
 
 
 def alias_from_weights(weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -113,47 +153,112 @@ def _sweep(norm: np.ndarray, prob: np.ndarray, alias: np.ndarray) -> None:
 
     The outputs may be float32/uint32 field views of the file's entries: writing there
     directly keeps the peak memory of an 8k map's table (8.4 M cells) near 400 MB.
+    Every pass but the two float64 prefix sums (and the one sum that scales ``norm``) runs
+    in chunks on the shared pool; each chunk's values are those of one whole-array pass, so
+    the table's bytes do not depend on the split (docs/alias.md, "Construction").
     """
-    if not (np.all(np.isfinite(norm)) and np.all(norm >= 0) and norm.sum() > 0):
-        raise UsageError("alias_from_weights", "weights must be finite, >= 0, with a positive sum")
     n = norm.size
-    norm *= n / norm.sum()
-    heavy = norm >= 1.0
-    if not heavy.any():  # every weight equal up to rounding
-        heavy[int(np.argmax(norm))] = True
-    heavies = np.flatnonzero(heavy)
-    np.logical_not(heavy, out=heavy)
-    lights = np.flatnonzero(heavy)
+    total = float(norm.sum()) if n else 0.0  # serial: its rounding scales every weight
+    if not (math.isfinite(total) and total > 0):
+        raise UsageError("alias_from_weights", "weights must be finite, >= 0, with a positive sum")
+    heavy = np.empty(n, np.bool_)
+    cells = chunked.spans(n, _GRAIN)
+    found = chunked.run(partial(_classify, norm, heavy, n / total), cells)
+    if not all(ok for ok, _ in found):
+        raise UsageError("alias_from_weights", "weights must be finite, >= 0, with a positive sum")
+    counts = [c for _, c in found]
+    if sum(counts) == 0:  # every weight equal up to rounding
+        i = int(np.argmax(norm))
+        heavy[i] = True
+        counts[next(k for k, (a, b) in enumerate(cells) if a <= i < b)] += 1
+    h_at = np.concatenate(([0], np.cumsum(counts))).tolist()  # each chunk's first heavy slot
+    nh = h_at[-1]
+    heavies = np.empty(nh, np.intp)
+    lights = np.empty(n - nh, np.intp)
+    excess = np.empty(nh, np.float64)
+    deficit = np.empty(lights.size + 1, np.float64)
+    deficit[0] = 0.0
+    parts = [(a, b, h_at[k], h_at[k + 1]) for k, (a, b) in enumerate(cells)]
+    split = partial(_split, norm, heavy, prob, heavies, lights, excess, deficit)
+    chunked.run(lambda k, _: split(*parts[k]), [(k, k + 1) for k in range(len(parts))])
     del heavy
-    # Use the f32 light probs the file stores, so heavies absorb exactly what lights give away.
-    light_prob = norm[lights].astype(np.float32).astype(np.float64)
-    excess = norm[heavies]
-    del norm
-    excess -= 1.0
-    np.cumsum(excess, out=excess)  # E(0..b-1), inclusive
-    deficit = np.zeros(lights.size + 1)
-    np.cumsum(1.0 - light_prob, out=deficit[1:])  # P(0..a)
-    first = np.searchsorted(deficit, excess, side="left")  # i*(j); a + 1 when P never reaches
-    done = first <= lights.size
+    # serial float64 prefix sums: a chunked scan would round differently
+    np.cumsum(excess, out=excess)  # E(0..b-1), inclusive; non-decreasing (each term >= 0)
+    np.cumsum(deficit[1:], out=deficit[1:])  # P(0..a)
+    first = np.empty(nh, np.intp)  # i*(j), non-decreasing in j; a + 1 when P never reaches
+    chunked.for_spans(partial(_heavy_entries, excess, deficit, heavies, first, prob, alias),
+                      nh, _GRAIN)
+    del excess, deficit
+    chunked.for_spans(partial(_light_entries, first, heavies, lights, alias), lights.size,
+                      _GRAIN)
 
-    donor = np.cumsum(np.bincount(first, minlength=lights.size + 2)[: lights.size])
-    np.minimum(donor, heavies.size - 1, out=donor)  # rounding can push the last lights past E
-    prob[lights] = light_prob
-    del light_prob
-    alias[lights] = heavies[donor]
-    del donor, lights
 
-    np.minimum(first, deficit.size - 1, out=first)
-    keep = deficit[first]
-    del first, deficit
-    np.subtract(1.0, np.subtract(keep, excess, out=keep), out=keep)
+# The sweep's chunk passes: each fills its own slice of the outputs.
+
+
+def _classify(norm: np.ndarray, heavy: np.ndarray, scale: float, a: int, b: int
+              ) -> tuple[bool, int]:
+    """Check and scale ``norm[a:b]``, mark its heavies; (all >= 0, number of heavies)."""
+    x = norm[a:b]
+    ok = bool(np.all(x >= 0))  # with a finite total, this also excludes NaN and ±Inf
+    x *= scale
+    np.greater_equal(x, 1.0, out=heavy[a:b])
+    return ok, int(np.count_nonzero(heavy[a:b]))
+
+
+def _split(norm: np.ndarray, heavy: np.ndarray, prob: np.ndarray, heavies: np.ndarray,
+           lights: np.ndarray, excess: np.ndarray, deficit: np.ndarray,
+           a: int, b: int, h0: int, h1: int) -> None:
+    """Cells a..b hold heavies #h0..h1: list them and the lights, store the light probs."""
+    l0, l1 = a - h0, b - h1
+    mask = heavy[a:b]
+    idx = np.flatnonzero(mask)
+    idx += a
+    heavies[h0:h1] = idx
+    np.subtract(norm[idx], 1.0, out=excess[h0:h1])
+    np.logical_not(mask, out=mask)
+    idx = np.flatnonzero(mask)
+    idx += a
+    lights[l0:l1] = idx
+    # the f32 light probs the file stores, so heavies absorb exactly what lights give away
+    light_prob = norm[idx].astype(np.float32)
+    prob[idx] = light_prob
+    np.subtract(1.0, light_prob.astype(np.float64), out=deficit[1 + l0 : 1 + l1])
+
+
+def _heavy_entries(excess: np.ndarray, deficit: np.ndarray, heavies: np.ndarray,
+                   first: np.ndarray, prob: np.ndarray, alias: np.ndarray, a: int, b: int
+                   ) -> None:
+    """Heavies #a..b: i*(j) into ``first``, their prob and alias."""
+    nl, nh = deficit.size - 1, heavies.size
+    ex = excess[a:b]
+    f = np.searchsorted(deficit, ex, side="left")
+    first[a:b] = f
+    done = f <= nl
+    np.minimum(f, nl, out=f)
+    keep = deficit[f]
+    np.subtract(1.0, np.subtract(keep, ex, out=keep), out=keep)
     keep[~done] = 1.0
-    keep[-1] = 1.0
-    del excess
-    prob[heavies] = np.clip(keep, 0.0, 1.0, out=keep)
-    del keep
-    nxt = np.where(done, np.append(heavies[1:], heavies[-1]), heavies)
-    alias[heavies] = nxt
+    if b == nh:
+        keep[-1] = 1.0
+    hs = heavies[a:b]
+    prob[hs] = np.clip(keep, 0.0, 1.0, out=keep)
+    nxt = heavies[a + 1 : b + 1] if b < nh else np.append(heavies[a + 1 : b], heavies[-1])
+    alias[hs] = np.where(done, nxt, hs)
+
+
+def _light_entries(first: np.ndarray, heavies: np.ndarray, lights: np.ndarray,
+                   alias: np.ndarray, a: int, b: int) -> None:
+    """Lights #a..b alias heavy donor(i) = #{j : i*(j) <= i}, counted from sorted ``first``."""
+    j0, j1 = np.searchsorted(first, [a, b], side="left").tolist()
+    donor = np.cumsum(np.bincount(first[j0:j1] - a, minlength=b - a))
+    donor += j0
+    np.minimum(donor, heavies.size - 1, out=donor)  # rounding can push the last lights past E
+    alias[lights[a:b]] = heavies[donor]
+
+
+def _divide_into(num: np.ndarray, den: float, out: np.ndarray, a: int, b: int) -> None:
+    np.divide(num[a:b], den, out=out[a:b], casting="same_kind")
 
 
 def pick_bucket(r: np.ndarray, count: int) -> np.ndarray:
@@ -208,17 +313,15 @@ class AliasTable:
             raise InputError(source, f"expected an (H, W, 3) radiance array, got {rgb.shape}")
         if not np.issubdtype(rgb.dtype, np.floating):
             raise InputError(source, f"expected float radiance, got {rgb.dtype}")
-        # a finite float64 sum means every value is finite (no full-size mask on the common
-        # path: an 8k map is 100 M values); only float64 input near its max can overflow it
-        if not np.isfinite(np.add.reduce(rgb, axis=None, dtype=np.float64)):
-            bad = rgb.size - int(np.count_nonzero(np.isfinite(rgb)))
+        width, height = max(1, rgb.shape[1] // 2), max(1, rgb.shape[0] // 2)
+        omega = cell_solid_angles(width, height)
+        lum, weights, finite = _cell_scan(rgb, width, height, omega)
+        if not finite:
+            bad = _count_nonfinite(rgb)
             if bad:
                 raise InputError(source, f"{bad} non-finite radiance values (NaN or Inf)")
-        width, height = max(1, rgb.shape[1] // 2), max(1, rgb.shape[0] // 2)
-        lum = _cell_luminance(rgb, width, height)
-        omega = cell_solid_angles(width, height)
-        weights = (lum * omega[:, None]).ravel()
-        total = float(weights.sum())
+        lum, weights = lum.ravel(), weights.ravel()
+        total = float(weights.sum())  # serial: its rounding is in every pdf and the header
         if not total <= _F32_MAX:
             raise InputError(source, f"total luminance {total:.3g} overflows float32")
         entries = np.empty(weights.size, ENTRY_DTYPE)
@@ -226,7 +329,8 @@ class AliasTable:
         if np.float32(total) > 0.0:
             flags = 0
             # (w_i / Σw) / Ω_i, divided in float64 and stored as float32 without a temporary
-            np.divide(lum.ravel(), total, out=entries["pdf"], casting="same_kind")
+            chunked.for_spans(partial(_divide_into, lum, total, entries["pdf"]), lum.size,
+                              _GRAIN)
         else:  # no energy: weight cells by solid angle, i.e. uniform on the sphere
             flags, total = FLAG_UNIFORM, 0.0
             weights = np.repeat(omega, width)
