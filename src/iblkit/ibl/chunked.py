@@ -42,13 +42,14 @@ def _shared_pool(size: int) -> ThreadPoolExecutor:
 
 
 def spans(n: int, grain: int) -> list[tuple[int, int]]:
-    """Cut ``range(n)`` into contiguous (start, stop) spans of at least ``grain`` items.
+    """Cut ``range(n)`` into contiguous (start, stop) spans, in order.
 
-    At most ``CHUNKS_PER_THREAD × threads`` spans (one when ``threads`` is 1 and n ≤ grain).
+    Every span but the last has at least ``grain`` items; at most ``CHUNKS_PER_THREAD ×
+    threads`` spans, and one when n < 2 × grain.
     """
     if n <= 0:
         return []
-    pieces = max(1, min(-(-n // max(1, grain)), CHUNKS_PER_THREAD * threads))
+    pieces = max(1, min(n // max(1, grain), CHUNKS_PER_THREAD * threads))
     step = -(-n // pieces)
     return [(a, min(n, a + step)) for a in range(0, n, step)]
 
