@@ -579,3 +579,14 @@ def test_half_nonfinite_values_anywhere_are_found(monkeypatch, value):
         rgb[y, x, 1] = value
         with pytest.raises(InputError, match="1 non-finite radiance values"):
             AliasTable.from_equirect(rgb, source="env.exr")
+
+
+def test_blocked_sorted_search_is_searchsorted():
+    from iblkit.ibl import alias
+
+    rng = np.random.default_rng(3)
+    arr = np.r_[0.0, np.cumsum(rng.random(500) * (rng.random(500) < 0.7))]  # repeated values
+    keys = np.sort(np.r_[rng.random(300) * arr[-1] * 1.1, arr[::7], [-1.0, arr[-1], 1e9]])
+    for block in (1, 2, 7, 64, 10_000):
+        got = alias._sorted_search(arr, keys, block)
+        np.testing.assert_array_equal(got, np.searchsorted(arr, keys, side="left"))
