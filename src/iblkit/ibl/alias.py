@@ -405,7 +405,8 @@ class AliasTable:
         head = HEADER.pack(
             MAGIC, VERSION, self.width, self.height, self.flags, self.total, self.count
         )
-        return head + self.entries.tobytes()
+        # one copy of the entries (``head + tobytes()`` made two: +100 MB and ~0.1 s at 8k)
+        return b"".join((head, memoryview(np.ascontiguousarray(self.entries)).cast("B")))
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         return atomic_write_bytes(path, self.to_bytes())
