@@ -8,8 +8,9 @@ Inputs are seeded synthetic half-float equirects (a bake's EXR stays half): 1024
 noisy machine slows every count alike); the figures are medians over rounds of the wall
 time and of this process's CPU time, split into ``scan`` (non-finite check, luminance and
 weights: ``_cell_scan``), ``sweep`` (``_sweep``) and ``rest`` (the serial total, the pdf
-pass, the entries). Every thread count must give the same bytes as the first (exit 1 if
-not). BLAS is pinned to one thread: the luminance's small matmuls run on our own threads.
+pass, the entries), wall seconds each; ``to_bytes`` is timed after the build. Every thread
+count must give the same bytes as the first (exit 1 if not). BLAS is pinned to one thread:
+the luminance's small matmuls run on our own threads.
 Run against another checkout with PYTHONPATH=that/src (an older alias.py without the shared
 pool has ``_LUMA_THREADS`` for the luminance only; its sweep is single-threaded).
 """
@@ -88,8 +89,10 @@ def build_once(rgb: np.ndarray, clock: PartClock) -> tuple[dict[str, float], str
     for p in PARTS:
         out[f"{p}_wall"], out[f"{p}_cpu"] = clock.wall[p], clock.cpu[p]
     out["rest_wall"] = wall - sum(clock.wall[p] for p in PARTS)
-    digest = hashlib.sha256(table.entries.tobytes()).hexdigest()
-    return out, f"{digest}:{table.total!r}"
+    w0 = time.perf_counter()
+    data = table.to_bytes()  # the bake's alias thread does this too, then writes the file
+    out["to_bytes_wall"] = time.perf_counter() - w0
+    return out, hashlib.sha256(data).hexdigest()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -102,8 +105,8 @@ def main(argv: list[str] | None = None) -> int:
     counts = [int(t) for t in args.threads.split(",")]
     clock = PartClock()
     print(f"# {os.cpu_count()} CPUs, numpy {np.__version__}, module {alias.__file__}")
-    print("| map | threads | wall (s) | CPU (s) | scan wall | sweep wall | rest wall |")
-    print("|---|---|---|---|---|---|---|")
+    print("| map | threads | build wall (s) | build CPU (s) | scan | sweep | rest | to_bytes |")
+    print("|---|---|---|---|---|---|---|---|")
     results: list[dict[str, Any]] = []
     ok = True
     for size in args.sizes.split(","):
@@ -124,7 +127,8 @@ def main(argv: list[str] | None = None) -> int:
             ok &= same
             results.append({"map": f"{w}x{h}", "threads": t, "same_bytes": same, **med})
             print(f"| {w}×{h} | {t} | {med['wall']:.3f} | {med['cpu']:.3f} | "
-                  f"{med['scan_wall']:.3f} | {med['sweep_wall']:.3f} | {med['rest_wall']:.3f} |"
+                  f"{med['scan_wall']:.3f} | {med['sweep_wall']:.3f} | {med['rest_wall']:.3f} | "
+                  f"{med['to_bytes_wall']:.3f} |"
                   + ("" if same else " **bytes differ**"))
         del rgb
     print(f"bytes equal across thread counts: {'yes' if ok else 'NO'}")
