@@ -58,3 +58,20 @@ def test_one_thread_runs_inline(monkeypatch):
     me = threading.current_thread()
     seen = chunked.for_spans(lambda a, b: threading.current_thread(), 10**6, 1)
     assert seen and all(t is me for t in seen)
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs fork")
+def test_a_forked_child_gets_a_working_pool(monkeypatch):
+    import multiprocessing
+
+    monkeypatch.setattr(chunked, "threads", 2)
+    chunked.run(lambda a, b: a, [(0, 1), (1, 2)])  # the parent's pool exists
+    ctx = multiprocessing.get_context("fork")
+    with ctx.Pool(1) as pool:
+        assert pool.apply(_sum_in_child, ()) == (True, sum(range(8)))
+
+
+def _sum_in_child() -> tuple[bool, int]:
+    fresh = chunked._pool is None  # the parent's pool has no threads here
+    chunked.threads = 2
+    return fresh, sum(chunked.run(lambda a, b: a, [(k, k + 1) for k in range(8)]))

@@ -41,6 +41,17 @@ def _shared_pool(size: int) -> ThreadPoolExecutor:
         return _pool
 
 
+def _forget_pool() -> None:
+    # a forked child has the pool object but none of its threads (work sent there would
+    # wait forever): the child starts a pool of its own
+    global _pool, _pool_size, _pool_lock
+    _pool, _pool_size, _pool_lock = None, 0, threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pool)
+
+
 def spans(n: int, grain: int) -> list[tuple[int, int]]:
     """Cut ``range(n)`` into contiguous (start, stop) spans, in order.
 
