@@ -1,7 +1,7 @@
 """Alias-table build time: the 1024×512 sunrise and the same map upsampled 8× (8192×4096).
 
-bench_alias.py pins BLAS and OpenMP to one thread when it is imported, so this child process
-measures one core, as bench_alias.py's own tables do.
+bench_alias.py pins BLAS and OpenMP to one thread when it is imported; the build's own passes
+run on the shared host pool (iblkit.ibl.chunked), whose thread count each row reports.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from benchmarks.api import Options, data_dir, require, row
 
 def run(opts: Options) -> dict[str, Any]:
     from benchmarks import bench_alias as ba
+    from iblkit.ibl import chunked
     from iblkit.ibl.alias import AliasTable
 
     require(data_dir() / "hdri" / "blender_sunrise.exr")
@@ -28,7 +29,7 @@ def run(opts: Options) -> dict[str, Any]:
         t0 = time.perf_counter()
         table = AliasTable.from_equirect(img)
         wall = time.perf_counter() - t0
-        rows.append(row(f"build {label}", "iblkit", wall, threads=1,
+        rows.append(row(f"build {label}", "iblkit", wall, threads=chunked.threads,
                         cells=table.width * table.height,
                         mcells_per_s=table.width * table.height / wall / 1e6,
                         file_mb=len(table.to_bytes()) / 1e6))
