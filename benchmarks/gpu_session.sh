@@ -6,7 +6,6 @@
 #   mkdir -p .devtmp/pre .devtmp/base .devtmp/fold          # (.devtmp/ in .git/info/exclude)
 #   git archive 752ecef src | tar -x -C .devtmp/pre         # before the wide-block BC6H path
 #   git archive 3f7b568 src | tar -x -C .devtmp/base        # before the BC6H uniforms change
-#   mkdir -p .devtmp/prealias && git archive 028bd80 src | tar -x -C .devtmp/prealias  # before i13alias
 #   rm -rf .devtmp/*/src/iblkit/data
 #   git show 7fb5391:src/iblkit/gpu/shaders/bc6h_encode.wgsl > .devtmp/fold/bc6h_encode.wgsl
 # Then run `bash benchmarks/gpu_session.sh` on the device, carrying .whl .gl .devshared .devtmp;
@@ -32,12 +31,6 @@ timeout 50 python3 benchmarks/bench_bc7_gpu.py --size 4096 --runs 3 2>&1 | tee -
 sec bench bake-1k bake-8k peer
 timeout 120 python3 -m benchmarks run --only bake-1k,bake-8k,gltf-ibl-sampler --no-companions --repeat 3 --timeout 30 --out /tmp/after 2>&1 | tee -a $L
 tar -C /tmp -czf $OUT/after.tgz after 2>/dev/null
-sec alias build threads
-timeout 60 python3 benchmarks/bench_alias_build.py --sizes 4k,8k --threads 1,2,4,8,16 --repeat 3 --json $OUT/alias_build.json 2>&1 | tee -a $L
-if [ -d .devtmp/prealias/src ]; then
-  echo "--- before i13alias (028bd80)" | tee -a $L
-  PYTHONPATH=/tmp/site:$PWD/.devtmp/prealias/src timeout 40 python3 benchmarks/bench_alias_build.py --sizes 8k --threads 1,4,16 --repeat 3 2>&1 | tee -a $L
-fi
 sec prefilter speed
 timeout 40 python3 benchmarks/bench_prefilter_speed.py --repeat 5 2>&1 | tee -a $L
 sec pytest
