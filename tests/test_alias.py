@@ -532,6 +532,29 @@ def test_threaded_sweep_gives_the_serial_table(monkeypatch, threads):
         np.testing.assert_allclose(prob, seq_prob, atol=1e-6)
 
 
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(
+        st.one_of(st.just(0.0), st.floats(1e-30, 1e30, allow_nan=False)), min_size=1, max_size=300
+    ).filter(lambda w: sum(w) > 0),
+    st.integers(1, 40),
+)
+def test_chunked_sweep_is_the_serial_one_for_any_weights(w, grain):
+    from iblkit.ibl import alias, chunked
+
+    w = np.array(w)
+    saved = chunked.threads, alias._GRAIN
+    try:
+        chunked.threads, alias._GRAIN = 1, 1 << 40
+        want = alias_from_weights(w)
+        chunked.threads, alias._GRAIN = 3, grain
+        got = alias_from_weights(w)
+    finally:
+        chunked.threads, alias._GRAIN = saved
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+
+
 def test_nonfinite_values_are_counted_in_every_chunk(monkeypatch):
     from iblkit.ibl import alias, chunked
 
