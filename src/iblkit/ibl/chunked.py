@@ -16,10 +16,20 @@ from typing import TypeVar
 
 T = TypeVar("T")
 
-#: Most threads used: the alias passes are memory-bound, so more threads than this buy little.
+#: Most threads used: a cap until a host with more cores than 16 shows they still help.
 MAX_THREADS = 16
+
+
+def _usable_cpus() -> int:
+    # the CPUs this process may run on (a container or taskset can allow fewer than exist)
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except (AttributeError, OSError):  # not on Linux
+        return os.cpu_count() or 1
+
+
 #: Threads the loops use (tests and benchmarks set it; the pool follows it).
-threads = max(1, min(MAX_THREADS, os.cpu_count() or 1))
+threads = max(1, min(MAX_THREADS, _usable_cpus()))
 #: Chunks per thread: a few, so a slow (shared) core does not hold the whole pass back.
 CHUNKS_PER_THREAD = 4
 
