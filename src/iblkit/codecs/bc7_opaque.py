@@ -25,6 +25,7 @@ _MID = (_W4[1:] + _W4[:-1]) / 128.0
 # several times faster than a search; the exact error of the result is what counts.
 _NEAREST = np.searchsorted(_MID, np.arange(257) / 256).astype(np.int32)
 _WF32 = (_W4 / 64).astype(np.float32)
+_W4_16 = _W4.astype(np.int16)
 #: Offsets (8-bit steps along the principal axis) of the starting segment ends: the
 #: projected extremes, pulled in and pushed out. Several starts find better minima than one
 #: refined longer (measured on the corpus: 4 starts × 2 rounds lose about 2.5 % of squared
@@ -34,12 +35,18 @@ _STARTS = ((0.0, 0.0), (-1.0, 1.0), (1.0, -1.0), (-2.0, 2.0))
 _ROUNDS = 2
 
 
-def _exact(x: np.ndarray, e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> np.ndarray:
+def _exact(xt: np.ndarray, e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> np.ndarray:
     """Squared RGB error per block of odd endpoints e0, e1 (M, 3) with indices idx (M, 16),
-    in the decoders' integer arithmetic; x (M, 16, 3) int32."""
-    w = _W4[idx][..., None]
-    d = ((64 - w) * e0[:, None, :] + w * e1[:, None, :] + 32) >> 6
-    return np.sum((d - x) ** 2, axis=(1, 2))
+    in the decoders' integer arithmetic; xt (3, M, 16) int16, channel-major (long inner
+    loops: several times faster than (M, 16, 3))."""
+    # (64 - w)·e0 + w·e1 + 32 = 64·e0 + 32 + w·(e1 - e0) lies in 32..16352: int16 holds it.
+    d = _W4_16[idx] * (e1 - e0).T.astype(np.int16)[:, :, None]
+    d += (64 * e0 + 32).T.astype(np.int16)[:, :, None]
+    d >>= 6
+    d -= xt
+    u = d.view(np.uint16)
+    u *= u  # |difference| <= 255: its square (<= 65025) is exact modulo 2^16
+    return u.sum(axis=(0, 2), dtype=np.int64)
 
 
 def _select(xf: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
@@ -53,23 +60,23 @@ def _select(xf: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
     return _NEAREST[q]
 
 
-def _fit_odd(xf: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _fit_odd(
+    xf: np.ndarray, idx: np.ndarray, mean_t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Least-squares endpoints for fixed indices, per channel the best odd pair among the
     four floor/ceil roundings of the optimum (scored by the quadratic, without the decoder's
-    rounding)."""
+    rounding). ``mean_t`` (3, M): each block's mean texel, for blocks with one index."""
     b = _WF32[idx]
     a = 1 - b
     saa, sab, sbb = (a * a).sum(1), (a * b).sum(1), (b * b).sum(1)  # (M,)
-    xa = (a[:, None, :] @ xf)[:, 0]  # (M, 3)
-    xb = (b[:, None, :] @ xf)[:, 0]
+    # Channel-major (3, M) from here on: the same values, long inner loops.
+    xa = np.ascontiguousarray((a[:, None, :] @ xf)[:, 0].T)
+    xb = np.ascontiguousarray((b[:, None, :] @ xf)[:, 0].T)
     det = saa * sbb - sab * sab
     solvable = det > 1e-6  # one index for all texels: both endpoints take the mean
-    safe = np.where(solvable, det, 1)[:, None]
-    mean = xf.mean(1)
-    s = solvable[:, None]
-    saa, sab, sbb = saa[:, None], sab[:, None], sbb[:, None]
-    c0 = np.where(s, (sbb * xa - sab * xb) / safe, mean)
-    c1 = np.where(s, (saa * xb - sab * xa) / safe, mean)
+    safe = np.where(solvable, det, 1)
+    c0 = np.where(solvable, (sbb * xa - sab * xb) / safe, mean_t)
+    c1 = np.where(solvable, (saa * xb - sab * xa) / safe, mean_t)
     k0 = np.clip(np.floor((c0 - 1) / 2), 0, 126)
     k1 = np.clip(np.floor((c1 - 1) / 2), 0, 126)
     best = np.full(c0.shape, np.inf, np.float32)
@@ -84,7 +91,7 @@ def _fit_odd(xf: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             best = np.where(better, f, best)
             e0 = np.where(better, v0, e0)
             e1 = np.where(better, v1, e1)
-    return e0.astype(np.int32), e1.astype(np.int32)
+    return np.ascontiguousarray(e0.T, np.int32), np.ascontiguousarray(e1.T, np.int32)
 
 
 _GREY_TABLES: tuple[np.ndarray, np.ndarray] | None = None
@@ -166,62 +173,68 @@ def fit_opaque_mode6(
     rows = np.flatnonzero(~grey)
     if len(rows) == 0:
         return blocks, err
-    x = texels[rows, :, :3].astype(np.int32)
-    best = _Best(x)
-    if start_idx is not None:
-        best.refine(np.asarray(start_idx, np.int32)[rows])
-    # Skipping these where the first refinement is already close to the encoder's own error
-    # was measured: it loses up to 0.06 dB on the base colour and saves little time.
-    best.refine_starts(np.ones(len(rows), bool))
-    blocks[rows] = pack_mode6(best.e0, best.e1, best.idx)
-    err[rows] = best.err
+    e0, e1, idx, err[rows] = _fit_colour(texels[rows, :, :3], start_idx, rows)
+    blocks[rows] = pack_mode6(e0, e1, idx)
     return blocks, err
 
 
-class _Best:
-    """Each colour block's best odd-endpoint mode-6 encoding found so far."""
+def _fit_colour(
+    texels: np.ndarray, start_idx: np.ndarray | None, rows: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every start of colour blocks ``texels`` (M, 16, 3) refined ``_ROUNDS`` times, all
+    starts stacked into one array (a few large numpy calls instead of many small ones);
+    each block keeps its least exact error, the earliest candidate on ties. Returns e0, e1
+    (M, 3), indices (M, 16), error (M,)."""
+    m = len(texels)
+    xf = texels.astype(np.float32)
+    starts = [] if start_idx is None else [np.asarray(start_idx, np.int32)[rows]]
+    # Skipping the segment starts where the first refinement is already close to the
+    # encoder's own error was measured: it loses up to 0.06 dB on the base colour.
+    starts += _segment_starts(xf)
+    n = len(starts)
+    idx = np.concatenate(starts)
+    xfs = np.tile(xf, (n, 1, 1))
+    xt = np.tile(texels.transpose(2, 0, 1).astype(np.int16), (1, n, 1))
+    mean_t = np.tile(xf.mean(1).T, (1, n))
+    cands = []
+    for _ in range(_ROUNDS):
+        e0, e1 = _fit_odd(xfs, idx, mean_t)
+        idx = _select(xfs, e0, e1)
+        cands.append((_exact(xt, e0, e1, idx), e0, e1, idx))
+    # Candidate order (start-major, then round) is the order in which a block's best
+    # would be replaced by a strictly better one: argmin takes the first minimum.
+    err = np.stack([c[0].reshape(n, m) for c in cands], axis=1).reshape(n * _ROUNDS, m)
+    pick = np.argmin(err, axis=0)
+    start, rnd = pick // _ROUNDS, pick % _ROUNDS
+    cols = np.arange(m)
+    flat = start * m + cols
+    out_e0 = np.empty((m, 3), np.int32)
+    out_e1 = np.empty((m, 3), np.int32)
+    out_idx = np.empty((m, 16), np.int32)
+    for r, (_, e0, e1, idx) in enumerate(cands):
+        sel = rnd == r
+        out_e0[sel], out_e1[sel], out_idx[sel] = e0[flat[sel]], e1[flat[sel]], idx[flat[sel]]
+    return out_e0, out_e1, out_idx, err[pick, cols].astype(np.int64)
 
-    def __init__(self, x: np.ndarray) -> None:
-        m = len(x)
-        self.x, self.xf = x, x.astype(np.float32)
-        self.err = np.full(m, np.iinfo(np.int64).max, np.int64)
-        self.e0 = np.zeros((m, 3), np.int32)
-        self.e1 = np.zeros((m, 3), np.int32)
-        self.idx = np.zeros((m, 16), np.int32)
 
-    def refine(self, idx: np.ndarray, rows: np.ndarray | None = None) -> None:
-        """``_ROUNDS`` rounds of fit-then-select from indices ``idx`` of blocks ``rows``."""
-        rows = np.arange(len(self.x)) if rows is None else rows
-        x, xf = self.x[rows], self.xf[rows]
-        for _ in range(_ROUNDS):
-            e0, e1 = _fit_odd(xf, idx)
-            idx = _select(xf, e0, e1)
-            err = _exact(x, e0, e1, idx)
-            better = err < self.err[rows]
-            r = rows[better]
-            self.err[r], self.e0[r], self.e1[r], self.idx[r] = (
-                err[better], e0[better], e1[better], idx[better])
-
-    def refine_starts(self, which: np.ndarray) -> None:
-        """Refine from the ``_STARTS`` segments along each selected block's principal axis."""
-        rows = np.flatnonzero(which)
-        if len(rows) == 0:
-            return
-        xf = self.xf[rows]
-        mu = xf.mean(1)
-        c = xf - mu[:, None, :]
-        cov = np.einsum("mki,mkj->mij", c, c)
-        # Principal axis by power iteration from the largest-variance channel.
-        axis = np.eye(3, dtype=np.float32)[np.argmax(np.einsum("mii->mi", cov), axis=1)]
-        for _ in range(4):
-            axis = np.einsum("mij,mj->mi", cov, axis)
-            axis /= np.linalg.norm(axis, axis=1, keepdims=True) + 1e-12
-        t = np.einsum("mkc,mc->mk", c, axis)
-        lo, hi = t.min(1), t.max(1)
-        for d0, d1 in _STARTS:
-            e0 = _odd(mu + (lo + d0)[:, None] * axis)
-            e1 = _odd(mu + (hi + d1)[:, None] * axis)
-            self.refine(_select(xf, e0, e1), rows)
+def _segment_starts(xf: np.ndarray) -> list[np.ndarray]:
+    """Starting indices from the ``_STARTS`` segments along each block's principal axis."""
+    mu = xf.mean(1)
+    c = xf - mu[:, None, :]
+    cov = np.einsum("mki,mkj->mij", c, c)
+    # Principal axis by power iteration from the largest-variance channel.
+    axis = np.eye(3, dtype=np.float32)[np.argmax(np.einsum("mii->mi", cov), axis=1)]
+    for _ in range(4):
+        axis = np.einsum("mij,mj->mi", cov, axis)
+        axis /= np.linalg.norm(axis, axis=1, keepdims=True) + 1e-12
+    t = np.einsum("mkc,mc->mk", c, axis)
+    lo, hi = t.min(1), t.max(1)
+    out = []
+    for d0, d1 in _STARTS:
+        e0 = _odd(mu + (lo + d0)[:, None] * axis)
+        e1 = _odd(mu + (hi + d1)[:, None] * axis)
+        out.append(_select(xf, e0, e1))
+    return out
 
 
 def pack_mode6(e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> np.ndarray:
