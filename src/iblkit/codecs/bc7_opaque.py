@@ -26,6 +26,7 @@ _MID = (_W4[1:] + _W4[:-1]) / 128.0
 _NEAREST = np.searchsorted(_MID, np.arange(257) / 256).astype(np.int32)
 _WF32 = (_W4 / 64).astype(np.float32)
 _W4_16 = _W4.astype(np.int16)
+_ONES16 = np.ones(16, np.float32)
 #: Offsets (8-bit steps along the principal axis) of the starting segment ends: the
 #: projected extremes, pulled in and pushed out. Several starts find better minima than one
 #: refined longer (measured on the corpus: 4 starts × 2 rounds lose about 2.5 % of squared
@@ -36,12 +37,11 @@ _ROUNDS = 2
 
 
 def _exact(xt: np.ndarray, e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """Squared RGB error per block of odd endpoints e0, e1 (M, 3) with indices idx (M, 16),
-    in the decoders' integer arithmetic; xt (3, M, 16) int16, channel-major (long inner
-    loops: several times faster than (M, 16, 3))."""
+    """Squared RGB error per block of odd endpoints e0, e1 (3, M) with indices idx (M, 16),
+    in the decoders' integer arithmetic; xt (3, M, 16) int16."""
     # (64 - w)·e0 + w·e1 + 32 = 64·e0 + 32 + w·(e1 - e0) lies in 32..16352: int16 holds it.
-    d = _W4_16[idx] * (e1 - e0).T.astype(np.int16)[:, :, None]
-    d += (64 * e0 + 32).T.astype(np.int16)[:, :, None]
+    d = np.take(_W4_16, idx) * (e1 - e0).astype(np.int16)[:, :, None]
+    d += (64 * e0 + 32).astype(np.int16)[:, :, None]
     d >>= 6
     d -= xt
     u = d.view(np.uint16)
@@ -49,34 +49,40 @@ def _exact(xt: np.ndarray, e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> n
     return u.sum(axis=(0, 2), dtype=np.int64)
 
 
-def _select(xf: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
-    """Each texel's index by projection onto the segment e0→e1 (nearest weight)."""
+def _select(xt: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
+    """Each texel's index by projection onto the segment e0→e1 (nearest weight); texels xt
+    (3, M, 16) float32, endpoints (3, M)."""
     d = (e1 - e0).astype(np.float32)
-    dd = np.sum(d * d, axis=1)
-    d /= np.where(dd > 0, dd, 1)[:, None]
-    t = xf @ d[:, :, None]  # (M, 16, 1)
-    t = t[..., 0] - np.sum(e0 * d, axis=1)[:, None]
-    q = np.clip(np.rint(t * 256), 0, 256).astype(np.int32)
-    return _NEAREST[q]
+    dd = (d * d).sum(0)
+    d *= 256 / np.where(dd > 0, dd, 1)  # t·256 directly: the table's scale
+    t = xt[0] * d[0, :, None]
+    t += xt[1] * d[1, :, None]
+    t += xt[2] * d[2, :, None]
+    t -= (e0 * d).sum(0)[:, None]
+    np.rint(t, out=t)
+    np.clip(t, 0, 256, out=t)
+    return np.take(_NEAREST, t.astype(np.int32))
 
 
 def _fit_odd(
-    xf: np.ndarray, idx: np.ndarray, mean_t: np.ndarray
+    xt: np.ndarray, sx: np.ndarray, idx: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Least-squares endpoints for fixed indices, per channel the best odd pair among the
     four floor/ceil roundings of the optimum (scored by the quadratic, without the decoder's
-    rounding). ``mean_t`` (3, M): each block's mean texel, for blocks with one index."""
-    b = _WF32[idx]
-    a = 1 - b
-    saa, sab, sbb = (a * a).sum(1), (a * b).sum(1), (b * b).sum(1)  # (M,)
-    # Channel-major (3, M) from here on: the same values, long inner loops.
-    xa = np.ascontiguousarray((a[:, None, :] @ xf)[:, 0].T)
-    xb = np.ascontiguousarray((b[:, None, :] @ xf)[:, 0].T)
+    rounding). xt (3, M, 16) float32 texels, sx (3, M) their sums; endpoints (3, M)."""
+    b = np.take(_WF32, idx)
+    # Sums over the 16 texels as products with ones (BLAS; several times faster than
+    # .sum): every term is a multiple of 1/4096 below 2^12, so each sum is exact.
+    sb, sbb = b @ _ONES16, (b * b) @ _ONES16  # (M,)
+    saa, sab = 16 - 2 * sb + sbb, sb - sbb  # sums of a², a·b for a = 1 - b
+    xb = (xt * b) @ _ONES16  # (3, M)
+    xa = sx - xb
     det = saa * sbb - sab * sab
     solvable = det > 1e-6  # one index for all texels: both endpoints take the mean
     safe = np.where(solvable, det, 1)
-    c0 = np.where(solvable, (sbb * xa - sab * xb) / safe, mean_t)
-    c1 = np.where(solvable, (saa * xb - sab * xa) / safe, mean_t)
+    mean = sx / 16
+    c0 = np.where(solvable, (sbb * xa - sab * xb) / safe, mean)
+    c1 = np.where(solvable, (saa * xb - sab * xa) / safe, mean)
     k0 = np.clip(np.floor((c0 - 1) / 2), 0, 126)
     k1 = np.clip(np.floor((c1 - 1) / 2), 0, 126)
     best = np.full(c0.shape, np.inf, np.float32)
@@ -91,7 +97,7 @@ def _fit_odd(
             best = np.where(better, f, best)
             e0 = np.where(better, v0, e0)
             e1 = np.where(better, v1, e1)
-    return np.ascontiguousarray(e0.T, np.int32), np.ascontiguousarray(e1.T, np.int32)
+    return e0.astype(np.int32), e1.astype(np.int32)
 
 
 _GREY_TABLES: tuple[np.ndarray, np.ndarray] | None = None
@@ -173,67 +179,75 @@ def fit_opaque_mode6(
     rows = np.flatnonzero(~grey)
     if len(rows) == 0:
         return blocks, err
-    e0, e1, idx, err[rows] = _fit_colour(texels[rows, :, :3], start_idx, rows)
+    start = None if start_idx is None else np.asarray(start_idx, np.int32)[rows]
+    e0, e1, idx, err[rows] = _fit_colour(texels[rows, :, :3], start)
     blocks[rows] = pack_mode6(e0, e1, idx)
     return blocks, err
 
 
 def _fit_colour(
-    texels: np.ndarray, start_idx: np.ndarray | None, rows: np.ndarray
+    texels: np.ndarray, start_idx: np.ndarray | None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Every start of colour blocks ``texels`` (M, 16, 3) refined ``_ROUNDS`` times, all
-    starts stacked into one array (a few large numpy calls instead of many small ones);
-    each block keeps its least exact error, the earliest candidate on ties. Returns e0, e1
-    (M, 3), indices (M, 16), error (M,)."""
+    starts stacked into one array and every array channel-major (3, M, 16): a few numpy
+    calls with long inner loops. Each block keeps its least exact error, the earliest
+    candidate on ties. Returns e0, e1 (M, 3), indices (M, 16), error (M,)."""
     m = len(texels)
-    xf = texels.astype(np.float32)
-    starts = [] if start_idx is None else [np.asarray(start_idx, np.int32)[rows]]
+    xt16 = np.ascontiguousarray(texels.transpose(2, 0, 1), np.int16)
+    xt = xt16.astype(np.float32)
+    sx = xt @ _ONES16  # exact: integers
+    starts = [] if start_idx is None else [np.asarray(start_idx, np.int32)]
     # Skipping the segment starts where the first refinement is already close to the
     # encoder's own error was measured: it loses up to 0.06 dB on the base colour.
-    starts += _segment_starts(xf)
+    starts += _segment_starts(xt, sx)
     n = len(starts)
     idx = np.concatenate(starts)
-    xfs = np.tile(xf, (n, 1, 1))
-    xt = np.tile(texels.transpose(2, 0, 1).astype(np.int16), (1, n, 1))
-    mean_t = np.tile(xf.mean(1).T, (1, n))
+    xts, xt16s, sxs = np.tile(xt, (1, n, 1)), np.tile(xt16, (1, n, 1)), np.tile(sx, (1, n))
     cands = []
     for _ in range(_ROUNDS):
-        e0, e1 = _fit_odd(xfs, idx, mean_t)
-        idx = _select(xfs, e0, e1)
-        cands.append((_exact(xt, e0, e1, idx), e0, e1, idx))
-    # Candidate order (start-major, then round) is the order in which a block's best
-    # would be replaced by a strictly better one: argmin takes the first minimum.
+        e0, e1 = _fit_odd(xts, sxs, idx)
+        idx = _select(xts, e0, e1)
+        cands.append((_exact(xt16s, e0, e1, idx), e0, e1, idx))
+    # Candidates in start-major, then round order; argmin takes the first minimum.
     err = np.stack([c[0].reshape(n, m) for c in cands], axis=1).reshape(n * _ROUNDS, m)
     pick = np.argmin(err, axis=0)
     start, rnd = pick // _ROUNDS, pick % _ROUNDS
     cols = np.arange(m)
     flat = start * m + cols
-    out_e0 = np.empty((m, 3), np.int32)
-    out_e1 = np.empty((m, 3), np.int32)
+    out_e0 = np.empty((3, m), np.int32)
+    out_e1 = np.empty((3, m), np.int32)
     out_idx = np.empty((m, 16), np.int32)
     for r, (_, e0, e1, idx) in enumerate(cands):
         sel = rnd == r
-        out_e0[sel], out_e1[sel], out_idx[sel] = e0[flat[sel]], e1[flat[sel]], idx[flat[sel]]
-    return out_e0, out_e1, out_idx, err[pick, cols].astype(np.int64)
+        f = flat[sel]
+        out_e0[:, sel], out_e1[:, sel], out_idx[sel] = e0[:, f], e1[:, f], idx[f]
+    return out_e0.T, out_e1.T, out_idx, err[pick, cols].astype(np.int64)
 
 
-def _segment_starts(xf: np.ndarray) -> list[np.ndarray]:
-    """Starting indices from the ``_STARTS`` segments along each block's principal axis."""
-    mu = xf.mean(1)
-    c = xf - mu[:, None, :]
-    cov = np.einsum("mki,mkj->mij", c, c)
+def _segment_starts(xt: np.ndarray, sx: np.ndarray) -> list[np.ndarray]:
+    """Starting indices from the ``_STARTS`` segments along each block's principal axis;
+    xt (3, M, 16) float32 texels, sx (3, M) their sums."""
+    mu = sx / 16
+    c = xt - mu[:, :, None]
+    # The covariance (times 256) in integers: exact, so the same on every machine.
+    c16 = (16 * xt - sx[:, :, None]).astype(np.int32)
+    cov = np.empty((3, 3, xt.shape[1]), np.float32)
+    for i in range(3):
+        for j in range(i, 3):
+            cov[i, j] = cov[j, i] = (c16[i] * c16[j]).sum(1)
     # Principal axis by power iteration from the largest-variance channel.
-    axis = np.eye(3, dtype=np.float32)[np.argmax(np.einsum("mii->mi", cov), axis=1)]
+    diag = np.stack([cov[0, 0], cov[1, 1], cov[2, 2]])
+    axis = np.eye(3, dtype=np.float32)[:, np.argmax(diag, axis=0)]  # (3, M)
     for _ in range(4):
-        axis = np.einsum("mij,mj->mi", cov, axis)
-        axis /= np.linalg.norm(axis, axis=1, keepdims=True) + 1e-12
-    t = np.einsum("mkc,mc->mk", c, axis)
+        axis = (cov * axis[None]).sum(1)
+        axis /= np.sqrt((axis * axis).sum(0)) + 1e-12
+    t = c[0] * axis[0, :, None] + c[1] * axis[1, :, None] + c[2] * axis[2, :, None]
     lo, hi = t.min(1), t.max(1)
     out = []
     for d0, d1 in _STARTS:
-        e0 = _odd(mu + (lo + d0)[:, None] * axis)
-        e1 = _odd(mu + (hi + d1)[:, None] * axis)
-        out.append(_select(xf, e0, e1))
+        e0 = _odd(mu + (lo + d0) * axis)
+        e1 = _odd(mu + (hi + d1) * axis)
+        out.append(_select(xt, e0, e1))
     return out
 
 
