@@ -36,29 +36,37 @@ _STARTS = ((0.0, 0.0), (-1.0, 1.0), (1.0, -1.0), (-2.0, 2.0))
 _ROUNDS = 2
 
 
+# The colour fit below runs every start of every block at once: texels are channel-major
+# (3, 1, M, 16) (long inner loops, several times faster than (M, 16, 3)), per-candidate
+# arrays (n, M, ...) for n starts, endpoints (3, n, M); broadcasting pairs them.
+
+
 def _exact(xt: np.ndarray, e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """Squared RGB error per block of odd endpoints e0, e1 (3, M) with indices idx (M, 16),
-    in the decoders' integer arithmetic; xt (3, M, 16) int16."""
+    """Squared RGB error of odd endpoints e0, e1 (3, n, M) with indices idx (n, M, 16), in
+    the decoders' integer arithmetic; xt (3, 1, M, 16) int16. Returns (n, M) int64."""
     # (64 - w)·e0 + w·e1 + 32 = 64·e0 + 32 + w·(e1 - e0) lies in 32..16352: int16 holds it.
-    d = np.take(_W4_16, idx) * (e1 - e0).astype(np.int16)[:, :, None]
-    d += (64 * e0 + 32).astype(np.int16)[:, :, None]
+    d = np.take(_W4_16, idx) * (e1 - e0).astype(np.int16)[..., None]
+    d += (64 * e0 + 32).astype(np.int16)[..., None]
     d >>= 6
     d -= xt
     u = d.view(np.uint16)
     u *= u  # |difference| <= 255: its square (<= 65025) is exact modulo 2^16
-    return u.sum(axis=(0, 2), dtype=np.int64)
+    s = u[0].astype(np.float32)
+    s += u[1]
+    s += u[2]
+    return (s @ _ONES16).astype(np.int64)  # integers below 2^22: exact in float32
 
 
 def _select(xt: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
     """Each texel's index by projection onto the segment e0→e1 (nearest weight); texels xt
-    (3, M, 16) float32, endpoints (3, M)."""
+    (3, 1, M, 16) float32, endpoints (3, n, M). Returns (n, M, 16)."""
     d = (e1 - e0).astype(np.float32)
     dd = (d * d).sum(0)
     d *= 256 / np.where(dd > 0, dd, 1)  # t·256 directly: the table's scale
-    t = xt[0] * d[0, :, None]
-    t += xt[1] * d[1, :, None]
-    t += xt[2] * d[2, :, None]
-    t -= (e0 * d).sum(0)[:, None]
+    t = xt[0] * d[0, ..., None]
+    t += xt[1] * d[1, ..., None]
+    t += xt[2] * d[2, ..., None]
+    t -= (e0 * d).sum(0)[..., None]
     np.rint(t, out=t)
     np.clip(t, 0, 256, out=t)
     return np.take(_NEAREST, t.astype(np.int32))
@@ -67,15 +75,16 @@ def _select(xt: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
 def _fit_odd(
     xt: np.ndarray, sx: np.ndarray, idx: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares endpoints for fixed indices, per channel the best odd pair among the
-    four floor/ceil roundings of the optimum (scored by the quadratic, without the decoder's
-    rounding). xt (3, M, 16) float32 texels, sx (3, M) their sums; endpoints (3, M)."""
+    """Least-squares endpoints for fixed indices idx (n, M, 16), per channel the best odd
+    pair among the four floor/ceil roundings of the optimum (scored by the quadratic,
+    without the decoder's rounding). xt (3, 1, M, 16) float32 texels, sx (3, 1, M) their
+    sums; returns endpoints (3, n, M) int32."""
     b = np.take(_WF32, idx)
     # Sums over the 16 texels as products with ones (BLAS; several times faster than
     # .sum): every term is a multiple of 1/4096 below 2^12, so each sum is exact.
-    sb, sbb = b @ _ONES16, (b * b) @ _ONES16  # (M,)
+    sb, sbb = b @ _ONES16, (b * b) @ _ONES16  # (n, M)
     saa, sab = 16 - 2 * sb + sbb, sb - sbb  # sums of a², a·b for a = 1 - b
-    xb = (xt * b) @ _ONES16  # (3, M)
+    xb = (xt * b) @ _ONES16  # (3, n, M)
     xa = sx - xb
     det = saa * sbb - sab * sab
     solvable = det > 1e-6  # one index for all texels: both endpoints take the mean
@@ -189,49 +198,44 @@ def _fit_colour(
     texels: np.ndarray, start_idx: np.ndarray | None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Every start of colour blocks ``texels`` (M, 16, 3) refined ``_ROUNDS`` times, all
-    starts stacked into one array and every array channel-major (3, M, 16): a few numpy
-    calls with long inner loops. Each block keeps its least exact error, the earliest
-    candidate on ties. Returns e0, e1 (M, 3), indices (M, 16), error (M,)."""
+    starts at once; each block keeps its least exact error, the earliest candidate (start,
+    then round) on ties. Returns e0, e1 (M, 3), indices (M, 16), error (M,)."""
     m = len(texels)
-    xt16 = np.ascontiguousarray(texels.transpose(2, 0, 1), np.int16)
+    xt16 = np.ascontiguousarray(texels.transpose(2, 0, 1), np.int16)[:, None]
     xt = xt16.astype(np.float32)
     sx = xt @ _ONES16  # exact: integers
-    starts = [] if start_idx is None else [np.asarray(start_idx, np.int32)]
     # Skipping the segment starts where the first refinement is already close to the
     # encoder's own error was measured: it loses up to 0.06 dB on the base colour.
-    starts += _segment_starts(xt, sx)
-    n = len(starts)
-    idx = np.concatenate(starts)
-    xts, xt16s, sxs = np.tile(xt, (1, n, 1)), np.tile(xt16, (1, n, 1)), np.tile(sx, (1, n))
+    idx = _segment_starts(xt, sx)
+    if start_idx is not None:
+        idx = np.concatenate([np.asarray(start_idx, np.int32)[None], idx])
+    n = len(idx)
     cands = []
     for _ in range(_ROUNDS):
-        e0, e1 = _fit_odd(xts, sxs, idx)
-        idx = _select(xts, e0, e1)
-        cands.append((_exact(xt16s, e0, e1, idx), e0, e1, idx))
-    # Candidates in start-major, then round order; argmin takes the first minimum.
-    err = np.stack([c[0].reshape(n, m) for c in cands], axis=1).reshape(n * _ROUNDS, m)
-    pick = np.argmin(err, axis=0)
+        e0, e1 = _fit_odd(xt, sx, idx)
+        idx = _select(xt, e0, e1)
+        cands.append((_exact(xt16, e0, e1, idx), e0, e1, idx))
+    err = np.stack([c[0] for c in cands], axis=1).reshape(n * _ROUNDS, m)
+    pick = np.argmin(err, axis=0)  # the first minimum: the earliest candidate
     start, rnd = pick // _ROUNDS, pick % _ROUNDS
     cols = np.arange(m)
-    flat = start * m + cols
     out_e0 = np.empty((3, m), np.int32)
     out_e1 = np.empty((3, m), np.int32)
     out_idx = np.empty((m, 16), np.int32)
     for r, (_, e0, e1, idx) in enumerate(cands):
         sel = rnd == r
-        f = flat[sel]
-        out_e0[:, sel], out_e1[:, sel], out_idx[sel] = e0[:, f], e1[:, f], idx[f]
+        s, c = start[sel], cols[sel]
+        out_e0[:, sel], out_e1[:, sel], out_idx[sel] = e0[:, s, c], e1[:, s, c], idx[s, c]
     return out_e0.T, out_e1.T, out_idx, err[pick, cols].astype(np.int64)
 
 
-def _segment_starts(xt: np.ndarray, sx: np.ndarray) -> list[np.ndarray]:
-    """Starting indices from the ``_STARTS`` segments along each block's principal axis;
-    xt (3, M, 16) float32 texels, sx (3, M) their sums."""
-    mu = sx / 16
-    c = xt - mu[:, :, None]
+def _segment_starts(xt: np.ndarray, sx: np.ndarray) -> np.ndarray:
+    """Starting indices (len(_STARTS), M, 16) from the ``_STARTS`` segments along each
+    block's principal axis; xt (3, 1, M, 16) float32 texels, sx (3, 1, M) their sums."""
+    x, mu = xt[:, 0], sx / 16  # (3, M, 16), (3, 1, M)
     # The covariance (times 256) in integers: exact, so the same on every machine.
-    c16 = (16 * xt - sx[:, :, None]).astype(np.int32)
-    cov = np.empty((3, 3, xt.shape[1]), np.float32)
+    c16 = (16 * x - sx[:, 0, :, None]).astype(np.int32)
+    cov = np.empty((3, 3, x.shape[1]), np.float32)
     for i in range(3):
         for j in range(i, 3):
             cov[i, j] = cov[j, i] = (c16[i] * c16[j]).sum(1)
@@ -241,14 +245,13 @@ def _segment_starts(xt: np.ndarray, sx: np.ndarray) -> list[np.ndarray]:
     for _ in range(4):
         axis = (cov * axis[None]).sum(1)
         axis /= np.sqrt((axis * axis).sum(0)) + 1e-12
+    c = x - mu[:, 0, :, None]
     t = c[0] * axis[0, :, None] + c[1] * axis[1, :, None] + c[2] * axis[2, :, None]
     lo, hi = t.min(1), t.max(1)
-    out = []
-    for d0, d1 in _STARTS:
-        e0 = _odd(mu + (lo + d0) * axis)
-        e1 = _odd(mu + (hi + d1) * axis)
-        out.append(_select(xt, e0, e1))
-    return out
+    d0, d1 = np.array(_STARTS, np.float32).T[..., None]  # (starts, 1)
+    e0 = _odd(mu + (lo + d0) * axis[:, None])  # (3, starts, M)
+    e1 = _odd(mu + (hi + d1) * axis[:, None])
+    return _select(xt, e0, e1)
 
 
 def pack_mode6(e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> np.ndarray:
