@@ -154,7 +154,9 @@ def _fit_grey(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
     k0, k1 = np.broadcast_arrays(k0, k1)
     k0, k1 = k0.reshape(len(v), -1), k1.reshape(len(v), -1)  # (M, pairs)
     flat = (k0 * 128 + k1)[:, :, None] * 256 + v[:, None, :]  # (M, pairs, 16)
-    err = err_t.reshape(-1)[flat].astype(np.int32).sum(2)
+    # The sum as a product with ones (BLAS): integers below 2^21, exact in float32, and
+    # four times faster than an integer sum.
+    err = err_t.reshape(-1)[flat].astype(np.float32) @ _ONES16  # (M, pairs)
     best = np.argmin(err, axis=1)
     rows = np.arange(len(v))
     b0, b1 = k0[rows, best], k1[rows, best]
