@@ -23,7 +23,7 @@ _W4 = np.array([0, 4, 9, 13, 17, 21, 26, 30, 34, 38, 43, 47, 51, 55, 60, 64], np
 _MID = (_W4[1:] + _W4[:-1]) / 128.0
 # Nearest index for a projection t quantised to round(256·t) (0..256): a table lookup is
 # several times faster than a search; the exact error of the result is what counts.
-_NEAREST = np.searchsorted(_MID, np.arange(257) / 256).astype(np.int32)
+_NEAREST = np.searchsorted(_MID, np.arange(257) / 256).astype(np.intp)
 _WF32 = (_W4 / 64).astype(np.float32)
 _W4_16 = _W4.astype(np.int16)
 _ONES16 = np.ones(16, np.float32)
@@ -69,7 +69,7 @@ def _select(xt: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
     t -= (e0 * d).sum(0)[..., None]
     np.rint(t, out=t)
     np.clip(t, 0, 256, out=t)
-    return np.take(_NEAREST, t.astype(np.int32))
+    return np.take(_NEAREST, t.astype(np.intp))
 
 
 def _fit_odd(
