@@ -75,6 +75,9 @@ BC7_PRESETS: dict[str, tuple[str, object, tuple[str, ...]]] = {
 # BC7 4-bit interpolation weights (of 64).
 _W4 = np.array([0, 4, 9, 13, 17, 21, 26, 30, 34, 38, 43, 47, 51, 55, 60, 64], np.int64)
 _POW2 = 1 << np.arange(8, dtype=np.int64)
+# Mode-6 index fields within bits 64..127: texel 0 at bit 1 (3 bits), texel t at 4t.
+_IDX_SHIFT = np.array([1] + [4 * t for t in range(1, 16)], np.uint64)
+_IDX_MASK = np.array([7] + [15] * 15, np.uint64)
 
 
 def bc7_encoder(preset: str, *, alpha: bool) -> BlockEncoder:
@@ -141,13 +144,7 @@ class IspcBc7Encoder:
         if not self.opaque_exact:
             return raw.tobytes()
         texels = to_blocks(strip)
-        opaque = np.all(texels[..., 3] == 255, axis=1)
-        if self._settings.channels == 4:
-            # The alpha profiles' modes 4, 5 and 7 can leave opaque texels below 255 too.
-            dec = to_blocks(imagecodecs.bcn_decode(raw.tobytes(), 7, shape=(*strip.shape[:2], 4)))
-            bad = opaque & np.any(dec[..., 3] != 255, axis=1)
-        else:
-            bad = opaque & _mode6_below_255(raw)
+        bad = self._below_255(raw, texels)
         if not bad.any():
             return raw.tobytes()
         blocks = raw.copy()
@@ -164,6 +161,24 @@ class IspcBc7Encoder:
                 better = _rgb_error(other, tb[redo]) < fit_err[redo]
                 blocks[np.flatnonzero(bad)[redo][better]] = other[better]
         return blocks.tobytes()
+
+    def _below_255(self, raw: np.ndarray, texels: np.ndarray) -> np.ndarray:
+        """Which blocks of ``raw`` are opaque in the source ``texels`` but decode an alpha
+        below 255. The cheap test first: most strips have no such block."""
+        if self._settings.channels == 4:
+            # The alpha profiles' modes 4, 5 and 7 can leave opaque texels below 255 too:
+            # decode the opaque blocks only.
+            bad = np.all(texels[..., 3] == 255, axis=1)
+            rows = np.flatnonzero(bad)
+            if len(rows):
+                n = len(rows)
+                dec = imagecodecs.bcn_decode(raw[rows].tobytes(), 7, shape=(4, 4 * n, 4))
+                bad[rows] = np.any(to_blocks(dec)[..., 3] != 255, axis=1)
+            return bad
+        bad = _mode6_below_255(raw)
+        rows = np.flatnonzero(bad)
+        bad[rows] = np.all(texels[rows, :, 3] == 255, axis=1)
+        return bad
 
     def encode(self, rgba_u8: np.ndarray) -> bytes:
         """Encode (H, W, 4) uint8 RGBA; edge blocks replicate edge texels."""
@@ -216,10 +231,10 @@ def _mode6_below_255(blocks: np.ndarray) -> np.ndarray:
 
 
 def _mode6_indices(blocks: np.ndarray) -> np.ndarray:
-    """The 16 4-bit indices of mode-6 blocks (N, 16) uint8 → (N, 16) int32."""
-    bits = np.unpackbits(blocks, axis=1, bitorder="little")
-    idx = [_field(bits, 65, 3)] + [_field(bits, 68 + 4 * t, 4) for t in range(15)]
-    return np.stack(idx, axis=1).astype(np.int32)
+    """The 16 4-bit indices of mode-6 blocks (N, 16) uint8 → (N, 16) int32: bits 65-67
+    (texel 0) and 68 + 4(t - 1) (texel t), read from the upper 64 bits as one integer."""
+    hi = np.ascontiguousarray(blocks[:, 8:]).view("<u8")[:, 0]
+    return ((hi[:, None] >> _IDX_SHIFT) & _IDX_MASK).astype(np.int32)
 
 
 def blocks_to_strip(texels: np.ndarray) -> np.ndarray:
