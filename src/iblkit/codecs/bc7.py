@@ -39,6 +39,7 @@ from iblkit.codecs.encoder import (
     BlockEncoder,
     encode_in_process_strips,
     encode_in_strips,
+    map_in_pool,
     pad_to_blocks,
 )
 
@@ -54,9 +55,18 @@ OPAQUE_RECIPE = 2
 #: fields plus this count rebuild exactly (checked in the tests); others skip the re-encode.
 PROFILE_REFINE = {"basic": 2, "slow": 4, "alpha_basic": 2, "alpha_slow": 4}
 MODES_0_5 = [True, True, True, False]
+#: Refinement iterations per mode 0-7 of the ``default`` preset (basic has 2 everywhere):
+#: 1, and none in modes 4/5 (their rotation search still refines each channel twice);
+#: the alpha profile keeps 2 in its alpha-carrying modes 4-7, so its alpha never falls
+#: below basic's. Measured on the corpus (docs/textures.md): within 0.05 dB of basic.
+DEFAULT_REFINE = (1, 1, 1, 1, 0, 0, 1, 1)
+DEFAULT_REFINE_ALPHA = (1, 1, 1, 1, 2, 2, 2, 2)
 #: Fitted mode-6 blocks that lose more than this squared error against ispc-texcomp's own
 #: (alpha 254) block are encoded again without mode 6 (measured: docs/textures.md).
 REDO_LOSS = 8
+#: Blocks per repair work item (several items run in parallel): the fit's arrays stay in
+#: cache, and a work item is still large enough to keep numpy's per-call cost small.
+REPAIR_BLOCKS = 512
 
 #: ispc-texcomp (opaque alpha kept exact) behind the plain names: on the corpus table of
 #: docs/textures.md no etcpak setting stays within 0.05 dB of ispc-texcomp ``basic``.
@@ -85,7 +95,10 @@ def bc7_encoder(preset: str, *, alpha: bool) -> BlockEncoder:
     ispc-texcomp's alpha profiles; the etcpak encoder reads each block's alpha itself."""
     kind, level, passes = BC7_PRESETS[preset]
     if kind == "ispc":
-        return IspcBc7Encoder(str(level), alpha=alpha, refine=1 if "refine1" in passes else None)
+        refine = None
+        if "refine1" in passes:
+            refine = DEFAULT_REFINE_ALPHA if alpha else DEFAULT_REFINE
+        return IspcBc7Encoder(str(level), alpha=alpha, refine=refine)
     return EtcpakBc7Encoder(int(level), passes=passes)
 
 
@@ -110,7 +123,7 @@ class IspcBc7Encoder:
         alpha: bool = False,
         opaque_exact: bool = True,
         redo_loss: int = REDO_LOSS,
-        refine: int | None = None,
+        refine: int | tuple[int, ...] | None = None,
     ) -> None:
         self.profile = f"alpha_{profile}" if alpha else profile
         self.opaque_exact = opaque_exact
@@ -119,14 +132,14 @@ class IspcBc7Encoder:
         self._settings = ispc_texcomp.BC7EncSettings.from_profile(self.profile)
         known = PROFILE_REFINE.get(self.profile)
         suffix = f"+opaque-fit-r{OPAQUE_RECIPE}-redo{redo_loss}" if opaque_exact else ""
-        if refine is not None and not alpha:
-            # Fewer refinement iterations in every mode (alpha profiles keep theirs: their
-            # alpha must not fall below the profile's).
+        if refine is not None:
+            # Fewer refinement iterations: one count for every mode, or one per mode 0-7.
             if known is None:
                 raise ValueError(f"refine needs a profile of {sorted(PROFILE_REFINE)}")
             self._settings = _with_modes(self._settings, [True] * 4, refine)
             known = refine
-            suffix += f"+refine{refine}"
+            suffix += "+refine" + (str(refine) if isinstance(refine, int) else
+                                   "".join(map(str, refine)))
         self._no_mode6 = None if known is None else _with_modes(self._settings, MODES_0_5, known)
         self.name = f"ispc-bc7-{self.profile}{suffix}"
 
@@ -139,63 +152,87 @@ class IspcBc7Encoder:
         del surface, pixels
         return np.frombuffer(blocks, np.uint8).reshape(-1, 16)
 
-    def _encode_strip(self, strip: np.ndarray) -> bytes:
-        raw = self._ispc(strip, self._settings)
-        if not self.opaque_exact:
-            return raw.tobytes()
-        texels = to_blocks(strip)
-        bad = self._below_255(raw, texels)
-        if not bad.any():
-            return raw.tobytes()
-        blocks = raw.copy()
-        tb = texels[bad]
-        is6 = (raw[bad, 0] & 0x7F) == 0x40
-        start = np.where(is6[:, None], _mode6_indices(raw[bad]), 0)
-        raw_err = _rgb_error(raw[bad], tb, opaque=False)
-        fitted, fit_err = fit_opaque_mode6(tb, start)
-        blocks[bad] = fitted
-        if self._no_mode6 is not None:
-            redo = fit_err - raw_err > self.redo_loss
-            if redo.any():
-                other = self._ispc(blocks_to_strip(tb[redo]), self._no_mode6)
-                better = _rgb_error(other, tb[redo]) < fit_err[redo]
-                blocks[np.flatnonzero(bad)[redo][better]] = other[better]
-        return blocks.tobytes()
-
-    def _below_255(self, raw: np.ndarray, texels: np.ndarray) -> np.ndarray:
-        """Which blocks of ``raw`` are opaque in the source ``texels`` but decode an alpha
-        below 255. The cheap test first: most strips have no such block."""
-        if self._settings.channels == 4:
-            # The alpha profiles' modes 4, 5 and 7 can leave opaque texels below 255 too:
-            # decode the opaque blocks only.
-            bad = np.all(texels[..., 3] == 255, axis=1)
-            rows = np.flatnonzero(bad)
-            if len(rows):
-                n = len(rows)
-                dec = imagecodecs.bcn_decode(raw[rows].tobytes(), 7, shape=(4, 4 * n, 4))
-                bad[rows] = np.any(to_blocks(dec)[..., 3] != 255, axis=1)
-            return bad
-        bad = _mode6_below_255(raw)
-        rows = np.flatnonzero(bad)
-        bad[rows] = np.all(texels[rows, :, 3] == 255, axis=1)
-        return bad
+    def _raw_strip(self, strip: np.ndarray) -> bytes:
+        return self._ispc(strip, self._settings).tobytes()
 
     def encode(self, rgba_u8: np.ndarray) -> bytes:
         """Encode (H, W, 4) uint8 RGBA; edge blocks replicate edge texels."""
         padded = pad_to_blocks(rgba_u8)
         if padded.shape[2] != 4:
             raise ValueError("BC7 input must have 4 channels")
-        return encode_in_strips(padded, self._encode_strip)
+        data = encode_in_strips(padded, self._raw_strip)
+        if not self.opaque_exact:
+            return data
+        # The repair runs once per image, not per strip: its numpy calls cost the same
+        # for 10 blocks as for 500, and most strips have few blocks to repair.
+        raw = np.frombuffer(data, np.uint8).reshape(-1, 16)
+        grid = _block_grid(padded)
+        rows = self._below_255(raw, grid)
+        if len(rows) == 0:
+            return data
+        chunks = np.array_split(rows, -(-len(rows) // REPAIR_BLOCKS))
+        jobs = [(raw[r], _gather_blocks(grid, r)) for r in chunks]
+        fixed = map_in_pool(self._repair, jobs)
+        blocks = raw.copy()
+        for r, b in zip(chunks, fixed, strict=True):
+            blocks[r] = b
+        return blocks.tobytes()
+
+    def _below_255(self, raw: np.ndarray, grid: np.ndarray) -> np.ndarray:
+        """The blocks (indices into ``raw``) that are opaque in the source (``grid``, from
+        :func:`_block_grid`) but decode an alpha below 255."""
+        if self._settings.channels == 4:
+            # The alpha profiles' modes 4, 5 and 7 can leave opaque texels below 255 too:
+            # decode the opaque blocks only.
+            rows = np.flatnonzero(np.all(grid[..., 3] == 255, axis=(2, 3)))
+            if len(rows) == 0:
+                return rows
+            n = len(rows)
+            dec = imagecodecs.bcn_decode(raw[rows].tobytes(), 7, shape=(4, 4 * n, 4))
+            return rows[np.any(to_blocks(dec)[..., 3] != 255, axis=1)]
+        # The cheap bit test first; the source alpha only for its blocks.
+        rows = np.flatnonzero(_mode6_below_255(raw))
+        return rows[np.all(_gather_blocks(grid, rows)[..., 3] == 255, axis=1)]
+
+    def _repair(self, job: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """Alpha-255 blocks for ispc-texcomp's blocks ``raw`` (N, 16) of opaque source
+        texels ``tb`` (N, 16, 4): the opaque mode-6 fit, or where it loses more than
+        ``redo_loss`` the better of it and ispc-texcomp without mode 6."""
+        raw, tb = job
+        is6 = (raw[:, 0] & 0x7F) == 0x40
+        start = np.where(is6[:, None], _mode6_indices(raw), 0)
+        raw_err = _rgb_error(raw, tb, opaque=False)
+        blocks, fit_err = fit_opaque_mode6(tb, start)
+        if self._no_mode6 is not None:
+            redo = np.flatnonzero(fit_err - raw_err > self.redo_loss)
+            if len(redo):
+                other = self._ispc(blocks_to_strip(tb[redo]), self._no_mode6)
+                better = _rgb_error(other, tb[redo]) < fit_err[redo]
+                blocks[redo[better]] = other[better]
+        return blocks
+
+
+def _block_grid(img: np.ndarray) -> np.ndarray:
+    """A block-aligned (H, W, C) image as a (H/4, W/4, 4, 4, C) view: block (by, bx), then
+    texel row and column (no copy)."""
+    h, w, c = img.shape
+    return img.reshape(h // 4, 4, w // 4, 4, c).transpose(0, 2, 1, 3, 4)
+
+
+def _gather_blocks(grid: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """The texels (N, 16, C) of the blocks ``rows`` (row-major block indices) of ``grid``."""
+    by, bx = np.divmod(rows, grid.shape[1])
+    return grid[by, bx].reshape(len(rows), 16, grid.shape[-1])
 
 
 def _with_modes(
-    settings: ispc_texcomp.BC7EncSettings, modes: list[bool], refine: int
+    settings: ispc_texcomp.BC7EncSettings, modes: list[bool], refine: int | tuple[int, ...]
 ) -> ispc_texcomp.BC7EncSettings:
     """A profile's settings with ispc-texcomp's mode groups (0/2, 1/3/7, 4/5, 6) switched
     on or off and ``refine`` refinement iterations in every mode (the binding cannot read a
     profile's own counts back: PROFILE_REFINE holds them)."""
     return ispc_texcomp.BC7EncSettings(
-        modes, [refine] * 8, settings.skip_mode2,
+        modes, [refine] * 8 if isinstance(refine, int) else list(refine), settings.skip_mode2,
         settings.fast_skip_threshold_mode1, settings.fast_skip_threshold_mode3,
         settings.fast_skip_threshold_mode7, settings.mode45_channel0,
         settings.refine_iterations_channel, settings.channels,

@@ -15,7 +15,7 @@ import os
 import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from typing import Protocol, runtime_checkable
+from typing import Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 
@@ -26,6 +26,8 @@ from iblkit.codecs.workers import WorkerError, discard_shared_pool, shared_pool
 STRIP_BLOCK_ROWS = 16
 
 log = logging.getLogger(__name__)
+T = TypeVar("T")
+R = TypeVar("R")
 
 _pool_lock = threading.Lock()
 _pool: ThreadPoolExecutor | None = None
@@ -85,6 +87,14 @@ def encode_in_strips(padded: np.ndarray, encode_strip: Callable[[np.ndarray], by
         return encode_strip(padded)
     strips = [padded[y : y + rows] for y in range(0, h, rows)]
     return b"".join(_strip_pool().map(encode_strip, strips))
+
+
+def map_in_pool(fn: Callable[[T], R], items: list[T]) -> list[R]:
+    """``[fn(item) for item in items]`` on the strip threads (one item runs here): for
+    numpy work whose large array operations release the GIL."""
+    if len(items) <= 1:
+        return [fn(item) for item in items]
+    return list(_strip_pool().map(fn, items))
 
 
 def encode_in_process_strips(
