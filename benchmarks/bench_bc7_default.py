@@ -85,7 +85,8 @@ def _db(v: float) -> str:
 
 def markdown(result: dict) -> str:
     lines = ["| image | raw basic RGB / α | default RGB / α | Δ RGB | wall raw → default (s) "
-             "| CPU raw → default (s) | bar |", "|---|---|---|---|---|---|---|"]
+             "| wall ratio | CPU raw → default (s) | CPU ratio | bar |",
+             "|---|---|---|---|---|---|---|---|---|"]
     totals = {"raw basic": [0.0, 0.0], "default": [0.0, 0.0]}
     for r in result["rows"]:
         a, b = r["raw basic"], r["default"]
@@ -97,13 +98,21 @@ def markdown(result: dict) -> str:
             totals[k][1] += r[k]["cpu_s"]
         lines.append(f"| {r['image']} | {_db(a['psnr_rgb'])} / {_db(a['psnr_alpha'])} | "
                      f"{_db(b['psnr_rgb'])} / {_db(b['psnr_alpha'])} | {delta:+.3f} | "
-                     f"{a['wall_s']:.3f} → {b['wall_s']:.3f} | {a['cpu_s']:.3f} → "
-                     f"{b['cpu_s']:.3f} | {'ok' if ok else 'FAIL'} |")
+                     f"{a['wall_s']:.3f} → {b['wall_s']:.3f} | {b['wall_s'] / a['wall_s']:.3f}× | "
+                     f"{a['cpu_s']:.3f} → {b['cpu_s']:.3f} | {b['cpu_s'] / a['cpu_s']:.3f}× | "
+                     f"{'ok' if ok else 'FAIL'} |")
+    worst = {}
+    for key in ("wall_s", "cpu_s"):
+        ratios = [(r["default"][key] / r["raw basic"][key], r["image"]) for r in result["rows"]]
+        slower = sum(q > 1 for q, _ in ratios)
+        q, name = max(ratios)
+        worst[key] = f"{slower} of {len(ratios)} images slower, worst {q:.3f}× ({name})"
     (rw, rc), (dw, dc) = totals["raw basic"], totals["default"]
     env = result["environment"]
     lines += ["", f"total wall {rw:.2f} → {dw:.2f} s ({dw / rw:.3f}×), CPU {rc:.2f} → {dc:.2f} s "
               f"({dc / rc:.3f}×); {result['encoder']}; {env['date']}, {env['cpus']} CPUs, "
-              f"median of {env['runs']}, load average at the end {' '.join(env['loadavg_end'])}"]
+              f"median of {env['runs']}, load average at the end {' '.join(env['loadavg_end'])}",
+              f"per image: wall {worst['wall_s']}; CPU {worst['cpu_s']}"]
     return "\n".join(lines)
 
 

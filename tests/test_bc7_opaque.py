@@ -16,12 +16,17 @@ import numpy as np
 import pytest
 import texture2ddecoder
 
+from iblkit.codecs import bc7
 from iblkit.codecs.bc7 import (
     PROFILE_REFINE,
     IspcBc7Encoder,
+    _block_grid,
+    _gather_blocks,
     _mode6_below_255,
+    _mode6_indices,
     _with_modes,
     bc7_encoder,
+    to_blocks,
 )
 from iblkit.codecs.bc7_opaque import fit_opaque_mode6, pack_mode6
 
@@ -175,3 +180,54 @@ def test_redo_keeps_the_better_block(shared_data):
         err_a = np.sum((a[..., [2, 1, 0]].astype(np.int64) - img[..., :3]) ** 2)
         err_b = np.sum((b[..., [2, 1, 0]].astype(np.int64) - img[..., :3]) ** 2)
         assert err_a <= err_b, name
+
+
+def test_mode6_indices_match_a_bit_by_bit_reader():
+    rng = np.random.default_rng(6)
+    blocks = rng.integers(0, 256, (200, 16), dtype=np.uint8)
+    got = _mode6_indices(blocks)
+    for block, row in zip(blocks, got, strict=True):
+        bits = int.from_bytes(block.tobytes(), "little")
+        want = [(bits >> 65) & 7] + [(bits >> (68 + 4 * (t - 1))) & 15 for t in range(1, 16)]
+        assert row.tolist() == want
+
+
+def test_gathered_blocks_match_to_blocks():
+    rng = np.random.default_rng(7)
+    img = rng.integers(0, 256, (24, 36, 4), dtype=np.uint8)
+    rows = rng.permutation(6 * 9)[:20]
+    np.testing.assert_array_equal(_gather_blocks(_block_grid(img), rows), to_blocks(img)[rows])
+
+
+def test_repair_work_items_do_not_change_the_blocks(monkeypatch, shared_data):
+    # The repair runs in work items of REPAIR_BLOCKS blocks on several threads: tiny items
+    # (many, in parallel) must give the bytes of one item, with alpha 255 on opaque texels.
+    img = _corpus_crops(shared_data)[0][1]
+    h, w = img.shape[:2]
+    monkeypatch.setattr(bc7, "REPAIR_BLOCKS", 10**6)
+    one = bc7_encoder("default", alpha=False).encode(img)
+    monkeypatch.setattr(bc7, "REPAIR_BLOCKS", 7)
+    many = bc7_encoder("default", alpha=False).encode(img)
+    assert many == one
+    dec = np.frombuffer(texture2ddecoder.decode_bc7(many, w, h), np.uint8).reshape(h, w, 4)
+    assert np.all(dec[..., 3] == 255)
+
+
+@pytest.mark.parametrize("name", ["alpha cut-out", "noise RGBA"])
+def test_alpha_default_keeps_raw_basic_alpha(name):
+    # The alpha profile's default (fewer refinements in modes 0-3 only) against raw
+    # ispc-texcomp alpha_basic: alpha PSNR not lower, RGB within 0.05 dB, and the opaque
+    # blocks (the cut-out's) decode alpha 255.
+    img = {c.name: c.rgba for c in generated(64)}[name]
+    h, w = img.shape[:2]
+    settings = ispc_texcomp.BC7EncSettings.from_profile("alpha_basic")
+    raw = ispc_texcomp.compress_blocks_bc7(ispc_texcomp.RGBASurface(img.tobytes(), w, h),
+                                           settings)
+    ours = bc7_encoder("default", alpha=True).encode(img)
+    a, b = (np.frombuffer(texture2ddecoder.decode_bc7(d, w, h), np.uint8).reshape(h, w, 4)
+            for d in (raw, ours))
+    a, b = a[..., [2, 1, 0, 3]], b[..., [2, 1, 0, 3]]
+    assert _psnr(img[..., 3], b[..., 3]) >= _psnr(img[..., 3], a[..., 3])
+    assert _psnr(img[..., :3], b[..., :3]) >= _psnr(img[..., :3], a[..., :3]) - 0.05
+    opaque = np.all(to_blocks(img)[..., 3] == 255, axis=1)
+    assert np.all(to_blocks(b)[opaque][..., 3] == 255)
