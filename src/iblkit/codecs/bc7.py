@@ -1,9 +1,9 @@
 """BC7 encoding through ispc-texcomp or etcpak (bc7enc), and a BC7 decoder.
 
 The plain presets (fast, default, best) are ispc-texcomp's veryfast, basic and slow
-profiles (``default``: basic with one refinement iteration per mode instead of two, which
-pays for the opaque-alpha fit below and, with it, loses nothing against plain basic on the
-corpus); the ``etcpak*`` presets use etcpak's bc7enc with linear RGB weights (higher RGB
+profiles (``default``: basic with fewer refinement iterations, ``DEFAULT_REFINE``, which
+pays for the opaque-alpha fit below and, with it, stays within 0.05 dB of plain basic on
+the corpus); the ``etcpak*`` presets use etcpak's bc7enc with linear RGB weights (higher RGB
 PSNR in the stored encoding than its perceptual YCbCr weights on colour images). The corpus
 measurements behind the choice are in docs/textures.md. etcpak holds the GIL, so its strips
 run in worker processes.
@@ -110,7 +110,8 @@ class IspcBc7Encoder:
     :func:`~iblkit.codecs.bc7_opaque.fit_opaque_mode6`; where that fit loses more than
     ``redo_loss`` (squared error per block) against ispc-texcomp's own block, the block is
     encoded again with the profile's other modes (0-5, alpha 255 by construction) and keeps
-    the better of the two. See docs/textures.md.
+    the better of the two. The repair runs once per image, after the strips, in work items
+    of ``REPAIR_BLOCKS`` blocks. See docs/textures.md.
     """
 
     block_bytes = 16
