@@ -200,17 +200,22 @@ def test_gathered_blocks_match_to_blocks():
 
 
 def test_repair_work_items_do_not_change_the_blocks(monkeypatch, shared_data):
-    # The repair runs in work items of REPAIR_BLOCKS blocks on several threads: tiny items
-    # (many, in parallel) must give the bytes of one item, with alpha 255 on opaque texels.
-    img = _corpus_crops(shared_data)[0][1]
+    # The repair runs in strips with many blocks to repair and in work items of
+    # REPAIR_BLOCKS blocks on several threads: all in strips, all in one item, and tiny
+    # items give the same bytes, with alpha 255 on the opaque texels. The strips must be
+    # several (16 block rows each): a 96² crop stacked 3 times.
+    img = np.concatenate([_corpus_crops(shared_data)[0][1]] * 3)
     h, w = img.shape[:2]
-    monkeypatch.setattr(bc7, "REPAIR_BLOCKS", 10**6)
-    one = bc7_encoder("default", alpha=False).encode(img)
-    monkeypatch.setattr(bc7, "REPAIR_BLOCKS", 7)
-    many = bc7_encoder("default", alpha=False).encode(img)
-    assert many == one
-    dec = np.frombuffer(texture2ddecoder.decode_bc7(many, w, h), np.uint8).reshape(h, w, 4)
+    out = []
+    for strip_min, items in ((10**9, 10**6), (10**9, 7), (1, 10**6), (1, 7)):
+        monkeypatch.setattr(bc7, "STRIP_REPAIR_MIN", strip_min)
+        monkeypatch.setattr(bc7, "REPAIR_BLOCKS", items)
+        out.append(bc7_encoder("default", alpha=False).encode(img))
+    assert all(o == out[0] for o in out)
+    dec = np.frombuffer(texture2ddecoder.decode_bc7(out[0], w, h), np.uint8).reshape(h, w, 4)
     assert np.all(dec[..., 3] == 255)
+    raw = IspcBc7Encoder("basic", opaque_exact=False, refine=1).encode(img)
+    assert raw != out[0]  # there was something to repair
 
 
 @pytest.mark.parametrize("name", ["alpha cut-out", "noise RGBA"])

@@ -68,6 +68,8 @@ REDO_LOSS = 8
 #: Blocks per repair work item (several items run in parallel): the fit's arrays stay in
 #: cache, and a work item is still large enough to keep numpy's per-call cost small.
 REPAIR_BLOCKS = 512
+#: Strips with at least this many blocks to repair repair them in their own worker thread.
+STRIP_REPAIR_MIN = 256
 
 #: ispc-texcomp (opaque alpha kept exact) behind the plain names: on the corpus table of
 #: docs/textures.md no etcpak setting stays within 0.05 dB of ispc-texcomp ``basic``.
@@ -157,16 +159,30 @@ class IspcBc7Encoder:
     def _raw_strip(self, strip: np.ndarray) -> bytes:
         return self._ispc(strip, self._settings).tobytes()
 
+    def _strip(self, strip: np.ndarray) -> bytes:
+        """ispc-texcomp's blocks, repaired here (overlapping the other strips' encode) when
+        the strip has at least ``STRIP_REPAIR_MIN`` candidate blocks; fewer wait for the
+        whole image's repair."""
+        raw = self._ispc(strip, self._settings)
+        if self._settings.channels == 4 or _mode6_below_255(raw).sum() < STRIP_REPAIR_MIN:
+            return raw.tobytes()
+        grid = _block_grid(strip)
+        rows = self._below_255(raw, grid)
+        blocks = raw.copy()
+        for r in np.array_split(rows, -(-len(rows) // REPAIR_BLOCKS)):
+            blocks[r] = self._repair((raw[r], _gather_blocks(grid, r)))
+        return blocks.tobytes()
+
     def encode(self, rgba_u8: np.ndarray) -> bytes:
         """Encode (H, W, 4) uint8 RGBA; edge blocks replicate edge texels."""
         padded = pad_to_blocks(rgba_u8)
         if padded.shape[2] != 4:
             raise ValueError("BC7 input must have 4 channels")
-        data = encode_in_strips(padded, self._raw_strip)
         if not self.opaque_exact:
-            return data
-        # The repair runs once per image, not per strip: its numpy calls cost the same
-        # for 10 blocks as for 500, and most strips have few blocks to repair.
+            return encode_in_strips(padded, self._raw_strip)
+        data = encode_in_strips(padded, self._strip)
+        # What the strips left (repaired blocks decode alpha 255) is repaired once per image:
+        # the fit's numpy calls cost the same for 10 blocks as for 500.
         raw = np.frombuffer(data, np.uint8).reshape(-1, 16)
         grid = _block_grid(padded)
         rows = self._below_255(raw, grid)
