@@ -113,8 +113,9 @@ class IspcBc7Encoder:
     :func:`~iblkit.codecs.bc7_opaque.fit_opaque_mode6`; where that fit loses more than
     ``redo_loss`` (squared error per block) against ispc-texcomp's own block, the block is
     encoded again with the profile's other modes (0-5, alpha 255 by construction) and keeps
-    the better of the two. The repair runs once per image, after the strips, in work items
-    of ``REPAIR_BLOCKS`` blocks. See docs/textures.md.
+    the better of the two. Strips with many such blocks repair them in their worker; the
+    rest are repaired once per image in work items of ``REPAIR_BLOCKS`` blocks. See
+    docs/textures.md.
     """
 
     block_bytes = 16
