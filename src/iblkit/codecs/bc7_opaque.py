@@ -23,8 +23,10 @@ _W4 = np.array([0, 4, 9, 13, 17, 21, 26, 30, 34, 38, 43, 47, 51, 55, 60, 64], np
 _MID = (_W4[1:] + _W4[:-1]) / 128.0
 # Nearest index for a projection t quantised to round(256·t) (0..256): a table lookup is
 # several times faster than a search; the exact error of the result is what counts.
-_NEAREST = np.searchsorted(_MID, np.arange(257) / 256).astype(np.int32)
+_NEAREST = np.searchsorted(_MID, np.arange(257) / 256).astype(np.intp)
 _WF32 = (_W4 / 64).astype(np.float32)
+_W4_16 = _W4.astype(np.int16)
+_ONES16 = np.ones(16, np.float32)
 #: Offsets (8-bit steps along the principal axis) of the starting segment ends: the
 #: projected extremes, pulled in and pushed out. Several starts find better minima than one
 #: refined longer (measured on the corpus: 4 starts × 2 rounds lose about 2.5 % of squared
@@ -34,42 +36,62 @@ _STARTS = ((0.0, 0.0), (-1.0, 1.0), (1.0, -1.0), (-2.0, 2.0))
 _ROUNDS = 2
 
 
-def _exact(x: np.ndarray, e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """Squared RGB error per block of odd endpoints e0, e1 (M, 3) with indices idx (M, 16),
-    in the decoders' integer arithmetic; x (M, 16, 3) int32."""
-    w = _W4[idx][..., None]
-    d = ((64 - w) * e0[:, None, :] + w * e1[:, None, :] + 32) >> 6
-    return np.sum((d - x) ** 2, axis=(1, 2))
+# The colour fit below runs every start of every block at once: texels are channel-major
+# (3, 1, M, 16) (long inner loops, several times faster than (M, 16, 3)), per-candidate
+# arrays (n, M, ...) for n starts, endpoints (3, n, M); broadcasting pairs them.
 
 
-def _select(xf: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
-    """Each texel's index by projection onto the segment e0→e1 (nearest weight)."""
+def _exact(xt: np.ndarray, e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Squared RGB error of odd endpoints e0, e1 (3, n, M) with indices idx (n, M, 16), in
+    the decoders' integer arithmetic; xt (3, 1, M, 16) int16. Returns (n, M) int64."""
+    # (64 - w)·e0 + w·e1 + 32 = 64·e0 + 32 + w·(e1 - e0) lies in 32..16352: int16 holds it.
+    d = np.take(_W4_16, idx) * (e1 - e0).astype(np.int16)[..., None]
+    d += (64 * e0 + 32).astype(np.int16)[..., None]
+    d >>= 6
+    d -= xt
+    u = d.view(np.uint16)
+    u *= u  # |difference| <= 255: its square (<= 65025) is exact modulo 2^16
+    s = u[0].astype(np.float32)
+    s += u[1]
+    s += u[2]
+    return (s @ _ONES16).astype(np.int64)  # integers below 2^22: exact in float32
+
+
+def _select(xt: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
+    """Each texel's index by projection onto the segment e0→e1 (nearest weight); texels xt
+    (3, 1, M, 16) float32, endpoints (3, n, M). Returns (n, M, 16)."""
     d = (e1 - e0).astype(np.float32)
-    dd = np.sum(d * d, axis=1)
-    d /= np.where(dd > 0, dd, 1)[:, None]
-    t = xf @ d[:, :, None]  # (M, 16, 1)
-    t = t[..., 0] - np.sum(e0 * d, axis=1)[:, None]
-    q = np.clip(np.rint(t * 256), 0, 256).astype(np.int32)
-    return _NEAREST[q]
+    dd = (d * d).sum(0)
+    d *= 256 / np.where(dd > 0, dd, 1)  # t·256 directly: the table's scale
+    t = xt[0] * d[0, ..., None]
+    t += xt[1] * d[1, ..., None]
+    t += xt[2] * d[2, ..., None]
+    t -= (e0 * d).sum(0)[..., None]
+    np.rint(t, out=t)
+    np.clip(t, 0, 256, out=t)
+    return np.take(_NEAREST, t.astype(np.intp))
 
 
-def _fit_odd(xf: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares endpoints for fixed indices, per channel the best odd pair among the
-    four floor/ceil roundings of the optimum (scored by the quadratic, without the decoder's
-    rounding)."""
-    b = _WF32[idx]
-    a = 1 - b
-    saa, sab, sbb = (a * a).sum(1), (a * b).sum(1), (b * b).sum(1)  # (M,)
-    xa = (a[:, None, :] @ xf)[:, 0]  # (M, 3)
-    xb = (b[:, None, :] @ xf)[:, 0]
+def _fit_odd(
+    xt: np.ndarray, sx: np.ndarray, idx: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares endpoints for fixed indices idx (n, M, 16), per channel the best odd
+    pair among the four floor/ceil roundings of the optimum (scored by the quadratic,
+    without the decoder's rounding). xt (3, 1, M, 16) float32 texels, sx (3, 1, M) their
+    sums; returns endpoints (3, n, M) int32."""
+    b = np.take(_WF32, idx)
+    # Sums over the 16 texels as products with ones (BLAS; several times faster than
+    # .sum): every term is a multiple of 1/4096 below 2^12, so each sum is exact.
+    sb, sbb = b @ _ONES16, (b * b) @ _ONES16  # (n, M)
+    saa, sab = 16 - 2 * sb + sbb, sb - sbb  # sums of a², a·b for a = 1 - b
+    xb = (xt * b) @ _ONES16  # (3, n, M)
+    xa = sx - xb
     det = saa * sbb - sab * sab
     solvable = det > 1e-6  # one index for all texels: both endpoints take the mean
-    safe = np.where(solvable, det, 1)[:, None]
-    mean = xf.mean(1)
-    s = solvable[:, None]
-    saa, sab, sbb = saa[:, None], sab[:, None], sbb[:, None]
-    c0 = np.where(s, (sbb * xa - sab * xb) / safe, mean)
-    c1 = np.where(s, (saa * xb - sab * xa) / safe, mean)
+    safe = np.where(solvable, det, 1)
+    mean = sx / 16
+    c0 = np.where(solvable, (sbb * xa - sab * xb) / safe, mean)
+    c1 = np.where(solvable, (saa * xb - sab * xa) / safe, mean)
     k0 = np.clip(np.floor((c0 - 1) / 2), 0, 126)
     k1 = np.clip(np.floor((c1 - 1) / 2), 0, 126)
     best = np.full(c0.shape, np.inf, np.float32)
@@ -132,7 +154,9 @@ def _fit_grey(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
     k0, k1 = np.broadcast_arrays(k0, k1)
     k0, k1 = k0.reshape(len(v), -1), k1.reshape(len(v), -1)  # (M, pairs)
     flat = (k0 * 128 + k1)[:, :, None] * 256 + v[:, None, :]  # (M, pairs, 16)
-    err = err_t.reshape(-1)[flat].astype(np.int32).sum(2)
+    # The sum as a product with ones (BLAS): integers below 2^21, exact in float32, and
+    # four times faster than an integer sum.
+    err = err_t.reshape(-1)[flat].astype(np.float32) @ _ONES16  # (M, pairs)
     best = np.argmin(err, axis=1)
     rows = np.arange(len(v))
     b0, b1 = k0[rows, best], k1[rows, best]
@@ -166,62 +190,70 @@ def fit_opaque_mode6(
     rows = np.flatnonzero(~grey)
     if len(rows) == 0:
         return blocks, err
-    x = texels[rows, :, :3].astype(np.int32)
-    best = _Best(x)
-    if start_idx is not None:
-        best.refine(np.asarray(start_idx, np.int32)[rows])
-    # Skipping these where the first refinement is already close to the encoder's own error
-    # was measured: it loses up to 0.06 dB on the base colour and saves little time.
-    best.refine_starts(np.ones(len(rows), bool))
-    blocks[rows] = pack_mode6(best.e0, best.e1, best.idx)
-    err[rows] = best.err
+    start = None if start_idx is None else np.asarray(start_idx, np.int32)[rows]
+    e0, e1, idx, err[rows] = _fit_colour(texels[rows, :, :3], start)
+    blocks[rows] = pack_mode6(e0, e1, idx)
     return blocks, err
 
 
-class _Best:
-    """Each colour block's best odd-endpoint mode-6 encoding found so far."""
+def _fit_colour(
+    texels: np.ndarray, start_idx: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every start of colour blocks ``texels`` (M, 16, 3) refined ``_ROUNDS`` times, all
+    starts at once; each block keeps its least exact error, the earliest candidate (start,
+    then round) on ties. Returns e0, e1 (M, 3), indices (M, 16), error (M,)."""
+    m = len(texels)
+    xt16 = np.ascontiguousarray(texels.transpose(2, 0, 1), np.int16)[:, None]
+    xt = xt16.astype(np.float32)
+    sx = xt @ _ONES16  # exact: integers
+    # Skipping the segment starts where the first refinement is already close to the
+    # encoder's own error was measured: it loses up to 0.06 dB on the base colour.
+    idx = _segment_starts(xt, sx)
+    if start_idx is not None:
+        idx = np.concatenate([np.asarray(start_idx, np.int32)[None], idx])
+    n = len(idx)
+    cands = []
+    for _ in range(_ROUNDS):
+        e0, e1 = _fit_odd(xt, sx, idx)
+        idx = _select(xt, e0, e1)
+        cands.append((_exact(xt16, e0, e1, idx), e0, e1, idx))
+    err = np.stack([c[0] for c in cands], axis=1).reshape(n * _ROUNDS, m)
+    pick = np.argmin(err, axis=0)  # the first minimum: the earliest candidate
+    start, rnd = pick // _ROUNDS, pick % _ROUNDS
+    cols = np.arange(m)
+    out_e0 = np.empty((3, m), np.int32)
+    out_e1 = np.empty((3, m), np.int32)
+    out_idx = np.empty((m, 16), np.int32)
+    for r, (_, e0, e1, idx) in enumerate(cands):
+        sel = rnd == r
+        s, c = start[sel], cols[sel]
+        out_e0[:, sel], out_e1[:, sel], out_idx[sel] = e0[:, s, c], e1[:, s, c], idx[s, c]
+    return out_e0.T, out_e1.T, out_idx, err[pick, cols].astype(np.int64)
 
-    def __init__(self, x: np.ndarray) -> None:
-        m = len(x)
-        self.x, self.xf = x, x.astype(np.float32)
-        self.err = np.full(m, np.iinfo(np.int64).max, np.int64)
-        self.e0 = np.zeros((m, 3), np.int32)
-        self.e1 = np.zeros((m, 3), np.int32)
-        self.idx = np.zeros((m, 16), np.int32)
 
-    def refine(self, idx: np.ndarray, rows: np.ndarray | None = None) -> None:
-        """``_ROUNDS`` rounds of fit-then-select from indices ``idx`` of blocks ``rows``."""
-        rows = np.arange(len(self.x)) if rows is None else rows
-        x, xf = self.x[rows], self.xf[rows]
-        for _ in range(_ROUNDS):
-            e0, e1 = _fit_odd(xf, idx)
-            idx = _select(xf, e0, e1)
-            err = _exact(x, e0, e1, idx)
-            better = err < self.err[rows]
-            r = rows[better]
-            self.err[r], self.e0[r], self.e1[r], self.idx[r] = (
-                err[better], e0[better], e1[better], idx[better])
-
-    def refine_starts(self, which: np.ndarray) -> None:
-        """Refine from the ``_STARTS`` segments along each selected block's principal axis."""
-        rows = np.flatnonzero(which)
-        if len(rows) == 0:
-            return
-        xf = self.xf[rows]
-        mu = xf.mean(1)
-        c = xf - mu[:, None, :]
-        cov = np.einsum("mki,mkj->mij", c, c)
-        # Principal axis by power iteration from the largest-variance channel.
-        axis = np.eye(3, dtype=np.float32)[np.argmax(np.einsum("mii->mi", cov), axis=1)]
-        for _ in range(4):
-            axis = np.einsum("mij,mj->mi", cov, axis)
-            axis /= np.linalg.norm(axis, axis=1, keepdims=True) + 1e-12
-        t = np.einsum("mkc,mc->mk", c, axis)
-        lo, hi = t.min(1), t.max(1)
-        for d0, d1 in _STARTS:
-            e0 = _odd(mu + (lo + d0)[:, None] * axis)
-            e1 = _odd(mu + (hi + d1)[:, None] * axis)
-            self.refine(_select(xf, e0, e1), rows)
+def _segment_starts(xt: np.ndarray, sx: np.ndarray) -> np.ndarray:
+    """Starting indices (len(_STARTS), M, 16) from the ``_STARTS`` segments along each
+    block's principal axis; xt (3, 1, M, 16) float32 texels, sx (3, 1, M) their sums."""
+    x, mu = xt[:, 0], sx / 16  # (3, M, 16), (3, 1, M)
+    # The covariance (times 256) in integers: exact, so the same on every machine.
+    c16 = (16 * x - sx[:, 0, :, None]).astype(np.int32)
+    cov = np.empty((3, 3, x.shape[1]), np.float32)
+    for i in range(3):
+        for j in range(i, 3):
+            cov[i, j] = cov[j, i] = (c16[i] * c16[j]).sum(1)
+    # Principal axis by power iteration from the largest-variance channel.
+    diag = np.stack([cov[0, 0], cov[1, 1], cov[2, 2]])
+    axis = np.eye(3, dtype=np.float32)[:, np.argmax(diag, axis=0)]  # (3, M)
+    for _ in range(4):
+        axis = (cov * axis[None]).sum(1)
+        axis /= np.sqrt((axis * axis).sum(0)) + 1e-12
+    c = x - mu[:, 0, :, None]
+    t = c[0] * axis[0, :, None] + c[1] * axis[1, :, None] + c[2] * axis[2, :, None]
+    lo, hi = t.min(1), t.max(1)
+    d0, d1 = np.array(_STARTS, np.float32).T[..., None]  # (starts, 1)
+    e0 = _odd(mu + (lo + d0) * axis[:, None])  # (3, starts, M)
+    e1 = _odd(mu + (hi + d1) * axis[:, None])
+    return _select(xt, e0, e1)
 
 
 def pack_mode6(e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> np.ndarray:
