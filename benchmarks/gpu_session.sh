@@ -21,6 +21,9 @@ nvidia-smi --query-gpu=name,driver_version --format=csv,noheader 2>&1 | tee -a $
 sec bench bake-1k bake-8k peer
 timeout 120 python3 -m benchmarks run --only bake-1k,bake-8k,gltf-ibl-sampler --no-companions --repeat 3 --timeout 30 --out /tmp/after 2>&1 | tee -a $L
 tar -C /tmp -czf $OUT/after.tgz after 2>/dev/null
+sec alias build threads
+timeout 60 python3 benchmarks/bench_alias_build.py --sizes 4k,8k --threads 1,2,4,8,16 --repeat 3 --json $OUT/alias_build.json 2>&1 | tee -a $L
+PYTHONPATH=/tmp/site:$PWD/.devtmp/prealias/src timeout 40 python3 benchmarks/bench_alias_build.py --sizes 8k --threads 1,4,16 --repeat 3 2>&1 | tee -a $L
 sec prefilter speed
 timeout 40 python3 benchmarks/bench_prefilter_speed.py --repeat 5 2>&1 | tee -a $L
 sec bc7 gpu
