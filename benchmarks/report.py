@@ -56,7 +56,8 @@ def header_lines(record: dict[str, Any]) -> list[str]:
         f"- Date: {record['date']}; iblkit commit {(git.get('commit') or '?')[:10]}"
         f"{' (uncommitted changes)' if git.get('dirty') else ''}",
         f"- Command: `{record['command']}` ({reps}"
-        f"{', quick' if record['quick'] else ''}; each in a fresh process with a cold product cache)",
+        f"{', quick' if record['quick'] else ''}; "
+        "each in a fresh process with a cold product cache)",
         f"- Versions: {vers}" + (f"; not installed: {missing}" if missing else ""),
         "",
     ]
