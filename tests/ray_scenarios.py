@@ -85,17 +85,8 @@ def node_loss(work: Path, plan: dict, env: dict, batch: list[str]) -> dict:
         result["held_after"] = round(time.monotonic() - t0, 2)
         node.kill()  # unshare --kill-child: the node's init, so every process of it, dies
         node.wait()
-        t_kill = time.monotonic()
-        try:
-            out, err = run.communicate(timeout=120)
-            rc = run.returncode
-        except subprocess.TimeoutExpired:
-            run.kill()
-            out, err = run.communicate()
-            rc = "timeout"
-        result.update(rc=rc, stdout=out[-20000:], stderr=err[-4000:],
-                      seconds_after_kill=round(time.monotonic() - t_kill, 2),
-                      seconds=round(time.monotonic() - t0, 2))
+        _collect(run, result, time.monotonic())
+        result["seconds"] = round(time.monotonic() - t0, 2)
         return result
     finally:
         node.kill()
@@ -159,7 +150,12 @@ def head_loss(work: Path, plan: dict, env: dict, batch: list[str], tag: str,
     for name in kill:
         for pid in pids[name]:
             os.kill(pid, signal.SIGKILL)
-    t_kill = time.monotonic()
+    _collect(run, result, time.monotonic())
+    return result
+
+
+def _collect(run: subprocess.Popen, result: dict, t_kill: float) -> None:
+    """Wait (at most 120 s) for the batch run after the kill and record how it ended."""
     try:
         stdout, stderr = run.communicate(timeout=120)
         rc = run.returncode
@@ -169,7 +165,6 @@ def head_loss(work: Path, plan: dict, env: dict, batch: list[str], tag: str,
         rc = "timeout"
     result.update(rc=rc, stdout=stdout[-20000:], stderr=stderr[-4000:],
                   seconds_after_kill=round(time.monotonic() - t_kill, 2))
-    return result
 
 
 def node_address(env: dict) -> str:

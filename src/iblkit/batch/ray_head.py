@@ -46,23 +46,28 @@ def _split(address: str) -> tuple[str, int] | None:
     return host.strip("[]") or "127.0.0.1", int(port)
 
 
+def _connect(address: tuple[str, int]) -> str:
+    """``"open"``, ``"refused"`` (nothing listens) or ``"silent"`` (no answer within
+    :data:`CONNECT_S`, or another socket error)."""
+    try:
+        with socket.create_connection(address, timeout=CONNECT_S):
+            return "open"
+    except ConnectionRefusedError:
+        return "refused"
+    except OSError:
+        return "silent"
+
+
 def answers(address: tuple[str, int] | None) -> bool:
     """Whether something accepts a TCP connection at ``address`` within :data:`CONNECT_S`
     (None: nothing to check, so yes)."""
-    if address is None:
-        return True
-    try:
-        with socket.create_connection(address, timeout=CONNECT_S):
-            return True
-    except OSError:
-        return False
+    return address is None or _connect(address) == "open"
 
 
 def refuses(address: tuple[str, int] | None) -> bool:
     """Whether nothing listens at ``address`` (its process is gone). A connect that only
     times out (a full backlog on a busy machine) is not a refusal."""
-    if address is None:
-        return False
+    return address is not None and _connect(address) == "refused"
     try:
         with socket.create_connection(address, timeout=CONNECT_S):
             return False
