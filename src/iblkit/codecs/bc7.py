@@ -49,8 +49,10 @@ ETCPAK_PASSES = ("alpha-weighted", "mode1")
 #: Levels smaller than this (texels) are encoded in-process: the worker round trip would
 #: cost more than it saves.
 PROCESS_MIN_TEXELS = 128 * 128
-#: Bump when the opaque-alpha fit of the ispc-texcomp encoder changes the bytes.
-OPAQUE_RECIPE = 2
+#: Bump when the opaque-alpha fit of the ispc-texcomp encoder changes the bytes, or may: 3 is
+#: the vectorised fit, byte-identical on the corpus but with another float order in the index
+#: selection and the principal axis, so a near-tie block elsewhere could round the other way.
+OPAQUE_RECIPE = 3
 #: Refinement iterations of the ispc-texcomp profiles whose settings the binding's public
 #: fields plus this count rebuild exactly (checked in the tests); others skip the re-encode.
 PROFILE_REFINE = {"basic": 2, "slow": 4, "alpha_basic": 2, "alpha_slow": 4}
