@@ -150,6 +150,42 @@ fn nearest_level(i: u32, a: vec3<f32>, b: vec3<f32>, levels: u32) -> u32 {
     return u32(clamp(round(t * f32(levels - 1u)), 0.0, f32(levels - 1u)));
 }
 
+// The weighted normal equations of a subset's two-endpoint least-squares fit: texel i at
+// level weight u is w (1 - u) a + w u b ~ w x. Both fits (nearest levels, a candidate's
+// indices) accumulate through add_texel and solve through solve_endpoints; the level of each
+// texel is chosen by the caller, so neither carries a branch for the other's case.
+struct Normal {
+    a00: vec3<f32>,
+    a01: vec3<f32>,
+    a11: vec3<f32>,
+    b0: vec3<f32>,
+    b1: vec3<f32>,
+}
+
+fn add_texel(n: ptr<function, Normal>, i: u32, u: f32) {
+    let w = tw[i];
+    (*n).a00 += w * (1.0 - u) * (1.0 - u);
+    (*n).a01 += w * (1.0 - u) * u;
+    (*n).a11 += w * u * u;
+    (*n).b0 += w * (1.0 - u) * tx[i];
+    (*n).b1 += w * u * tx[i];
+}
+
+// The endpoints solving n, per channel; a singular channel (all texels on one level) keeps
+// its a and b.
+fn solve_endpoints(n: Normal, a: vec3<f32>, b: vec3<f32>) -> array<vec3<f32>, 2> {
+    let det = n.a00 * n.a11 - n.a01 * n.a01;
+    var ra = a;
+    var rb = b;
+    for (var c = 0u; c < 3u; c++) {
+        if det[c] > 1e-6 * n.a00[c] * n.a11[c] && det[c] > 0.0 {
+            ra[c] = clamp((n.a11[c] * n.b0[c] - n.a01[c] * n.b1[c]) / det[c], 0.0, HALF_MAX_BITS);
+            rb[c] = clamp((n.a00[c] * n.b1[c] - n.a01[c] * n.b0[c]) / det[c], 0.0, HALF_MAX_BITS);
+        }
+    }
+    return array<vec3<f32>, 2>(ra, rb);
+}
+
 // Weighted PCA endpoints of one subset, then `iters` rounds of weighted least squares.
 // Returns the fitted pair and writes nothing else; `levels` is 8 or 16.
 fn fit_subset(mask: u32, s: u32, levels: u32, iters: u32) -> array<vec3<f32>, 2> {
@@ -195,30 +231,15 @@ fn fit_subset(mask: u32, s: u32, levels: u32, iters: u32) -> array<vec3<f32>, 2>
     var a = clamp(mean + tmin * axis, vec3<f32>(0.0), vec3<f32>(HALF_MAX_BITS));
     var b = clamp(mean + tmax * axis, vec3<f32>(0.0), vec3<f32>(HALF_MAX_BITS));
     for (var it = 0u; it < iters; it++) {
-        var a00 = vec3<f32>(0.0);
-        var a01 = vec3<f32>(0.0);
-        var a11 = vec3<f32>(0.0);
-        var b0 = vec3<f32>(0.0);
-        var b1 = vec3<f32>(0.0);
+        var n = Normal();
         for (var i = 0u; i < 16u; i++) {
             if in_subset(mask, s, i) {
-                let u = level_weight(levels, nearest_level(i, a, b, levels));
-                let w = tw[i];
-                a00 += w * (1.0 - u) * (1.0 - u);
-                a01 += w * (1.0 - u) * u;
-                a11 += w * u * u;
-                b0 += w * (1.0 - u) * tx[i];
-                b1 += w * u * tx[i];
+                add_texel(&n, i, level_weight(levels, nearest_level(i, a, b, levels)));
             }
         }
-        let det = a00 * a11 - a01 * a01;
-        for (var c = 0u; c < 3u; c++) {
-            // a singular system (all texels on one level) keeps the previous endpoints
-            if det[c] > 1e-6 * a00[c] * a11[c] && det[c] > 0.0 {
-                a[c] = clamp((a11[c] * b0[c] - a01[c] * b1[c]) / det[c], 0.0, HALF_MAX_BITS);
-                b[c] = clamp((a00[c] * b1[c] - a01[c] * b0[c]) / det[c], 0.0, HALF_MAX_BITS);
-            }
-        }
+        let ab = solve_endpoints(n, a, b);
+        a = ab[0];
+        b = ab[1];
     }
     return array<vec3<f32>, 2>(a, b);
 }
@@ -400,31 +421,15 @@ fn keep_if_best(err: f32, mi: u32, part: u32) {
 // cidx expects).
 fn refit_to_indices(mask: u32, regions: u32, levels: u32) {
     for (var s = 0u; s < regions; s++) {
-        var a00 = vec3<f32>(0.0);
-        var a01 = vec3<f32>(0.0);
-        var a11 = vec3<f32>(0.0);
-        var b0 = vec3<f32>(0.0);
-        var b1 = vec3<f32>(0.0);
+        var n = Normal();
         for (var i = 0u; i < 16u; i++) {
             if in_subset(mask, s, i) {
-                let u = level_weight(levels, cidx[i]);
-                let w = tw[i];
-                a00 += w * (1.0 - u) * (1.0 - u);
-                a01 += w * (1.0 - u) * u;
-                a11 += w * u * u;
-                b0 += w * (1.0 - u) * tx[i];
-                b1 += w * u * tx[i];
+                add_texel(&n, i, level_weight(levels, cidx[i]));
             }
         }
-        let det = a00 * a11 - a01 * a01;
-        for (var c = 0u; c < 3u; c++) {
-            if det[c] > 1e-6 * a00[c] * a11[c] && det[c] > 0.0 {
-                fe[2u * s][c] = clamp((a11[c] * b0[c] - a01[c] * b1[c]) / det[c], 0.0,
-                                      HALF_MAX_BITS);
-                fe[2u * s + 1u][c] = clamp((a00[c] * b1[c] - a01[c] * b0[c]) / det[c], 0.0,
-                                           HALF_MAX_BITS);
-            }
-        }
+        let ab = solve_endpoints(n, fe[2u * s], fe[2u * s + 1u]);
+        fe[2u * s] = ab[0];
+        fe[2u * s + 1u] = ab[1];
     }
 }
 
