@@ -7,7 +7,9 @@
 #   git archive 752ecef src | tar -x -C .devtmp/pre         # before the wide-block BC6H path
 #   git archive 3f7b568 src | tar -x -C .devtmp/base        # before the BC6H uniforms change
 #   rm -rf .devtmp/*/src/iblkit/data
-#   git show 7fb5391:src/iblkit/gpu/shaders/bc6h_encode.wgsl > .devtmp/fold/bc6h_encode.wgsl
+#   git show 354bd38:src/iblkit/gpu/shaders/bc6h_encode.wgsl > .devtmp/fold/twoblock_bc6h_encode.wgsl
+#   mkdir -p .devtmp/prealias && git archive 028bd80 src | tar -x -C .devtmp/prealias  # alias before
+#   rm -rf .devtmp/prealias/src/iblkit/data
 # Then run `bash benchmarks/gpu_session.sh` on the device, carrying .whl .gl .devshared .devtmp;
 # everything lands in $OUT (log.txt, after.tgz, pytest.txt, hashes). Sections are in priority
 # order (issue 13's end-to-end figures first), each with its own time limit, so a call cut
@@ -32,13 +34,16 @@ sec pytest
 timeout 130 python3 -m pytest -q -m "not slow" -p no:cacheprovider -n 14 --timeout 60 tests > $OUT/pytest.txt 2>&1; tail -30 $OUT/pytest.txt >> $L
 sec bc6h fold and wide blocks
 B="python3 benchmarks/bench_bc6h.py --speed-only --size 2048 --runs 5 --no-doc"
-rm -rf /tmp/fold && cp -r .devtmp/pre/src /tmp/fold && cp .devtmp/fold/bc6h_encode.wgsl /tmp/fold/iblkit/gpu/shaders/
+# two-block: main's source with the least-squares blocks written out twice (before a7c807d)
+rm -rf /tmp/twoblock && cp -r src /tmp/twoblock && cp .devtmp/fold/twoblock_bc6h_encode.wgsl /tmp/twoblock/iblkit/gpu/shaders/bc6h_encode.wgsl
 for m in "" "--map blender_forest"; do
   echo "--- new (main) $m" | tee -a $L; timeout 25 $B $m 2>&1 | tee -a $L
   echo "--- pre (752ecef) $m" | tee -a $L; PYTHONPATH=/tmp/site:$PWD/.devtmp/pre/src timeout 25 $B $m 2>&1 | tee -a $L
 done
-echo "--- fold (7fb5391 wgsl on 752ecef)" | tee -a $L; PYTHONPATH=/tmp/site:/tmp/fold timeout 25 $B 2>&1 | tee -a $L
-echo "--- pre again" | tee -a $L; PYTHONPATH=/tmp/site:$PWD/.devtmp/pre/src timeout 25 $B 2>&1 | tee -a $L
+for r in 1 2; do for m in "" "--map blender_forest"; do
+  echo "--- two-block $m" | tee -a $L; PYTHONPATH=/tmp/site:/tmp/twoblock timeout 25 $B $m 2>&1 | tee -a $L
+  echo "--- shared solve (main) $m" | tee -a $L; timeout 25 $B $m 2>&1 | tee -a $L
+done; done
 sec encoder check
 timeout 60 python3 -m benchmarks.encoder_check 2>&1 | tee -a $L
 sec prefilter accuracy schedules
