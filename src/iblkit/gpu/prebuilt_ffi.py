@@ -88,7 +88,7 @@ def _compiled_ffi(header: str) -> tuple[Any, str]:
     how = "prebuilt"
     if kwargs is None:
         kwargs = _parse(header)
-        with contextlib.suppress(Exception):  # no usable cache: still fast from now on
+        with contextlib.suppress(Exception):  # unusable cache: this process still gains
             cache.put(CATEGORY, key, ".json", _encode(kwargs))
         how = "built"
     return _cffi_backend.FFI(_MODULE_NAME, **kwargs), how
