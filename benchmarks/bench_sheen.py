@@ -30,15 +30,13 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 from benchmarks.workloads.prefilter import (  # noqa: E402
+    TEXELS_PER_MIP,
     _errors,
-    cube_dirs,
-    reference_factor,
-    sphere_samples,
+    reference_points,
 )
 from reference.sheen_ref import charlie_d, sheen_albedo  # noqa: E402
 
 HDRI = ROOT.parent / "shared" / "data" / "hdri"
-TEXELS_PER_MIP = 384
 
 
 def charlie_reference(samples, normals: np.ndarray, alpha: float, chunk: int = 16
@@ -117,21 +115,11 @@ def main() -> None:
         print(f"glTF-IBL-Sampler skipped: {exc}")
         theirs = their_lut = None
     env = load_hdr(exr).pixels.astype(np.float64)
-    rng = np.random.default_rng(0)
-    cache: dict[int, tuple] = {}
     rows: dict[str, list[dict[str, float]]] = {f"iblkit, {k} taps": [] for k in runs}
     rows[f"glTF-IBL-Sampler, {n} samples"] = []
     t0 = time.perf_counter()
-    for m in range(1, mips):
-        face = max(1, size >> m)
-        total = 6 * face * face
-        flat = np.sort(rng.choice(total, size=min(total, TEXELS_PER_MIP), replace=False))
-        pick = np.unravel_index(flat, (6, face, face))
-        alpha = (m / (mips - 1)) ** 2
-        k = reference_factor(alpha, env.shape[1])
-        if k not in cache:
-            cache[k] = sphere_samples(env, k)
-        want = charlie_reference(cache[k], cube_dirs(face)[pick], alpha)
+    for m, pick, dirs, alpha, samples, _ in reference_points(env, size, mips):
+        want = charlie_reference(samples, dirs, alpha)
         for k, (levels, _) in runs.items():
             rows[f"iblkit, {k} taps"].append(_errors(levels[m][pick], want))
         if theirs is not None:

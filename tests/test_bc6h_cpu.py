@@ -181,14 +181,7 @@ def test_cpu_bake_decodes_close_to_the_half_float_products(ctx, sky_env):
     for name in ("skybox", "prefiltered"):
         tex, ref = bake.texture(name), plain.texture(name)
         assert tex.level_count == ref.level_count and tex.face_count == 6
-        num = den = 0.0
-        for lv in range(tex.level_count):
-            n = max(1, tex.width >> lv)
-            got = _decode(tex.levels[lv], 6, n, n)
-            want = np.frombuffer(ref.levels[lv], "<f2").reshape(6, n, n, 4)[..., :3]
-            num += _rmsle(got, want.astype(np.float64)) ** 2 * got.size
-            den += got.size
-        err = float(np.sqrt(num / den))
+        err = _cube_rmsle(tex, ref)
         assert err < 0.02, (name, err)
         # the manifest's RMSLE (the driver's decoder) agrees with imagecodecs'
         assert m["quality"]["rmsle"][name] == pytest.approx(err, rel=0.05, abs=1e-4)
@@ -228,7 +221,7 @@ def test_auto_on_a_cpu_driver_never_compiles_the_gpu_encoder(ctx, sky_env, monke
     assert "compile" not in bake.manifest["timings_ms"]["wall"]
 
 
-def _sheen_rmsle(tex, ref) -> float:
+def _cube_rmsle(tex, ref) -> float:
     """RMSLE over every level of a BC6H cube (imagecodecs) against its float16 twin."""
     num = den = 0.0
     for lv in range(tex.level_count):
@@ -261,7 +254,7 @@ def test_sheen_bake_under_auto_on_a_cpu_driver_encodes_sheen_with_ispc(ctx, sky_
     assert "bc6h_encode:main" not in compiled and "bc6h" not in m["timings_ms"]["gpu"]
     tex = bake.texture("sheen")
     assert tex.vk_format == VkFormat.BC6H_UFLOAT_BLOCK and tex.level_count == 5
-    err = _sheen_rmsle(tex, plain.texture("sheen"))
+    err = _cube_rmsle(tex, plain.texture("sheen"))
     assert err < 0.02
     assert m["quality"]["rmsle"]["sheen"] == pytest.approx(err, rel=0.05, abs=1e-4)
 

@@ -222,8 +222,19 @@ def run_accuracy(opts: Options) -> dict[str, Any]:
 def _references(env: np.ndarray, size: int, mips: int):
     """Reference values at a fixed random subset of texels of mips 1.. (mip 0, r = 0, is a
     resample, not a GGX lobe, and is left out)."""
-    rng = np.random.default_rng(0)
     refs, picks, widths = [None], [()], [None]
+    for _, pick, dirs, alpha, samples, width in reference_points(env, size, mips):
+        refs.append(ggx_reference(samples, dirs, alpha))
+        picks.append(pick)
+        widths.append(width)
+    return refs, picks, widths
+
+
+def reference_points(env: np.ndarray, size: int, mips: int):
+    """For each mip 1..mips-1: (mip, texel pick, their directions, alpha = r², the equirect's
+    sphere samples at the mip's reference resolution, that resolution's width), the same fixed
+    random texels (seed 0, up to TEXELS_PER_MIP per mip) for every lobe that is checked."""
+    rng = np.random.default_rng(0)
     cache: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     for m in range(1, mips):
         face = max(1, size >> m)
@@ -234,10 +245,7 @@ def _references(env: np.ndarray, size: int, mips: int):
         k = reference_factor(alpha, env.shape[1])
         if k not in cache:
             cache[k] = sphere_samples(env, k)
-        refs.append(ggx_reference(cache[k], cube_dirs(face)[pick], alpha))
-        picks.append(pick)
-        widths.append(env.shape[1] // k)
-    return refs, picks, widths
+        yield m, pick, cube_dirs(face)[pick], alpha, cache[k], env.shape[1] // k
 
 
 def _errors(got: np.ndarray, ref: np.ndarray) -> dict[str, float]:

@@ -10,7 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from reference.specular_ref import cube_face_dirs, cube_texel_solid_angles, equirect_dirs
+from reference.specular_ref import (
+    cube_face_dirs,
+    cube_texel_solid_angles,
+    equirect_dirs,
+    uniform_hemisphere,
+)
 
 
 def charlie_d(sin2_h: np.ndarray, alpha: float) -> np.ndarray:
@@ -108,15 +113,9 @@ def sheen_albedo(n_dot_v: float, roughness: float, order: int = 24) -> float:
 def sheen_albedo_monte_carlo(n_dot_v: float, roughness: float, samples: int,
                              seed: int = 0) -> tuple[float, float]:
     """(E, standard error) from uniform random L on the hemisphere: checks sheen_albedo."""
-    rng = np.random.default_rng(seed)
     alpha = roughness * roughness
-    nv = max(n_dot_v, 1e-3)
-    v = np.array([np.sqrt(1 - nv * nv), 0.0, nv])
-    z, ph = rng.random(samples), 2 * np.pi * rng.random(samples)
-    rr = np.sqrt(np.maximum(0, 1 - z * z))
-    lv = np.stack([rr * np.cos(ph), rr * np.sin(ph), z], axis=1)
-    h = lv + v
-    h /= np.linalg.norm(h, axis=1, keepdims=True)
+    nv, _, lv, h = uniform_hemisphere(n_dot_v, samples, seed)
+    z = lv[:, 2]
     est = charlie_d(1 - h[:, 2] ** 2, alpha) * v_ashikhmin(z, nv) * z * 2 * np.pi
     return float(est.mean()), float(est.std() / np.sqrt(samples))
 

@@ -237,19 +237,26 @@ def lut_hammersley(n_dot_v: float, roughness: float, samples: int,
     return float(a), float(b)
 
 
-def lut_monte_carlo(n_dot_v: float, roughness: float, samples: int, seed: int = 0,
-                    geometry: str = "smith-schlick") -> tuple[float, float, float]:
-    """(A, B, standard error of A) from uniform random L on the hemisphere: checks the others."""
+def uniform_hemisphere(n_dot_v: float, samples: int, seed: int = 0):
+    """(NV, V, L, H) for ``samples`` directions L uniform on the hemisphere around n = +z (pdf
+    1 / 2π) and V in the xz-plane at N·V = max(n_dot_v, 1e-3); H the unit half vectors."""
     rng = np.random.default_rng(seed)
-    alpha = roughness * roughness
     nv = max(n_dot_v, 1e-3)
     v = np.array([np.sqrt(1 - nv * nv), 0.0, nv])
-    # uniform hemisphere L: pdf 1 / (2 pi); the integrand per dw_l is D G F / (4 NV)
     z, ph = rng.random(samples), 2 * np.pi * rng.random(samples)
     rr = np.sqrt(np.maximum(0, 1 - z * z))
     l = np.stack([rr * np.cos(ph), rr * np.sin(ph), z], axis=1)
-    hvec = l + v
-    hvec /= np.linalg.norm(hvec, axis=1, keepdims=True)
+    h = l + v
+    h /= np.linalg.norm(h, axis=1, keepdims=True)
+    return nv, v, l, h
+
+
+def lut_monte_carlo(n_dot_v: float, roughness: float, samples: int, seed: int = 0,
+                    geometry: str = "smith-schlick") -> tuple[float, float, float]:
+    """(A, B, standard error of A) from uniform random L on the hemisphere: checks the others."""
+    alpha = roughness * roughness
+    # uniform hemisphere L: pdf 1 / (2 pi); the integrand per dw_l is D G F / (4 NV)
+    nv, v, l, hvec = uniform_hemisphere(n_dot_v, samples, seed)
     vh = hvec @ v
     f = ggx_d(hvec[:, 2], alpha) * GEOMETRY[geometry](nv, l[:, 2], alpha) / (4 * nv)
     fc = (1 - vh) ** 5
