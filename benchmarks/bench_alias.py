@@ -47,7 +47,7 @@ def median_time(fn, repeat: int = 3) -> float:
 
 
 def bench_build(quick: bool) -> list[str]:
-    from iblkit.ibl import chunked
+    from iblkit import chunked
 
     chunked.threads = 1  # one core, as the table says (bench_alias_build.py varies it)
     sunrise = load_exr("blender_sunrise")

@@ -52,7 +52,7 @@ def synthetic_half(h: int, w: int) -> np.ndarray:
 
 def set_threads(n: int) -> None:
     try:
-        from iblkit.ibl import chunked
+        from iblkit import chunked
     except ImportError:  # a checkout before the shared pool
         alias._LUMA_THREADS = n
     else:

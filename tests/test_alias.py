@@ -480,7 +480,8 @@ def test_bucket_pick_is_exact(ctx, count):
 
 @pytest.mark.parametrize("dtype", [np.float16, np.float32, np.float64])
 def test_threaded_chunks_give_the_serial_bytes(monkeypatch, dtype):
-    from iblkit.ibl import alias, chunked
+    from iblkit import chunked
+    from iblkit.ibl import alias
 
     rng = np.random.default_rng(11)
     rgb = rng.gamma(0.4, 3.0, (2 * 333 + 1, 131, 3))  # many chunks, ragged row and column
@@ -508,7 +509,8 @@ def test_threaded_chunks_give_the_serial_bytes(monkeypatch, dtype):
 
 @pytest.mark.parametrize("threads", [1, 2, 3])
 def test_threaded_sweep_gives_the_serial_table(monkeypatch, threads):
-    from iblkit.ibl import alias, chunked
+    from iblkit import chunked
+    from iblkit.ibl import alias
 
     rng = np.random.default_rng(5)
     cases = [rng.random(int(rng.integers(1, 400))) ** 6 for _ in range(40)]
@@ -540,7 +542,8 @@ def test_threaded_sweep_gives_the_serial_table(monkeypatch, threads):
     st.integers(1, 40),
 )
 def test_chunked_sweep_is_the_serial_one_for_any_weights(w, grain):
-    from iblkit.ibl import alias, chunked
+    from iblkit import chunked
+    from iblkit.ibl import alias
 
     w = np.array(w)
     saved = chunked.threads, alias._GRAIN
@@ -556,7 +559,8 @@ def test_chunked_sweep_is_the_serial_one_for_any_weights(w, grain):
 
 
 def test_nonfinite_values_are_counted_in_every_chunk(monkeypatch):
-    from iblkit.ibl import alias, chunked
+    from iblkit import chunked
+    from iblkit.ibl import alias
 
     monkeypatch.setattr(chunked, "threads", 3)
     monkeypatch.setattr(alias, "_ROW_CHUNK", 4)
@@ -593,7 +597,8 @@ def test_half_lookup_table_is_the_clamped_float64_value():
 
 @pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
 def test_half_nonfinite_values_anywhere_are_found(monkeypatch, value):
-    from iblkit.ibl import alias, chunked
+    from iblkit import chunked
+    from iblkit.ibl import alias
 
     monkeypatch.setattr(chunked, "threads", 2)
     monkeypatch.setattr(alias, "_ROW_CHUNK", 4)

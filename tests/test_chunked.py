@@ -1,4 +1,4 @@
-"""The shared host pool's spans and loop (iblkit.ibl.chunked)."""
+"""The shared host pool's spans and loop (iblkit.chunked)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import threading
 
 import pytest
 
-from iblkit.ibl import chunked
+from iblkit import chunked
 
 
 @pytest.mark.parametrize("threads", [1, 2, 3, 16])

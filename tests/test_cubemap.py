@@ -224,6 +224,30 @@ def test_upload_in_row_blocks_equals_one_block(ctx, monkeypatch, dtype):
     np.testing.assert_allclose(one[..., :3].mean(), img.astype(np.float64).mean(), rtol=0.05)
 
 
+@pytest.mark.parametrize("dtype", [np.float32, np.float16])
+def test_upload_threads_give_the_same_texture_and_count(ctx, monkeypatch, dtype):
+    """Blocks filled on 1 or 3 threads (more blocks than buffers, a partial last block)
+    give the same texel bits and clamp count; a NaN in one block does not hide the +Inf
+    of another (float32), and the clamp count is per pixel, not per channel."""
+    from iblkit import chunked
+    from iblkit.ibl import cubemap
+
+    rng = np.random.default_rng(5)
+    img = rng.gamma(0.7, 1.5, (41, 32, 3)).astype(dtype)
+    img[2, 3] = np.inf  # one pixel, three channels
+    img[30, 5, 1] = 7e4 if dtype == np.float32 else np.inf
+    if dtype == np.float32:
+        img[20, 9, 2] = np.nan
+    monkeypatch.setattr(cubemap, "UPLOAD_BLOCK_TEXELS", 32 * 3)  # 3 rows: 14 blocks
+    got = {}
+    for n in (1, 3):
+        monkeypatch.setattr(chunked, "threads", n)
+        cube = equirect_to_cube(ctx, img, 8)
+        got[n] = (cube.clamped_texels, read_level(ctx, cube.texture, 0).view(np.uint16))
+    assert got[1][0] == got[3][0] == 2
+    np.testing.assert_array_equal(got[1][1], got[3][1])
+
+
 def test_half_input_with_infinity_is_clamped_and_counted_like_float32(ctx):
     img = np.full((16, 32, 3), 0.5, np.float16)
     img[4, 7, 1] = np.inf

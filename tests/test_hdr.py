@@ -347,6 +347,41 @@ def test_nonfinite_repair_policy(tmp_path: Path) -> None:
     np.testing.assert_array_equal(img.pixels[keep], rgb[keep])
 
 
+@pytest.mark.parametrize("dtype", [np.float16, np.float32])
+@pytest.mark.parametrize("threads", [1, 3])
+def test_sanitise_in_row_blocks_matches_a_whole_array_reference(monkeypatch, dtype, threads):
+    """Blocks on the host pool (many blocks, clean ones skipped by their bit patterns) give
+    the counts, first position and pixels of a whole-array numpy reference; -0 is neither
+    a negative nor non-finite."""
+    from iblkit import chunked
+    from iblkit.io import hdr
+
+    monkeypatch.setattr(chunked, "threads", threads)
+    rng = np.random.default_rng(8)
+    width = 1 << 15  # (1 << 22) // (3 * width) = 42 rows a block: 5 blocks, one partial
+    img = rng.random((200, width, 3)).astype(dtype)
+    img[0, 5, 2] = -0.0  # a clean block's only odd pattern
+    img[60, 7] = (np.nan, np.inf, -3.0)
+    img[150, 100, 1] = -np.inf
+    img[150, 200, 0] = -0.5
+    img[199, width - 1, 2] = np.inf
+
+    def reference(a: np.ndarray) -> tuple[int, int, np.ndarray]:
+        bad = ~np.isfinite(a)
+        out = np.nan_to_num(a.astype(np.float64), nan=0.0, posinf=65504.0, neginf=0.0)
+        neg = out < 0
+        out[neg] = 0.0
+        return int(neg.sum()), int(bad.sum()), out.astype(dtype)
+
+    with pytest.raises(InputError) as err:
+        hdr._sanitise(img.copy(), Path("x.exr"), repair=False)
+    assert err.value.why == "4 non-finite values (first at row 60, column 7)"
+    want_neg, want_bad, want = reference(img)
+    got = img.copy()
+    assert hdr._sanitise(got, Path("x.exr"), repair=True) == (want_neg, want_bad) == (2, 4)
+    np.testing.assert_array_equal(got.view(np.uint8), want.view(np.uint8))  # -0 kept
+
+
 def test_bad_nonfinite_argument() -> None:
     with pytest.raises(UsageError):
         load_hdr("whatever.exr", nonfinite="ignore")

@@ -1,7 +1,7 @@
 """Alias-table build time: the 1024×512 sunrise and the same map upsampled 8× (8192×4096).
 
 bench_alias.py pins BLAS and OpenMP to one thread when it is imported; the build's own passes
-run on the shared host pool (iblkit.ibl.chunked), whose thread count each row reports.
+run on the shared host pool (iblkit.chunked), whose thread count each row reports.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from benchmarks.api import Options, data_dir, require, row
 
 def run(opts: Options) -> dict[str, Any]:
     from benchmarks import bench_alias as ba
-    from iblkit.ibl import chunked
+    from iblkit import chunked
     from iblkit.ibl.alias import AliasTable
 
     require(data_dir() / "hdri" / "blender_sunrise.exr")

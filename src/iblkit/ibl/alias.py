@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from iblkit import chunked
 from iblkit.atomic import atomic_write_bytes
 from iblkit.errors import FormatError, InputError, UsageError
-from iblkit.ibl import chunked
 
 MAGIC = b"IBLKALIA"
 VERSION = 1

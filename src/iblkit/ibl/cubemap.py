@@ -10,12 +10,15 @@ exactly constant. The sampler repeats in u, so the -X seam wraps instead of clam
 
 from __future__ import annotations
 
+import collections
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import wgpu
 
+from iblkit import chunked
 from iblkit.errors import GpuError, InputError
 from iblkit.gpu.bindings import bind, uniform
 from iblkit.gpu.kernels import begin, record_pass, submit_if_owned
@@ -32,7 +35,9 @@ PARAMS = np.dtype([("size", "<u4"), ("max_sub", "<u4"), ("eq_width", "<f4"),
                    ("eq_height", "<f4"), ("spacing", "<f4")])
 
 HALF_MAX = 65504.0
-UPLOAD_BLOCK_TEXELS = 1 << 20  # texels per write_texture block: 8 MB of rgba16float
+UPLOAD_BLOCK_TEXELS = 1 << 18  # texels per write_texture block: 2 MB of rgba16float
+#: Threads filling upload blocks: the copy is memory-bound, a few saturate it.
+UPLOAD_THREADS = 4
 MAX_FACE_SIZE = 2048
 #: Largest distance, in equirect pixels, between two footprint taps of one cube texel.
 TAP_SPACING = 1.0 / 3.0
@@ -69,12 +74,6 @@ def _upload_equirect(ctx: GpuContext, rgb: np.ndarray) -> tuple[Any, int]:
             f"equirect {w}x{h}",
             f"wider than the adapter's max-texture-dimension-2d ({limit}); downscale it first",
         )
-    # half input is copied, not clamped (numpy's float16 arithmetic is slow); only a block
-    # holding Inf/NaN, found by its bits, gets the float32 path's clamp and count
-    half = rgb.dtype == np.float16
-    clamped = 0
-    if not half and rgb.size and rgb.max() > HALF_MAX:  # one reduction; count only if needed
-        clamped = int(np.count_nonzero((rgb > HALF_MAX).any(axis=-1)))
     tex = create_2d(
         ctx,
         w,
@@ -83,30 +82,69 @@ def _upload_equirect(ctx: GpuContext, rgb: np.ndarray) -> tuple[Any, int]:
         usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST,
         label="equirect",
     )
-    # row blocks of ~8 MB: no full-size float32 clamp temporary or float16 copy on the host
-    # (together 670 MB for an 8k map); the queue stages each block until the submit
+    # Row blocks of ~2 MB, filled (RGB -> RGBA half, clamp, count) on a few threads while
+    # this thread hands the finished ones to the queue in order: no full-size float32
+    # temporary or float16 copy on the host (together 670 MB for an 8k map), and the fill,
+    # most of the upload's host time, runs in parallel. The queue copies each block at once
+    # (and stages it until the submit), so a block's buffer is refilled after its write.
     step = max(1, UPLOAD_BLOCK_TEXELS // w)
-    block = np.empty((min(step, h), w, 4), dtype=np.float16)
-    block[..., 3] = 1.0
-    for y0 in range(0, h, step):
-        rows = min(step, h - y0)
-        if half:
-            dst = block[:rows, :, :3]
-            dst[...] = rgb[y0 : y0 + rows]
-            if (dst.view(np.uint16) & 0x7FFF).max() >= 0x7C00:  # exponent all ones: Inf/NaN
-                over = np.isposinf(dst)
-                clamped += int(np.count_nonzero(over.any(axis=-1)))
-                dst[over] = HALF_MAX
-        else:
-            np.minimum(rgb[y0 : y0 + rows], HALF_MAX, out=block[:rows, :, :3],
-                       casting="same_kind")
+    starts = list(range(0, h, step))
+    workers = max(1, min(UPLOAD_THREADS, chunked.threads, len(starts)))
+    buffers = [np.empty((min(step, h), w, 4), dtype=np.float16)
+               for _ in range(min(len(starts), 2 * workers))]
+    for b in buffers:
+        b[..., 3] = 1.0
+
+    def fill(i: int) -> int:
+        y0 = starts[i]
+        return _fill_block(rgb[y0 : y0 + step], buffers[i % len(buffers)])
+
+    def write(i: int) -> None:
+        y0, rows = starts[i], min(step, h - starts[i])
         ctx.queue.write_texture(
             {"texture": tex, "mip_level": 0, "origin": (0, y0, 0)},
-            block[:rows],
+            buffers[i % len(buffers)][:rows],
             {"offset": 0, "bytes_per_row": w * 8, "rows_per_image": rows},
             (w, rows, 1),
         )
+
+    clamped = 0
+    if workers == 1:
+        for i in range(len(starts)):
+            clamped += fill(i)
+            write(i)
+        return tex, clamped
+    with ThreadPoolExecutor(workers, "iblkit-upload") as pool:
+        pending = collections.deque(pool.submit(fill, i) for i in range(len(buffers)))
+        for i in range(len(starts)):
+            clamped += pending.popleft().result()
+            write(i)
+            if i + len(buffers) < len(starts):  # the buffer just written is free again
+                pending.append(pool.submit(fill, i + len(buffers)))
     return tex, clamped
+
+
+def _fill_block(src: np.ndarray, block: np.ndarray) -> int:
+    """``src`` (rows, W, 3) float32 or half into the first rows of ``block`` (RGBA half,
+    alpha already 1): values above 65504, and +Inf, become 65504. Returns the pixels that
+    had such a channel (NaN and negatives pass through; the loaders have dealt with them)."""
+    dst = block[: len(src), :, :3]
+    if src.dtype == np.float16:
+        # copied, not clamped (numpy's float16 arithmetic is slow): the largest bit pattern
+        # below 0x7C00 (exponent all ones: Inf/NaN) means finite and non-negative, the
+        # loaders' output; only a block failing that gets the float32 path's clamp and count
+        dst[...] = src
+        if src.view(np.uint16).max() < 0x7C00:
+            return 0
+        over = np.isposinf(dst)
+        dst[over] = HALF_MAX
+        return int(np.count_nonzero(over.any(axis=-1)))
+    top = src.max() if src.size else 0.0
+    clamped = 0
+    if not top <= HALF_MAX:  # above the half maximum, or NaN somewhere: count exactly
+        clamped = int(np.count_nonzero((src > HALF_MAX).any(axis=-1)))
+    np.minimum(src, HALF_MAX, out=dst, casting="same_kind")
+    return clamped
 
 
 def equirect_to_cube(

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 
+from iblkit import chunked
 from iblkit.errors import InputError, UsageError
 from iblkit.limits import DEFAULT_MAX_SOURCE_BYTES, check_image_bytes, max_image_bytes
 
@@ -433,32 +434,48 @@ def _writable_f32(a: np.ndarray) -> np.ndarray:
 
 
 def _sanitise(px: np.ndarray, p: Path, *, repair: bool) -> tuple[int, int]:
-    """Clamp negatives to 0 in place; reject or repair NaN/Inf. Returns the two counts."""
+    """Clamp negatives to 0 in place; reject or repair NaN/Inf. Returns the two counts.
+
+    Row blocks run on the shared host pool (each block's work is its own; the counts are
+    integer sums and the first bad pixel the earliest block's)."""
     width = px.shape[1]
     rows = max(1, (1 << 22) // (width * 3))  # bounded temporaries on huge maps
-    negatives = nonfinite = 0
-    first: tuple[int, int] | None = None
-    for r0 in range(0, px.shape[0], rows):
-        blk = px[r0 : r0 + rows]
-        bad = ~np.isfinite(blk)
-        n_bad = int(np.count_nonzero(bad))
-        if n_bad:
-            if first is None:
-                row, col = divmod(int(np.argmax(bad.reshape(-1))) // 3, width)
-                first = (r0 + row, col)
-            nonfinite += n_bad
-            if repair:
-                np.nan_to_num(blk, copy=False, nan=0.0, posinf=REPAIRED_POS_INF, neginf=0.0)
-        if nonfinite and not repair:
-            continue  # this load fails; only the count matters now
-        neg = blk < 0
-        n_neg = int(np.count_nonzero(neg))
-        if n_neg:
-            blk[neg] = 0.0
-            negatives += n_neg
+    results = chunked.run(lambda a, b: _sanitise_rows(px[a:b], repair),
+                          [(r0, min(px.shape[0], r0 + rows))
+                           for r0 in range(0, px.shape[0], rows)])
+    negatives = sum(r[0] for r in results)
+    nonfinite = sum(r[1] for r in results)
     if nonfinite and not repair:
-        assert first is not None
+        r0, (row, col) = next((i * rows, r[2]) for i, r in enumerate(results) if r[2])
         raise InputError(
-            p, f"{nonfinite} non-finite values (first at row {first[0]}, column {first[1]})"
+            p, f"{nonfinite} non-finite values (first at row {r0 + row}, column {col})"
         )
     return negatives, nonfinite
+
+
+# Bit patterns at or above these are a negative number, -0, Inf or NaN: a block whose
+# largest pattern is below needs nothing (one reduction instead of isfinite and a compare,
+# several times faster, most of all for half).
+_CLEAN_BELOW = {np.dtype(np.float16): (np.uint16, 0x7C00),
+                np.dtype(np.float32): (np.uint32, 0x7F800000)}
+
+
+def _sanitise_rows(blk: np.ndarray, repair: bool) -> tuple[int, int, tuple[int, int] | None]:
+    """One row block of :func:`_sanitise`: (negatives, non-finite, first bad (row, column))."""
+    clean = _CLEAN_BELOW.get(blk.dtype)
+    if clean is not None and blk.size and blk.view(clean[0]).max() < clean[1]:
+        return 0, 0, None
+    bad = ~np.isfinite(blk)
+    n_bad = int(np.count_nonzero(bad))
+    first = None
+    if n_bad:
+        first = divmod(int(np.argmax(bad.reshape(-1))) // 3, blk.shape[1])
+        if repair:
+            np.nan_to_num(blk, copy=False, nan=0.0, posinf=REPAIRED_POS_INF, neginf=0.0)
+        else:
+            return 0, n_bad, first  # this load fails; only the count matters now
+    neg = blk < 0
+    n_neg = int(np.count_nonzero(neg))
+    if n_neg:
+        blk[neg] = 0.0
+    return n_neg, n_bad, first
