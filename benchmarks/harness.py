@@ -54,6 +54,12 @@ class Suite:
                        "repeat": self.repeat,
                        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                        **environment(), "workloads": {}}
+        bc = self.record["bytecode"]
+        if bc.get("without_bytecode") and not bc.get("writes_bytecode"):
+            self.log(f"benchmarks: warning: {bc['without_bytecode']} of {bc['modules']} "
+                     "iblkit/wgpu/numpy modules have no cached bytecode and "
+                     "PYTHONDONTWRITEBYTECODE is set: every timed process compiles them "
+                     "(run `python -m compileall -q src` and compile the packages)")
         self.out_dir.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(prefix="iblkit-bench-run-") as run_tmp:
             artifacts = Path(run_tmp) / "artifacts"

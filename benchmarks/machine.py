@@ -74,6 +74,31 @@ def adapter() -> dict[str, Any]:
     return json.loads(text.splitlines()[-1])
 
 
+#: Checked in a child that writes no bytecode itself, so it sees what the timed processes
+#: find: without cached bytecode each fresh process compiles these packages' sources again
+#: (measured on the 2-core VM: a cached `iblkit bake` process 0.41 s with, 1.15 s without).
+_BYTECODE_PROBE = """
+import importlib.util, json, os, sys
+sys.dont_write_bytecode = True
+import numpy, wgpu, iblkit.ibl.bake, iblkit.gpu.device
+mods = [m for n, m in list(sys.modules.items())
+        if n.split('.')[0] in ('iblkit', 'wgpu', 'numpy')
+        and str(getattr(m, '__file__', '') or '').endswith('.py')]
+miss = [m.__name__ for m in mods
+        if not os.path.exists(importlib.util.cache_from_source(m.__file__))]
+print(json.dumps({'modules': len(mods), 'without_bytecode': len(miss), 'examples': miss[:4],
+                  'writes_bytecode': not bool(os.environ.get('PYTHONDONTWRITEBYTECODE'))}))
+"""
+
+
+def bytecode() -> dict[str, Any]:
+    """How many of iblkit's, wgpu's and numpy's modules load without cached bytecode."""
+    text = _run_text([sys.executable, "-c", _BYTECODE_PROBE])
+    if not text:
+        return {"error": "bytecode probe failed"}
+    return json.loads(text.splitlines()[-1])
+
+
 def environment() -> dict[str, Any]:
     """Machine, adapter, driver, package versions and source revision for the record."""
     info_adapter = adapter()
@@ -88,6 +113,7 @@ def environment() -> dict[str, Any]:
         "adapter": info_adapter,
         "driver": info.get("driver"),
         "versions": _versions(),
+        "bytecode": bytecode(),
         "git": {"commit": _run_text(["git", "rev-parse", "HEAD"]),
                 "dirty": bool(dirty) if dirty is not None else None},
         "env": {k: os.environ[k] for k in ("IBLKIT_ADAPTER",) if k in os.environ},

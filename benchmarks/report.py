@@ -59,8 +59,15 @@ def header_lines(record: dict[str, Any]) -> list[str]:
         f"{', quick' if record['quick'] else ''}; "
         "each in a fresh process with a cold product cache)",
         f"- Versions: {vers}" + (f"; not installed: {missing}" if missing else ""),
-        "",
     ]
+    bc = record.get("bytecode") or {}
+    if bc.get("without_bytecode"):
+        lines.append(f"- **Start-up inflated**: {bc['without_bytecode']} of {bc['modules']} "
+                     "iblkit/wgpu/numpy modules have no cached bytecode"
+                     + ("" if bc.get("writes_bytecode") else
+                        " and PYTHONDONTWRITEBYTECODE is set, so every process compiles them")
+                     + " (`python -m compileall` them first)")
+    lines.append("")
     return lines
 
 

@@ -33,4 +33,7 @@ fi
 .venv/bin/python -m pip install -q --upgrade pip
 # ray: the optional `iblkit[ray]` executor, so its cluster tests run (about 80 MB, ~10 s)
 .venv/bin/python -m pip install -q -e ".[test,ray]"
+# an editable install leaves iblkit's own bytecode to the first import, which a machine with
+# PYTHONDONTWRITEBYTECODE never writes: each process would compile it again (0.05-0.1 s)
+.venv/bin/python -m compileall -q src >/dev/null
 echo "setup: done ($(.venv/bin/iblkit --version))"

@@ -177,3 +177,22 @@ def test_cold_caches_start_with_the_machine_level_entries_only(tmp_path):
     _carry_machine_caches(machine, fresh)  # before a later child: no products
     assert sorted(p.name for p in fresh.iterdir()) == sorted(MACHINE_CATEGORIES)
     assert (fresh / "wgpu-ffi" / "k.bin").read_bytes() == b"wgpu-ffi"
+
+
+def test_bytecode_probe_sees_missing_bytecode_and_the_report_says_so(tmp_path, monkeypatch):
+    """A cache prefix with no bytecode in it: every probed module counts as without, and
+    the report's header warns; the normal environment's probe counts what it finds."""
+    from benchmarks import machine, report
+
+    monkeypatch.setenv("PYTHONPYCACHEPREFIX", str(tmp_path / "empty"))
+    monkeypatch.setenv("PYTHONDONTWRITEBYTECODE", "1")
+    probe = machine.bytecode()
+    assert probe["modules"] > 20 and probe["without_bytecode"] == probe["modules"]
+    assert probe["writes_bytecode"] is False and not (tmp_path / "empty").exists()
+    record = {"machine": {"cpu": "c", "cores": 2, "ram_gb": 1, "os": "o"}, "versions": {},
+              "date": "d", "command": "c", "repeat": 1, "quick": False, "bytecode": probe}
+    header = "\n".join(report.header_lines(record))
+    assert f"{probe['modules']} of {probe['modules']}" in header
+    assert "PYTHONDONTWRITEBYTECODE is set" in header
+    record["bytecode"] = {**probe, "without_bytecode": 0}
+    assert "Start-up inflated" not in "\n".join(report.header_lines(record))
