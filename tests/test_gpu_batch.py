@@ -108,6 +108,22 @@ def test_a_chain_over_the_budget_spans_submissions_within_it(ctx):
     assert sum(s.texels for s in seen) == texels(big) + texels(small)
 
 
+def test_a_submission_is_counted_before_its_blocks_go_back(ctx):
+    # a caller counting the submissions once its encodes return (the Ray actors' chunks)
+    # must see each one that carried them: the hook (slow here) runs before the hand-back
+    levels = chain(8, 8, 9)
+    hooked = threading.Event()
+
+    def slow_hook(_info) -> None:
+        time.sleep(0.3)
+        hooked.set()
+
+    with GpuBatcher(ctx=ctx, on_submit=slow_hook) as batcher:
+        got = GpuBc7Encoder("fast", ctx, batcher=batcher).encode_levels(levels)
+        assert hooked.is_set() and len(batcher.submissions) == 1
+    assert got == encode_bc7_levels(ctx, levels, quality="fast")
+
+
 def test_a_failing_chain_fails_alone(ctx):
     def poisoned(levels) -> bool:
         return any(lv.shape[:2] == (13, 11) for lv in levels)

@@ -71,13 +71,23 @@ class StandInRay:
         self.attempts[name] = self.attempts.get(name, 0) + 1
         return Ref(self.script(kind, name, self.attempts[name]))
 
+    def _chunk(self, tasks: list[Task]) -> Ref:
+        """A chunk's call: the first item outcome that is an error or still running is the
+        whole call's (one actor runs them all), else every item's result."""
+        outcomes = [self._run("chunk", t).outcome for t in tasks]
+        for out in outcomes:
+            if out is None or isinstance(out, Exception):
+                return Ref(out)
+        return Ref({"results": outcomes, "gpu_submissions": 1})
+
     def remote(self, **_options: Any):
         def wrap(target):
-            if isinstance(target, type):  # the bake actor class
+            if isinstance(target, type):  # the GPU actor class
                 def make() -> Any:
                     self.actors += 1
-                    return SimpleNamespace(run=SimpleNamespace(
-                        remote=lambda task, refs: self._run("env", task)))
+                    return SimpleNamespace(
+                        run=SimpleNamespace(remote=lambda task, refs: self._run("env", task)),
+                        textures=SimpleNamespace(remote=lambda tasks, refs: self._chunk(tasks)))
                 return SimpleNamespace(remote=make)
             return SimpleNamespace(remote=lambda task, refs: self._run("texture", task))
         return wrap
@@ -106,16 +116,19 @@ def _ok(name: str) -> dict:
     return {"record": {"name": name, "error": None, "outputs": [name]}, "files": None}
 
 
-def _tasks(tmp_path: Path, *kinds_names: tuple[str, str]) -> list[Task]:
+def _tasks(tmp_path: Path, *kinds_names: tuple[str, str], encoder: str = "cpu"
+           ) -> list[Task]:
     (tmp_path / ".m").write_bytes(b"")
     return [Task(BatchItem(kind, tmp_path / f"{name}.x", name, f"{name}.x"), str(tmp_path),
-                 ".m", ".s") for kind, name in kinds_names]
+                 ".m", ".s", texture_options={"encoder": encoder, "preset": "fast"})
+            for kind, name in kinds_names]
 
 
-def _run(ray: StandInRay, tasks: list[Task], retries: int) -> dict[str, dict]:
+def _run(ray: StandInRay, tasks: list[Task], retries: int, item_timeout: float = 5.0,
+         actors: int | None = None) -> dict[str, dict]:
     records: dict[str, dict] = {}
     run = ray_exec._Run(ray, tasks, lambda i, r: records.__setitem__(tasks[i].item.name, r),
-                        None, None, retries, 5.0, True)  # a deadline for a broken watch
+                        actors, None, retries, item_timeout, True)  # 5 s: for a broken watch
     run.loop()
     assert len(records) == len(tasks)
     return records
@@ -220,3 +233,101 @@ def test_outputs_the_driver_cannot_write_are_the_items_error_not_a_retry(tmp_pat
     records = _run(ray, [task], retries=2)
     assert records["t1"]["error"].startswith(f"t1.x: cannot write its outputs in {tmp_path}")
     assert ray.attempts == {"t1": 1}
+
+
+@pytest.mark.parametrize(("encoder", "gpus", "kind"), [
+    ("gpu", 0, "chunk"),  # asked for: on the actors even on a CPU-only cluster (lavapipe)
+    ("auto", 1, "chunk"),  # the cluster has a GPU: the actors hold it
+    ("auto", 0, "texture"),  # auto on CPUs only resolves to the CPU encoders
+    ("cpu", 1, "texture"),
+])
+def test_textures_go_to_the_actors_only_on_a_gpu_encoder(tmp_path, encoder, gpus, kind):
+    ray = StandInRay([_node(HEAD, "10.0.0.1", CPU=2, GPU=gpus)],
+                     lambda kind, name, attempt: _ok(name))
+    tasks = _tasks(tmp_path, *(("texture", f"t{k}") for k in range(3)), encoder=encoder)
+    records = _run(ray, tasks, retries=0)
+    assert not [r["error"] for r in records.values() if r["error"]]
+    assert ray.attempts == {"t0": 1, "t1": 1, "t2": 1}
+    kinds_run = {"chunk": ray.actors > 0, "texture": ray.actors == 0}
+    assert kinds_run[kind]
+    if kind == "chunk":  # one actor (the default pool on a CPU cluster), one chunk of three
+        assert [r["chunk"] for r in records.values()] == [
+            {"id": 1, "items": 3, "gpu_submissions": 1}] * 3
+    else:
+        assert all("chunk" not in r for r in records.values())
+
+
+@pytest.mark.parametrize("retries", [0, 1, 2])
+def test_an_actor_dying_mid_chunk_requeues_every_item_of_it(tmp_path, retries):
+    def script(kind, name, attempt):  # the actor of the first chunk dies: every item's try
+        return ActorDiedError("The actor died unexpectedly") if attempt == 1 else _ok(name)
+
+    ray = StandInRay([_node(HEAD, "10.0.0.1", CPU=2)], script)
+    tasks = _tasks(tmp_path, *(("texture", f"t{k}") for k in range(3)), encoder="gpu")
+    records = _run(ray, tasks, retries=retries)
+    if retries:  # all three again, together, on a fresh actor: one attempt each left
+        assert [r["error"] for r in records.values()] == [None] * 3
+        assert [r["chunk"]["id"] for r in records.values()] == [2] * 3
+        assert ray.attempts == {"t0": 2, "t1": 2, "t2": 2} and ray.actors == 2
+    else:
+        assert [r["error"] for r in records.values()] == [
+            f"t{k}.x: worker lost after 1 attempt(s): ActorDiedError: The actor died "
+            "unexpectedly" for k in range(3)]
+        assert all(r["outputs"] == [] for r in records.values())
+
+
+def test_each_item_of_a_chunk_is_bounded_by_its_own_attempts(tmp_path):
+    # t0 failed once alone before; the chunk of t0, t1 then dies: t0 is out of tries
+    tasks = _tasks(tmp_path, ("texture", "t0"), ("texture", "t1"), encoder="gpu")
+
+    def script(kind, name, attempt):
+        return ActorDiedError("gone") if attempt == 1 else _ok(name)
+
+    ray = StandInRay([_node(HEAD, "10.0.0.1", CPU=2)], script)
+    run = ray_exec._Run(ray, tasks, lambda i, r: records.__setitem__(tasks[i].item.name, r),
+                        None, None, 1, 5.0, True)
+    records: dict[str, dict] = {}
+    run.attempts[0] = 1
+    run.loop()
+    assert records["t0"]["error"] == "t0.x: worker lost after 2 attempt(s): ActorDiedError: gone"
+    assert records["t1"]["error"] is None and records["t1"]["chunk"]["items"] == 1
+
+
+def test_chunks_spread_over_the_pool_and_keep_their_actors_between_calls(tmp_path):
+    ray = StandInRay([_node(HEAD, "10.0.0.1", CPU=4)], lambda kind, name, attempt: _ok(name))
+    tasks = _tasks(tmp_path, ("env", "e1"), *(("texture", f"t{k}") for k in range(20)),
+                   encoder="gpu")
+    records = _run(ray, tasks, retries=0, actors=2)
+    sizes = {r["chunk"]["id"]: r["chunk"]["items"] for r in records.values() if "chunk" in r}
+    # 20 queued over 2 actors: at most 8 a chunk, then even shares of what is left
+    assert sizes == {1: 8, 2: 6, 3: 3, 4: 2, 5: 1}
+    assert "chunk" not in records["e1"]  # a bake: its record as its actor returned it
+    # the bake's actor is kept for the chunks, not released once no bake is left
+    assert ray.actors == 2 and len(ray.killed) == 2
+
+
+def test_a_chunk_no_node_left_can_hold_is_reported(tmp_path):
+    nodes = [_node(HEAD, "10.0.0.1", CPU=2), _node(GPU_NODE, "10.0.0.2", CPU=2, GPU=1)]
+
+    def lose_gpu_node(ray):
+        ray._nodes[1]["Alive"] = False
+
+    ray = StandInRay(nodes, lambda kind, name, attempt: None, on_wait=lose_gpu_node)
+    tasks = _tasks(tmp_path, *(("texture", f"t{k}") for k in range(10)), encoder="auto")
+    records = _run(ray, tasks, retries=2)
+    why = (f"node 10.0.0.2 ({GPU_NODE[:8]}) was lost and no node left can run a GPU texture "
+           "actor (1 CPU, 1 GPU)")
+    assert [r["error"] for r in records.values()] == [f"t{k}.x: {why}" for k in range(10)]
+    assert len(ray.attempts) == 8  # the running chunk; the two queued behind never ran
+    assert len(ray.killed) == 1
+
+
+def test_a_chunk_past_its_deadline_is_reported(tmp_path):
+    ray = StandInRay([_node(HEAD, "10.0.0.1", CPU=2)], lambda kind, name, attempt: None)
+    tasks = _tasks(tmp_path, *(("texture", f"t{k}") for k in range(6)), encoder="gpu")
+    t0 = time.monotonic()
+    records = _run(ray, tasks, retries=2, item_timeout=0.05)
+    # six items on the actor's four threads: two rounds, each its own item timeout
+    assert {r["error"] for r in records.values()} == {
+        f"t{k}.x: no result after 0.1 s (its node may be gone)" for k in range(6)}
+    assert time.monotonic() - t0 >= 0.1 and len(ray.killed) == 1

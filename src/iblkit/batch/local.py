@@ -12,9 +12,8 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
-from iblkit.batch.work import Task, run_task
+from iblkit.batch.work import Task, run_task, textures_on_gpu
 from iblkit.codecs.gpu_batch import GpuBatcher
-from iblkit.errors import IblkitError
 
 #: Default parallel textures, as ``iblkit textures``: each large job holds a lot of memory.
 MAX_DEFAULT_JOBS = 4
@@ -59,18 +58,8 @@ def _texture_batcher(tasks: Sequence[Task], gpu_batch: GpuBatcher | bool
     if isinstance(gpu_batch, GpuBatcher):
         yield gpu_batch
         return
-    if not tasks or not gpu_batch:
-        yield None
-        return
-    from iblkit.texture.encoders import resolve_encoder
-
-    opts = tasks[0].texture_options
-    try:
-        kind = resolve_encoder(str(opts.get("encoder", "auto")),
-                               str(opts.get("preset", "default")))
-    except IblkitError:  # no device, a preset without a GPU form: each item reports it
-        kind = "cpu"
-    if kind != "gpu":  # the CPU encoders need no batcher
+    # the CPU encoders need no batcher
+    if not tasks or not gpu_batch or not textures_on_gpu(tasks[0].texture_options):
         yield None
         return
     with GpuBatcher() as batcher:

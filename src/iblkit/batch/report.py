@@ -12,7 +12,7 @@ from iblkit.atomic import atomic_write_bytes
 REPORT_NAME = "batch-report.json"
 #: Keys of every item record (the report's schema; docs/batch.md describes them).
 RECORD_KEYS = ("input", "kind", "role", "name", "outputs", "cache_hit", "seconds", "encoder",
-               "format", "adapter", "error", "node", "input_shipped")
+               "format", "adapter", "error", "node", "input_shipped", "chunk")
 
 
 @dataclass

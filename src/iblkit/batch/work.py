@@ -19,7 +19,7 @@ import socket
 import tempfile
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -78,7 +78,7 @@ def run_task(task: Task, fetch: Callable[[], bytes] | None = None,
         "input": item.label, "kind": item.kind, "role": item.role, "name": item.name,
         "outputs": [], "cache_hit": False, "seconds": 0.0, "encoder": None, "format": None,
         "adapter": None, "error": item.error, "node": socket.gethostname(),
-        "input_shipped": False,
+        "input_shipped": False, "chunk": None,  # the Ray executor's GPU chunks set it
     }
     files = None
     if item.error is None:
@@ -112,6 +112,20 @@ def run_task(task: Task, fetch: Callable[[], bytes] | None = None,
         record["outputs"] = []
     record["seconds"] = round(time.perf_counter() - t0, 4)
     return {"record": record, "files": files}
+
+
+def textures_on_gpu(options: Mapping[str, Any]) -> bool:
+    """Whether textures with these ``texture_options`` encode on this process's GPU (and so
+    gain from a shared :class:`GpuBatcher`); a failure to resolve (no device, a preset
+    without a GPU form) says no: each item then reports it."""
+    from iblkit.texture.encoders import resolve_encoder
+
+    try:
+        kind = resolve_encoder(str(options.get("encoder", "auto")),
+                               str(options.get("preset", "default")))
+    except IblkitError:
+        return False
+    return kind == "gpu"
 
 
 def _input(task: Task, fetch: Callable[[], bytes] | None, tmp: Path,

@@ -124,7 +124,8 @@ Item = tuple[_Request, int]  # a request and the index of one of its strips
 class GpuBatcher:
     """The shared GPU queue of a batch; use as a context manager (``close`` stops the
     dispatcher). ``budget``: texels per submission. ``on_submit`` is called (from the
-    dispatcher thread) with a :class:`Submission` after each; ``timed`` asks for GPU time
+    dispatcher thread) with a :class:`Submission` after each, before its chains' blocks go
+    back to their workers (keep it short); ``timed`` asks for GPU time
     (timestamp queries) per submission, for benchmarks."""
 
     def __init__(self, budget: int = DEFAULT_BUDGET, *, ctx: Any = None,
@@ -275,9 +276,8 @@ class GpuBatcher:
         results = readback.wait()
         wall = (time.perf_counter() - t0) * 1e3
         gpu = results.pop() if timer is not None else None
-        for items, blocks in zip(groups, results, strict=True):
-            for (req, i), data in zip(items, blocks, strict=True):
-                self._deliver(req, i, data)
+        # counted (and the hook run) before the blocks go back: a caller that looks at
+        # ``submissions`` once its encodes return sees every submission that carried them
         info = Submission(len(self.submissions), sum(r.pieces[i].size // 4 for r, i in batch),
                           len({id(r) for r, _ in batch}), len(batch), len(groups), wall, gpu)
         self.submissions.append(info)
@@ -286,6 +286,9 @@ class GpuBatcher:
                 self.on_submit(info)
             except Exception:  # the caller's hook: its bug is not the textures' failure
                 log.exception("GpuBatcher on_submit hook failed")
+        for items, blocks in zip(groups, results, strict=True):
+            for (req, i), data in zip(items, blocks, strict=True):
+                self._deliver(req, i, data)
 
     def _deliver(self, req: _Request, i: int, data: bytes) -> None:
         if req.error is not None or req.blocks[i] is not None:  # failed, or a retry's twin
