@@ -35,6 +35,16 @@ def make_library(folder: Path, envs: int, textures: int, size: int = 64) -> Path
     return folder
 
 
+def make_textures(folder: Path, sizes: tuple[int, ...]) -> Path:
+    """One PNG per size (cycling through the roles): ``tex{i}_{role}.png``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(23)
+    for i, size in enumerate(sizes):
+        px = (rng.random((size, size, 3)) * 255).astype(np.uint8)
+        Image.fromarray(px).save(folder / f"tex{i}_{TEXTURE_ROLES[i % len(TEXTURE_ROLES)]}.png")
+    return folder
+
+
 def library_with_strays(folder: Path) -> Path:
     """Two equirects and four textures, plus a broken EXR and a file that is neither."""
     lib = make_library(folder, envs=2, textures=4)

@@ -1,8 +1,10 @@
 """Run inside a private network namespace (only ``lo``) by tests/test_batch_ray.py: start a
 2-CPU Ray head on 127.0.0.1, run the batch scenarios against it by address, stop it. The
-node-loss scenario adds a second node in a PID namespace of its own and SIGKILLs all of it
-mid-batch (a node that disappears); the last two each start a fresh head and SIGKILL its
-gcs_server and raylet, or its gcs_server alone, mid-batch (a head that disappears).
+GPU-texture scenarios run textures in chunks on the actors (--encoder gpu, lavapipe), once
+with an actor SIGKILLed mid-chunk. The node-loss scenario adds a second node in a PID
+namespace of its own and SIGKILLs all of it mid-batch (a node that disappears); the last two
+each start a fresh head and SIGKILL its gcs_server and raylet, or its gcs_server alone,
+mid-batch (a head that disappears).
 
 ``python ray_scenarios.py WORK`` reads WORK/plan.json and writes WORK/results.json. Every
 step has a timeout; the cluster is stopped in ``finally`` (and the namespace's processes die
@@ -75,9 +77,13 @@ def node_loss(work: Path, plan: dict, env: dict, batch: list[str]) -> dict:
         listed = work / "node-loss.txt"
         listed.write_text("".join(f"{plan['library']}/{n}\n" for n in plan["node_loss_items"]))
         t0 = time.monotonic()
+        # --encoder cpu: with `auto` and the GPU this node declares, the textures would go to
+        # the GPU actors, which only this node can hold; this scenario wants them retried as
+        # CPU tasks on the head (chunks no node left can hold: tests/test_ray_faults.py)
         run = subprocess.Popen([*batch[:2], str(listed), *batch[3:], "-o",
-                                str(work / "out-node"), "--no-cache"], env=env, text=True,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                                str(work / "out-node"), "--no-cache", "--encoder", "cpu"],
+                               env=env, text=True, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE)
         while time.monotonic() - t0 < 90 and run.poll() is None and not all(
                 p.exists() for p in held.values()):
             time.sleep(0.1)
@@ -167,6 +173,20 @@ def _collect(run: subprocess.Popen, result: dict, t_kill: float) -> None:
                   seconds_after_kill=round(time.monotonic() - t_kill, 2))
 
 
+def gpu_textures(work: Path, plan: dict, env: dict, batch: list[str], results: dict) -> None:
+    """Textures on the GPU encoders (lavapipe here): in chunks on two actors, each sharing
+    one batcher; then again with the texture kill hook re-armed (its marker removed: the
+    workers read the hook from the head's environment), so the first texture to stage its
+    outputs SIGKILLs its actor mid-chunk and the chunk is re-run on a fresh actor."""
+    run = [*batch[:2], plan["gpu_library"], *batch[3:], "--encoder", "gpu", "--preset", "fast",
+           "--no-cache", "--actors", "2"]
+    results["gpu"] = sh(*run, "-o", str(work / "out-gpu"), env=env, timeout=240)
+    marker = work / "killed-texture"
+    marker.unlink(missing_ok=True)
+    results["gpu_killed"] = sh(*run, "-o", str(work / "out-gpu-killed"), env=env, timeout=240)
+    results["gpu_killed"]["killed"] = marker.exists()
+
+
 def node_address(env: dict) -> str:
     code = (f"import ray; ray.init(address={ADDRESS!r}, logging_level='ERROR'); "
             "print(ray.nodes()[0]['NodeManagerAddress']); ray.shutdown()")
@@ -209,6 +229,7 @@ def main(work: Path) -> None:
         listed.write_text(f"{plan['library']}/sky00.exr\n{plan['library']}/mat00_basecolor.png\n")
         results["timeout"] = sh(*batch[:2], str(listed), *batch[3:], "-o", str(work / "out-t"),
                                 "--no-cache", "--item-timeout", "0.5", env=env, timeout=120)
+        gpu_textures(work, plan, env, batch, results)
         results["node_loss"] = node_loss(work, plan, env, batch)
         # each head-loss scenario destroys its cluster: a fresh one each, last
         for tag, kill in (("head", ("gcs_server", "raylet")), ("gcs", ("gcs_server",))):

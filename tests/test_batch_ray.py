@@ -4,14 +4,16 @@ The head, its workers and the drivers run in a private network and PID namespace
 ``lo`` (Ray would otherwise register the machine's external address), started by
 tests/ray_scenarios.py; a batch of 22 items plus a corrupt one must equal the local
 executor's products byte for byte while a bake actor and a texture worker are SIGKILLed
-mid-item, and two batches sharing a cache folder at once must both come out whole. Last, a
-second node joins and is SIGKILLed whole (its own PID namespace) with a bake and a texture
-mid-item on it: the texture is retried on the head, the bakes, which no node left can run,
-are reported as lost with that node, and the batch ends on its own. Then a fresh head's
-gcs_server and raylet (or its gcs_server alone: the driver's raylet lives on, as on a worker
-node whose head vanished) are SIGKILLed with a bake and a texture held on it: the unfinished
-items are reported with the head's address, the finished ones stay placed, and the batch
-ends.
+mid-item, and two batches sharing a cache folder at once must both come out whole. Textures
+on the GPU encoder (`--encoder gpu`, lavapipe) run in chunks on two actors sharing each
+actor's batcher, with the local executor's bytes, also when an actor is SIGKILLed mid-chunk.
+Last, a second node joins and is SIGKILLed whole (its own PID namespace) with a bake and a
+texture mid-item on it: the texture is retried on the head, the bakes, which no node left
+can run, are reported as lost with that node, and the batch ends on its own. Then a fresh
+head's gcs_server and raylet (or its gcs_server alone: the driver's raylet lives on, as on a
+worker node whose head vanished) are SIGKILLed with a bake and a texture held on it: the
+unfinished items are reported with the head's address, the finished ones stay placed, and
+the batch ends.
 """
 
 from __future__ import annotations
@@ -25,10 +27,22 @@ from pathlib import Path
 
 import pytest
 
-from batch_data import BAKE_FLAGS, TEXTURE_ROLES, make_library, product_bytes, recipe
+from batch_data import (
+    BAKE_FLAGS,
+    TEXTURE_ROLES,
+    make_library,
+    make_textures,
+    product_bytes,
+    recipe,
+)
 from testenv import in_ci
 
 HERE = Path(__file__).resolve().parent
+#: The texture options of `iblkit batch --encoder gpu --preset fast` (the CLI's defaults).
+GPU_TEXTURES = {"preset": "fast", "normal_y": "keep", "zstd": None, "format": "auto",
+                "max_size": None, "mips": True, "encoder": "gpu"}
+#: Tiny textures for the GPU scenarios: GPU BC7 on lavapipe is slow.
+GPU_SIZES = (16, 32, 64, 16, 32, 64, 16, 32)
 
 
 def _need_ray() -> None:
@@ -68,7 +82,9 @@ def runs(tmp_path_factory):
                        *(f"mat{i:02d}_{TEXTURE_ROLES[i % 4]}.png" for i in range(8))]
     head_loss_items = ["sky00.exr", "sky01.exr",
                        *(f"mat{i:02d}_{TEXTURE_ROLES[i % 4]}.png" for i in range(6))]
+    gpu_lib = make_textures(work / "gpu-lib", GPU_SIZES)
     (work / "plan.json").write_text(json.dumps({"library": str(lib), "flags": BAKE_FLAGS,
+                                                "gpu_library": str(gpu_lib),
                                                 "node_loss_items": node_loss_items,
                                                 "head_loss_items": head_loss_items}))
     # no exec: sh stays the namespace's PID 1 and reaps Ray's orphaned daemons as they die
@@ -83,8 +99,10 @@ def runs(tmp_path_factory):
     from iblkit.batch import run_batch
 
     local = run_batch(lib, work / "out-local", recipe=recipe())
+    run_batch(gpu_lib, work / "out-gpu-local", texture_options=GPU_TEXTURES, use_cache=False)
     return {"work": work, "results": results, "local": local,
-            "want": product_bytes(work / "out-local")}
+            "want": product_bytes(work / "out-local"),
+            "gpu_want": product_bytes(work / "out-gpu-local")}
 
 
 def _report(run: dict) -> dict:
@@ -136,6 +154,33 @@ def test_an_item_past_its_deadline_is_reported_not_awaited(runs):
     (bake,) = [r for r in report["items"] if r["kind"] == "env"]
     assert bake["error"].endswith("no result after 0.5 s (its node may be gone)")
     assert bake["outputs"] == [] and not (runs["work"] / "out-t" / "env").exists()
+
+
+@pytest.mark.parametrize("tag", ["gpu", "gpu_killed"])
+def test_gpu_textures_run_in_chunks_on_the_actors_with_the_local_bytes(runs, tag):
+    """`--encoder gpu`: the textures go to the two actors in chunks sharing each actor's
+    batcher, with the local executor's bytes; with an actor SIGKILLed mid-chunk too."""
+    run = runs["results"][tag]
+    assert run["rc"] == 0, run["stderr"]
+    out = runs["work"] / f"out-{tag.replace('_', '-')}"
+    assert len(runs["gpu_want"]) == len(GPU_SIZES) and product_bytes(out) == runs["gpu_want"]
+    assert [p.name for p in out.rglob("*") if p.name.startswith(".")] == []
+    items = json.loads(run["stdout"])["items"]
+    chunks = {r["chunk"]["id"]: r["chunk"] for r in items}
+    # one record per item, from the chunk that finished it
+    assert len(items) == len(GPU_SIZES) == sum(c["items"] for c in chunks.values())
+    gpu = [r for r in items if r["adapter"] != "cpu"]  # the roughness maps: BC4 on the CPU
+    assert len(gpu) == 6 and all(r["encoder"].startswith("iblkit-gpu-bc") and
+                                 r["adapter"].startswith("llvmpipe") for r in gpu), gpu
+    if tag == "gpu":
+        # each chunk an even share of what is queued over the pool of 2: 8, 4, 2, 1 left
+        assert [chunks[k]["items"] for k in sorted(chunks)] == [4, 2, 1, 1], chunks
+        # shared submissions: fewer than the textures they encoded (on a fresh actor the
+        # BC7 textures of a chunk at least wait for one pipeline compile together)
+        assert sum(c["gpu_submissions"] for c in chunks.values()) < len(gpu), chunks
+    else:  # the dead actor's chunk was re-queued whole and re-run in new chunks
+        assert run["killed"], run["stderr"]
+        assert len({1, 2} & set(chunks)) == 1 and max(chunks) > 2, chunks
 
 
 def test_a_lost_node_is_reported_and_its_work_retried_on_the_node_left(runs):

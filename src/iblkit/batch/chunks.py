@@ -54,8 +54,9 @@ def textures_on_actors(options: Mapping[str, Any], cluster_gpus: float) -> bool:
 def take_chunk(queue: deque[int], size_of: Callable[[int], int], actors: int) -> list[int]:
     """Pop the next chunk of ``queue`` (item indices, oldest first): at most
     :data:`CHUNK_ITEMS` and :data:`CHUNK_BYTES` of ``size_of`` (at least one item), and at
-    most an even share of what is queued across ``actors``, so a short queue still spreads
-    over the whole pool."""
+    most an even share of what is still queued over the ``actors`` (guided scheduling: the
+    chunks shrink as the queue drains, so a short queue still spreads over the whole pool
+    and the actors finish close together)."""
     share = math.ceil(len(queue) / max(1, actors))
     limit = max(1, min(CHUNK_ITEMS, share))
     chunk: list[int] = []
