@@ -2,7 +2,13 @@
 fresh output folder and a cold cache (issue 17).
 
     python -m benchmarks.batch_scaling [--envs 8] [--textures 24] [--size 256] [--actors 1,2]
-        [--gpus-per-actor F] [--num-gpus N] [--full-bake] [--json FILE]
+        [--gpus-per-actor F] [--num-gpus N] [--full-bake] [--gpu-textures [--preset P]]
+        [--json FILE]
+
+``--gpu-textures``: every run passes ``--encoder gpu --preset P`` (default ``default``), so
+the local executor shares one GpuBatcher and Ray sends the textures to its actor pool in
+chunks (one batcher per actor); with ``--envs 0`` the runs are textures alone. Each run
+then also reports the chunks and the GPU submissions their records name.
 
 Ray runs on a cluster started here with only loopback networking: the script re-runs itself
 in a private network + PID namespace (root, `unshare`), starts a head with the machine's
@@ -49,13 +55,20 @@ def _batch(lib: Path, out: Path, cache: Path, flags: list[str], extra: list[str]
     sec = {k: [r["seconds"] for r in items if r["kind"] == k] for k in ("env", "texture")}
     size = {k: sum(f.stat().st_size for r in items if r["kind"] == k for f in
                    (out / o for o in r["outputs"])) for k in ("env", "texture")}
+    chunks = {r["chunk"]["id"]: r["chunk"] for r in items if r.get("chunk")}
+    subs = [c["gpu_submissions"] for c in chunks.values() if c["gpu_submissions"] is not None]
+    gpu_textures = [r for r in items if r["kind"] == "texture" and r["adapter"] not in
+                    (None, "cpu")]
     return {"items": len(items), "wall_s": round(wall, 2),
             "items_per_s": round(len(items) / wall, 3),
             "median_env_s": round(statistics.median(sec["env"]), 3) if sec["env"] else None,
             "median_texture_s": (round(statistics.median(sec["texture"]), 3)
                                  if sec["texture"] else None),
             "output_bytes": size, "adapter": next((r["adapter"] for r in items
-                                                   if r["kind"] == "env"), None)}
+                                                   if r["kind"] == "env"), None),
+            "gpu_textures": len(gpu_textures),
+            "texture_adapter": next((r["adapter"] for r in gpu_textures), None),
+            "chunks": len(chunks), "chunk_gpu_submissions": sum(subs) if subs else None}
 
 
 def _loopback_up() -> None:
@@ -75,9 +88,11 @@ def inside(args: argparse.Namespace, work: Path) -> dict:
     lib = _library(work, args.envs, args.textures, args.size)
     flags = [] if args.full_bake else ["--samples", "64", "--prefilter-size", "64",
                                        "--prefilter-mips", "7"]
+    if args.gpu_textures:
+        flags += ["--encoder", "gpu", "--preset", args.preset]
     inputs = {k: sum(f.stat().st_size for f in lib.glob(g)) for k, g in
               (("env", "*.exr"), ("texture", "*.png"))}
-    results = {"inputs_bytes": inputs, "cpus": os.cpu_count(), "runs": {}}
+    results = {"inputs_bytes": inputs, "cpus": os.cpu_count(), "flags": flags, "runs": {}}
     results["runs"]["local"] = _batch(lib, work / "o-local", work / "c-local", flags, [])
     os.environ.update(RAY_AUTH_TOKEN=secrets.token_hex(32), RAY_USAGE_STATS_ENABLED="0")
     # as modules, not console scripts: the GPU host installs wheels with --target, no venv
@@ -112,6 +127,10 @@ def main() -> None:
     p.add_argument("--num-gpus", type=int,
                    help="GPUs the Ray head offers (default: Ray's detection; 0: lavapipe)")
     p.add_argument("--full-bake", action="store_true", help="default bake recipe")
+    p.add_argument("--gpu-textures", action="store_true",
+                   help="textures on the GPU encoders (--encoder gpu): Ray's GPU actor chunks")
+    p.add_argument("--preset", default="default", choices=("fast", "default", "best"),
+                   help="BC7 effort with --gpu-textures")
     p.add_argument("--json", type=Path)
     p.add_argument("--inside", type=Path, help=argparse.SUPPRESS)
     args = p.parse_args()

@@ -331,3 +331,19 @@ def test_a_chunk_past_its_deadline_is_reported(tmp_path):
     assert {r["error"] for r in records.values()} == {
         f"t{k}.x: no result after 0.1 s (its node may be gone)" for k in range(6)}
     assert time.monotonic() - t0 >= 0.1 and len(ray.killed) == 1
+
+
+def test_a_chunks_returned_files_are_placed_per_item(tmp_path):
+    # a worker that does not see DIR returns each item's bytes; the driver places each
+    out = tmp_path / "out"
+    out.mkdir()
+    tasks = [Task(t.item, str(out), t.marker, t.staging, texture_options=t.texture_options)
+             for t in _tasks(tmp_path, ("texture", "t0"), ("texture", "t1"), encoder="gpu")]
+    ray = StandInRay([_node(HEAD, "10.0.0.1", CPU=2)], lambda kind, name, attempt: {
+        "record": {"name": name, "error": None, "outputs": [f"textures/{name}.ktx2"]},
+        "files": {f"textures/{name}.ktx2": f"KTX {name}".encode()}})
+    records = _run(ray, tasks, retries=0)
+    assert [r["error"] for r in records.values()] == [None, None]
+    assert {p.name: p.read_bytes() for p in (out / "textures").iterdir()} == {
+        "t0.ktx2": b"KTX t0", "t1.ktx2": b"KTX t1"}
+    assert [r["chunk"]["id"] for r in records.values()] == [1, 1]
