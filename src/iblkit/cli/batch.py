@@ -54,7 +54,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--jobs", type=positive_int, metavar="N",
                    help="local: textures in parallel (default: min(4, CPU cores))")
     p.add_argument("--actors", type=positive_int, metavar="N",
-                   help="ray: GPU bake actors (default: one per GPU, else 1 on lavapipe)")
+                   help="ray: GPU actors, for the bakes and the textures on the GPU "
+                   "encoders (default: one per GPU, else 1 on lavapipe)")
     p.add_argument("--gpus-per-actor", type=_fraction, metavar="F",
                    help="ray: fraction of a GPU each actor reserves, e.g. 0.25 for four "
                    "actors a card (default 1; 0 on CPU-only clusters)")
