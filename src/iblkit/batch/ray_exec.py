@@ -5,17 +5,16 @@ the same actors, sharing each actor's one GPU batcher (:mod:`~iblkit.batch.chunk
 
 A worker or actor that dies mid-item, or whose node dies, is retried ``retries`` times on
 the nodes left (texture tasks by Ray; bakes and every item of a chunk by the driver, on a
-fresh actor); the item's outputs
-are staged and renamed into place only when complete (:mod:`~iblkit.batch.work`), so a retry
-leaves the same bytes as a run without the kill. When a node is lost and no node left can
-hold a bake actor (or a texture task), the items that need one are reported as lost with
-that node at once (:mod:`~iblkit.batch.ray_nodes`) instead of waiting, unscheduled, for a
-node that never comes. When the head is lost (its GCS stops answering, or the driver's
-raylet dies with it), every unfinished item is reported with the head's address
-(:mod:`~iblkit.batch.ray_head`) before Ray would end the driver. An item still unfinished
-after ``item_timeout`` seconds (a hung worker; a chunk: that for each round of its items
-through the actor's threads) is reported as failed and its worker released; the batch never
-waits forever.
+fresh actor); the item's outputs are staged and renamed into place only when complete
+(:mod:`~iblkit.batch.work`), so a retry leaves the same bytes as a run without the kill.
+When a node is lost and no node left can hold a bake actor (or a texture task), the items
+that need one are reported as lost with that node at once (:mod:`~iblkit.batch.ray_nodes`)
+instead of waiting, unscheduled, for a node that never comes. When the head is lost (its GCS
+stops answering, or the driver's raylet dies with it), every unfinished item is reported
+with the head's address (:mod:`~iblkit.batch.ray_head`) before Ray would end the driver. An
+item still unfinished after ``item_timeout`` seconds (a hung worker; a chunk: that for each
+round of its items through the actor's threads) is reported as failed and its worker
+released; the batch never waits forever.
 """
 
 from __future__ import annotations
