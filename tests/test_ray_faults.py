@@ -313,13 +313,34 @@ def test_a_chunk_no_node_left_can_hold_is_reported(tmp_path):
         ray._nodes[1]["Alive"] = False
 
     ray = StandInRay(nodes, lambda kind, name, attempt: None, on_wait=lose_gpu_node)
-    tasks = _tasks(tmp_path, *(("texture", f"t{k}") for k in range(10)), encoder="auto")
+    tasks = _tasks(tmp_path, *(("texture", f"t{k}") for k in range(10)), encoder="gpu")
     records = _run(ray, tasks, retries=2)
     why = (f"node 10.0.0.2 ({GPU_NODE[:8]}) was lost and no node left can run a GPU texture "
            "actor (1 CPU, 1 GPU)")
     assert [r["error"] for r in records.values()] == [f"t{k}.x: {why}" for k in range(10)]
     assert len(ray.attempts) == 8  # the running chunk; the two queued behind never ran
     assert len(ray.killed) == 1
+
+
+def test_auto_textures_go_on_as_cpu_tasks_when_the_last_gpu_node_is_lost(tmp_path, caplog):
+    """`auto` took the actors because the cluster had a GPU; once no node can hold one, the
+    running chunk and the queued textures become CPU tasks (not failures, no attempt used)."""
+    nodes = [_node(HEAD, "10.0.0.1", CPU=2), _node(GPU_NODE, "10.0.0.2", CPU=2, GPU=1)]
+
+    def lose_gpu_node(ray):
+        ray._nodes[1]["Alive"] = False
+
+    def script(kind, name, attempt):  # a chunk never returns; CPU tasks finish
+        return None if kind == "chunk" else _ok(name)
+
+    ray = StandInRay(nodes, script, on_wait=lose_gpu_node)
+    tasks = _tasks(tmp_path, *(("texture", f"t{k}") for k in range(10)), encoder="auto")
+    with caplog.at_level("WARNING", logger="iblkit"):
+        records = _run(ray, tasks, retries=0)
+    assert [r["error"] for r in records.values()] == [None] * 10
+    # the chunk's 8 items ran twice (chunk, then task), the 2 queued behind it once
+    assert ray.attempts == {f"t{k}": 2 if k < 8 else 1 for k in range(10)}
+    assert len(ray.killed) == 1 and "10 texture(s) go on with the CPU encoders" in caplog.text
 
 
 def test_a_chunk_past_its_deadline_is_reported(tmp_path):

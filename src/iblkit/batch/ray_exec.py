@@ -188,6 +188,10 @@ class _Run:
         # textures for the actors' GPU batchers (in chunks), or for CPU tasks
         self.gtex = collections.deque(textures if on_actors else ())
         self.tex = collections.deque(() if on_actors else textures)
+        # `auto` took the GPU because the cluster had one: when no node left can hold a GPU
+        # actor, its textures fall back to CPU tasks (the CPU encoders) instead of failing
+        self.gpu_fallback = on_actors and str(
+            tasks[textures[0]].texture_options.get("encoder", "auto")) == "auto"
         self.nodes = NodeWatch(ray)
         self.head = HeadWatch.of(ray)
         # why no live node can take a bake / a GPU chunk / a texture task now (after a node
@@ -339,6 +343,8 @@ class _Run:
                          f"{lost} and no node left can run a GPU texture actor {need}")
         self.no_texture = (None if self.nodes.can_run(1, 0) else
                            f"{lost} and no node left can run a texture (1 CPU)")
+        if self.no_chunk is not None and self.gpu_fallback and self.no_texture is None:
+            self._textures_to_cpu(lost)
         for ref, p in list(self.pending.items()):
             why = self._why_not(p)
             if why is None:
@@ -346,6 +352,22 @@ class _Run:
             self._abandon(ref, p.actor)
             self._fail(p.items, why)
         self._strand_queued()
+
+    def _textures_to_cpu(self, lost: str) -> None:
+        """``--encoder auto`` after the last node that could hold a GPU actor: the running
+        chunks are abandoned and every GPU texture goes to a CPU task, where ``auto``
+        resolves to the CPU encoders (each record names the encoder that ran). Not counted
+        as an attempt: the item did not fail."""
+        moved = [*self.gtex]
+        for ref, p in list(self.pending.items()):
+            if p.chunk is not None:
+                self._abandon(ref, p.actor)
+                moved += p.items
+        self.gtex.clear()
+        self.tex.extend(sorted(moved))
+        self.gpu_fallback, self.no_chunk = False, None
+        logging.getLogger("iblkit").warning(
+            "%s: %d texture(s) go on with the CPU encoders (--encoder auto)", lost, len(moved))
 
     def _why_not(self, p: _Pending) -> str | None:
         """Why no live node can run ``p``'s kind of call now, else None."""
