@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Every GPU figure the open issues need, in one device call (about 7 minutes on a started H100).
+# Every GPU figure the open issues need, in one device call (about 7 minutes on a started H100;
+# the sections run in priority order, so a call cut at its limit keeps the first ones).
 # Here, first:
 #   bash benchmarks/gpu_host.sh fetch                       # .whl .gl .devshared
 #   rm -f .devshared/data/hdri/*.hdr                        # stay under the 64 MiB carry limit
@@ -8,8 +9,6 @@
 #   git archive 3f7b568 src | tar -x -C .devtmp/base        # before the BC6H uniforms change
 #   rm -rf .devtmp/*/src/iblkit/data
 #   git show 354bd38:src/iblkit/gpu/shaders/bc6h_encode.wgsl > .devtmp/fold/twoblock_bc6h_encode.wgsl
-#   mkdir -p .devtmp/prealias && git archive 028bd80 src | tar -x -C .devtmp/prealias  # alias before
-#   rm -rf .devtmp/prealias/src/iblkit/data
 # Then run `bash benchmarks/gpu_session.sh` on the device, carrying .whl .gl .devshared .devtmp;
 # everything lands in $OUT (log.txt, after.tgz, pytest.txt, hashes). Sections are in priority
 # order (issue 13's end-to-end figures first), each with its own time limit, so a call cut
@@ -23,27 +22,23 @@ nvidia-smi --query-gpu=name,driver_version --format=csv,noheader 2>&1 | tee -a $
 sec bench bake-1k bake-8k peer
 timeout 120 python3 -m benchmarks run --only bake-1k,bake-8k,gltf-ibl-sampler --no-companions --repeat 3 --timeout 30 --out /tmp/after 2>&1 | tee -a $L
 tar -C /tmp -czf $OUT/after.tgz after 2>/dev/null
-sec alias build threads
-timeout 60 python3 benchmarks/bench_alias_build.py --sizes 4k,8k --threads 1,2,4,8,16 --repeat 3 --json $OUT/alias_build.json 2>&1 | tee -a $L
-PYTHONPATH=/tmp/site:$PWD/.devtmp/prealias/src timeout 40 python3 benchmarks/bench_alias_build.py --sizes 8k --threads 1,4,16 --repeat 3 2>&1 | tee -a $L
-sec prefilter speed
-timeout 40 python3 benchmarks/bench_prefilter_speed.py --repeat 5 2>&1 | tee -a $L
-sec bc7 gpu
-timeout 50 python3 benchmarks/bench_bc7_gpu.py --size 4096 --runs 3 2>&1 | tee -a $L
-sec pytest
-timeout 130 python3 -m pytest -q -m "not slow" -p no:cacheprovider -n 14 --timeout 60 tests > $OUT/pytest.txt 2>&1; tail -30 $OUT/pytest.txt >> $L
-sec bc6h fold and wide blocks
+sec bc6h shared solve vs two-block, issue 20 item 7
 B="python3 benchmarks/bench_bc6h.py --speed-only --size 2048 --runs 5 --no-doc"
 # two-block: main's source with the least-squares blocks written out twice (before a7c807d)
 rm -rf /tmp/twoblock && cp -r src /tmp/twoblock && cp .devtmp/fold/twoblock_bc6h_encode.wgsl /tmp/twoblock/iblkit/gpu/shaders/bc6h_encode.wgsl
-for m in "" "--map blender_forest"; do
-  echo "--- new (main) $m" | tee -a $L; timeout 25 $B $m 2>&1 | tee -a $L
-  echo "--- pre (752ecef) $m" | tee -a $L; PYTHONPATH=/tmp/site:$PWD/.devtmp/pre/src timeout 25 $B $m 2>&1 | tee -a $L
-done
+python3 -m compileall -q -j 0 /tmp/twoblock >/dev/null 2>&1
 for r in 1 2; do for m in "" "--map blender_forest"; do
   echo "--- two-block $m" | tee -a $L; PYTHONPATH=/tmp/site:/tmp/twoblock timeout 25 $B $m 2>&1 | tee -a $L
   echo "--- shared solve (main) $m" | tee -a $L; timeout 25 $B $m 2>&1 | tee -a $L
 done; done
+sec prefilter speed
+timeout 40 python3 benchmarks/bench_prefilter_speed.py --repeat 5 2>&1 | tee -a $L
+sec bc7 gpu
+timeout 50 python3 benchmarks/bench_bc7_gpu.py --size 4096 --runs 3 2>&1 | tee -a $L
+sec alias build threads
+timeout 60 python3 benchmarks/bench_alias_build.py --sizes 4k,8k --threads 1,2,4,8,16 --repeat 3 --json $OUT/alias_build.json 2>&1 | tee -a $L
+sec pytest
+timeout 130 python3 -m pytest -q -m "not slow" -p no:cacheprovider -n 14 --timeout 60 tests > $OUT/pytest.txt 2>&1; tail -30 $OUT/pytest.txt >> $L
 sec encoder check
 timeout 60 python3 -m benchmarks.encoder_check 2>&1 | tee -a $L
 sec prefilter accuracy schedules
