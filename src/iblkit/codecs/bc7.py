@@ -67,9 +67,10 @@ DEFAULT_REFINE_ALPHA = (1, 1, 1, 1, 2, 2, 2, 2)
 #: Fitted mode-6 blocks that lose more than this squared error against ispc-texcomp's own
 #: (alpha 254) block are encoded again without mode 6 (measured: docs/textures.md).
 REDO_LOSS = 8
-#: Blocks per repair work item (several items run in parallel): the fit's arrays stay in
-#: cache, and a work item is still large enough to keep numpy's per-call cost small.
-REPAIR_BLOCKS = 512
+#: Blocks per repair work item (several items run in parallel): large enough that numpy's
+#: per-call cost (about 1 ms per fit call) stays small; a 256-wide strip is one item. The
+#: grey fit splits its blocks itself (GREY_BLOCKS) to keep its arrays in cache.
+REPAIR_BLOCKS = 1024
 #: Strips with at least this many blocks to repair repair them in their own worker thread.
 STRIP_REPAIR_MIN = 256
 

@@ -113,6 +113,9 @@ _GREY_TABLES: tuple[np.ndarray, np.ndarray] | None = None
 _GREY_LOCK = threading.Lock()  # strips run on threads: build the tables once
 #: Grey blocks try every odd endpoint pair within this many odd steps of the block's range.
 _GREY_REACH = 3
+#: Grey blocks per table fit call: its (blocks, pairs, 16) gathers stay in cache (per block
+#: 2-3× slower at 2400 blocks than at 600 on the 2-core VM).
+GREY_BLOCKS = 512
 
 
 def _grey_tables() -> tuple[np.ndarray, np.ndarray]:
@@ -184,9 +187,10 @@ def fit_opaque_mode6(
     blocks = np.empty((m, 16), np.uint8)
     err = np.empty(m, np.int64)
     grey = np.all(texels[..., 0:1] == texels[..., 1:3], axis=(1, 2))
-    if grey.any():
-        e0, e1, idx, err[grey] = _fit_grey(texels[grey, :, 0])
-        blocks[grey] = pack_mode6(e0, e1, idx)
+    grey_rows = np.flatnonzero(grey)
+    for r in np.array_split(grey_rows, -(-len(grey_rows) // GREY_BLOCKS)) if len(grey_rows) else ():
+        e0, e1, idx, err[r] = _fit_grey(texels[r, :, 0])
+        blocks[r] = pack_mode6(e0, e1, idx)
     rows = np.flatnonzero(~grey)
     if len(rows) == 0:
         return blocks, err
