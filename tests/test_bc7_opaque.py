@@ -23,12 +23,13 @@ from iblkit.codecs.bc7 import (
     _block_grid,
     _gather_blocks,
     _mode6_below_255,
+    _mode6_endpoints,
     _mode6_indices,
     _with_modes,
     bc7_encoder,
     to_blocks,
 )
-from iblkit.codecs.bc7_opaque import fit_opaque_mode6, pack_mode6
+from iblkit.codecs.bc7_opaque import fit_opaque_mode6, pack_mode6, rgb_error
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks.texture_corpus import generated, shared_pbr
@@ -120,6 +121,22 @@ def test_mode6_alpha_predicate_matches_the_decoder():
     got = _mode6_below_255(blocks)
     np.testing.assert_array_equal(got, np.any(dec[..., 3] != 255, axis=1))
     assert 0 < got.sum() < n
+
+
+def test_mode6_error_from_the_bits_matches_the_decoder():
+    # Random mode-6 blocks (every bit after the mode is free) against random texels:
+    # the error read from the bits equals the decoded blocks' float64 squared RGB error.
+    rng = np.random.default_rng(6)
+    n = 512
+    lo = rng.integers(0, 1 << 57, n, dtype=np.uint64) << np.uint64(7) | np.uint64(0x40)
+    hi = rng.integers(0, 1 << 63, n, dtype=np.uint64) << np.uint64(1)
+    hi |= rng.integers(0, 2, n, dtype=np.uint64)
+    blocks = np.stack([lo, hi], axis=1).astype("<u8").view(np.uint8).reshape(n, 16)
+    texels = rng.integers(0, 256, (n, 16, 4), dtype=np.uint8)
+    dec = decode_row(blocks)
+    want = np.sum((dec[..., :3].astype(np.float64) - texels[..., :3]) ** 2, axis=(1, 2))
+    got = rgb_error(texels, *_mode6_endpoints(blocks), _mode6_indices(blocks))
+    np.testing.assert_array_equal(got, want)
 
 
 @pytest.mark.parametrize("profile", sorted(PROFILE_REFINE))

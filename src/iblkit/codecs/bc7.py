@@ -34,7 +34,7 @@ import imagecodecs
 import ispc_texcomp
 import numpy as np
 
-from iblkit.codecs.bc7_opaque import fit_opaque_mode6
+from iblkit.codecs.bc7_opaque import fit_opaque_mode6, rgb_error
 from iblkit.codecs.encoder import (
     BlockEncoder,
     encode_in_process_strips,
@@ -94,6 +94,7 @@ _POW2 = 1 << np.arange(8, dtype=np.int64)
 # Mode-6 index fields within bits 64..127: texel 0 at bit 1 (3 bits), texel t at 4t.
 _IDX_SHIFT = np.array([1] + [4 * t for t in range(1, 16)], np.uint64)
 _IDX_MASK = np.array([7] + [15] * 15, np.uint64)
+_ENDPOINT_SHIFT = np.array([7 + 7 * i for i in range(6)], np.uint64)
 
 
 def bc7_encoder(preset: str, *, alpha: bool) -> BlockEncoder:
@@ -223,7 +224,11 @@ class IspcBc7Encoder:
         raw, tb = job
         is6 = (raw[:, 0] & 0x7F) == 0x40
         start = np.where(is6[:, None], _mode6_indices(raw), 0)
-        raw_err = _rgb_error(raw, tb, opaque=False)
+        # Mode 6 (every block of the opaque profiles) from its bits: cheaper than decoding.
+        raw_err = np.empty(len(raw), np.int64)
+        raw_err[is6] = rgb_error(tb[is6], *_mode6_endpoints(raw[is6]), start[is6])
+        if not is6.all():
+            raw_err[~is6] = _rgb_error(raw[~is6], tb[~is6], opaque=False)
         blocks, fit_err = fit_opaque_mode6(tb, start)
         if self._no_mode6 is not None:
             redo = np.flatnonzero(fit_err - raw_err > self.redo_loss)
@@ -294,6 +299,17 @@ def _mode6_indices(blocks: np.ndarray) -> np.ndarray:
     (texel 0) and 68 + 4(t - 1) (texel t), read from the upper 64 bits as one integer."""
     hi = np.ascontiguousarray(blocks[:, 8:]).view("<u8")[:, 0]
     return ((hi[:, None] >> _IDX_SHIFT) & _IDX_MASK).astype(np.int32)
+
+
+def _mode6_endpoints(blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The 8-bit RGB endpoints (7 bits, then the endpoint's p-bit) of mode-6 blocks (N, 16)
+    uint8 → e0, e1 (N, 3) int32."""
+    lo = np.ascontiguousarray(blocks[:, :8]).view("<u8")[:, 0]
+    p0, p1 = lo >> np.uint64(63), blocks[:, 8].astype(np.uint64) & np.uint64(1)
+    e7 = (lo[:, None] >> _ENDPOINT_SHIFT) & np.uint64(0x7F)  # R0 R1 G0 G1 B0 B1
+    e0 = (e7[:, 0::2] << np.uint64(1)) | p0[:, None]
+    e1 = (e7[:, 1::2] << np.uint64(1)) | p1[:, None]
+    return e0.astype(np.int32), e1.astype(np.int32)
 
 
 def blocks_to_strip(texels: np.ndarray) -> np.ndarray:

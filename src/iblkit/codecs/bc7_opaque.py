@@ -57,6 +57,13 @@ def _exact(xt: np.ndarray, e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> n
     return (s @ _ONES16).astype(np.int64)  # integers below 2^22: exact in float32
 
 
+def rgb_error(texels: np.ndarray, e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Exact squared RGB error (M,) int64 of single-subset 4-bit-index blocks (mode 6) with
+    8-bit endpoints e0, e1 (M, 3) and indices idx (M, 16) on texels (M, 16, >= 3) uint8."""
+    xt16 = np.ascontiguousarray(texels[..., :3].transpose(2, 0, 1), np.int16)[:, None]
+    return _exact(xt16, e0.T[:, None], e1.T[:, None], idx[None])[0]
+
+
 def _select(xt: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
     """Each texel's index by projection onto the segment e0→e1 (nearest weight); texels xt
     (3, 1, M, 16) float32, endpoints (3, n, M). Returns (n, M, 16)."""
