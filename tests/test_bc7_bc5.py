@@ -22,7 +22,14 @@ from iblkit.codecs.bc7 import (
     encode_etcpak_strip,
     to_blocks,
 )
-from iblkit.codecs.encoder import BlockEncoder, block_count, pad_to_blocks
+from iblkit.codecs.encoder import (
+    STRIP_BLOCK_ROWS,
+    BlockEncoder,
+    block_count,
+    pad_to_blocks,
+    strips_in_pool,
+    tail_strip_edges,
+)
 from iblkit.io.ldr import LdrImage
 from iblkit.texture.process import Role, build_texture, recipe, recipe_digest
 from reference.mips_ref import psnr
@@ -108,9 +115,24 @@ def test_strips_equal_one_whole_image_call():
         ispc_texcomp.BC7EncSettings.from_profile("fast"),
     )
     assert data == whole
+    raw = IspcBc7Encoder("fast", opaque_exact=False)
+    assert b"".join(strips_in_pool(pad, raw._raw_strip, tail=True)) == whole
     assert IspcBc7Encoder("fast", opaque_exact=False).encode(img) == data  # deterministic
     exact = IspcBc7Encoder("fast").encode(img)
     assert exact == IspcBc7Encoder("fast").encode(img)
+
+
+@pytest.mark.parametrize("threads", [1, 2, 3, 16])
+def test_tail_strips_cover_the_rows_and_shrink_at_the_end(threads):
+    for rows in range(1, 300):
+        edges = np.array(tail_strip_edges(rows, threads))
+        sizes = np.diff(edges)
+        assert edges[0] == 0 and edges[-1] == rows and np.all(sizes > 0), rows
+        assert np.all(sizes <= STRIP_BLOCK_ROWS), rows
+        if rows >= 2 * STRIP_BLOCK_ROWS * threads:
+            # the last round is the smallest strips, the first ones full height
+            assert np.all(sizes[-threads:] == max(2, STRIP_BLOCK_ROWS // 8)), rows
+            assert sizes[0] == STRIP_BLOCK_ROWS, rows
 
 
 @pytest.mark.parametrize("profile", ["veryfast", "basic", "slow"])

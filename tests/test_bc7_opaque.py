@@ -216,17 +216,18 @@ def test_gathered_blocks_match_to_blocks():
     np.testing.assert_array_equal(_gather_blocks(_block_grid(img), rows), to_blocks(img)[rows])
 
 
-def test_repair_work_items_do_not_change_the_blocks(monkeypatch, shared_data):
-    # The repair runs in strips with many blocks to repair and in work items of
-    # REPAIR_BLOCKS blocks on several threads: all in strips, all in one item, and tiny
-    # items give the same bytes, with alpha 255 on the opaque texels. The strips must be
-    # several (16 block rows each): a 96² crop stacked 3 times.
+def test_repair_batches_do_not_change_the_blocks(monkeypatch, shared_data):
+    # The repair runs on the strips as they arrive, in batches of at least REPAIR_BLOCKS
+    # blocks: one batch, one per strip and the shrinking tail strips against plain 16-row
+    # strips give the same bytes, with alpha 255 on the opaque texels. The strips must be
+    # several: a 96² crop stacked 3 times (72 block rows).
     img = np.concatenate([_corpus_crops(shared_data)[0][1]] * 3)
     h, w = img.shape[:2]
     out = []
-    for strip_min, items in ((10**9, 10**6), (10**9, 7), (1, 10**6), (1, 7)):
-        monkeypatch.setattr(bc7, "STRIP_REPAIR_MIN", strip_min)
-        monkeypatch.setattr(bc7, "REPAIR_BLOCKS", items)
+    plain = bc7.strips_in_pool
+    for tail, batch in ((True, 10**6), (True, 7), (False, 1), (False, 10**6)):
+        monkeypatch.setattr(bc7, "REPAIR_BLOCKS", batch)
+        monkeypatch.setattr(bc7, "strips_in_pool", lambda p, f, tail=tail, **_: plain(p, f, tail=tail))
         out.append(bc7_encoder("default", alpha=False).encode(img))
     assert all(o == out[0] for o in out)
     dec = np.frombuffer(texture2ddecoder.decode_bc7(out[0], w, h), np.uint8).reshape(h, w, 4)

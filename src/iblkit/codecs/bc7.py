@@ -39,8 +39,8 @@ from iblkit.codecs.encoder import (
     BlockEncoder,
     encode_in_process_strips,
     encode_in_strips,
-    map_in_pool,
     pad_to_blocks,
+    strips_in_pool,
 )
 
 #: Bump when the candidate selection or the mode-6 refit changes the bytes.
@@ -51,8 +51,9 @@ ETCPAK_PASSES = ("alpha-weighted", "mode1")
 PROCESS_MIN_TEXELS = 128 * 128
 #: Bump when the opaque-alpha fit of the ispc-texcomp encoder changes the bytes, or may: 3 is
 #: the vectorised fit, byte-identical on the corpus but with another float order in the index
-#: selection and the principal axis, so a near-tie block elsewhere could round the other way.
-OPAQUE_RECIPE = 3
+#: selection and the principal axis, so a near-tie block elsewhere could round the other way;
+#: 4 re-encodes grey blocks only above ``REDO_LOSS_GREY``.
+OPAQUE_RECIPE = 4
 #: Refinement iterations of the ispc-texcomp profiles whose settings the binding's public
 #: fields plus this count rebuild exactly (checked in the tests); others skip the re-encode.
 PROFILE_REFINE = {"basic": 2, "slow": 4, "alpha_basic": 2, "alpha_slow": 4}
@@ -67,12 +68,14 @@ DEFAULT_REFINE_ALPHA = (1, 1, 1, 1, 2, 2, 2, 2)
 #: Fitted mode-6 blocks that lose more than this squared error against ispc-texcomp's own
 #: (alpha 254) block are encoded again without mode 6 (measured: docs/textures.md).
 REDO_LOSS = 8
-#: Blocks per repair work item (several items run in parallel): large enough that numpy's
-#: per-call cost (about 1 ms per fit call) stays small; a 256-wide strip is one item. The
-#: grey fit splits its blocks itself (GREY_BLOCKS) to keep its arrays in cache.
+#: The same for grey blocks (R = G = B), whose fit is exhaustive near the block's range: on
+#: the 256² roughness map the re-encode won on 18 of its 104 blocks above 8, 135 squared
+#: error in all (0.007 dB), 63 of it on the 6 blocks above 16 (docs/textures.md).
+REDO_LOSS_GREY = 16
+#: The repair waits for at least this many blocks (or the last strip): numpy's per-call
+#: cost is paid per batch (the fit in 4 calls cost 30 % more than in one). The grey fit
+#: splits its blocks itself (GREY_BLOCKS) to keep its arrays in cache.
 REPAIR_BLOCKS = 1024
-#: Strips with at least this many blocks to repair repair them in their own worker thread.
-STRIP_REPAIR_MIN = 256
 
 #: ispc-texcomp (opaque alpha kept exact) behind the plain names: on the corpus table of
 #: docs/textures.md no etcpak setting stays within 0.05 dB of ispc-texcomp ``basic``.
@@ -164,20 +167,6 @@ class IspcBc7Encoder:
     def _raw_strip(self, strip: np.ndarray) -> bytes:
         return self._ispc(strip, self._settings).tobytes()
 
-    def _strip(self, strip: np.ndarray) -> bytes:
-        """ispc-texcomp's blocks, repaired here (overlapping the other strips' encode) when
-        the strip has at least ``STRIP_REPAIR_MIN`` candidate blocks; fewer wait for the
-        whole image's repair."""
-        raw = self._ispc(strip, self._settings)
-        if self._settings.channels == 4 or _mode6_below_255(raw).sum() < STRIP_REPAIR_MIN:
-            return raw.tobytes()
-        grid = _block_grid(strip)
-        rows = self._below_255(raw, grid)
-        blocks = raw.copy()
-        for r in np.array_split(rows, -(-len(rows) // REPAIR_BLOCKS)):
-            blocks[r] = self._repair((raw[r], _gather_blocks(grid, r)))
-        return blocks.tobytes()
-
     def encode(self, rgba_u8: np.ndarray) -> bytes:
         """Encode (H, W, 4) uint8 RGBA; edge blocks replicate edge texels."""
         padded = pad_to_blocks(rgba_u8)
@@ -185,21 +174,25 @@ class IspcBc7Encoder:
             raise ValueError("BC7 input must have 4 channels")
         if not self.opaque_exact:
             return encode_in_strips(padded, self._raw_strip)
-        data = encode_in_strips(padded, self._strip)
-        # What the strips left (repaired blocks decode alpha 255) is repaired once per image:
-        # the fit's numpy calls cost the same for 10 blocks as for 500.
-        raw = np.frombuffer(data, np.uint8).reshape(-1, 16)
+        # The repair runs here, on the strips in order as the threads finish them, in
+        # batches of at least REPAIR_BLOCKS blocks: it overlaps the threads' encode of later
+        # strips, with one numpy thread at a time (two contend for the GIL: +50 % CPU).
         grid = _block_grid(padded)
-        rows = self._below_255(raw, grid)
-        if len(rows) == 0:
-            return data
-        chunks = np.array_split(rows, -(-len(rows) // REPAIR_BLOCKS))
-        jobs = [(raw[r], _gather_blocks(grid, r)) for r in chunks]
-        fixed = map_in_pool(self._repair, jobs)
-        blocks = raw.copy()
-        for r, b in zip(chunks, fixed, strict=True):
-            blocks[r] = b
-        return blocks.tobytes()
+        width = grid.shape[1]
+        out = np.empty((grid.shape[0] * width, 16), np.uint8)
+        pos, pending = 0, []
+        for data in strips_in_pool(padded, self._raw_strip, tail=True):
+            raw = np.frombuffer(data, np.uint8).reshape(-1, 16)
+            out[pos : pos + len(raw)] = raw
+            strip_grid = grid[pos // width : (pos + len(raw)) // width]
+            pending.append(pos + self._below_255(raw, strip_grid))
+            pos += len(raw)
+            if sum(map(len, pending)) >= REPAIR_BLOCKS or pos == len(out):
+                rows = np.concatenate(pending)
+                pending = []
+                if len(rows):
+                    out[rows] = self._repair((out[rows], _gather_blocks(grid, rows)))
+        return out.tobytes()
 
     def _below_255(self, raw: np.ndarray, grid: np.ndarray) -> np.ndarray:
         """The blocks (indices into ``raw``) that are opaque in the source (``grid``, from
@@ -220,7 +213,8 @@ class IspcBc7Encoder:
     def _repair(self, job: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
         """Alpha-255 blocks for ispc-texcomp's blocks ``raw`` (N, 16) of opaque source
         texels ``tb`` (N, 16, 4): the opaque mode-6 fit, or where it loses more than
-        ``redo_loss`` the better of it and ispc-texcomp without mode 6."""
+        ``redo_loss`` (grey blocks: also more than ``REDO_LOSS_GREY``) the better of it and
+        ispc-texcomp without mode 6."""
         raw, tb = job
         is6 = (raw[:, 0] & 0x7F) == 0x40
         start = np.where(is6[:, None], _mode6_indices(raw), 0)
@@ -231,7 +225,11 @@ class IspcBc7Encoder:
             raw_err[~is6] = _rgb_error(raw[~is6], tb[~is6], opaque=False)
         blocks, fit_err = fit_opaque_mode6(tb, start)
         if self._no_mode6 is not None:
-            redo = np.flatnonzero(fit_err - raw_err > self.redo_loss)
+            loss = fit_err - raw_err
+            redo = np.flatnonzero(loss > self.redo_loss)
+            t = tb[redo]
+            grey = np.all(t[..., 0:1] == t[..., 1:3], axis=(1, 2))
+            redo = redo[~grey | (loss[redo] > REDO_LOSS_GREY)]
             if len(redo):
                 other = self._ispc(blocks_to_strip(tb[redo]), self._no_mode6)
                 better = _rgb_error(other, tb[redo]) < fit_err[redo]

@@ -101,18 +101,27 @@ def _fit_odd(
     c1 = np.where(solvable, (saa * xb - sab * xa) / safe, mean)
     k0 = np.clip(np.floor((c0 - 1) / 2), 0, 126)
     k1 = np.clip(np.floor((c1 - 1) / 2), 0, 126)
+    # f = saa·v0² + 2·sab·v0·v1 + sbb·v1² - 2·(xa·v0 + xb·v1), its terms computed once per
+    # v0 and per v1 (in the same float order as the whole expression).
+    v0s = [2 * (k0 + d) + 1 for d in (0, 1)]
+    v1s = [2 * (k1 + d) + 1 for d in (0, 1)]
+    sab2 = 2 * sab
+    p0s = [(saa * v * v, sab2 * v, xa * v) for v in v0s]
+    p1s = [(sbb * v * v, xb * v) for v in v1s]
     best = np.full(c0.shape, np.inf, np.float32)
     e0 = np.zeros(c0.shape, np.float32)
     e1 = np.zeros(c0.shape, np.float32)
-    for d0 in (0, 1):
-        v0 = 2 * (k0 + d0) + 1
-        for d1 in (0, 1):
-            v1 = 2 * (k1 + d1) + 1
-            f = saa * v0 * v0 + 2 * sab * v0 * v1 + sbb * v1 * v1 - 2 * (xa * v0 + xb * v1)
-            better = f < best
-            best = np.where(better, f, best)
-            e0 = np.where(better, v0, e0)
-            e1 = np.where(better, v1, e1)
+    better = np.empty(c0.shape, bool)
+    for v0, (a0, q0, x0) in zip(v0s, p0s, strict=True):
+        for v1, (b1, x1) in zip(v1s, p1s, strict=True):
+            f = q0 * v1
+            f += a0
+            f += b1
+            f -= 2 * (x0 + x1)
+            np.less(f, best, out=better)
+            np.minimum(f, best, out=best)
+            np.copyto(e0, v0, where=better)
+            np.copyto(e1, v1, where=better)
     return e0.astype(np.int32), e1.astype(np.int32)
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 import os
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from typing import Protocol, TypeVar, runtime_checkable
 
@@ -89,12 +89,39 @@ def encode_in_strips(padded: np.ndarray, encode_strip: Callable[[np.ndarray], by
     Row-major block order makes the concatenation of strips identical to one whole-image call.
     The native encoders release the GIL, so strips run truly in parallel.
     """
+    return b"".join(strips_in_pool(padded, encode_strip))
+
+
+def strips_in_pool(
+    padded: np.ndarray, encode_strip: Callable[[np.ndarray], bytes], *, tail: bool = False
+) -> Iterator[bytes]:
+    """``encode_strip`` of each horizontal strip (``STRIP_BLOCK_ROWS`` block rows), in
+    order, as the strip threads finish them: the caller can work on the first strips
+    while the threads encode the others."""
     rows = STRIP_BLOCK_ROWS * 4
     h = padded.shape[0]
     if h <= rows:
-        return encode_strip(padded)
-    strips = [padded[y : y + rows] for y in range(0, h, rows)]
-    return b"".join(_strip_pool().map(encode_strip, strips))
+        return iter([encode_strip(padded)])
+    if tail:
+        edges = tail_strip_edges(h // 4, os.cpu_count() or 1)
+        strips = [padded[4 * a : 4 * b] for a, b in zip(edges[:-1], edges[1:], strict=True)]
+    else:
+        strips = [padded[y : y + rows] for y in range(0, h, rows)]
+    return _strip_pool().map(encode_strip, strips)
+
+
+def tail_strip_edges(block_rows: int, threads: int) -> list[int]:
+    """Strip boundaries (in block rows): ``STRIP_BLOCK_ROWS`` rows each, but the last three
+    rounds of ``threads`` strips are 1/2, 1/4 and 1/8 of that (at least 2 rows), so that
+    work done on the strips as they arrive (the BC7 repair) overlaps the last encodes and
+    little is left after the last one."""
+    tail = [max(2, STRIP_BLOCK_ROWS >> k) for k in (1, 2, 3) for _ in range(threads)]
+    while tail and sum(tail) > block_rows // 2:
+        tail.pop(0)  # small images: keep the tail within half of the rows
+    rest = block_rows - sum(tail)
+    head = [STRIP_BLOCK_ROWS] * (rest // STRIP_BLOCK_ROWS) + [rest % STRIP_BLOCK_ROWS]
+    sizes = [n for n in head + tail if n]
+    return [0, *np.cumsum(sizes).tolist()]
 
 
 def map_in_pool(fn: Callable[[T], R], items: list[T]) -> list[R]:
