@@ -227,7 +227,8 @@ def test_repair_batches_do_not_change_the_blocks(monkeypatch, shared_data):
     plain = bc7.strips_in_pool
     for tail, batch in ((True, 10**6), (True, 7), (False, 1), (False, 10**6)):
         monkeypatch.setattr(bc7, "REPAIR_BLOCKS", batch)
-        monkeypatch.setattr(bc7, "strips_in_pool", lambda p, f, tail=tail, **_: plain(p, f, tail=tail))
+        strips = lambda p, f, tail=tail, **_: plain(p, f, tail=tail)  # noqa: E731
+        monkeypatch.setattr(bc7, "strips_in_pool", strips)
         out.append(bc7_encoder("default", alpha=False).encode(img))
     assert all(o == out[0] for o in out)
     dec = np.frombuffer(texture2ddecoder.decode_bc7(out[0], w, h), np.uint8).reshape(h, w, 4)

@@ -10,6 +10,7 @@ on worker processes for those that hold it (etcpak; see :mod:`iblkit.codecs.work
 
 from __future__ import annotations
 
+import itertools
 import logging
 import os
 import threading
@@ -104,7 +105,7 @@ def strips_in_pool(
         return iter([encode_strip(padded)])
     if tail:
         edges = tail_strip_edges(h // 4, os.cpu_count() or 1)
-        strips = [padded[4 * a : 4 * b] for a, b in zip(edges[:-1], edges[1:], strict=True)]
+        strips = [padded[4 * a : 4 * b] for a, b in itertools.pairwise(edges)]
     else:
         strips = [padded[y : y + rows] for y in range(0, h, rows)]
     return _strip_pool().map(encode_strip, strips)
