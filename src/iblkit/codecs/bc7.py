@@ -61,9 +61,10 @@ MODES_0_5 = [True, True, True, False]
 #: Refinement iterations of the ``default`` preset (basic has 2 in every mode): 1 in every
 #: mode for opaque textures; the alpha profile keeps 2 in its alpha-carrying modes 4-7 (per
 #: mode 0-7), so its alpha never falls below basic's. Measured on the corpus
-#: (docs/textures.md): within 0.05 dB of basic. 0 in modes 4/5 saved another 5 % but lost
-#: 0.10 dB on the 512² smooth gradient.
-DEFAULT_REFINE = 1
+#: (docs/textures.md): within 0.05 dB of basic. Opaque: 0 in mode 4 (its ispc-texcomp time
+#: went 5-6 % down, noise RGB -0.03 dB, the rest unchanged); 0 in modes 4 and 5 lost 0.10 dB
+#: on the 512² smooth gradient.
+DEFAULT_REFINE = (1, 1, 1, 1, 0, 1, 1, 1)
 DEFAULT_REFINE_ALPHA = (1, 1, 1, 1, 2, 2, 2, 2)
 #: Fitted mode-6 blocks that lose more than this squared error against ispc-texcomp's own
 #: (alpha 254) block are encoded again without mode 6 (measured: docs/textures.md).
