@@ -121,9 +121,10 @@ class IspcBc7Encoder:
     :func:`~iblkit.codecs.bc7_opaque.fit_opaque_mode6`; where that fit loses more than
     ``redo_loss`` (squared error per block) against ispc-texcomp's own block, the block is
     encoded again with the profile's other modes (0-5, alpha 255 by construction) and keeps
-    the better of the two. Strips with many such blocks repair them in their worker; the
-    rest are repaired once per image in work items of ``REPAIR_BLOCKS`` blocks. See
-    docs/textures.md.
+    the better of the two (grey blocks: only above ``REDO_LOSS_GREY``). The calling thread
+    repairs the strips' blocks as the strips arrive, in batches of at least
+    ``REPAIR_BLOCKS`` blocks, while the strip threads encode the later, smaller strips
+    (``tail_strip_edges``). See docs/textures.md.
     """
 
     block_bytes = 16

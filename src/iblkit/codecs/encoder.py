@@ -16,7 +16,7 @@ import os
 import threading
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
-from typing import Protocol, TypeVar, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -30,8 +30,6 @@ STRIP_BLOCK_ROWS = 16
 GPU_NAME_PREFIX = "iblkit-gpu-"
 
 log = logging.getLogger(__name__)
-T = TypeVar("T")
-R = TypeVar("R")
 
 _pool_lock = threading.Lock()
 _pool: ThreadPoolExecutor | None = None
@@ -123,14 +121,6 @@ def tail_strip_edges(block_rows: int, threads: int) -> list[int]:
     head = [STRIP_BLOCK_ROWS] * (rest // STRIP_BLOCK_ROWS) + [rest % STRIP_BLOCK_ROWS]
     sizes = [n for n in head + tail if n]
     return [0, *np.cumsum(sizes).tolist()]
-
-
-def map_in_pool(fn: Callable[[T], R], items: list[T]) -> list[R]:
-    """``[fn(item) for item in items]`` on the strip threads (one item runs here): for
-    numpy work whose large array operations release the GIL."""
-    if len(items) <= 1:
-        return [fn(item) for item in items]
-    return list(_strip_pool().map(fn, items))
 
 
 def encode_in_process_strips(
