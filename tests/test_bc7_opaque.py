@@ -23,12 +23,13 @@ from iblkit.codecs.bc7 import (
     _block_grid,
     _gather_blocks,
     _mode6_below_255,
+    _mode6_endpoints,
     _mode6_indices,
     _with_modes,
     bc7_encoder,
     to_blocks,
 )
-from iblkit.codecs.bc7_opaque import fit_opaque_mode6, pack_mode6
+from iblkit.codecs.bc7_opaque import fit_opaque_mode6, pack_mode6, rgb_error
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks.texture_corpus import generated, shared_pbr
@@ -122,6 +123,22 @@ def test_mode6_alpha_predicate_matches_the_decoder():
     assert 0 < got.sum() < n
 
 
+def test_mode6_error_from_the_bits_matches_the_decoder():
+    # Random mode-6 blocks (every bit after the mode is free) against random texels:
+    # the error read from the bits equals the decoded blocks' float64 squared RGB error.
+    rng = np.random.default_rng(6)
+    n = 512
+    lo = rng.integers(0, 1 << 57, n, dtype=np.uint64) << np.uint64(7) | np.uint64(0x40)
+    hi = rng.integers(0, 1 << 63, n, dtype=np.uint64) << np.uint64(1)
+    hi |= rng.integers(0, 2, n, dtype=np.uint64)
+    blocks = np.stack([lo, hi], axis=1).astype("<u8").view(np.uint8).reshape(n, 16)
+    texels = rng.integers(0, 256, (n, 16, 4), dtype=np.uint8)
+    dec = decode_row(blocks)
+    want = np.sum((dec[..., :3].astype(np.float64) - texels[..., :3]) ** 2, axis=(1, 2))
+    got = rgb_error(texels, *_mode6_endpoints(blocks), _mode6_indices(blocks))
+    np.testing.assert_array_equal(got, want)
+
+
 @pytest.mark.parametrize("profile", sorted(PROFILE_REFINE))
 def test_profile_refine_counts_rebuild_the_profiles(profile):
     # The re-encode without mode 6 rebuilds the profile's settings from its public fields
@@ -199,17 +216,19 @@ def test_gathered_blocks_match_to_blocks():
     np.testing.assert_array_equal(_gather_blocks(_block_grid(img), rows), to_blocks(img)[rows])
 
 
-def test_repair_work_items_do_not_change_the_blocks(monkeypatch, shared_data):
-    # The repair runs in strips with many blocks to repair and in work items of
-    # REPAIR_BLOCKS blocks on several threads: all in strips, all in one item, and tiny
-    # items give the same bytes, with alpha 255 on the opaque texels. The strips must be
-    # several (16 block rows each): a 96² crop stacked 3 times.
+def test_repair_batches_do_not_change_the_blocks(monkeypatch, shared_data):
+    # The repair runs on the strips as they arrive, in batches of at least REPAIR_BLOCKS
+    # blocks: one batch, one per strip and the shrinking tail strips against plain 16-row
+    # strips give the same bytes, with alpha 255 on the opaque texels. The strips must be
+    # several: a 96² crop stacked 3 times (72 block rows).
     img = np.concatenate([_corpus_crops(shared_data)[0][1]] * 3)
     h, w = img.shape[:2]
     out = []
-    for strip_min, items in ((10**9, 10**6), (10**9, 7), (1, 10**6), (1, 7)):
-        monkeypatch.setattr(bc7, "STRIP_REPAIR_MIN", strip_min)
-        monkeypatch.setattr(bc7, "REPAIR_BLOCKS", items)
+    plain = bc7.strips_in_pool
+    for tail, batch in ((True, 10**6), (True, 7), (False, 1), (False, 10**6)):
+        monkeypatch.setattr(bc7, "REPAIR_BLOCKS", batch)
+        strips = lambda p, f, tail=tail, **_: plain(p, f, tail=tail)  # noqa: E731
+        monkeypatch.setattr(bc7, "strips_in_pool", strips)
         out.append(bc7_encoder("default", alpha=False).encode(img))
     assert all(o == out[0] for o in out)
     dec = np.frombuffer(texture2ddecoder.decode_bc7(out[0], w, h), np.uint8).reshape(h, w, 4)

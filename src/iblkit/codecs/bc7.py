@@ -34,13 +34,13 @@ import imagecodecs
 import ispc_texcomp
 import numpy as np
 
-from iblkit.codecs.bc7_opaque import fit_opaque_mode6
+from iblkit.codecs.bc7_opaque import fit_opaque_mode6, rgb_error
 from iblkit.codecs.encoder import (
     BlockEncoder,
     encode_in_process_strips,
     encode_in_strips,
-    map_in_pool,
     pad_to_blocks,
+    strips_in_pool,
 )
 
 #: Bump when the candidate selection or the mode-6 refit changes the bytes.
@@ -51,8 +51,9 @@ ETCPAK_PASSES = ("alpha-weighted", "mode1")
 PROCESS_MIN_TEXELS = 128 * 128
 #: Bump when the opaque-alpha fit of the ispc-texcomp encoder changes the bytes, or may: 3 is
 #: the vectorised fit, byte-identical on the corpus but with another float order in the index
-#: selection and the principal axis, so a near-tie block elsewhere could round the other way.
-OPAQUE_RECIPE = 3
+#: selection and the principal axis, so a near-tie block elsewhere could round the other way;
+#: 4 re-encodes grey blocks only above ``REDO_LOSS_GREY``.
+OPAQUE_RECIPE = 4
 #: Refinement iterations of the ispc-texcomp profiles whose settings the binding's public
 #: fields plus this count rebuild exactly (checked in the tests); others skip the re-encode.
 PROFILE_REFINE = {"basic": 2, "slow": 4, "alpha_basic": 2, "alpha_slow": 4}
@@ -60,18 +61,22 @@ MODES_0_5 = [True, True, True, False]
 #: Refinement iterations of the ``default`` preset (basic has 2 in every mode): 1 in every
 #: mode for opaque textures; the alpha profile keeps 2 in its alpha-carrying modes 4-7 (per
 #: mode 0-7), so its alpha never falls below basic's. Measured on the corpus
-#: (docs/textures.md): within 0.05 dB of basic. 0 in modes 4/5 saved another 5 % but lost
-#: 0.10 dB on the 512² smooth gradient.
-DEFAULT_REFINE = 1
+#: (docs/textures.md): within 0.05 dB of basic. Opaque: 0 in mode 4 (its ispc-texcomp time
+#: went 5-6 % down, noise RGB -0.03 dB, the rest unchanged); 0 in modes 4 and 5 lost 0.10 dB
+#: on the 512² smooth gradient.
+DEFAULT_REFINE = (1, 1, 1, 1, 0, 1, 1, 1)
 DEFAULT_REFINE_ALPHA = (1, 1, 1, 1, 2, 2, 2, 2)
 #: Fitted mode-6 blocks that lose more than this squared error against ispc-texcomp's own
 #: (alpha 254) block are encoded again without mode 6 (measured: docs/textures.md).
 REDO_LOSS = 8
-#: Blocks per repair work item (several items run in parallel): the fit's arrays stay in
-#: cache, and a work item is still large enough to keep numpy's per-call cost small.
-REPAIR_BLOCKS = 512
-#: Strips with at least this many blocks to repair repair them in their own worker thread.
-STRIP_REPAIR_MIN = 256
+#: The same for grey blocks (R = G = B), whose fit is exhaustive near the block's range: on
+#: the 256² roughness map the re-encode won on 18 of its 104 blocks above 8, 135 squared
+#: error in all (0.007 dB), 63 of it on the 6 blocks above 16 (docs/textures.md).
+REDO_LOSS_GREY = 16
+#: The repair waits for at least this many blocks (or the last strip): numpy's per-call
+#: cost is paid per batch (the fit in 4 calls cost 30 % more than in one). The grey fit
+#: splits its blocks itself (GREY_BLOCKS) to keep its arrays in cache.
+REPAIR_BLOCKS = 1024
 
 #: ispc-texcomp (opaque alpha kept exact) behind the plain names: on the corpus table of
 #: docs/textures.md no etcpak setting stays within 0.05 dB of ispc-texcomp ``basic``.
@@ -93,6 +98,7 @@ _POW2 = 1 << np.arange(8, dtype=np.int64)
 # Mode-6 index fields within bits 64..127: texel 0 at bit 1 (3 bits), texel t at 4t.
 _IDX_SHIFT = np.array([1] + [4 * t for t in range(1, 16)], np.uint64)
 _IDX_MASK = np.array([7] + [15] * 15, np.uint64)
+_ENDPOINT_SHIFT = np.array([7 + 7 * i for i in range(6)], np.uint64)
 
 
 def bc7_encoder(preset: str, *, alpha: bool) -> BlockEncoder:
@@ -115,9 +121,10 @@ class IspcBc7Encoder:
     :func:`~iblkit.codecs.bc7_opaque.fit_opaque_mode6`; where that fit loses more than
     ``redo_loss`` (squared error per block) against ispc-texcomp's own block, the block is
     encoded again with the profile's other modes (0-5, alpha 255 by construction) and keeps
-    the better of the two. Strips with many such blocks repair them in their worker; the
-    rest are repaired once per image in work items of ``REPAIR_BLOCKS`` blocks. See
-    docs/textures.md.
+    the better of the two (grey blocks: only above ``REDO_LOSS_GREY``). The calling thread
+    repairs the strips' blocks as the strips arrive, in batches of at least
+    ``REPAIR_BLOCKS`` blocks, while the strip threads encode the later, smaller strips
+    (``tail_strip_edges``). See docs/textures.md.
     """
 
     block_bytes = 16
@@ -162,20 +169,6 @@ class IspcBc7Encoder:
     def _raw_strip(self, strip: np.ndarray) -> bytes:
         return self._ispc(strip, self._settings).tobytes()
 
-    def _strip(self, strip: np.ndarray) -> bytes:
-        """ispc-texcomp's blocks, repaired here (overlapping the other strips' encode) when
-        the strip has at least ``STRIP_REPAIR_MIN`` candidate blocks; fewer wait for the
-        whole image's repair."""
-        raw = self._ispc(strip, self._settings)
-        if self._settings.channels == 4 or _mode6_below_255(raw).sum() < STRIP_REPAIR_MIN:
-            return raw.tobytes()
-        grid = _block_grid(strip)
-        rows = self._below_255(raw, grid)
-        blocks = raw.copy()
-        for r in np.array_split(rows, -(-len(rows) // REPAIR_BLOCKS)):
-            blocks[r] = self._repair((raw[r], _gather_blocks(grid, r)))
-        return blocks.tobytes()
-
     def encode(self, rgba_u8: np.ndarray) -> bytes:
         """Encode (H, W, 4) uint8 RGBA; edge blocks replicate edge texels."""
         padded = pad_to_blocks(rgba_u8)
@@ -183,21 +176,25 @@ class IspcBc7Encoder:
             raise ValueError("BC7 input must have 4 channels")
         if not self.opaque_exact:
             return encode_in_strips(padded, self._raw_strip)
-        data = encode_in_strips(padded, self._strip)
-        # What the strips left (repaired blocks decode alpha 255) is repaired once per image:
-        # the fit's numpy calls cost the same for 10 blocks as for 500.
-        raw = np.frombuffer(data, np.uint8).reshape(-1, 16)
+        # The repair runs here, on the strips in order as the threads finish them, in
+        # batches of at least REPAIR_BLOCKS blocks: it overlaps the threads' encode of later
+        # strips, with one numpy thread at a time (two contend for the GIL: +50 % CPU).
         grid = _block_grid(padded)
-        rows = self._below_255(raw, grid)
-        if len(rows) == 0:
-            return data
-        chunks = np.array_split(rows, -(-len(rows) // REPAIR_BLOCKS))
-        jobs = [(raw[r], _gather_blocks(grid, r)) for r in chunks]
-        fixed = map_in_pool(self._repair, jobs)
-        blocks = raw.copy()
-        for r, b in zip(chunks, fixed, strict=True):
-            blocks[r] = b
-        return blocks.tobytes()
+        width = grid.shape[1]
+        out = np.empty((grid.shape[0] * width, 16), np.uint8)
+        pos, pending = 0, []
+        for data in strips_in_pool(padded, self._raw_strip, tail=True):
+            raw = np.frombuffer(data, np.uint8).reshape(-1, 16)
+            out[pos : pos + len(raw)] = raw
+            strip_grid = grid[pos // width : (pos + len(raw)) // width]
+            pending.append(pos + self._below_255(raw, strip_grid))
+            pos += len(raw)
+            if sum(map(len, pending)) >= REPAIR_BLOCKS or pos == len(out):
+                rows = np.concatenate(pending)
+                pending = []
+                if len(rows):
+                    out[rows] = self._repair((out[rows], _gather_blocks(grid, rows)))
+        return out.tobytes()
 
     def _below_255(self, raw: np.ndarray, grid: np.ndarray) -> np.ndarray:
         """The blocks (indices into ``raw``) that are opaque in the source (``grid``, from
@@ -218,14 +215,23 @@ class IspcBc7Encoder:
     def _repair(self, job: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
         """Alpha-255 blocks for ispc-texcomp's blocks ``raw`` (N, 16) of opaque source
         texels ``tb`` (N, 16, 4): the opaque mode-6 fit, or where it loses more than
-        ``redo_loss`` the better of it and ispc-texcomp without mode 6."""
+        ``redo_loss`` (grey blocks: also more than ``REDO_LOSS_GREY``) the better of it and
+        ispc-texcomp without mode 6."""
         raw, tb = job
         is6 = (raw[:, 0] & 0x7F) == 0x40
         start = np.where(is6[:, None], _mode6_indices(raw), 0)
-        raw_err = _rgb_error(raw, tb, opaque=False)
+        # Mode 6 (every block of the opaque profiles) from its bits: cheaper than decoding.
+        raw_err = np.empty(len(raw), np.int64)
+        raw_err[is6] = rgb_error(tb[is6], *_mode6_endpoints(raw[is6]), start[is6])
+        if not is6.all():
+            raw_err[~is6] = _rgb_error(raw[~is6], tb[~is6], opaque=False)
         blocks, fit_err = fit_opaque_mode6(tb, start)
         if self._no_mode6 is not None:
-            redo = np.flatnonzero(fit_err - raw_err > self.redo_loss)
+            loss = fit_err - raw_err
+            redo = np.flatnonzero(loss > self.redo_loss)
+            t = tb[redo]
+            grey = np.all(t[..., 0:1] == t[..., 1:3], axis=(1, 2))
+            redo = redo[~grey | (loss[redo] > REDO_LOSS_GREY)]
             if len(redo):
                 other = self._ispc(blocks_to_strip(tb[redo]), self._no_mode6)
                 better = _rgb_error(other, tb[redo]) < fit_err[redo]
@@ -293,6 +299,17 @@ def _mode6_indices(blocks: np.ndarray) -> np.ndarray:
     (texel 0) and 68 + 4(t - 1) (texel t), read from the upper 64 bits as one integer."""
     hi = np.ascontiguousarray(blocks[:, 8:]).view("<u8")[:, 0]
     return ((hi[:, None] >> _IDX_SHIFT) & _IDX_MASK).astype(np.int32)
+
+
+def _mode6_endpoints(blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The 8-bit RGB endpoints (7 bits, then the endpoint's p-bit) of mode-6 blocks (N, 16)
+    uint8 → e0, e1 (N, 3) int32."""
+    lo = np.ascontiguousarray(blocks[:, :8]).view("<u8")[:, 0]
+    p0, p1 = lo >> np.uint64(63), blocks[:, 8].astype(np.uint64) & np.uint64(1)
+    e7 = (lo[:, None] >> _ENDPOINT_SHIFT) & np.uint64(0x7F)  # R0 R1 G0 G1 B0 B1
+    e0 = (e7[:, 0::2] << np.uint64(1)) | p0[:, None]
+    e1 = (e7[:, 1::2] << np.uint64(1)) | p1[:, None]
+    return e0.astype(np.int32), e1.astype(np.int32)
 
 
 def blocks_to_strip(texels: np.ndarray) -> np.ndarray:

@@ -57,6 +57,13 @@ def _exact(xt: np.ndarray, e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> n
     return (s @ _ONES16).astype(np.int64)  # integers below 2^22: exact in float32
 
 
+def rgb_error(texels: np.ndarray, e0: np.ndarray, e1: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Exact squared RGB error (M,) int64 of single-subset 4-bit-index blocks (mode 6) with
+    8-bit endpoints e0, e1 (M, 3) and indices idx (M, 16) on texels (M, 16, >= 3) uint8."""
+    xt16 = np.ascontiguousarray(texels[..., :3].transpose(2, 0, 1), np.int16)[:, None]
+    return _exact(xt16, e0.T[:, None], e1.T[:, None], idx[None])[0]
+
+
 def _select(xt: np.ndarray, e0: np.ndarray, e1: np.ndarray) -> np.ndarray:
     """Each texel's index by projection onto the segment e0→e1 (nearest weight); texels xt
     (3, 1, M, 16) float32, endpoints (3, n, M). Returns (n, M, 16)."""
@@ -94,18 +101,27 @@ def _fit_odd(
     c1 = np.where(solvable, (saa * xb - sab * xa) / safe, mean)
     k0 = np.clip(np.floor((c0 - 1) / 2), 0, 126)
     k1 = np.clip(np.floor((c1 - 1) / 2), 0, 126)
+    # f = saa·v0² + 2·sab·v0·v1 + sbb·v1² - 2·(xa·v0 + xb·v1), its terms computed once per
+    # v0 and per v1 (in the same float order as the whole expression).
+    v0s = [2 * (k0 + d) + 1 for d in (0, 1)]
+    v1s = [2 * (k1 + d) + 1 for d in (0, 1)]
+    sab2 = 2 * sab
+    p0s = [(saa * v * v, sab2 * v, xa * v) for v in v0s]
+    p1s = [(sbb * v * v, xb * v) for v in v1s]
     best = np.full(c0.shape, np.inf, np.float32)
     e0 = np.zeros(c0.shape, np.float32)
     e1 = np.zeros(c0.shape, np.float32)
-    for d0 in (0, 1):
-        v0 = 2 * (k0 + d0) + 1
-        for d1 in (0, 1):
-            v1 = 2 * (k1 + d1) + 1
-            f = saa * v0 * v0 + 2 * sab * v0 * v1 + sbb * v1 * v1 - 2 * (xa * v0 + xb * v1)
-            better = f < best
-            best = np.where(better, f, best)
-            e0 = np.where(better, v0, e0)
-            e1 = np.where(better, v1, e1)
+    better = np.empty(c0.shape, bool)
+    for v0, (a0, q0, x0) in zip(v0s, p0s, strict=True):
+        for v1, (b1, x1) in zip(v1s, p1s, strict=True):
+            f = q0 * v1
+            f += a0
+            f += b1
+            f -= 2 * (x0 + x1)
+            np.less(f, best, out=better)
+            np.minimum(f, best, out=best)
+            np.copyto(e0, v0, where=better)
+            np.copyto(e1, v1, where=better)
     return e0.astype(np.int32), e1.astype(np.int32)
 
 
@@ -113,6 +129,9 @@ _GREY_TABLES: tuple[np.ndarray, np.ndarray] | None = None
 _GREY_LOCK = threading.Lock()  # strips run on threads: build the tables once
 #: Grey blocks try every odd endpoint pair within this many odd steps of the block's range.
 _GREY_REACH = 3
+#: Grey blocks per table fit call: its (blocks, pairs, 16) gathers stay in cache (per block
+#: 2-3× slower at 2400 blocks than at 600 on the 2-core VM).
+GREY_BLOCKS = 512
 
 
 def _grey_tables() -> tuple[np.ndarray, np.ndarray]:
@@ -146,21 +165,21 @@ def _fit_grey(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
     near the block's range (the problem is one-dimensional, so a table does it).
     Returns e0, e1 (M, 3), indices (M, 16) and the squared RGB error (M,)."""
     err_t, idx_t = _grey_tables()
-    r = np.arange(-_GREY_REACH, _GREY_REACH + 1)
+    r = np.arange(-_GREY_REACH, _GREY_REACH + 1, dtype=np.int32)
     lo = (v.min(1).astype(np.int32) - 1) // 2
     hi = (v.max(1).astype(np.int32) - 1) // 2 + 1
     k0 = np.clip(lo[:, None, None] + r[None, :, None], 0, 127)  # (M, R, 1)
     k1 = np.clip(hi[:, None, None] + r[None, None, :], 0, 127)  # (M, 1, R)
-    k0, k1 = np.broadcast_arrays(k0, k1)
-    k0, k1 = k0.reshape(len(v), -1), k1.reshape(len(v), -1)  # (M, pairs)
-    flat = (k0 * 128 + k1)[:, :, None] * 256 + v[:, None, :]  # (M, pairs, 16)
+    pair = (k0 * 128 + k1).reshape(len(v), -1)  # (M, pairs)
+    # int32 table positions (below 2^22) and np.take: 15 % faster than int64 indexing.
+    flat = (pair * 256)[:, :, None] + v.astype(np.int32)[:, None, :]  # (M, pairs, 16)
     # The sum as a product with ones (BLAS): integers below 2^21, exact in float32, and
     # four times faster than an integer sum.
-    err = err_t.reshape(-1)[flat].astype(np.float32) @ _ONES16  # (M, pairs)
+    err = np.take(err_t.reshape(-1), flat).astype(np.float32) @ _ONES16  # (M, pairs)
     best = np.argmin(err, axis=1)
     rows = np.arange(len(v))
-    b0, b1 = k0[rows, best], k1[rows, best]
-    idx = idx_t.reshape(-1)[flat[rows, best]].astype(np.int32)
+    b0, b1 = np.divmod(pair[rows, best], 128)
+    idx = np.take(idx_t.reshape(-1), flat[rows, best]).astype(np.int32)
     e0 = np.repeat((2 * b0 + 1)[:, None], 3, axis=1).astype(np.int32)
     e1 = np.repeat((2 * b1 + 1)[:, None], 3, axis=1).astype(np.int32)
     return e0, e1, idx, 3 * err[rows, best].astype(np.int64)
@@ -184,9 +203,10 @@ def fit_opaque_mode6(
     blocks = np.empty((m, 16), np.uint8)
     err = np.empty(m, np.int64)
     grey = np.all(texels[..., 0:1] == texels[..., 1:3], axis=(1, 2))
-    if grey.any():
-        e0, e1, idx, err[grey] = _fit_grey(texels[grey, :, 0])
-        blocks[grey] = pack_mode6(e0, e1, idx)
+    grey_rows = np.flatnonzero(grey)
+    for r in np.array_split(grey_rows, -(-len(grey_rows) // GREY_BLOCKS)) if len(grey_rows) else ():
+        e0, e1, idx, err[r] = _fit_grey(texels[r, :, 0])
+        blocks[r] = pack_mode6(e0, e1, idx)
     rows = np.flatnonzero(~grey)
     if len(rows) == 0:
         return blocks, err
