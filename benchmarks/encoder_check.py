@@ -43,8 +43,15 @@ def bake(env: Path, encoder: str) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = sys.argv[1:] if argv is None else argv
-    env = Path(args[0]) if args else SAMPLE
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.encoder_check",
+                                     description=__doc__.split("\n\n")[0])
+    parser.add_argument("env", nargs="?", type=Path, default=SAMPLE,
+                        help="environment map to bake (default: the bundled sample)")
+    env = parser.parse_args(argv).env
+    if not env.is_file():
+        parser.error(f"{env}: no such file")
     runs = {enc: bake(env, enc) for enc in ("auto", "gpu", "cpu")}
     auto = runs["auto"]
     expected = "cpu" if auto["adapter_type"] == "CPU" else "gpu"
