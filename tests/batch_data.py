@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -57,3 +59,21 @@ def product_bytes(out: Path) -> dict[str, bytes]:
     """Every product of a batch output folder (manifests and the report hold timings)."""
     return {str(f.relative_to(out)): f.read_bytes() for f in sorted(out.rglob("*"))
             if f.is_file() and f.name not in ("manifest.json", "batch-report.json")}
+
+
+def hold_until_queued(batcher, texels: int, deadline_s: float = 120.0) -> threading.Thread:
+    """Hold ``batcher``'s submissions until ``texels`` are queued (or the deadline passes),
+    so that every chain of the batch is in the queue when the first submission is cut."""
+    held = threading.Event()
+
+    def hold() -> None:
+        with batcher.hold():
+            held.set()
+            end = time.monotonic() + deadline_s
+            while batcher.queued_texels < texels and time.monotonic() < end:
+                time.sleep(0.01)
+
+    thread = threading.Thread(target=hold, daemon=True)
+    thread.start()
+    held.wait()
+    return thread

@@ -6,13 +6,11 @@ from __future__ import annotations
 
 import json
 import sys
-import threading
-import time
 from pathlib import Path
 
 import pytest
 
-from batch_data import library_with_strays, make_library, product_bytes, recipe
+from batch_data import hold_until_queued, library_with_strays, make_library, product_bytes, recipe
 from iblkit.batch.spec import collect
 
 
@@ -98,24 +96,6 @@ def test_ray_executor_without_ray_is_one_clear_error(monkeypatch):
         run_ray([], lambda i, r: None)
 
 
-def _hold_until_queued(batcher, texels: int, deadline_s: float = 120.0) -> threading.Thread:
-    """Hold ``batcher``'s submissions until ``texels`` are queued (or the deadline passes),
-    so that every chain of the batch is in the queue when the first submission is cut."""
-    held = threading.Event()
-
-    def hold() -> None:
-        with batcher.hold():
-            held.set()
-            end = time.monotonic() + deadline_s
-            while batcher.queued_texels < texels and time.monotonic() < end:
-                time.sleep(0.01)
-
-    thread = threading.Thread(target=hold, daemon=True)
-    thread.start()
-    held.wait()
-    return thread
-
-
 def test_local_batch_shares_gpu_submissions_with_the_same_bytes(ctx, tmp_path):
     """The local executor's textures on the GPU encoders share one batcher: all five GPU
     textures (BC7 sRGB and linear, BC5) go out in one submission, the BC4 one stays on the
@@ -135,7 +115,7 @@ def test_local_batch_shares_gpu_submissions_with_the_same_bytes(ctx, tmp_path):
     gpu_textures = 5  # mat02_roughness is BC4: a CPU encoder
     seen = []
     with GpuBatcher(ctx=ctx, on_submit=seen.append) as batcher:
-        holder = _hold_until_queued(batcher, gpu_textures * chain)
+        holder = hold_until_queued(batcher, gpu_textures * chain)
         shared = run_batch(lib, tmp_path / "shared", texture_options=opts, use_cache=False,
                            jobs=6, gpu_batch=batcher)
         holder.join()

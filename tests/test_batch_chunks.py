@@ -5,13 +5,11 @@ driver's handling of chunks, tests/test_batch_ray.py a real cluster."""
 
 from __future__ import annotations
 
-import threading
-import time
 from collections import deque
 
 import pytest
 
-from batch_data import make_library, product_bytes
+from batch_data import hold_until_queued, make_library, product_bytes
 from iblkit.batch.chunks import (
     CHUNK_BYTES,
     CHUNK_ITEMS,
@@ -78,23 +76,6 @@ def _tasks(lib, out, opts) -> list[Task]:
             for it in items]
 
 
-def _hold_until_queued(batcher, texels: int) -> threading.Thread:
-    """Hold ``batcher``'s submissions until ``texels`` are queued (at most 120 s)."""
-    held = threading.Event()
-
-    def hold() -> None:
-        with batcher.hold():
-            held.set()
-            end = time.monotonic() + 120
-            while batcher.queued_texels < texels and time.monotonic() < end:
-                time.sleep(0.01)
-
-    thread = threading.Thread(target=hold, daemon=True)
-    thread.start()
-    held.wait()
-    return thread
-
-
 def test_an_actors_chunks_share_one_batcher_with_the_bytes_of_unshared_runs(ctx, tmp_path):
     from iblkit.batch.local import run_local
     from iblkit.codecs.gpu_batch import GpuBatcher
@@ -111,7 +92,7 @@ def test_an_actors_chunks_share_one_batcher_with_the_bytes_of_unshared_runs(ctx,
     results = []
     # chunk 1: basecolor, normal, roughness (BC4: a CPU encoder), orm; chunk 2: the next two
     for part, gpu_textures in ((tasks[:4], 3), (tasks[4:], 2)):
-        holder = _hold_until_queued(batcher, gpu_textures * chain)  # all in one submission
+        holder = hold_until_queued(batcher, gpu_textures * chain)  # all in one submission
         out = runner.run(part, [None] * len(part))
         holder.join()
         assert out["gpu_submissions"] == 1 < gpu_textures  # this chunk's alone
