@@ -607,3 +607,15 @@ def test_exr_channel_name_not_utf8_is_an_input_error(tmp_path: Path) -> None:
     errors = [ln for ln in run.stderr.splitlines() if not ln.startswith("iblkit: hash")]
     assert errors == [f"iblkit: error: {path}: openexr header has a name that is not utf-8"]
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("dtype", [np.float16, np.float32])
+def test_surely_finite_nonnegative_by_bit_patterns(dtype) -> None:
+    from iblkit.io.hdr import surely_finite_nonnegative
+
+    top = np.finfo(dtype).max
+    assert surely_finite_nonnegative(np.array([0.0, 1.5, top], dtype))
+    for odd in (-0.0, -1e-3, np.inf, -np.inf, np.nan):
+        assert not surely_finite_nonnegative(np.array([1.0, odd], dtype)), odd
+    assert not surely_finite_nonnegative(np.zeros(0, dtype))
+    assert not surely_finite_nonnegative(np.ones(3, np.float64))  # other dtypes: look closer

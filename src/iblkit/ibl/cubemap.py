@@ -23,6 +23,7 @@ from iblkit.errors import GpuError, InputError
 from iblkit.gpu.bindings import bind, uniform
 from iblkit.gpu.kernels import begin, record_pass, submit_if_owned
 from iblkit.gpu.textures import create_2d, create_cube, mip_count, storage_view
+from iblkit.io.hdr import surely_finite_nonnegative
 from iblkit.timing import section
 
 if TYPE_CHECKING:
@@ -130,11 +131,10 @@ def _fill_block(src: np.ndarray, block: np.ndarray) -> int:
     had such a channel (NaN and negatives pass through; the loaders have dealt with them)."""
     dst = block[: len(src), :, :3]
     if src.dtype == np.float16:
-        # copied, not clamped (numpy's float16 arithmetic is slow): the largest bit pattern
-        # below 0x7C00 (exponent all ones: Inf/NaN) means finite and non-negative, the
-        # loaders' output; only a block failing that gets the float32 path's clamp and count
+        # copied, not clamped (numpy's float16 arithmetic is slow): the loaders' output is
+        # finite and non-negative; only a block not surely so gets the clamp and count
         dst[...] = src
-        if src.view(np.uint16).max() < 0x7C00:
+        if surely_finite_nonnegative(src):
             return 0
         over = np.isposinf(dst)
         dst[over] = HALF_MAX

@@ -453,17 +453,22 @@ def _sanitise(px: np.ndarray, p: Path, *, repair: bool) -> tuple[int, int]:
     return negatives, nonfinite
 
 
-# Bit patterns at or above these are a negative number, -0, Inf or NaN: a block whose
-# largest pattern is below needs nothing (one reduction instead of isfinite and a compare,
-# several times faster, most of all for half).
+# Bit patterns at or above these are a negative number, -0, Inf or NaN.
 _CLEAN_BELOW = {np.dtype(np.float16): (np.uint16, 0x7C00),
                 np.dtype(np.float32): (np.uint32, 0x7F800000)}
 
 
+def surely_finite_nonnegative(a: np.ndarray) -> bool:
+    """True when every value of a half or float32 array is finite and >= +0, found by one
+    reduction over the bit patterns (several times faster than ``isfinite`` and a compare,
+    most of all for half); False means "look closer" (also for -0 and other dtypes)."""
+    clean = _CLEAN_BELOW.get(a.dtype)
+    return clean is not None and a.size > 0 and bool(a.view(clean[0]).max() < clean[1])
+
+
 def _sanitise_rows(blk: np.ndarray, repair: bool) -> tuple[int, int, tuple[int, int] | None]:
     """One row block of :func:`_sanitise`: (negatives, non-finite, first bad (row, column))."""
-    clean = _CLEAN_BELOW.get(blk.dtype)
-    if clean is not None and blk.size and blk.view(clean[0]).max() < clean[1]:
+    if surely_finite_nonnegative(blk):
         return 0, 0, None
     bad = ~np.isfinite(blk)
     n_bad = int(np.count_nonzero(bad))
