@@ -196,3 +196,11 @@ def test_bytecode_probe_sees_missing_bytecode_and_the_report_says_so(tmp_path, m
     assert "PYTHONDONTWRITEBYTECODE is set" in header
     record["bytecode"] = {**probe, "without_bytecode": 0}
     assert "Start-up inflated" not in "\n".join(report.header_lines(record))
+
+
+def test_encoder_check_rejects_a_missing_map_as_a_usage_error(tmp_path, capsys):
+    from benchmarks import encoder_check
+
+    with pytest.raises(SystemExit) as done:
+        encoder_check.main([str(tmp_path / "nope.exr")])
+    assert done.value.code == 2 and "nope.exr: no such file" in capsys.readouterr().err
