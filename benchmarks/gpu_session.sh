@@ -35,10 +35,10 @@ sec prefilter speed
 timeout 40 python3 benchmarks/bench_prefilter_speed.py --repeat 5 2>&1 | tee -a $L
 sec bc7 gpu
 timeout 50 python3 benchmarks/bench_bc7_gpu.py --size 4096 --runs 3 2>&1 | tee -a $L
-sec alias build threads
-timeout 60 python3 benchmarks/bench_alias_build.py --sizes 4k,8k --threads 1,2,4,8,16 --repeat 3 --json $OUT/alias_build.json 2>&1 | tee -a $L
 sec pytest
 timeout 130 python3 -m pytest -q -m "not slow" -p no:cacheprovider -n 14 --timeout 60 tests > $OUT/pytest.txt 2>&1; tail -30 $OUT/pytest.txt >> $L
+sec alias build threads
+timeout 60 python3 benchmarks/bench_alias_build.py --sizes 4k,8k --threads 1,2,4,8,16 --repeat 3 --json $OUT/alias_build.json 2>&1 | tee -a $L
 sec encoder check
 timeout 60 python3 -m benchmarks.encoder_check 2>&1 | tee -a $L
 sec prefilter accuracy schedules
