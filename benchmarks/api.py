@@ -5,7 +5,6 @@ Workload modules import this, never the harness that runs them (which imports th
 
 from __future__ import annotations
 
-import os
 import tempfile
 import time
 from collections.abc import Callable
@@ -13,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from benchmarks import shared_data
 from benchmarks.stats import gpu_stages
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -20,14 +20,8 @@ RESULTS = ROOT / "benchmarks" / "results"
 
 
 def data_dir() -> Path:
-    """The shared test data: ``$IBLKIT_BENCH_DATA``, else ``shared/data`` beside the repo."""
-    env = os.environ.get("IBLKIT_BENCH_DATA")
-    if env:
-        return Path(env)
-    for cand in (ROOT.parent / "shared" / "data", ROOT / "shared" / "data"):
-        if cand.is_dir():
-            return cand
-    return ROOT.parent / "shared" / "data"
+    """The shared test data (:func:`benchmarks.shared_data.data_dir`)."""
+    return shared_data.data_dir()
 
 
 def require(path: Path) -> Path:

@@ -14,7 +14,9 @@ from pathlib import Path
 
 import xxhash
 
-_MAPS = Path(__file__).resolve().parents[2] / "shared" / "data" / "hdri"
+from benchmarks.shared_data import HDRI
+
+_MAPS = HDRI
 
 
 def main(argv: list[str] | None = None) -> int:

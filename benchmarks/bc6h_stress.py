@@ -16,11 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.shared_data import HDRI
+
 HDR_MAX = 65504.0
 #: ispc's own MSLE counts as at least this in a ratio (about half-float rounding: an RMS log
 #: error of 0.001), so two near-exact encodings do not make a ratio.
 FLOOR = 1e-6
-HDRI = Path(__file__).resolve().parents[2] / "shared" / "data" / "hdri"
 
 
 def synthetic_blocks(seed: int = 16) -> np.ndarray:

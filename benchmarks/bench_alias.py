@@ -18,14 +18,16 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import statistics  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script
+from benchmarks.shared_data import HDRI  # noqa: E402
 from iblkit.ibl.alias import AliasTable  # noqa: E402
 
-HDRI = Path(__file__).resolve().parents[2] / "shared" / "data" / "hdri"
 SUNNY = ["blender_sunrise", "blender_city", "blender_interior"]
 NORMALS = {"+Y": (0, 1, 0), "+X": (1, 0, 0), "+Z": (0, 0, 1), "-Y": (0, -1, 0)}
 

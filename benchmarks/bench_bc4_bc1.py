@@ -32,11 +32,11 @@ from PIL import Image
 from quicktex.s3tc.bc1 import BC1Encoder
 from quicktex.s3tc.bc4 import BC4Encoder
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script
+from benchmarks.shared_data import PBR
 from iblkit.codecs.bc1 import QuicktexBc1Encoder
 from iblkit.codecs.bc4 import Bc4Encoder
 from iblkit.codecs.bc7 import bc7_encoder
-
-PBR = Path(__file__).resolve().parents[2] / "shared" / "data" / "pbr" / "ceramic_small_diamond"
 
 
 def psnr(a: np.ndarray, b: np.ndarray) -> float:

@@ -29,11 +29,12 @@ import imagecodecs
 import ispc_texcomp
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script
+from benchmarks.shared_data import HDRI
 from iblkit.codecs.bc6h import encode_bc6h
 from iblkit.gpu import PassTimer, get_context
 
 ROOT = Path(__file__).resolve().parents[1]
-HDRI = ROOT.parent / "shared" / "data" / "hdri"
 DOC = ROOT / "docs" / "bc6h.md"
 OURS = ("fast", "default", "best")
 ISPC = ("basic", "slow", "veryslow")

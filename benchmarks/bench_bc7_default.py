@@ -24,10 +24,9 @@ import numpy as np
 import texture2ddecoder
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script
+from benchmarks.shared_data import PBR
 from benchmarks.texture_corpus import generated, shared_pbr
 from iblkit.codecs.bc7 import IspcBc7Encoder, bc7_encoder
-
-PBR = Path(__file__).resolve().parents[2] / "shared" / "data" / "pbr" / "ceramic_small_diamond"
 
 
 def psnr(a: np.ndarray, b: np.ndarray) -> float:

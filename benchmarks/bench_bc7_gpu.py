@@ -22,6 +22,8 @@ from pathlib import Path
 import imagecodecs
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script
+from benchmarks.shared_data import PBR
 from iblkit.codecs.bc5_gpu import encode_bc5_levels
 from iblkit.codecs.bc7 import IspcBc7Encoder
 from iblkit.codecs.bc7_gpu import (
@@ -32,8 +34,6 @@ from iblkit.codecs.bc7_gpu import (
 )
 from iblkit.gpu import PassTimer, get_context
 from iblkit.texture import mips
-
-PBR = Path(__file__).resolve().parents[2] / "shared" / "data" / "pbr" / "ceramic_small_diamond"
 
 
 def chain(size: int, alpha: bool) -> list[np.ndarray]:

@@ -25,8 +25,10 @@ import numpy as np
 import OpenEXR
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # run as a script
 sys.path.insert(0, str(ROOT / "tests"))
 
+from benchmarks.shared_data import HDRI  # noqa: E402
 from iblkit.gpu import get_context  # noqa: E402
 from iblkit.gpu.textures import read_level  # noqa: E402
 from iblkit.ibl.prefilter import (  # noqa: E402
@@ -41,7 +43,6 @@ from iblkit.ibl.prefilter import (  # noqa: E402
 from iblkit.io.hdr import load_hdr  # noqa: E402
 from reference import specular_ref as ref  # noqa: E402
 
-HDRI = ROOT.parent / "shared" / "data" / "hdri"
 LUMA = np.array([0.2126, 0.7152, 0.0722])
 
 

@@ -11,19 +11,21 @@ between the two schedules' outputs (float16 rounding of different summation orde
 
     python benchmarks/bench_prefilter_speed.py [--repeat 5] [--sizes 256x8,512x10]
 
-The map is read from ``$IBLKIT_BENCH_DATA/hdri`` (default ``shared/data`` beside the repo).
+The map is read from the shared data (``benchmarks/shared_data.py`` says where).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script
+from benchmarks.shared_data import HDRI
 from iblkit.gpu import PassTimer, get_context
 from iblkit.gpu.resources import wait_idle
 from iblkit.gpu.textures import read_level
@@ -39,8 +41,7 @@ from iblkit.ibl.prefilter import (
 from iblkit.io.hdr import load_hdr
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = Path(os.environ.get("IBLKIT_BENCH_DATA", ROOT.parent / "shared" / "data"))
-SUNRISE = DATA / "hdri" / "blender_sunrise.exr"
+SUNRISE = HDRI / "blender_sunrise.exr"
 SAMPLES = 1024
 SCHEDULES = (("1 thread/texel", 1), ("shared taps", GROUP_SIZE))
 

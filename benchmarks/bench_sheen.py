@@ -29,14 +29,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
+from benchmarks.shared_data import HDRI  # noqa: E402
 from benchmarks.workloads.prefilter import (  # noqa: E402
     TEXELS_PER_MIP,
     _errors,
     reference_points,
 )
 from reference.sheen_ref import charlie_d, sheen_albedo  # noqa: E402
-
-HDRI = ROOT.parent / "shared" / "data" / "hdri"
 
 
 def charlie_reference(samples, normals: np.ndarray, alpha: float, chunk: int = 16

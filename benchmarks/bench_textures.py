@@ -40,12 +40,14 @@ import quicktex
 import texture2ddecoder
 from PIL import Image
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script
+from benchmarks.shared_data import data_dir
 from iblkit._version import __version__
 from iblkit.codecs.bc5 import IspcBc5Encoder, QuicktexBc5Encoder
 from iblkit.codecs.bc7 import BC7_PRESETS, ETCPAK_PASSES, EtcpakBc7Encoder, bc7_encoder
 from iblkit.texture.process import process_texture
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+DATA = data_dir()
 PBR = DATA / "pbr" / "ceramic_small_diamond"
 
 

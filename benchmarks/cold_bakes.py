@@ -24,16 +24,15 @@ import time
 from pathlib import Path
 from typing import Any
 
+from benchmarks.shared_data import data_dir
+
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "src" / "iblkit" / "data" / "sample_sunrise_512.exr"
 
 
 def _default_inputs() -> list[Path]:
-    shared = Path(os.environ.get("IBLKIT_SHARED_DIR", ROOT.parent / "shared"))
-    for p in (shared, Path("/work/shared")):
-        if (p / "data" / "hdri" / "blender_sunrise.exr").exists():
-            return [SAMPLE, p / "data" / "hdri" / "blender_sunrise.exr"]
-    return [SAMPLE]
+    sunrise = data_dir() / "hdri" / "blender_sunrise.exr"
+    return [SAMPLE, sunrise] if sunrise.exists() else [SAMPLE]
 
 
 def _children_cpu() -> float:

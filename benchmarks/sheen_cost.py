@@ -10,12 +10,16 @@ sheen cube and each LUT (timestamp queries; absent on adapters without them).
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_MAP = ROOT.parent / "shared" / "data" / "hdri" / "blender_sunrise.exr"
+sys.path.insert(0, str(ROOT))  # run as a script
+from benchmarks.shared_data import HDRI  # noqa: E402
+
+DEFAULT_MAP = HDRI / "blender_sunrise.exr"
 
 
 def main() -> None:

@@ -59,3 +59,36 @@ def test_missing_adapter_skips_locally_and_fails_on_ci():
     assert outcome == "skip" and "no Vulkan loader" in why
     outcome, why = no_adapter_outcome(err, {"CI": "true"})
     assert outcome == "fail" and "no Vulkan loader" in why and "CI" in why
+
+
+# The benchmarks find the shared data by the same rule (benchmarks/shared_data.py).
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _bench_data_dir(environ: dict[str, str]) -> Path:
+    """benchmarks.shared_data.data_dir() in a fresh process with ``environ`` added."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); "
+            "from benchmarks.shared_data import data_dir; print(data_dir())")
+    env = {k: v for k, v in os.environ.items() if k != "IBLKIT_BENCH_DATA"} | environ
+    out = subprocess.run([sys.executable, "-c", code, str(ROOT)], env=env, check=True,
+                         capture_output=True, text=True).stdout
+    return Path(out.strip())
+
+
+def test_benchmarks_find_the_shared_data_by_the_tests_rule(tmp_path):
+    shared = make_shared(tmp_path / "elsewhere")
+    assert _bench_data_dir({SHARED_ENV: str(shared)}) == shared.resolve() / "data"
+    # their own variable names the data folder itself and wins
+    data = tmp_path / "bench-data"
+    assert _bench_data_dir({SHARED_ENV: str(shared), "IBLKIT_BENCH_DATA": str(data)}) == data
+
+
+def test_no_benchmark_builds_its_own_shared_data_path():
+    # each used to join parents[2] / "shared" / "data" itself, which ignored both variables
+    offenders = [p.name for p in (ROOT / "benchmarks").rglob("*.py")
+                 if p.name != "shared_data.py" and '"shared" / "data"' in p.read_text()]
+    assert offenders == []

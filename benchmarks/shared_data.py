@@ -1,0 +1,32 @@
+"""Where the benchmarks find the shared data: ``$IBLKIT_BENCH_DATA`` if set, else the tests'
+rule (``tests/testenv.py``: ``$IBLKIT_SHARED_DIR/data``, else the nearest ``shared/data`` in
+or above the repository), so a clone anywhere finds the same files as its tests do.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+#: Environment variable naming the data folder itself (the one holding hdri/ and pbr/).
+BENCH_DATA_ENV = "IBLKIT_BENCH_DATA"
+
+
+def data_dir() -> Path:
+    """The shared data folder (it may not exist: callers name it in their error or skip)."""
+    given = os.environ.get(BENCH_DATA_ENV)
+    if given:
+        return Path(given).expanduser()
+    tests = str(ROOT / "tests")
+    if tests not in sys.path:
+        sys.path.insert(0, tests)
+    from testenv import SHARED_DATA
+
+    return SHARED_DATA
+
+
+#: The environment maps and the PBR material the benchmarks read.
+HDRI = data_dir() / "hdri"
+PBR = data_dir() / "pbr" / "ceramic_small_diamond"
