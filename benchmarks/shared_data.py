@@ -28,5 +28,5 @@ def data_dir() -> Path:
 
 
 #: The environment maps and the PBR material the benchmarks read.
-HDRI = data_dir() / "hdri"
-PBR = data_dir() / "pbr" / "ceramic_small_diamond"
+HDRI = (_DATA := data_dir()) / "hdri"
+PBR = _DATA / "pbr" / "ceramic_small_diamond"
