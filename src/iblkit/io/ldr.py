@@ -107,11 +107,16 @@ def _open_image(fh: BinaryIO, p: Path, probe: bool = False) -> Image.Image:
 
 def to_rgba(img: LdrImage) -> np.ndarray:
     """(H, W, 4) copy of the same dtype: grey replicated to RGB, missing alpha set to the max."""
-    px = img.pixels
+    return rgba_of(img.pixels, img.has_alpha)
+
+
+def rgba_of(px: np.ndarray, has_alpha: bool) -> np.ndarray:
+    """:func:`to_rgba` of pixels (any band of an image's rows), their last channel alpha
+    when ``has_alpha``."""
     channels = px.shape[2]
     out = np.empty((*px.shape[:2], 4), px.dtype)
     out[..., :3] = px[..., :1] if channels <= 2 else px[..., :3]
-    out[..., 3] = px[..., channels - 1] if img.has_alpha else np.iinfo(px.dtype).max
+    out[..., 3] = px[..., channels - 1] if has_alpha else np.iinfo(px.dtype).max
     return out
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -50,8 +50,10 @@ def encode_levels(encoder: BlockEncoder, levels: list[np.ndarray]) -> list[bytes
 
 
 def _decode_all(decoder: Callable[[bytes, int, int], np.ndarray], blocks: list[bytes],
-                levels: list[np.ndarray]) -> list[np.ndarray]:
-    return [decoder(b, lv.shape[1], lv.shape[0]) for b, lv in zip(blocks, levels, strict=True)]
+                levels: list[np.ndarray]) -> Iterator[np.ndarray]:
+    """Each level decoded, one at a time (the quality figures take them in order)."""
+    for b, lv in zip(blocks, levels, strict=True):
+        yield decoder(b, lv.shape[1], lv.shape[0])
 
 
 def build_texture(

@@ -2,18 +2,22 @@
 
 Colour is filtered in linear light and stored sRGB; linear data and masks are filtered as they
 are; normals are decoded to unit vectors, filtered and renormalised (texture/mips.py). Each
-function returns what the encoders take: (H, W, 4) uint8 levels, base level first.
+function returns what the encoders take: (H, W, 4) uint8 levels, base level first. The
+levels are streamed (texture/rows.py): the decoded pixels are converted to floats a band of
+rows at a time and only the floats of the levels below the base are held whole.
 """
 
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 
 import numpy as np
 
 from iblkit.errors import InputError
-from iblkit.io.ldr import LdrImage, to_rgba
+from iblkit.io.ldr import LdrImage, rgba_of
 from iblkit.texture import mips
+from iblkit.texture.rows import PixelRows, Rows, bands, stream_chain
 
 log = logging.getLogger(__name__)
 
@@ -26,9 +30,16 @@ def unit_float(pixels: np.ndarray) -> np.ndarray:
     return pixels.astype(np.float32) / np.float32(peak)
 
 
-def has_alpha(img: LdrImage, rgba: np.ndarray) -> bool:
+def _any_band(px: np.ndarray, test: Callable[[np.ndarray], np.ndarray]) -> bool:
+    """Whether ``test`` (elementwise on rows of ``px``) holds anywhere, a band at a time."""
+    return any(bool(np.any(test(px[a:b]))) for a, b in bands(*px.shape[:2]))
+
+
+def has_alpha(img: LdrImage) -> bool:
     """Alpha is kept only when the file has it and some texel is not fully opaque."""
-    return bool(img.has_alpha) and bool(np.any(rgba[..., 3] != np.iinfo(rgba.dtype).max))
+    px = img.pixels
+    opaque = np.iinfo(px.dtype).max
+    return bool(img.has_alpha) and _any_band(px, lambda band: band[..., -1] != opaque)
 
 
 def rgba_u8(rgb: np.ndarray, alpha: np.ndarray | None) -> np.ndarray:
@@ -37,16 +48,36 @@ def rgba_u8(rgb: np.ndarray, alpha: np.ndarray | None) -> np.ndarray:
     return np.concatenate([mips.quantize_u8(rgb), a8], axis=2)
 
 
+def stream_levels(source: Rows, kind: str, size: Sizes,
+                  emit: Callable[[np.ndarray], np.ndarray]) -> tuple[list[np.ndarray], list[Rows]]:
+    """The uint8 levels (``emit`` of each band of float rows) of the ``kind`` chain
+    (mips.STEPS) of ``source``, and each level's float rows (the base's computed again on
+    request, the others held)."""
+    sizes = mips.level_sizes(source.width, source.height, *size)
+    base = mips.chain_base(source, kind, sizes[0])
+    levels, floats = [], []
+    for u8, level in stream_chain(base, sizes, mips.STEPS[kind][0], emit):
+        levels.append(u8)
+        floats.append(level)
+    return levels, floats
+
+
 def color_levels(img: LdrImage, size: Sizes,
                  keep_alpha: bool = True) -> tuple[list[np.ndarray], bool]:
     """sRGB colour levels and whether alpha carries data (never without ``keep_alpha``: the
     levels are opaque and the colour is filtered without alpha weights)."""
-    rgba = to_rgba(img)
-    alpha = keep_alpha and has_alpha(img, rgba)
-    f = unit_float(rgba)
-    lin = mips.srgb_to_linear(f[..., :3])
-    chain = mips.color_chain(lin, f[..., 3:4] if alpha else None, *size)
-    return [rgba_u8(mips.linear_to_srgb(rgb), a) for rgb, a in chain], alpha
+    alpha = keep_alpha and has_alpha(img)
+
+    def linear(band: np.ndarray) -> np.ndarray:
+        f = unit_float(rgba_of(band, img.has_alpha))
+        lin = mips.srgb_to_linear(f[..., :3])
+        return np.concatenate([lin, f[..., 3:4]], axis=2) if alpha else lin
+
+    def srgb(x: np.ndarray) -> np.ndarray:
+        return rgba_u8(mips.linear_to_srgb(x[..., :3]), x[..., 3:4] if alpha else None)
+
+    source = PixelRows(img.pixels, linear, 4 if alpha else 3)
+    return stream_levels(source, "color", size, srgb)[0], alpha
 
 
 def linear_levels(img: LdrImage, size: Sizes,
@@ -54,41 +85,62 @@ def linear_levels(img: LdrImage, size: Sizes,
     """Linear-data levels (every channel on its own) and whether alpha carries data (never
     without ``keep_alpha``: the levels are opaque)."""
     px = img.pixels
+    alpha = keep_alpha and has_alpha(img)
     if px.shape[2] > 2:
-        rgba = to_rgba(img)
-        if keep_alpha:
-            chain = mips.linear_chain(unit_float(rgba), *size)
-            return [mips.quantize_u8(lv) for lv in chain], has_alpha(img, rgba)
-        chain = mips.linear_chain(unit_float(rgba[..., :3]), *size)
-        return [rgba_u8(lv, None) for lv in chain], False
+        n = 4 if alpha else 3  # an opaque alpha filters to 255 everywhere: not filtered
+
+        def data(band: np.ndarray) -> np.ndarray:
+            return unit_float(rgba_of(band, img.has_alpha)[..., :n])
+
+        def quantized(x: np.ndarray) -> np.ndarray:
+            return mips.quantize_u8(x) if alpha else rgba_u8(x, None)
+
+        return stream_levels(PixelRows(px, data, n), "linear", size, quantized)[0], alpha
     # Grey (+ alpha): filter the distinct channels only, replicate grey afterwards.
-    alpha = keep_alpha and img.has_alpha and bool(np.any(px[..., 1] != np.iinfo(px.dtype).max))
-    levels = []
-    for lv in mips.linear_chain(unit_float(px[..., :2] if alpha else px[..., :1]), *size):
-        levels.append(rgba_u8(np.repeat(lv[..., :1], 3, axis=2), lv[..., 1:2] if alpha else None))
-    return levels, alpha
+    n = 2 if alpha else 1
+
+    def grey(band: np.ndarray) -> np.ndarray:
+        return unit_float(band[..., :n])
+
+    def replicated(x: np.ndarray) -> np.ndarray:
+        return rgba_u8(np.repeat(x[..., :1], 3, axis=2), x[..., 1:2] if alpha else None)
+
+    return stream_levels(PixelRows(px, grey, n), "linear", size, replicated)[0], alpha
 
 
 def mask_levels(img: LdrImage, size: Sizes) -> list[np.ndarray]:
     """One channel (grey, or red as glTF's occlusion reads it), filtered as linear data; the
     encoder input carries it in R, G and B."""
     px = img.pixels
-    if px.shape[2] >= 3 and not (np.array_equal(px[..., 0], px[..., 1])
-                                 and np.array_equal(px[..., 0], px[..., 2])):
+    if px.shape[2] >= 3 and _any_band(px, lambda b: (b[..., 0] != b[..., 1])
+                                      | (b[..., 0] != b[..., 2])):
         log.warning("%s: mask role keeps the red channel only (the others differ)", img.path)
-    chain = mips.linear_chain(unit_float(px[..., :1]), *size)
-    return [rgba_u8(np.repeat(lv, 3, axis=2), None) for lv in chain]
+
+    def red(band: np.ndarray) -> np.ndarray:
+        return unit_float(band[..., :1])
+
+    def replicated(x: np.ndarray) -> np.ndarray:
+        return rgba_u8(np.repeat(x, 3, axis=2), None)
+
+    return stream_levels(PixelRows(px, red, 1), "linear", size, replicated)[0]
 
 
 def normal_levels(
     img: LdrImage, flip_y: bool, size: Sizes
-) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Encoded (X, Y as R, G) levels and the unit normals they came from, for the quality."""
+) -> tuple[list[np.ndarray], list[Rows]]:
+    """Encoded (X, Y as R, G) levels and the unit normals they came from (as row sources),
+    for the quality."""
     px = img.pixels
     if px.shape[2] == 1:
         raise InputError(img.path, "a normal map needs two or three channels, this one is grey")
-    f = unit_float(px)
     # Two channels are X and Y; a third channel that is all zero means "RG only" as well.
-    has_z = px.shape[2] >= 3 and bool(np.any(px[..., 2]))
-    chain = mips.normal_chain(mips.decode_normals(f, has_z=has_z, flip_y=flip_y), *size)
-    return [rgba_u8(v * 0.5 + 0.5, None) for v in chain], chain
+    has_z = px.shape[2] >= 3 and _any_band(px, lambda band: band[..., 2] != 0)
+
+    def vectors(band: np.ndarray) -> np.ndarray:
+        return mips.normalize(mips.decode_normals(unit_float(band), has_z=has_z,
+                                                  flip_y=flip_y))
+
+    def encoded(v: np.ndarray) -> np.ndarray:
+        return rgba_u8(v * 0.5 + 0.5, None)
+
+    return stream_levels(PixelRows(px, vectors, 3), "normal", size, encoded)

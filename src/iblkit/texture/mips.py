@@ -27,8 +27,11 @@ are independent data); normals are filtered as vectors and renormalised at every
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
+
+from iblkit.texture import rows
 
 Kernel = Callable[[np.ndarray], np.ndarray]
 
@@ -100,47 +103,101 @@ def level_sizes(
     return [(max(1, aw >> i), max(1, ah >> i)) for i in range(count)]
 
 
+def _kernel(reducing: bool) -> Kernel:
+    return mitchell if reducing else catmull_rom
+
+
 def resample_axis(img: np.ndarray, axis: int, out_size: int, kernel: Kernel) -> np.ndarray:
     """Resample ``img`` along ``axis`` to ``out_size`` texels (clamp-to-edge, float32)."""
     in_size = img.shape[axis]
     if out_size == in_size:
         return img
-    scale = in_size / out_size
-    stretch = max(scale, 1.0)  # widen the kernel only when reducing
-    radius = KERNEL_SUPPORT * stretch
-    centers = (np.arange(out_size, dtype=np.float64) + 0.5) * scale
-    first = np.floor(centers - radius - 0.5).astype(np.int64)
-    taps = int(np.ceil(2 * radius)) + 2
-    idx = first[:, None] + np.arange(taps)[None, :]
-    weights = kernel((idx + 0.5 - centers[:, None]) / stretch)
-    weights /= weights.sum(axis=1, keepdims=True)
-    idx = np.clip(idx, 0, in_size - 1)
-    shape = [1] * img.ndim
-    shape[axis] = out_size
-    out = np.zeros((*img.shape[:axis], out_size, *img.shape[axis + 1 :]), dtype=np.float32)
-    for k in range(taps):
-        w = weights[:, k].astype(np.float32).reshape(shape)
-        out += w * np.take(img, idx[:, k], axis=axis)
-    return out
+    return rows.apply_axis(img, axis, *rows.axis_weights(in_size, out_size, kernel,
+                                                         KERNEL_SUPPORT))
+
+
+def resampled(src: rows.Rows, width: int, height: int, **kw: Any) -> rows.ResampledRows:
+    """A row source resampled to ``width`` x ``height`` with this module's filters
+    (``pre``/``post``/``channels`` as in :class:`~iblkit.texture.rows.ResampledRows`)."""
+    return rows.ResampledRows(src, width, height, _kernel, KERNEL_SUPPORT, **kw)
 
 
 def resample(img: np.ndarray, width: int, height: int) -> np.ndarray:
     """Separable resize of (H, W, C) float32 to (height, width, C)."""
-    out = img
-    for axis, size in ((1, width), (0, height)):
-        kernel = mitchell if size < out.shape[axis] else catmull_rom
-        out = resample_axis(out, axis, size, kernel)
-    return np.ascontiguousarray(out, dtype=np.float32)
+    return rows.materialize(resampled(rows.ArrayRows(img), width, height))
 
 
-def _weighted_resample(rgb: np.ndarray, alpha: np.ndarray, width: int, height: int):
-    """Alpha-weighted resize: premultiply, filter, divide; near-zero alpha keeps plain colour."""
-    packed = np.concatenate([rgb * alpha, alpha, rgb], axis=2)
-    out = resample(packed, width, height)
+def _clip01(x: np.ndarray) -> np.ndarray:
+    return np.clip(x, 0.0, 1.0)
+
+
+def _premultiplied(x: np.ndarray) -> np.ndarray:
+    """RGBA → colour × alpha, alpha, plain colour (7 channels, filtered together)."""
+    rgb, alpha = x[..., :3], x[..., 3:4]
+    return np.concatenate([rgb * alpha, alpha, rgb], axis=2)
+
+
+def _unpremultiplied(out: np.ndarray) -> np.ndarray:
+    """Filtered premultiplied colour divided by the filtered alpha; near-zero alpha keeps
+    the plain colour (RGBA again)."""
     a = np.clip(out[..., 3:4], 0.0, 1.0)
     safe = np.where(a > _MIN_ALPHA, a, 1.0)
     colour = np.where(a > _MIN_ALPHA, out[..., :3] / safe, out[..., 4:7])
-    return np.clip(colour, 0.0, 1.0), a
+    return np.concatenate([np.clip(colour, 0.0, 1.0), a], axis=2)
+
+
+def color_step(src: rows.Rows, width: int, height: int) -> rows.ResampledRows:
+    """The next colour level: linear-light RGB (3 channels) clipped to [0, 1], or RGBA
+    (4 channels) alpha-weighted: premultiply, filter, divide."""
+    if src.channels == 4:
+        return resampled(src, width, height, pre=_premultiplied, post=_unpremultiplied,
+                         channels=4)
+    return resampled(src, width, height, post=_clip01)
+
+
+def linear_step(src: rows.Rows, width: int, height: int) -> rows.ResampledRows:
+    """The next level of linear data: each channel filtered on its own, clipped to [0, 1]."""
+    return resampled(src, width, height, post=_clip01)
+
+
+def normal_step(src: rows.Rows, width: int, height: int) -> rows.ResampledRows:
+    """The next level of unit normals: filtered as vectors and renormalised."""
+    return resampled(src, width, height, post=normalize)
+
+
+#: How each kind of chain starts from its source: colour keeps a source of the base's size
+#: as it is; linear data is clipped and normals renormalised there too.
+STEPS: dict[str, tuple[rows.Step, bool]] = {
+    "color": (color_step, True),
+    "linear": (linear_step, False),
+    "normal": (normal_step, False),
+}
+
+
+def chain_base(source: rows.Rows, kind: str, size: tuple[int, int]) -> rows.Rows:
+    """The base level of a ``kind`` chain (a key of :data:`STEPS`) from its source."""
+    step, as_is = STEPS[kind]
+    w, h = size
+    if as_is and (source.height, source.width) == (h, w):
+        return source
+    return step(source, w, h)
+
+
+def float_chain(source: np.ndarray, kind: str, max_size: int | None = None,
+                mips: bool = True) -> list[np.ndarray]:
+    """Every level of a ``kind`` chain as float32 arrays (``max_size`` and ``mips`` as in
+    :func:`level_sizes`); the texture pipeline streams the same levels (texture/levels.py)."""
+    step = STEPS[kind][0]
+    sizes = level_sizes(source.shape[1], source.shape[0], max_size, mips)
+    cur = chain_base(rows.ArrayRows(source), kind, sizes[0])
+    chain = []
+    for i, (w, h) in enumerate(sizes):
+        if i:
+            cur = step(cur, w, h)
+        level = rows.materialize(cur)
+        chain.append(level)
+        cur = rows.ArrayRows(level)
+    return chain
 
 
 def color_chain(
@@ -149,28 +206,16 @@ def color_chain(
 ) -> list[tuple[np.ndarray, np.ndarray | None]]:
     """Mip chain of linear-light colour (H, W, 3) with optional alpha (H, W, 1) in [0, 1]
     (``max_size`` and ``mips`` as in :func:`level_sizes`)."""
-    chain = []
-    rgb, a = rgb_linear.astype(np.float32), None if alpha is None else alpha.astype(np.float32)
-    for w, h in level_sizes(rgb.shape[1], rgb.shape[0], max_size, mips):
-        if (h, w) != rgb.shape[:2]:
-            if a is None:
-                rgb = np.clip(resample(rgb, w, h), 0.0, 1.0)
-            else:
-                rgb, a = _weighted_resample(rgb, a, w, h)
-        chain.append((rgb, a))
-    return chain
+    src = rgb_linear if alpha is None else np.concatenate([rgb_linear, alpha], axis=2)
+    chain = float_chain(src.astype(np.float32), "color", max_size, mips)
+    return [(lv[..., :3], None if alpha is None else lv[..., 3:4]) for lv in chain]
 
 
 def linear_chain(
     data: np.ndarray, max_size: int | None = None, mips: bool = True
 ) -> list[np.ndarray]:
     """Mip chain of linear data (H, W, C) in [0, 1], each channel filtered on its own."""
-    chain = []
-    cur = data.astype(np.float32)
-    for w, h in level_sizes(cur.shape[1], cur.shape[0], max_size, mips):
-        cur = np.clip(resample(cur, w, h), 0.0, 1.0)
-        chain.append(cur)
-    return chain
+    return float_chain(data.astype(np.float32), "linear", max_size, mips)
 
 
 def normalize(vectors: np.ndarray) -> np.ndarray:
@@ -186,12 +231,7 @@ def normal_chain(
     vectors: np.ndarray, max_size: int | None = None, mips: bool = True
 ) -> list[np.ndarray]:
     """Mip chain of tangent-space normals (H, W, 3), renormalised at every level."""
-    chain = []
-    cur = normalize(vectors.astype(np.float32))
-    for w, h in level_sizes(cur.shape[1], cur.shape[0], max_size, mips):
-        cur = normalize(resample(cur, w, h))
-        chain.append(cur)
-    return chain
+    return float_chain(normalize(vectors.astype(np.float32)), "normal", max_size, mips)
 
 
 def decode_normals(rgb: np.ndarray, *, has_z: bool, flip_y: bool) -> np.ndarray:

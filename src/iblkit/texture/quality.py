@@ -2,28 +2,46 @@
 
 Each figure is given for the base level and pooled over every level of the chain (squared
 errors summed over all texels of all levels). PSNR is ``inf`` for an exact match.
+
+The figures are computed a band of rows at a time (texture/rows.py), never from float64
+copies of a whole level: squared errors of 8-bit values are summed as integers (exactly what
+a float64 sum of them gives: every partial sum is an integer below 2^53), and the angles'
+sum follows numpy's own pairwise summation (:func:`pairwise_sum`), so the figures are the
+ones a whole-level ``np.mean`` gives, to the last bit.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
+
+from iblkit.texture.rows import Rows, bands
+
+#: numpy sums float arrays pairwise: a run of more than this many values is split at half
+#: its length rounded down to a multiple of 8, and the halves' sums are added.
+PAIRWISE_BLOCK = 128
+#: Angles computed at a time (at least 32 rows of a level).
+ANGLE_VALUES = 1 << 17
 
 
 class _Pool:
     """Accumulates squared error and texel counts for one channel group."""
 
     def __init__(self) -> None:
-        self.sse = 0.0
+        self.sse = 0
         self.count = 0
 
     def add(self, ref: np.ndarray, got: np.ndarray) -> float:
-        diff = ref.astype(np.float64) - got.astype(np.float64)
-        sse = float(np.sum(diff * diff))
+        """Add two uint8 arrays of the same shape (rows first); the level's PSNR."""
+        sse = 0
+        for a, b in bands(*ref.shape[:2]):
+            diff = ref[a:b].astype(np.int32) - got[a:b]
+            sse += int(np.sum(diff * diff, dtype=np.int64))
         self.sse += sse
-        self.count += diff.size
-        return psnr_from_mse(sse / diff.size)
+        self.count += ref.size
+        return psnr_from_mse(sse / max(ref.size, 1))
 
     def psnr(self) -> float:
         return psnr_from_mse(self.sse / max(self.count, 1))
@@ -40,8 +58,30 @@ def psnr(reference: np.ndarray, decoded: np.ndarray) -> float:
     return psnr_from_mse(float(np.mean(diff * diff)))
 
 
+def pairwise_sum(values: Callable[[int, int], np.ndarray], count: int,
+                 leaf: int = ANGLE_VALUES) -> tuple[float, float]:
+    """``(np.sum(v), np.max(v))`` of the ``count`` float64 values ``v`` without holding them:
+    ``values(a, b)`` gives values ``a`` to ``b`` as a 1-D float64 array; runs of more than
+    ``leaf`` (>= :data:`PAIRWISE_BLOCK`) values are split where numpy's pairwise summation
+    splits them, so the sum is numpy's to the last bit."""
+    if leaf < PAIRWISE_BLOCK:
+        raise ValueError(f"leaf must be at least {PAIRWISE_BLOCK}")
+
+    def run(start: int, n: int) -> tuple[float, float]:
+        if n <= leaf:
+            v = values(start, start + n)
+            return np.sum(v), np.max(v)
+        half = n // 2
+        half -= half % 8
+        s1, m1 = run(start, half)
+        s2, m2 = run(start + half, n - half)
+        return s1 + s2, max(m1, m2)
+
+    return run(0, count)
+
+
 def color_quality(
-    references: list[np.ndarray], decoded: list[np.ndarray], *, alpha: bool
+    references: Sequence[np.ndarray], decoded: Iterable[np.ndarray], *, alpha: bool
 ) -> dict[str, float]:
     """RGB (and alpha) PSNR of decoded RGBA levels against the uint8 levels fed to the encoder."""
     rgb, a = _Pool(), _Pool()
@@ -59,7 +99,8 @@ def color_quality(
     return out
 
 
-def channel_quality(references: list[np.ndarray], decoded: list[np.ndarray]) -> dict[str, float]:
+def channel_quality(references: Sequence[np.ndarray],
+                    decoded: Iterable[np.ndarray]) -> dict[str, float]:
     """PSNR of one decoded channel (BC4) against the uint8 levels fed to the encoder."""
     pool = _Pool()
     out: dict[str, float] = {}
@@ -88,22 +129,34 @@ def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def normal_quality(
-    references: list[np.ndarray], decoded_rg: list[np.ndarray], true_normals: list[np.ndarray]
+    references: Sequence[np.ndarray], decoded_rg: Iterable[np.ndarray],
+    true_normals: Sequence[Rows],
 ) -> dict[str, float]:
-    """RG PSNR against the encoder input and angular error against each level's true normal."""
+    """RG PSNR against the encoder input and angular error against each level's true normal
+    (``true_normals``: each level's unit normals as a row source)."""
     rg = _Pool()
     out: dict[str, float] = {}
     total_angle, count, worst = 0.0, 0, 0.0
     for i, (ref, got, true) in enumerate(zip(references, decoded_rg, true_normals, strict=True)):
         level_psnr = rg.add(ref[..., :2], got[..., :2])
-        ang = angle_deg(decoded_normals(got), true)
+        h, w = got.shape[:2]
+
+        def angles(a: int, b: int, got: np.ndarray = got, true: Rows = true,
+                   w: int = w) -> np.ndarray:
+            r0, r1 = a // w, (b - 1) // w + 1
+            first = a - r0 * w
+            t = true.get(r0, r1).reshape(-1, 3)[first : first + b - a]
+            g = got[r0:r1].reshape(-1, got.shape[2])[first : first + b - a]
+            return angle_deg(decoded_normals(g), t)
+
+        level_sum, level_max = pairwise_sum(angles, h * w, max(ANGLE_VALUES, 32 * w))
         if i == 0:
             out["psnr_rg"] = level_psnr
-            out["angle_mean_deg"] = float(np.mean(ang))
-            out["angle_max_deg"] = float(np.max(ang))
-        total_angle += float(np.sum(ang))
-        count += ang.size
-        worst = max(worst, float(np.max(ang)))
+            out["angle_mean_deg"] = float(level_sum / (h * w))
+            out["angle_max_deg"] = float(level_max)
+        total_angle += float(level_sum)
+        count += h * w
+        worst = max(worst, float(level_max))
     out["psnr_rg_all"] = rg.psnr()
     out["angle_mean_deg_all"] = total_angle / count
     out["angle_max_deg_all"] = worst
