@@ -85,13 +85,13 @@ def test_mixed_sizes_are_resampled_to_the_largest(tmp_path, cache, monkeypatch):
     small = write_png(tmp_path / "rock_roughness.png", rough)
     metal = write_png(tmp_path / "rock_metallic.png", np.full((1, 1), 77, np.uint8))
     filtered = []
-    original = pack_mod.mips.resample
+    original = pack_mod.mips.resampled
 
-    def spy(img, width, height):
-        filtered.append(img.shape[:2])
-        return original(img, width, height)
+    def spy(src, width, height, **kw):
+        filtered.append((src.height, src.width))
+        return original(src, width, height, **kw)
 
-    monkeypatch.setattr(pack_mod.mips, "resample", spy)
+    monkeypatch.setattr(pack_mod.mips, "resampled", spy)
     inputs = {"occlusion": PackInput(m["ao"]), "roughness": PackInput(small),
               "metallic": PackInput(metal)}
     img, resampled = packed_image(inputs, Path("x"))

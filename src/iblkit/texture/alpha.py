@@ -183,29 +183,49 @@ def keep_cutoffs(encoder: BlockEncoder, levels: list[np.ndarray], blocks: list[b
     """BC7 ``blocks`` of ``levels`` where every texel decodes on the same side of every
     cut-off as its level says (``alpha >= cutoff`` as a renderer tests it): blocks where a
     decision flips are encoded again with their alpha pushed away from the cut-offs, further
-    each round, until none flips. Returns the blocks and how many blocks were re-encoded."""
+    each round, until none flips. Returns the blocks and how many blocks were re-encoded.
+    The flipped blocks are found a band of block rows at a time (no whole-level copies)."""
     thresholds = cutoff_levels(cutoffs)
     out, count = [], 0
     for lv, data in zip(levels, blocks, strict=True):
-        padded = pad_to_blocks(lv)
-        h, w = padded.shape[:2]
-        texels = to_blocks(padded)
-        want = _decisions(texels[..., 3], thresholds)
         enc = np.frombuffer(data, np.uint8).reshape(-1, 16).copy()
-        dec = to_blocks(imagecodecs.bcn_decode(enc.tobytes(), 7, shape=(h, w, 4)))
-        rows = np.flatnonzero(np.any(_decisions(dec[..., 3], thresholds) != want, axis=1))
+        rows, texels, want = _flipped(pad_to_blocks(lv), enc, thresholds)
         count += len(rows)
         for margin in _MARGINS:
             if len(rows) == 0:
                 break
-            t = texels[rows].copy()
+            t = texels.copy()
             t[..., 3] = _pushed(t[..., 3], thresholds, margin)
             again = np.frombuffer(encoder.encode(blocks_to_strip(t)), np.uint8).reshape(-1, 16)
             got = to_blocks(imagecodecs.bcn_decode(again.tobytes(), 7, shape=(4, 4 * len(t), 4)))
-            fine = np.all(_decisions(got[..., 3], thresholds) == want[rows], axis=1)
+            fine = np.all(_decisions(got[..., 3], thresholds) == want, axis=1)
             enc[rows[fine]] = again[fine]
-            rows = rows[~fine]
+            rows, texels, want = rows[~fine], texels[~fine], want[~fine]
         if len(rows):  # never a file with a wrong cut-out: a bug in the encoder or here
             raise RuntimeError(f"{encoder.name}: {len(rows)} block(s) cross an alpha cut-off")
         out.append(enc.tobytes())
     return out, count
+
+
+#: Block rows examined at a time by :func:`_flipped`.
+_BAND_BLOCK_ROWS = 16
+
+
+def _flipped(padded: np.ndarray, enc: np.ndarray, thresholds: tuple[int, ...]
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The blocks of a block-aligned level whose decoded alpha (``enc``, its blocks) flips a
+    cut-off decision: their indices, source texels (N, 16, 4) and wanted decisions."""
+    h, w = padded.shape[:2]
+    per_row = w // 4
+    found: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    for by in range(0, h // 4, _BAND_BLOCK_ROWS):
+        n = min(_BAND_BLOCK_ROWS, h // 4 - by)
+        first = by * per_row
+        texels = to_blocks(padded[4 * by : 4 * (by + n)])
+        want = _decisions(texels[..., 3], thresholds)
+        band = enc[first : first + n * per_row].tobytes()
+        dec = to_blocks(imagecodecs.bcn_decode(band, 7, shape=(4 * n, w, 4)))
+        bad = np.flatnonzero(np.any(_decisions(dec[..., 3], thresholds) != want, axis=1))
+        found.append((first + bad, texels[bad], want[bad]))
+    rows, texels, want = (np.concatenate(parts) for parts in zip(*found, strict=True))
+    return rows, texels, want

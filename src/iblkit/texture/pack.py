@@ -28,7 +28,7 @@ from iblkit.choices import AlphaPolicy, EncoderChoice
 from iblkit.codecs.gpu_batch import GpuBatcher
 from iblkit.errors import InputError, UsageError
 from iblkit.io.ldr import LdrImage, load_ldr
-from iblkit.texture import mips
+from iblkit.texture import mips, rows
 from iblkit.texture.alpha import AlphaUse, resolve_alpha
 from iblkit.texture.batch import MAX_DEFAULT_JOBS, TextureItem, shared_submissions
 from iblkit.texture.encoders import resolve_encoder
@@ -86,23 +86,45 @@ def orm_name(filename: str) -> str:
     return "_".join([*kept, "orm"])
 
 
-def _channel(img: LdrImage, channel: int) -> np.ndarray:
-    px = img.pixels
-    if channel >= px.shape[2]:
-        raise InputError(img.path, f"has {px.shape[2]} channel(s), channel {channel} was asked")
+def _checked(img: LdrImage, channel: int) -> LdrImage:
+    if channel >= img.pixels.shape[2]:
+        raise InputError(img.path, f"has {img.pixels.shape[2]} channel(s), channel {channel} "
+                                   "was asked")
+    return img
+
+
+def _unit(px: np.ndarray) -> np.ndarray:
+    """A channel's values as float64 in [0, 1]."""
     peak = 65535.0 if px.dtype == np.uint16 else 255.0
-    return px[..., channel].astype(np.float64) / peak
+    return px.astype(np.float64) / peak
 
 
-def _fit_plane(plane: np.ndarray, width: int, height: int) -> np.ndarray:
-    """A channel resampled to width × height as linear data (texture/mips.py's filters:
-    Mitchell down, Catmull-Rom up, clamped to [0, 1]); a constant one (a 1×1 map, or the
-    tiny maps constant values are often stored as) is broadcast at no cost."""
+def _constant(plane: np.ndarray) -> bool:
     first = plane.flat[0]
-    if np.all(plane == first):
-        return np.full((height, width), first)
-    out = mips.resample(plane[..., None].astype(np.float32), width, height)[..., 0]
-    return np.clip(out, 0.0, 1.0)
+    return not any(np.any(plane[a:b] != first) for a, b in rows.bands(*plane.shape))
+
+
+def _fill_channel(out: np.ndarray, c: int, plane: np.ndarray, peak: int) -> None:
+    """``out[..., c]``: one input channel at the output's size and depth. Same size: its
+    values (float64) scaled to ``peak``; constant: broadcast at no cost; else resampled as
+    linear data (texture/mips.py's filters: Mitchell down, Catmull-Rom up, clipped to
+    [0, 1]) in float32, a band of rows at a time."""
+    h, w = out.shape[:2]
+    if plane.shape == (h, w):
+        for a, b in rows.bands(h, w):
+            out[a:b, :, c] = np.round(_unit(plane[a:b]) * peak)
+        return
+    if _constant(plane):
+        out[..., c] = np.round(_unit(plane.flat[0]) * peak)
+        return
+
+    def values(band: np.ndarray) -> np.ndarray:
+        return _unit(band).astype(np.float32)[..., None]
+
+    fitted = mips.resampled(rows.PixelRows(plane, values, 1), w, h,
+                            post=lambda x: np.clip(x, 0.0, 1.0))
+    for a, b in rows.bands(h, w):
+        out[a:b, :, c] = np.round(fitted.get(a, b)[..., 0] * peak)
 
 
 def _same_aspect(small: tuple[int, int], large: tuple[int, int]) -> bool:
@@ -116,31 +138,33 @@ def packed_image(inputs: dict[str, PackInput | None],
     """Load the inputs and stack them as R, G, B (16-bit when any input is 16-bit), and the
     inputs resampled to the largest one's size: ``{channel: [width, height]}`` as they came.
     Sizes whose aspect ratios disagree are an InputError naming both files; a constant
-    input fits any size."""
-    loaded = {k: load_ldr(v.path) for k, v in inputs.items() if v is not None}
+    input fits any size. Only the inputs and the packed pixels are held whole."""
     given = {k: v for k, v in inputs.items() if v is not None}
-    planes = {k: _channel(loaded[k], given[k].channel) for k in loaded}
+    loaded = {k: load_ldr(v.path) for k, v in given.items()}
+    planes = {k: _checked(loaded[k], given[k].channel).pixels[..., given[k].channel]
+              for k in loaded}
     big = max(planes, key=lambda k: planes[k].size)  # the first of the largest
     shape = planes[big].shape
     resampled: dict[str, list[int]] = {}
     for key, plane in planes.items():
         if plane.shape == shape:
             continue
-        constant = bool(np.all(plane == plane.flat[0]))
-        if not constant and not _same_aspect(plane.shape, shape):
+        if not _constant(plane) and not _same_aspect(plane.shape, shape):
             (h, w), (ih, iw) = shape, plane.shape
             raise InputError(f"{given[big].path} and {given[key].path}",
                              f"ORM inputs' aspect ratios differ: {w}x{h} and {iw}x{ih}")
         resampled[key] = [plane.shape[1], plane.shape[0]]
-        planes[key] = _fit_plane(plane, shape[1], shape[0])
     for key, (w, h) in resampled.items():
         log.info("pack orm: %s resampled from %dx%d to %dx%d", given[key].path, w, h,
                  shape[1], shape[0])
     wide = any(img.pixels.dtype == np.uint16 for img in loaded.values())
     peak = 65535 if wide else 255
-    stack = [np.round((planes[k] if k in planes else np.ones(shape)) * peak)
-             for k in ORM_CHANNELS]
-    pixels = np.stack(stack, axis=2).astype(np.uint16 if wide else np.uint8)
+    pixels = np.empty((*shape, len(ORM_CHANNELS)), np.uint16 if wide else np.uint8)
+    for c, key in enumerate(ORM_CHANNELS):
+        if key in planes:
+            _fill_channel(pixels, c, planes[key], peak)
+        else:
+            pixels[..., c] = peak  # the glTF value of an absent map: 1
     img = LdrImage(pixels=pixels, bit_depth=16 if wide else 8, path=label, has_alpha=False,
                    srgb_hint=False)
     return img, resampled
