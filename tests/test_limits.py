@@ -201,10 +201,10 @@ def test_a_texture_declaring_too_many_pixels_is_refused_from_its_header(tmp_path
     refuses a 20000² texture from its header; the reader alone counts its 16 bytes a pixel."""
     from iblkit import process_texture
     from iblkit.io.ldr import BYTES_PER_PIXEL, load_ldr
-    from iblkit.io.memory import TEXTURE
+    from iblkit.io.memory import TEXTURE, TEXTURE_FIXED
 
     png = _png_header_only(tmp_path / "bomb.png", 20000, 20000)
-    need = png.stat().st_size + 20000 * 20000 * TEXTURE["color"]  # 57.6 GB as modelled
+    need = png.stat().st_size + 20000 * 20000 * TEXTURE["color"] + TEXTURE_FIXED  # 6.4 GB
     tracemalloc.start()
     try:
         with pytest.raises(InputError, match=f"decoded data would need {need} bytes"):

@@ -71,27 +71,33 @@ def cube_ktx2(path: Path, vk: int, side: int, zstd: bool = True) -> Path:
 
 def test_legitimate_inputs_fit_the_default():
     """16k equirects keep baking: the model of a 16384 x 8192 RGBA float32 EXR (what the
-    reader counts: 4 channels at 4 bytes) is 4.8 GB, under the 12 GiB default; so are the
-    4096-per-side cubes that resample to it and 8192² textures of every role."""
+    reader counts: 4 channels at 4 bytes) is 4.8 GB, under the 5 GiB default; so are the
+    4096-per-side cubes that resample to it, 8192² textures of every role (BC1 too) and an
+    ORM pack of three 8192² maps."""
     p16k = 16384 * 8192
     need = memory.equirect_bake(16384, 8192, 16 * p16k)
     assert need.bytes == memory.BAKE * p16k == 36 * p16k == 4_831_838_208
-    assert need.bytes < DEFAULT_MAX_SOURCE_BYTES == 12 << 30
+    assert need.bytes < DEFAULT_MAX_SOURCE_BYTES == 5 << 30
     f = 4096
     for layout, reading in (("faces", memory.hdr_decode(16 * f * f, f, f) + 72 * f * f),
                             ("cross", memory.RGB32 * 12 * f * f + 72 * f * f),
                             ("ktx2", memory.ktx2_cube_decode(12 << 10, 6 * 4 * f * f, f))):
         cube = memory.cube_bake(f, layout, reading)
         assert cube.bytes == memory.BAKE * 8 * f * f == need.bytes, layout  # the bake peaks
-    for role in memory.TEXTURE:
-        assert memory.texture(Path("-"), role, 8192, 8192).bytes <= DEFAULT_MAX_SOURCE_BYTES
+    for role, fmt in [(role, "auto") for role in memory.TEXTURE] + [("color", "bc1")]:
+        need = memory.texture(Path("-"), role, 8192, 8192, fmt).bytes
+        assert need <= 1.7e9 < DEFAULT_MAX_SOURCE_BYTES, (role, fmt)
+    assert memory.orm_pack([(Path("-"), 8192, 8192)] * 3).bytes < DEFAULT_MAX_SOURCE_BYTES
 
 
 def test_the_issues_bombs_exceed_the_default():
     f = 8192  # the 12 KB BC6H cube and the six 65 KB PNG faces
     assert memory.cube_bake(f, "ktx2", memory.ktx2_cube_decode(12 << 10, 6 * f * f, f)
                             ).bytes == 36 * 8 * f * f > DEFAULT_MAX_SOURCE_BYTES
-    assert memory.texture(Path("-"), "color", 16000, 16000).bytes == 144 * 16000**2
+    need = memory.texture(Path("-"), "color", 32768, 32768).bytes
+    assert need == 16 * 32768**2 + memory.TEXTURE_FIXED > DEFAULT_MAX_SOURCE_BYTES
+    # the audit's 16000² normal map, and its three 16000² ORM inputs
+    assert memory.texture(Path("-"), "normal", 16000, 16000).bytes > DEFAULT_MAX_SOURCE_BYTES
     assert memory.orm_pack([(Path("-"), 16000, 16000)] * 3).bytes > DEFAULT_MAX_SOURCE_BYTES
 
 
@@ -121,7 +127,7 @@ def bombs(tmp_path_factory) -> dict[str, Path]:
         "b10g11r11 cube": cube_ktx2(d / "b10.ktx2", VkFormat.B10G11R11_UFLOAT_PACK32, 8192),
         "faces": faces,
         "cross": png_header(d / "cross.png", 32768, 24576),
-        "texture": png_header(d / "rock_basecolor.png", 16000, 16000),
+        "texture": png_header(d / "rock_basecolor.png", 32768, 32768),
     }
     for name in ("ao", "roughness", "metallic"):
         out[f"orm {name}"] = png_header(d / f"rock_{name}.png", 16000, 16000, mode=0)
@@ -149,8 +155,8 @@ def test_a_texture_declaring_a_huge_image_is_refused_small(bombs, tmp_path):
     _refused_small(f"""
         from iblkit import process_texture
         process_texture({str(bombs['texture'])!r}, "color", output_dir={str(tmp_path)!r})
-    """, f"would need {os.path.getsize(bombs['texture']) + 144 * 16000**2} bytes at its peak "
-         "(the color texture pipeline at 144 bytes a pixel)")
+    """, f"would need {os.path.getsize(bombs['texture']) + 16 * 32768**2 + memory.TEXTURE_FIXED}"
+         " bytes at its peak (the color texture pipeline at 16 bytes a pixel)")
 
 
 def test_orm_inputs_are_counted_together(bombs, tmp_path):
@@ -158,7 +164,7 @@ def test_orm_inputs_are_counted_together(bombs, tmp_path):
     _refused_small(f"""
         from iblkit.texture.pack import pack_orm
         pack_orm(*{paths!r}, output_dir={str(tmp_path)!r})
-    """, "the 3 ORM inputs together and the packed texture")
+    """, "the 3 ORM inputs decoded together and packed")
     run = _cli("texture", "--pack", "orm", *paths, "-o", str(tmp_path / "o"))
     assert run.returncode == 1
     (line,) = run.stderr.strip().splitlines()
@@ -298,22 +304,58 @@ def test_the_cube_model_bounds_a_real_load(tmp_path):
     assert delta * 2**20 <= model.bytes, (delta, model)
 
 
-def test_the_texture_model_bounds_a_real_encode(tmp_path):
-    from PIL import Image
+TEXTURE_CASES = {  # role, channels, bit depth, format
+    "colour RGBA8": ("color", 4, 8, "auto"),
+    "colour RGB8 BC1": ("color", 3, 8, "bc1"),
+    "normal RGB8": ("normal", 3, 8, "auto"),
+    "normal RGBA16": ("normal", 4, 16, "auto"),
+    "linear RGBA16": ("linear", 4, 16, "auto"),
+    "mask grey8": ("mask", 1, 8, "auto"),
+}
 
-    n = 1024
-    rng = np.random.default_rng(2)
-    png = tmp_path / "rock_basecolor.png"
-    Image.fromarray((rng.random((n, n, 4)) * 255).astype(np.uint8), "RGBA").save(
-        png, compress_level=1)
-    warm = tmp_path / "warm_basecolor.png"
-    Image.fromarray((rng.random((16, 16, 4)) * 255).astype(np.uint8), "RGBA").save(warm)
-    model = memory.texture(png, "color", n, n)
-    opts = "'color', use_cache=False, preset='fast', encoder='cpu'"
+
+def _noise_png(path: Path, n: int, channels: int, bits: int, seed: int) -> Path:
+    import imagecodecs
+
+    rng = np.random.default_rng(seed)
+    dtype = np.uint8 if bits == 8 else np.uint16
+    px = rng.integers(0, np.iinfo(dtype).max, (n, n, channels), dtype=dtype, endpoint=True)
+    if channels in (2, 4):
+        px[..., -1] |= np.iinfo(dtype).max // 2 + 1  # translucent, never cut out
+    path.write_bytes(imagecodecs.png_encode(px.squeeze(), level=1))
+    return path
+
+
+@pytest.mark.parametrize("case", TEXTURE_CASES)
+def test_the_texture_model_bounds_a_real_encode(case, tmp_path):
+    """A 1536² texture of each role (8- and 16-bit, BC1) peaks under its model; the model's
+    per-pixel part is most of it at this size (the fixed bands are 32 MiB)."""
+    role, channels, bits, fmt = TEXTURE_CASES[case]
+    n = 1536
+    png = _noise_png(tmp_path / f"rock_{role}.png", n, channels, bits, 2)
+    warm = _noise_png(tmp_path / f"warm_{role}.png", 16, channels, bits, 3)
+    model = memory.texture(png, role, n, n, fmt)
+    opts = f"{role!r}, use_cache=False, preset='fast', encoder='cpu', format={fmt!r}"
     delta = _measured_delta(
         f"from iblkit import process_texture\n"
         f"        process_texture({str(warm)!r}, {opts}, output_dir={str(tmp_path / 'w')!r})",
         f"process_texture({str(png)!r}, {opts}, output_dir={str(tmp_path / 'o')!r})")
+    assert delta * 2**20 <= model.bytes, (delta, model.bytes / 2**20)
+
+
+def test_the_orm_model_bounds_a_real_pack(tmp_path):
+    n = 1536
+    paths = [_noise_png(tmp_path / f"rock_{k}.png", n, 1, 8, i)
+             for i, k in enumerate(("ao", "roughness", "metallic"))]
+    warm = [_noise_png(tmp_path / f"warm_{k}.png", 16, 1, 8, i)
+            for i, k in enumerate(("ao", "roughness", "metallic"))]
+    model = memory.orm_pack([(p, n, n) for p in paths])
+    opts = "use_cache=False, preset='fast', encoder='cpu'"
+    delta = _measured_delta(
+        f"from iblkit.texture.pack import pack_orm\n"
+        f"        pack_orm(*{[str(p) for p in warm]!r}, {opts}, "
+        f"output_dir={str(tmp_path / 'w')!r})",
+        f"pack_orm(*{[str(p) for p in paths]!r}, {opts}, output_dir={str(tmp_path / 'o')!r})")
     assert delta * 2**20 <= model.bytes, (delta, model.bytes / 2**20)
 
 

@@ -21,14 +21,16 @@ ENV_VAR = "IBLKIT_MAX_IMAGE_BYTES"
 #: 512 MiB for KTX2 files: iblkit's largest product (an uncompressed 2048² skybox) is 192 MiB
 #: and a 16k BC7 texture with mips 341 MiB, while a 1 GiB zstd bomb is refused.
 DEFAULT_MAX_IMAGE_BYTES = 1 << 29
-#: 12 GiB for inputs (environment maps, cube maps, textures): what a whole input path may hold
-#: at its peak as ``iblkit.io.memory`` models it from the headers. It admits a 16384 x 8192
-#: equirect (4.8 GB modelled), a 4096-per-side cube (the same equirect) and an 8192² texture
-#: of any role (up to 10.7 GB: the texture pipeline holds float copies, mips and quality
-#: buffers), and refuses the 8192-per-side cubes (19 GB) and 16000² textures (37 GB) that
-#: tiny files can declare (issue 33). The readers check what one decoded image takes
-#: against the same limit.
-DEFAULT_MAX_SOURCE_BYTES = 12 << 30
+#: 5 GiB for inputs (environment maps, cube maps, textures): what a whole input path may hold
+#: at its peak as ``iblkit.io.memory`` models it from the headers. The largest legitimate
+#: inputs iblkit documents are the 16384 x 8192 equirect and the 4096-per-side cube that
+#: resamples to it (4.8 GB modelled: the bake's image, alias table and upload); 5 GiB admits
+#: them with a tenth to spare, and 8192² textures of every role (at most 1.6 GB: the texture
+#: pipeline streams its levels, texture/rows.py), and refuses the 8192-per-side cubes
+#: (19 GB) and 32768² textures (17 GB and more) that tiny files can declare (issue 33). A
+#: hostile file can thus make iblkit hold at most this much. The readers check what one
+#: decoded image takes against the same limit.
+DEFAULT_MAX_SOURCE_BYTES = 5 << 30
 _SIZE = re.compile(r"([0-9]{1,19})\s*([kmgt]?)(i?b)?", re.IGNORECASE)
 _UNITS = {"": 1, "k": 1 << 10, "m": 1 << 20, "g": 1 << 30, "t": 1 << 40}
 

@@ -25,8 +25,8 @@ from iblkit.io.files import open_input, read_input
 from iblkit.limits import DEFAULT_MAX_SOURCE_BYTES, check_image_bytes, max_image_bytes
 
 MAX_SIDE = 32768
-#: Bytes per pixel counted against the memory limit: the float32 RGBA working image the mip
-#: chain is built from (the decoded 8/16-bit pixels are smaller).
+#: Bytes per pixel counted against the memory limit: the decoded pixels and the decoder's
+#: copy of them, RGBA16 at most (a whole input path's peak is iblkit.io.memory's).
 BYTES_PER_PIXEL = 16
 _FORMATS = ("PNG", "JPEG", "TGA")
 

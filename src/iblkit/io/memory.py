@@ -10,7 +10,8 @@ input is refused in one line before its first large allocation.
 
 The coefficients are bytes per pixel of the path's stages as the code holds them (float32
 RGB = 12, the alias build beside the equirect, etc.); those measured rather than counted
-(the texture pipeline) were measured on the 2-core VM and rounded up. The
+(the texture pipeline, which streams its levels a band of rows at a time) were measured on
+the 2-core VM and rounded up. The
 ``test_the_*_model_bounds_a_real_*`` tests in ``tests/test_memory_models.py`` measure real
 runs (cube faces, a cross, KTX2 cubes, a texture) and fail when one exceeds its model, so a
 pipeline that grows shows up there. Not counted: the bake's own
@@ -45,14 +46,24 @@ RESAMPLE_SAMPLE = 128
 KTX2_BLOCK_TEXEL = 256
 #: The LDR loaders' row blocks: up to 2^20 float values, the sRGB decode's copies of each.
 LDR_BLOCK_VALUE = 32
-#: Bytes per source pixel of the texture pipeline by role (measured peaks over the decoded
-#: file, rounded up: the RGBA float working image, sRGB decode, the float mip chain, the
-#: 8-bit levels for the encoder, the decoded blocks and the float64 quality differences).
-TEXTURE = {"color": 144, "linear": 112, "normal": 160, "mask": 64}
-#: BC1 also encodes the BC7 base level for comparison.
-TEXTURE_BC1_EXTRA = 32
-#: An ORM pack's resampling of inputs of different sizes: float64 planes of the largest.
-ORM_PLANES = 24
+#: Bytes per source pixel of the texture pipeline by role, over the file (measured peaks on
+#: the 2-core VM at 2048² and 4096², 8- and 16-bit, up to RGBA16, rounded up by half again,
+#: docs/input.md): the decoded pixels and the decoder's copy while loading; then the pixels,
+#: the uint8 levels for the encoder (5.3 a pixel with the mips), the floats of the level
+#: below the one being made (a quarter of it; the base's floats exist only a band of rows at
+#: a time, texture/rows.py), the blocks, one decoded level for the quality figures, and a
+#: normal map's true unit normals below the base (4 a pixel) for its angular error.
+TEXTURE = {"color": 16, "linear": 20, "normal": 24, "mask": 16}
+#: BC1 also encodes and decodes the BC7 base level for comparison.
+TEXTURE_BC1_EXTRA = 4
+#: What the texture pipeline holds whatever the size: its bands of rows (at most
+#: ``rows.BAND_TEXELS`` texels, or 32 rows of a wider image) and their temporaries, the
+#: strip threads' buffers.
+TEXTURE_FIXED = 32 << 20
+#: An ORM pack's inputs: each decoded (RGBA16 at most), the decoder's copy of the one being
+#: read; then the packed pixels (RGB16 at most) beside them.
+ORM_INPUT = 8
+ORM_PACKED = 6
 
 
 @dataclass(frozen=True)
@@ -131,20 +142,28 @@ def ktx2_cube_decode(file_bytes: int, levels_bytes: int, face: int) -> int:
 
 
 def texture(path: Path, role: str, width: int, height: int, fmt: str = "auto") -> Need:
-    """A material texture of ``role``: the file and the pipeline's bytes per pixel."""
+    """A material texture of ``role``: the file, the pipeline's bytes per pixel and its
+    fixed bands."""
     bpp = TEXTURE.get(role, max(TEXTURE.values())) + (TEXTURE_BC1_EXTRA if fmt == "bc1" else 0)
-    return Need(_file_size(path) + bpp * width * height,
+    return Need(_file_size(path) + bpp * width * height + TEXTURE_FIXED,
                 f"the {role} texture pipeline at {bpp} bytes a pixel")
 
 
 def orm_pack(inputs: list[tuple[Path, int, int]]) -> Need:
-    """An ORM pack of ``(path, width, height)`` inputs: every input decoded together, the
-    planes resampled to the largest, and the linear texture pipeline on the result."""
-    held = sum(_file_size(p) + 8 * w * h for p, w, h in inputs)
-    most = max(w * h for _, w, h in inputs)
-    bpp = TEXTURE["linear"] + ORM_PLANES
-    return Need(held + bpp * most, f"the {len(inputs)} ORM inputs together and the packed "
-                                   f"texture at {bpp} bytes a pixel")
+    """An ORM pack of ``(path, width, height)`` inputs: every input decoded together and the
+    packed pixels at the largest one's size, then the linear texture pipeline on them (the
+    inputs are let go first)."""
+    files = sum(_file_size(p) for p, _, _ in inputs)
+    pixels = [w * h for _, w, h in inputs]
+    most = max(pixels)
+    packing = (files + ORM_INPUT * (sum(pixels) + most) + ORM_PACKED * most
+               + TEXTURE_FIXED)
+    bpp = TEXTURE["linear"]
+    pipeline = bpp * most + TEXTURE_FIXED
+    if packing > pipeline:
+        return Need(packing, f"the {len(inputs)} ORM inputs decoded together and packed")
+    return Need(pipeline, f"the {len(inputs)} ORM inputs' packed texture at {bpp} bytes a "
+                          "pixel")
 
 
 def _file_size(path: Path) -> int:
