@@ -292,3 +292,36 @@ def test_batch_takes_the_alpha_flag(tmp_path, capsys):
     assert "iblkit.alpha" not in normal.key_values  # no alpha channel: nothing to say
     with pytest.raises(SystemExit):
         main(["batch", str(lib), "-o", str(out), "--alpha", "drop"])
+
+
+def test_batch_on_gltf_takes_the_materials_modes(tmp_path, capsys):
+    """issue 30: ``iblkit batch`` on a glTF encodes the OPAQUE material's base colour with
+    alpha ignored (and says so in the file) and keeps the MASK material's alpha and its
+    cut-off decisions on every level, as ``iblkit textures`` does; ``--alpha`` overrides."""
+    from iblkit.cli import main
+
+    path = _asset(tmp_path)
+    out = tmp_path / "out"
+    assert main(["batch", str(path), "-o", str(out), "--encoder", "cpu", "--json"]) == 0
+    records = json.loads(capsys.readouterr().out)["items"]
+    files = {Path(r["input"]).stem: out / r["outputs"][0] for r in records}
+    by = {k: read_ktx2(f) for k, f in files.items()}
+    assert set(by) == {"wall", "leaf", "glass"}
+    assert bytes(by["wall"].key_values["iblkit.alpha"]) == b"ignored"
+    for name in ("leaf", "glass"):
+        assert "iblkit.alpha" not in by[name].key_values, name
+    leaf = json.loads(bytes(by["leaf"].key_values["iblkit.recipe"]))
+    assert leaf["alpha_cutoffs"] == [0.5]
+    levels, _ = color_levels(load_ldr(tmp_path / "leaf.png"), (None, True))
+    for data, lv in zip(by["leaf"].levels, levels, strict=True):
+        dec = t2d(bytes(data), lv.shape[1], lv.shape[0], "bc7")[..., 3]
+        np.testing.assert_array_equal(dec >= 128, lv[..., 3] >= 128)
+    # the same files as `iblkit textures` writes for the asset
+    results, _ = process_path(path, cache=Cache(tmp_path / "c"), jobs=1)
+    for r in results:
+        assert Path(r.output).read_bytes() == files[Path(r.source).stem].read_bytes()
+    assert main(["batch", str(path), "-o", str(tmp_path / "kept"), "--encoder", "cpu",
+                 "--alpha", "keep", "--json"]) == 0
+    records = json.loads(capsys.readouterr().out)["items"]
+    wall = next(r for r in records if r["input"].endswith("wall.png"))
+    assert "iblkit.alpha" not in read_ktx2(tmp_path / "kept" / wall["outputs"][0]).key_values

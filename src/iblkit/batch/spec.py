@@ -18,13 +18,14 @@ from pathlib import Path
 from iblkit.errors import InputError
 from iblkit.io.files import MAX_TEXT_BYTES, glob_files, not_regular, read_error, read_input
 from iblkit.names import safe_stem
+from iblkit.texture.alpha import AlphaUse
 from iblkit.texture.batch import IMAGE_SUFFIXES, gltf_items, infer_role
 
 ENV_SUFFIXES = (".hdr", ".exr")
 GLTF_SUFFIXES = (".gltf", ".glb")
 _GLOB_CHARS = set("*?[")
-#: (kind, path, label, role, error, output stem before de-duplication)
-_Raw = tuple[str, Path, str, "str | None", "str | None", str]
+#: (kind, path, label, role, error, output stem before de-duplication, material alpha use)
+_Raw = tuple[str, Path, str, "str | None", "str | None", str, "AlphaUse | None"]
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,9 @@ class BatchItem:
     label: str  # what the report calls the input
     role: str | None = None  # texture role value
     error: str | None = None  # set when the entry cannot be processed at all
+    #: what a glTF asset's materials say about the texture's alpha (OPAQUE: ignore; MASK,
+    #: BLEND: keep, with MASK's cut-offs), as ``iblkit textures`` uses it; None elsewhere
+    alpha: AlphaUse | None = None
 
 
 def collect(spec: str | Path, scratch: Path) -> tuple[list[BatchItem], list[str]]:
@@ -106,33 +110,33 @@ def _entries(f: Path, scratch: Path, notes: list[str]
     unusable = _not_regular(f)
     if unusable is not None and suffix in (*ENV_SUFFIXES, *IMAGE_SUFFIXES, *GLTF_SUFFIXES):
         kind = "env" if suffix in ENV_SUFFIXES else "texture"
-        return [(kind, f, str(f), None, unusable, f.stem)]  # a FIFO is never opened
+        return [(kind, f, str(f), None, unusable, f.stem, None)]  # a FIFO is never opened
     if suffix in ENV_SUFFIXES:
-        return [("env", f, str(f), None, None, f.stem)]
+        return [("env", f, str(f), None, None, f.stem, None)]
     if suffix in IMAGE_SUFFIXES:
         role = infer_role(f.name)
         if role is None:
             notes.append(f"{f.name}: role not recognised from the file name, skipped")
             return []
-        return [("texture", f, str(f), role.value, None, f.stem)]
+        return [("texture", f, str(f), role.value, None, f.stem, None)]
     if suffix in GLTF_SUFFIXES:
         try:
             scratch.mkdir(parents=True, exist_ok=True)
             items, more = gltf_items(f, scratch)
         except InputError as exc:  # the whole line: it may name a file the asset refers to
-            return [("texture", f, str(f), None, str(exc), f.stem)]
+            return [("texture", f, str(f), None, str(exc), f.stem, None)]
         notes += more
         return [("texture", it.path, it.label or str(it.path), it.role.value, None,
-                 it.name or it.path.stem)
+                 it.name or it.path.stem, it.alpha)
                 for it in items]
     try:
         is_dir, exists = f.is_dir(), f.exists()
     except OSError as exc:  # a name too long for the file system, a loop of symlinks
-        return [("texture", f, str(f), None, str(read_error(f, exc)), f.stem)]
+        return [("texture", f, str(f), None, str(read_error(f, exc)), f.stem, None)]
     if is_dir:
         notes.append(f"{f}: a folder, skipped (name its files, or give it as the SPEC)")
     elif not exists:
-        return [("texture", f, str(f), None, "no such file", f.stem)]
+        return [("texture", f, str(f), None, "no such file", f.stem, None)]
     else:
         notes.append(f"{f.name}: not an environment map, image or glTF asset, skipped")
     return []
@@ -156,7 +160,7 @@ def _named(raw: list[_Raw]) -> list[BatchItem]:
     taken: set[tuple[str, str]] = set()
     next_number: dict[tuple[str, str], int] = {}
     items = []
-    for kind, path, label, role, error, stem in raw:
+    for kind, path, label, role, error, stem, alpha in raw:
         base = safe_stem(stem)
         key = (kind, base.casefold())
         start = next_number.get(key, 2)
@@ -168,5 +172,5 @@ def _named(raw: list[_Raw]) -> list[BatchItem]:
         if name.startswith(f"{base}_") and name[len(base) + 1:].isdigit():
             next_number[key] = int(name[len(base) + 1:]) + 1
         taken.add((kind, name.casefold()))
-        items.append(BatchItem(kind, path, name, label, role, error))
+        items.append(BatchItem(kind, path, name, label, role, error, alpha))
     return items

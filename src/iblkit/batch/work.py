@@ -180,7 +180,7 @@ def _process(task: Task, src: Path, staged: Path, record: dict[str, Any],
     staged.mkdir()
     res = process_texture(src, item.role or "", task.texture_options, output_dir=staged,
                           name=item.name, label=item.label, use_cache=task.use_cache,
-                          batcher=batcher)
+                          batcher=batcher, alpha_use=item.alpha)
     record["cache_hit"] = res.cache_hit
     record["encoder"] = res.encoder  # the one that wrote the file (on a hit: the cached one)
     record["format"] = res.vk_format
