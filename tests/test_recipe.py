@@ -98,3 +98,29 @@ def test_one_recipe_digest_for_bakes_and_textures():
     want = xxhash.xxh3_64(b'{"a":"x","b":[1,2]}').hexdigest()[:12]
     assert recipe_digest(fields) == want == recipe_digest(dict(reversed(fields.items())))
     assert digest is recipe_digest and process.recipe_digest is recipe_digest
+
+
+@pytest.mark.parametrize("quality", ["fast", "default", "best"])
+def test_a_changed_bc6h_setting_changes_the_gpu_cube_keys(monkeypatch, quality):
+    """The GPU BC6H encoder's search settings (codecs/bc6h.py QUALITY, the Python side of
+    its Params) are key fields: today's settings leave today's keys as they were (no field
+    added), one changed setting changes the GPU cube and sheen keys of that quality only,
+    and never the CPU encoder's keys (its settings are its profile, in its name)."""
+    from iblkit.codecs import bc6h
+
+    rec = BakeRecipe(bc6h_quality=quality, sheen=True)
+    other = BakeRecipe(bc6h_quality="fast" if quality != "fast" else "best")
+    assert "encoder_settings" not in rec.cube_fields(64, "gpu")  # today's keys unchanged
+    before = [digest(rec.cube_fields(64, "gpu")), digest(rec.sheen_fields(64, "gpu")),
+              digest(rec.cube_fields(64, "cpu")), digest(other.cube_fields(64, "gpu"))]
+    settings = dict(bc6h.QUALITY[quality])
+    settings["FIT_ITERS"] += 1
+    monkeypatch.setitem(bc6h.QUALITY, quality, settings)
+    after = [digest(rec.cube_fields(64, "gpu")), digest(rec.sheen_fields(64, "gpu")),
+             digest(rec.cube_fields(64, "cpu")), digest(other.cube_fields(64, "gpu"))]
+    assert after[0] != before[0] and after[1] != before[1]
+    assert after[2:] == before[2:]
+    monkeypatch.setitem(bc6h.QUALITY, quality, dict(settings, FIT_ITERS=settings["FIT_ITERS"] - 1))
+    assert digest(rec.cube_fields(64, "gpu")) == before[0]  # the same settings: the same key
+    monkeypatch.setattr(bc6h, "_MODES", {**bc6h._MODES, "TWO_MODES": 0x1FF})
+    assert digest(rec.cube_fields(64, "gpu")) != before[0]  # the modes searched count too

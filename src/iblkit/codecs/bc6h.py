@@ -101,10 +101,17 @@ class Bc6hResult:
         return [read_buffer(ctx, lv.buffer, lv.nbytes) for lv in self.levels]
 
 
+def search_settings(quality: Bc6hQuality) -> dict[str, float]:
+    """The kernel's search settings for ``quality`` (its Params beyond the block grid): they
+    decide the bytes with the kernel's source, so the cube products' cache keys hold them
+    (ibl/recipe.py)."""
+    return {**_MODES, **QUALITY[quality]}
+
+
 def search_params(ctx: GpuContext, bw: int, bh: int, layer_base: int, mip: int,
                   quality: Bc6hQuality) -> Any:
     """The kernel's Params uniform: block grid, first layer, source mip, search settings."""
-    q = {**_MODES, **QUALITY[quality]}
+    q = search_settings(quality)
     return uniform(ctx, "bc6h_encode", "params", PARAMS, bw=bw, bh=bh, out_base=0,
                    layer_base=layer_base, mip=mip,
                    **{k.lower(): v for k, v in q.items()})

@@ -38,6 +38,13 @@ LARGE_FACE_SIZE = 2048
 
 #: Bumped whenever the bytes of any product change for the same inputs and parameters.
 FORMAT_VERSION = 1
+#: The digests of the GPU BC6H encoder's search settings per quality
+#: (``codecs.bc6h.search_settings``) that the cube keys were made with before the settings
+#: entered them. A quality whose settings still have this digest keeps its keys; changed
+#: settings add their digest (``encoder_settings``), so a changed setting alone never serves
+#: a stale file. The CPU encoder's settings are its profile, in its name.
+KEYED_BC6H_SETTINGS = {"fast": "909ee241e381", "default": "4705b6ca9d56",
+                       "best": "bf3a72d029dc"}
 
 
 def face_size_for(width: int) -> int:
@@ -120,6 +127,10 @@ class BakeRecipe:
         if self.compress:
             d["encoder"] = (sources_digest(encoder_shaders()) if encoder == "gpu"
                             else cpu_encoder_name(self.bc6h_quality))
+            if encoder == "gpu":
+                settings = gpu_settings_digest(self.bc6h_quality)
+                if settings != KEYED_BC6H_SETTINGS.get(self.bc6h_quality):
+                    d["encoder_settings"] = settings
         return {"format_version": FORMAT_VERSION, **d}
 
     def lut_fields(self) -> dict[str, Any]:
@@ -175,6 +186,13 @@ def cpu_encoder_name(quality: Bc6hQuality) -> str:
     from iblkit.codecs import bc6h_cpu
 
     return bc6h_cpu.encoder_name(quality)
+
+
+def gpu_settings_digest(quality: Bc6hQuality) -> str:
+    """The digest of the GPU BC6H encoder's search settings for ``quality``."""
+    from iblkit.codecs import bc6h
+
+    return digest(bc6h.search_settings(quality))
 
 
 def encoder_shaders() -> tuple[str, ...]:
