@@ -409,3 +409,51 @@ def test_a_bake_folder_with_a_changed_product_is_refused(ctx, tmp_path):
     light = EnvironmentLighting.load(ctx, out, registry=reg, fallback=True)
     assert light.fallback and "changed after the bake" in light.fallback_reason
     light.close()
+
+
+def test_a_bake_folder_with_a_symlinked_or_odd_product_is_refused(ctx, tmp_path):
+    """The runtime loader refuses what ``info --verify`` refuses (ibl/manifest.py
+    product_refusal), before reading anything: a product that is a symlink (here to a copy of
+    itself outside the folder, whose hash matches), a FIFO in a product's place, a target
+    sub-folder that is a symlink; nothing is registered."""
+    import os
+
+    from helpers import write_exr
+    from iblkit import bake_environment
+    from iblkit.ibl.manifest import verify_bake
+    from iblkit.ibl.recipe import BakeRecipe
+    from iblkit.runtime.lighting import bake_from_folder
+
+    small = BakeRecipe(face_size=16, irradiance_size=8, prefilter_size=16, prefilter_mips=5,
+                       samples=64, lut_size=16, compress=False)
+    env = write_exr(tmp_path / "e.exr", np.linspace(0, 2, 32 * 64 * 3, dtype=np.float32)
+                    .reshape(32, 64, 3))
+    out = tmp_path / "bake"
+    bake_environment(env, output_dir=out, recipe=small)
+    assert bake_from_folder(out).paths["skybox"] == out / "skybox.ktx2"
+    reg = ResourceRegistry(ctx)
+    outside = tmp_path / "elsewhere.ktx2"
+    os.replace(out / "skybox.ktx2", outside)
+    (out / "skybox.ktx2").symlink_to(outside)
+    refused = {c.product: c.detail for c in verify_bake(out) if c.status == "refused"}
+    assert refused == {"skybox": "a symlink (products are plain files in the bake folder)"}
+    with pytest.raises(InputError, match=r"skybox\.ktx2: a symlink \(products are plain"):
+        EnvironmentLighting.load(ctx, out, registry=reg)
+    assert reg.in_use("cube") == 0 and reg.in_use("texture") == 0
+    (out / "skybox.ktx2").unlink()
+    os.mkfifo(out / "skybox.ktx2")  # opening it would hang
+    with pytest.raises(InputError, match=r"skybox\.ktx2: is a FIFO"):
+        bake_from_folder(out)
+    (out / "skybox.ktx2").unlink()
+    os.replace(outside, out / "skybox.ktx2")
+    with EnvironmentLighting.load(ctx, out, registry=reg) as light:  # a plain folder again
+        assert not light.fallback
+    # a product entry in a sub-folder that is a symlink (a --target layout)
+    manifest = json.loads((out / "manifest.json").read_text())
+    (tmp_path / "real").mkdir()
+    os.replace(out / "irradiance.ktx2", tmp_path / "real" / "irradiance.ktx2")
+    (out / "sub").symlink_to(tmp_path / "real")
+    manifest["products"]["irradiance"]["folder"] = "sub"
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(InputError, match=r"sub/irradiance\.ktx2: its folder is a symlink"):
+        bake_from_folder(out)

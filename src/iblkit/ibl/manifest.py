@@ -297,15 +297,24 @@ def verify_bake(folder: str | os.PathLike[str]) -> list[ProductCheck]:
     return checks
 
 
-def _check_file(root: Path, product: str, file: str, expect: str) -> ProductCheck:
-    """``file`` (a plain name, or ``<sub-folder>/<name>`` of ``--target``) checked in ``root``;
-    a sub-folder that is a symlink is refused, not followed (it may point anywhere), as is a
-    product that is not a regular file of its folder (:func:`_unsafe_product`)."""
+def product_refusal(root: Path, file: str) -> tuple[str, str] | None:
+    """Why the product ``file`` (a plain name, or ``<sub-folder>/<name>`` of ``--target``) of
+    the bake folder ``root`` must not be read: ``("missing", "")`` or ``("refused", why)``,
+    None for a regular file of its folder. A sub-folder that is a symlink is refused, not
+    followed (it may point anywhere), as is a product that is not a regular file of its folder
+    (:func:`_unsafe_product`). ``info --verify`` and the runtime loader both ask here."""
     target = root / file
     if target.parent != root and target.parent.is_symlink():
-        return ProductCheck(product, file, "refused", "its folder is a symlink")
+        return "refused", "its folder is a symlink"
     home = os.path.join(os.path.realpath(root), *Path(file).parts[:-1])
-    refused = _unsafe_product(target, home)
+    return _unsafe_product(target, home)
+
+
+def _check_file(root: Path, product: str, file: str, expect: str) -> ProductCheck:
+    """``file`` checked in ``root``: refused or missing as :func:`product_refusal` says, else
+    hashed."""
+    target = root / file
+    refused = product_refusal(root, file)
     if refused is not None:
         return ProductCheck(product, file, *refused)
     try:

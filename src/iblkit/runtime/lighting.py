@@ -49,12 +49,20 @@ def bake_from_folder(folder: str | Path) -> Any:
     products = manifest.get("products") if isinstance(manifest, dict) else None
     if not isinstance(products, dict):
         raise FormatError(manifest_path, "manifest has no products table")
-    from iblkit.ibl.manifest import product_file, product_folder
+    from iblkit.ibl.manifest import product_file, product_folder, product_refusal
 
-    # with --target khronos the products are in a sub-folder the entries name
-    paths = {name: folder / product_folder(manifest_path, name, entry)
-             / product_file(manifest_path, name, entry)
-             for name, entry in products.items() if isinstance(entry, dict)}
+    paths = {}
+    for name, entry in products.items():
+        if not isinstance(entry, dict):
+            continue
+        # with --target khronos the products are in a sub-folder the entries name
+        sub = product_folder(manifest_path, name, entry)
+        rel = product_file(manifest_path, name, entry)
+        rel = f"{sub}/{rel}" if sub else rel
+        refused = product_refusal(folder, rel)
+        if refused is not None and refused[0] == "refused":  # never read (info --verify's rule)
+            raise InputError(folder / rel, refused[1])
+        paths[name] = folder / rel  # a missing one is reported by its reader
     _check_hashes(manifest_path, products, paths)
     return EnvironmentBake(paths=paths, loaded=manifest, manifest_path=manifest_path,
                            fallback=bool(manifest.get("fallback", False)))
