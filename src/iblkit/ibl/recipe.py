@@ -24,6 +24,7 @@ from iblkit.choices import (
     Bc6hQuality,
     LutGeometry,
     LutLayout,
+    Processor,
 )
 from iblkit.errors import UsageError
 from iblkit.gpu.kernels import shader_source
@@ -174,11 +175,13 @@ def cube_shaders() -> tuple[str, ...]:
     return ("common", *cubemap.SHADERS, *irradiance.SHADERS, *prefilter.SHADERS)
 
 
-def bc6h_encoder_for(choice: Bc6hEncoder, adapter_type: str) -> str:
-    """``gpu`` or ``cpu``: ``auto`` is the WGSL kernel on a real GPU and ispc-texcomp on a
-    CPU driver, where the kernel's LLVM compile outweighs a small bake (docs/bc6h.md)."""
+def bc6h_encoder_for(choice: Bc6hEncoder, adapter_type: str) -> Processor:
+    """The processor the BC6H encoder runs on, ``gpu`` or ``cpu`` (the name textures use for
+    the same thing, choices.Processor): ``auto`` is the WGSL kernel on a real GPU and
+    ispc-texcomp on a CPU driver, where the kernel's LLVM compile outweighs a small bake
+    (docs/bc6h.md)."""
     if choice != "auto":
-        return choice
+        return choice  # type: ignore[return-value]  # "gpu" or "cpu" (BakeRecipe.validate)
     return "cpu" if adapter_type == "CPU" else "gpu"
 
 
