@@ -25,8 +25,8 @@ from iblkit.io.files import open_input, read_input
 from iblkit.limits import DEFAULT_MAX_SOURCE_BYTES, check_image_bytes, max_image_bytes
 
 MAX_SIDE = 32768
-#: Bytes per pixel counted against the memory limit: the float32 RGBA working image the mip
-#: chain is built from (the decoded 8/16-bit pixels are smaller).
+#: Bytes per pixel counted against the memory limit: the decoded pixels and the decoder's
+#: copy of them, RGBA16 at most (a whole input path's peak is iblkit.io.memory's).
 BYTES_PER_PIXEL = 16
 _FORMATS = ("PNG", "JPEG", "TGA")
 
@@ -107,11 +107,16 @@ def _open_image(fh: BinaryIO, p: Path, probe: bool = False) -> Image.Image:
 
 def to_rgba(img: LdrImage) -> np.ndarray:
     """(H, W, 4) copy of the same dtype: grey replicated to RGB, missing alpha set to the max."""
-    px = img.pixels
+    return rgba_of(img.pixels, img.has_alpha)
+
+
+def rgba_of(px: np.ndarray, has_alpha: bool) -> np.ndarray:
+    """:func:`to_rgba` of pixels (any band of an image's rows), their last channel alpha
+    when ``has_alpha``."""
     channels = px.shape[2]
     out = np.empty((*px.shape[:2], 4), px.dtype)
     out[..., :3] = px[..., :1] if channels <= 2 else px[..., :3]
-    out[..., 3] = px[..., channels - 1] if img.has_alpha else np.iinfo(px.dtype).max
+    out[..., 3] = px[..., channels - 1] if has_alpha else np.iinfo(px.dtype).max
     return out
 
 
