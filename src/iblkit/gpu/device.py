@@ -17,11 +17,14 @@ from typing import Any
 from iblkit.errors import GpuError, UsageError
 from iblkit.timing import section
 
-#: Features the kernels use when the adapter has them; none is required.
+#: Features iblkit uses when the adapter has them; none is required. The device is created
+#: with these only (WebGPU adds none later): BC textures (the BC6H quality check, runtime
+#: uploads), timestamps (pass timing) and the runtime's upload formats. No kernel uses
+#: ``shader-f16``, so it is not asked for (on lavapipe no feature changes the device's
+#: creation time measurably; benchmarks/bench_device_open.py measures it per driver).
 OPTIONAL_FEATURES = (
     "texture-compression-bc",
     "timestamp-query",
-    "shader-f16",
     "float32-filterable",
     "texture-format16bit-norm",
 )
@@ -129,8 +132,8 @@ def _create_instance(spec: str | None, listing: bool) -> None:
             set_instance_extras(backends=backends)
 
 
-def _enumerate(spec: str | None = None, *, listing: bool = False,
-               times: dict[str, float] | None = None) -> list[Any]:
+def _wgpu(spec: str | None, listing: bool, times: dict[str, float] | None) -> Any:
+    """wgpu's ``gpu`` object, its backend loaded and the process's instance created."""
     t0 = time.perf_counter()
     import wgpu
 
@@ -142,18 +145,54 @@ def _enumerate(spec: str | None = None, *, listing: bool = False,
     driver_cache.prepare()
     if not prebuilt_ffi.install():  # the backend without parsing wgpu.h in this process
         speed_up_wgpu()  # else wgpu's cdef parsed it: speed up its later type parses
-    t1 = time.perf_counter()
+    if times is not None:
+        times["wgpu_import"] = (time.perf_counter() - t0) * 1e3
+    _create_instance(spec, listing)
+    return wgpu.gpu
+
+
+def _enumerate(spec: str | None = None, *, listing: bool = False,
+               times: dict[str, float] | None = None) -> list[Any]:
     try:
-        _create_instance(spec, listing)
-        return list(wgpu.gpu.enumerate_adapters_sync())
+        gpu = _wgpu(spec, listing, times)
+        t1 = time.perf_counter()
+        return list(gpu.enumerate_adapters_sync())
     except UsageError:
         raise
     except Exception as exc:  # wgpu-native raises plain Exceptions when no loader exists
         raise GpuError("gpu", f"{_NO_ADAPTER_HINT} ({exc})") from exc
     finally:
-        if times is not None:
-            times["wgpu_import"] = (t1 - t0) * 1e3
-            times["instance_adapters"] = (time.perf_counter() - t1) * 1e3
+        if times is not None and "t1" in locals():
+            times["instance_adapters"] = times.get("instance_adapters", 0.0) + (
+                time.perf_counter() - t1) * 1e3
+
+
+def _requested(times: dict[str, float]) -> Any | None:
+    """The adapter wgpu itself prefers for compute ("high-performance"), without building
+    every adapter's Python object; None when that answer needs the full list to be trusted.
+
+    wgpu ranks discrete, integrated, virtual and CPU adapters as :func:`_pick` does, so a GPU
+    answer on a Vulkan/Metal/D3D12 backend is the pick. A CPU driver, an OpenGL adapter, a
+    type wgpu does not know or no answer at all goes through :func:`_pick` over every
+    adapter: iblkit never settles for a CPU driver, or fails, while a GPU may exist.
+    """
+    try:
+        gpu = _wgpu(None, False, times)
+    except UsageError:
+        raise
+    except Exception:
+        return None  # enumerating says why, in the usual words
+    t1 = time.perf_counter()
+    try:
+        adapter = gpu.request_adapter_sync(power_preference="high-performance")
+    except Exception:
+        return None
+    finally:
+        times["instance_adapters"] = (time.perf_counter() - t1) * 1e3
+    info = _info_of(adapter)
+    if _BACKEND_RANK.get(info.backend) == 0 and _TYPE_RANK.get(info.adapter_type, 3) < 3:
+        return adapter
+    return None
 
 
 def list_adapters() -> list[AdapterInfo]:
@@ -213,7 +252,14 @@ class GpuContext:
         self.opened_early = False
         #: How long opening took (ms): wgpu_import, instance_adapters, device.
         self.open_ms: dict[str, float] = {}
-        adapter = _pick(_enumerate(spec, times=self.open_ms), spec)
+        #: How the adapter was found: "requested" (wgpu's own high-performance answer, a
+        #: GPU) or "enumerated" (every adapter listed: a name to match, or a CPU driver first).
+        self.chosen_by = "enumerated"
+        adapter = None if spec else _requested(self.open_ms)
+        if adapter is not None:
+            self.chosen_by = "requested"
+        else:
+            adapter = _pick(_enumerate(spec, times=self.open_ms), spec)
         t_device = time.perf_counter()
         self.spec = spec
         self.adapter = adapter
@@ -256,6 +302,7 @@ class GpuContext:
         """JSON-ready report: adapter, features used and available, limits."""
         return {
             "adapter": self.info.to_dict(),
+            "chosen_by": self.chosen_by,
             "features_used": sorted(self.features),
             "features_available": sorted(str(f) for f in self.adapter.features),
             "limits": dict(sorted(self.limits.items())),
