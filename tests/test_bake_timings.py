@@ -75,9 +75,13 @@ def test_stages_sum_to_the_bake_call(ctx, tmp_path):
     outside = (time.perf_counter() - t0) * 1e3
     t = _check_accounts_for_the_call(bake.manifest, outside)
     for stage in ("hash", "open_gpu", "cache_lookup", "load", "upload", "record", "gpu",
-                  "readback", "encode", "write", "brdf_lut", "manifest", "outputs"):
+                  "readback", "encode", "write", "alias_wait", "lut_wait", "manifest",
+                  "outputs"):
         assert stage in t["wall"], stage
-    assert t["background"]["alias_table"] > 0
+    # the alias table, SH and the BRDF LUT are built (and written) on workers
+    assert t["background"]["alias_table"] > 0 and t["background"]["sh"] > 0
+    assert t["background"]["brdf_lut"] > 0 and t["background"]["lut_write"] > 0
+    assert "brdf_lut" not in t["wall"]
     assert json.loads((out / "manifest.json").read_text())["timings_ms"] == t
     # the outputs are hard links to the cache entries where this filesystem makes them
     probe = atomic_write_bytes(Cache().root / "probe.bin", b"x")

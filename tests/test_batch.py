@@ -185,9 +185,9 @@ def test_batch_unknown_target_stops_before_any_work(tmp_path):
             run_batch(lib, tmp_path / "out", recipe=recipe_, targets=bad)
     assert not (tmp_path / "out").exists()
 
-def test_local_bakes_run_two_at_a_time_on_one_context(tmp_path, monkeypatch):
-    """The local executor keeps BAKES_IN_FLIGHT bakes going (one waits for the GPU while the
-    next loads), never more, and every item is reported once."""
+def test_local_bakes_run_in_flight_on_one_context(tmp_path, monkeypatch):
+    """The local executor keeps BAKES_IN_FLIGHT bakes going (one loads while one is on the GPU
+    and one writes), never more, and every item is reported once."""
     import threading
     import time
 

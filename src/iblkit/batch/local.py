@@ -1,9 +1,11 @@
-"""The local executor: bakes on this process's one GPU context, :data:`BAKES_IN_FLIGHT` at
-a time (while one waits for the GPU, the next loads and uploads its map and the last writes
-its products; the number bounds the memory held), textures on a thread pool (the block
-encoders release the GIL), both at once. On the GPU block encoders the textures share
-submissions through one :class:`~iblkit.codecs.gpu_batch.GpuBatcher` (its texel budget
-bounds what is held for the GPU), as in ``iblkit textures``."""
+"""The local executor: bakes on this process's one GPU context as a pipeline of
+:data:`BAKES_IN_FLIGHT` threads and one :class:`~iblkit.ibl.bake_gates.BakeGates` (while map
+i is on the GPU, map i+1 loads, uploads and records, one bake feeding the GPU at a time, and
+map i-1 is read back, encoded and written; the maps held in memory stay within the gates'
+texel budget), textures on a thread pool (the block encoders release the GIL), both at
+once. On the GPU block encoders the textures share submissions through one
+:class:`~iblkit.codecs.gpu_batch.GpuBatcher` (its texel budget bounds what is held for the
+GPU), as in ``iblkit textures``."""
 
 from __future__ import annotations
 
@@ -19,9 +21,10 @@ from iblkit.codecs.gpu_batch import GpuBatcher
 
 #: Default parallel textures, as ``iblkit textures``: each large job holds a lot of memory.
 MAX_DEFAULT_JOBS = 4
-#: Bakes at once on the GPU context: two keep its queue fed while the other's host work
-#: runs; each holds one map's working set (an 8k map: ~0.8 GB).
-BAKES_IN_FLIGHT = 2
+#: Bake threads on the GPU context: one loading, one feeding or on the GPU, one reading back
+#: and writing. The maps they hold are bounded by the gates' texel budget (four 1024×512
+#: maps; one 8k map, ~0.8 GB of working set, at a time).
+BAKES_IN_FLIGHT = 3
 
 
 def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None],
@@ -37,9 +40,12 @@ def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None]
     def bakes() -> None:
         if not env:
             return
+        from iblkit.ibl.bake_gates import BakeGates
+
+        gates = BakeGates()
         with ThreadPoolExecutor(max_workers=min(BAKES_IN_FLIGHT, len(env)),
                                 thread_name_prefix="iblkit-batch-bake") as pool:
-            for f in [pool.submit(lambda i=i: done(i, run_task(tasks[i])["record"]))
+            for f in [pool.submit(lambda i=i: done(i, run_task(tasks[i], gates=gates)["record"]))
                       for i in env]:
                 f.result()
 

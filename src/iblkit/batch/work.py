@@ -34,6 +34,7 @@ from iblkit.texture.options import TextureOptions
 
 if TYPE_CHECKING:
     from iblkit.codecs.gpu_batch import GpuBatcher
+    from iblkit.ibl.bake_gates import BakeGates
     from iblkit.texture.process import TextureResult
 
 #: Test hook: ``KIND=MARKER,...``; the first item of KIND to reach the hook creates MARKER
@@ -70,11 +71,13 @@ def output_rel(item: BatchItem) -> str:
 
 
 def run_task(task: Task, fetch: Callable[[], bytes] | None = None,
-             batcher: GpuBatcher | None = None) -> dict[str, Any]:
+             batcher: GpuBatcher | None = None, gates: BakeGates | None = None
+             ) -> dict[str, Any]:
     """Process one item: ``{"record": {...}, "files": {rel: bytes} or None}``.
 
     ``batcher``: the GPU submissions a texture shares with the executor's other textures
-    (not part of the task: it lives in the process that holds the GPU; same bytes).
+    (not part of the task: it lives in the process that holds the GPU; same bytes);
+    ``gates``: the pipeline an env item's bake shares with the executor's other bakes.
     Failures of the item (an :class:`IblkitError`, or a bug) become the record's one-line
     ``error``; only a dying worker escapes, for the executor to retry.
     """
@@ -99,7 +102,7 @@ def run_task(task: Task, fetch: Callable[[], bytes] | None = None,
                 src = _input(task, fetch, Path(tmp), record)
                 if _first(HOLD_ENV, item.kind):
                     time.sleep(HOLD_S)
-                staged = _process(task, src, Path(tmp) / "out", record, batcher)
+                staged = _process(task, src, Path(tmp) / "out", record, batcher, gates)
                 if _first(KILL_ENV, item.kind):
                     os.kill(os.getpid(), signal.SIGKILL)
                 rel = output_rel(item)
@@ -155,7 +158,7 @@ def _input(task: Task, fetch: Callable[[], bytes] | None, tmp: Path,
 
 
 def _process(task: Task, src: Path, staged: Path, record: dict[str, Any],
-             batcher: GpuBatcher | None = None) -> Path:
+             batcher: GpuBatcher | None = None, gates: BakeGates | None = None) -> Path:
     """Run the item into ``staged``; the staged output (the env folder, the KTX2 file)."""
     item = task.item
     if item.kind == "env":
@@ -163,7 +166,7 @@ def _process(task: Task, src: Path, staged: Path, record: dict[str, Any],
 
         bake = bake_environment(src, output_dir=staged, recipe=task.recipe,
                                 use_cache=task.use_cache, targets=task.targets,
-                                name=item.name)
+                                name=item.name, gates=gates)
         targets = bake.manifest.get("targets", {})
         record["cache_hit"] = (all(bake.cache_hits.values())
                                and all(t["cache_hit"] for t in targets.values()))

@@ -25,6 +25,7 @@ the GPU's opening and compiles in :mod:`iblkit.ibl.warmup`.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
 from collections.abc import Callable, Sequence
@@ -65,6 +66,7 @@ from iblkit.timing import StageClock, peak_rss_mib, startup_ms
 
 if TYPE_CHECKING:
     from iblkit.gpu.device import GpuContext
+    from iblkit.ibl.bake_gates import BakeGates
 
 __all__ = ["BC6H_QUALITIES", "FORMAT_VERSION", "BakeRecipe", "EnvironmentBake",
            "bake_environment"]
@@ -157,6 +159,7 @@ def bake_environment(
     source: SourceOptions | None = None,
     targets: str | Sequence[str] | None = None,
     name: str | None = None,
+    gates: BakeGates | None = None,
 ) -> EnvironmentBake:
     """Bake the IBL products of an equirect HDR (.hdr or .exr) or a cube input.
 
@@ -169,6 +172,8 @@ def bake_environment(
     files then go to ``output_dir/<target>/`` (``khronos`` holds the products), still with
     one ``manifest.json`` in ``output_dir``; without it the products go to ``output_dir``.
     ``name`` is the stem of the targets' file names (default: the input's file stem).
+    ``gates`` (:class:`iblkit.ibl.bake_gates.BakeGates`, shared by a batch's bakes on their
+    threads) bound the maps held in memory and let one bake at a time upload and submit.
     """
     notify = progress or (lambda stage, event: None)
     clock = StageClock(notify)
@@ -179,7 +184,8 @@ def bake_environment(
             chosen = TargetChoice.of(targets, recipe)
         plan = _Plan(recipe=recipe, cache=cache or Cache(), use_cache=use_cache,
                      targets=chosen, notify=notify, clock=clock, adapter=adapter,
-                     opts=source or SourceOptions(), output_dir=output_dir, name=name)
+                     opts=source or SourceOptions(), output_dir=output_dir, name=name,
+                     gates=gates)
         return plan.run(path, fallback)
 
 
@@ -277,6 +283,7 @@ class _Plan:
     opts: SourceOptions
     output_dir: str | Path | None
     name: str | None = None  # the targets' file-name stem (None: the input's stem)
+    gates: BakeGates | None = None  # a batch's pipeline (None: a bake on its own)
     keys: ProductKeys | None = None
     kind: str | None = None  # the resolved BC6H encoder, once known
     background: dict[str, float] = field(default_factory=dict)
@@ -354,26 +361,35 @@ class _Plan:
                 bc6h=need.bc6h, encoder="gpu" if gpu_encodes(ctx) else "cpu"), primer,
                 then=(lambda: _warm_taps(recipe, face)) if need.main else None)
         if need.source:
-            try:
-                with self.timed("load"):
-                    # an EXR stays half (uploaded as half; alias reads it)
-                    img = load_source(src, probe, self.opts)
-            except InputError as exc:
-                if not fallback:
-                    raise
-                return self.fallback(gpu(), exc)
-            ctx = gpu()
-            quality.negatives_clamped = img.negatives_clamped
-            if self.opts.nonfinite == "repair":
-                quality.nonfinite_repaired = img.nonfinite_repaired
-            source.format = img.source_format
-            self.build_from_source(ctx, img.pixels, src, found, quality, primer, stem, need,
-                                   encoder_kind)
-            with self.timed("free", announce=False):
-                del img
+            with contextlib.ExitStack() as held:
+                if self.gates is not None:  # room for this map among the batch's
+                    with self.timed("batch_wait", announce=False):
+                        held.enter_context(self.gates.hold(probe.width * probe.height))
+                try:
+                    with self.timed("load"):
+                        # an EXR stays half (uploaded as half; alias reads it)
+                        img = load_source(src, probe, self.opts)
+                except InputError as exc:
+                    if not fallback:
+                        raise
+                    held.close()
+                    return self.fallback(gpu(), exc)
+                # the alias table and SH need only the pixels: they start now, beside the
+                # GPU's opening, the upload, the recording and the GPU work
+                with _HostJobs(self, img.pixels, src, found, need) as host:
+                    ctx = gpu()
+                    host.start_luts(ctx)  # before the cubes: the queue runs the LUT first
+                    quality.negatives_clamped = img.negatives_clamped
+                    if self.opts.nonfinite == "repair":
+                        quality.nonfinite_repaired = img.nonfinite_repaired
+                    source.format = img.source_format
+                    self.build_from_source(ctx, img.pixels, src, found, quality, primer, stem,
+                                           need, encoder_kind, host)
+                with self.timed("free", announce=False):
+                    del img
         ctx = gpu()
         if self.targets.products:
-            self.build_luts(ctx, found)
+            self.build_luts(ctx, found)  # what a worker did not build (no source needed)
         with self.timed("manifest", announce=False):
             manifest = self.manifest(ctx, face, source, found, quality, fallback=False)
             if recipe.compress and self.targets.products:
@@ -453,42 +469,27 @@ class _Plan:
 
     def build_from_source(self, ctx: GpuContext, rgb: np.ndarray, src: Path, found: _Found,
                           quality: Quality, primer: Primer | None, stem: str, need: _Needs,
-                          encoder_kind: Callable[[], str]) -> None:
+                          encoder_kind: Callable[[], str], host: _HostJobs) -> None:
         """The missing groups that need the source's pixels: the GPU cubes (products and the
-        targets' chains, one submission), and beside them the alias table and SH on a worker."""
-        keys, cache = self.keys, self.cache
+        targets' chains, one submission); ``host`` builds the alias table, SH and LUTs
+        beside them on workers."""
+        keys = self.keys
         assert keys is not None
         main, sheen, missing = need.main, need.sheen, need.targets
-        # the alias table is CPU work (numpy, mostly outside the GIL): build it on a worker
-        # thread while this one records, runs and reads back the GPU stages
-        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="iblkit-alias") as pool:
-            alias_job = None
-            if need.alias_table:
-                alias_job = pool.submit(_build_alias, rgb, src, cache, keys.alias_table,
-                                        self.notify, self.background)
-            # after the alias table on the same worker: off this thread's wall time
-            from iblkit.ibl.bake_sh import build_sh
-
-            sh_job = (pool.submit(build_sh, rgb, cache, keys.sh, self.background)
-                      if found.sh is None else None)
-            floats = None
-            if need.cubes:
-                kind = encoder_kind() if (main or sheen) else "gpu"
-                schedules = _distinct_schedules(missing, self.recipe)
-                built, ms, floats = _bake_cubes(ctx, rgb, keys.face_size, self.recipe,
-                                                self.timed, quality, primer, encoder=kind,
-                                                main=main, sheen=sheen, schedules=schedules)
-                self.gpu_ms.update(ms)
-                with self.timed("write"):
-                    for name, tex in built.items():
-                        key = keys.sheen(kind) if name == "sheen" else keys.cube(name, kind)
-                        self.write_texture(found, name, tex, key)
-            if alias_job is not None:
-                with self.timed("alias_wait", announce=False):
-                    found.files["alias_table"] = alias_job.result()
-            if sh_job is not None:
-                with self.timed("alias_wait", announce=False):
-                    found.sh = sh_job.result()
+        floats = None
+        if need.cubes:
+            kind = encoder_kind() if (main or sheen) else "gpu"
+            schedules = _distinct_schedules(missing, self.recipe)
+            built, ms, floats = _bake_cubes(ctx, rgb, keys.face_size, self.recipe,
+                                            self.timed, quality, primer, encoder=kind,
+                                            main=main, sheen=sheen, schedules=schedules,
+                                            feed=self.gates.feed if self.gates else None)
+            self.gpu_ms.update(ms)
+            with self.timed("write"):
+                for name, tex in built.items():
+                    key = keys.sheen(kind) if name == "sheen" else keys.cube(name, kind)
+                    self.write_texture(found, name, tex, key)
+        host.collect()
         if floats is not None and missing:
             assert found.sh is not None
             sh = np.asarray(found.sh["radiance"], np.float64)
@@ -512,17 +513,25 @@ class _Plan:
         found.targets[target.name] = TargetFiles(target, paths, cache_hit=False,
                                                  schedule=bake.schedule)
 
-    def build_luts(self, ctx: GpuContext, found: _Found) -> None:
-        """The BRDF LUT and (with sheen) the sheen LUT, when the lookup missed them."""
+    def lut_names(self) -> tuple[str, ...]:
+        return ("brdf_lut", *(("sheen_lut",) if self.recipe.sheen else ()))
+
+    def build_luts(self, ctx: GpuContext, found: _Found,
+                   background: dict[str, float] | None = None) -> _Found:
+        """The BRDF LUT and (with sheen) the sheen LUT, when the lookup missed them and no
+        worker built them. With ``background`` (on a worker) the time goes there, not to
+        this bake's stages."""
         assert self.keys is not None
         builders = {"brdf_lut": _bake_lut, "sheen_lut": _bake_sheen_lut}
-        for name in ("brdf_lut", *(("sheen_lut",) if self.recipe.sheen else ())):
-            if found.hits.get(name):
+        timed = self.timed if background is None else _timed_into(background)
+        for name in self.lut_names():
+            if found.hits.get(name) or name in found.files:
                 continue
-            tex, ms = builders[name](ctx, self.recipe, self.timed)
+            tex, ms = builders[name](ctx, self.recipe, timed)
             self.gpu_ms.update(ms)
-            with self.timed("write"):
+            with timed("write"):
                 self.write_texture(found, name, tex, self.keys.lut(name))
+        return found
 
     # -- the fallback ------------------------------------------------------------------------
 
@@ -607,6 +616,64 @@ class _Plan:
                                cache_hits=found.hits, target_paths=placed.targets)
 
 
+class _HostJobs:
+    """The bake's host work that needs no GPU result, each on a worker of its own from the
+    moment its inputs exist: the alias table and SH from the loaded pixels (numpy, mostly
+    outside the GIL), and the LUTs once the context is open (submitted before the cubes, so
+    their read-back waits for them alone). Each writes its cache entry on its worker; the
+    time goes to ``background``, the wait for them to the ``alias_wait`` and ``lut_wait``
+    stages."""
+
+    def __init__(self, plan: _Plan, rgb: np.ndarray, src: Path, found: _Found,
+                 need: _Needs) -> None:
+        self.plan, self.found = plan, found
+        keys, cache = plan.keys, plan.cache
+        assert keys is not None
+        self.pool = ThreadPoolExecutor(max_workers=3, thread_name_prefix="iblkit-host")
+        self.alias = self.sh = self.luts = None
+        if need.alias_table:
+            self.alias = self.pool.submit(_build_alias, rgb, src, cache, keys.alias_table,
+                                          plan.notify, plan.background)
+        if found.sh is None:
+            from iblkit.ibl.bake_sh import build_sh
+
+            self.sh = self.pool.submit(build_sh, rgb, cache, keys.sh, plan.background)
+
+    def start_luts(self, ctx: GpuContext) -> None:
+        plan, found = self.plan, self.found
+        if not plan.targets.products or all(found.hits.get(n) for n in plan.lut_names()):
+            return
+        self.luts = self.pool.submit(plan.build_luts, ctx, _Found(hits=dict(found.hits)),
+                                     plan.background)
+
+    def collect(self) -> None:
+        """Wait for the jobs and take their results into the bake's ``found``."""
+        found, timed = self.found, self.plan.timed
+        if self.alias is not None:
+            with timed("alias_wait", announce=False):
+                found.files["alias_table"] = self.alias.result()
+            self.alias = None
+        if self.sh is not None:
+            with timed("alias_wait", announce=False):
+                found.sh = self.sh.result()
+            self.sh = None
+        if self.luts is not None:
+            with timed("lut_wait", announce=False):
+                built: _Found = self.luts.result()
+            self.luts = None
+            for name in self.plan.lut_names():
+                if name in built.files:
+                    found.files[name], found.textures[name] = built.files[name], \
+                        built.textures[name]
+
+    def __enter__(self) -> _HostJobs:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        # on an error, the workers finish (their cache entries are whole) before it goes on
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
 def _warn_tiny_source(src: Path, width: int, height: int, face: int, recipe: BakeRecipe
                       ) -> None:
     if face * TINY_SOURCE_RATIO < recipe.prefilter_size:
@@ -665,6 +732,22 @@ def _source_warnings(src: Path, width: int, height: int, layout: str = "equirect
     return found
 
 
+def _timed_into(background: dict[str, float]) -> Callable[..., Any]:
+    """A ``timed`` for the LUT worker: each stage's time added to ``background`` (its
+    ``write`` as ``lut_write``)."""
+
+    @contextlib.contextmanager
+    def timed(stage: str, announce: bool = True) -> Any:
+        name = "lut_write" if stage == "write" else stage
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            background[name] = background.get(name, 0.0) + (time.perf_counter() - t0) * 1e3
+
+    return timed
+
+
 def _extra_timings(t: Timings, ctx: GpuContext, clock: StageClock,
                    background: dict[str, float]) -> None:
     """Start-up, device opening and the work of other threads, beside the wall stages."""
@@ -715,6 +798,7 @@ def _bake_cubes(ctx: GpuContext, rgb: np.ndarray, face: int, recipe: BakeRecipe,
                 quality: Quality, primer: Primer | None = None, *, encoder: str = "gpu",
                 main: bool = True, sheen: bool = False,
                 schedules: dict[SpecularSchedule, str] | None = None,
+                feed: Callable[[], Any] | None = None,
                 ) -> tuple[dict[str, Ktx2Texture], dict[str, float], _Floats | None]:
     """Record every cube stage into one encoder, submit once, read back the products.
 
@@ -724,62 +808,69 @@ def _bake_cubes(ctx: GpuContext, rgb: np.ndarray, face: int, recipe: BakeRecipe,
     ispc-texcomp (codecs/bc6h_cpu.py). ``schedules``: the engine targets' specular chains
     (schedule -> pass label), prefiltered from the same source cube in the same submission
     (one equal to the products' chain is that chain) and read back as floats with the skybox
-    and the irradiance.
+    and the irradiance. ``feed``: a batch's gate (:meth:`BakeGates.feed`) held from the
+    upload to the submission, not while the GPU works.
     """
     schedules = schedules or {}
     gpu_bc6h = recipe.compress and encoder == "gpu"
-    with timed("record"):
-        from iblkit.codecs.bc6h_quality import bc6h_rmsle
-        from iblkit.gpu.kernels import PassTimer
-        from iblkit.gpu.resources import wait_idle
-        from iblkit.gpu.textures import read_level
-        from iblkit.ibl.cubemap import equirect_to_cube, generate_cube_mips
-        from iblkit.ibl.irradiance import irradiance, pack_irradiance
-        from iblkit.ibl.prefilter import PrefilterConfig, prefilter
-        from iblkit.ibl.sheen import sheen_prefilter
+    fed = contextlib.ExitStack()
+    if feed is not None:
+        with timed("batch_wait", announce=False):
+            fed.enter_context(feed())
+    with fed:
+        with timed("record"):
+            from iblkit.codecs.bc6h_quality import bc6h_rmsle
+            from iblkit.gpu.kernels import PassTimer
+            from iblkit.gpu.resources import wait_idle
+            from iblkit.gpu.textures import read_level
+            from iblkit.ibl.cubemap import equirect_to_cube, generate_cube_mips
+            from iblkit.ibl.irradiance import irradiance, pack_irradiance
+            from iblkit.ibl.prefilter import PrefilterConfig, prefilter
+            from iblkit.ibl.sheen import sheen_prefilter
 
-        timer = PassTimer(ctx)
-        command_encoder = ctx.device.create_command_encoder(label="bake")
-        cube = equirect_to_cube(ctx, rgb, face, command_encoder=command_encoder, timer=timer)
-        generate_cube_mips(ctx, cube.texture, command_encoder=command_encoder, timer=timer)
-        config = PrefilterConfig(size=recipe.prefilter_size, mip_count=recipe.prefilter_mips,
-                                 samples=recipe.samples)
-        cubes: dict[str, Any] = {}  # the prefiltered chains to read back (and encode)
-        if main or schedules:
-            irr = irradiance(ctx, cube.texture, size=recipe.irradiance_size,
-                             command_encoder=command_encoder, timer=timer)
-        if main:
-            cubes["prefiltered"] = prefilter(ctx, cube.texture, config,
-                                             command_encoder=command_encoder, timer=timer)
-        if sheen:
-            cubes["sheen"] = sheen_prefilter(ctx, cube.texture,
-                                             replace(config, samples=recipe.sheen_samples),
-                                             command_encoder=command_encoder, timer=timer)
-        products_chain = SpecularSchedule.linear(recipe.prefilter_size, recipe.prefilter_mips)
-        chains: dict[SpecularSchedule, Any] = {}
-        for sched, label in schedules.items():
-            if main and sched == products_chain:  # the same taps, the same texels
-                chains[sched] = cubes["prefiltered"]
-                continue
-            chains[sched] = prefilter(
-                ctx, cube.texture, replace(config, size=sched.face_size, mip_count=sched.levels,
-                                           roughness=sched.roughness),
-                command_encoder=command_encoder, timer=timer, label=label)
-        encoded: dict[str, Any] = {}
-        if gpu_bc6h:
-            from iblkit.codecs.bc6h import encode_bc6h
-
+            timer = PassTimer(ctx)
+            command_encoder = ctx.device.create_command_encoder(label="bake")
+            cube = equirect_to_cube(ctx, rgb, face, command_encoder=command_encoder, timer=timer)
+            generate_cube_mips(ctx, cube.texture, command_encoder=command_encoder, timer=timer)
+            config = PrefilterConfig(size=recipe.prefilter_size, mip_count=recipe.prefilter_mips,
+                                     samples=recipe.samples)
+            cubes: dict[str, Any] = {}  # the prefiltered chains to read back (and encode)
+            if main or schedules:
+                irr = irradiance(ctx, cube.texture, size=recipe.irradiance_size,
+                                 command_encoder=command_encoder, timer=timer)
             if main:
-                encoded["skybox"] = encode_bc6h(ctx, cube.texture, quality=recipe.bc6h_quality,
-                                                mips=[0], command_encoder=command_encoder,
-                                                timer=timer)
-            for name, chain in cubes.items():
-                encoded[name] = encode_bc6h(ctx, chain, quality=recipe.bc6h_quality,
-                                            command_encoder=command_encoder, timer=timer)
-        timer.resolve(command_encoder)
-    await_compile(primer, timed)
+                cubes["prefiltered"] = prefilter(ctx, cube.texture, config,
+                                                 command_encoder=command_encoder, timer=timer)
+            if sheen:
+                cubes["sheen"] = sheen_prefilter(ctx, cube.texture,
+                                                 replace(config, samples=recipe.sheen_samples),
+                                                 command_encoder=command_encoder, timer=timer)
+            products_chain = SpecularSchedule.linear(recipe.prefilter_size, recipe.prefilter_mips)
+            chains: dict[SpecularSchedule, Any] = {}
+            for sched, label in schedules.items():
+                if main and sched == products_chain:  # the same taps, the same texels
+                    chains[sched] = cubes["prefiltered"]
+                    continue
+                chains[sched] = prefilter(
+                    ctx, cube.texture, replace(config, size=sched.face_size, mip_count=sched.levels,
+                                               roughness=sched.roughness),
+                    command_encoder=command_encoder, timer=timer, label=label)
+            encoded: dict[str, Any] = {}
+            if gpu_bc6h:
+                from iblkit.codecs.bc6h import encode_bc6h
+
+                if main:
+                    encoded["skybox"] = encode_bc6h(ctx, cube.texture, quality=recipe.bc6h_quality,
+                                                    mips=[0], command_encoder=command_encoder,
+                                                    timer=timer)
+                for name, chain in cubes.items():
+                    encoded[name] = encode_bc6h(ctx, chain, quality=recipe.bc6h_quality,
+                                                command_encoder=command_encoder, timer=timer)
+            timer.resolve(command_encoder)
+        await_compile(primer, timed)
+        with timed("gpu"):
+            ctx.queue.submit([command_encoder.finish()])
     with timed("gpu"):
-        ctx.queue.submit([command_encoder.finish()])
         wait_idle(ctx)
     products: dict[str, Ktx2Texture] = {}
     with timed("readback"):
