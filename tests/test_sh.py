@@ -256,3 +256,28 @@ def test_babylon_polynomial_is_babylons_own() -> None:
     np.testing.assert_allclose(_babylon_shader(ours, n), exact_scaled, rtol=1e-12, atol=1e-12)
     exact = sh.evaluate(sh.irradiance_coefficients(L), n) / math.pi
     assert np.abs(_babylon_shader(ours, n) - exact).max() > 1e-3 * np.abs(exact).max()
+
+
+@pytest.mark.parametrize("dtype", [np.float16, np.float32])
+def test_projection_bits_do_not_depend_on_the_threads(monkeypatch, dtype) -> None:
+    """The rows are reduced in spans on the shared pool: every split gives the serial bits
+    (each row's sums are its own; the rows are added in one order at the end)."""
+    from iblkit import chunked
+
+    rng = np.random.default_rng(11)
+    env = (rng.gamma(0.5, 2.0, (203, 406, 3)) * 10).astype(dtype)
+    got = []
+    for threads in (1, 2, 3, 7):
+        monkeypatch.setattr(chunked, "threads", threads)
+        got.append(sh.project_equirect(env).tobytes())
+    assert len(set(got)) == 1
+    # against the serial float64 reduction written out here
+    h, w = env.shape[:2]
+    p = (np.arange(w + 1) / w - 0.5) * 2.0 * math.pi
+    trig = np.stack([np.diff(p), np.diff(np.sin(p)), -np.diff(np.cos(p)),
+                     np.diff(np.sin(2 * p)) / 2, -np.diff(np.cos(2 * p)) / 2], 1)
+    rows = np.einsum("hwc,wk->hkc", env.astype(np.float64), trig)
+    band = -np.diff(np.cos(np.arange(h + 1) * math.pi / h))  # each row's ∫ d(sin latitude)
+    l00 = sh.K[0] * (band[:, None] * rows[:, 0]).sum(0)
+    monkeypatch.setattr(chunked, "threads", 2)
+    assert np.allclose(l00, sh.project_equirect(env)[0], rtol=1e-12)

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from iblkit import chunked
 from iblkit.errors import InputError
 
 #: Normalisation constants of the 9 basis functions (orthonormal, no Condon–Shortley sign).
@@ -68,9 +69,15 @@ def project_equirect(rgb: np.ndarray) -> np.ndarray:
     trig = np.stack([np.diff(p), np.diff(np.sin(p)), -np.diff(np.cos(p)),
                      np.diff(np.sin(2 * p)) / 2, -np.diff(np.cos(2 * p)) / 2], 1)
     rows = np.empty((h, 5, 3))
-    for r0 in range(0, h, _ROWS):
-        block = np.asarray(rgb[r0:r0 + _ROWS, :, :3], np.float64)
-        rows[r0:r0 + _ROWS] = np.matmul(block.transpose(0, 2, 1), trig).transpose(0, 2, 1)
+
+    def reduce_rows(a: int, b: int) -> None:  # each row's sums are its own: any split, same bits
+        for r0 in range(a, b, _ROWS):
+            r1 = min(b, r0 + _ROWS)
+            block = np.asarray(rgb[r0:r1, :, :3], np.float64)
+            rows[r0:r1] = np.matmul(block.transpose(0, 2, 1), trig).transpose(0, 2, 1)
+
+    # row spans on the shared pool: the float64 conversion and matmul free the GIL
+    chunked.for_spans(reduce_rows, h, _ROWS)
     s = np.clip(np.cos(np.arange(h + 1) * math.pi / h), -1.0, 1.0)  # sin(lat) at row edges
     c = np.sqrt(1.0 - s * s)
 
