@@ -87,5 +87,19 @@ def run(opts: Options) -> dict[str, Any]:
         gpu_busy=sum(gpu_ms) / 1e3 / wall if any(gpu_ms) else None,
         gpu_ms_per_map=statistics.median(gpu_ms) if gpu_ms else None,
         wall_stages_ms=per_map)],
-        "info": {"maps": n, "adapter": manifests[0]["adapter"] if manifests else None}}
+        "info": {"maps": n, "adapter": manifests[0]["adapter"] if manifests else None,
+                 **_pipeline()}}
+
+
+def _pipeline() -> dict[str, Any]:
+    """The local executor's bake threads and held-map budget (a tree before the pipeline has
+    threads only)."""
+    from iblkit.batch import local
+
+    out: dict[str, Any] = {"bakes_in_flight": getattr(local, "BAKES_IN_FLIGHT", None)}
+    try:
+        from iblkit.ibl.bake_gates import DEFAULT_HELD_TEXELS
+    except ImportError:
+        return out
+    return {**out, "held_texels": DEFAULT_HELD_TEXELS}
 
