@@ -1,15 +1,18 @@
 #!/usr/bin/env bash
 # Every GPU figure the open issues need, in two device calls of under 10 minutes each (a call's
 # limit): `bash benchmarks/gpu_session.sh 1`, then, on the same warm machine when device time
-# is left, `bash benchmarks/gpu_session.sh 2`. Sections run in priority order, each with its
-# own time limit, so a call cut short keeps the first ones; every section prints its exit
-# status, and a benchmark that runs out of time says so (and exits non-zero).
+# is left, `bash benchmarks/gpu_session.sh 2` (and `3`: issue 32's host levers after i32b, about
+# 5 minutes). Sections run in priority order, each with its own time limit, so a call cut short
+# keeps the first ones; every section prints its exit status, and a benchmark that runs out of
+# time says so (and exits non-zero).
 # Here, first:
 #   bash benchmarks/gpu_host.sh fetch                       # .whl .gl .devshared
 #   # keep .devshared/data/hdri/blender_sunrise_rgbe.hdr (1.35 MB): the processes workload and
 #   # glTF-IBL-Sampler read it; over the 64 MiB carry limit, drop other maps, not this one
 #   mkdir -p .devtmp/base && git archive 28e8fc8 src | tar -x -C .devtmp/base
 #   rm -rf .devtmp/base/src/iblkit/data                     # the tree before issues 29 and 32
+#   mkdir -p .devtmp/i32b_base && git archive 164e356 src | tar -x -C .devtmp/i32b_base
+#   rm -rf .devtmp/i32b_base/src/iblkit/data                # part 3: the tree before i32b
 # Then run it on the device, carrying .whl .gl .devshared .devtmp; everything lands in $OUT
 # (log.txt, pytest.txt, the harness' records as .tgz).
 set -o pipefail
@@ -47,5 +50,17 @@ sec bc7 gpu threads per block, issue 29
 timeout 80 python3 benchmarks/bench_bc7_gpu.py --sizes 2048,4096 --runs 2 --quality fast,default --no-bc5 --threads 32,64,128 --time-limit 70 2>&1 | tee -a $L; st $?
 sec every workload twice at smoke sizes, issue 32 item 3
 timeout 100 python3 -m pytest -q -m slow -p no:cacheprovider tests/test_benchmarks_harness.py 2>&1 | tail -15 | tee -a $L; st $?
+fi
+if [ "$part" = 3 ]; then
+sec issue 32 host levers after i32b: opening the GPU per step and per feature
+timeout 70 python3 benchmarks/bench_device_open.py --runs 5 --time-limit 60 2>&1 | tee -a $L; st $?
+sec batch-bake and bake-8k, the tree before i32b and this one alternated, issue 32
+B="PYTHONPATH=$PWD/.devtmp/i32b_base/src:$PYTHONPATH"
+for r in 1 2; do
+  timeout 75 python3 -m benchmarks run --only batch-bake,bake-8k --no-companions --repeat 1 --timeout 60 --out /tmp/i32b_new$r 2>&1 | tee -a $L; st $?
+  env "$B" timeout 75 python3 -m benchmarks run --only batch-bake,bake-8k --no-companions --repeat 1 --timeout 60 --out /tmp/i32b_base$r 2>&1 | tee -a $L; st $?
+done
+timeout 60 python3 -m benchmarks run --only bake-stages --repeat 2 --timeout 50 --base .devtmp/i32b_base/src --out /tmp/i32b_stages 2>&1 | tee -a $L; st $?
+tar -C /tmp -czf $OUT/i32b.tgz i32b_new1 i32b_new2 i32b_base1 i32b_base2 i32b_stages 2>/dev/null
 fi
 sec done

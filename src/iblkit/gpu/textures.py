@@ -91,7 +91,9 @@ def read_level(ctx: GpuContext, tex: Any, mip: int = 0) -> np.ndarray:
         (w, h, layers),
     )
     dtype, ch = _NUMPY[tex.format]
-    return np.frombuffer(raw, dtype=dtype).reshape(layers, h, w, ch).copy()
+    out = np.frombuffer(raw, dtype=dtype).reshape(layers, h, w, ch)
+    # wgpu returns the texels in a fresh bytearray of their own: already a writable array
+    return out if out.flags.writeable else out.copy()
 
 
 def write_level(ctx: GpuContext, tex: Any, data: np.ndarray, mip: int = 0) -> None:
