@@ -69,14 +69,14 @@ def test_one_bake_feeds_the_gpu_at_a_time_and_errors_release_the_gates():
 
 def test_a_pipelined_batch_writes_the_bytes_of_bakes_one_by_one(ctx, tmp_path, monkeypatch):
     from iblkit import bake_environment
-    from iblkit.batch import local, run_batch
+    from iblkit.batch import run_batch
 
     lib = make_library(tmp_path / "lib", envs=5, textures=0)
     made: list[BakeGates] = []
 
     class Watched(BakeGates):  # the executor's gates, kept for the checks below
         def __init__(self) -> None:
-            super().__init__(held_texels=2 * 64 * 32)  # two of the 64×32 maps at once
+            super().__init__(held_texels=64 * 32)  # one of the 64×32 maps at a time
             made.append(self)
 
     import iblkit.ibl.bake_gates as gates_module
@@ -85,7 +85,7 @@ def test_a_pipelined_batch_writes_the_bytes_of_bakes_one_by_one(ctx, tmp_path, m
     report = run_batch(lib, tmp_path / "out", recipe=recipe(), use_cache=False)
     assert not report.failed
     assert len(made) == 1 and made[0].peak_feeding == 1
-    assert 1 <= made[0].peak_held <= 2 < local.BAKES_IN_FLIGHT + 1
+    assert made[0].peak_held == 1  # the budget, below the executor's threads
     for sky in sorted(lib.glob("*.exr")):  # the same maps, one bake at a time, no gates
         bake_environment(sky, output_dir=tmp_path / "ref" / "env" / sky.stem, recipe=recipe(),
                          use_cache=False)

@@ -22,9 +22,12 @@ from iblkit.codecs.gpu_batch import GpuBatcher
 #: Default parallel textures, as ``iblkit textures``: each large job holds a lot of memory.
 MAX_DEFAULT_JOBS = 4
 #: Bake threads on the GPU context: one loading, one feeding or on the GPU, one reading back
-#: and writing. The maps they hold are bounded by the gates' texel budget (four 1024×512
-#: maps; one 8k map, ~0.8 GB of working set, at a time).
+#: and writing; each holds at most one map, and the gates' texel budget holds 8k maps to two
+#: (~0.8 GB of working set each).
 BAKES_IN_FLIGHT = 3
+#: On a CPU driver (lavapipe) the "GPU" work already runs on every core: a third bake only
+#: competes for them (2-core VM, 12-map batches: 0.90× the maps/s of two, medians of 3).
+CPU_BAKES_IN_FLIGHT = 2
 
 
 def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None],
@@ -43,7 +46,7 @@ def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None]
         from iblkit.ibl.bake_gates import BakeGates
 
         gates = BakeGates()
-        with ThreadPoolExecutor(max_workers=min(BAKES_IN_FLIGHT, len(env)),
+        with ThreadPoolExecutor(max_workers=min(bake_threads(), len(env)),
                                 thread_name_prefix="iblkit-batch-bake") as pool:
             for f in [pool.submit(lambda i=i: done(i, run_task(tasks[i], gates=gates)["record"]))
                       for i in env]:
@@ -65,6 +68,19 @@ def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None]
                     f.result()
     finally:
         gpu.join()
+
+
+def bake_threads() -> int:
+    """:data:`BAKES_IN_FLIGHT`, or :data:`CPU_BAKES_IN_FLIGHT` when the bakes' adapter is a
+    CPU driver (a context that cannot open leaves each bake to report it)."""
+    from iblkit.errors import IblkitError
+    from iblkit.gpu import get_context
+
+    try:
+        cpu = get_context().info.adapter_type == "CPU"
+    except IblkitError:
+        return BAKES_IN_FLIGHT
+    return CPU_BAKES_IN_FLIGHT if cpu else BAKES_IN_FLIGHT
 
 
 @contextlib.contextmanager

@@ -21,9 +21,10 @@ import threading
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
-#: Texels of source maps held at once by default: four 1024×512 maps, one 8192×4096 map (a
-#: map larger than the budget still runs, alone).
-DEFAULT_HELD_TEXELS = 4 * 1024 * 512
+#: Texels of source maps held at once by default: two 8192×4096 maps (~0.8 GB of working set
+#: each, as two bakes in flight held before the pipeline); smaller maps are bounded by the
+#: executor's bake threads. A map larger than the budget still runs, alone.
+DEFAULT_HELD_TEXELS = 2 * 8192 * 4096
 
 
 @dataclass
