@@ -629,7 +629,7 @@ class _HostJobs:
         self.plan, self.found = plan, found
         keys, cache = plan.keys, plan.cache
         assert keys is not None
-        self.pool = ThreadPoolExecutor(max_workers=3, thread_name_prefix="iblkit-host")
+        self.pool = ThreadPoolExecutor(max_workers=3, thread_name_prefix="iblkit-bake-host")
         self.alias = self.sh = self.luts = None
         if need.alias_table:
             self.alias = self.pool.submit(_build_alias, rgb, src, cache, keys.alias_table,
