@@ -180,3 +180,27 @@ def test_the_bake_command_line_loads_no_gpu_layer_before_it_runs():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=120, check=True)
     assert done.stdout.strip() == "[]"
+
+
+def test_host_jobs_on_one_worker_or_three_give_the_same_bytes(ctx, tmp_path, monkeypatch):
+    """The alias table, SH and LUTs run on three workers on hosts with cores to spare and on
+    one (in turn) below HOST_JOB_CORES: the same files, and the LUT built off the bake's
+    thread either way."""
+    from iblkit import chunked
+    from iblkit.ibl import bake as bake_module
+
+    monkeypatch.setattr(chunked, "threads", bake_module.HOST_JOB_CORES)
+    assert bake_module.host_job_workers() == 3
+    monkeypatch.setattr(chunked, "threads", bake_module.HOST_JOB_CORES - 1)
+    assert bake_module.host_job_workers() == 1
+    rng = np.random.default_rng(8)
+    env = write_exr(tmp_path / "n.exr", rng.gamma(0.5, 2.0, (32, 64, 3)).astype(np.float32))
+    files = {}
+    for workers in (1, 3):
+        monkeypatch.setattr(bake_module, "host_job_workers", lambda w=workers: w)
+        bake = bake_environment(env, output_dir=tmp_path / f"w{workers}", recipe=SMALL,
+                                use_cache=False, cache=Cache(tmp_path / f"cache{workers}"))
+        files[workers] = {n: p.read_bytes() for n, p in bake.paths.items()}
+        assert bake.manifest["sh"] is not None and "alias_table" in files[workers]
+        assert "brdf_lut" not in bake.manifest["timings_ms"]["wall"]
+    assert files[1] == files[3] and len(files[1]) == 5

@@ -616,20 +616,33 @@ class _Plan:
                                cache_hits=found.hits, target_paths=placed.targets)
 
 
+#: Cores from which the alias table, SH and the LUTs each get a worker of their own; below,
+#: one worker does them in turn (on 2 cores three jobs beside the upload, whose fill threads
+#: are on the path to the GPU, slowed a 12-map batch by 2-14 %).
+HOST_JOB_CORES = 4
+
+
+def host_job_workers() -> int:
+    from iblkit import chunked
+
+    return 3 if chunked.threads >= HOST_JOB_CORES else 1
+
+
 class _HostJobs:
-    """The bake's host work that needs no GPU result, each on a worker of its own from the
-    moment its inputs exist: the alias table and SH from the loaded pixels (numpy, mostly
-    outside the GIL), and the LUTs once the context is open (submitted before the cubes, so
-    their read-back waits for them alone). Each writes its cache entry on its worker; the
-    time goes to ``background``, the wait for them to the ``alias_wait`` and ``lut_wait``
-    stages."""
+    """The bake's host work that needs no GPU result, on workers from the moment its inputs
+    exist: the alias table and SH from the loaded pixels (numpy, mostly outside the GIL; each
+    also splits its passes over the shared host pool), and the LUTs once the context is open
+    (with a worker of their own, submitted before the cubes, so their read-back waits for
+    them alone). Each writes its cache entry on its worker; the time goes to ``background``,
+    the wait for them to the ``alias_wait`` and ``lut_wait`` stages."""
 
     def __init__(self, plan: _Plan, rgb: np.ndarray, src: Path, found: _Found,
                  need: _Needs) -> None:
         self.plan, self.found = plan, found
         keys, cache = plan.keys, plan.cache
         assert keys is not None
-        self.pool = ThreadPoolExecutor(max_workers=3, thread_name_prefix="iblkit-bake-host")
+        self.pool = ThreadPoolExecutor(max_workers=host_job_workers(),
+                                       thread_name_prefix="iblkit-bake-host")
         self.alias = self.sh = self.luts = None
         if need.alias_table:
             self.alias = self.pool.submit(_build_alias, rgb, src, cache, keys.alias_table,
