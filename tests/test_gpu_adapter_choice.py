@@ -72,6 +72,16 @@ def test_a_cpu_answer_is_checked_against_every_adapter(fake):
     assert ctx.adapter is gpu_adapter and ctx.chosen_by == "enumerated"
 
 
+def test_the_import_time_is_the_first_calls(monkeypatch):
+    """A listing after a request finds wgpu imported: the opening keeps the first figure."""
+    times = {"wgpu_import": 123.0}
+    device._wgpu(None, False, times)
+    assert times["wgpu_import"] == 123.0
+    fresh: dict[str, float] = {}
+    device._wgpu(None, False, fresh)
+    assert fresh["wgpu_import"] >= 0
+
+
 def test_a_cpu_only_machine_still_gets_its_cpu_driver(fake):
     lavapipe = FakeAdapter("llvmpipe", "CPU")
     gpu = fake(lavapipe, [lavapipe])

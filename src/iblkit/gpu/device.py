@@ -145,8 +145,8 @@ def _wgpu(spec: str | None, listing: bool, times: dict[str, float] | None) -> An
     driver_cache.prepare()
     if not prebuilt_ffi.install():  # the backend without parsing wgpu.h in this process
         speed_up_wgpu()  # else wgpu's cdef parsed it: speed up its later type parses
-    if times is not None:
-        times["wgpu_import"] = (time.perf_counter() - t0) * 1e3
+    if times is not None:  # the first call's (a listing after a request finds it imported)
+        times.setdefault("wgpu_import", (time.perf_counter() - t0) * 1e3)
     _create_instance(spec, listing)
     return wgpu.gpu
 
