@@ -54,6 +54,8 @@ fi
 if [ "$part" = 3 ]; then
 sec issue 32 host levers after i32b: opening the GPU per step and per feature
 timeout 70 python3 benchmarks/bench_device_open.py --runs 5 --time-limit 60 2>&1 | tee -a $L; st $?
+sec does one thread's GPU wait stall another's upload and submit on NVIDIA, issue 32 item 2
+timeout 40 python3 benchmarks/bench_queue_lock.py --runs 3 --seconds 0.3 2>&1 | tee -a $L; st $?
 sec batch-bake and bake-8k, the tree before i32b and this one alternated, issue 32
 B="PYTHONPATH=$PWD/.devtmp/i32b_base/src:$PYTHONPATH"
 for r in 1 2; do

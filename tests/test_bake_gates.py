@@ -1,5 +1,5 @@
-"""The batch's bake pipeline: the gates bound the maps held and let one bake feed the GPU at a
-time; a pipelined batch writes the same bytes as the same maps baked one after another."""
+"""The batch's memory bound: the gates keep the maps held within a texel budget; a batch
+under a one-map budget writes the same bytes as the same maps baked one after another."""
 
 from __future__ import annotations
 
@@ -51,23 +51,16 @@ def test_a_map_larger_than_the_budget_runs_alone():
     assert inside == [1, 1, 1, 1] and gates.peak_held == 1
 
 
-def test_one_bake_feeds_the_gpu_at_a_time_and_errors_release_the_gates():
-    gates = BakeGates()
-
-    def bake(i: int) -> None:
-        with gates.hold(10), gates.feed():
-            time.sleep(0.01)
-
-    _run_threads(5, bake)
-    assert gates.peak_feeding == 1
-    with pytest.raises(RuntimeError), gates.hold(10), gates.feed():
+def test_a_failed_bake_releases_its_room():
+    gates = BakeGates(held_texels=10)
+    with pytest.raises(RuntimeError), gates.hold(10):
         raise RuntimeError("a bake failed")
-    assert gates._held_count == 0 and gates._feeding == 0
-    with gates.hold(10), gates.feed():  # nothing left locked
+    assert gates._held_count == 0 and gates._held == 0
+    with gates.hold(10):  # nothing left held
         pass
 
 
-def test_a_pipelined_batch_writes_the_bytes_of_bakes_one_by_one(ctx, tmp_path, monkeypatch):
+def test_a_bounded_batch_writes_the_bytes_of_bakes_one_by_one(ctx, tmp_path, monkeypatch):
     from iblkit import bake_environment
     from iblkit.batch import run_batch
 
@@ -84,7 +77,7 @@ def test_a_pipelined_batch_writes_the_bytes_of_bakes_one_by_one(ctx, tmp_path, m
     monkeypatch.setattr(gates_module, "BakeGates", Watched)
     report = run_batch(lib, tmp_path / "out", recipe=recipe(), use_cache=False)
     assert not report.failed
-    assert len(made) == 1 and made[0].peak_feeding == 1
+    assert len(made) == 1
     assert made[0].peak_held == 1  # the budget, below the executor's threads
     for sky in sorted(lib.glob("*.exr")):  # the same maps, one bake at a time, no gates
         bake_environment(sky, output_dir=tmp_path / "ref" / "env" / sky.stem, recipe=recipe(),

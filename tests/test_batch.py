@@ -185,10 +185,9 @@ def test_batch_unknown_target_stops_before_any_work(tmp_path):
             run_batch(lib, tmp_path / "out", recipe=recipe_, targets=bad)
     assert not (tmp_path / "out").exists()
 
-def test_local_bakes_run_in_flight_on_one_context(tmp_path, monkeypatch):
-    """The local executor keeps BAKES_IN_FLIGHT bakes going on a GPU (one loads while one is
-    on the GPU and one writes), CPU_BAKES_IN_FLIGHT on a CPU driver, never more, and every
-    item is reported once."""
+def test_local_bakes_run_two_at_a_time_on_one_context(tmp_path, monkeypatch):
+    """The local executor keeps BAKES_IN_FLIGHT bakes going (one waits for the GPU while the
+    next loads), never more, and every item is reported once."""
     import threading
     import time
 
@@ -210,13 +209,7 @@ def test_local_bakes_run_in_flight_on_one_context(tmp_path, monkeypatch):
     monkeypatch.setattr(local, "run_task", fake_task)
     tasks = [Task(BatchItem("env", tmp_path / f"m{i}.exr", f"m{i}", f"m{i}.exr"),
                   str(tmp_path), "marker", "staging") for i in range(6)]
-    for adapter_type, threads in (("DiscreteGPU", local.BAKES_IN_FLIGHT),
-                                  ("CPU", local.CPU_BAKES_IN_FLIGHT)):
-        info = type("Info", (), {"adapter_type": adapter_type})()
-        monkeypatch.setattr("iblkit.gpu.get_context",
-                            lambda adapter=None, info=info: type("Ctx", (), {"info": info})())
-        seen: list[int] = []
-        peak[0] = 0
-        local.run_local(tasks, lambda i, record, seen=seen: seen.append(i))
-        assert sorted(seen) == list(range(6))
-        assert peak[0] == threads
+    seen: list[int] = []
+    local.run_local(tasks, lambda i, record: seen.append(i))
+    assert sorted(seen) == list(range(6))
+    assert peak[0] == local.BAKES_IN_FLIGHT

@@ -1,9 +1,8 @@
-"""The local executor: bakes on this process's one GPU context as a pipeline of
-:data:`BAKES_IN_FLIGHT` threads and one :class:`~iblkit.ibl.bake_gates.BakeGates` (while map
-i is on the GPU, map i+1 loads, uploads and records, one bake feeding the GPU at a time, and
-map i-1 is read back, encoded and written; the maps held in memory stay within the gates'
-texel budget), textures on a thread pool (the block encoders release the GIL), both at
-once. On the GPU block encoders the textures share submissions through one
+"""The local executor: bakes on this process's one GPU context, :data:`BAKES_IN_FLIGHT` at
+a time (while one waits for the GPU, the other loads its map or writes its products), the maps
+they hold within the texel budget of one :class:`~iblkit.ibl.bake_gates.BakeGates`; textures
+on a thread pool (the block encoders release the GIL), both at once. On the GPU block
+encoders the textures share submissions through one
 :class:`~iblkit.codecs.gpu_batch.GpuBatcher` (its texel budget bounds what is held for the
 GPU), as in ``iblkit textures``."""
 
@@ -21,13 +20,10 @@ from iblkit.codecs.gpu_batch import GpuBatcher
 
 #: Default parallel textures, as ``iblkit textures``: each large job holds a lot of memory.
 MAX_DEFAULT_JOBS = 4
-#: Bake threads on the GPU context: one loading, one feeding or on the GPU, one reading back
-#: and writing; each holds at most one map, and the gates' texel budget holds 8k maps to two
-#: (~0.8 GB of working set each).
-BAKES_IN_FLIGHT = 3
-#: On a CPU driver (lavapipe) the "GPU" work already runs on every core: a third bake only
-#: competes for them (2-core VM, 12-map batches: 0.90× the maps/s of two, medians of 3).
-CPU_BAKES_IN_FLIGHT = 2
+#: Bakes at once on the GPU context. More do not help: with wgpu-native a thread's upload and
+#: submission wait while another waits for the GPU (``iblkit.ibl.bake_gates``), so two already
+#: overlap what can be overlapped (a load, read-backs' host side, encoding and writes).
+BAKES_IN_FLIGHT = 2
 
 
 def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None],
@@ -46,7 +42,7 @@ def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None]
         from iblkit.ibl.bake_gates import BakeGates
 
         gates = BakeGates()
-        with ThreadPoolExecutor(max_workers=min(bake_threads(), len(env)),
+        with ThreadPoolExecutor(max_workers=min(BAKES_IN_FLIGHT, len(env)),
                                 thread_name_prefix="iblkit-batch-bake") as pool:
             for f in [pool.submit(lambda i=i: done(i, run_task(tasks[i], gates=gates)["record"]))
                       for i in env]:
@@ -68,19 +64,6 @@ def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None]
                     f.result()
     finally:
         gpu.join()
-
-
-def bake_threads() -> int:
-    """:data:`BAKES_IN_FLIGHT`, or :data:`CPU_BAKES_IN_FLIGHT` when the bakes' adapter is a
-    CPU driver (a context that cannot open leaves each bake to report it)."""
-    from iblkit.errors import IblkitError
-    from iblkit.gpu import get_context
-
-    try:
-        cpu = get_context().info.adapter_type == "CPU"
-    except IblkitError:
-        return BAKES_IN_FLIGHT
-    return CPU_BAKES_IN_FLIGHT if cpu else BAKES_IN_FLIGHT
 
 
 @contextlib.contextmanager

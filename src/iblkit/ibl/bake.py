@@ -173,7 +173,7 @@ def bake_environment(
     one ``manifest.json`` in ``output_dir``; without it the products go to ``output_dir``.
     ``name`` is the stem of the targets' file names (default: the input's file stem).
     ``gates`` (:class:`iblkit.ibl.bake_gates.BakeGates`, shared by a batch's bakes on their
-    threads) bound the maps held in memory and let one bake at a time upload and submit.
+    threads) bound the maps held in memory.
     """
     notify = progress or (lambda stage, event: None)
     clock = StageClock(notify)
@@ -283,7 +283,7 @@ class _Plan:
     opts: SourceOptions
     output_dir: str | Path | None
     name: str | None = None  # the targets' file-name stem (None: the input's stem)
-    gates: BakeGates | None = None  # a batch's pipeline (None: a bake on its own)
+    gates: BakeGates | None = None  # a batch's memory bound (None: a bake on its own)
     keys: ProductKeys | None = None
     kind: str | None = None  # the resolved BC6H encoder, once known
     background: dict[str, float] = field(default_factory=dict)
@@ -482,8 +482,7 @@ class _Plan:
             schedules = _distinct_schedules(missing, self.recipe)
             built, ms, floats = _bake_cubes(ctx, rgb, keys.face_size, self.recipe,
                                             self.timed, quality, primer, encoder=kind,
-                                            main=main, sheen=sheen, schedules=schedules,
-                                            feed=self.gates.feed if self.gates else None)
+                                            main=main, sheen=sheen, schedules=schedules)
             self.gpu_ms.update(ms)
             with self.timed("write"):
                 for name, tex in built.items():
@@ -811,7 +810,6 @@ def _bake_cubes(ctx: GpuContext, rgb: np.ndarray, face: int, recipe: BakeRecipe,
                 quality: Quality, primer: Primer | None = None, *, encoder: str = "gpu",
                 main: bool = True, sheen: bool = False,
                 schedules: dict[SpecularSchedule, str] | None = None,
-                feed: Callable[[], Any] | None = None,
                 ) -> tuple[dict[str, Ktx2Texture], dict[str, float], _Floats | None]:
     """Record every cube stage into one encoder, submit once, read back the products.
 
@@ -821,69 +819,62 @@ def _bake_cubes(ctx: GpuContext, rgb: np.ndarray, face: int, recipe: BakeRecipe,
     ispc-texcomp (codecs/bc6h_cpu.py). ``schedules``: the engine targets' specular chains
     (schedule -> pass label), prefiltered from the same source cube in the same submission
     (one equal to the products' chain is that chain) and read back as floats with the skybox
-    and the irradiance. ``feed``: a batch's gate (:meth:`BakeGates.feed`) held from the
-    upload to the submission, not while the GPU works.
+    and the irradiance.
     """
     schedules = schedules or {}
     gpu_bc6h = recipe.compress and encoder == "gpu"
-    fed = contextlib.ExitStack()
-    if feed is not None:
-        with timed("batch_wait", announce=False):
-            fed.enter_context(feed())
-    with fed:
-        with timed("record"):
-            from iblkit.codecs.bc6h_quality import bc6h_rmsle
-            from iblkit.gpu.kernels import PassTimer
-            from iblkit.gpu.resources import wait_idle
-            from iblkit.gpu.textures import read_level
-            from iblkit.ibl.cubemap import equirect_to_cube, generate_cube_mips
-            from iblkit.ibl.irradiance import irradiance, pack_irradiance
-            from iblkit.ibl.prefilter import PrefilterConfig, prefilter
-            from iblkit.ibl.sheen import sheen_prefilter
+    with timed("record"):
+        from iblkit.codecs.bc6h_quality import bc6h_rmsle
+        from iblkit.gpu.kernels import PassTimer
+        from iblkit.gpu.resources import wait_idle
+        from iblkit.gpu.textures import read_level
+        from iblkit.ibl.cubemap import equirect_to_cube, generate_cube_mips
+        from iblkit.ibl.irradiance import irradiance, pack_irradiance
+        from iblkit.ibl.prefilter import PrefilterConfig, prefilter
+        from iblkit.ibl.sheen import sheen_prefilter
 
-            timer = PassTimer(ctx)
-            command_encoder = ctx.device.create_command_encoder(label="bake")
-            cube = equirect_to_cube(ctx, rgb, face, command_encoder=command_encoder, timer=timer)
-            generate_cube_mips(ctx, cube.texture, command_encoder=command_encoder, timer=timer)
-            config = PrefilterConfig(size=recipe.prefilter_size, mip_count=recipe.prefilter_mips,
-                                     samples=recipe.samples)
-            cubes: dict[str, Any] = {}  # the prefiltered chains to read back (and encode)
-            if main or schedules:
-                irr = irradiance(ctx, cube.texture, size=recipe.irradiance_size,
-                                 command_encoder=command_encoder, timer=timer)
+        timer = PassTimer(ctx)
+        command_encoder = ctx.device.create_command_encoder(label="bake")
+        cube = equirect_to_cube(ctx, rgb, face, command_encoder=command_encoder, timer=timer)
+        generate_cube_mips(ctx, cube.texture, command_encoder=command_encoder, timer=timer)
+        config = PrefilterConfig(size=recipe.prefilter_size, mip_count=recipe.prefilter_mips,
+                                 samples=recipe.samples)
+        cubes: dict[str, Any] = {}  # the prefiltered chains to read back (and encode)
+        if main or schedules:
+            irr = irradiance(ctx, cube.texture, size=recipe.irradiance_size,
+                             command_encoder=command_encoder, timer=timer)
+        if main:
+            cubes["prefiltered"] = prefilter(ctx, cube.texture, config,
+                                             command_encoder=command_encoder, timer=timer)
+        if sheen:
+            cubes["sheen"] = sheen_prefilter(ctx, cube.texture,
+                                             replace(config, samples=recipe.sheen_samples),
+                                             command_encoder=command_encoder, timer=timer)
+        products_chain = SpecularSchedule.linear(recipe.prefilter_size, recipe.prefilter_mips)
+        chains: dict[SpecularSchedule, Any] = {}
+        for sched, label in schedules.items():
+            if main and sched == products_chain:  # the same taps, the same texels
+                chains[sched] = cubes["prefiltered"]
+                continue
+            chains[sched] = prefilter(
+                ctx, cube.texture, replace(config, size=sched.face_size, mip_count=sched.levels,
+                                           roughness=sched.roughness),
+                command_encoder=command_encoder, timer=timer, label=label)
+        encoded: dict[str, Any] = {}
+        if gpu_bc6h:
+            from iblkit.codecs.bc6h import encode_bc6h
+
             if main:
-                cubes["prefiltered"] = prefilter(ctx, cube.texture, config,
-                                                 command_encoder=command_encoder, timer=timer)
-            if sheen:
-                cubes["sheen"] = sheen_prefilter(ctx, cube.texture,
-                                                 replace(config, samples=recipe.sheen_samples),
-                                                 command_encoder=command_encoder, timer=timer)
-            products_chain = SpecularSchedule.linear(recipe.prefilter_size, recipe.prefilter_mips)
-            chains: dict[SpecularSchedule, Any] = {}
-            for sched, label in schedules.items():
-                if main and sched == products_chain:  # the same taps, the same texels
-                    chains[sched] = cubes["prefiltered"]
-                    continue
-                chains[sched] = prefilter(
-                    ctx, cube.texture, replace(config, size=sched.face_size, mip_count=sched.levels,
-                                               roughness=sched.roughness),
-                    command_encoder=command_encoder, timer=timer, label=label)
-            encoded: dict[str, Any] = {}
-            if gpu_bc6h:
-                from iblkit.codecs.bc6h import encode_bc6h
-
-                if main:
-                    encoded["skybox"] = encode_bc6h(ctx, cube.texture, quality=recipe.bc6h_quality,
-                                                    mips=[0], command_encoder=command_encoder,
-                                                    timer=timer)
-                for name, chain in cubes.items():
-                    encoded[name] = encode_bc6h(ctx, chain, quality=recipe.bc6h_quality,
-                                                command_encoder=command_encoder, timer=timer)
-            timer.resolve(command_encoder)
-        await_compile(primer, timed)
-        with timed("gpu"):
-            ctx.queue.submit([command_encoder.finish()])
+                encoded["skybox"] = encode_bc6h(ctx, cube.texture, quality=recipe.bc6h_quality,
+                                                mips=[0], command_encoder=command_encoder,
+                                                timer=timer)
+            for name, chain in cubes.items():
+                encoded[name] = encode_bc6h(ctx, chain, quality=recipe.bc6h_quality,
+                                            command_encoder=command_encoder, timer=timer)
+        timer.resolve(command_encoder)
+    await_compile(primer, timed)
     with timed("gpu"):
+        ctx.queue.submit([command_encoder.finish()])
         wait_idle(ctx)
     products: dict[str, Ktx2Texture] = {}
     with timed("readback"):

@@ -1,17 +1,18 @@
-"""Gates that turn the bakes of a batch into a pipeline on one GPU context.
+"""The memory bound of a batch's bakes on one GPU context.
 
-The bakes run on a few threads; the gates order their phases so that while map i is on the
-GPU, map i+1 loads and then uploads and records (the next submission is ready when the GPU
-is free), and map i-1 is read back, encoded and written:
+The bakes run on a few threads; :meth:`BakeGates.hold` lets a bake load its map only while
+the maps held in memory stay within a texel budget (a map is held from its load until its
+bake has read back its cubes and the alias table and SH are built). A bake without gates
+(``bake_environment(gates=None)``) runs as before; the gates change when a bake loads,
+never what it computes, so the bytes are the same.
 
-- ``load``: reading and decoding the source, entered only while the maps held in memory stay
-  within a texel budget (the memory bound: a map is held from its load until its bake has
-  read back its cubes and the alias table and SH are built);
-- ``feed``: upload, recording and submission, one bake at a time (two bakes recording at
-  once would both submit later; the GPU wait and everything after it is outside the gate).
-
-A bake without gates (``bake_environment(stages=None)``) runs as before; the gates change
-when phases run, never what they compute, so the bytes are the same.
+No gate orders the bakes' GPU phases: with wgpu-native, while one thread waits for the GPU
+(any buffer map: the bake's wait, its read-backs) another thread's ``queue.write_texture`` and
+``queue.submit`` wait too (the device's poll holds its fence lock; benchmarks/bench_queue_lock.py
+measures it), so a bake's upload cannot overlap another's GPU wait on a shared device. A gate
+that let the next bake upload as soon as the last one submitted only lined the uploads up
+behind the GPU waits (2-core VM, 12-map batches, with three bake threads: 0.55-0.98x the
+maps/s of two bakes without it), so there is none.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 #: Texels of source maps held at once by default: two 8192×4096 maps (~0.8 GB of working set
-#: each, as two bakes in flight held before the pipeline); smaller maps are bounded by the
+#: each, as two bakes in flight held before the budget); smaller maps are bounded by the
 #: executor's bake threads. A map larger than the budget still runs, alone.
 DEFAULT_HELD_TEXELS = 2 * 8192 * 4096
 
@@ -32,14 +33,11 @@ class BakeGates:
     """Shared by the bakes of one batch; counts what it let through (for tests and reports)."""
 
     held_texels: int = DEFAULT_HELD_TEXELS
-    #: Most maps held in memory at once, and most bakes feeding the GPU at once, so far.
+    #: Most maps held in memory at once so far.
     peak_held: int = 0
-    peak_feeding: int = 0
     _held: int = 0
     _held_count: int = 0
-    _feeding: int = 0
     _cond: threading.Condition = field(default_factory=threading.Condition)
-    _feed: threading.Lock = field(default_factory=threading.Lock)
 
     @contextlib.contextmanager
     def hold(self, texels: int) -> Iterator[None]:
@@ -57,16 +55,3 @@ class BakeGates:
                 self._held -= texels
                 self._held_count -= 1
                 self._cond.notify_all()
-
-    @contextlib.contextmanager
-    def feed(self) -> Iterator[None]:
-        """Upload, record and submit: one bake at a time."""
-        with self._feed:
-            with self._cond:
-                self._feeding += 1
-                self.peak_feeding = max(self.peak_feeding, self._feeding)
-            try:
-                yield
-            finally:
-                with self._cond:
-                    self._feeding -= 1
