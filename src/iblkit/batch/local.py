@@ -1,9 +1,10 @@
 """The local executor: bakes on this process's one GPU context, :data:`BAKES_IN_FLIGHT` at
-a time (while one waits for the GPU, the next loads and uploads its map and the last writes
-its products; the number bounds the memory held), textures on a thread pool (the block
-encoders release the GIL), both at once. On the GPU block encoders the textures share
-submissions through one :class:`~iblkit.codecs.gpu_batch.GpuBatcher` (its texel budget
-bounds what is held for the GPU), as in ``iblkit textures``."""
+a time (while one waits for the GPU, the other loads its map or writes its products), the maps
+they hold within the texel budget of one :class:`~iblkit.ibl.bake_gates.BakeGates`; textures
+on a thread pool (the block encoders release the GIL), both at once. On the GPU block
+encoders the textures share submissions through one
+:class:`~iblkit.codecs.gpu_batch.GpuBatcher` (its texel budget bounds what is held for the
+GPU), as in ``iblkit textures``."""
 
 from __future__ import annotations
 
@@ -19,8 +20,9 @@ from iblkit.codecs.gpu_batch import GpuBatcher
 
 #: Default parallel textures, as ``iblkit textures``: each large job holds a lot of memory.
 MAX_DEFAULT_JOBS = 4
-#: Bakes at once on the GPU context: two keep its queue fed while the other's host work
-#: runs; each holds one map's working set (an 8k map: ~0.8 GB).
+#: Bakes at once on the GPU context. More do not help: with wgpu-native a thread's upload and
+#: submission wait while another waits for the GPU (``iblkit.ibl.bake_gates``), so two already
+#: overlap what can be overlapped (a load, read-backs' host side, encoding and writes).
 BAKES_IN_FLIGHT = 2
 
 
@@ -37,9 +39,12 @@ def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None]
     def bakes() -> None:
         if not env:
             return
+        from iblkit.ibl.bake_gates import BakeGates
+
+        gates = BakeGates()
         with ThreadPoolExecutor(max_workers=min(BAKES_IN_FLIGHT, len(env)),
                                 thread_name_prefix="iblkit-batch-bake") as pool:
-            for f in [pool.submit(lambda i=i: done(i, run_task(tasks[i])["record"]))
+            for f in [pool.submit(lambda i=i: done(i, run_task(tasks[i], gates=gates)["record"]))
                       for i in env]:
                 f.result()
 
