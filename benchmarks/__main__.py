@@ -1,9 +1,10 @@
-"""``python -m benchmarks run [--quick] [--only NAME[,NAME]] [--repeat N] [--out DIR]``.
+"""``python -m benchmarks run [--quick] [--only NAME[,NAME]] [--repeat N] [--param K=V]``.
 
 ``run`` runs the named workloads (all by default; ``--only`` adds their peers and follow-up
 steps unless ``--no-companions``), each repetition in a fresh process, and writes
 ``results.json`` and ``results.md`` to ``--out`` (default ``benchmarks/results/<machine>/``),
-then prints the markdown. ``list`` shows the workloads. ``one`` is what each child runs.
+then prints the markdown. ``--param NAME=VALUE`` sets a workload's own option (``list`` shows
+the workloads and their parameters). ``one`` is what each child runs.
 """
 
 from __future__ import annotations
@@ -42,6 +43,9 @@ def _parser() -> argparse.ArgumentParser:
                      "(bake-stages) alternate it with this one")
     run.add_argument("--keep-artifacts", type=Path, metavar="DIR",
                      help="leave the first repetitions' outputs (cubes, inputs) in DIR")
+    run.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                     help="a workload's own option, for every selected workload that has it "
+                     "(repeatable; `list` shows them)")
     sub.add_parser("list", help="list the workloads")
     one = sub.add_parser("one", help="run one repetition of a workload (the child process)")
     one.add_argument("name")
@@ -55,22 +59,32 @@ def _parser() -> argparse.ArgumentParser:
     one.add_argument("--rep", type=int, default=0)
     one.add_argument("--launched", type=float)
     one.add_argument("--prepare", action="store_true")
+    one.add_argument("--param", action="append", default=[])
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args = _parser().parse_args(argv)
-    from benchmarks.workloads import WORKLOADS, select
+    from benchmarks.api import parse_params
+    from benchmarks.workloads import WORKLOADS, check_params, select
 
     if args.cmd == "list":
         for w in WORKLOADS.values():
             extra = "" if w.in_quick else " (not in --quick)"
             print(f"{w.name:20} {w.title}{extra}")
+            for p in w.params:
+                print(f"{'':22}--param {p.name}={p.default}: {p.help}")
         return 0
+    try:
+        params = parse_params(args.param)
+    except ValueError as exc:
+        print(exc, file=sys.stderr)
+        return 2
     if args.cmd == "one":
         opts = harness.Options(quick=args.quick, smoke=args.smoke, base=args.base,
-                               work=args.work, artifacts=args.artifacts, rep=args.rep)
+                               work=args.work, artifacts=args.artifacts, rep=args.rep,
+                               params=params)
         if args.launched is not None:
             opts.launched = args.launched
         from benchmarks.child import child_main
@@ -81,6 +95,11 @@ def main(argv: list[str] | None = None) -> int:
         names = select(only, args.quick, companions=not args.no_companions)
     except KeyError as exc:
         print(f"unknown workload {exc}; known: {', '.join(WORKLOADS)}", file=sys.stderr)
+        return 2
+    try:
+        check_params(names, params)
+    except ValueError as exc:
+        print(exc, file=sys.stderr)
         return 2
     args.quick = args.quick or args.smoke
     repeat = args.repeat or (1 if args.quick else 3)
@@ -93,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
                           compile_bytecode=not args.no_compile,
                           # absolute: the children run in folders of their own
                           artifacts_dir=args.keep_artifacts and args.keep_artifacts.absolute(),
-                          base=args.base and args.base.absolute(),
+                          base=args.base and args.base.absolute(), params=params,
                           command=harness.command_line(argv),
                           log=lambda msg: print(msg, file=sys.stderr, flush=True))
     print(f"workloads: {', '.join(names)}; {repeat} repetition(s); results in {out}",

@@ -1,22 +1,17 @@
 """The BC6H stress corpus: 4x4 blocks with decades of range, iblkit against ispc-texcomp `slow`.
 
-    python -m benchmarks.bc6h_stress [--face 128]
-
 Synthetic blocks (the issue-16 sun-edge block, 4-10 decade ranges, sun edges, one saturated
 channel, near-zero texels in bright blocks) and the real high-range blocks of every shared
 map's cube faces. Both encoders' blocks are decoded by imagecodecs; per block the float64
 MSLE of ln(1+x), and its ratio to ispc slow's (ispc's counted as at least FLOOR).
-Used by tests/test_bc6h_stress.py.
+
+A library: tests/test_bc6h_stress.py checks the encoder on it, and the ``bc6h-stress`` workload
+(``python -m benchmarks run --only bc6h-stress``) prints its table.
 """
 
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
-
 import numpy as np
-
-from benchmarks.shared_data import HDRI
 
 HDR_MAX = 65504.0
 #: ispc's own MSLE counts as at least this in a ratio (about half-float rounding: an RMS log
@@ -112,28 +107,3 @@ def compare(ctx, blocks: np.ndarray, quality: str) -> dict:
     ispc = block_msle(blocks, ispc_blocks(blocks))
     return {"ours": ours, "ispc": ispc, "ratio": ours / np.maximum(ispc, FLOOR)}
 
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--face", type=int, default=128)
-    ap.add_argument("--data", type=Path, default=HDRI)
-    args = ap.parse_args(argv)
-    from iblkit.gpu import get_context
-
-    ctx = get_context()
-    print(f"# {ctx.info.label}")
-    print("| corpus | blocks | quality | worst ratio to ispc slow | blocks over 1.5x "
-          "| mean MSLE | ispc slow mean MSLE |")
-    print("|---|---:|---|---:|---:|---:|---:|")
-    for name, blocks in (("synthetic", synthetic_blocks()),
-                         (f"real ({args.face}² faces)", real_blocks(ctx, args.data, args.face))):
-        for q in ("fast", "default", "best"):
-            r = compare(ctx, blocks, q)
-            print(f"| {name} | {len(blocks)} | {q} | {r['ratio'].max():.2f} "
-                  f"| {int((r['ratio'] > 1.5).sum())} | {r['ours'].mean():.4g} "
-                  f"| {r['ispc'].mean():.4g} |", flush=True)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

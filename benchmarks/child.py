@@ -40,6 +40,7 @@ def child_main(name: str, opts: Options, prepare: bool = False) -> int:
     t0 = time.perf_counter()
     try:
         wl = WORKLOADS[name]
+        opts.declared = wl.params
         fn = wl.prepare if prepare else wl.run
         res = fn(opts) if fn is not None else {}
         out.update(status="ok", **(res or {}))

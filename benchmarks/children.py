@@ -80,6 +80,8 @@ def launch(name: str, opts: Options, *, timeout_s: float, prepare: bool = False,
             cmd += ["--artifacts", str(opts.artifacts)]
         if prepare:
             cmd.append("--prepare")
+        for key, value in opts.params.items():
+            cmd += ["--param", f"{key}={value}"]
         log_path = Path(tmp) / "log.txt"
         launched = time.time()
         cmd += ["--launched", repr(launched)]

@@ -41,8 +41,9 @@ sec batch-bake and host stages against the tree before, issue 32
 timeout 130 python3 -m benchmarks run --only bake-stages,batch-bake --repeat 2 --timeout 55 --base .devtmp/base/src --out /tmp/i32 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/i32.tgz i32 2>/dev/null
 sec gpu batch and batch textures, issue 29 item 3
-timeout 70 python3 benchmarks/bench_gpu_batch.py --count 48 --sizes 256,512,1024 --preset default --jobs 8 --runs 2 --time-limit 60 2>&1 | tee -a $L; st $?
-timeout 70 python3 benchmarks/bench_batch_textures.py --count 48 --size 1024 --preset default --jobs 8 --runs 2 --time-limit 60 2>&1 | tee -a $L; st $?
+# count, preset and jobs go to both workloads; sizes is gpu-batch's, size batch-textures'
+timeout 140 python3 -m benchmarks run --only gpu-batch,batch-textures --repeat 2 --timeout 60 --budget 120 --param count=48 --param sizes=256,512,1024 --param size=1024 --param preset=default --param jobs=8 --out /tmp/gpubatch 2>&1 | tee -a $L; st $?
+tar -C /tmp -czf $OUT/gpubatch.tgz gpubatch 2>/dev/null
 sec bc7 gpu threads per block, issue 29
 timeout 80 python3 benchmarks/bench_bc7_gpu.py --sizes 2048,4096 --runs 2 --quality fast,default --no-bc5 --threads 32,64,128 --time-limit 70 2>&1 | tee -a $L; st $?
 sec every workload twice at smoke sizes, issue 32 item 3

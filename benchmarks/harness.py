@@ -60,6 +60,8 @@ class Suite:
     artifacts_dir: Path | None = None
     #: another checkout's ``src`` for the workloads that compare two trees
     base: Path | None = None
+    #: workload parameters (``--param NAME=VALUE``), for the workloads that declare them
+    params: dict[str, str] = field(default_factory=dict)
     record: dict[str, Any] = field(default_factory=dict)
 
     def run(self) -> dict[str, Any]:
@@ -69,6 +71,7 @@ class Suite:
         self.record = {"schema": 1, "command": self.command, "quick": self.quick,
                        "smoke": self.smoke, "repeat": self.repeat,
                        "base": str(self.base) if self.base else None,
+                       "params": dict(self.params),
                        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                        **environment(), "workloads": {}}
         self.record["bytecode"] = bc = bytecode(compile=self.compile_bytecode)
@@ -119,7 +122,7 @@ class Suite:
 
     def _options(self, work: Path, artifacts: Path, rep: int = 0) -> Options:
         return Options(quick=self.quick, smoke=self.smoke, base=self.base, work=work,
-                       artifacts=artifacts, rep=rep)
+                       artifacts=artifacts, rep=rep, params=dict(self.params))
 
     def _workload(self, wl: Any, work: Path, artifacts: Path, t_start: float) -> dict[str, Any]:
         entry: dict[str, Any] = {"title": wl.title, "reps": []}

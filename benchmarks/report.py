@@ -60,6 +60,9 @@ def header_lines(record: dict[str, Any]) -> list[str]:
         "each in a fresh process with a cold product cache)",
         f"- Versions: {vers}" + (f"; not installed: {missing}" if missing else ""),
     ]
+    if record.get("params"):
+        lines.append("- Workload parameters: " + ", ".join(
+            f"`{k}={v}`" for k, v in record["params"].items()))
     bc = record.get("bytecode") or {}
     if bc.get("error"):
         lines.append(f"- **Bytecode unknown**: {bc['error']}")

@@ -256,24 +256,32 @@ def test_gpu_encoder_takes_the_policy(tmp_path, ctx, cache):
     assert bytes(read_ktx2(res.output).key_values["iblkit.alpha"]) == b"ignored"
 
 
-def test_the_alpha_benchmark_runs_and_checks_its_bars(capsys):
-    """benchmarks/bench_alpha.py on two tiny corpus textures: the table comes out, the bars
-    are checked (exit 0 only when met), twice in a row as every benchmark must."""
+def test_the_alpha_workload_runs_and_checks_its_bars(tmp_path):
+    """The ``alpha`` workload of benchmarks/ on the two ramps at --smoke sizes: the rows come
+    out, the bars are checked (the workload fails only when one is missed), twice in a row as
+    every benchmark must."""
     import sys
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from benchmarks import bench_alpha
+    from benchmarks.api import Options
+    from benchmarks.children import launch
+    from benchmarks.workloads.materials import alpha_bars
 
-    for _ in range(2):
-        rc = bench_alpha.main(["--size", "32", "--pbr-crop", "32", "--runs", "1",
-                               "--only", "ramp"])
-        out = capsys.readouterr().out
-        assert "| 16-bit PNG ramp (32×32) |" in out and "| 16-bit ramp (32×32) |" in out
-        assert rc == (0 if "Bars: all met" in out else 1)
-    row = {"texture": "x", "raw basic": {"psnr": 50.0}, "raw slow": {"psnr": 51.0},
-           "cpu default ignore": {"psnr": 49.9}, "gpu best ignore": {"psnr": 50.95},
-           "cpu default keep": {"psnr": 49.0, "alpha_exact": False}}
-    assert len(bench_alpha.bars([row])) == 2  # 0.1 dB below basic; alpha not kept
+    for rep in range(2):
+        run = launch("alpha", Options(quick=True, smoke=True, work=tmp_path, rep=rep,
+                                      params={"only": "ramp"}), timeout_s=600)
+        res = run.result
+        if res["status"] == "failed":
+            assert "alpha bars missed" in res["error"], res
+            continue
+        assert res["status"] == "ok", res
+        names = {r["name"].split(":")[0] for r in res["rows"]}
+        assert names == {"16-bit PNG ramp (32×32)", "16-bit ramp (32×32)"}
+        assert all(r["metrics"]["alpha_exact"] for r in res["rows"] if "keep" in r["name"])
+    cells = {"raw basic": {"psnr": 50.0}, "raw slow": {"psnr": 51.0},
+             "cpu default ignore": {"psnr": 49.9}, "gpu best ignore": {"psnr": 50.95},
+             "cpu default keep": {"psnr": 49.0, "alpha_exact": False}}
+    assert len(alpha_bars([{"texture": "x", "cells": cells}])) == 2  # 0.1 dB below; α lost
 
 
 def test_batch_takes_the_alpha_flag(tmp_path, capsys):

@@ -384,3 +384,51 @@ def test_paths_for_the_children_are_made_absolute(tmp_path, monkeypatch):
               "--out", str(tmp_path / "out")])
     assert seen["base"] == tmp_path / "old" / "src"
     assert seen["artifacts_dir"] == tmp_path / "art"
+
+
+def test_workload_parameters_take_their_defaults_smoke_and_quick_values_unless_given():
+    from benchmarks.api import Options, Param, parse_params
+
+    declared = (Param("sizes", "512,1024", "h", smoke="32", quick="256"), Param("bc5", "yes", "h"))
+    full, quick, smoke = (Options(quick=q, smoke=s, declared=declared)
+                          for q, s in ((False, False), (True, False), (True, True)))
+    assert (full.ints("sizes"), quick.ints("sizes"), smoke.ints("sizes")) == (
+        [512, 1024], [256], [32])
+    given = Options(smoke=True, declared=declared, params=parse_params(["sizes=64, 128",
+                                                                         "bc5=no"]))
+    assert given.ints("sizes") == [64, 128] and given.flag("bc5") is False
+    with pytest.raises(KeyError):
+        full.param("absent")
+    with pytest.raises(ValueError, match="NAME=VALUE"):
+        parse_params(["sizes"])
+    with pytest.raises(ValueError, match="yes or no"):
+        Options(declared=declared, params={"bc5": "maybe"}).flag("bc5")
+
+
+def test_a_parameter_no_selected_workload_has_is_refused(capsys):
+    from benchmarks.__main__ import main
+
+    assert main(["run", "--only", "alias", "--no-companions", "--param", "sizes=1"]) == 2
+    assert "--param sizes: not a parameter of alias" in capsys.readouterr().err
+
+
+def test_parameters_reach_the_child_and_the_record(tmp_path):
+    """``--param`` goes to every repetition's process and into the record's header."""
+    suite = harness.Suite(names=["bc6h-speed"], quick=True, smoke=True, repeat=1,
+                          out_dir=tmp_path, compile_bytecode=False, log=lambda m: None,
+                          params={"size": "8", "quality": "fast", "encodes": "1"})
+    record = suite.run()
+    entry = record["workloads"]["bc6h-speed"]
+    assert entry["status"] == "ok", entry.get("error")
+    (r,) = entry["rows"]
+    assert r["name"] == "8² × 6, fast, synthetic"
+    assert "`size=8`" in (tmp_path / "results.md").read_text()
+
+
+def test_a_nondeterministic_repetition_fails(tmp_path):
+    from benchmarks.api import Options, same_each_repetition
+
+    same_each_repetition(Options(work=tmp_path, rep=0), "x", {"a": "1", "b": "2"})
+    same_each_repetition(Options(work=tmp_path, rep=1), "x", {"a": "1", "b": "2"})
+    with pytest.raises(RuntimeError, match="repetition 3 wrote other bytes than the first: b"):
+        same_each_repetition(Options(work=tmp_path, rep=2), "x", {"a": "1", "b": "3"})

@@ -10,9 +10,22 @@ from dataclasses import dataclass
 from typing import Any
 
 from benchmarks import limits
-from benchmarks.api import Run
+from benchmarks.api import Param, Run
 from benchmarks.workloads import alias as alias_wl
-from benchmarks.workloads import bake, batch, checks, codecs, host, prefilter, processes
+from benchmarks.workloads import (
+    bake,
+    batch,
+    bc6h,
+    checks,
+    codecs,
+    gpu_textures,
+    host,
+    materials,
+    prefilter,
+    processes,
+    scaling,
+    sheen,
+)
 
 
 @dataclass(frozen=True)
@@ -27,6 +40,8 @@ class Workload:
     #: environment of its child processes (e.g. BLAS pinned to one thread before numpy loads):
     #: set by the harness at launch, never by a module on import
     env: tuple[tuple[str, str], ...] = ()
+    #: its own options (``--param NAME=VALUE``), read through ``opts.param(NAME)``
+    params: tuple[Param, ...] = ()
 
 
 _LIST = [
@@ -82,6 +97,49 @@ _LIST = [
     Workload("bake-stages", "host time per stage of `iblkit bake --no-cache` processes "
              "(1024×512 EXR); with --base SRC alternated with another checkout",
              processes.run_stages),
+    # --- what were scripts with their own options (``--param NAME=VALUE``; not in --quick) ---
+    Workload("bc6h-maps", "BC6H on every shared map's cube: iblkit fast/default/best against "
+             "ispc-texcomp basic/slow/veryslow (RMSLE, PSNR, Mtexel/s)", bc6h.run_maps,
+             in_quick=False, params=bc6h.MAPS_PARAMS),
+    Workload("bc6h-speed", "BC6H encode speed of one cube level (synthetic or a shared map)",
+             bc6h.run_speed, in_quick=False, params=bc6h.SPEED_PARAMS),
+    Workload("bc6h-hashes", "XXH3 of BC6H blocks at every quality, this tree and --base SRC's "
+             "(fails when they differ)", bc6h.run_hashes, in_quick=False, once=True,
+             params=bc6h.HASH_PARAMS),
+    Workload("bc6h-stress", "BC6H stress corpus: worst per-block MSLE ratio to ispc-texcomp "
+             "slow per quality", bc6h.run_stress, in_quick=False, once=True,
+             params=bc6h.STRESS_PARAMS),
+    Workload("bc6h-cpu-profiles", "which ispc-texcomp BC6H profile stands in for each GPU "
+             "quality (RMSLE on bake products, CPU time)", bc6h.run_cpu_profiles,
+             in_quick=False, once=True, params=bc6h.PROFILE_PARAMS),
+    Workload("sheen-accuracy", "sheen (Charlie) cube and LUT of iblkit and glTF-IBL-Sampler "
+             "against float64 references", sheen.run, in_quick=False, once=True,
+             params=sheen.PARAMS),
+    Workload("texture-encoders", "BC7/BC5: every iblkit preset against raw ispc-texcomp, "
+             "etcpak and quicktex; the pipeline per preset", materials.run_encoders,
+             in_quick=False, params=materials.ENCODER_PARAMS),
+    Workload("texture-corpus", "every BC7 encoder and preset on every corpus image; BC5 on "
+             "the normal cases", materials.run_corpus, in_quick=False,
+             params=materials.CORPUS_PARAMS),
+    Workload("bc7-default", "issue 14's bar: CPU BC7 default against raw ispc-texcomp basic "
+             "(quality and time, alternated)", materials.run_bc7_default, in_quick=False,
+             params=materials.DEFAULT_PARAMS),
+    Workload("bc4-bc1", "BC4 (mask) and BC1 against quicktex, ispc-texcomp and etcpak",
+             materials.run_bc4_bc1, in_quick=False, params=materials.BC4_BC1_PARAMS),
+    Workload("alpha", "the alpha policy, keep against ignore, through the pipeline; issue "
+             "30's bars (fails when one is missed)", materials.run_alpha, in_quick=False,
+             params=materials.ALPHA_PARAMS),
+    Workload("gpu-batch", "several textures per GPU submission against one per texture",
+             gpu_textures.run_gpu_batch, in_quick=False, params=gpu_textures.BATCH_PARAMS),
+    Workload("batch-textures", "`iblkit batch` textures on the GPU: one shared batcher "
+             "against one submission per texture", gpu_textures.run_batch_textures,
+             in_quick=False, params=gpu_textures.BATCH_TEXTURE_PARAMS),
+    Workload("batch-scaling", "items/s of `iblkit batch`: local executor, then Ray with each "
+             "actor pool size (private network namespace)", scaling.run, in_quick=False,
+             params=scaling.PARAMS),
+    Workload("bc7-gpu", "GPU BC7/BC5 chains per size and quality: GPU ms, Gtexel/s, passes, "
+             "submissions; with --base SRC alternated with another tree",
+             gpu_textures.run_bc7_gpu, in_quick=False, params=gpu_textures.BC7_PARAMS),
 ]
 WORKLOADS: dict[str, Workload] = {w.name: w for w in _LIST}
 
@@ -101,6 +159,16 @@ def select(only: list[str] | None, quick: bool, companions: bool = True) -> list
                 chosen.add(comp)
                 grow.append(comp)
     return [w.name for w in _LIST if w.name in chosen]
+
+
+def check_params(names: list[str], params: dict[str, str]) -> None:
+    """ValueError naming each given parameter that none of the workloads ``names`` declares."""
+    known = {p.name for n in names for p in WORKLOADS[n].params}
+    unknown = sorted(set(params) - known)
+    if unknown:
+        raise ValueError(f"--param {', '.join(unknown)}: not a parameter of "
+                         f"{', '.join(names)} (their parameters: "
+                         f"{', '.join(sorted(known)) or 'none'}; see `list`)")
 
 
 # --- figures across workloads -----------------------------------------------------------------

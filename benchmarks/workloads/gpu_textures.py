@@ -1,0 +1,423 @@
+"""Textures on the GPU encoders: BC7/BC5 chains per size and quality, several textures per
+submission against one per texture, and ``iblkit batch``'s shared batcher.
+
+Each repetition is a fresh process (the harness'), so ``--repeat`` is the number of runs and
+``--timeout``/``--budget`` the time limits (a repetition that runs out is a failure).
+
+``bc7-gpu`` (was bench_bc7_gpu.py; its options are parameters: ``--sizes`` -> ``sizes=``,
+``--quality`` -> ``quality=``, ``--no-bc5`` -> ``bc5=no``, ``--threads`` -> ``threads=``,
+``--runs`` -> ``--repeat``, ``--base`` -> ``--base``, ``--time-limit`` -> ``--budget``): the
+shared PBR base colour tiled to size², its chain built by iblkit's colour filter (all levels
+down to 1×1). Each tree (this one and ``--base SRC``'s, alternated repetition by repetition)
+runs in a child process that compiles and warms the kernels on the chain's last levels, then
+encodes each whole chain once: GPU ms (timestamp queries around each pass, summed; the call's
+wall time where the adapter has none), Gtexel/s over all levels, the call's wall time
+(upload, passes, read-back), GPU busy (GPU over wall), compute passes (dispatches),
+submissions and the child's peak RSS. ``threads=32,64``: this tree's BC7 also with those
+threads per block (``quality@N`` rows; the bytes are the same for every N). Checks (this
+tree; a miss fails the repetition): every chain gives the bytes of the first repetition, a
+256² crop encodes to the same bytes with 16 and the default threads per block; the base
+level's RGB PSNR on a 512² crop beside ispc-texcomp slow's.
+
+``gpu-batch`` (was bench_gpu_batch.py): ``count`` PNG sources (sizes cycled from ``sizes``,
+roles cycled colour with alpha / linear / normal: BC7_SRGB, BC7_UNORM and BC5 kernels mix) run
+through ``process_textures`` with the GPU encoders, no cache, after a warm-up, the two modes
+alternated: ``batched`` (one GpuBatcher, ``budget`` Mtexel per submission) and ``alone``
+(``gpu_batch=False``, each chain its own submission from its worker thread). Textures/s, wall,
+process CPU, GPU ms (timestamp queries over every submission), GPU busy, submissions and
+textures per submission. Fails unless both modes write the same bytes.
+
+``batch-textures`` (was bench_batch_textures.py): ``run_batch``'s local executor on a library
+of ``count`` textures (tests/batch_data.py: basecolor / normal / roughness / orm, so BC7 sRGB,
+BC5, BC4 on the CPU and BC7 linear mix) with ``encoder="gpu"``: ``shared`` (one GpuBatcher)
+against ``alone`` (``gpu_batch=False``). Fails unless both modes write the same bytes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.api import Options, Param, data_dir, require, row, same_each_repetition
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def _alternated(modes: tuple[str, str], rep: int) -> tuple[str, ...]:
+    return modes if rep % 2 == 0 else modes[::-1]
+
+
+def _digests(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+# --- gpu-batch ------------------------------------------------------------------------------
+
+BATCH_PARAMS = (
+    Param("count", "24", "textures", smoke="3"),
+    Param("sizes", "64,128", "texture sizes, cycled", smoke="16,32"),
+    Param("preset", "fast", "BC7 effort: fast, default or best"),
+    Param("jobs", "", "worker threads (empty: as iblkit)"),
+    Param("budget", "", "Mtexel per submission in batched mode (empty: gpu_batch.py's)"),
+)
+
+ROLES = ("color", "linear", "normal")
+
+
+def write_sources(folder: Path, count: int, sizes: list[int]) -> list[Any]:
+    """``count`` PNGs: a gradient plus seeded noise each, sizes and roles cycled."""
+    from PIL import Image
+
+    from iblkit.texture.batch import TextureItem
+    from iblkit.texture.process import Role
+
+    items = []
+    for i in range(count):
+        n, role = sizes[i % len(sizes)], Role(ROLES[i % len(ROLES)])
+        rng = np.random.default_rng(i)
+        y, x = np.mgrid[0:n, 0:n] / n
+        px = np.stack([x, y, 1 - x * y, 0.5 + 0.5 * np.sin(9 * x)], -1) * 200
+        px = px + rng.integers(0, 56, px.shape)
+        channels = 4 if role is Role.COLOR else 3
+        path = folder / f"t{i:03d}_{role.value}.png"
+        Image.fromarray(np.clip(px[..., :channels], 0, 255).astype(np.uint8)).save(path)
+        items.append(TextureItem(path, role))
+    return items
+
+
+@contextlib.contextmanager
+def _timed_alone(total: list[float], quality: str) -> Iterator[None]:
+    """The one-texture-per-submission path (what ``encode_bc7_levels``/``encode_bc5_levels``
+    do: record one chain, submit, read back) with a PassTimer span over each submission, so
+    both modes measure GPU time the same way."""
+    from iblkit.codecs import bc5_gpu, bc7_gpu
+    from iblkit.codecs.gpu_levels import Recorded, encode_in_batches, submit_recorded
+    from iblkit.gpu import PassTimer
+
+    lock = threading.Lock()
+    bc7, bc5 = bc7_gpu.encode_bc7_levels, bc5_gpu.encode_bc5_levels
+
+    def timed(record: Callable[..., Recorded]) -> Callable[..., list[bytes]]:
+        def one(c: Any, levels: list[np.ndarray]) -> list[bytes]:
+            enc = c.device.create_command_encoder()
+            span = PassTimer(c, capacity=1)
+            span.begin_span(enc, "submission")
+            rec = record(c, enc, levels)
+            span.end_span(enc)
+            (blocks,) = submit_recorded(c, enc, [rec], span).wait()
+            with lock:
+                total.append(span.results().get("submission", 0.0))
+            return blocks
+
+        def run(c: Any, levels: list[np.ndarray], **kw: Any) -> list[bytes]:
+            return encode_in_batches(c, levels, one)
+        return run
+
+    bc7_gpu.encode_bc7_levels = timed(  # type: ignore[assignment]
+        lambda c, e, lv: bc7_gpu.record_bc7(c, e, lv, quality=quality))
+    bc5_gpu.encode_bc5_levels = timed(bc5_gpu.record_bc5)  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        bc7_gpu.encode_bc7_levels, bc5_gpu.encode_bc5_levels = bc7, bc5
+
+
+def _batch_once(items: list[Any], out: Path, mode: str, opts: Options,
+                ctx: Any) -> dict[str, float]:
+    from iblkit.codecs.gpu_batch import DEFAULT_BUDGET, GpuBatcher, Submission
+    from iblkit.texture.batch import process_textures
+
+    gpu_ms: list[float] = []
+    seen: list[Submission] = []
+    preset, jobs = opts.param("preset"), int(opts.param("jobs") or 0) or None
+    budget = float(opts.param("budget") or DEFAULT_BUDGET / 2**20)
+    kw = {"preset": preset, "encoder": "gpu", "use_cache": False, "output_dir": out}
+    c0, t0 = time.process_time(), time.perf_counter()
+    if mode == "batched":
+        with GpuBatcher(int(budget * 2**20), ctx=ctx, on_submit=seen.append,
+                        timed=True) as batcher:
+            process_textures(items, jobs, gpu_batch=batcher, **kw)
+        gpu_ms = [s.gpu_ms or 0.0 for s in seen]
+    else:
+        with _timed_alone(gpu_ms, preset):  # the GPU presets are the GPU qualities
+            process_textures(items, jobs, gpu_batch=False, **kw)
+    wall = time.perf_counter() - t0
+    return {"wall": wall, "cpu": time.process_time() - c0, "gpu_ms": sum(gpu_ms),
+            "subs": len(seen) if mode == "batched" else len(gpu_ms),
+            "per": statistics.mean(s.textures for s in seen) if seen else 1.0}
+
+
+def run_gpu_batch(opts: Options) -> dict[str, Any]:
+    from iblkit.gpu import get_context
+
+    ctx = get_context()
+    count = int(opts.param("count"))
+    rows, outs = [], {}
+    with tempfile.TemporaryDirectory(dir=opts.work) as tmp:
+        root = Path(tmp)
+        (root / "src").mkdir()
+        items = write_sources(root / "src", count, opts.ints("sizes"))
+        for mode in ("batched", "alone"):  # warm-up: compile, worker start
+            _batch_once(items[:3], root / f"warm-{mode}", mode, opts, ctx)
+        for mode in _alternated(("batched", "alone"), opts.rep):
+            r = _batch_once(items, root / mode, mode, opts, ctx)
+            rows.append(row(f"{count} textures, {mode}", "iblkit", r["wall"],
+                            gpu_ms={"encode": r["gpu_ms"]}, textures_per_s=count / r["wall"],
+                            cpu_s=r["cpu"], gpu_busy=r["gpu_ms"] / 1e3 / r["wall"],
+                            submissions=r["subs"], textures_per_submission=r["per"],
+                            peak_rss_mb=_peak_rss_mb()))
+            outs[mode] = _digests(root / mode)
+    if outs["batched"] != outs["alone"]:
+        raise RuntimeError("batched and alone wrote different bytes")
+    same_each_repetition(opts, "gpu-batch", outs["batched"])
+    return {"rows": rows, "info": {"adapter": ctx.info.label, "sizes": opts.param("sizes"),
+                                   "preset": opts.param("preset")}}
+
+
+# --- batch-textures -------------------------------------------------------------------------
+
+BATCH_TEXTURE_PARAMS = (
+    Param("count", "24", "textures", smoke="4"),
+    Param("size", "256", "texture side (px)", smoke="16"),
+    Param("preset", "fast", "BC7 effort: fast, default or best"),
+    Param("jobs", "", "texture threads (empty: as iblkit)"),
+)
+
+
+def _library(folder: Path, count: int, size: int) -> Path:
+    tests = str(ROOT / "tests")
+    if tests not in sys.path:
+        sys.path.insert(0, tests)
+    from batch_data import make_library
+
+    return make_library(folder, 0, count, size)
+
+
+def _batch_textures_once(lib: Path, out: Path, mode: str, opts: Options) -> dict[str, Any]:
+    from iblkit.batch import run_batch
+    from iblkit.codecs.gpu_batch import GpuBatcher, Submission
+
+    seen: list[Submission] = []
+    kw: dict[str, Any] = {"texture_options": {"encoder": "gpu", "preset": opts.param("preset")},
+                          "use_cache": False, "jobs": int(opts.param("jobs") or 0) or None}
+    c0, t0 = time.process_time(), time.perf_counter()
+    if mode == "shared":
+        with GpuBatcher(on_submit=seen.append, timed=True) as batcher:
+            report = run_batch(lib, out, gpu_batch=batcher, **kw)
+    else:
+        report = run_batch(lib, out, gpu_batch=False, **kw)
+    wall = time.perf_counter() - t0
+    if report.failed:
+        raise RuntimeError(f"{mode}: {report.failed[0]['error']}")
+    gpu = sum(r["adapter"] != "cpu" for r in report.records)
+    gpu_ms = sum(s.gpu_ms or 0.0 for s in seen) if seen and seen[0].gpu_ms is not None else None
+    return {"wall": wall, "cpu": time.process_time() - c0,
+            "subs": len(seen) if mode == "shared" else gpu, "gpu_textures": gpu,
+            "gpu_ms": gpu_ms}
+
+
+def run_batch_textures(opts: Options) -> dict[str, Any]:
+    import logging
+
+    from iblkit.gpu import get_context
+
+    logging.getLogger("iblkit").setLevel(logging.ERROR)  # the sources' per-file notes
+    adapter = get_context().info.label
+    count, size = int(opts.param("count")), int(opts.param("size"))
+    rows, outs = [], {}
+    with tempfile.TemporaryDirectory(dir=opts.work) as tmp:
+        root = Path(tmp)
+        lib = _library(root / "lib", count, size)
+        warm = _library(root / "warm", 4, 16)
+        for mode in ("shared", "alone"):  # warm-up: compile, worker start
+            _batch_textures_once(warm, root / f"warm-{mode}", mode, opts)
+        for mode in _alternated(("shared", "alone"), opts.rep):
+            r = _batch_textures_once(lib, root / mode, mode, opts)
+            figures: dict[str, Any] = {"textures_per_s": count / r["wall"], "cpu_s": r["cpu"],
+                                       "gpu_textures": r["gpu_textures"],
+                                       "submissions": r["subs"], "peak_rss_mb": _peak_rss_mb()}
+            if r["gpu_ms"] is not None:  # alone: one submission per texture, not timed
+                figures["gpu_busy"] = r["gpu_ms"] / 1e3 / r["wall"]
+            rows.append(row(f"{count} textures of {size}², {mode}", "iblkit", r["wall"],
+                            gpu_ms={"encode": r["gpu_ms"]} if r["gpu_ms"] is not None
+                            else None, **figures))
+            outs[mode] = _digests(root / mode / "textures")
+    if outs["shared"] != outs["alone"]:
+        raise RuntimeError("shared and alone wrote different bytes")
+    same_each_repetition(opts, "batch-textures", outs["shared"])
+    return {"rows": rows, "info": {"adapter": adapter, "preset": opts.param("preset")}}
+
+
+# --- bc7-gpu --------------------------------------------------------------------------------
+
+BC7_PARAMS = (
+    Param("sizes", "512,1024,2048,4096", "chain sizes (bench_bc7_gpu.py --sizes)",
+          smoke="32,64", quick="512,1024"),
+    Param("quality", "fast,default,best", "BC7 qualities (--quality)", smoke="fast"),
+    Param("bc5", "yes", "also BC5 (bench_bc7_gpu.py --no-bc5: bc5=no)"),
+    Param("threads", "", "also this tree's BC7 with these threads per block (--threads)"),
+)
+
+#: The child: only the API both trees have (encode_*_levels with a PassTimer).
+_BC7_CHILD = r"""
+import hashlib, json, resource, sys, time
+sys.path.insert(0, sys.argv[2])
+from benchmarks.workloads.gpu_textures import chain
+from iblkit.codecs.bc5_gpu import encode_bc5_levels
+from iblkit.codecs.bc7_gpu import encode_bc7_levels
+from iblkit.gpu import PassTimer, get_context
+
+ctx = get_context()
+job = json.loads(sys.argv[1])
+
+
+class Counting:
+    def __init__(self, queue):
+        self.queue, self.submissions = queue, 0
+
+    def submit(self, buffers):
+        self.submissions += 1
+        return self.queue.submit(buffers)
+
+    def __getattr__(self, name):
+        return getattr(self.queue, name)
+
+
+def run(kind, levels, timer=None):
+    if kind == "bc5":
+        return encode_bc5_levels(ctx, levels, timer=timer)
+    if "@" in kind:  # quality@threads per block (this tree's kernel only)
+        from iblkit.codecs.bc7_gpu import encode_bc7_detailed
+
+        q, threads = kind.split("@")
+        return encode_bc7_detailed(ctx, levels, quality=q, timer=timer, threads=int(threads))[0]
+    return encode_bc7_levels(ctx, levels, quality=kind, timer=timer)
+
+
+for size in job["sizes"]:
+    levels = chain(size)
+    texels = sum(lv.shape[0] * lv.shape[1] for lv in levels)
+    for kind in job["kinds"]:
+        run(kind, levels[-3:])  # compile and warm
+        timer = PassTimer(ctx, capacity=2048)
+        real = ctx.queue
+        ctx.queue = Counting(real)
+        t0 = time.perf_counter()
+        blocks = run(kind, levels, timer)
+        wall = (time.perf_counter() - t0) * 1e3
+        submissions = ctx.queue.submissions
+        ctx.queue = real
+        names = getattr(timer, "names", None) or timer._names
+        gpu = sum(timer.results().values()) if timer.gpu_timed else None
+        digest = hashlib.sha256(b"".join(blocks)).hexdigest()
+        print(json.dumps({"size": size, "kind": kind, "texels": texels, "levels": len(levels),
+                          "wall_ms": wall, "gpu_ms": gpu, "passes": len(names),
+                          "submissions": submissions, "hash": digest,
+                          "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}),
+              flush=True)
+"""
+
+
+def chain(size: int) -> list[np.ndarray]:
+    """The benchmark's mip chain: the shared base colour tiled to size², as uint8 RGBA."""
+    import imagecodecs
+
+    from iblkit.texture import mips
+
+    pbr = require(data_dir() / "pbr" / "ceramic_small_diamond")
+    base = imagecodecs.imread(pbr / "ceramic_small_diamond_basecolor.png")[..., :3]
+    reps = -(-size // base.shape[0])
+    tiled = np.tile(base, (reps, reps, 1))[:size, :size].astype(np.float32) / 255
+    out = []
+    for rgb, _ in mips.color_chain(mips.srgb_to_linear(tiled), None):
+        a8 = np.full((*rgb.shape[:2], 1), 255, np.uint8)
+        out.append(np.concatenate([mips.quantize_u8(mips.linear_to_srgb(rgb)), a8], axis=2))
+    return out
+
+
+def _u8_psnr(a: np.ndarray, b: np.ndarray) -> float:
+    mse = float(np.mean((a.astype(np.float64) - b) ** 2))
+    return float("inf") if mse == 0 else 10 * np.log10(255**2 / mse)
+
+
+def _bc7_checks(size: int) -> dict[str, Any]:
+    """Same bytes for 16 and the default threads per block; PSNR beside ispc slow's."""
+    import imagecodecs
+
+    from iblkit.codecs.bc7 import IspcBc7Encoder
+    from iblkit.codecs.bc7_gpu import encode_bc7_detailed, encode_bc7_levels
+    from iblkit.gpu import get_context
+
+    ctx = get_context()
+    base = chain(min(512, size))[0]
+    n = min(256, base.shape[0])
+    crop = np.ascontiguousarray(base[:n, :n])
+    same = encode_bc7_detailed(ctx, [crop], threads=16)[0] == encode_bc7_detailed(ctx, [crop])[0]
+    if not same:
+        raise RuntimeError("BC7 with 16 threads per block wrote other bytes than the default")
+    slow = imagecodecs.bcn_decode(IspcBc7Encoder("slow").encode(base), 7, shape=base.shape)
+    out: dict[str, Any] = {"adapter": ctx.info.label, "timestamps": ctx.has("timestamp-query"),
+                           "crop": base.shape[0],
+                           "psnr_ispc_slow": _u8_psnr(base[..., :3], slow[..., :3])}
+    for q in ("fast", "default", "best"):
+        dec = imagecodecs.bcn_decode(encode_bc7_levels(ctx, [base], quality=q)[0], 7,
+                                     shape=base.shape)
+        out[f"psnr_gpu_{q}"] = _u8_psnr(base[..., :3], dec[..., :3])
+    return out
+
+
+def run_bc7_gpu(opts: Options) -> dict[str, Any]:
+    sizes, qualities = opts.ints("sizes"), opts.words("quality")
+    kinds = qualities + (["bc5"] if opts.flag("bc5") else [])
+    threads = opts.ints("threads")
+    trees = [("this", ROOT / "src")]
+    if opts.base is not None:
+        if not (Path(opts.base) / "iblkit").is_dir():
+            raise RuntimeError(f"--base {opts.base}: no iblkit package in it (give a src folder)")
+        trees.append(("base", Path(opts.base)))
+    info = _bc7_checks(max(sizes)) if opts.rep == 0 else {}
+    rows, digests = [], {}
+    for name, src in trees if opts.rep % 2 == 0 else trees[::-1]:
+        extra = [f"{q}@{t}" for q in qualities for t in threads] if name == "this" else []
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+            p for p in (str(src), os.environ.get("PYTHONPATH")) if p))
+        job = json.dumps({"sizes": sizes, "kinds": kinds + extra})
+        done = subprocess.run([sys.executable, "-c", _BC7_CHILD, job, str(ROOT)], env=env,
+                              capture_output=True, text=True, timeout=3600)
+        if done.returncode != 0:
+            raise RuntimeError(f"the encoding child of {name} failed: "
+                               f"{(done.stderr.strip().splitlines() or ['no output'])[-1]}")
+        for line in done.stdout.splitlines():
+            if not line.startswith("{"):
+                continue
+            r = json.loads(line)
+            gpu = r["gpu_ms"] if r["gpu_ms"] is not None else r["wall_ms"]
+            enc = "bc5" if r["kind"] == "bc5" else f"bc7 {r['kind'].replace('@', ', threads ')}"
+            case = f"{r['size']}² + mips, {enc} ({name})"
+            digests[case] = r["hash"]
+            rows.append(row(case, "iblkit", r["wall_ms"] / 1e3,
+                            gpu_ms={"encode": r["gpu_ms"]} if r["gpu_ms"] is not None else None,
+                            mtexel=r["texels"] / 1e6, gtexel_per_s=r["texels"] / gpu / 1e6,
+                            gpu_busy=gpu / r["wall_ms"], passes=r["passes"],
+                            submissions=r["submissions"], child_peak_rss_mb=r["rss_mb"]))
+    same_each_repetition(opts, "bc7-gpu", digests)  # "same bytes each run"
+    return {"rows": rows, "info": info}
