@@ -38,6 +38,25 @@ fi
 .venv/bin/python -m pip install -q --upgrade pip
 # ray: the optional `iblkit[ray]` executor, so its cluster tests run (about 80 MB, ~10 s)
 .venv/bin/python -m pip install -q -e ".[test,ray]"
+# Khronos' libktx as a Python loader (pyktx, a cffi binding; PyPI has only its sdist, which
+# needs libktx's headers and library): built against the libktx.so.4 of the ktx tool in the
+# shared folder the tests find (tests/testenv.py; CI has ../shared) and libktx 4.4.2's own
+# headers (third_party/libktx-4.4.2), so the tests read every KTX2 product with libktx too.
+# The library is copied into the venv (the extension's rpath points there). Without the
+# shared tool the tests that need it skip (and fail where CI is set).
+shared=$(.venv/bin/python -c 'import sys; sys.path.insert(0, "tests")
+from testenv import SHARED_DATA; print(SHARED_DATA.parent)')
+libktx=$shared/tools/ktx-4.4.2/lib/libktx.so.4
+if [ -f "$libktx" ] && ! .venv/bin/python -c 'import pyktx' 2>/dev/null; then
+  echo "setup: building pyktx 4.4.2 against $libktx"
+  .venv/bin/python -m pip install -q wheel  # the sdist's setup.py builds through bdist_wheel
+  mkdir -p .venv/lib/libktx
+  cp "$libktx" .venv/lib/libktx/libktx.so.4
+  ln -sf libktx.so.4 .venv/lib/libktx/libktx.so
+  LIBKTX_VERSION=4.4.2 LIBKTX_INCLUDE_DIR="$PWD/third_party/libktx-4.4.2/include" \
+    LIBKTX_LIB_DIR="$PWD/.venv/lib/libktx" \
+    .venv/bin/python -m pip install -q --no-build-isolation --no-binary pyktx "pyktx==4.4.2"
+fi
 # the engines the browser tests load our products into, at the versions of package-lock.json
 engines=tests/engines
 if ! cmp -s "$engines/package-lock.json" "$engines/node_modules/.iblkit-installed-lock"; then

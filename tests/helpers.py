@@ -25,7 +25,7 @@ from iblkit.ibl.bake import BakeRecipe
 from iblkit.io.ktx2 import Ktx2Texture, describe, read_ktx2
 from reference import specular_ref as ref
 from reference.ktx2_ref import ref_level_size
-from testenv import SHARED_DATA
+from testenv import SHARED_DATA, in_ci
 
 #: Text with terminal controls, an OSC title, a C1 CSI, a bidi override and a NUL.
 HOSTILE = "\x1b[2J\x1b]0;pwned\x07\r\x9b31m\u202etxt.exe\x00"
@@ -308,7 +308,10 @@ CUSTOM_KEY_WARNING = 7010
 
 
 def validate(path: Path) -> None:
-    """``ktx validate``: valid, no errors, and no warning but 7010 for iblkit.* keys."""
+    """``ktx validate``: valid, no errors, and no warning but 7010 for iblkit.* keys; and
+    Khronos' libktx loads the file to the same header, levels and key/values as ours
+    (:func:`assert_libktx_agrees`)."""
+    assert_libktx_agrees(path)
     res = ktx("validate", "--format", "json", path)
     report = json.loads(res.stdout) if res.stdout.strip() else {}
     assert res.returncode == 0 and report.get("valid") is True, (res.stdout, res.stderr)
@@ -350,6 +353,49 @@ def assert_info_agrees(path: Path) -> None:
     dfd = theirs["dataFormatDescriptor"]["blocks"][0]
     assert dfd["transferFunction"].endswith(ours["dfd"]["transfer"].upper())
     assert dfd["bytesPlane"][0] == ours["dfd"]["bytesPlane0"]
+
+
+# --- Khronos' libktx through pyktx (a real loader, without the ktx binary) -------------------
+
+def _pyktx() -> Any:
+    """The pyktx module; skip without it, but fail where CI is set (scripts/setup.sh builds it
+    against the shared ktx tool's libktx, which CI has)."""
+    try:
+        import pyktx
+    except ImportError as exc:
+        why = (f"pyktx (Khronos' libktx binding) is not installed: {exc}; scripts/setup.sh "
+               "builds it where the shared folder has tools/ktx-4.4.2/lib/libktx.so.4")
+        if in_ci():
+            pytest.fail(f"{why} (CI is set, where it is required)")
+        pytest.skip(why)
+    return pyktx
+
+
+def assert_libktx_agrees(path: Path) -> None:
+    """libktx (``ktxTexture2_CreateFromNamedFile``, then its image data, zstd inflated by
+    libktx) reads ``path`` to the same format, size, faces, levels, supercompression,
+    key/values and level bytes, face by face, as iblkit's reader."""
+    pyktx = _pyktx()
+    ours = read_ktx2(path)
+    flags = pyktx.KtxTextureCreateFlagBits
+    head = pyktx.KtxTexture2.create_from_named_file(str(path), flags.NO_FLAGS)
+    # the header as libktx reads it (loading the data inflates zstd and clears the scheme)
+    assert int(head.supercompression_scheme) == ours.supercompression
+    tex = pyktx.KtxTexture2.create_from_named_file(str(path), flags.LOAD_IMAGE_DATA_BIT)
+    assert int(tex.vk_format) == ours.vk_format
+    assert (tex.base_width, tex.base_height, tex.base_depth) == (ours.width, ours.height, 1)
+    assert tex.num_dimensions == 2 and not tex.is_array
+    assert (tex.num_faces, tex.is_cubemap) == (ours.face_count, ours.is_cubemap)
+    assert tex.num_levels == ours.level_count
+    data = tex.data()
+    for level, blob in enumerate(ours.levels):
+        size = tex.image_size(level)
+        assert size * ours.face_count == len(blob), (path, level)
+        for face in range(ours.face_count):
+            at = tex.image_offset(level, 0, face)
+            assert data[at : at + size] == blob[face * size : (face + 1) * size], (level, face)
+    theirs = {k: bytes(v).removesuffix(b"\0") for k, v in tex.kv_data.copy().items()}
+    assert theirs == ours.key_values
 
 
 # --- a stand-in for Ray (the executor's fault tests) ---------------------------------------

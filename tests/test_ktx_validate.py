@@ -1,5 +1,6 @@
 """Every KTX2 variant iblkit writes passes Khronos' own ``ktx validate`` (KTX-Software 4.4.2),
-and ``iblkit info`` agrees with ``ktx info`` on format, levels and key/values.
+and ``iblkit info`` agrees with ``ktx info`` on format, levels and key/values; Khronos' libktx
+(pyktx, tests/helpers.py ``assert_libktx_agrees``) loads each to the same header and bytes.
 
 The tool lives in ``shared/tools/ktx-4.4.2``, in the shared folder the tests' rule finds
 (tests/testenv.py: ``$IBLKIT_SHARED_DIR``, else the nearest ``shared/`` with data in or above
@@ -11,10 +12,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from helpers import assert_info_agrees, ktx, needs_ktx, validate
+from helpers import assert_info_agrees, assert_libktx_agrees, ktx, needs_ktx, validate
 from iblkit.formats import VkFormat, full_mip_count, level_byte_size
 from iblkit.io import ktx2
 from iblkit.io.ktx2 import Ktx2Texture, encode_ktx2
+from testenv import DATA
 
 # Key/values iblkit's products carry besides the writer's own (JSON, as the texture cache does).
 PRODUCT_KV = {"iblkit.quality": b'{"psnr_rgb":40.5}', "iblkit.recipe": b'{"recipe":1}'}
@@ -45,6 +47,24 @@ def test_every_variant_passes_ktx_validate(tmp_path, vk, faces, mips, zstd_level
     path.write_bytes(encode_ktx2(synthetic(vk, faces, mips), zstd_level=zstd_level))
     validate(path)
     assert_info_agrees(path)
+
+
+@pytest.mark.parametrize("zstd_level", [None, 3], ids=["plain", "zstd"])
+@pytest.mark.parametrize("faces", [1, 6], ids=["2d", "cube"])
+@pytest.mark.parametrize("vk", list(VkFormat), ids=lambda v: v.name)
+def test_libktx_reads_every_variant_as_iblkit_does(tmp_path, vk, faces, zstd_level):
+    """Without the ktx binary: libktx itself loads what iblkit writes (header, level index,
+    zstd, key/values) to the same values and level bytes."""
+    path = tmp_path / "t.ktx2"
+    path.write_bytes(encode_ktx2(synthetic(vk, faces, True), zstd_level=zstd_level))
+    assert_libktx_agrees(path)
+
+
+def test_libktx_reads_the_golden_files_as_iblkit_does():
+    golden = sorted((DATA.root / "ktx2-golden").glob("*.ktx2"))
+    assert golden, f"no golden KTX2 files in {DATA.root / 'ktx2-golden'}"
+    for path in golden:  # files written by libktx's own `ktx create` among them
+        assert_libktx_agrees(path)
 
 
 @needs_ktx
