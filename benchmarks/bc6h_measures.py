@@ -1,4 +1,4 @@
-"""BC6H measures shared by the ``bc6h`` workload, the peers' runner and the BC6H scripts:
+"""BC6H measures shared by the ``bc6h`` workload, the peers' runner and the bc6h-* workloads:
 iblkit's GPU encode of a cube and ispc-texcomp's, an independent decoder (imagecodecs), and
 the quality figures (RMSLE; PSNR of the Reinhard tonemap, sRGB, 8 bits)."""
 

@@ -23,7 +23,9 @@ nvidia-smi --query-gpu=name,driver_version --format=csv,noheader 2>&1 | tee -a $
 
 if [ "$part" = 1 ]; then
 sec bc7 gpu, issue 29: one dispatch per submission against the pass-per-level kernels
-timeout 200 python3 benchmarks/bench_bc7_gpu.py --sizes 512,1024,2048,4096 --runs 2 --base .devtmp/base/src --time-limit 190 2>&1 | tee -a $L; st $?
+# was bench_bc7_gpu.py --sizes 512,1024,2048,4096 --runs 2 --base ... --time-limit 190
+timeout 200 python3 -m benchmarks run --only bc7-gpu --repeat 2 --base .devtmp/base/src --timeout 90 --budget 100 --param sizes=512,1024,2048,4096 --out /tmp/bc7gpu 2>&1 | tee -a $L; st $?
+tar -C /tmp -czf $OUT/bc7gpu.tgz bc7gpu 2>/dev/null
 sec tests on this driver: GPU BC7/BC5, bindings, BC4 decode, BC6H stress, alpha, targets, prefilter
 timeout 170 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 160 tests/test_bc7_gpu.py tests/test_bc5_gpu.py tests/test_gpu_batch.py tests/test_bindings.py tests/test_bc4_bc1.py tests/test_bc6h_stress.py tests/test_alpha.py tests/test_bevy.py tests/test_bake_targets.py tests/test_prefilter.py 2>&1 | tail -25 | tee -a $L; st $?
 sec bench bake-1k bake-8k processes, issue 32
@@ -45,7 +47,9 @@ sec gpu batch and batch textures, issue 29 item 3
 timeout 140 python3 -m benchmarks run --only gpu-batch,batch-textures --repeat 2 --timeout 60 --budget 120 --param count=48 --param sizes=256,512,1024 --param size=1024 --param preset=default --param jobs=8 --out /tmp/gpubatch 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/gpubatch.tgz gpubatch 2>/dev/null
 sec bc7 gpu threads per block, issue 29
-timeout 80 python3 benchmarks/bench_bc7_gpu.py --sizes 2048,4096 --runs 2 --quality fast,default --no-bc5 --threads 32,64,128 --time-limit 70 2>&1 | tee -a $L; st $?
+# was bench_bc7_gpu.py --sizes 2048,4096 --runs 2 --quality fast,default --no-bc5 --threads 32,64,128 --time-limit 70
+timeout 80 python3 -m benchmarks run --only bc7-gpu --repeat 2 --timeout 35 --budget 40 --param sizes=2048,4096 --param quality=fast,default --param bc5=no --param threads=32,64,128 --out /tmp/bc7threads 2>&1 | tee -a $L; st $?
+tar -C /tmp -czf $OUT/bc7threads.tgz bc7threads 2>/dev/null
 sec every workload twice at smoke sizes, issue 32 item 3
 timeout 100 python3 -m pytest -q -m slow -p no:cacheprovider tests/test_benchmarks_harness.py 2>&1 | tail -15 | tee -a $L; st $?
 fi

@@ -1,4 +1,4 @@
-"""BC7/BC5 measures shared by the ``textures`` workload and the texture scripts: the 8-bit
+"""BC7/BC5 measures shared by the ``textures`` and ``texture-encoders`` workloads: the 8-bit
 loader, iblkit's presets and the raw encoders side by side (ispc-texcomp, etcpak,
 quicktex), an independent decoder (texture2ddecoder) and PSNR."""
 

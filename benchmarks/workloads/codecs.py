@@ -1,9 +1,10 @@
 """Block compression: BC6H on cube faces (iblkit GPU vs ispc-texcomp) and the PBR set to
-BC7/BC5 (iblkit's pipeline, and the raw encoders of bench_textures.py side by side).
+BC7/BC5 (iblkit's pipeline, and the raw encoders side by side; every image and encoder: the
+``texture-encoders`` workload).
 
 The encoder calls, decoders and quality measures are benchmarks/bc6h_measures.py's and
-texture_measures.py's (shared with the scripts); this module only picks the cases and turns
-them into rows.
+texture_measures.py's (shared with bc6h.py and materials.py); this module only picks the
+cases and turns them into rows.
 """
 
 from __future__ import annotations

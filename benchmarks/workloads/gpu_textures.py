@@ -359,7 +359,7 @@ def _u8_psnr(a: np.ndarray, b: np.ndarray) -> float:
     return float("inf") if mse == 0 else 10 * np.log10(255**2 / mse)
 
 
-def _bc7_checks(size: int) -> dict[str, Any]:
+def _bc7_checks(size: int, qualities: tuple[str, ...]) -> dict[str, Any]:
     """Same bytes for 16 and the default threads per block; PSNR beside ispc slow's."""
     import imagecodecs
 
@@ -378,7 +378,7 @@ def _bc7_checks(size: int) -> dict[str, Any]:
     out: dict[str, Any] = {"adapter": ctx.info.label, "timestamps": ctx.has("timestamp-query"),
                            "crop": base.shape[0],
                            "psnr_ispc_slow": _u8_psnr(base[..., :3], slow[..., :3])}
-    for q in ("fast", "default", "best"):
+    for q in qualities:
         dec = imagecodecs.bcn_decode(encode_bc7_levels(ctx, [base], quality=q)[0], 7,
                                      shape=base.shape)
         out[f"psnr_gpu_{q}"] = _u8_psnr(base[..., :3], dec[..., :3])
@@ -394,7 +394,9 @@ def run_bc7_gpu(opts: Options) -> dict[str, Any]:
         if not (Path(opts.base) / "iblkit").is_dir():
             raise RuntimeError(f"--base {opts.base}: no iblkit package in it (give a src folder)")
         trees.append(("base", Path(opts.base)))
-    info = _bc7_checks(max(sizes)) if opts.rep == 0 else {}
+    # --smoke: the PSNR of the selected qualities only (best's first compile is slow here)
+    info = _bc7_checks(max(sizes), tuple(qualities) if opts.smoke else (
+        "fast", "default", "best")) if opts.rep == 0 else {}
     rows, digests = [], {}
     for name, src in trees if opts.rep % 2 == 0 else trees[::-1]:
         extra = [f"{q}@{t}" for q in qualities for t in threads] if name == "this" else []

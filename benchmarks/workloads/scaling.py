@@ -108,8 +108,11 @@ def inside(params: dict[str, str], work: Path) -> dict[str, Any]:
                  f"--temp-dir={work / 'ray'}",
                  *([f"--num-gpus={params['num-gpus']}"] if params["num-gpus"] else [])]
         try:
-            subprocess.run(start, check=True, capture_output=True, timeout=120,
-                           env={**os.environ, "IBLKIT_CACHE_DIR": str(cache)})
+            started = subprocess.run(start, capture_output=True, text=True, timeout=120,
+                                     env={**os.environ, "IBLKIT_CACHE_DIR": str(cache)})
+            if started.returncode != 0:
+                last = (started.stderr.strip().splitlines() or ["no output"])[-1]
+                raise RuntimeError(f"ray start failed ({started.returncode}): {last}")
             extra = ["--executor", "ray", "--address", f"127.0.0.1:{PORT}", "--actors", str(n)]
             if params["gpus-per-actor"]:
                 extra += ["--gpus-per-actor", params["gpus-per-actor"]]
@@ -136,7 +139,9 @@ def run(opts: Options) -> dict[str, Any]:
     params = {p.name: opts.param(p.name) for p in PARAMS}
     for key in ("full-bake", "gpu-textures"):
         params[key] = "yes" if opts.flag(key) else "no"
-    work = Path(tempfile.mkdtemp(prefix="batch-scaling-", dir=opts.work))
+    # a short path in the system's temp folder: Ray's sockets live under it (AF_UNIX paths
+    # are limited to 107 bytes; the harness's work folder is too deep)
+    work = Path(tempfile.mkdtemp(prefix="iblkit-scaling-"))
     try:
         done = subprocess.run(["unshare", "-n", "-p", "-m", "-f", "--mount-proc", "--kill-child",
                                sys.executable, "-c", _INSIDE, json.dumps(params), str(work)],
