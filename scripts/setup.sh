@@ -22,6 +22,12 @@ command -v ip >/dev/null || need_apt+=(iproute2)
 # Playwright's own), and npm for the engines' packages
 [ -x /usr/bin/chromium ] || need_apt+=(chromium)
 command -v npm >/dev/null || need_apt+=(nodejs npm)
+# pyktx, libktx's Python binding, is built from its source package (below): a C compiler and
+# Python's headers
+command -v cc >/dev/null || need_apt+=(gcc libc6-dev)
+python3 -c 'import os, sys, sysconfig
+sys.exit(not os.path.isfile(os.path.join(sysconfig.get_paths()["include"], "Python.h")))' ||
+  need_apt+=(python3-dev)
 
 if [ ${#need_apt[@]} -gt 0 ]; then
   echo "setup: installing system packages: ${need_apt[*]}"

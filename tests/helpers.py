@@ -310,8 +310,10 @@ CUSTOM_KEY_WARNING = 7010
 def validate(path: Path) -> None:
     """``ktx validate``: valid, no errors, and no warning but 7010 for iblkit.* keys; and
     Khronos' libktx loads the file to the same header, levels and key/values as ours
-    (:func:`assert_libktx_agrees`)."""
-    assert_libktx_agrees(path)
+    (:func:`assert_libktx_agrees`; without pyktx only that part is left out, and the
+    libktx tests of tests/test_ktx_validate.py say so by skipping; on CI it fails)."""
+    if has_pyktx() or in_ci():
+        assert_libktx_agrees(path)
     res = ktx("validate", "--format", "json", path)
     report = json.loads(res.stdout) if res.stdout.strip() else {}
     assert res.returncode == 0 and report.get("valid") is True, (res.stdout, res.stderr)
@@ -356,6 +358,12 @@ def assert_info_agrees(path: Path) -> None:
 
 
 # --- Khronos' libktx through pyktx (a real loader, without the ktx binary) -------------------
+
+def has_pyktx() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("pyktx") is not None
+
 
 def _pyktx() -> Any:
     """The pyktx module; skip without it, but fail where CI is set (scripts/setup.sh builds it
