@@ -58,9 +58,13 @@ timeout 100 python3 -m pytest -q -m slow -p no:cacheprovider tests/test_benchmar
 fi
 if [ "$part" = 3 ]; then
 sec issue 32 host levers after i32b: opening the GPU per step and per feature
-timeout 70 python3 benchmarks/bench_device_open.py --runs 5 --time-limit 60 2>&1 | tee -a $L; st $?
+# was bench_device_open.py --runs 5 --time-limit 60
+timeout 70 python3 -m benchmarks run --only device-open --repeat 5 --timeout 55 --budget 60 --out /tmp/devopen 2>&1 | tee -a $L; st $?
+tar -C /tmp -czf $OUT/devopen.tgz devopen 2>/dev/null
 sec does one thread's GPU wait stall another's upload and submit on NVIDIA, issue 32 item 2
-timeout 40 python3 benchmarks/bench_queue_lock.py --runs 3 --seconds 0.3 2>&1 | tee -a $L; st $?
+# was bench_queue_lock.py --runs 3 --seconds 0.3
+timeout 40 python3 -m benchmarks run --only queue-lock --repeat 1 --timeout 35 --param runs=3 --param seconds=0.3 --out /tmp/qlock 2>&1 | tee -a $L; st $?
+tar -C /tmp -czf $OUT/qlock.tgz qlock 2>/dev/null
 sec batch-bake and bake-8k, the tree before i32b and this one alternated, issue 32
 B="PYTHONPATH=$PWD/.devtmp/i32b_base/src:$PYTHONPATH"
 for r in 1 2; do

@@ -18,6 +18,7 @@ from benchmarks.workloads import (
     bc6h,
     checks,
     codecs,
+    device,
     gpu_textures,
     host,
     materials,
@@ -25,6 +26,7 @@ from benchmarks.workloads import (
     processes,
     scaling,
     sheen,
+    view,
 )
 
 
@@ -140,6 +142,14 @@ _LIST = [
     Workload("bc7-gpu", "GPU BC7/BC5 chains per size and quality: GPU ms, Gtexel/s, passes, "
              "submissions; with --base SRC alternated with another tree",
              gpu_textures.run_bc7_gpu, in_quick=False, params=gpu_textures.BC7_PARAMS),
+    Workload("device-open", "opening the GPU, fresh processes alternated: adapter request "
+             "against enumerate, device creation per optional feature", device.run_device_open,
+             in_quick=False, params=device.OPEN_PARAMS),
+    Workload("queue-lock", "does one thread's GPU wait stall another's upload and submit on "
+             "one device", device.run_queue_lock, in_quick=False, params=device.LOCK_PARAMS),
+    Workload("view-fps", "frame rate of the `iblkit view` page in Chromium (default scene, "
+             "1920×1080)", view.run, prepare=view.prepare, in_quick=False,
+             params=view.PARAMS),
 ]
 WORKLOADS: dict[str, Workload] = {w.name: w for w in _LIST}
 

@@ -21,7 +21,7 @@ from iblkit.timing import section
 #: with these only (WebGPU adds none later): BC textures (the BC6H quality check, runtime
 #: uploads), timestamps (pass timing) and the runtime's upload formats. No kernel uses
 #: ``shader-f16``, so it is not asked for (on lavapipe no feature changes the device's
-#: creation time measurably; benchmarks/bench_device_open.py measures it per driver).
+#: creation time measurably; the device-open benchmark measures it per driver).
 OPTIONAL_FEATURES = (
     "texture-compression-bc",
     "timestamp-query",

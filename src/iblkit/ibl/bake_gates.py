@@ -8,7 +8,7 @@ never what it computes, so the bytes are the same.
 
 No gate orders the bakes' GPU phases: with wgpu-native, while one thread waits for the GPU
 (any buffer map: the bake's wait, its read-backs) another thread's ``queue.write_texture`` and
-``queue.submit`` wait too (the device's poll holds its fence lock; benchmarks/bench_queue_lock.py
+``queue.submit`` wait too (the device's poll holds its fence lock; the queue-lock benchmark
 measures it), so a bake's upload cannot overlap another's GPU wait on a shared device. A gate
 that let the next bake upload as soon as the last one submitted only lined the uploads up
 behind the GPU waits (2-core VM, 12-map batches, with three bake threads: 0.55-0.98x the

@@ -272,7 +272,7 @@ async function main() {
     camera.fov = THREE.MathUtils.radToDeg(2 * Math.atan(tanY / fit));
     camera.updateProjectionMatrix();
     renderer.render(scene, camera);
-    report.frames = (report.frames || 0) + 1;  // frames drawn (benchmarks/view_fps.py)
+    report.frames = (report.frames || 0) + 1;  // frames drawn (the view-fps benchmark)
   }
   function draw(now) {
     queued = false;
