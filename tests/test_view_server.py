@@ -107,6 +107,26 @@ def test_serves_the_page_three_the_bake_and_the_model(server):
     assert status == 200 and body == b"" and int(headers["Content-Length"]) > 0
 
 
+def test_every_answer_carries_a_policy_that_admits_only_the_page_s_own_import_map(server):
+    import base64
+    import hashlib
+
+    status, page, headers = get(server, "/")
+    assert status == 200
+    policy = headers["Content-Security-Policy"]
+    rules = dict(r.strip().split(" ", 1) for r in policy.split(";"))
+    assert rules["default-src"] == "'self'" and rules["object-src"] == "'none'"
+    assert rules["frame-ancestors"] == "'none'" and "unsafe-inline" not in policy
+    # the one inline script is the import map: its hash, computed here from the served page
+    start = page.index(b'<script type="importmap">') + len(b'<script type="importmap">')
+    inline = page[start:page.index(b"</script>", start)]
+    digest = base64.b64encode(hashlib.sha256(inline).digest()).decode()
+    assert rules["script-src"].split() == ["'self'", f"'sha256-{digest}'", "'wasm-unsafe-eval'"]
+    assert page.count(b"<script") == 2  # the import map and the module by src
+    for target in ("/viewer/viewer.js", "/bake/three/sky_pmrem.ktx2", "/view.json"):
+        assert get(server, target)[2]["Content-Security-Policy"] == policy, target
+
+
 BAD_400 = [
     "/../secret.txt", "/model/../secret.txt", "/model/../../etc/passwd", "/%2e%2e/secret.txt",
     "/model/%2e%2e/secret.txt", "/model/%2E%2E%2Fsecret.txt", "/model/..%2fsecret.txt",

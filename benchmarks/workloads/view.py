@@ -83,7 +83,7 @@ def prepare(opts: Options) -> dict[str, Any]:
 
 def _measure(page, url: str, seconds: float, timeout_s: float) -> dict[str, Any]:
     page.goto(url)
-    page.wait_for_function("window.__iblkit && window.__iblkit.state !== 'pending'",
+    page.wait_for_function("() => window.__iblkit && window.__iblkit.state !== 'pending'",
                            timeout=timeout_s * 1000, polling=100)
     state = page.evaluate("window.__iblkit")
     if state["state"] != "rendered":

@@ -251,7 +251,7 @@ class Browser:
             page.goto(url)
             try:
                 page.wait_for_function(
-                    "window.__iblkit && window.__iblkit.state !== 'pending'",
+                    "() => window.__iblkit && window.__iblkit.state !== 'pending'",
                     timeout=timeout_s * 1000, polling=100)
             except Exception as exc:
                 raise RenderError(_report(url, f"no rendered signal in {timeout_s:.0f} s ({exc})",

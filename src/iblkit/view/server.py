@@ -16,13 +16,17 @@ another control character, a ``.``/``..``/empty segment or a segment starting wi
 plain or percent-encoded form (400); a path that resolves outside its root (a symlink out), a
 folder (no listings) or a missing file is a 404. Requests whose Host header names another host
 are refused (400: a web page elsewhere cannot reach the server through DNS rebinding). Only GET
-and HEAD.
+and HEAD. Every answer carries a Content-Security-Policy (``content_security_policy``): the page
+runs only this server's scripts and its own import map, and connects nowhere else.
 """
 
 from __future__ import annotations
 
+import base64
+import hashlib
 import http.server
 import logging
+import re
 import socket
 import threading
 from collections.abc import Iterator, Mapping
@@ -47,6 +51,23 @@ TYPES = {
     ".gltf": "model/gltf+json", ".glb": "model/gltf-binary", ".bin": "application/octet-stream",
     ".txt": "text/plain; charset=utf-8",
 }
+
+
+_INLINE_SCRIPT = re.compile(rb"<script(?![^>]*\bsrc=)[^>]*>(.*?)</script>", re.S)
+
+
+def content_security_policy(page: bytes) -> str:
+    """The policy for ``page``: scripts from this server and the page's inline scripts (its
+    import map) by their SHA-256; WebAssembly for three's zstd decoder; images, workers and
+    fetches from this server and the ``blob:`` URLs three's loaders make; nothing else."""
+    hashes = " ".join(
+        "'sha256-" + base64.b64encode(hashlib.sha256(m.group(1)).digest()).decode() + "'"
+        for m in _INLINE_SCRIPT.finditer(page))
+    return ("default-src 'self'; "
+            f"script-src 'self' {hashes} 'wasm-unsafe-eval'; "
+            "img-src 'self' blob: data:; connect-src 'self' blob: data:; "
+            "worker-src 'self' blob:; style-src 'self'; object-src 'none'; base-uri 'none'; "
+            "form-action 'none'; frame-ancestors 'none'")
 
 
 class BadPath(ValueError):
@@ -138,6 +159,8 @@ class ViewSite:
 
 
 def _handler(site: ViewSite, hosts: set[str]) -> type[http.server.BaseHTTPRequestHandler]:
+    policy = content_security_policy((WEB / "viewer" / "index.html").read_bytes())
+
     class Handler(http.server.BaseHTTPRequestHandler):
         server_version = "iblkit-view"
         sys_version = ""
@@ -170,6 +193,7 @@ def _handler(site: ViewSite, hosts: set[str]) -> type[http.server.BaseHTTPReques
                 self.send_header("Cache-Control", "no-store")
                 self.send_header("X-Content-Type-Options", "nosniff")
                 self.send_header("Referrer-Policy", "no-referrer")
+                self.send_header("Content-Security-Policy", policy)
                 self.end_headers()
                 if body:
                     self.wfile.write(data)
