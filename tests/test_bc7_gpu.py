@@ -219,9 +219,9 @@ def test_candidates_follow_the_search_order_and_effort(quality):
     modes = [int(w) & 15 for w in words]
     assert modes == sorted(modes, key=ORDER.index)  # 6, 5, 4, 1, 3, 7, 0, 2
     counts = {m: modes.count(m) for m in range(8)}
-    assert counts == {6: 1, 5: q["rotations"], 4: 2 * q["rotations"], 1: q["parts2"],
-                      3: q["parts2"], 7: q["parts2"], 0: min(16, q["parts3"]),
-                      2: q["parts3"]}
+    # (kernel version 2: each partitioned mode keeps its own number of ranked partitions)
+    assert counts == {6: 1, 5: q["rotations"], 4: 2 * q["rotations"],
+                      **{m: min(q["parts"][m], 16 if m == 0 else 64) for m in (0, 1, 2, 3, 7)}}
     for m in (0, 1, 2, 3, 7):  # ranks (or partition numbers) 0, 1, ... in order
         args = [(int(w) >> 8) & 0xFF for w in words if int(w) & 15 == m]
         assert args == list(range(len(args)))

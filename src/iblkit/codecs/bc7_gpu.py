@@ -33,41 +33,51 @@ if TYPE_CHECKING:
     from iblkit.codecs.gpu_batch import Kernel
     from iblkit.gpu.device import GpuContext
 
-#: Search effort per quality setting: two- and three-subset partitions fitted (best-ranked
-#: first), least-squares refits and +-1 refinement rounds per fit, rotations of modes 4/5.
-GPU_QUALITY: dict[str, dict[str, int]] = {
-    "fast": {"parts2": 4, "parts3": 2, "iters": 1, "rotations": 1, "refine": 0},
-    "default": {"parts2": 32, "parts3": 8, "iters": 2, "rotations": 4, "refine": 1},
-    "best": {"parts2": 64, "parts3": 16, "iters": 2, "rotations": 4, "refine": 2},
+#: Search effort per quality setting. Every candidate (mode 6; modes 5/4 per rotation and
+#: index mode; modes 1, 3, 7, 0, 2 on their best-ranked ``parts``) gets a cheap estimate
+#: (``iters`` least-squares refits, nearest p-bits, projected indices); the ``finalists``
+#: least estimates get the full fit (``piters`` refits over every p-bit combination, exact
+#: palette search, ``refine`` rounds of +-1 steps). Partitioned estimates stop above ``slack``
+#: times the best unpartitioned one.
+GPU_QUALITY: dict[str, dict[str, Any]] = {
+    "fast": {"parts": {1: 2, 3: 1, 7: 1, 0: 1, 2: 1}, "rotations": 1, "iters": 1,
+             "piters": 1, "refine": 0, "finalists": 1, "slack": 1.0, "estimate": 0},
+    "default": {"parts": {1: 8, 3: 4, 7: 4, 0: 2, 2: 1}, "rotations": 4, "iters": 1,
+                "piters": 2, "refine": 1, "finalists": 2, "slack": 1.0, "estimate": 4},
+    "best": {"parts": {1: 32, 3: 16, 7: 16, 0: 8, 2: 8}, "rotations": 4, "iters": 1,
+             "piters": 2, "refine": 2, "finalists": 8, "slack": 1.5, "estimate": 4},
 }
-#: Threads per block (workgroup size) per quality: about one candidate fit per thread.
-THREADS = {"fast": 32, "default": 128, "best": 128}
+#: Threads per block (workgroup size) per quality: about one candidate estimate per thread.
+THREADS = {"fast": 16, "default": 32, "best": 64}
 #: The kernel's uniform (``struct Params`` in bc7_encode.wgsl; tests compare).
 PARAMS = np.dtype([(n, "<u4") for n in ("blocks", "levels", "candidates", "early", "iters",
-                                        "refine", "k2", "k0", "k3", "pad0", "pad1", "pad2")])
+                                        "piters", "refine", "finalists", "k2", "k0", "k3",
+                                        "skip7")]
+                  + [("slack", "<f4")] + [(n, "<u4") for n in ("per_mode", "estimate", "k1")])
 #: Search order: mode 6 first, then 5, 4, the two-subset modes and the three-subset ones.
 ORDER = (6, 5, 4, 1, 3, 7, 0, 2)
 _BY_NUMBER = 1 << 16  # candidate flag: the argument is a partition number, not a rank
+_PARTITIONS = {0: 16, 1: 64, 2: 64, 3: 64, 7: 64}  # partitions each mode may use
 
 #: Bump when the kernel changes the bytes it writes.
-KERNEL_VERSION = 1
+KERNEL_VERSION = 2
 BLOCK_BYTES = 16
 
 
-def rank_counts(quality: str) -> tuple[int, int, int]:
-    """Ranked partition ids kept per block: two-subset, mode 0's, three-subset (0 where a
-    mode tries all its partitions by number)."""
-    q = GPU_QUALITY[quality]
-    return (0 if q["parts2"] >= 64 else q["parts2"], 0 if q["parts3"] >= 16 else q["parts3"],
-            0 if q["parts3"] >= 64 else q["parts3"])
+def rank_counts(quality: str) -> tuple[int, int, int, int]:
+    """Ranked partition ids kept per block: mode 1's, modes 3 and 7's, mode 0's, mode 2's (0
+    where a mode tries all its partitions by number)."""
+    parts = GPU_QUALITY[quality]["parts"]
+    ranked = {m: n for m, n in parts.items() if n < _PARTITIONS[m]}
+    return (ranked.get(1, 0), max(ranked.get(3, 0), ranked.get(7, 0)), ranked.get(0, 0),
+            ranked.get(2, 0))
 
 
 def candidates(quality: str, modes: Collection[int] = ORDER) -> np.ndarray:
-    """The candidate fits of one block in search order, as the kernel's ``cands`` words (mode
-    in bits 0-3; rank, partition number or rotation | index mode << 2 in bits 8-15; bit 16:
-    a partition number). ``modes`` keeps only some modes (tests)."""
+    """The candidates of one block in search order, as the kernel's ``cands`` words (mode in
+    bits 0-3; rank, partition number or rotation | index mode << 2 in bits 8-15; bit 16: a
+    partition number). ``modes`` keeps only some modes (tests)."""
     q = GPU_QUALITY[quality]
-    k2, k0, k3 = rank_counts(quality)
     out: list[int] = []
     for mode in ORDER:
         if mode not in modes:
@@ -78,9 +88,8 @@ def candidates(quality: str, modes: Collection[int] = ORDER) -> np.ndarray:
             out += [mode | (r | im << 2) << 8 for r in range(q["rotations"])
                     for im in range(2 if mode == 4 else 1)]
         else:
-            count, ranked = {0: (min(16, q["parts3"]), k0), 2: (q["parts3"], k3)}.get(
-                mode, (q["parts2"], k2))
-            flag = 0 if ranked else _BY_NUMBER
+            count = min(q["parts"][mode], _PARTITIONS[mode])
+            flag = _BY_NUMBER if count >= _PARTITIONS[mode] else 0
             out += [mode | p << 8 | flag for p in range(count)]
     return np.array(out, np.uint32)
 
@@ -156,7 +165,7 @@ def record_bc7(
         raise UsageError(f"bc7 threads {tpb}", "use 16, 32, 64 or 128")
     q = GPU_QUALITY[quality]
     cand = candidates(quality, modes)
-    k2, k0, k3 = rank_counts(quality)
+    k1, k2, k0, k3 = rank_counts(quality)
     flat = flat_blocks(ctx, levels)
     n = flat.blocks
     out = ctx.device.create_buffer(size=max(16, n * BLOCK_BYTES), usage=STORAGE | COPY_SRC)
@@ -165,10 +174,12 @@ def record_bc7(
     pipeline = ctx.pipeline("bc7_encode", TPB=tpb, **free)
     early = int(np.isin(cand & 15, (4, 5, 6)).sum())  # they lead the list (ORDER)
     params = uniform(ctx, "bc7_encode", "params", PARAMS, blocks=n, levels=len(levels),
-                     candidates=len(cand), early=early, iters=q["iters"], refine=q["refine"],
-                     k2=k2, k0=k0, k3=k3, pad0=0, pad1=0, pad2=0)
+                     candidates=len(cand), early=early, iters=q["iters"], piters=q["piters"],
+                     refine=q["refine"], finalists=q["finalists"], k2=k2, k0=k0,
+                     k3=k3, skip7=int(3 in modes), slack=q["slack"], per_mode=q.get("per_mode", 0),
+                     estimate=q.get("estimate", 0), k1=k1)
     group = bind(ctx, pipeline, "bc7_encode", params=params, src=flat.texels, levels=flat.table,
-                 cands=_cached(ctx, ("cands", quality, tuple(modes)), lambda: cand),
+                 cands=_cached(ctx, ("cands", cand.tobytes()), lambda: cand),
                  tables=_cached(ctx, "tables", table_words), out=out, errs=errs)
     record_pass(enc, pipeline, group, split_workgroups(n), timer=timer, name="bc7")
 

@@ -6,36 +6,45 @@
 // clamped to the level (edge replication, like the CPU encoders).
 //
 // A candidate is one fit of one mode: mode 6; mode 5 per channel rotation; mode 4 per
-// rotation and index mode; modes 1, 3, 7, 0, 2 per partition. `cands` lists them in the
-// order of the search (mode 6, 5, 4, 1, 3, 7, 0, 2; ranks in order), so the block written is
-// the least squared RGBA error with ties to the earliest candidate: the same block a serial
-// search in that order keeps, whatever TPB is. Partitions are ranked (best first) by the
-// variance left off each subset's principal axis: every thread ranks its share of the 64
-// two- and 64 three-subset partitions into workgroup memory, then a candidate with a rank
-// reads its partition from the ranked lists. A fit per subset: principal-axis endpoints, then
-// `iters` least-squares refits to the chosen indices; each is quantised with every allowed
-// p-bit combination and its indices picked against the exact decoded palette; then `refine`
-// rounds of +-1 steps on each stored endpoint value keep what lowers the error. Opaque blocks
-// decode with alpha exactly 255: modes 6 and 7 keep both p-bits 1 there, the others reach 255
-// by construction.
+// rotation and index mode; modes 1, 3, 7, 0, 2 per partition, in the order of `cands` (mode
+// 6, 5, 4, 1, 3, 7, 0, 2; ranks in order). The search (kernel version 2, issue 29):
+// 1. Partitions are ranked per block and per index precision by an estimate of their error:
+//    per subset, the variance left off its principal axis (moments of the subset, one pass)
+//    plus the error of rounding each texel's place on that axis to an even ramp of 4 or 8
+//    entries between the subset's extremes. Each partitioned mode keeps its best few.
+// 2. The unpartitioned candidates (modes 6, 5, 4) get the full fit (with estimate bit 2),
+//    the partitioned ones a cheap estimate: principal-axis endpoints, `iters` least-squares
+//    refits, each quantised once with the p-bits nearest the float endpoints, indices by
+//    projection; it stops above `slack` times the best unpartitioned error.
+// 3. The `finalists` least estimates get the full fit: `piters` refits, each quantised with
+//    every allowed p-bit combination, indices against the exact decoded palette, then
+//    `refine` rounds of +-1 steps on each stored endpoint value.
+// The least full error wins, ties to the earlier candidate. Opaque blocks decode with alpha
+// exactly 255: modes 6 and 7 keep both p-bits 1 there, the others reach 255 by construction;
+// mode 7 is skipped on blocks of alpha 255 where mode 3 is searched (same index bits, more
+// colour bits).
 //
-// Determinism: each candidate's arithmetic runs on one thread in a fixed order; the threads'
-// bests meet in a tree over (error, candidate index), which has one answer whatever order the
-// threads arrive in. No atomics.
+// Determinism: each candidate's arithmetic runs on one thread in a fixed order; estimates and
+// ranks are compared as (value, index) pairs and the threads' bests meet in a tree over
+// (error, candidate index), so the block does not depend on TPB or thread timing. No atomics.
 
 struct Params {
     blocks: u32,     // blocks in this dispatch, all levels
     levels: u32,     // entries of `levels`
     candidates: u32, // entries of `cands`
     early: u32,      // the first `early` candidates (modes 6, 5, 4) bound the others
-    iters: u32,      // least-squares refits per subset fit
-    refine: u32,     // rounds of +-1 steps on each quantised endpoint channel
+    iters: u32,      // least-squares refits per subset in the estimate of every candidate
+    piters: u32,     // least-squares refits per subset in the full fit of the finalists
+    refine: u32,     // rounds of +-1 steps on each quantised endpoint channel (full fit)
+    finalists: u32,  // candidates with the least estimates that get the full fit
     k2: u32,         // ranked partitions each block keeps: two-subset, ...
     k0: u32,         // ... three-subset among the first 16 (mode 0), ...
     k3: u32,         // ... three-subset (mode 2)
-    pad0: u32,
-    pad1: u32,
-    pad2: u32,
+    skip7: u32,      // 1: no mode 7 on blocks of alpha 255 (mode 3 is in the list)
+    slack: f32,      // partitioned estimates stop above slack x the best unpartitioned one
+    per_mode: u32,   // also the `per_mode` least estimates of each mode get the full fit
+    estimate: u32,   // bit 0: estimates search the palette exactly; bit 1: every p-bit combo
+    k1: u32,         // ranked partitions each block keeps for mode 1 (k2: modes 3 and 7)
 }
 
 // One level of the flat block list: its first block, width in blocks, size in texels, and
@@ -70,6 +79,8 @@ const W4 = array<u32, 16>(0u, 4u, 9u, 13u, 17u, 21u, 26u, 30u, 34u, 38u, 43u, 47
 const BIG: f32 = 3.0e38;
 const NONE: u32 = 0xFFFFFFFFu;
 const MAX_TPB: u32 = 128u;
+const MAX_CANDS: u32 = 256u;
+const MAX_FINALS: u32 = 16u;
 
 // Threads per block (a power of two, at most MAX_TPB; tests run several, same bytes).
 override TPB: u32 = 128u;
@@ -78,12 +89,16 @@ override TPB: u32 = 128u;
 override EXACT_ALPHA: bool = true;
 
 var<workgroup> tex: array<vec4<f32>, 16>;  // the block's texels, 0..255
-var<workgroup> cost2: array<f32, 64>;
-var<workgroup> cost3: array<f32, 64>;
-var<workgroup> list2: array<u32, 64>;  // two-subset partitions, best-ranked first
+// Partition costs: [0, 64) two-subset with 2-bit indices, [64, 128) with 3-bit, [128, 192)
+// three-subset with 2-bit, [192, 256) with 3-bit indices.
+var<workgroup> costs: array<f32, 256>;
+var<workgroup> list1: array<u32, 64>;  // two-subset partitions for mode 1, best-ranked first
+var<workgroup> list2: array<u32, 64>;  // two-subset partitions for modes 3 and 7
 var<workgroup> list0: array<u32, 16>;  // three-subset among the first 16 (mode 0)
 var<workgroup> list3: array<u32, 64>;  // three-subset
 var<workgroup> red_err: array<f32, MAX_TPB>;
+var<workgroup> cerr: array<f32, MAX_CANDS>;  // each candidate's estimated error
+var<workgroup> finalist: array<u32, MAX_CANDS>;  // 1: the candidate gets the full fit
 var<workgroup> red_idx: array<u32, MAX_TPB>;
 
 // Per thread: the candidate under evaluation. Subsets and indices are bit fields (2 and 4 bits
@@ -180,8 +195,9 @@ fn decode_ch(e0: vec4<u32>, e1: vec4<u32>, w: u32) -> vec4<f32> {
 }
 
 // Squared error (channels in `cm`) of the texels of subset `s` against the palette of decoded
-// endpoints e0, e1 with `ib`-bit indices; the chosen indices go to tidx.
-fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32) -> f32 {
+// endpoints e0, e1 with `ib`-bit indices; the chosen indices go to tidx. `exact`: each texel
+// takes the nearest of the projection's entry and its neighbours, else the projection's.
+fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32, exact: bool) -> f32 {
     let top = (1u << ib) - 1u;
     let d = (vec4<f32>(e1) - vec4<f32>(e0)) * cm;
     let dd = dot(d, d);
@@ -197,8 +213,12 @@ fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32) -> 
             // The palette is nearly uniform: the nearest entry is the projection's or a neighbour.
             var best = BIG;
             var bi = guess;
-            let lo = select(guess - 1u, 0u, guess == 0u);
-            let hi = min(guess + 1u, top);
+            var lo = guess;
+            var hi = guess;
+            if exact {
+                lo = select(guess - 1u, 0u, guess == 0u);
+                hi = min(guess + 1u, top);
+            }
             for (var k = lo; k <= hi; k++) {
                 let diff = (decode_ch(e0, e1, weight(ib, k)) - p) * cm;
                 let e = dot(diff, diff);
@@ -301,11 +321,21 @@ fn refit(s: u32, ib: u32, e1: ptr<function, vec4<f32>>) -> vec4<f32> {
     return clamp((xa * sbb - xb * sab) / det, vec4<f32>(0.0), vec4<f32>(255.0));
 }
 
-// Full fit of subset s (channels cm, colour/alpha bits cb/ab, p-bits pbt: 0 none, 1 shared,
-// 2 unique, ib-bit indices). The result goes to q0/q1/qp[slot] and to the indices (aidx when
-// `scalar`, else cidx) of the subset's texels; returns its squared error.
+// Squared error, over the channels in cm, of endpoint x stored with p-bit p.
+fn pbit_error(x: vec4<f32>, cm: vec4<f32>, cb: u32, ab: u32, p: u32) -> f32 {
+    let d = (vec4<f32>(dequantize(quantize(x, cb, ab, true, p), cb, ab, true, p)) - x) * cm;
+    return dot(d, d);
+}
+
+// Fit of subset s (channels cm, colour/alpha bits cb/ab, p-bits pbt: 0 none, 1 shared,
+// 2 unique, ib-bit indices), stopping once its error reaches `bound`.
+// `full` (a finalist): `piters` least-squares refits, each quantised with every allowed p-bit
+// combination, indices against the exact decoded palette, then `refine` rounds of +-1 steps;
+// the result goes to q0/q1/qp[slot] and to the indices (aidx when `scalar`, else cidx).
+// Else (the estimate of every candidate): `iters` refits, each quantised once with the p-bits
+// nearest the float endpoints, indices from the projection; only the error is kept.
 fn fit_subset(s: u32, slot: u32, cm: vec4<f32>, cb: u32, ab: u32, pbt: u32, ib: u32,
-              scalar: bool) -> f32 {
+              scalar: bool, full: bool) -> f32 {
     var f1: vec4<f32>;
     var f0 = axis_endpoints(s, cm, &f1);
     var best = BIG;
@@ -313,13 +343,14 @@ fn fit_subset(s: u32, slot: u32, cm: vec4<f32>, cb: u32, ab: u32, pbt: u32, ib: 
     var bq1 = vec4<u32>(0u);
     var bp = vec2<u32>(0u);
     let has_p = pbt != 0u;
-    let combos = select(select(4u, 2u, pbt == 1u), 1u, pbt == 0u);
+    let all_combos = select(select(4u, 2u, pbt == 1u), 1u, pbt == 0u);
+    let combos = select(1u, all_combos, full || (params.estimate & 2u) != 0u);
     // Opaque blocks: modes with alpha and p-bits (6, 7) need both p-bits 1 to decode 255.
     let force_p = opaque && ab > 0u && has_p;
-    let steps = 16u * params.refine;
+    let steps = select(0u, 16u * params.refine, full);
     // Candidates: per iteration every p-bit combination of the float fit, then the refinement
     // steps (endpoint e, channel c, direction) around the best so far.
-    let iters = params.iters;
+    let iters = select(params.iters, params.piters, full);
     let total = (iters + 1u) * combos + steps;
     var step_improved = false;
     var done = false;
@@ -332,7 +363,19 @@ fn fit_subset(s: u32, slot: u32, cm: vec4<f32>, cb: u32, ab: u32, pbt: u32, ib: 
         if k < fits {
             let pc = k % combos;
             if pc == 0u && k > 0u && live { f0 = refit(s, ib, &f1); }
-            p = vec2<u32>(pc & 1u, select(pc >> 1u, pc & 1u, pbt == 1u));
+            if combos > 1u {
+                p = vec2<u32>(pc & 1u, select(pc >> 1u, pc & 1u, pbt == 1u));
+            } else if has_p {
+                // the p-bit(s) whose quantised endpoints lie nearest the float ones
+                let a0 = pbit_error(f0, cm, cb, ab, 0u) - pbit_error(f0, cm, cb, ab, 1u);
+                let a1 = pbit_error(f1, cm, cb, ab, 0u) - pbit_error(f1, cm, cb, ab, 1u);
+                if pbt == 1u {
+                    let one = select(0u, 1u, a0 + a1 > 0.0);
+                    p = vec2<u32>(one, one);
+                } else {
+                    p = vec2<u32>(select(0u, 1u, a0 > 0.0), select(0u, 1u, a1 > 0.0));
+                }
+            }
             if force_p {
                 live = live && pc == 0u;
                 p = vec2<u32>(1u, 1u);
@@ -360,7 +403,7 @@ fn fit_subset(s: u32, slot: u32, cm: vec4<f32>, cb: u32, ab: u32, pbt: u32, ib: 
         if live {
             let ev0 = dequantize(c0, cb, ab, has_p, p.x);
             let ev1 = dequantize(c1, cb, ab, has_p, p.y);
-            let err = eval_subset(s, cm, ev0, ev1, ib);
+            let err = eval_subset(s, cm, ev0, ev1, ib, full || (params.estimate & 1u) != 0u);
             if err < best {
                 best = err;
                 bidx = tidx;
@@ -371,13 +414,15 @@ fn fit_subset(s: u32, slot: u32, cm: vec4<f32>, cb: u32, ab: u32, pbt: u32, ib: 
             }
         }
     }
-    q0[slot] = bq0;
-    q1[slot] = bq1;
-    qp[slot] = bp;
-    for (var i = 0u; i < 16u; i++) {
-        if subset(i) == s {
-            let v = get4(bidx, i);
-            if scalar { aidx = set4(aidx, i, v); } else { cidx = set4(cidx, i, v); }
+    if full {
+        q0[slot] = bq0;
+        q1[slot] = bq1;
+        qp[slot] = bp;
+        for (var i = 0u; i < 16u; i++) {
+            if subset(i) == s {
+                let v = get4(bidx, i);
+                if scalar { aidx = set4(aidx, i, v); } else { cidx = set4(cidx, i, v); }
+            }
         }
     }
     return best;
@@ -391,49 +436,110 @@ fn partition_word(ns: u32, part: u32) -> u32 {
     return 0u;
 }
 
-// Sum over subsets of the variance left off each subset's principal axis (RGBA).
-fn partition_cost(ns: u32, part: u32) -> f32 {
-    pword = partition_word(ns, part);
-    var cost = 0.0;
-    for (var s = 0u; s < ns; s++) {
-        var n = 0.0;
-        var mean = vec4<f32>(0.0);
-        for (var i = 0u; i < 16u; i++) {
-            if subset(i) == s { n += 1.0; mean += tex[i]; }
-        }
-        mean = mean / max(n, 1.0);
-        var c0 = vec4<f32>(0.0);
-        var c1 = vec4<f32>(0.0);
-        var c2 = vec4<f32>(0.0);
-        var c3 = vec4<f32>(0.0);
-        for (var i = 0u; i < 16u; i++) {
-            if subset(i) == s {
-                let v = tex[i] - mean;
-                c0 += v * v.x;
-                c1 += v * v.y;
-                c2 += v * v.z;
-                c3 += v * v.w;
-            }
-        }
-        let total = c0.x + c1.y + c2.z + c3.w;
-        var axis = vec4<f32>(0.577, 0.577, 0.577, 0.1);
-        var lambda = 0.0;
-        for (var k = 0u; k < 4u; k++) {
-            let m = vec4<f32>(dot(c0, axis), dot(c1, axis), dot(c2, axis), dot(c3, axis));
-            lambda = length(m);
-            if lambda > 1e-12 { axis = m / lambda; }
-        }
-        cost += max(total - lambda, 0.0);
-    }
-    return cost;
+// Moments of a set of texels (centred on the block's mean): count, sum, and the rows of the
+// sum of outer products.
+struct Moments {
+    n: f32,
+    sum: vec4<f32>,
+    r0: vec4<f32>,
+    r1: vec4<f32>,
+    r2: vec4<f32>,
+    r3: vec4<f32>,
 }
 
-// Place of partition p among the first `count` by (cost, number): 0 is the best.
-fn rank_of(three: bool, p: u32, count: u32) -> u32 {
-    let c = select(cost2[p], cost3[p], three);
+fn add_texel(m: ptr<function, Moments>, v: vec4<f32>) {
+    (*m).n += 1.0;
+    (*m).sum += v;
+    (*m).r0 += v * v.x;
+    (*m).r1 += v * v.y;
+    (*m).r2 += v * v.z;
+    (*m).r3 += v * v.w;
+}
+
+// The variance of a set of texels left off its principal axis (power iteration); the
+// axis goes to `axis`.
+fn off_axis(m: Moments, axis: ptr<function, vec4<f32>>) -> f32 {
+    if m.n < 1.0 { return 0.0; }
+    let mean = m.sum / m.n;
+    let c0 = m.r0 - m.sum * mean.x;  // covariance rows (times n)
+    let c1 = m.r1 - m.sum * mean.y;
+    let c2 = m.r2 - m.sum * mean.z;
+    let c3 = m.r3 - m.sum * mean.w;
+    let total = c0.x + c1.y + c2.z + c3.w;
+    var a = vec4<f32>(0.577, 0.577, 0.577, 0.1);
+    var lambda = 0.0;
+    for (var k = 0u; k < 4u; k++) {
+        let v = vec4<f32>(dot(c0, a), dot(c1, a), dot(c2, a), dot(c3, a));
+        lambda = length(v);
+        if lambda > 1e-12 { a = v / lambda; }
+    }
+    *axis = a;
+    return max(total - lambda, 0.0);
+}
+
+// Squared distance of position t (on a subset's axis, from lo to hi) to the nearest of
+// `levels` evenly spaced palette entries.
+fn ramp_error(t: f32, lo: f32, hi: f32, levels: f32) -> f32 {
+    let span = max(hi - lo, 1e-6);
+    let u = (t - lo) / span * (levels - 1.0);
+    let d = (u - round(u)) * span / (levels - 1.0);
+    return d * d;
+}
+
+var<workgroup> centred: array<vec4<f32>, 16>;  // texels minus the block's mean
+var<private> whole: Moments;                  // of all 16 texels
+
+// The estimated error of a partition (RGBA): per subset, the variance left off its principal
+// axis plus the error of rounding each texel's place on the axis to a ramp of 4 (returned in
+// x) or 8 (in y) entries between the subset's extremes. One pass over the texels of subsets 1
+// and 2 gives the moments (subset 0 is the rest of the block), two more the extremes and the
+// rounding.
+fn partition_cost(ns: u32, part: u32) -> vec2<f32> {
+    pword = partition_word(ns, part);
+    var m1 = Moments(0.0, vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0),
+                     vec4<f32>(0.0));
+    var m2 = m1;
+    for (var i = 0u; i < 16u; i++) {
+        let s = subset(i);
+        if s == 1u { add_texel(&m1, centred[i]); }
+        if s == 2u { add_texel(&m2, centred[i]); }
+    }
+    let m0 = Moments(whole.n - m1.n - m2.n, whole.sum - m1.sum - m2.sum, whole.r0 - m1.r0 - m2.r0,
+                     whole.r1 - m1.r1 - m2.r1, whole.r2 - m1.r2 - m2.r2, whole.r3 - m1.r3 - m2.r3);
+    var a0 = vec4<f32>(0.0);
+    var a1 = vec4<f32>(0.0);
+    var a2 = vec4<f32>(0.0);
+    var off = off_axis(m0, &a0) + off_axis(m1, &a1);
+    if ns == 3u { off += off_axis(m2, &a2); }
+    let c0 = m0.sum / max(m0.n, 1.0);
+    let c1 = m1.sum / max(m1.n, 1.0);
+    let c2 = m2.sum / max(m2.n, 1.0);
+    var lo = vec3<f32>(BIG);
+    var hi = vec3<f32>(-BIG);
+    for (var i = 0u; i < 16u; i++) {
+        let s = subset(i);
+        let v = centred[i];
+        let t = select(select(dot(v - c0, a0), dot(v - c1, a1), s == 1u), dot(v - c2, a2), s == 2u);
+        lo[s] = min(lo[s], t);
+        hi[s] = max(hi[s], t);
+    }
+    var q = vec2<f32>(0.0);
+    for (var i = 0u; i < 16u; i++) {
+        let s = subset(i);
+        let v = centred[i];
+        let t = select(select(dot(v - c0, a0), dot(v - c1, a1), s == 1u), dot(v - c2, a2), s == 2u);
+        q += vec2<f32>(ramp_error(t, lo[s], hi[s], 4.0), ramp_error(t, lo[s], hi[s], 8.0));
+    }
+    return vec2<f32>(off) + q;
+}
+
+// Place of partition p among the first `count` of costs[base..] by (cost, number): 0 is the
+// best; stops counting at `keep` (p is not kept).
+fn rank_of(base: u32, p: u32, count: u32, keep: u32) -> u32 {
+    let c = costs[base + p];
     var r = 0u;
-    for (var q = 0u; q < count; q++) {
-        let o = select(cost2[q], cost3[q], three);
+    for (var q = 0u; q < count && r < keep; q++) {
+        let o = costs[base + q];
         if o < c || (o == c && q < p) { r++; }
     }
     return r;
@@ -557,9 +663,9 @@ fn alpha_fixed_error() -> f32 {
     return e;
 }
 
-// A mode with shared indices on one partition; its error if below `bound` (the block in
-// cand_block), else at least `bound`.
-fn try_shared(mode: u32, part: u32, bound: f32) -> f32 {
+// A mode with shared indices on one partition: its error if below `bound`, else at least
+// `bound`. `full`: the full fit, its block in cand_block; else the estimate.
+fn try_shared(mode: u32, part: u32, bound: f32, full: bool) -> f32 {
     var ns = 1u; var cb = 7u; var ab = 7u; var pbt = 2u; var ib = 4u; var pb = 0u;
     switch mode {
         case 0u: { ns = 3u; cb = 4u; ab = 0u; pbt = 2u; ib = 3u; pb = 4u; }
@@ -575,14 +681,14 @@ fn try_shared(mode: u32, part: u32, bound: f32) -> f32 {
     rot = 0u;
     pword = partition_word(ns, part);
     for (var s = 0u; s < ns; s++) {
-        if err < bound { err += fit_subset(s, s, cm, cb, ab, pbt, ib, false); }
+        if err < bound { err += fit_subset(s, s, cm, cb, ab, pbt, ib, false, full); }
     }
-    if err < bound { cand_block = pack_shared(mode, ns, part, cb, ab, pbt, ib, pb); }
+    if full && err < bound { cand_block = pack_shared(mode, ns, part, cb, ab, pbt, ib, pb); }
     return err;
 }
 
 // Mode 4 or 5 with one rotation and index mode; as try_shared.
-fn try_separate(mode: u32, r: u32, im: u32, bound: f32) -> f32 {
+fn try_separate(mode: u32, r: u32, im: u32, bound: f32, full: bool) -> f32 {
     let cb = select(7u, 5u, mode == 4u);
     let ab = select(8u, 6u, mode == 4u);
     rot = r;
@@ -595,31 +701,32 @@ fn try_separate(mode: u32, r: u32, im: u32, bound: f32) -> f32 {
         let cm = select(vec4<f32>(1.0, 1.0, 1.0, 0.0), vec4<f32>(0.0, 0.0, 0.0, 1.0), scalar);
         if err < bound {
             err += fit_subset(0u, g, cm, select(cb, 0u, scalar), select(0u, ab, scalar), 0u,
-                              select(cib, aib, scalar), scalar);
+                              select(cib, aib, scalar), scalar, full);
         }
     }
-    if err < bound { cand_block = pack_separate(mode, im, cb, ab, cib, aib); }
+    if full && err < bound { cand_block = pack_separate(mode, im, cb, ab, cib, aib); }
     rot = 0u;
     return err;
 }
 
-// Candidate c's error if below `bound`, else at least `bound`. Every bound comes from an
-// earlier candidate, so a strictly lower error is what beats it.
-fn try_candidate(c: u32, bound: f32) -> f32 {
+// Candidate c's error (estimate, or with `full` the fit whose block goes to cand_block) if
+// below `bound`, else at least `bound`.
+fn try_candidate(c: u32, bound: f32, full: bool) -> f32 {
     let word = cands[c];
     let mode = word & 15u;
     let arg = (word >> 8u) & 0xFFu;
-    if mode == 4u || mode == 5u { return try_separate(mode, arg & 3u, arg >> 2u, bound); }
+    if mode == 4u || mode == 5u { return try_separate(mode, arg & 3u, arg >> 2u, bound, full); }
     var part = 0u;
     if mode != 6u {
         part = arg;
         if (word & 0x10000u) == 0u {
             if mode == 0u { part = list0[arg]; }
             else if mode == 2u { part = list3[arg]; }
+            else if mode == 1u { part = list1[arg]; }
             else { part = list2[arg]; }
         }
     }
-    return try_shared(mode, part, bound);
+    return try_shared(mode, part, bound, full);
 }
 
 fn block_level(g: u32) -> u32 {
@@ -666,58 +773,116 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         tex[t] = round(unpack4x8unorm(src[lv.texels + y * lv.width + x]) * 255.0);
     }
     workgroupBarrier();
-    opaque = EXACT_ALPHA;
-    for (var i = 0u; i < 16u; i++) { opaque = opaque && tex[i].w == 255.0; }
-    // Each thread's best so far; a candidate is kept only if it beats it, ties to the earlier.
+    var all255 = true;
+    var mean = vec4<f32>(0.0);
+    for (var i = 0u; i < 16u; i++) {
+        all255 = all255 && tex[i].w == 255.0;
+        mean += tex[i];
+    }
+    opaque = EXACT_ALPHA && all255;
+    mean = mean / 16.0;
+    var m = Moments(0.0, vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0),
+                    vec4<f32>(0.0));
+    for (var i = 0u; i < 16u; i++) { add_texel(&m, tex[i] - mean); }
+    whole = m;
+    if t < 16u { centred[t] = tex[t] - mean; }
+    // 1. Estimates of the candidates without partitions (modes 6, 5, 4), while the threads
+    // rank the partitions.
+    let early_full = (params.estimate & 4u) != 0u;
     var best = BIG;
-    var best_c = NONE;
+    var best_r = NONE;
     var block = vec4<u32>(0u);
-    // First the candidates without partitions (modes 6, 5, 4), while the partitions are
-    // ranked; their best then bounds the rest: a fit stops once its error cannot win.
     for (var c = t; c < params.early; c += TPB) {
-        if best > 0.0 {
-            let e = try_candidate(c, best);
-            if e < best { best = e; best_c = c; block = cand_block; }
+        let e = try_candidate(c, BIG, early_full);
+        cerr[c] = e;
+        if early_full && e < best { best = e; best_r = c; block = cand_block; }
+    }
+    let two = params.k1 + params.k2 > 0u;
+    let three = params.k0 + params.k3 > 0u;
+    workgroupBarrier();  // (centred)
+    for (var p = t; p < 128u; p += TPB) {
+        if p < 64u && two {
+            let c = partition_cost(2u, p);
+            costs[p] = c.x;
+            costs[64u + p] = c.y;
+        }
+        if p >= 64u && three {
+            let c = partition_cost(3u, p - 64u);
+            costs[64u + p] = c.x;
+            costs[128u + p] = c.y;
         }
     }
-    let two = params.k2 > 0u;
-    let three = params.k0 + params.k3 > 0u;
-    for (var p = t; p < 128u; p += TPB) {
-        if p < 64u && two { cost2[p] = partition_cost(2u, p); }
-        if p >= 64u && three { cost3[p - 64u] = partition_cost(3u, p - 64u); }
-    }
-    let early = reduce_best(t, best, best_c);  // (its barriers also publish the costs)
+    workgroupBarrier();
     for (var p = t; p < 64u; p += TPB) {
         if two {
-            let r = rank_of(false, p, 64u);
-            if r < params.k2 { list2[r] = p; }
+            let r2 = rank_of(0u, p, 64u, params.k2);
+            if r2 < params.k2 { list2[r2] = p; }
+            let r1 = rank_of(64u, p, 64u, params.k1);
+            if r1 < params.k1 { list1[r1] = p; }
         }
         if three {
-            let r = rank_of(true, p, 64u);
+            let r = rank_of(128u, p, 64u, params.k3);
             if r < params.k3 { list3[r] = p; }
             if p < 16u {
-                let r0 = rank_of(true, p, 16u);
+                let r0 = rank_of(192u, p, 16u, params.k0);
                 if r0 < params.k0 { list0[r0] = p; }
             }
         }
     }
     workgroupBarrier();
-    var bound = bitcast<f32>(early.x);
-    var bound_c = early.y;
+    // 2. Estimates of the partitioned candidates; the best unpartitioned estimate (times
+    // slack) bounds them: an estimate stops once it cannot come near.
+    var bound = BIG;
+    for (var c = 0u; c < params.early; c++) { bound = min(bound, cerr[c]); }
+    bound = select(bound * params.slack, BIG, bound >= BIG);
     for (var c = params.early + t; c < params.candidates; c += TPB) {
-        if bound > 0.0 {
-            let e = try_candidate(c, bound);
-            if e < bound {
-                bound = e;
-                bound_c = c;
-                best = e;
-                best_c = c;
-                block = cand_block;
+        var e = BIG;
+        let mode = cands[c] & 15u;
+        if bound > 0.0 && !(mode == 7u && all255 && params.skip7 != 0u) {
+            e = try_candidate(c, bound, false);
+        }
+        cerr[c] = e;
+    }
+    workgroupBarrier();
+    // 3. The `finalists` least estimates and the `per_mode` least of each mode (ties to the
+    // earlier candidate) get the full fit; the least full error wins, ties to the earlier
+    // candidate. An exact estimate needs no other finalist.
+    var zero = NONE;
+    for (var c = 0u; c < params.candidates && zero == NONE; c++) {
+        if cerr[c] == 0.0 { zero = c; }
+    }
+    if early_full && zero < params.early { zero = NONE - 1u; }  // found: no finalist
+    for (var c = t; c < params.candidates; c += TPB) {
+        let e = cerr[c];
+        let mode = cands[c] & 15u;
+        var rg = 0u;
+        var rm = 0u;
+        if e < BIG {
+            for (var o = select(0u, params.early, early_full); o < params.candidates; o++) {
+                let f = cerr[o];
+                if f < e || (f == e && o < c) {
+                    rg++;
+                    if (cands[o] & 15u) == mode { rm++; }
+                }
             }
         }
+        let pick = e < BIG && (rg < params.finalists || rm < params.per_mode)
+                   && !(early_full && c < params.early);
+        finalist[c] = select(0u, 1u, select(pick, c == zero, zero != NONE));
     }
-    let win = reduce_best(t, best, best_c);
-    if (win.y == NONE && t == 0u) || (win.y != NONE && win.y == best_c) {
+    workgroupBarrier();
+    var k = 0u;  // finalists so far
+    for (var c = 0u; c < params.candidates; c++) {
+        if finalist[c] != 0u {
+            if k % TPB == t {
+                let e = try_candidate(c, BIG, true);
+                if e < best { best = e; best_r = c; block = cand_block; }
+            }
+            k++;
+        }
+    }
+    let win = reduce_best(t, best, best_r);
+    if (win.y == NONE && t == 0u) || (win.y != NONE && win.y == best_r) {
         out[g] = block;
         errs[g] = bitcast<f32>(win.x);
     }
