@@ -131,7 +131,7 @@ def test_deterministic_across_runs_groups_and_batching(ctx):
     batch = encode_bc7_levels(ctx, list(imgs.values()))
     assert one == batch
     assert encode_bc7_levels(ctx, list(imgs.values())) == batch  # a second run
-    # threads per block change who fits which candidate, not the block that wins
+    # blocks per workgroup change which thread encodes a block, not its bytes
     for threads in (16, 64):
         assert encode_bc7_detailed(ctx, list(imgs.values()), threads=threads)[0] == batch
 
@@ -225,7 +225,9 @@ def test_candidates_follow_the_search_order_and_effort(quality):
     for m in (0, 1, 2, 3, 7):  # ranks (or partition numbers) 0, 1, ... in order
         args = [(int(w) >> 8) & 0xFF for w in words if int(w) & 15 == m]
         assert args == list(range(len(args)))
-    assert len(words) <= 2 * THREADS[quality]
+    # the kernel keeps at most 16 ranked partitions per list and 16 finalists (MAX_RANK)
+    assert all(n <= 16 for m, n in q["parts"].items() if n < (16 if m == 0 else 64))
+    assert 1 <= q["finalists"] <= 16
 
 
 def test_one_dispatch_per_chain_and_per_batch(ctx, monkeypatch):
@@ -239,7 +241,9 @@ def test_one_dispatch_per_chain_and_per_batch(ctx, monkeypatch):
     chain = [img, img[:16, :16].copy(), img[:8, :8].copy(), img[:4, :4].copy(),
              img[:2, :2].copy(), img[:1, :1].copy()]
     one = encode_bc7_levels(ctx, chain, quality="fast")
-    assert len(calls) == 1 and calls[0] == (64 + 16 + 4 + 1 + 1 + 1, 1, 1)  # one per block
+    # kernel version 2: one thread per block, THREADS blocks per workgroup
+    blocks = 64 + 16 + 4 + 1 + 1 + 1
+    assert len(calls) == 1 and calls[0] == (-(-blocks // THREADS["fast"]), 1, 1)
     both = encode_bc7_levels(ctx, chain + chain, quality="fast")  # two textures, one dispatch
     assert len(calls) == 2 and both == one + one
 

@@ -2,8 +2,8 @@
 
 Input levels are (H, W, 4) uint8 RGBA arrays (the same the CPU encoders take). All levels of
 all textures given to :func:`encode_bc7_levels` go to the GPU as packed RGBA8 in one buffer
-and are encoded by one dispatch over their blocks as one flat list (one workgroup per block,
-its threads over the block's candidate fits). Output per level: ⌈W/4⌉·⌈H/4⌉ 16-byte blocks,
+and are encoded by one dispatch over their blocks as one flat list (one thread per block,
+``THREADS`` blocks per workgroup). Output per level: ⌈W/4⌉·⌈H/4⌉ 16-byte blocks,
 row-major (a KTX2 level). Search and settings: docs/textures.md.
 """
 
@@ -40,20 +40,22 @@ if TYPE_CHECKING:
 #: palette search, ``refine`` rounds of +-1 steps). Partitioned estimates stop above ``slack``
 #: times the best unpartitioned one.
 GPU_QUALITY: dict[str, dict[str, Any]] = {
-    "fast": {"parts": {1: 2, 3: 1, 7: 1, 0: 1, 2: 1}, "rotations": 1, "iters": 1,
+    "fast": {"parts": {1: 2, 3: 1, 7: 1, 0: 1, 2: 1}, "n3": 16, "rotations": 1, "iters": 1,
              "piters": 1, "refine": 0, "finalists": 1, "slack": 1.0, "estimate": 0},
-    "default": {"parts": {1: 8, 3: 4, 7: 4, 0: 2, 2: 1}, "rotations": 4, "iters": 1,
-                "piters": 2, "refine": 1, "finalists": 2, "slack": 1.0, "estimate": 4},
-    "best": {"parts": {1: 32, 3: 16, 7: 16, 0: 8, 2: 8}, "rotations": 4, "iters": 1,
-             "piters": 2, "refine": 2, "finalists": 8, "slack": 1.5, "estimate": 4},
+    "default": {"parts": {1: 8, 3: 4, 7: 4, 0: 2, 2: 1}, "n3": 64, "rotations": 4,
+                "iters": 1, "piters": 2, "refine": 1, "finalists": 2, "slack": 1.5,
+                "estimate": 4},
+    "best": {"parts": {1: 16, 3: 16, 7: 16, 0: 8, 2: 8}, "n3": 64, "rotations": 4,
+             "iters": 1, "piters": 2, "refine": 2, "finalists": 8, "slack": 1.5,
+             "estimate": 4},
 }
-#: Threads per block (workgroup size) per quality: about one candidate estimate per thread.
-THREADS = {"fast": 16, "default": 32, "best": 64}
+#: Blocks per workgroup (one thread each) per quality.
+THREADS = {"fast": 64, "default": 64, "best": 64}
 #: The kernel's uniform (``struct Params`` in bc7_encode.wgsl; tests compare).
 PARAMS = np.dtype([(n, "<u4") for n in ("blocks", "levels", "candidates", "early", "iters",
-                                        "piters", "refine", "finalists", "k2", "k0", "k3",
-                                        "skip7")]
-                  + [("slack", "<f4")] + [(n, "<u4") for n in ("per_mode", "estimate", "k1")])
+                                        "piters", "refine", "finalists", "k1", "k2", "k0",
+                                        "k3", "skip7")]
+                  + [("slack", "<f4")] + [(n, "<u4") for n in ("n3", "estimate")])
 #: Search order: mode 6 first, then 5, 4, the two-subset modes and the three-subset ones.
 ORDER = (6, 5, 4, 1, 3, 7, 0, 2)
 _BY_NUMBER = 1 << 16  # candidate flag: the argument is a partition number, not a rank
@@ -64,11 +66,11 @@ KERNEL_VERSION = 2
 BLOCK_BYTES = 16
 
 
-def rank_counts(quality: str) -> tuple[int, int, int, int]:
+def rank_counts(quality: str, modes: Collection[int] = ORDER) -> tuple[int, int, int, int]:
     """Ranked partition ids kept per block: mode 1's, modes 3 and 7's, mode 0's, mode 2's (0
-    where a mode tries all its partitions by number)."""
+    where a mode is not searched or tries all its partitions by number)."""
     parts = GPU_QUALITY[quality]["parts"]
-    ranked = {m: n for m, n in parts.items() if n < _PARTITIONS[m]}
+    ranked = {m: n for m, n in parts.items() if n < _PARTITIONS[m] and m in modes}
     return (ranked.get(1, 0), max(ranked.get(3, 0), ranked.get(7, 0)), ranked.get(0, 0),
             ranked.get(2, 0))
 
@@ -132,7 +134,7 @@ def encode_bc7_detailed(
 ) -> tuple[list[bytes], list[np.ndarray]]:
     """:func:`encode_bc7_levels` (one submission) plus the kernel's squared RGBA error of
     every block (float32 per level, row-major). ``modes`` (a subset of the modes) and
-    ``threads`` (per block, a power of two from 16 to 128) are for tests."""
+    ``threads`` (blocks per workgroup: 16, 32, 64 or 128; same bytes) are for tests."""
     _check_quality(quality)
     if not levels:
         return [], []
@@ -165,7 +167,7 @@ def record_bc7(
         raise UsageError(f"bc7 threads {tpb}", "use 16, 32, 64 or 128")
     q = GPU_QUALITY[quality]
     cand = candidates(quality, modes)
-    k1, k2, k0, k3 = rank_counts(quality)
+    k1, k2, k0, k3 = rank_counts(quality, modes)
     flat = flat_blocks(ctx, levels)
     n = flat.blocks
     out = ctx.device.create_buffer(size=max(16, n * BLOCK_BYTES), usage=STORAGE | COPY_SRC)
@@ -176,12 +178,13 @@ def record_bc7(
     params = uniform(ctx, "bc7_encode", "params", PARAMS, blocks=n, levels=len(levels),
                      candidates=len(cand), early=early, iters=q["iters"], piters=q["piters"],
                      refine=q["refine"], finalists=q["finalists"], k2=k2, k0=k0,
-                     k3=k3, skip7=int(3 in modes), slack=q["slack"], per_mode=q.get("per_mode", 0),
+                     k3=k3, skip7=int(3 in modes), slack=q["slack"], n3=q["n3"],
                      estimate=q.get("estimate", 0), k1=k1)
     group = bind(ctx, pipeline, "bc7_encode", params=params, src=flat.texels, levels=flat.table,
                  cands=_cached(ctx, ("cands", cand.tobytes()), lambda: cand),
                  tables=_cached(ctx, "tables", table_words), out=out, errs=errs)
-    record_pass(enc, pipeline, group, split_workgroups(n), timer=timer, name="bc7")
+    record_pass(enc, pipeline, group, split_workgroups(-(-n // tpb)), timer=timer,
+                name="bc7")
 
     def finish(raw: list[bytes]) -> Any:
         blocks = flat.split(raw[0], BLOCK_BYTES)

@@ -1,9 +1,9 @@
-// BC7 encoder: one workgroup per 4x4 block, its TPB threads over the block's candidates.
+// BC7 encoder: one thread per 4x4 block, TPB blocks per workgroup.
 //
 // One dispatch encodes the blocks of every level (and texture) it is given as one flat list:
-// workgroup g (linear over x, y, z) takes block g, whose level is the last entry of `levels`
-// starting at or before g. Texels come from a buffer of packed RGBA8 (R in the low byte),
-// clamped to the level (edge replication, like the CPU encoders).
+// thread g (workgroups linear over x, y, z, TPB threads each) takes block g, whose level is
+// the last entry of `levels` starting at or before g. Texels come from a buffer of packed
+// RGBA8 (R in the low byte), clamped to the level (edge replication, like the CPU encoders).
 //
 // A candidate is one fit of one mode: mode 6; mode 5 per channel rotation; mode 4 per
 // rotation and index mode; modes 1, 3, 7, 0, 2 per partition, in the order of `cands` (mode
@@ -12,10 +12,11 @@
 //    per subset, the variance left off its principal axis (moments of the subset, one pass)
 //    plus the error of rounding each texel's place on that axis to an even ramp of 4 or 8
 //    entries between the subset's extremes. Each partitioned mode keeps its best few.
-// 2. The unpartitioned candidates (modes 6, 5, 4) get the full fit (with estimate bit 2),
-//    the partitioned ones a cheap estimate: principal-axis endpoints, `iters` least-squares
-//    refits, each quantised once with the p-bits nearest the float endpoints, indices by
-//    projection; it stops above `slack` times the best unpartitioned error.
+// 2. The unpartitioned candidates (modes 6, 5, 4) get the full fit (estimate bit 2; else
+//    estimates, which may be finalists), the partitioned ones a cheap estimate:
+//    principal-axis endpoints, `iters` least-squares refits, each quantised once with the
+//    p-bits nearest the float endpoints, indices by projection; an estimate stops above
+//    `slack` times the best unpartitioned error (and is dropped).
 // 3. The `finalists` least estimates get the full fit: `piters` refits, each quantised with
 //    every allowed p-bit combination, indices against the exact decoded palette, then
 //    `refine` rounds of +-1 steps on each stored endpoint value.
@@ -24,27 +25,28 @@
 // mode 7 is skipped on blocks of alpha 255 where mode 3 is searched (same index bits, more
 // colour bits).
 //
-// Determinism: each candidate's arithmetic runs on one thread in a fixed order; estimates and
-// ranks are compared as (value, index) pairs and the threads' bests meet in a tree over
-// (error, candidate index), so the block does not depend on TPB or thread timing. No atomics.
+// Determinism: each block's arithmetic runs on one thread in a fixed order; ranks and
+// finalists are kept as (value, order) with ties to the earlier entry, and a later full fit
+// replaces the block only when strictly better. No atomics, no shared state between threads.
 
 struct Params {
     blocks: u32,     // blocks in this dispatch, all levels
     levels: u32,     // entries of `levels`
     candidates: u32, // entries of `cands`
     early: u32,      // the first `early` candidates (modes 6, 5, 4) bound the others
-    iters: u32,      // least-squares refits per subset in the estimate of every candidate
-    piters: u32,     // least-squares refits per subset in the full fit of the finalists
+    iters: u32,      // least-squares refits per subset in an estimate
+    piters: u32,     // least-squares refits per subset in a full fit
     refine: u32,     // rounds of +-1 steps on each quantised endpoint channel (full fit)
     finalists: u32,  // candidates with the least estimates that get the full fit
-    k2: u32,         // ranked partitions each block keeps: two-subset, ...
-    k0: u32,         // ... three-subset among the first 16 (mode 0), ...
-    k3: u32,         // ... three-subset (mode 2)
+    k1: u32,         // ranked partitions each block keeps: mode 1, ...
+    k2: u32,         // ... modes 3 and 7 (two-subset), ...
+    k0: u32,         // ... mode 0 (three-subset among the first 16), ...
+    k3: u32,         // ... mode 2 (three-subset among the first n3)
     skip7: u32,      // 1: no mode 7 on blocks of alpha 255 (mode 3 is in the list)
     slack: f32,      // partitioned estimates stop above slack x the best unpartitioned one
-    per_mode: u32,   // also the `per_mode` least estimates of each mode get the full fit
-    estimate: u32,   // bit 0: estimates search the palette exactly; bit 1: every p-bit combo
-    k1: u32,         // ranked partitions each block keeps for mode 1 (k2: modes 3 and 7)
+    n3: u32,         // three-subset partitions ranked (16 or 64)
+    estimate: u32,   // bit 0: estimates search the palette exactly; bit 1: every p-bit
+                     // combination; bit 2: modes 6, 5, 4 get full fits, not estimates
 }
 
 // One level of the flat block list: its first block, width in blocks, size in texels, and
@@ -78,28 +80,48 @@ const W4 = array<u32, 16>(0u, 4u, 9u, 13u, 17u, 21u, 26u, 30u, 34u, 38u, 43u, 47
                           60u, 64u);
 const BIG: f32 = 3.0e38;
 const NONE: u32 = 0xFFFFFFFFu;
-const MAX_TPB: u32 = 128u;
-const MAX_CANDS: u32 = 256u;
-const MAX_FINALS: u32 = 16u;
 
-// Threads per block (a power of two, at most MAX_TPB; tests run several, same bytes).
-override TPB: u32 = 128u;
+// Blocks per workgroup, one thread each (tests run several: same bytes).
+override TPB: u32 = 64u;
 // false: alpha is ignored (texture/alpha.py), so opaque blocks may decode alpha 254 (mode 6
 // and 7 p-bits chosen for RGB); true (the default): opaque blocks decode exactly 255.
 override EXACT_ALPHA: bool = true;
 
-var<workgroup> tex: array<vec4<f32>, 16>;  // the block's texels, 0..255
-// Partition costs: [0, 64) two-subset with 2-bit indices, [64, 128) with 3-bit, [128, 192)
-// three-subset with 2-bit, [192, 256) with 3-bit indices.
-var<workgroup> costs: array<f32, 256>;
-var<workgroup> list1: array<u32, 64>;  // two-subset partitions for mode 1, best-ranked first
-var<workgroup> list2: array<u32, 64>;  // two-subset partitions for modes 3 and 7
-var<workgroup> list0: array<u32, 16>;  // three-subset among the first 16 (mode 0)
-var<workgroup> list3: array<u32, 64>;  // three-subset
-var<workgroup> red_err: array<f32, MAX_TPB>;
-var<workgroup> cerr: array<f32, MAX_CANDS>;  // each candidate's estimated error
-var<workgroup> finalist: array<u32, MAX_CANDS>;  // 1: the candidate gets the full fit
-var<workgroup> red_idx: array<u32, MAX_TPB>;
+const MAX_RANK: u32 = 16u;   // ranked partitions kept per list
+const MAX_FINALS: u32 = 8u;  // finalists
+
+// Per thread (one block): its texels (0..255) and ranked partition lists.
+var<private> tex: array<vec4<f32>, 16>;
+var<private> bmean: vec4<f32>;  // the block's mean
+struct Ranked {
+    n: u32,
+    id: array<u32, MAX_RANK>,
+    cost: array<f32, MAX_RANK>,
+}
+var<private> list1: Ranked;  // two-subset partitions for mode 1, best first
+var<private> list2: Ranked;  // two-subset, modes 3 and 7
+var<private> list0: Ranked;  // three-subset among the first 16, mode 0
+var<private> list3: Ranked;  // three-subset, mode 2
+var<private> finals: Ranked;  // candidates (id) by estimate, for the full fit
+
+// Keep (cost, id) among the `keep` least of l, in order; ties keep the earlier entry, so
+// ids offered in increasing order rank by (cost, id).
+fn rank_insert(l: ptr<private, Ranked>, keep: u32, id: u32, cost: f32) {
+    var n = (*l).n;
+    if n >= keep {
+        if !(cost < (*l).cost[keep - 1u]) { return; }
+        n = keep - 1u;
+    }
+    var i = n;
+    while i > 0u && cost < (*l).cost[i - 1u] {
+        (*l).cost[i] = (*l).cost[i - 1u];
+        (*l).id[i] = (*l).id[i - 1u];
+        i--;
+    }
+    (*l).cost[i] = cost;
+    (*l).id[i] = id;
+    (*l).n = n + 1u;
+}
 
 // Per thread: the candidate under evaluation. Subsets and indices are bit fields (2 and 4 bits
 // per texel), texels are read from `tex` through the current rotation: no per-thread arrays
@@ -486,8 +508,7 @@ fn ramp_error(t: f32, lo: f32, hi: f32, levels: f32) -> f32 {
     return d * d;
 }
 
-var<workgroup> centred: array<vec4<f32>, 16>;  // texels minus the block's mean
-var<private> whole: Moments;                  // of all 16 texels
+var<private> whole: Moments;  // of all 16 texels (centred on the block's mean)
 
 // The estimated error of a partition (RGBA): per subset, the variance left off its principal
 // axis plus the error of rounding each texel's place on the axis to a ramp of 4 (returned in
@@ -501,8 +522,8 @@ fn partition_cost(ns: u32, part: u32) -> vec2<f32> {
     var m2 = m1;
     for (var i = 0u; i < 16u; i++) {
         let s = subset(i);
-        if s == 1u { add_texel(&m1, centred[i]); }
-        if s == 2u { add_texel(&m2, centred[i]); }
+        if s == 1u { add_texel(&m1, tex[i] - bmean); }
+        if s == 2u { add_texel(&m2, tex[i] - bmean); }
     }
     let m0 = Moments(whole.n - m1.n - m2.n, whole.sum - m1.sum - m2.sum, whole.r0 - m1.r0 - m2.r0,
                      whole.r1 - m1.r1 - m2.r1, whole.r2 - m1.r2 - m2.r2, whole.r3 - m1.r3 - m2.r3);
@@ -518,7 +539,7 @@ fn partition_cost(ns: u32, part: u32) -> vec2<f32> {
     var hi = vec3<f32>(-BIG);
     for (var i = 0u; i < 16u; i++) {
         let s = subset(i);
-        let v = centred[i];
+        let v = tex[i] - bmean;
         let t = select(select(dot(v - c0, a0), dot(v - c1, a1), s == 1u), dot(v - c2, a2), s == 2u);
         lo[s] = min(lo[s], t);
         hi[s] = max(hi[s], t);
@@ -526,23 +547,11 @@ fn partition_cost(ns: u32, part: u32) -> vec2<f32> {
     var q = vec2<f32>(0.0);
     for (var i = 0u; i < 16u; i++) {
         let s = subset(i);
-        let v = centred[i];
+        let v = tex[i] - bmean;
         let t = select(select(dot(v - c0, a0), dot(v - c1, a1), s == 1u), dot(v - c2, a2), s == 2u);
         q += vec2<f32>(ramp_error(t, lo[s], hi[s], 4.0), ramp_error(t, lo[s], hi[s], 8.0));
     }
     return vec2<f32>(off) + q;
-}
-
-// Place of partition p among the first `count` of costs[base..] by (cost, number): 0 is the
-// best; stops counting at `keep` (p is not kept).
-fn rank_of(base: u32, p: u32, count: u32, keep: u32) -> u32 {
-    let c = costs[base + p];
-    var r = 0u;
-    for (var q = 0u; q < count && r < keep; q++) {
-        let o = costs[base + q];
-        if o < c || (o == c && q < p) { r++; }
-    }
-    return r;
 }
 
 // --- packing ----------------------------------------------------------------------------------
@@ -720,10 +729,11 @@ fn try_candidate(c: u32, bound: f32, full: bool) -> f32 {
     if mode != 6u {
         part = arg;
         if (word & 0x10000u) == 0u {
-            if mode == 0u { part = list0[arg]; }
-            else if mode == 2u { part = list3[arg]; }
-            else if mode == 1u { part = list1[arg]; }
-            else { part = list2[arg]; }
+            if arg >= MAX_RANK { return BIG; }
+            if mode == 0u { part = list0.id[arg]; }
+            else if mode == 2u { part = list3.id[arg]; }
+            else if mode == 1u { part = list1.id[arg]; }
+            else { part = list2.id[arg]; }
         }
     }
     return try_shared(mode, part, bound, full);
@@ -739,151 +749,82 @@ fn block_level(g: u32) -> u32 {
     return lo;
 }
 
-// The least (error, candidate) over the workgroup's threads, each giving its own.
-fn reduce_best(t: u32, e: f32, c: u32) -> vec2<u32> {
-    red_err[t] = e;
-    red_idx[t] = c;
-    workgroupBarrier();
-    for (var s = TPB / 2u; s > 0u; s >>= 1u) {
-        if t < s {
-            let oe = red_err[t + s];
-            let oc = red_idx[t + s];
-            if oe < red_err[t] || (oe == red_err[t] && oc < red_idx[t]) {
-                red_err[t] = oe;
-                red_idx[t] = oc;
-            }
-        }
-        workgroupBarrier();
-    }
-    let best = vec2<u32>(bitcast<u32>(red_err[0]), red_idx[0]);
-    workgroupBarrier();  // everyone has read it before the arrays are used again
-    return best;
-}
-
 @compute @workgroup_size(TPB, 1, 1)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) t: u32) {
-    let g = wid.x + nwg.x * (wid.y + nwg.y * wid.z);
+    let g = (wid.x + nwg.x * (wid.y + nwg.y * wid.z)) * TPB + t;
     if g >= params.blocks { return; }
     let lv = levels[block_level(g)];
-    if t < 16u {
-        let b = g - lv.first;
-        let x = min((b % lv.bw) * 4u + (t & 3u), lv.width - 1u);
-        let y = min((b / lv.bw) * 4u + (t >> 2u), lv.height - 1u);
-        tex[t] = round(unpack4x8unorm(src[lv.texels + y * lv.width + x]) * 255.0);
-    }
-    workgroupBarrier();
+    let b = g - lv.first;
     var all255 = true;
     var mean = vec4<f32>(0.0);
     for (var i = 0u; i < 16u; i++) {
+        let x = min((b % lv.bw) * 4u + (i & 3u), lv.width - 1u);
+        let y = min((b / lv.bw) * 4u + (i >> 2u), lv.height - 1u);
+        tex[i] = round(unpack4x8unorm(src[lv.texels + y * lv.width + x]) * 255.0);
         all255 = all255 && tex[i].w == 255.0;
         mean += tex[i];
     }
     opaque = EXACT_ALPHA && all255;
-    mean = mean / 16.0;
+    bmean = mean / 16.0;
     var m = Moments(0.0, vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0),
                     vec4<f32>(0.0));
-    for (var i = 0u; i < 16u; i++) { add_texel(&m, tex[i] - mean); }
+    for (var i = 0u; i < 16u; i++) { add_texel(&m, tex[i] - bmean); }
     whole = m;
-    if t < 16u { centred[t] = tex[t] - mean; }
-    // 1. Estimates of the candidates without partitions (modes 6, 5, 4), while the threads
-    // rank the partitions.
+    // 1. The candidates without partitions (modes 6, 5, 4): full fits (estimate bit 2) or
+    // estimates; the best full one is the block so far, ties to the earlier candidate.
     let early_full = (params.estimate & 4u) != 0u;
     var best = BIG;
-    var best_r = NONE;
     var block = vec4<u32>(0u);
-    for (var c = t; c < params.early; c += TPB) {
-        let e = try_candidate(c, BIG, early_full);
-        cerr[c] = e;
-        if early_full && e < best { best = e; best_r = c; block = cand_block; }
-    }
-    let two = params.k1 + params.k2 > 0u;
-    let three = params.k0 + params.k3 > 0u;
-    workgroupBarrier();  // (centred)
-    for (var p = t; p < 128u; p += TPB) {
-        if p < 64u && two {
-            let c = partition_cost(2u, p);
-            costs[p] = c.x;
-            costs[64u + p] = c.y;
-        }
-        if p >= 64u && three {
-            let c = partition_cost(3u, p - 64u);
-            costs[64u + p] = c.x;
-            costs[128u + p] = c.y;
-        }
-    }
-    workgroupBarrier();
-    for (var p = t; p < 64u; p += TPB) {
-        if two {
-            let r2 = rank_of(0u, p, 64u, params.k2);
-            if r2 < params.k2 { list2[r2] = p; }
-            let r1 = rank_of(64u, p, 64u, params.k1);
-            if r1 < params.k1 { list1[r1] = p; }
-        }
-        if three {
-            let r = rank_of(128u, p, 64u, params.k3);
-            if r < params.k3 { list3[r] = p; }
-            if p < 16u {
-                let r0 = rank_of(192u, p, 16u, params.k0);
-                if r0 < params.k0 { list0[r0] = p; }
-            }
-        }
-    }
-    workgroupBarrier();
-    // 2. Estimates of the partitioned candidates; the best unpartitioned estimate (times
-    // slack) bounds them: an estimate stops once it cannot come near.
+    finals.n = 0u;
     var bound = BIG;
-    for (var c = 0u; c < params.early; c++) { bound = min(bound, cerr[c]); }
-    bound = select(bound * params.slack, BIG, bound >= BIG);
-    for (var c = params.early + t; c < params.candidates; c += TPB) {
-        var e = BIG;
-        let mode = cands[c] & 15u;
-        if bound > 0.0 && !(mode == 7u && all255 && params.skip7 != 0u) {
-            e = try_candidate(c, bound, false);
+    for (var c = 0u; c < params.early && best > 0.0; c++) {
+        let e = try_candidate(c, BIG, early_full);
+        if early_full {
+            if e < best { best = e; block = cand_block; }
+        } else {
+            rank_insert(&finals, params.finalists, c, e);
         }
-        cerr[c] = e;
+        bound = min(bound, e);
     }
-    workgroupBarrier();
-    // 3. The `finalists` least estimates and the `per_mode` least of each mode (ties to the
-    // earlier candidate) get the full fit; the least full error wins, ties to the earlier
-    // candidate. An exact estimate needs no other finalist.
-    var zero = NONE;
-    for (var c = 0u; c < params.candidates && zero == NONE; c++) {
-        if cerr[c] == 0.0 { zero = c; }
-    }
-    if early_full && zero < params.early { zero = NONE - 1u; }  // found: no finalist
-    for (var c = t; c < params.candidates; c += TPB) {
-        let e = cerr[c];
-        let mode = cands[c] & 15u;
-        var rg = 0u;
-        var rm = 0u;
-        if e < BIG {
-            for (var o = select(0u, params.early, early_full); o < params.candidates; o++) {
-                let f = cerr[o];
-                if f < e || (f == e && o < c) {
-                    rg++;
-                    if (cands[o] & 15u) == mode { rm++; }
-                }
+    // 2. Rank the partitions by their estimated errors (per index precision).
+    if bound > 0.0 {
+        list1.n = 0u; list2.n = 0u; list0.n = 0u; list3.n = 0u;
+        if params.k1 + params.k2 > 0u {
+            for (var p = 0u; p < 64u; p++) {
+                let c = partition_cost(2u, p);
+                if params.k2 > 0u { rank_insert(&list2, params.k2, p, c.x); }
+                if params.k1 > 0u { rank_insert(&list1, params.k1, p, c.y); }
             }
         }
-        let pick = e < BIG && (rg < params.finalists || rm < params.per_mode)
-                   && !(early_full && c < params.early);
-        finalist[c] = select(0u, 1u, select(pick, c == zero, zero != NONE));
-    }
-    workgroupBarrier();
-    var k = 0u;  // finalists so far
-    for (var c = 0u; c < params.candidates; c++) {
-        if finalist[c] != 0u {
-            if k % TPB == t {
-                let e = try_candidate(c, BIG, true);
-                if e < best { best = e; best_r = c; block = cand_block; }
+        if params.k0 + params.k3 > 0u {
+            for (var p = 0u; p < params.n3; p++) {
+                let c = partition_cost(3u, p);
+                if params.k3 > 0u { rank_insert(&list3, params.k3, p, c.x); }
+                if params.k0 > 0u && p < 16u { rank_insert(&list0, params.k0, p, c.y); }
             }
-            k++;
+        }
+        // 3. Estimates of the partitioned candidates, stopping above slack x the best
+        // unpartitioned error; the least `finalists` estimates get the full fit.
+        let limit = bound * params.slack;
+        for (var c = params.early; c < params.candidates; c++) {
+            let mode = cands[c] & 15u;
+            if !(mode == 7u && all255 && params.skip7 != 0u) {
+                let e = try_candidate(c, limit, false);
+                if e < limit { rank_insert(&finals, params.finalists, c, e); }
+            }
         }
     }
-    let win = reduce_best(t, best, best_r);
-    if (win.y == NONE && t == 0u) || (win.y != NONE && win.y == best_r) {
-        out[g] = block;
-        errs[g] = bitcast<f32>(win.x);
+    // 4. Full fits of the finalists, in order of their estimates (ties to the earlier
+    // candidate); one must be strictly better to replace the block so far.
+    for (var r = 0u; r < finals.n && best > 0.0; r++) {
+        let c = finals.id[r];
+        let e = try_candidate(c, best, true);
+        if e < best {
+            best = e;
+            block = cand_block;
+        }
     }
+    out[g] = block;
+    errs[g] = best;
 }
