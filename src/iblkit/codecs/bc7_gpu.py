@@ -41,7 +41,7 @@ if TYPE_CHECKING:
 #: times the best unpartitioned one.
 GPU_QUALITY: dict[str, dict[str, Any]] = {
     "fast": {"parts": {1: 2, 3: 1, 7: 1, 0: 1, 2: 1}, "n3": 16, "rotations": 1, "iters": 1,
-             "piters": 1, "refine": 0, "finalists": 1, "slack": 1.0, "estimate": 0},
+             "piters": 1, "refine": 0, "finalists": 1, "slack": 1.0, "estimate": 4},
     "default": {"parts": {1: 8, 3: 4, 7: 4, 0: 2, 2: 1}, "n3": 64, "rotations": 4,
                 "iters": 1, "piters": 2, "refine": 1, "finalists": 2, "slack": 1.5,
                 "estimate": 4},
