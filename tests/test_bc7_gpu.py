@@ -247,3 +247,35 @@ def test_one_dispatch_per_chain_and_per_batch(ctx, monkeypatch):
     both = encode_bc7_levels(ctx, chain + chain, quality="fast")  # two textures, one dispatch
     assert len(calls) == 2 and both == one + one
 
+
+
+@pytest.mark.parametrize("quality", [
+    "fast", "default",
+    pytest.param("best", marks=pytest.mark.xfail(strict=True, reason=(
+        "open (branch i29b): with more than 2 finalists, partitioned blocks come out with "
+        "mostly zero endpoints while the kernel's error is that of a good fit (seen on "
+        "lavapipe; noise, gradients, PBR maps)"))),
+])
+def test_every_preset_writes_the_blocks_it_measured(ctx, quality):
+    # All modes competing (not one mode alone): the decoded error is the kernel's own.
+    imgs = list(sample_images().values())
+    blocks, errors = encode_bc7_detailed(ctx, imgs, quality=quality)
+    for img, data, err in zip(imgs, blocks, errors, strict=True):
+        np.testing.assert_allclose(err, block_sse(img, t2d(data, 32, 32)), rtol=1e-5)
+
+
+def test_encoder_version_follows_the_kernel_text_and_settings(monkeypatch):
+    import iblkit.codecs.bc7_gpu as bc7_gpu
+    from iblkit.gpu.kernels import shader_source
+
+    src = shader_source("bc7_encode")
+    d = bc7_gpu.kernel_digest("default")
+    assert d == bc7_gpu.kernel_digest("default", src)
+    assert d != bc7_gpu.kernel_digest("default", src + "\n// edit")  # any WGSL change
+    assert len({bc7_gpu.kernel_digest(q) for q in bc7_gpu.GPU_QUALITY}) == 3
+    version = GpuBc7Encoder("default").version
+    assert version == f"{bc7_gpu.KERNEL_VERSION}.{d}"
+    monkeypatch.setitem(bc7_gpu.GPU_QUALITY, "default",
+                        {**bc7_gpu.GPU_QUALITY["default"], "finalists": 3})
+    assert GpuBc7Encoder("default").version != version  # a preset change, too
+    assert bc7_gpu.bc7_kernel("default").key != bc7_gpu.bc7_kernel("fast").key

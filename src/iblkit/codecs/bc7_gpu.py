@@ -9,6 +9,8 @@ row-major (a KTX2 level). Search and settings: docs/textures.md.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import weakref
 from collections.abc import Collection, Sequence
 from typing import TYPE_CHECKING, Any
@@ -61,9 +63,22 @@ ORDER = (6, 5, 4, 1, 3, 7, 0, 2)
 _BY_NUMBER = 1 << 16  # candidate flag: the argument is a partition number, not a rank
 _PARTITIONS = {0: 16, 1: 64, 2: 64, 3: 64, 7: 64}  # partitions each mode may use
 
-#: Bump when the kernel changes the bytes it writes.
+#: Bump when the kernel changes the bytes it writes (the encoder's version also carries
+#: :func:`kernel_digest`, so a WGSL or preset edit changes cache keys even without a bump).
 KERNEL_VERSION = 2
 BLOCK_BYTES = 16
+
+
+def kernel_digest(quality: str, source: str | None = None) -> str:
+    """12 hex digits of SHA-256 over the kernel's WGSL text (``source``, else the shipped
+    ``bc7_encode.wgsl`` with its includes) and the quality's search settings: part of the
+    encoder's version, hence of every cache key of its output."""
+    if source is None:
+        from iblkit.gpu.kernels import shader_source
+
+        source = shader_source("bc7_encode")
+    knobs = json.dumps(GPU_QUALITY[quality], sort_keys=True, default=str)
+    return hashlib.sha256(f"{source}\0{knobs}".encode()).hexdigest()[:12]
 
 
 def rank_counts(quality: str, modes: Collection[int] = ORDER) -> tuple[int, int, int, int]:
@@ -216,7 +231,7 @@ class GpuBc7Encoder(GpuEncoderBase):
         self.quality = quality
         self.exact_alpha = exact_alpha
         self.name = f"{GPU_NAME_PREFIX}bc7-{quality}" + ("" if exact_alpha else "+alpha-free")
-        self.version = str(KERNEL_VERSION)
+        self.version = f"{KERNEL_VERSION}.{kernel_digest(quality)}"
         self._ctx = ctx
         self.batcher = batcher  # a codecs.gpu_batch.GpuBatcher: share its submissions
 
@@ -242,5 +257,6 @@ def bc7_kernel(quality: str, exact_alpha: bool = True) -> Kernel:
         return record_bc7(ctx, enc, levels, quality=quality, timer=timer,
                           exact_alpha=exact_alpha)
 
-    key = ("bc7", quality, KERNEL_VERSION) + (() if exact_alpha else ("alpha-free",))
+    key = ("bc7", quality, KERNEL_VERSION, kernel_digest(quality)) + (
+        () if exact_alpha else ("alpha-free",))
     return Kernel(key, record)
