@@ -252,7 +252,7 @@ def test_one_dispatch_per_chain_and_per_batch(ctx, monkeypatch):
 @pytest.mark.parametrize("quality", [
     "fast", "default",
     pytest.param("best", marks=pytest.mark.xfail(strict=True, reason=(
-        "open (branch i29b): with more than 2 finalists, partitioned blocks come out with "
+        "open (branch i29b): with 8 finalists or refine 2, partitioned blocks come out with "
         "mostly zero endpoints while the kernel's error is that of a good fit (seen on "
         "lavapipe; noise, gradients, PBR maps)"))),
 ])
