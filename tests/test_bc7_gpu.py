@@ -249,18 +249,33 @@ def test_one_dispatch_per_chain_and_per_batch(ctx, monkeypatch):
 
 
 
-@pytest.mark.parametrize("quality", [
-    "fast", "default",
-    pytest.param("best", marks=pytest.mark.xfail(strict=True, reason=(
-        "open (branch i29b): with 8 finalists or refine 2, partitioned blocks come out with "
-        "mostly zero endpoints while the kernel's error is that of a good fit (seen on "
-        "lavapipe; noise, gradients, PBR maps)"))),
-])
+@pytest.mark.parametrize("quality", ["fast", "default", "best"])
 def test_every_preset_writes_the_blocks_it_measured(ctx, quality):
     # All modes competing (not one mode alone): the decoded error is the kernel's own.
     imgs = list(sample_images().values())
     blocks, errors = encode_bc7_detailed(ctx, imgs, quality=quality)
     for img, data, err in zip(imgs, blocks, errors, strict=True):
+        np.testing.assert_allclose(err, block_sse(img, t2d(data, 32, 32)), rtol=1e-5)
+
+
+def test_twice_the_best_search_on_noise_still_writes_the_blocks_it_measured(ctx, monkeypatch):
+    """Headroom under lavapipe's loop cap: Mesa's CPU driver ends every loop of an invocation
+    once their iterations together pass 65535, silently (a block then packs a few bits of its
+    endpoints and nothing else). One thread runs one block's whole search, so the search must
+    stay well under it: noise (every refinement step improves, every candidate is live) with
+    `best` at twice its refinement and refits still writes what it measured."""
+    import iblkit.codecs.bc7_gpu as bc7_gpu
+
+    heavier = dict(bc7_gpu.GPU_QUALITY["best"])
+    heavier["refine"] *= 2
+    heavier["piters"] *= 2
+    monkeypatch.setitem(bc7_gpu.GPU_QUALITY, "best", heavier)
+    rng = np.random.default_rng(7)
+    noise = [rng.integers(0, 256, (32, 32, 4), dtype=np.uint8),
+             np.dstack([rng.integers(0, 256, (32, 32, 3), dtype=np.uint8),
+                        np.full((32, 32, 1), 255, np.uint8)])]
+    blocks, errors = encode_bc7_detailed(ctx, noise, quality="best")
+    for img, data, err in zip(noise, blocks, errors, strict=True):
         np.testing.assert_allclose(err, block_sse(img, t2d(data, 32, 32)), rtol=1e-5)
 
 

@@ -233,18 +233,23 @@ fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32, exa
                 guess = u32(clamp(round(t * f32(top)), 0.0, f32(top)));
             }
             // The palette is nearly uniform: the nearest entry is the projection's or a neighbour.
-            var best = BIG;
+            // the projection's entry, then (exact) its neighbours, lowest index first on ties;
+            // written out, not a loop: lavapipe ends every loop of an invocation once their
+            // iterations together pass 65535 (docs/textures.md)
+            let dm = (decode_ch(e0, e1, weight(ib, guess)) - p) * cm;
+            var best = dot(dm, dm);
             var bi = guess;
-            var lo = guess;
-            var hi = guess;
             if exact {
-                lo = select(guess - 1u, 0u, guess == 0u);
-                hi = min(guess + 1u, top);
-            }
-            for (var k = lo; k <= hi; k++) {
-                let diff = (decode_ch(e0, e1, weight(ib, k)) - p) * cm;
-                let e = dot(diff, diff);
-                if e < best { best = e; bi = k; }
+                if guess > 0u {
+                    let dl = (decode_ch(e0, e1, weight(ib, guess - 1u)) - p) * cm;
+                    let el = dot(dl, dl);
+                    if el <= best { best = el; bi = guess - 1u; }
+                }
+                if guess < top {
+                    let du = (decode_ch(e0, e1, weight(ib, guess + 1u)) - p) * cm;
+                    let eu = dot(du, du);
+                    if eu < best { best = eu; bi = guess + 1u; }
+                }
             }
             tidx = set4(tidx, i, bi);
             err += best;
