@@ -131,7 +131,7 @@ def test_deterministic_across_runs_groups_and_batching(ctx):
     batch = encode_bc7_levels(ctx, list(imgs.values()))
     assert one == batch
     assert encode_bc7_levels(ctx, list(imgs.values())) == batch  # a second run
-    # threads per block change who fits which candidate, not the block that wins
+    # blocks per workgroup change which thread encodes a block, not its bytes
     for threads in (16, 64):
         assert encode_bc7_detailed(ctx, list(imgs.values()), threads=threads)[0] == batch
 
@@ -219,13 +219,15 @@ def test_candidates_follow_the_search_order_and_effort(quality):
     modes = [int(w) & 15 for w in words]
     assert modes == sorted(modes, key=ORDER.index)  # 6, 5, 4, 1, 3, 7, 0, 2
     counts = {m: modes.count(m) for m in range(8)}
-    assert counts == {6: 1, 5: q["rotations"], 4: 2 * q["rotations"], 1: q["parts2"],
-                      3: q["parts2"], 7: q["parts2"], 0: min(16, q["parts3"]),
-                      2: q["parts3"]}
+    # (kernel version 2: each partitioned mode keeps its own number of ranked partitions)
+    assert counts == {6: 1, 5: q["rotations"], 4: 2 * q["rotations"],
+                      **{m: min(q["parts"][m], 16 if m == 0 else 64) for m in (0, 1, 2, 3, 7)}}
     for m in (0, 1, 2, 3, 7):  # ranks (or partition numbers) 0, 1, ... in order
         args = [(int(w) >> 8) & 0xFF for w in words if int(w) & 15 == m]
         assert args == list(range(len(args)))
-    assert len(words) <= 2 * THREADS[quality]
+    # the kernel keeps at most 16 ranked partitions per list and 16 finalists (MAX_RANK)
+    assert all(n <= 16 for m, n in q["parts"].items() if n < (16 if m == 0 else 64))
+    assert 1 <= q["finalists"] <= 16
 
 
 def test_one_dispatch_per_chain_and_per_batch(ctx, monkeypatch):
@@ -239,7 +241,56 @@ def test_one_dispatch_per_chain_and_per_batch(ctx, monkeypatch):
     chain = [img, img[:16, :16].copy(), img[:8, :8].copy(), img[:4, :4].copy(),
              img[:2, :2].copy(), img[:1, :1].copy()]
     one = encode_bc7_levels(ctx, chain, quality="fast")
-    assert len(calls) == 1 and calls[0] == (64 + 16 + 4 + 1 + 1 + 1, 1, 1)  # one per block
+    # kernel version 2: one thread per block, THREADS blocks per workgroup
+    blocks = 64 + 16 + 4 + 1 + 1 + 1
+    assert len(calls) == 1 and calls[0] == (-(-blocks // THREADS["fast"]), 1, 1)
     both = encode_bc7_levels(ctx, chain + chain, quality="fast")  # two textures, one dispatch
     assert len(calls) == 2 and both == one + one
 
+
+
+@pytest.mark.parametrize("quality", ["fast", "default", "best"])
+def test_every_preset_writes_the_blocks_it_measured(ctx, quality):
+    # All modes competing (not one mode alone): the decoded error is the kernel's own.
+    imgs = list(sample_images().values())
+    blocks, errors = encode_bc7_detailed(ctx, imgs, quality=quality)
+    for img, data, err in zip(imgs, blocks, errors, strict=True):
+        np.testing.assert_allclose(err, block_sse(img, t2d(data, 32, 32)), rtol=1e-5)
+
+
+def test_twice_the_best_search_on_noise_still_writes_the_blocks_it_measured(ctx, monkeypatch):
+    """Headroom under lavapipe's loop cap: Mesa's CPU driver ends every loop of an invocation
+    once their iterations together pass 65535, silently (a block then packs a few bits of its
+    endpoints and nothing else). One thread runs one block's whole search, so the search must
+    stay well under it: noise (every refinement step improves, every candidate is live) with
+    `best` at twice its refinement and refits still writes what it measured."""
+    import iblkit.codecs.bc7_gpu as bc7_gpu
+
+    heavier = dict(bc7_gpu.GPU_QUALITY["best"])
+    heavier["refine"] *= 2
+    heavier["piters"] *= 2
+    monkeypatch.setitem(bc7_gpu.GPU_QUALITY, "best", heavier)
+    rng = np.random.default_rng(7)
+    noise = [rng.integers(0, 256, (32, 32, 4), dtype=np.uint8),
+             np.dstack([rng.integers(0, 256, (32, 32, 3), dtype=np.uint8),
+                        np.full((32, 32, 1), 255, np.uint8)])]
+    blocks, errors = encode_bc7_detailed(ctx, noise, quality="best")
+    for img, data, err in zip(noise, blocks, errors, strict=True):
+        np.testing.assert_allclose(err, block_sse(img, t2d(data, 32, 32)), rtol=1e-5)
+
+
+def test_encoder_version_follows_the_kernel_text_and_settings(monkeypatch):
+    import iblkit.codecs.bc7_gpu as bc7_gpu
+    from iblkit.gpu.kernels import shader_source
+
+    src = shader_source("bc7_encode")
+    d = bc7_gpu.kernel_digest("default")
+    assert d == bc7_gpu.kernel_digest("default", src)
+    assert d != bc7_gpu.kernel_digest("default", src + "\n// edit")  # any WGSL change
+    assert len({bc7_gpu.kernel_digest(q) for q in bc7_gpu.GPU_QUALITY}) == 3
+    version = GpuBc7Encoder("default").version
+    assert version == f"{bc7_gpu.KERNEL_VERSION}.{d}"
+    monkeypatch.setitem(bc7_gpu.GPU_QUALITY, "default",
+                        {**bc7_gpu.GPU_QUALITY["default"], "finalists": 3})
+    assert GpuBc7Encoder("default").version != version  # a preset change, too
+    assert bc7_gpu.bc7_kernel("default").key != bc7_gpu.bc7_kernel("fast").key

@@ -2,13 +2,15 @@
 
 Input levels are (H, W, 4) uint8 RGBA arrays (the same the CPU encoders take). All levels of
 all textures given to :func:`encode_bc7_levels` go to the GPU as packed RGBA8 in one buffer
-and are encoded by one dispatch over their blocks as one flat list (one workgroup per block,
-its threads over the block's candidate fits). Output per level: ⌈W/4⌉·⌈H/4⌉ 16-byte blocks,
+and are encoded by one dispatch over their blocks as one flat list (one thread per block,
+``THREADS`` blocks per workgroup). Output per level: ⌈W/4⌉·⌈H/4⌉ 16-byte blocks,
 row-major (a KTX2 level). Search and settings: docs/textures.md.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import weakref
 from collections.abc import Collection, Sequence
 from typing import TYPE_CHECKING, Any
@@ -33,41 +35,66 @@ if TYPE_CHECKING:
     from iblkit.codecs.gpu_batch import Kernel
     from iblkit.gpu.device import GpuContext
 
-#: Search effort per quality setting: two- and three-subset partitions fitted (best-ranked
-#: first), least-squares refits and +-1 refinement rounds per fit, rotations of modes 4/5.
-GPU_QUALITY: dict[str, dict[str, int]] = {
-    "fast": {"parts2": 4, "parts3": 2, "iters": 1, "rotations": 1, "refine": 0},
-    "default": {"parts2": 32, "parts3": 8, "iters": 2, "rotations": 4, "refine": 1},
-    "best": {"parts2": 64, "parts3": 16, "iters": 2, "rotations": 4, "refine": 2},
+#: Search effort per quality setting. Every candidate (mode 6; modes 5/4 per rotation and
+#: index mode; modes 1, 3, 7, 0, 2 on their best-ranked ``parts``) gets a cheap estimate
+#: (``iters`` least-squares refits, nearest p-bits, projected indices); the ``finalists``
+#: least estimates get the full fit (``piters`` refits over every p-bit combination, exact
+#: palette search, ``refine`` rounds of +-1 steps). Partitioned estimates stop above ``slack``
+#: times the best unpartitioned one.
+GPU_QUALITY: dict[str, dict[str, Any]] = {
+    "fast": {"parts": {1: 2, 3: 1, 7: 1, 0: 1, 2: 1}, "n3": 16, "rotations": 1, "iters": 1,
+             "piters": 1, "refine": 0, "finalists": 1, "slack": 1.0, "estimate": 4},
+    "default": {"parts": {1: 8, 3: 4, 7: 4, 0: 2, 2: 1}, "n3": 64, "rotations": 4,
+                "iters": 1, "piters": 2, "refine": 1, "finalists": 2, "slack": 1.5,
+                "estimate": 4},
+    "best": {"parts": {1: 16, 3: 16, 7: 16, 0: 8, 2: 8}, "n3": 64, "rotations": 4,
+             "iters": 1, "piters": 2, "refine": 2, "finalists": 8, "slack": 1.5,
+             "estimate": 4},
 }
-#: Threads per block (workgroup size) per quality: about one candidate fit per thread.
-THREADS = {"fast": 32, "default": 128, "best": 128}
+#: Blocks per workgroup (one thread each) per quality.
+THREADS = {"fast": 64, "default": 64, "best": 64}
 #: The kernel's uniform (``struct Params`` in bc7_encode.wgsl; tests compare).
 PARAMS = np.dtype([(n, "<u4") for n in ("blocks", "levels", "candidates", "early", "iters",
-                                        "refine", "k2", "k0", "k3", "pad0", "pad1", "pad2")])
+                                        "piters", "refine", "finalists", "k1", "k2", "k0",
+                                        "k3", "skip7")]
+                  + [("slack", "<f4")] + [(n, "<u4") for n in ("n3", "estimate")])
 #: Search order: mode 6 first, then 5, 4, the two-subset modes and the three-subset ones.
 ORDER = (6, 5, 4, 1, 3, 7, 0, 2)
 _BY_NUMBER = 1 << 16  # candidate flag: the argument is a partition number, not a rank
+_PARTITIONS = {0: 16, 1: 64, 2: 64, 3: 64, 7: 64}  # partitions each mode may use
 
-#: Bump when the kernel changes the bytes it writes.
-KERNEL_VERSION = 1
+#: Bump when the kernel changes the bytes it writes (the encoder's version also carries
+#: :func:`kernel_digest`, so a WGSL or preset edit changes cache keys even without a bump).
+KERNEL_VERSION = 2
 BLOCK_BYTES = 16
 
 
-def rank_counts(quality: str) -> tuple[int, int, int]:
-    """Ranked partition ids kept per block: two-subset, mode 0's, three-subset (0 where a
-    mode tries all its partitions by number)."""
-    q = GPU_QUALITY[quality]
-    return (0 if q["parts2"] >= 64 else q["parts2"], 0 if q["parts3"] >= 16 else q["parts3"],
-            0 if q["parts3"] >= 64 else q["parts3"])
+def kernel_digest(quality: str, source: str | None = None) -> str:
+    """12 hex digits of SHA-256 over the kernel's WGSL text (``source``, else the shipped
+    ``bc7_encode.wgsl`` with its includes) and the quality's search settings: part of the
+    encoder's version, hence of every cache key of its output."""
+    if source is None:
+        from iblkit.gpu.kernels import shader_source
+
+        source = shader_source("bc7_encode")
+    knobs = json.dumps(GPU_QUALITY[quality], sort_keys=True, default=str)
+    return hashlib.sha256(f"{source}\0{knobs}".encode()).hexdigest()[:12]
+
+
+def rank_counts(quality: str, modes: Collection[int] = ORDER) -> tuple[int, int, int, int]:
+    """Ranked partition ids kept per block: mode 1's, modes 3 and 7's, mode 0's, mode 2's (0
+    where a mode is not searched or tries all its partitions by number)."""
+    parts = GPU_QUALITY[quality]["parts"]
+    ranked = {m: n for m, n in parts.items() if n < _PARTITIONS[m] and m in modes}
+    return (ranked.get(1, 0), max(ranked.get(3, 0), ranked.get(7, 0)), ranked.get(0, 0),
+            ranked.get(2, 0))
 
 
 def candidates(quality: str, modes: Collection[int] = ORDER) -> np.ndarray:
-    """The candidate fits of one block in search order, as the kernel's ``cands`` words (mode
-    in bits 0-3; rank, partition number or rotation | index mode << 2 in bits 8-15; bit 16:
-    a partition number). ``modes`` keeps only some modes (tests)."""
+    """The candidates of one block in search order, as the kernel's ``cands`` words (mode in
+    bits 0-3; rank, partition number or rotation | index mode << 2 in bits 8-15; bit 16: a
+    partition number). ``modes`` keeps only some modes (tests)."""
     q = GPU_QUALITY[quality]
-    k2, k0, k3 = rank_counts(quality)
     out: list[int] = []
     for mode in ORDER:
         if mode not in modes:
@@ -78,9 +105,8 @@ def candidates(quality: str, modes: Collection[int] = ORDER) -> np.ndarray:
             out += [mode | (r | im << 2) << 8 for r in range(q["rotations"])
                     for im in range(2 if mode == 4 else 1)]
         else:
-            count, ranked = {0: (min(16, q["parts3"]), k0), 2: (q["parts3"], k3)}.get(
-                mode, (q["parts2"], k2))
-            flag = 0 if ranked else _BY_NUMBER
+            count = min(q["parts"][mode], _PARTITIONS[mode])
+            flag = _BY_NUMBER if count >= _PARTITIONS[mode] else 0
             out += [mode | p << 8 | flag for p in range(count)]
     return np.array(out, np.uint32)
 
@@ -123,7 +149,7 @@ def encode_bc7_detailed(
 ) -> tuple[list[bytes], list[np.ndarray]]:
     """:func:`encode_bc7_levels` (one submission) plus the kernel's squared RGBA error of
     every block (float32 per level, row-major). ``modes`` (a subset of the modes) and
-    ``threads`` (per block, a power of two from 16 to 128) are for tests."""
+    ``threads`` (blocks per workgroup: 16, 32, 64 or 128; same bytes) are for tests."""
     _check_quality(quality)
     if not levels:
         return [], []
@@ -156,7 +182,7 @@ def record_bc7(
         raise UsageError(f"bc7 threads {tpb}", "use 16, 32, 64 or 128")
     q = GPU_QUALITY[quality]
     cand = candidates(quality, modes)
-    k2, k0, k3 = rank_counts(quality)
+    k1, k2, k0, k3 = rank_counts(quality, modes)
     flat = flat_blocks(ctx, levels)
     n = flat.blocks
     out = ctx.device.create_buffer(size=max(16, n * BLOCK_BYTES), usage=STORAGE | COPY_SRC)
@@ -165,12 +191,15 @@ def record_bc7(
     pipeline = ctx.pipeline("bc7_encode", TPB=tpb, **free)
     early = int(np.isin(cand & 15, (4, 5, 6)).sum())  # they lead the list (ORDER)
     params = uniform(ctx, "bc7_encode", "params", PARAMS, blocks=n, levels=len(levels),
-                     candidates=len(cand), early=early, iters=q["iters"], refine=q["refine"],
-                     k2=k2, k0=k0, k3=k3, pad0=0, pad1=0, pad2=0)
+                     candidates=len(cand), early=early, iters=q["iters"], piters=q["piters"],
+                     refine=q["refine"], finalists=q["finalists"], k2=k2, k0=k0,
+                     k3=k3, skip7=int(3 in modes), slack=q["slack"], n3=q["n3"],
+                     estimate=q.get("estimate", 0), k1=k1)
     group = bind(ctx, pipeline, "bc7_encode", params=params, src=flat.texels, levels=flat.table,
-                 cands=_cached(ctx, ("cands", quality, tuple(modes)), lambda: cand),
+                 cands=_cached(ctx, ("cands", cand.tobytes()), lambda: cand),
                  tables=_cached(ctx, "tables", table_words), out=out, errs=errs)
-    record_pass(enc, pipeline, group, split_workgroups(n), timer=timer, name="bc7")
+    record_pass(enc, pipeline, group, split_workgroups(-(-n // tpb)), timer=timer,
+                name="bc7")
 
     def finish(raw: list[bytes]) -> Any:
         blocks = flat.split(raw[0], BLOCK_BYTES)
@@ -202,7 +231,7 @@ class GpuBc7Encoder(GpuEncoderBase):
         self.quality = quality
         self.exact_alpha = exact_alpha
         self.name = f"{GPU_NAME_PREFIX}bc7-{quality}" + ("" if exact_alpha else "+alpha-free")
-        self.version = str(KERNEL_VERSION)
+        self.version = f"{KERNEL_VERSION}.{kernel_digest(quality)}"
         self._ctx = ctx
         self.batcher = batcher  # a codecs.gpu_batch.GpuBatcher: share its submissions
 
@@ -228,5 +257,6 @@ def bc7_kernel(quality: str, exact_alpha: bool = True) -> Kernel:
         return record_bc7(ctx, enc, levels, quality=quality, timer=timer,
                           exact_alpha=exact_alpha)
 
-    key = ("bc7", quality, KERNEL_VERSION) + (() if exact_alpha else ("alpha-free",))
+    key = ("bc7", quality, KERNEL_VERSION, kernel_digest(quality)) + (
+        () if exact_alpha else ("alpha-free",))
     return Kernel(key, record)

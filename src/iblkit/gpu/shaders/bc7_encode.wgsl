@@ -1,41 +1,52 @@
-// BC7 encoder: one workgroup per 4x4 block, its TPB threads over the block's candidates.
+// BC7 encoder: one thread per 4x4 block, TPB blocks per workgroup.
 //
 // One dispatch encodes the blocks of every level (and texture) it is given as one flat list:
-// workgroup g (linear over x, y, z) takes block g, whose level is the last entry of `levels`
-// starting at or before g. Texels come from a buffer of packed RGBA8 (R in the low byte),
-// clamped to the level (edge replication, like the CPU encoders).
+// thread g (workgroups linear over x, y, z, TPB threads each) takes block g, whose level is
+// the last entry of `levels` starting at or before g. Texels come from a buffer of packed
+// RGBA8 (R in the low byte), clamped to the level (edge replication, like the CPU encoders).
 //
 // A candidate is one fit of one mode: mode 6; mode 5 per channel rotation; mode 4 per
-// rotation and index mode; modes 1, 3, 7, 0, 2 per partition. `cands` lists them in the
-// order of the search (mode 6, 5, 4, 1, 3, 7, 0, 2; ranks in order), so the block written is
-// the least squared RGBA error with ties to the earliest candidate: the same block a serial
-// search in that order keeps, whatever TPB is. Partitions are ranked (best first) by the
-// variance left off each subset's principal axis: every thread ranks its share of the 64
-// two- and 64 three-subset partitions into workgroup memory, then a candidate with a rank
-// reads its partition from the ranked lists. A fit per subset: principal-axis endpoints, then
-// `iters` least-squares refits to the chosen indices; each is quantised with every allowed
-// p-bit combination and its indices picked against the exact decoded palette; then `refine`
-// rounds of +-1 steps on each stored endpoint value keep what lowers the error. Opaque blocks
-// decode with alpha exactly 255: modes 6 and 7 keep both p-bits 1 there, the others reach 255
-// by construction.
+// rotation and index mode; modes 1, 3, 7, 0, 2 per partition, in the order of `cands` (mode
+// 6, 5, 4, 1, 3, 7, 0, 2; ranks in order). The search (kernel version 2, issue 29):
+// 1. Partitions are ranked per block and per index precision by an estimate of their error:
+//    per subset, the variance left off its principal axis (moments of the subset, one pass)
+//    plus the error of rounding each texel's place on that axis to an even ramp of 4 or 8
+//    entries between the subset's extremes. Each partitioned mode keeps its best few.
+// 2. The unpartitioned candidates (modes 6, 5, 4) get the full fit (estimate bit 2; else
+//    estimates, which may be finalists), the partitioned ones a cheap estimate:
+//    principal-axis endpoints, `iters` least-squares refits, each quantised once with the
+//    p-bits nearest the float endpoints, indices by projection; an estimate stops above
+//    `slack` times the best unpartitioned error (and is dropped).
+// 3. The `finalists` least estimates get the full fit: `piters` refits, each quantised with
+//    every allowed p-bit combination, indices against the exact decoded palette, then
+//    `refine` rounds of +-1 steps on each stored endpoint value.
+// The least full error wins, ties to the earlier candidate. Opaque blocks decode with alpha
+// exactly 255: modes 6 and 7 keep both p-bits 1 there, the others reach 255 by construction;
+// mode 7 is skipped on blocks of alpha 255 where mode 3 is searched (same index bits, more
+// colour bits).
 //
-// Determinism: each candidate's arithmetic runs on one thread in a fixed order; the threads'
-// bests meet in a tree over (error, candidate index), which has one answer whatever order the
-// threads arrive in. No atomics.
+// Determinism: each block's arithmetic runs on one thread in a fixed order; ranks and
+// finalists are kept as (value, order) with ties to the earlier entry, and a later full fit
+// replaces the block only when strictly better. No atomics, no shared state between threads.
 
 struct Params {
     blocks: u32,     // blocks in this dispatch, all levels
     levels: u32,     // entries of `levels`
     candidates: u32, // entries of `cands`
     early: u32,      // the first `early` candidates (modes 6, 5, 4) bound the others
-    iters: u32,      // least-squares refits per subset fit
-    refine: u32,     // rounds of +-1 steps on each quantised endpoint channel
-    k2: u32,         // ranked partitions each block keeps: two-subset, ...
-    k0: u32,         // ... three-subset among the first 16 (mode 0), ...
-    k3: u32,         // ... three-subset (mode 2)
-    pad0: u32,
-    pad1: u32,
-    pad2: u32,
+    iters: u32,      // least-squares refits per subset in an estimate
+    piters: u32,     // least-squares refits per subset in a full fit
+    refine: u32,     // rounds of +-1 steps on each quantised endpoint channel (full fit)
+    finalists: u32,  // candidates with the least estimates that get the full fit
+    k1: u32,         // ranked partitions each block keeps: mode 1, ...
+    k2: u32,         // ... modes 3 and 7 (two-subset), ...
+    k0: u32,         // ... mode 0 (three-subset among the first 16), ...
+    k3: u32,         // ... mode 2 (three-subset among the first n3)
+    skip7: u32,      // 1: no mode 7 on blocks of alpha 255 (mode 3 is in the list)
+    slack: f32,      // partitioned estimates stop above slack x the best unpartitioned one
+    n3: u32,         // three-subset partitions ranked (16 or 64)
+    estimate: u32,   // bit 0: estimates search the palette exactly; bit 1: every p-bit
+                     // combination; bit 2: modes 6, 5, 4 get full fits, not estimates
 }
 
 // One level of the flat block list: its first block, width in blocks, size in texels, and
@@ -69,22 +80,48 @@ const W4 = array<u32, 16>(0u, 4u, 9u, 13u, 17u, 21u, 26u, 30u, 34u, 38u, 43u, 47
                           60u, 64u);
 const BIG: f32 = 3.0e38;
 const NONE: u32 = 0xFFFFFFFFu;
-const MAX_TPB: u32 = 128u;
 
-// Threads per block (a power of two, at most MAX_TPB; tests run several, same bytes).
-override TPB: u32 = 128u;
+// Blocks per workgroup, one thread each (tests run several: same bytes).
+override TPB: u32 = 64u;
 // false: alpha is ignored (texture/alpha.py), so opaque blocks may decode alpha 254 (mode 6
 // and 7 p-bits chosen for RGB); true (the default): opaque blocks decode exactly 255.
 override EXACT_ALPHA: bool = true;
 
-var<workgroup> tex: array<vec4<f32>, 16>;  // the block's texels, 0..255
-var<workgroup> cost2: array<f32, 64>;
-var<workgroup> cost3: array<f32, 64>;
-var<workgroup> list2: array<u32, 64>;  // two-subset partitions, best-ranked first
-var<workgroup> list0: array<u32, 16>;  // three-subset among the first 16 (mode 0)
-var<workgroup> list3: array<u32, 64>;  // three-subset
-var<workgroup> red_err: array<f32, MAX_TPB>;
-var<workgroup> red_idx: array<u32, MAX_TPB>;
+const MAX_RANK: u32 = 16u;   // ranked partitions kept per list
+const MAX_FINALS: u32 = 8u;  // finalists
+
+// Per thread (one block): its texels (0..255) and ranked partition lists.
+var<private> tex: array<vec4<f32>, 16>;
+var<private> bmean: vec4<f32>;  // the block's mean
+struct Ranked {
+    n: u32,
+    id: array<u32, MAX_RANK>,
+    cost: array<f32, MAX_RANK>,
+}
+var<private> list1: Ranked;  // two-subset partitions for mode 1, best first
+var<private> list2: Ranked;  // two-subset, modes 3 and 7
+var<private> list0: Ranked;  // three-subset among the first 16, mode 0
+var<private> list3: Ranked;  // three-subset, mode 2
+var<private> finals: Ranked;  // candidates (id) by estimate, for the full fit
+
+// Keep (cost, id) among the `keep` least of l, in order; ties keep the earlier entry, so
+// ids offered in increasing order rank by (cost, id).
+fn rank_insert(l: ptr<private, Ranked>, keep: u32, id: u32, cost: f32) {
+    var n = (*l).n;
+    if n >= keep {
+        if !(cost < (*l).cost[keep - 1u]) { return; }
+        n = keep - 1u;
+    }
+    var i = n;
+    while i > 0u && cost < (*l).cost[i - 1u] {
+        (*l).cost[i] = (*l).cost[i - 1u];
+        (*l).id[i] = (*l).id[i - 1u];
+        i--;
+    }
+    (*l).cost[i] = cost;
+    (*l).id[i] = id;
+    (*l).n = n + 1u;
+}
 
 // Per thread: the candidate under evaluation. Subsets and indices are bit fields (2 and 4 bits
 // per texel), texels are read from `tex` through the current rotation: no per-thread arrays
@@ -180,8 +217,9 @@ fn decode_ch(e0: vec4<u32>, e1: vec4<u32>, w: u32) -> vec4<f32> {
 }
 
 // Squared error (channels in `cm`) of the texels of subset `s` against the palette of decoded
-// endpoints e0, e1 with `ib`-bit indices; the chosen indices go to tidx.
-fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32) -> f32 {
+// endpoints e0, e1 with `ib`-bit indices; the chosen indices go to tidx. `exact`: each texel
+// takes the nearest of the projection's entry and its neighbours, else the projection's.
+fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32, exact: bool) -> f32 {
     let top = (1u << ib) - 1u;
     let d = (vec4<f32>(e1) - vec4<f32>(e0)) * cm;
     let dd = dot(d, d);
@@ -195,14 +233,23 @@ fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32) -> 
                 guess = u32(clamp(round(t * f32(top)), 0.0, f32(top)));
             }
             // The palette is nearly uniform: the nearest entry is the projection's or a neighbour.
-            var best = BIG;
+            // the projection's entry, then (exact) its neighbours, lowest index first on ties;
+            // written out, not a loop: lavapipe ends every loop of an invocation once their
+            // iterations together pass 65535 (docs/textures.md)
+            let dm = (decode_ch(e0, e1, weight(ib, guess)) - p) * cm;
+            var best = dot(dm, dm);
             var bi = guess;
-            let lo = select(guess - 1u, 0u, guess == 0u);
-            let hi = min(guess + 1u, top);
-            for (var k = lo; k <= hi; k++) {
-                let diff = (decode_ch(e0, e1, weight(ib, k)) - p) * cm;
-                let e = dot(diff, diff);
-                if e < best { best = e; bi = k; }
+            if exact {
+                if guess > 0u {
+                    let dl = (decode_ch(e0, e1, weight(ib, guess - 1u)) - p) * cm;
+                    let el = dot(dl, dl);
+                    if el <= best { best = el; bi = guess - 1u; }
+                }
+                if guess < top {
+                    let du = (decode_ch(e0, e1, weight(ib, guess + 1u)) - p) * cm;
+                    let eu = dot(du, du);
+                    if eu < best { best = eu; bi = guess + 1u; }
+                }
             }
             tidx = set4(tidx, i, bi);
             err += best;
@@ -301,11 +348,21 @@ fn refit(s: u32, ib: u32, e1: ptr<function, vec4<f32>>) -> vec4<f32> {
     return clamp((xa * sbb - xb * sab) / det, vec4<f32>(0.0), vec4<f32>(255.0));
 }
 
-// Full fit of subset s (channels cm, colour/alpha bits cb/ab, p-bits pbt: 0 none, 1 shared,
-// 2 unique, ib-bit indices). The result goes to q0/q1/qp[slot] and to the indices (aidx when
-// `scalar`, else cidx) of the subset's texels; returns its squared error.
+// Squared error, over the channels in cm, of endpoint x stored with p-bit p.
+fn pbit_error(x: vec4<f32>, cm: vec4<f32>, cb: u32, ab: u32, p: u32) -> f32 {
+    let d = (vec4<f32>(dequantize(quantize(x, cb, ab, true, p), cb, ab, true, p)) - x) * cm;
+    return dot(d, d);
+}
+
+// Fit of subset s (channels cm, colour/alpha bits cb/ab, p-bits pbt: 0 none, 1 shared,
+// 2 unique, ib-bit indices), stopping once its error reaches `bound`.
+// `full` (a finalist): `piters` least-squares refits, each quantised with every allowed p-bit
+// combination, indices against the exact decoded palette, then `refine` rounds of +-1 steps;
+// the result goes to q0/q1/qp[slot] and to the indices (aidx when `scalar`, else cidx).
+// Else (the estimate of every candidate): `iters` refits, each quantised once with the p-bits
+// nearest the float endpoints, indices from the projection; only the error is kept.
 fn fit_subset(s: u32, slot: u32, cm: vec4<f32>, cb: u32, ab: u32, pbt: u32, ib: u32,
-              scalar: bool) -> f32 {
+              scalar: bool, full: bool) -> f32 {
     var f1: vec4<f32>;
     var f0 = axis_endpoints(s, cm, &f1);
     var best = BIG;
@@ -313,13 +370,14 @@ fn fit_subset(s: u32, slot: u32, cm: vec4<f32>, cb: u32, ab: u32, pbt: u32, ib: 
     var bq1 = vec4<u32>(0u);
     var bp = vec2<u32>(0u);
     let has_p = pbt != 0u;
-    let combos = select(select(4u, 2u, pbt == 1u), 1u, pbt == 0u);
+    let all_combos = select(select(4u, 2u, pbt == 1u), 1u, pbt == 0u);
+    let combos = select(1u, all_combos, full || (params.estimate & 2u) != 0u);
     // Opaque blocks: modes with alpha and p-bits (6, 7) need both p-bits 1 to decode 255.
     let force_p = opaque && ab > 0u && has_p;
-    let steps = 16u * params.refine;
+    let steps = select(0u, 16u * params.refine, full);
     // Candidates: per iteration every p-bit combination of the float fit, then the refinement
     // steps (endpoint e, channel c, direction) around the best so far.
-    let iters = params.iters;
+    let iters = select(params.iters, params.piters, full);
     let total = (iters + 1u) * combos + steps;
     var step_improved = false;
     var done = false;
@@ -332,7 +390,19 @@ fn fit_subset(s: u32, slot: u32, cm: vec4<f32>, cb: u32, ab: u32, pbt: u32, ib: 
         if k < fits {
             let pc = k % combos;
             if pc == 0u && k > 0u && live { f0 = refit(s, ib, &f1); }
-            p = vec2<u32>(pc & 1u, select(pc >> 1u, pc & 1u, pbt == 1u));
+            if combos > 1u {
+                p = vec2<u32>(pc & 1u, select(pc >> 1u, pc & 1u, pbt == 1u));
+            } else if has_p {
+                // the p-bit(s) whose quantised endpoints lie nearest the float ones
+                let a0 = pbit_error(f0, cm, cb, ab, 0u) - pbit_error(f0, cm, cb, ab, 1u);
+                let a1 = pbit_error(f1, cm, cb, ab, 0u) - pbit_error(f1, cm, cb, ab, 1u);
+                if pbt == 1u {
+                    let one = select(0u, 1u, a0 + a1 > 0.0);
+                    p = vec2<u32>(one, one);
+                } else {
+                    p = vec2<u32>(select(0u, 1u, a0 > 0.0), select(0u, 1u, a1 > 0.0));
+                }
+            }
             if force_p {
                 live = live && pc == 0u;
                 p = vec2<u32>(1u, 1u);
@@ -360,7 +430,7 @@ fn fit_subset(s: u32, slot: u32, cm: vec4<f32>, cb: u32, ab: u32, pbt: u32, ib: 
         if live {
             let ev0 = dequantize(c0, cb, ab, has_p, p.x);
             let ev1 = dequantize(c1, cb, ab, has_p, p.y);
-            let err = eval_subset(s, cm, ev0, ev1, ib);
+            let err = eval_subset(s, cm, ev0, ev1, ib, full || (params.estimate & 1u) != 0u);
             if err < best {
                 best = err;
                 bidx = tidx;
@@ -371,13 +441,15 @@ fn fit_subset(s: u32, slot: u32, cm: vec4<f32>, cb: u32, ab: u32, pbt: u32, ib: 
             }
         }
     }
-    q0[slot] = bq0;
-    q1[slot] = bq1;
-    qp[slot] = bp;
-    for (var i = 0u; i < 16u; i++) {
-        if subset(i) == s {
-            let v = get4(bidx, i);
-            if scalar { aidx = set4(aidx, i, v); } else { cidx = set4(cidx, i, v); }
+    if full {
+        q0[slot] = bq0;
+        q1[slot] = bq1;
+        qp[slot] = bp;
+        for (var i = 0u; i < 16u; i++) {
+            if subset(i) == s {
+                let v = get4(bidx, i);
+                if scalar { aidx = set4(aidx, i, v); } else { cidx = set4(cidx, i, v); }
+            }
         }
     }
     return best;
@@ -391,52 +463,100 @@ fn partition_word(ns: u32, part: u32) -> u32 {
     return 0u;
 }
 
-// Sum over subsets of the variance left off each subset's principal axis (RGBA).
-fn partition_cost(ns: u32, part: u32) -> f32 {
-    pword = partition_word(ns, part);
-    var cost = 0.0;
-    for (var s = 0u; s < ns; s++) {
-        var n = 0.0;
-        var mean = vec4<f32>(0.0);
-        for (var i = 0u; i < 16u; i++) {
-            if subset(i) == s { n += 1.0; mean += tex[i]; }
-        }
-        mean = mean / max(n, 1.0);
-        var c0 = vec4<f32>(0.0);
-        var c1 = vec4<f32>(0.0);
-        var c2 = vec4<f32>(0.0);
-        var c3 = vec4<f32>(0.0);
-        for (var i = 0u; i < 16u; i++) {
-            if subset(i) == s {
-                let v = tex[i] - mean;
-                c0 += v * v.x;
-                c1 += v * v.y;
-                c2 += v * v.z;
-                c3 += v * v.w;
-            }
-        }
-        let total = c0.x + c1.y + c2.z + c3.w;
-        var axis = vec4<f32>(0.577, 0.577, 0.577, 0.1);
-        var lambda = 0.0;
-        for (var k = 0u; k < 4u; k++) {
-            let m = vec4<f32>(dot(c0, axis), dot(c1, axis), dot(c2, axis), dot(c3, axis));
-            lambda = length(m);
-            if lambda > 1e-12 { axis = m / lambda; }
-        }
-        cost += max(total - lambda, 0.0);
-    }
-    return cost;
+// Moments of a set of texels (centred on the block's mean): count, sum, and the rows of the
+// sum of outer products.
+struct Moments {
+    n: f32,
+    sum: vec4<f32>,
+    r0: vec4<f32>,
+    r1: vec4<f32>,
+    r2: vec4<f32>,
+    r3: vec4<f32>,
 }
 
-// Place of partition p among the first `count` by (cost, number): 0 is the best.
-fn rank_of(three: bool, p: u32, count: u32) -> u32 {
-    let c = select(cost2[p], cost3[p], three);
-    var r = 0u;
-    for (var q = 0u; q < count; q++) {
-        let o = select(cost2[q], cost3[q], three);
-        if o < c || (o == c && q < p) { r++; }
+fn add_texel(m: ptr<function, Moments>, v: vec4<f32>) {
+    (*m).n += 1.0;
+    (*m).sum += v;
+    (*m).r0 += v * v.x;
+    (*m).r1 += v * v.y;
+    (*m).r2 += v * v.z;
+    (*m).r3 += v * v.w;
+}
+
+// The variance of a set of texels left off its principal axis (power iteration); the
+// axis goes to `axis`.
+fn off_axis(m: Moments, axis: ptr<function, vec4<f32>>) -> f32 {
+    if m.n < 1.0 { return 0.0; }
+    let mean = m.sum / m.n;
+    let c0 = m.r0 - m.sum * mean.x;  // covariance rows (times n)
+    let c1 = m.r1 - m.sum * mean.y;
+    let c2 = m.r2 - m.sum * mean.z;
+    let c3 = m.r3 - m.sum * mean.w;
+    let total = c0.x + c1.y + c2.z + c3.w;
+    var a = vec4<f32>(0.577, 0.577, 0.577, 0.1);
+    var lambda = 0.0;
+    for (var k = 0u; k < 4u; k++) {
+        let v = vec4<f32>(dot(c0, a), dot(c1, a), dot(c2, a), dot(c3, a));
+        lambda = length(v);
+        if lambda > 1e-12 { a = v / lambda; }
     }
-    return r;
+    *axis = a;
+    return max(total - lambda, 0.0);
+}
+
+// Squared distance of position t (on a subset's axis, from lo to hi) to the nearest of
+// `levels` evenly spaced palette entries.
+fn ramp_error(t: f32, lo: f32, hi: f32, levels: f32) -> f32 {
+    let span = max(hi - lo, 1e-6);
+    let u = (t - lo) / span * (levels - 1.0);
+    let d = (u - round(u)) * span / (levels - 1.0);
+    return d * d;
+}
+
+var<private> whole: Moments;  // of all 16 texels (centred on the block's mean)
+
+// The estimated error of a partition (RGBA): per subset, the variance left off its principal
+// axis plus the error of rounding each texel's place on the axis to a ramp of 4 (returned in
+// x) or 8 (in y) entries between the subset's extremes. One pass over the texels of subsets 1
+// and 2 gives the moments (subset 0 is the rest of the block), two more the extremes and the
+// rounding.
+fn partition_cost(ns: u32, part: u32) -> vec2<f32> {
+    pword = partition_word(ns, part);
+    var m1 = Moments(0.0, vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0),
+                     vec4<f32>(0.0));
+    var m2 = m1;
+    for (var i = 0u; i < 16u; i++) {
+        let s = subset(i);
+        if s == 1u { add_texel(&m1, tex[i] - bmean); }
+        if s == 2u { add_texel(&m2, tex[i] - bmean); }
+    }
+    let m0 = Moments(whole.n - m1.n - m2.n, whole.sum - m1.sum - m2.sum, whole.r0 - m1.r0 - m2.r0,
+                     whole.r1 - m1.r1 - m2.r1, whole.r2 - m1.r2 - m2.r2, whole.r3 - m1.r3 - m2.r3);
+    var a0 = vec4<f32>(0.0);
+    var a1 = vec4<f32>(0.0);
+    var a2 = vec4<f32>(0.0);
+    var off = off_axis(m0, &a0) + off_axis(m1, &a1);
+    if ns == 3u { off += off_axis(m2, &a2); }
+    let c0 = m0.sum / max(m0.n, 1.0);
+    let c1 = m1.sum / max(m1.n, 1.0);
+    let c2 = m2.sum / max(m2.n, 1.0);
+    var lo = vec3<f32>(BIG);
+    var hi = vec3<f32>(-BIG);
+    for (var i = 0u; i < 16u; i++) {
+        let s = subset(i);
+        let v = tex[i] - bmean;
+        let t = select(select(dot(v - c0, a0), dot(v - c1, a1), s == 1u), dot(v - c2, a2), s == 2u);
+        lo[s] = min(lo[s], t);
+        hi[s] = max(hi[s], t);
+    }
+    var q = vec2<f32>(0.0);
+    for (var i = 0u; i < 16u; i++) {
+        let s = subset(i);
+        let v = tex[i] - bmean;
+        let t = select(select(dot(v - c0, a0), dot(v - c1, a1), s == 1u), dot(v - c2, a2), s == 2u);
+        q += vec2<f32>(ramp_error(t, lo[s], hi[s], 4.0), ramp_error(t, lo[s], hi[s], 8.0));
+    }
+    return vec2<f32>(off) + q;
 }
 
 // --- packing ----------------------------------------------------------------------------------
@@ -557,9 +677,9 @@ fn alpha_fixed_error() -> f32 {
     return e;
 }
 
-// A mode with shared indices on one partition; its error if below `bound` (the block in
-// cand_block), else at least `bound`.
-fn try_shared(mode: u32, part: u32, bound: f32) -> f32 {
+// A mode with shared indices on one partition: its error if below `bound`, else at least
+// `bound`. `full`: the full fit, its block in cand_block; else the estimate.
+fn try_shared(mode: u32, part: u32, bound: f32, full: bool) -> f32 {
     var ns = 1u; var cb = 7u; var ab = 7u; var pbt = 2u; var ib = 4u; var pb = 0u;
     switch mode {
         case 0u: { ns = 3u; cb = 4u; ab = 0u; pbt = 2u; ib = 3u; pb = 4u; }
@@ -575,14 +695,14 @@ fn try_shared(mode: u32, part: u32, bound: f32) -> f32 {
     rot = 0u;
     pword = partition_word(ns, part);
     for (var s = 0u; s < ns; s++) {
-        if err < bound { err += fit_subset(s, s, cm, cb, ab, pbt, ib, false); }
+        if err < bound { err += fit_subset(s, s, cm, cb, ab, pbt, ib, false, full); }
     }
-    if err < bound { cand_block = pack_shared(mode, ns, part, cb, ab, pbt, ib, pb); }
+    if full && err < bound { cand_block = pack_shared(mode, ns, part, cb, ab, pbt, ib, pb); }
     return err;
 }
 
 // Mode 4 or 5 with one rotation and index mode; as try_shared.
-fn try_separate(mode: u32, r: u32, im: u32, bound: f32) -> f32 {
+fn try_separate(mode: u32, r: u32, im: u32, bound: f32, full: bool) -> f32 {
     let cb = select(7u, 5u, mode == 4u);
     let ab = select(8u, 6u, mode == 4u);
     rot = r;
@@ -595,31 +715,33 @@ fn try_separate(mode: u32, r: u32, im: u32, bound: f32) -> f32 {
         let cm = select(vec4<f32>(1.0, 1.0, 1.0, 0.0), vec4<f32>(0.0, 0.0, 0.0, 1.0), scalar);
         if err < bound {
             err += fit_subset(0u, g, cm, select(cb, 0u, scalar), select(0u, ab, scalar), 0u,
-                              select(cib, aib, scalar), scalar);
+                              select(cib, aib, scalar), scalar, full);
         }
     }
-    if err < bound { cand_block = pack_separate(mode, im, cb, ab, cib, aib); }
+    if full && err < bound { cand_block = pack_separate(mode, im, cb, ab, cib, aib); }
     rot = 0u;
     return err;
 }
 
-// Candidate c's error if below `bound`, else at least `bound`. Every bound comes from an
-// earlier candidate, so a strictly lower error is what beats it.
-fn try_candidate(c: u32, bound: f32) -> f32 {
+// Candidate c's error (estimate, or with `full` the fit whose block goes to cand_block) if
+// below `bound`, else at least `bound`.
+fn try_candidate(c: u32, bound: f32, full: bool) -> f32 {
     let word = cands[c];
     let mode = word & 15u;
     let arg = (word >> 8u) & 0xFFu;
-    if mode == 4u || mode == 5u { return try_separate(mode, arg & 3u, arg >> 2u, bound); }
+    if mode == 4u || mode == 5u { return try_separate(mode, arg & 3u, arg >> 2u, bound, full); }
     var part = 0u;
     if mode != 6u {
         part = arg;
         if (word & 0x10000u) == 0u {
-            if mode == 0u { part = list0[arg]; }
-            else if mode == 2u { part = list3[arg]; }
-            else { part = list2[arg]; }
+            if arg >= MAX_RANK { return BIG; }
+            if mode == 0u { part = list0.id[arg]; }
+            else if mode == 2u { part = list3.id[arg]; }
+            else if mode == 1u { part = list1.id[arg]; }
+            else { part = list2.id[arg]; }
         }
     }
-    return try_shared(mode, part, bound);
+    return try_shared(mode, part, bound, full);
 }
 
 fn block_level(g: u32) -> u32 {
@@ -632,93 +754,82 @@ fn block_level(g: u32) -> u32 {
     return lo;
 }
 
-// The least (error, candidate) over the workgroup's threads, each giving its own.
-fn reduce_best(t: u32, e: f32, c: u32) -> vec2<u32> {
-    red_err[t] = e;
-    red_idx[t] = c;
-    workgroupBarrier();
-    for (var s = TPB / 2u; s > 0u; s >>= 1u) {
-        if t < s {
-            let oe = red_err[t + s];
-            let oc = red_idx[t + s];
-            if oe < red_err[t] || (oe == red_err[t] && oc < red_idx[t]) {
-                red_err[t] = oe;
-                red_idx[t] = oc;
-            }
-        }
-        workgroupBarrier();
-    }
-    let best = vec2<u32>(bitcast<u32>(red_err[0]), red_idx[0]);
-    workgroupBarrier();  // everyone has read it before the arrays are used again
-    return best;
-}
-
 @compute @workgroup_size(TPB, 1, 1)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) t: u32) {
-    let g = wid.x + nwg.x * (wid.y + nwg.y * wid.z);
+    let g = (wid.x + nwg.x * (wid.y + nwg.y * wid.z)) * TPB + t;
     if g >= params.blocks { return; }
     let lv = levels[block_level(g)];
-    if t < 16u {
-        let b = g - lv.first;
-        let x = min((b % lv.bw) * 4u + (t & 3u), lv.width - 1u);
-        let y = min((b / lv.bw) * 4u + (t >> 2u), lv.height - 1u);
-        tex[t] = round(unpack4x8unorm(src[lv.texels + y * lv.width + x]) * 255.0);
+    let b = g - lv.first;
+    var all255 = true;
+    var mean = vec4<f32>(0.0);
+    for (var i = 0u; i < 16u; i++) {
+        let x = min((b % lv.bw) * 4u + (i & 3u), lv.width - 1u);
+        let y = min((b / lv.bw) * 4u + (i >> 2u), lv.height - 1u);
+        tex[i] = round(unpack4x8unorm(src[lv.texels + y * lv.width + x]) * 255.0);
+        all255 = all255 && tex[i].w == 255.0;
+        mean += tex[i];
     }
-    workgroupBarrier();
-    opaque = EXACT_ALPHA;
-    for (var i = 0u; i < 16u; i++) { opaque = opaque && tex[i].w == 255.0; }
-    // Each thread's best so far; a candidate is kept only if it beats it, ties to the earlier.
+    opaque = EXACT_ALPHA && all255;
+    bmean = mean / 16.0;
+    var m = Moments(0.0, vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0),
+                    vec4<f32>(0.0));
+    for (var i = 0u; i < 16u; i++) { add_texel(&m, tex[i] - bmean); }
+    whole = m;
+    // 1. The candidates without partitions (modes 6, 5, 4): full fits (estimate bit 2) or
+    // estimates; the best full one is the block so far, ties to the earlier candidate.
+    let early_full = (params.estimate & 4u) != 0u;
     var best = BIG;
-    var best_c = NONE;
     var block = vec4<u32>(0u);
-    // First the candidates without partitions (modes 6, 5, 4), while the partitions are
-    // ranked; their best then bounds the rest: a fit stops once its error cannot win.
-    for (var c = t; c < params.early; c += TPB) {
-        if best > 0.0 {
-            let e = try_candidate(c, best);
-            if e < best { best = e; best_c = c; block = cand_block; }
+    finals.n = 0u;
+    var bound = BIG;
+    for (var c = 0u; c < params.early && best > 0.0; c++) {
+        let e = try_candidate(c, BIG, early_full);
+        if early_full {
+            if e < best { best = e; block = cand_block; }
+        } else {
+            rank_insert(&finals, params.finalists, c, e);
         }
+        bound = min(bound, e);
     }
-    let two = params.k2 > 0u;
-    let three = params.k0 + params.k3 > 0u;
-    for (var p = t; p < 128u; p += TPB) {
-        if p < 64u && two { cost2[p] = partition_cost(2u, p); }
-        if p >= 64u && three { cost3[p - 64u] = partition_cost(3u, p - 64u); }
-    }
-    let early = reduce_best(t, best, best_c);  // (its barriers also publish the costs)
-    for (var p = t; p < 64u; p += TPB) {
-        if two {
-            let r = rank_of(false, p, 64u);
-            if r < params.k2 { list2[r] = p; }
+    // 2. Rank the partitions by their estimated errors (per index precision).
+    if bound > 0.0 {
+        list1.n = 0u; list2.n = 0u; list0.n = 0u; list3.n = 0u;
+        if params.k1 + params.k2 > 0u {
+            for (var p = 0u; p < 64u; p++) {
+                let c = partition_cost(2u, p);
+                if params.k2 > 0u { rank_insert(&list2, params.k2, p, c.x); }
+                if params.k1 > 0u { rank_insert(&list1, params.k1, p, c.y); }
+            }
         }
-        if three {
-            let r = rank_of(true, p, 64u);
-            if r < params.k3 { list3[r] = p; }
-            if p < 16u {
-                let r0 = rank_of(true, p, 16u);
-                if r0 < params.k0 { list0[r0] = p; }
+        if params.k0 + params.k3 > 0u {
+            for (var p = 0u; p < params.n3; p++) {
+                let c = partition_cost(3u, p);
+                if params.k3 > 0u { rank_insert(&list3, params.k3, p, c.x); }
+                if params.k0 > 0u && p < 16u { rank_insert(&list0, params.k0, p, c.y); }
+            }
+        }
+        // 3. Estimates of the partitioned candidates, stopping above slack x the best
+        // unpartitioned error; the least `finalists` estimates get the full fit.
+        let limit = bound * params.slack;
+        for (var c = params.early; c < params.candidates; c++) {
+            let mode = cands[c] & 15u;
+            if !(mode == 7u && all255 && params.skip7 != 0u) {
+                let e = try_candidate(c, limit, false);
+                if e < limit { rank_insert(&finals, params.finalists, c, e); }
             }
         }
     }
-    workgroupBarrier();
-    var bound = bitcast<f32>(early.x);
-    var bound_c = early.y;
-    for (var c = params.early + t; c < params.candidates; c += TPB) {
-        if bound > 0.0 {
-            let e = try_candidate(c, bound);
-            if e < bound {
-                bound = e;
-                bound_c = c;
-                best = e;
-                best_c = c;
-                block = cand_block;
-            }
+    // 4. Full fits of the finalists, in order of their estimates (ties to the earlier
+    // candidate); one must be strictly better to replace the block so far.
+    for (var r = 0u; r < finals.n && best > 0.0; r++) {
+        let c = finals.id[r];
+        let e = try_candidate(c, best, true);
+        if e < best {
+            best = e;
+            block = cand_block;
         }
     }
-    let win = reduce_best(t, best, best_c);
-    if (win.y == NONE && t == 0u) || (win.y != NONE && win.y == best_c) {
-        out[g] = block;
-        errs[g] = bitcast<f32>(win.x);
-    }
+    out[g] = block;
+    errs[g] = best;
 }
