@@ -15,17 +15,7 @@
 
 struct Params { blocks: u32, levels: u32, radius: u32, pad0: u32 }
 
-// One level of the flat block list (as in bc7_encode.wgsl).
-struct Level {
-    first: u32,
-    bw: u32,
-    width: u32,
-    height: u32,
-    texels: u32,
-    pad0: u32,
-    pad1: u32,
-    pad2: u32,
-}
+//!include block_levels
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> src: array<u32>;  // packed RGBA8, R in the low byte
@@ -128,13 +118,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         @builtin(local_invocation_index) t: u32) {
     let g = wid.x + nwg.x * (wid.y + nwg.y * wid.z);
     if g >= params.blocks { return; }
-    var lo = 0u;
-    var hi = params.levels - 1u;
-    while lo < hi {
-        let mid = (lo + hi + 1u) / 2u;
-        if levels[mid].first <= g { lo = mid; } else { hi = mid - 1u; }
-    }
-    let lv = levels[lo];
+    let lv = levels[block_level(g, params.levels)];
     if t < 32u {
         let i = t & 15u;
         let b = g - lv.first;

@@ -49,18 +49,7 @@ struct Params {
                      // combination; bit 2: modes 6, 5, 4 get full fits, not estimates
 }
 
-// One level of the flat block list: its first block, width in blocks, size in texels, and
-// first texel (u32 word) in `src`.
-struct Level {
-    first: u32,
-    bw: u32,
-    width: u32,
-    height: u32,
-    texels: u32,
-    pad0: u32,
-    pad1: u32,
-    pad2: u32,
-}
+//!include block_levels
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> src: array<u32>;
@@ -744,22 +733,12 @@ fn try_candidate(c: u32, bound: f32, full: bool) -> f32 {
     return try_shared(mode, part, bound, full);
 }
 
-fn block_level(g: u32) -> u32 {
-    var lo = 0u;
-    var hi = params.levels - 1u;
-    while lo < hi {
-        let mid = (lo + hi + 1u) / 2u;
-        if levels[mid].first <= g { lo = mid; } else { hi = mid - 1u; }
-    }
-    return lo;
-}
-
 @compute @workgroup_size(TPB, 1, 1)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) t: u32) {
     let g = (wid.x + nwg.x * (wid.y + nwg.y * wid.z)) * TPB + t;
     if g >= params.blocks { return; }
-    let lv = levels[block_level(g)];
+    let lv = levels[block_level(g, params.levels)];
     let b = g - lv.first;
     var all255 = true;
     var mean = vec4<f32>(0.0);
