@@ -90,7 +90,7 @@ def camera_rays(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
 
 
 @cache
-def _hits(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+def sphere_hits(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     """Per pixel: the index of the nearest sphere hit (-1: none) and the ray's closest
     approach to that sphere's centre as a fraction of its radius."""
     eye, d = camera_rays(scene)
@@ -112,7 +112,7 @@ def _hits(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
 def sphere_mask(scene: Scene, name: str, inner: float = 0.85) -> np.ndarray:
     """(H, W) bool: pixels that see sphere ``name`` within ``inner`` of its radius from its
     centre (as seen), so silhouettes and the engines' tessellation stay out of the means."""
-    index, approach = _hits(scene)
+    index, approach = sphere_hits(scene)
     i = [s.name for s in scene.spheres].index(name)
     return (index == i) & (approach <= inner)
 

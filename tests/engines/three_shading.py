@@ -31,7 +31,7 @@ import numpy as np
 from iblkit.formats import half_to_float
 from iblkit.io.ktx2 import read_ktx2
 from iblkit.targets.three import to_three_faces
-from scene import Scene, camera_rays
+from scene import Scene, camera_rays, sphere_hits
 
 WEB = Path(__file__).resolve().parents[2] / "src" / "iblkit" / "web"
 
@@ -132,16 +132,7 @@ def render(scene: Scene, levels: list[np.ndarray]) -> np.ndarray:
     them under the PMREM ``levels``; before tone mapping, exposure 1."""
     eye, d = camera_rays(scene)
     h, w = d.shape[:2]
-    index = np.full((h, w), -1)
-    depth = np.full((h, w), np.inf)
-    for i, s in enumerate(scene.spheres):
-        oc = s.centre - eye
-        t_mid = d @ oc
-        miss2 = oc @ oc - t_mid**2
-        inside = miss2 < s.radius**2
-        t_hit = t_mid - np.sqrt(np.where(inside, s.radius**2 - miss2, 0))
-        nearer = inside & (t_hit < depth)
-        index[nearer], depth[nearer] = i, t_hit[nearer]
+    index, _ = sphere_hits(scene)
     # the camera's basis: three takes the derivatives of the view-space normal
     cam = scene.data["camera"]
     back = eye - np.array(cam["target"], float)
