@@ -19,6 +19,10 @@ fetch() {
     # shellcheck disable=SC2086
     apt-get $o update -qq && (cd .gl && apt-get $o download -qq libvulkan1 libglvnd0 libglx0 libegl1)
     cp -r ../shared/data/hdri .devshared/data/
+    # the GPU BC7 benchmark's source (bc7-gpu skipped without it on 2026-12-24)
+    mkdir -p .devshared/data/pbr/ceramic_small_diamond
+    cp ../shared/data/pbr/ceramic_small_diamond/ceramic_small_diamond_basecolor.png \
+        .devshared/data/pbr/ceramic_small_diamond/
 }
 
 # True when wgpu finds an adapter that is not a CPU driver (request_adapter may return lavapipe).

@@ -13,6 +13,8 @@
 #   rm -rf .devtmp/base/src/iblkit/data                     # the tree before issues 29 and 32
 #   mkdir -p .devtmp/i32b_base && git archive 164e356 src | tar -x -C .devtmp/i32b_base
 #   rm -rf .devtmp/i32b_base/src/iblkit/data                # part 3: the tree before i32b
+#   mkdir -p .devtmp/host_base && git archive 7e323a8 src | tar -x -C .devtmp/host_base
+#   rm -rf .devtmp/host_base/src/iblkit/data                # part 3: before the host paths
 # Then run it on the device, carrying .whl .gl .devshared .devtmp; everything lands in $OUT
 # (log.txt, pytest.txt, the harness' records as .tgz).
 set -o pipefail
@@ -30,7 +32,7 @@ sec bc7 gpu, issue 29: one dispatch per submission against the pass-per-level ke
 timeout 200 python3 -m benchmarks run --only bc7-gpu --repeat 2 --base .devtmp/base/src --timeout 90 --budget 100 --param sizes=512,1024,2048,4096 --out /tmp/bc7gpu 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/bc7gpu.tgz bc7gpu 2>/dev/null
 sec tests on this driver: GPU BC7/BC5, bindings, BC4 decode, BC6H stress, alpha, targets, prefilter
-timeout 170 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 160 tests/test_bc7_gpu.py tests/test_bc5_gpu.py tests/test_gpu_batch.py tests/test_bindings.py tests/test_bc4_bc1.py tests/test_bc6h_stress.py tests/test_alpha.py tests/test_bevy.py tests/test_bake_targets.py tests/test_prefilter.py 2>&1 | tail -25 | tee -a $L; st $?
+timeout 170 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 160 tests/test_bc7_gpu.py tests/test_bc5_gpu.py tests/test_gpu_batch.py tests/test_bindings.py tests/test_bc4_bc1.py tests/test_bc6h_stress.py tests/test_alpha.py tests/test_bevy.py tests/test_bake_targets.py tests/test_prefilter.py tests/test_host_speed.py > $OUT/pytest1.txt 2>&1; st $?; tail -25 $OUT/pytest1.txt >> $L
 sec bench bake-1k bake-8k processes, issue 32
 # processes: iblkit bake and glTF-IBL-Sampler (GGX 256²×8, 512²×10, Lambertian 32²) as whole
 # processes, alternated; the harness compiles missing bytecode first and exits non-zero
@@ -65,6 +67,11 @@ sec does one thread's GPU wait stall another's upload and submit on NVIDIA, issu
 # was bench_queue_lock.py --runs 3 --seconds 0.3
 timeout 40 python3 -m benchmarks run --only queue-lock --repeat 1 --timeout 35 --param runs=3 --param seconds=0.3 --out /tmp/qlock 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/qlock.tgz qlock 2>/dev/null
+sec the host per 1024² texture, stage by stage, against the tree before the host paths, issue 29 item 3
+# thread CPU per stage with the GPU encoders (the base tree has no stages: its figure is the
+# call's thread CPU, which with encoder=gpu is the host's share plus the encode's submit)
+timeout 90 python3 -m benchmarks run --only texture-host --repeat 2 --timeout 40 --base .devtmp/host_base/src --param encoder=gpu --param preset=default --param runs=3 --out /tmp/thost 2>&1 | tee -a $L; st $?
+tar -C /tmp -czf $OUT/thost.tgz thost 2>/dev/null
 sec batch-bake and bake-8k, the tree before i32b and this one alternated, issue 32
 B="PYTHONPATH=$PWD/.devtmp/i32b_base/src:$PYTHONPATH"
 for r in 1 2; do

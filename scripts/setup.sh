@@ -59,9 +59,14 @@ if [ -f "$libktx" ] && ! .venv/bin/python -c 'import pyktx' 2>/dev/null; then
   mkdir -p .venv/lib/libktx
   cp "$libktx" .venv/lib/libktx/libktx.so.4
   ln -sf libktx.so.4 .venv/lib/libktx/libktx.so
+  # built here every time, never from pip's wheel cache: a cached wheel keeps the rpath of the
+  # venv it was built in (another checkout's, perhaps gone), and an installed but unloadable
+  # pyktx must be replaced, not reported as satisfied
   LIBKTX_VERSION=4.4.2 LIBKTX_INCLUDE_DIR="$PWD/third_party/libktx-4.4.2/include" \
     LIBKTX_LIB_DIR="$PWD/.venv/lib/libktx" \
-    .venv/bin/python -m pip install -q --no-build-isolation --no-binary pyktx "pyktx==4.4.2"
+    .venv/bin/python -m pip install -q --no-build-isolation --no-binary pyktx --no-cache-dir \
+      --force-reinstall --no-deps "pyktx==4.4.2"
+  .venv/bin/python -c 'import pyktx' || { echo "setup: pyktx does not load" >&2; exit 1; }
 fi
 # the engines the browser tests load our products into, at the versions of package-lock.json
 engines=tests/engines

@@ -24,6 +24,7 @@ from iblkit.texture.alpha import (
 from iblkit.texture.batch import process_path
 from iblkit.texture.build import build_texture
 from iblkit.texture.levels import color_levels
+from iblkit.texture.options import TextureOptions
 from iblkit.texture.process import process_texture
 from iblkit.texture.roles import Role
 
@@ -53,8 +54,9 @@ def near_cutoff(h: int = 32, w: int = 32, seed: int = 3) -> np.ndarray:
 
 def test_ignore_gives_raw_ispc_blocks_and_says_so_in_the_file(tmp_path, cache):
     src = rgba_opaque(tmp_path)
-    keep = process_texture(src, "color", cache=cache, encoder="cpu")
-    ignore = process_texture(src, "color", cache=cache, encoder="cpu", alpha="ignore")
+    keep = process_texture(src, "color", TextureOptions(encoder="cpu"), cache=cache)
+    ignore = process_texture(src, "color", TextureOptions(encoder="cpu", alpha="ignore"),
+                             cache=cache)
     assert keep.output != ignore.output  # the policy is in the key where it changes bytes
     assert (keep.alpha, keep.alpha_reason) == ("keep", "default")
     assert (ignore.alpha, ignore.alpha_reason) == ("ignore", "flag")
@@ -79,24 +81,25 @@ def test_ignore_gives_raw_ispc_blocks_and_says_so_in_the_file(tmp_path, cache):
     for tex in (kt,):
         dec = t2d(tex.levels[0], tex.width, tex.height, "bc7")
         assert np.all(dec[..., 3] == 255)
-    again = process_texture(src, "color", cache=cache, encoder="cpu", alpha="ignore")
+    again = process_texture(src, "color", TextureOptions(encoder="cpu", alpha="ignore"),
+                            cache=cache)
     assert again.cache_hit and again.alpha == "ignore" and again.output == ignore.output
 
 
 def test_ignore_drops_real_alpha_and_lets_bc1_take_it(tmp_path, cache):
     src = write_png(tmp_path / "cut.png", near_cutoff())
     with pytest.raises(Exception, match="transparent texels"):
-        process_texture(src, "color", cache=cache, format="bc1")
-    res = process_texture(src, "color", cache=cache, format="bc1", alpha="ignore")
+        process_texture(src, "color", TextureOptions(format="bc1"), cache=cache)
+    res = process_texture(src, "color", TextureOptions(format="bc1", alpha="ignore"), cache=cache)
     assert res.vk_format == "BC1_RGB_SRGB_BLOCK"
-    ignored = process_texture(src, "color", cache=cache, alpha="ignore")
+    ignored = process_texture(src, "color", TextureOptions(alpha="ignore"), cache=cache)
     assert "psnr_alpha" not in ignored.quality  # alpha is no data there
 
 
 def test_roles_without_alpha_ignore_the_policy(tmp_path, cache):
     grey = write_png(tmp_path / "rough.png", pattern(16, 16, 1)[..., 0].copy())
     first = process_texture(grey, "mask", cache=cache)
-    other = process_texture(grey, "mask", cache=cache, alpha="ignore")
+    other = process_texture(grey, "mask", TextureOptions(alpha="ignore"), cache=cache)
     assert other.cache_hit and other.output == first.output and other.alpha == ""
 
 
@@ -206,7 +209,8 @@ def test_gltf_textures_get_their_materials_policy(tmp_path):
     for data, lv in zip(leaf.levels, levels, strict=True):  # the file keeps every decision
         dec = t2d(bytes(data), lv.shape[1], lv.shape[0], "bc7")[..., 3]
         np.testing.assert_array_equal(dec >= 128, lv[..., 3] >= 128)
-    flagged, _ = process_path(path, cache=Cache(tmp_path / "c"), jobs=1, alpha="keep")
+    flagged, _ = process_path(path, options=TextureOptions(alpha="keep"),
+                              cache=Cache(tmp_path / "c"), jobs=1)
     assert {r.alpha_reason for r in flagged} == {"flag"}
 
 
@@ -250,8 +254,8 @@ def test_gpu_encoder_takes_the_policy(tmp_path, ctx, cache):
     assert np.all(de[..., 3] == 255)
     sse = [float(np.sum((d.astype(float) - img) ** 2)) for d in (de, df)]
     assert sse[1] <= sse[0]
-    res = process_texture(rgba_opaque(tmp_path), "color", cache=cache, encoder="gpu",
-                          preset="fast", alpha="ignore")
+    res = process_texture(rgba_opaque(tmp_path), "color",
+                          TextureOptions(preset="fast", encoder="gpu", alpha="ignore"), cache=cache)
     assert res.encoder.startswith("iblkit-gpu-bc7-fast+alpha-free@")
     assert bytes(read_ktx2(res.output).key_values["iblkit.alpha"]) == b"ignored"
 
@@ -324,8 +328,10 @@ def test_batch_on_gltf_takes_the_materials_modes(tmp_path, capsys):
     for data, lv in zip(by["leaf"].levels, levels, strict=True):
         dec = t2d(bytes(data), lv.shape[1], lv.shape[0], "bc7")[..., 3]
         np.testing.assert_array_equal(dec >= 128, lv[..., 3] >= 128)
-    # the same files as `iblkit textures` writes for the asset
-    results, _ = process_path(path, cache=Cache(tmp_path / "c"), jobs=1)
+    # the same files as `iblkit textures` writes for the asset, with the same encoder (the
+    # default, auto, is the GPU's on a real GPU: other bytes than the batch's --encoder cpu)
+    results, _ = process_path(path, cache=Cache(tmp_path / "c"), jobs=1,
+                              options=TextureOptions(encoder="cpu"))
     for r in results:
         assert Path(r.output).read_bytes() == files[Path(r.source).stem].read_bytes()
     assert main(["batch", str(path), "-o", str(tmp_path / "kept"), "--encoder", "cpu",

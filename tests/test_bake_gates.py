@@ -44,7 +44,7 @@ def test_a_map_larger_than_the_budget_runs_alone():
 
     def bake(i: int) -> None:
         with gates.hold(250):
-            inside.append(gates._held_count)
+            inside.append(gates.maps_held)
             time.sleep(0.01)
 
     _run_threads(4, bake)
@@ -55,7 +55,7 @@ def test_a_failed_bake_releases_its_room():
     gates = BakeGates(held_texels=10)
     with pytest.raises(RuntimeError), gates.hold(10):
         raise RuntimeError("a bake failed")
-    assert gates._held_count == 0 and gates._held == 0
+    assert gates.maps_held == 0 and gates.texels_held == 0
     with gates.hold(10):  # nothing left held
         pass
 

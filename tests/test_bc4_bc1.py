@@ -15,6 +15,7 @@ from iblkit.cache import Cache
 from iblkit.codecs.bc4 import Bc4Encoder, palette
 from iblkit.errors import InputError, UsageError
 from iblkit.io.ktx2 import read_ktx2
+from iblkit.texture.options import TextureOptions
 from iblkit.texture.process import Role, process_texture
 from reference import mips_ref as ref
 
@@ -131,7 +132,8 @@ def test_mask_role_reads_red_of_a_colour_file(tmp_path, cache, caplog):
 def test_bc1_opaque_output_and_bc7_comparison(tmp_path, cache, role):
     rgb = pattern(36, 28, 3, seed=2)
     src = write_png(tmp_path / "base.png", rgb)
-    res = process_texture(src, role, output_dir=tmp_path / "o", cache=cache, format="bc1")
+    res = process_texture(src, role, TextureOptions(format="bc1"), output_dir=tmp_path / "o",
+                          cache=cache)
     tex = read_ktx2(res.output)
     want = "BC1_RGB_SRGB_BLOCK" if role == "color" else "BC1_RGB_UNORM_BLOCK"
     assert res.vk_format == want == tex.vk_format.name
@@ -160,13 +162,14 @@ def test_bc1_rejects_alpha_and_wrong_roles(tmp_path, cache):
     rgba = np.concatenate([pattern(8, 8, 3), pattern(8, 8, 1, seed=9)], axis=2)
     src = write_png(tmp_path / "cutout.png", rgba)
     with pytest.raises(InputError, match="transparent texels"):
-        process_texture(src, "color", output_dir=tmp_path / "o", cache=cache, format="bc1")
+        process_texture(src, "color", TextureOptions(format="bc1"), output_dir=tmp_path / "o",
+                        cache=cache)
     assert not (tmp_path / "o").exists()
     for role in ("normal", "mask"):
         with pytest.raises(UsageError, match="color and linear roles"):
-            process_texture(src, role, cache=cache, format="bc1")
+            process_texture(src, role, TextureOptions(format="bc1"), cache=cache)
     with pytest.raises(UsageError, match="unknown format"):
-        process_texture(src, Role.COLOR, cache=cache, format="bc3")
+        process_texture(src, Role.COLOR, TextureOptions(format="bc3"), cache=cache)
 
 
 # How far (8-bit steps) a driver's interpolated BC1/BC4 entries may lie from imagecodecs' on
@@ -276,7 +279,8 @@ def test_driver_samples_iblkit_bc1_and_bc4_like_the_reference(ctx, tmp_path, cac
     if not ctx.has("texture-compression-bc"):
         pytest.skip("adapter lacks texture-compression-bc")
     src = write_png(tmp_path / "c.png", pattern(32, 32, 3, seed=6))
-    bc1 = read_ktx2(process_texture(src, "linear", cache=cache, format="bc1").output)
+    bc1 = read_ktx2(process_texture(src, "linear", TextureOptions(format="bc1"),
+                                    cache=cache).output)
     got = _driver_decode(ctx, bc1.levels[0], 32, 32, "bc1-rgba-unorm", 8) * 255
     ref_rgba = imagecodecs.bcn_decode(bc1.levels[0], 1, shape=(32, 32, 4)).astype(np.float64)
     assert np.abs(got[..., :3] - ref_rgba[..., :3]).max() <= DRIVER_STEPS + 1e-3

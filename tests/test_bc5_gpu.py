@@ -66,3 +66,68 @@ def test_deterministic_batched_and_edge_replicated(ctx):
     assert encode_bc5_levels(ctx, [a, b]) == one
     assert one[1] == encode_bc5_levels(ctx, [pad_to_blocks(b)])[0]
     assert GpuBc5Encoder(ctx).encode(a) == one[0]
+
+
+def _bc4_reference(x: np.ndarray, radius: int = 4) -> bytes:
+    """BC4 block of 16 uint8 values: the search the kernel's comment describes, in numpy
+    (every candidate of both modes in the order (mode, e0, e1), the least squared error
+    against the exact integer palette, ties to the earliest; indices: nearest entry, lowest
+    on ties)."""
+    v = x.astype(np.int64)
+    mn, mx = int(v.min()), int(v.max())
+    mid = v[(v != 0) & (v != 255)]
+    mn6, mx6 = (int(mid.min()), int(mid.max())) if mid.size else (255, 0)
+    if mn6 > mx6:
+        mn6 = mx6
+
+    def palette(e0: int, e1: int) -> np.ndarray:
+        i = np.arange(2, 8)
+        if e0 > e1:
+            rest = (e0 * (8 - i) + e1 * (i - 1)) // 7
+        else:
+            rest = np.concatenate([(e0 * (6 - i[:4]) + e1 * (i[:4] - 1)) // 5, [0, 255]])
+        return np.concatenate([[e0, e1], rest])
+
+    best, ends = None, (mn, mn)
+    if mn != mx:
+        for mode in (0, 1):
+            for a in range(-radius, radius + 1):
+                for b in range(-radius, radius + 1):
+                    e0 = (mx if mode == 0 else mn6) + a
+                    e1 = (mn if mode == 0 else mx6) + b
+                    if not (0 <= e0 <= 255 and 0 <= e1 <= 255):
+                        continue
+                    if (mode == 0) != (e0 > e1):
+                        continue
+                    cost = int(((palette(e0, e1)[None, :] - v[:, None]) ** 2).min(1).sum())
+                    if best is None or cost < best:
+                        best, ends = cost, (e0, e1)
+    idx = np.argmin((palette(*ends)[None, :] - v[:, None]) ** 2, axis=1)
+    bits = ends[0] | ends[1] << 8
+    for t, i in enumerate(idx):
+        bits |= int(i) << (16 + 3 * t)
+    return bits.to_bytes(8, "little")
+
+
+def test_blocks_are_the_reference_search_for_any_workgroup_size(ctx):
+    from iblkit.codecs.bc5_gpu import record_bc5
+    from iblkit.codecs.gpu_levels import submit_recorded
+
+    rng = np.random.default_rng(21)
+    img = rng.integers(0, 256, (12, 20, 4), dtype=np.uint8)
+    img[:4, :8, 0] = rng.choice([0, 255, 40, 60], (4, 8))  # the 6-value mode's extremes
+    img[4:8, :4, :2] = 9  # flat
+    img[8:, :, 1] = rng.integers(100, 108, (4, 20))  # a narrow range
+    outs = []
+    for threads in (16, 64, 128):
+        enc = ctx.device.create_command_encoder()
+        rec = record_bc5(ctx, enc, [img], threads=threads)
+        (blocks,) = submit_recorded(ctx, enc, [rec], None).wait()
+        outs.append(blocks[0])
+    assert outs[0] == outs[1] == outs[2]
+    want = b""
+    for by in range(3):
+        for bx in range(5):
+            tile = img[4 * by : 4 * by + 4, 4 * bx : 4 * bx + 4]
+            want += _bc4_reference(tile[..., 0].ravel()) + _bc4_reference(tile[..., 1].ravel())
+    assert outs[0] == want

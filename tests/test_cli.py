@@ -549,7 +549,7 @@ def test_batch_gpu_encoder_shares_one_batcher(ctx, tmp_path, monkeypatch, capsys
     """`iblkit batch --encoder gpu`: the textures go through one GPU batcher (all of their
     chains, in its submissions), the files equal one `process_texture` each, the records name
     each encoder, its format and adapter; the rerun's cache hits ran no encoder."""
-    from iblkit import process_texture
+    from iblkit import TextureOptions, process_texture
     from iblkit.batch import local
     from iblkit.codecs.encoder import is_gpu_encoder
     from iblkit.texture.batch import infer_role
@@ -568,8 +568,9 @@ def test_batch_gpu_encoder_shares_one_batcher(ctx, tmp_path, monkeypatch, capsys
     assert main(["batch", str(lib), *flags]) == 0
     first = json.loads(capsys.readouterr().out)["items"]
     ref = tmp_path / "ref"
-    singles = {f.stem: process_texture(f, infer_role(f.name), output_dir=ref / "textures",
-                                       encoder="gpu", preset="fast", use_cache=False)
+    singles = {f.stem: process_texture(f, infer_role(f.name),
+                                       TextureOptions(preset="fast", encoder="gpu"),
+                                       output_dir=ref / "textures", use_cache=False)
                for f in sorted(lib.glob("*.png"))}
     assert product_bytes(out) == product_bytes(ref) and len(product_bytes(ref)) == 4
     assert len(made) == 1 and made[0].submissions

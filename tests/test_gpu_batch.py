@@ -190,7 +190,7 @@ def outputs(folder: Path) -> dict[str, bytes]:
 
 def test_process_textures_batched_writes_the_same_files(tmp_path, ctx):
     items = sources(tmp_path / "src")
-    opts = {"preset": "fast", "encoder": "gpu", "use_cache": False}
+    opts = {"options": TextureOptions(preset="fast", encoder="gpu"), "use_cache": False}
     process_textures(items, 2, output_dir=tmp_path / "alone", gpu_batch=False, **opts)
     seen, queued = [], []
     with GpuBatcher(1024, ctx=ctx) as batcher:
@@ -210,7 +210,7 @@ def test_a_bad_file_in_a_batch_fails_alone(tmp_path, ctx):
     items = sources(tmp_path / "src")
     broken = tmp_path / "src" / "x_basecolor.png"
     broken.write_bytes(b"\x89PNG\r\n\x1a\n not a png")
-    opts = {"preset": "fast", "encoder": "gpu", "use_cache": False}
+    opts = {"options": TextureOptions(preset="fast", encoder="gpu"), "use_cache": False}
     process_textures(items, 2, output_dir=tmp_path / "alone", gpu_batch=False, **opts)
     with pytest.raises(InputError) as err:
         process_textures([*items[:2], TextureItem(broken, Role.COLOR), *items[2:]], 2,
@@ -241,8 +241,8 @@ def test_cli_textures_on_the_gpu_batch(tmp_path, ctx):
     from iblkit.cli import main
 
     items = sources(tmp_path / "src")
-    process_textures(items, 2, output_dir=tmp_path / "alone", gpu_batch=False, preset="fast",
-                     encoder="gpu", cache=Cache(tmp_path / "c1"))
+    process_textures(items, 2, options=TextureOptions(preset="fast", encoder="gpu"),
+                     output_dir=tmp_path / "alone", gpu_batch=False, cache=Cache(tmp_path / "c1"))
     rc = main(["textures", str(tmp_path / "src"), "--encoder", "gpu", "--preset", "fast",
                "--no-cache", "--json", "-o", str(tmp_path / "cli")])
     assert rc == 0

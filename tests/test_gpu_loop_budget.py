@@ -28,7 +28,7 @@ def counting(source: str, out_line: str, counted: str) -> str:
     assert out_line in source
     decl = "var<private> loop_count: u32;\n"
     body, n = _LOOP.subn(r"\1 loop_count += 1u;", source)
-    assert n >= 10  # the pattern sees the kernel's loops
+    assert n >= 8  # the pattern sees the kernel's loops
     return decl + body.replace(out_line, counted)
 
 
@@ -80,3 +80,17 @@ def test_bc6h_search_stays_under_the_cap(ctx, counted_kernel, quality):
     counts = np.frombuffer(encode_bc6h_array(ctx, hdr, quality), np.uint32).reshape(-1, 4)[:, 0]
     assert counts.min() > 100
     assert counts.max() < CAP, (quality, int(counts.max()))
+
+
+def test_bc5_search_stays_under_the_cap(ctx, counted_kernel):
+    from iblkit.codecs.bc5_gpu import encode_bc5_levels
+
+    # every candidate of both modes is live on noise away from 0 and 255
+    counted_kernel("bc5_encode", "    out[4u * blk + 2u * c] = bits.x;",
+                   "    out[4u * blk + 2u * c] = loop_count | (bits.x & 0u);")
+    rng = np.random.default_rng(13)
+    img = rng.integers(20, 236, (32, 32, 4), dtype=np.uint8)
+    words = np.frombuffer(encode_bc5_levels(ctx, [img])[0], np.uint32).reshape(-1, 4)
+    counts = words[:, [0, 2]].ravel()
+    assert counts.min() > 1000  # the counter ran, over the candidates
+    assert counts.max() < CAP, int(counts.max())

@@ -334,9 +334,10 @@ def test_the_texture_model_bounds_a_real_encode(case, tmp_path):
     png = _noise_png(tmp_path / f"rock_{role}.png", n, channels, bits, 2)
     warm = _noise_png(tmp_path / f"warm_{role}.png", 16, channels, bits, 3)
     model = memory.texture(png, role, n, n, fmt)
-    opts = f"{role!r}, use_cache=False, preset='fast', encoder='cpu', format={fmt!r}"
+    opts = (f"{role!r}, TextureOptions(preset='fast', encoder='cpu', format={fmt!r}), "
+            "use_cache=False")
     delta = _measured_delta(
-        f"from iblkit import process_texture\n"
+        f"from iblkit import TextureOptions, process_texture\n"
         f"        process_texture({str(warm)!r}, {opts}, output_dir={str(tmp_path / 'w')!r})",
         f"process_texture({str(png)!r}, {opts}, output_dir={str(tmp_path / 'o')!r})")
     assert delta * 2**20 <= model.bytes, (delta, model.bytes / 2**20)
@@ -349,9 +350,10 @@ def test_the_orm_model_bounds_a_real_pack(tmp_path):
     warm = [_noise_png(tmp_path / f"warm_{k}.png", 16, 1, 8, i)
             for i, k in enumerate(("ao", "roughness", "metallic"))]
     model = memory.orm_pack([(p, n, n) for p in paths])
-    opts = "use_cache=False, preset='fast', encoder='cpu'"
+    opts = "TextureOptions(preset='fast', encoder='cpu'), use_cache=False"
     delta = _measured_delta(
-        f"from iblkit.texture.pack import pack_orm\n"
+        f"from iblkit import TextureOptions\n"
+        f"        from iblkit.texture.pack import pack_orm\n"
         f"        pack_orm(*{[str(p) for p in warm]!r}, {opts}, "
         f"output_dir={str(tmp_path / 'w')!r})",
         f"pack_orm(*{[str(p) for p in paths]!r}, {opts}, output_dir={str(tmp_path / 'o')!r})")

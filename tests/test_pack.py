@@ -18,6 +18,7 @@ from iblkit.io.ktx2 import read_ktx2
 from iblkit.texture.batch import process_path
 from iblkit.texture.gltf import gltf_images
 from iblkit.texture.gltf_roles import single_channel_roles
+from iblkit.texture.options import TextureOptions
 from iblkit.texture.pack import PackInput, channel_of, orm_name, pack_orm, packed_image
 from reference import mips_ref as ref
 
@@ -49,6 +50,17 @@ def test_pack_orm_puts_each_map_in_its_channel(tmp_path, cache):
         assert int(np.argmin(errs)) == c
     assert pack_orm(m["ao"], m["roughness"], m["metallic"], cache=cache).cache_hit
     assert not pack_orm(m["roughness"], m["ao"], m["metallic"], cache=cache).cache_hit
+
+
+def test_pack_orm_honours_its_options(tmp_path, cache):
+    m = maps(tmp_path)
+    opts = TextureOptions(preset="fast", mips=False, zstd=3, max_size=8)
+    res = pack_orm(m["ao"], m["roughness"], m["metallic"], opts, cache=cache)
+    assert res.levels == 1 and max(res.width, res.height) <= 8
+    assert res.supercompression == "zstd"
+    rec = json.loads(bytes(read_ktx2(res.output).key_values["iblkit.recipe"]))
+    assert (rec["preset"], rec["max_size"], rec["mips"], rec["zstd"]) == ("fast", 8, False, 3)
+    assert pack_orm(m["ao"], m["roughness"], m["metallic"], options=opts, cache=cache).cache_hit
 
 
 def test_missing_occlusion_is_one_and_missing_both_is_an_error(tmp_path, cache):

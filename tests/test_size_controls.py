@@ -11,6 +11,7 @@ from helpers import pattern, t2d, write_png
 from iblkit.cache import Cache
 from iblkit.errors import UsageError
 from iblkit.io.ktx2 import read_ktx2
+from iblkit.texture.options import TextureOptions
 from iblkit.texture.process import process_texture
 from reference import mips_ref as ref
 
@@ -32,7 +33,7 @@ def expected_base(w: int, h: int, n: int) -> tuple[int, int]:
                                            (30, 30, 64), (90, 7, 16), (1022, 8, 1022)])
 def test_max_size_base_and_chain(tmp_path, cache, w, h, n):
     src = write_png(tmp_path / "m.png", pattern(h, w))
-    res = process_texture(src, "linear", cache=cache, max_size=n)
+    res = process_texture(src, "linear", TextureOptions(max_size=n), cache=cache)
     tex = read_ktx2(res.output)
     bw, bh = expected_base(w, h, n)
     assert (tex.width, tex.height) == (bw, bh)
@@ -44,7 +45,7 @@ def test_max_size_base_and_chain(tmp_path, cache, w, h, n):
 def test_max_size_colour_is_one_linear_light_mitchell_step(tmp_path, cache):
     rgb = pattern(96, 160, 3, seed=4)
     src = write_png(tmp_path / "albedo.png", rgb)
-    res = process_texture(src, "color", cache=cache, max_size=64)
+    res = process_texture(src, "color", TextureOptions(max_size=64), cache=cache)
     tex = read_ktx2(res.output)
     assert (tex.width, tex.height) == (64, 40)
     rgba = np.concatenate([rgb, np.full((96, 160, 1), 255)], axis=2) / 255.0
@@ -60,7 +61,7 @@ def test_max_size_colour_is_one_linear_light_mitchell_step(tmp_path, cache):
 def test_no_mips_writes_the_base_only(tmp_path, cache):
     src = write_png(tmp_path / "n.png", pattern(30, 50))
     for role in ("color", "linear", "mask", "normal"):
-        res = process_texture(src, role, cache=cache, mips=False)
+        res = process_texture(src, role, TextureOptions(mips=False), cache=cache)
         tex = read_ktx2(res.output)
         assert tex.level_count == res.levels == 1 and (tex.width, tex.height) == (52, 32)
     full = process_texture(src, "color", cache=cache)
@@ -71,4 +72,4 @@ def test_no_mips_writes_the_base_only(tmp_path, cache):
 def test_bad_max_size_is_a_usage_error(tmp_path, cache, bad):
     src = write_png(tmp_path / "b.png", pattern(8, 8))
     with pytest.raises(UsageError, match="max size"):
-        process_texture(src, "color", cache=cache, max_size=bad)
+        process_texture(src, "color", TextureOptions(max_size=bad), cache=cache)

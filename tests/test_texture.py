@@ -14,6 +14,7 @@ from iblkit.cache import Cache
 from iblkit.errors import InputError, UsageError
 from iblkit.io.ktx2 import read_ktx2
 from iblkit.texture.batch import TextureItem, process_textures
+from iblkit.texture.options import TextureOptions
 from iblkit.texture.process import Role, process_texture
 from reference import mips_ref as ref
 from testenv import DATA
@@ -70,7 +71,7 @@ def test_normal_map_quality_and_flip(tmp_path, cache):
     y = v.copy()
     y[..., 1] = -y[..., 1]  # stored DirectX-style
     src = write_png(tmp_path / "rock_normal.png", ref.quantize(y * 0.5 + 0.5))
-    res = process_texture(src, "normal", normal_y="flip", cache=cache)
+    res = process_texture(src, "normal", TextureOptions(normal_y="flip"), cache=cache)
     tex = read_ktx2(res.output)
     assert res.vk_format == "BC5_UNORM_BLOCK" and tex.face_count == 1
     texels = ref.quantize(y * 0.5 + 0.5).astype(np.float64) / 255 * 2 - 1
@@ -126,7 +127,7 @@ def test_corrupt_png_is_input_error(tmp_path, cache):
     with pytest.raises(UsageError):
         process_texture(good, "bogus", cache=cache)
     with pytest.raises(UsageError):
-        process_texture(good, "color", preset="ultra", cache=cache)
+        process_texture(good, "color", TextureOptions(preset="ultra"), cache=cache)
 
 
 def test_cache_hit_never_decodes(tmp_path, cache, monkeypatch):
@@ -153,9 +154,10 @@ def test_recipe_changes_miss(tmp_path, cache):
     src = write_png(tmp_path / "n_normal.png", pattern(16, 16))
     assert not process_texture(src, "normal", cache=cache).cache_hit
     assert process_texture(src, "normal", cache=cache).cache_hit
-    assert not process_texture(src, "normal", normal_y="flip", cache=cache).cache_hit
+    flip = TextureOptions(normal_y="flip")
+    assert not process_texture(src, "normal", flip, cache=cache).cache_hit
     assert not process_texture(src, "linear", cache=cache).cache_hit
-    assert not process_texture(src, "linear", preset="fast", cache=cache).cache_hit
+    assert not process_texture(src, "linear", TextureOptions(preset="fast"), cache=cache).cache_hit
     assert not process_texture(src, "normal", cache=cache, use_cache=False).cache_hit
     names = sorted(p.name for p in (cache.root / "textures").glob("*.ktx2"))
     assert len(names) == 4 and len({n.split("_")[0] for n in names}) == 1
@@ -190,8 +192,8 @@ def test_shared_pbr_folder(tmp_path, cache):
     from iblkit.texture.batch import process_path
 
     folder = DATA.pbr
-    results, notes = process_path(folder, output_dir=tmp_path / "o", cache=cache,
-                                  normal_y="flip")
+    results, notes = process_path(folder, options=TextureOptions(normal_y="flip"),
+                                  output_dir=tmp_path / "o", cache=cache)
     assert notes == []
     roles = {Path(r.source).stem.removeprefix(f"{DATA.material}_"): r for r in results}
     assert {k: r.role for k, r in roles.items()} == {

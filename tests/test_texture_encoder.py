@@ -18,6 +18,7 @@ from iblkit.io.ldr import load_ldr
 from iblkit.texture.batch import process_textures
 from iblkit.texture.build import build_texture
 from iblkit.texture.encoders import resolve_encoder
+from iblkit.texture.options import TextureOptions
 from iblkit.texture.process import Role, process_texture
 
 
@@ -44,7 +45,7 @@ def test_auto_is_cpu_on_a_cpu_driver(ctx):
 def test_gpu_encoder_writes_its_blocks_and_says_so(tmp_path, ctx, role):
     src = png(tmp_path / "t.png")
     cache = Cache(tmp_path / "cache")
-    res = process_texture(src, role, encoder="gpu", cache=cache)
+    res = process_texture(src, role, TextureOptions(encoder="gpu"), cache=cache)
     kind = "bc5" if role is Role.NORMAL else "bc7"
     assert res.encoder.startswith(f"iblkit-gpu-{kind}-")
     tex = read_ktx2(res.output)
@@ -53,14 +54,14 @@ def test_gpu_encoder_writes_its_blocks_and_says_so(tmp_path, ctx, role):
     blocks, levels, _ = build_texture(load_ldr(src), role, processor="gpu")
     encode = encode_bc5_levels if role is Role.NORMAL else encode_bc7_levels
     assert [bytes(b) for b in tex.levels] == blocks == encode(ctx, levels)
-    cpu = process_texture(src, role, encoder="cpu", cache=cache)
+    cpu = process_texture(src, role, TextureOptions(encoder="cpu"), cache=cache)
     assert cpu.output != res.output and not cpu.encoder.startswith("iblkit-gpu")
-    hit = process_texture(src, role, encoder="gpu", cache=cache)
+    hit = process_texture(src, role, TextureOptions(encoder="gpu"), cache=cache)
     assert hit.cache_hit and hit.encoder == res.encoder and hit.output == res.output
 
 
 def test_batch_passes_the_choice(tmp_path, ctx):
     a, b = png(tmp_path / "a.png"), png(tmp_path / "b.png", seed=1)
-    out = process_textures([(a, "color"), (b, "linear")], output_dir=tmp_path / "o",
-                           cache=Cache(tmp_path / "c"), encoder="gpu")
+    out = process_textures([(a, "color"), (b, "linear")], options=TextureOptions(encoder="gpu"),
+                           output_dir=tmp_path / "o", cache=Cache(tmp_path / "c"))
     assert all(r.encoder.startswith("iblkit-gpu-bc7-default@") for r in out)

@@ -9,21 +9,50 @@ import pytest
 import quicktex
 
 from iblkit.errors import UsageError
+from iblkit.texture.batch import process_textures
 from iblkit.texture.options import SETTINGS, TextureOptions
+from iblkit.texture.pack import pack_orm
+from iblkit.texture.process import process_texture
 from iblkit.texture.recipe import recipe
 from iblkit.texture.roles import Role
 
 
-def test_options_are_frozen_and_merged_from_keywords():
+def test_options_are_frozen_and_varied_with_replace():
     opts = TextureOptions(preset="fast", zstd=3)
     with pytest.raises(dataclasses.FrozenInstanceError):
         opts.preset = "best"  # type: ignore[misc]
-    merged = TextureOptions.merged(opts, preset="best", max_size=None)
-    assert merged == TextureOptions(preset="best", zstd=3)
-    assert TextureOptions.merged(opts) is opts  # nothing given: the same object
-    assert TextureOptions.merged(None) == TextureOptions()
+    assert dataclasses.replace(opts, preset="best") == TextureOptions(preset="best", zstd=3)
+    assert TextureOptions.given(opts) is opts
+    assert TextureOptions.given(None) == TextureOptions()
     with pytest.raises(UsageError, match="expected a TextureOptions"):
-        TextureOptions.merged({"preset": "fast"})  # type: ignore[arg-type]
+        TextureOptions.given({"preset": "fast"})  # type: ignore[arg-type]
+
+
+#: The public texture functions, each with the arguments before its ``options``.
+TEXTURE_CALLS = {"process_texture": (process_texture, ("missing.png", "color")),
+                 "pack_orm": (pack_orm, (None, "missing_roughness.png", None)),
+                 "process_textures": (process_textures, ([("missing.png", "color")], None, None))}
+
+
+@pytest.mark.parametrize("call", TEXTURE_CALLS)
+@pytest.mark.parametrize("setting", SETTINGS)
+def test_settings_are_not_keywords_of_the_texture_functions(call, setting):
+    """Settings come in one TextureOptions only: a setting as a keyword of its own is
+    Python's TypeError, before any work (the files named here do not exist)."""
+    fn, args = TEXTURE_CALLS[call]
+    value = getattr(TextureOptions(), setting)
+    with pytest.raises(TypeError, match=f"unexpected keyword argument '{setting}'"):
+        fn(*args, **{setting: value})
+
+
+@pytest.mark.parametrize("call", TEXTURE_CALLS)
+def test_options_that_are_not_texture_options_are_a_usage_error(call):
+    fn, args = TEXTURE_CALLS[call]
+    for given in ({"preset": "fast"}, "fast"):
+        with pytest.raises(UsageError, match="expected a TextureOptions"):
+            fn(*args, given)
+        with pytest.raises(UsageError, match="expected a TextureOptions"):
+            fn(*args, options=given)
 
 
 def test_options_of_a_mapping_names_unknown_settings():

@@ -13,6 +13,7 @@ from iblkit.cache import Cache
 from iblkit.errors import UsageError
 from iblkit.io.ktx2 import read_ktx2
 from iblkit.texture.batch import process_textures
+from iblkit.texture.options import TextureOptions
 from iblkit.texture.process import process_texture
 
 
@@ -34,7 +35,8 @@ def cache(tmp_path) -> Cache:
 def test_zstd_texture_holds_the_same_blocks(tmp_path, cache, role):
     src = write_png(tmp_path / "t.png", pattern(40, 24))
     plain = process_texture(src, role, output_dir=tmp_path / "a", cache=cache)
-    packed = process_texture(src, role, output_dir=tmp_path / "b", cache=cache, zstd=9)
+    packed = process_texture(src, role, TextureOptions(zstd=9), output_dir=tmp_path / "b",
+                             cache=cache)
     assert not packed.cache_hit  # the level is part of the recipe digest
     data = packed.output.read_bytes()
     assert int.from_bytes(data[44:48], "little") == 2  # supercompressionScheme zstd
@@ -49,7 +51,7 @@ def test_zstd_texture_holds_the_same_blocks(tmp_path, cache, role):
     assert packed.supercompression == "zstd"
     assert packed.zstd_ratio == pytest.approx(sum(map(len, want)) / stored, abs=1e-4)
     assert plain.zstd_ratio is None and plain.supercompression == "none"
-    again = process_texture(src, role, cache=cache, zstd=9)
+    again = process_texture(src, role, TextureOptions(zstd=9), cache=cache)
     assert again.cache_hit and again.zstd_ratio == packed.zstd_ratio
     json.dumps(again.to_dict())
 
@@ -57,7 +59,8 @@ def test_zstd_texture_holds_the_same_blocks(tmp_path, cache, role):
 @needs_ktx
 def test_zstd_texture_passes_ktx_validate(tmp_path, cache):
     src = write_png(tmp_path / "v.png", pattern(20, 36))
-    res = process_texture(src, "color", output_dir=tmp_path / "o", cache=cache, zstd=3)
+    res = process_texture(src, "color", TextureOptions(zstd=3), output_dir=tmp_path / "o",
+                          cache=cache)
     validate(res.output)
     assert_info_agrees(res.output)
 
@@ -66,14 +69,16 @@ def test_zstd_texture_passes_ktx_validate(tmp_path, cache):
 def test_bad_zstd_level_is_a_usage_error(tmp_path, cache, level):
     src = write_png(tmp_path / "u.png", pattern(8, 8))
     with pytest.raises(UsageError, match="zstd level"):
-        process_texture(src, "color", output_dir=tmp_path / "o", cache=cache, zstd=level)
+        process_texture(src, "color", TextureOptions(zstd=level), output_dir=tmp_path / "o",
+                        cache=cache)
     assert not (tmp_path / "o").exists()
 
 
 def test_process_textures_forwards_zstd(tmp_path, cache):
     a = write_png(tmp_path / "a.png", pattern(8, 8))
     b = write_png(tmp_path / "b.png", pattern(8, 8, seed=2))
-    out = process_textures([(a, "color"), (b, "linear")], cache=cache, zstd=4)
+    out = process_textures([(a, "color"), (b, "linear")], options=TextureOptions(zstd=4),
+                           cache=cache)
     assert [r.supercompression for r in out] == ["zstd", "zstd"]
 
 

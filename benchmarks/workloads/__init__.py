@@ -26,6 +26,7 @@ from benchmarks.workloads import (
     processes,
     scaling,
     sheen,
+    texture_host,
     view,
 )
 
@@ -136,6 +137,9 @@ _LIST = [
     Workload("batch-textures", "`iblkit batch` textures on the GPU: one shared batcher "
              "against one submission per texture", gpu_textures.run_batch_textures,
              in_quick=False, params=gpu_textures.BATCH_TEXTURE_PARAMS),
+    Workload("texture-host", "the host's CPU per 1024² PBR texture, stage by stage (load, "
+             "levels, quality, write): what one core sustains; with --base SRC alternated",
+             texture_host.run, in_quick=False, params=texture_host.PARAMS),
     Workload("batch-scaling", "items/s of `iblkit batch`: local executor, then Ray with each "
              "actor pool size (private network namespace)", scaling.run, in_quick=False,
              params=scaling.PARAMS),

@@ -69,15 +69,16 @@ def _system(method: str) -> str:
 def run_textures(opts: Options) -> dict[str, Any]:
     from benchmarks import texture_measures as bt
     from iblkit.texture.batch import folder_items, process_textures
+    from iblkit.texture.options import TextureOptions
 
     pbr = require(data_dir() / "pbr" / "ceramic_small_diamond")
     items, notes = folder_items(pbr)
     rows = []
     # --smoke: every map at 64² at most, and the raw encoders on a 64² corner
-    smoke: dict[str, Any] = {"max_size": SMOKE_SIZE} if opts.smoke else {}
+    settings = TextureOptions(max_size=SMOKE_SIZE if opts.smoke else None)
     with tempfile.TemporaryDirectory(dir=opts.work) as out:
         t0 = time.perf_counter()
-        results = process_textures(items, output_dir=out, use_cache=False, **smoke)
+        results = process_textures(items, options=settings, output_dir=out, use_cache=False)
         wall = time.perf_counter() - t0
     mpix = sum(r.width * r.height for r in results) / 1e6
     psnrs = [v for r in results for k, v in r.quality.items()

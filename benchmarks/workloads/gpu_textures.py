@@ -145,12 +145,14 @@ def _batch_once(items: list[Any], out: Path, mode: str, opts: Options,
                 ctx: Any) -> dict[str, float]:
     from iblkit.codecs.gpu_batch import DEFAULT_BUDGET, GpuBatcher, Submission
     from iblkit.texture.batch import process_textures
+    from iblkit.texture.options import TextureOptions
 
     gpu_ms: list[float] = []
     seen: list[Submission] = []
     preset, jobs = opts.param("preset"), int(opts.param("jobs") or 0) or None
     budget = float(opts.param("budget") or DEFAULT_BUDGET / 2**20)
-    kw = {"preset": preset, "encoder": "gpu", "use_cache": False, "output_dir": out}
+    kw = {"options": TextureOptions(preset=preset, encoder="gpu"), "use_cache": False,
+          "output_dir": out}
     c0, t0 = time.process_time(), time.perf_counter()
     if mode == "batched":
         with GpuBatcher(int(budget * 2**20), ctx=ctx, on_submit=seen.append,

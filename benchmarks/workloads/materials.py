@@ -103,6 +103,7 @@ def _photo_standin() -> np.ndarray:
 def run_encoders(opts: Options) -> dict[str, Any]:
     from benchmarks import texture_measures as bt
     from iblkit.codecs.bc7 import BC7_PRESETS, bc7_encoder
+    from iblkit.texture.options import TextureOptions
     from iblkit.texture.process import process_texture
 
     pbr = _pbr()
@@ -140,7 +141,8 @@ def run_encoders(opts: Options) -> dict[str, Any]:
                 src.write_bytes(imagecodecs.png_encode(px))
             times, res = [], None
             for _ in range(runs):
-                res = process_texture(src, role, output_dir=tmp, preset=preset, use_cache=False)
+                res = process_texture(src, role, TextureOptions(preset=preset), output_dir=tmp,
+                                      use_cache=False)
                 times.append(res.seconds)
             key = "psnr_rg" if role == "normal" else "psnr_rgb"
             rows.append(row(f"pipeline {stem} ({role}), preset {preset}", "iblkit",

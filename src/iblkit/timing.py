@@ -24,31 +24,37 @@ _local = threading.local()
 
 
 class StageClock:
-    """Exclusive milliseconds per stage name, and the total since the clock was made."""
+    """Exclusive milliseconds per stage name (wall in ``ms``, the calling thread's CPU in
+    ``cpu_ms``: the host work of a stage without its waits on the GPU or on other threads),
+    and the total since the clock was made."""
 
     def __init__(self, notify: Callable[[str, str], None] | None = None) -> None:
         self.start = time.perf_counter()
         self.ms: dict[str, float] = {}
+        self.cpu_ms: dict[str, float] = {}
         self._notify = notify
-        self._inner: list[float] = []  # per open stage: time spent in its nested stages
+        self._inner: list[list[float]] = []  # per open stage: wall, CPU of its nested stages
 
     @contextmanager
     def stage(self, name: str, *, announce: bool = False) -> Iterator[None]:
         """Time ``name``; ``announce`` sends ("name", "start"/"done") to the notify callback."""
         if announce and self._notify:
             self._notify(name, "start")
-        t0 = time.perf_counter()
-        self._inner.append(0.0)
+        t0, c0 = time.perf_counter(), time.thread_time()
+        self._inner.append([0.0, 0.0])
         ok = False
         try:
             yield
             ok = True
         finally:
-            elapsed = (time.perf_counter() - t0) * 1e3
-            inner = self._inner.pop()
-            self.ms[name] = self.ms.get(name, 0.0) + elapsed - inner
+            wall = (time.perf_counter() - t0) * 1e3
+            cpu = (time.thread_time() - c0) * 1e3
+            inner_wall, inner_cpu = self._inner.pop()
+            self.ms[name] = self.ms.get(name, 0.0) + wall - inner_wall
+            self.cpu_ms[name] = self.cpu_ms.get(name, 0.0) + cpu - inner_cpu
             if self._inner:
-                self._inner[-1] += elapsed
+                self._inner[-1][0] += wall
+                self._inner[-1][1] += cpu
         if ok and announce and self._notify:
             self._notify(name, "done")
 

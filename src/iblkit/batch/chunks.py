@@ -19,7 +19,6 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
-from iblkit.batch.local import MAX_DEFAULT_JOBS
 from iblkit.batch.work import Task, run_task, textures_on_gpu
 from iblkit.codecs.gpu_batch import GpuBatcher
 from iblkit.texture.options import TextureOptions
@@ -33,9 +32,11 @@ CHUNK_ITEMS = 8
 #: it also keeps a chunk's run time (what a death re-runs, what its deadline covers) near
 #: eight 2048² textures (≈ 8 MB of PNG each, docs/scaling.md): two 4096² ones fill it.
 CHUNK_BYTES = 64 << 20
-#: Textures in flight inside an actor, as the local executor's default ``--jobs``: each
-#: holds its decoded image and mips, and these threads overlap the CPU stages with the GPU.
-CHUNK_THREADS = MAX_DEFAULT_JOBS
+#: Textures in flight inside an actor: each holds its decoded image and mips (within
+#: ``io.memory.TEXTURES``), and these threads overlap the CPU stages with the GPU. Fewer than
+#: the local default (``texture.batch.default_jobs``): an actor's CPUs are the Ray node's
+#: share, not a whole host.
+CHUNK_THREADS = 4
 
 
 def textures_on_actors(options: TextureOptions, cluster_gpus: float) -> bool:

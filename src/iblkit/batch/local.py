@@ -9,7 +9,6 @@ GPU), as in ``iblkit textures``."""
 from __future__ import annotations
 
 import contextlib
-import os
 import threading
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -17,9 +16,8 @@ from typing import Any
 
 from iblkit.batch.work import Task, run_task, textures_on_gpu
 from iblkit.codecs.gpu_batch import GpuBatcher
+from iblkit.texture.batch import default_jobs
 
-#: Default parallel textures, as ``iblkit textures``: each large job holds a lot of memory.
-MAX_DEFAULT_JOBS = 4
 #: Bakes at once on the GPU context. More do not help: with wgpu-native a thread's upload and
 #: submission wait while another waits for the GPU (``iblkit.ibl.bake_gates``), so two already
 #: overlap what can be overlapped (a load, read-backs' host side, encoding and writes).
@@ -56,7 +54,7 @@ def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None]
             def finish(i: int) -> None:
                 done(i, run_task(tasks[i], batcher=batcher)["record"])
 
-            workers = max(1, min(jobs or min(MAX_DEFAULT_JOBS, os.cpu_count() or 1),
+            workers = max(1, min(jobs or default_jobs(),
                                  len(tex) or 1))
             with ThreadPoolExecutor(max_workers=workers,
                                     thread_name_prefix="iblkit-batch") as pool:

@@ -2,7 +2,7 @@
 
 Same input and output conventions as :mod:`iblkit.codecs.bc7_gpu`: (H, W, 4) uint8 levels,
 row-major 16-byte blocks per level, every level of a call in one dispatch over one flat block
-list (one workgroup per block, its threads over the endpoint candidates).
+list (one thread per channel of a block, :data:`THREADS` a workgroup).
 """
 
 from __future__ import annotations
@@ -32,8 +32,11 @@ if TYPE_CHECKING:
 RADIUS = 4
 #: The kernel's uniform (``struct Params`` in bc5_encode.wgsl; tests compare).
 PARAMS = np.dtype([(n, "<u4") for n in ("blocks", "levels", "radius", "pad0")])
-#: Bump when the kernel changes the bytes it writes.
+#: Bump when the kernel changes the bytes it writes (version 2 changed the work's layout,
+#: one thread per block channel, not the bytes; the version stays).
 KERNEL_VERSION = 1
+#: Threads (block channels) per workgroup.
+THREADS = 64
 BLOCK_BYTES = 16
 
 
@@ -55,19 +58,22 @@ def _encode(ctx: GpuContext, levels: Sequence[np.ndarray],
 
 
 def record_bc5(
-    ctx: GpuContext, enc: Any, levels: Sequence[np.ndarray], *, timer: PassTimer | None = None
+    ctx: GpuContext, enc: Any, levels: Sequence[np.ndarray], *, timer: PassTimer | None = None,
+    threads: int = THREADS,
 ) -> Recorded:
     """Record the BC5 dispatch of ``levels`` (one, for all of them) into ``enc`` (shared with
-    other work of one submission); ``finish`` gives the blocks per level."""
+    other work of one submission); ``finish`` gives the blocks per level. ``threads``: block
+    channels per workgroup (the bytes do not depend on it)."""
     flat = flat_blocks(ctx, levels)
     n = flat.blocks
     out = ctx.device.create_buffer(size=max(16, n * BLOCK_BYTES), usage=STORAGE | COPY_SRC)
-    pipeline = ctx.pipeline("bc5_encode")
+    pipeline = ctx.pipeline("bc5_encode", TPB=threads)
     params = uniform(ctx, "bc5_encode", "params", PARAMS, blocks=n, levels=len(levels),
                      radius=RADIUS, pad0=0)
     group = bind(ctx, pipeline, "bc5_encode", params=params, src=flat.texels, levels=flat.table,
                  out=out)
-    record_pass(enc, pipeline, group, split_workgroups(n), timer=timer, name="bc5")
+    record_pass(enc, pipeline, group, split_workgroups(-(-2 * n // threads)), timer=timer,
+                name="bc5")
     return Recorded([(out, max(16, n * BLOCK_BYTES))],
                     lambda raw: flat.split(raw[0], BLOCK_BYTES))
 

@@ -18,9 +18,9 @@ maps/s of two bakes without it), so there is none.
 from __future__ import annotations
 
 import contextlib
-import threading
-from collections.abc import Iterator
 from dataclasses import dataclass, field
+
+from iblkit.budget import Budget
 
 #: Texels of source maps held at once by default: two 8192×4096 maps (~0.8 GB of working set
 #: each, as two bakes in flight held before the budget); smaller maps are bounded by the
@@ -33,25 +33,26 @@ class BakeGates:
     """Shared by the bakes of one batch; counts what it let through (for tests and reports)."""
 
     held_texels: int = DEFAULT_HELD_TEXELS
-    #: Most maps held in memory at once so far.
-    peak_held: int = 0
-    _held: int = 0
-    _held_count: int = 0
-    _cond: threading.Condition = field(default_factory=threading.Condition)
+    _maps: Budget = field(init=False, repr=False)
 
-    @contextlib.contextmanager
-    def hold(self, texels: int) -> Iterator[None]:
+    def __post_init__(self) -> None:
+        self._maps = Budget(lambda: self.held_texels)
+
+    @property
+    def peak_held(self) -> int:
+        """Most maps held in memory at once so far."""
+        return self._maps.peak_items
+
+    @property
+    def maps_held(self) -> int:
+        """Maps held now."""
+        return self._maps.items
+
+    @property
+    def texels_held(self) -> int:
+        """Their texels."""
+        return self._maps.held
+
+    def hold(self, texels: int) -> contextlib.AbstractContextManager[None]:
         """Hold one map of ``texels`` from its load until the block ends (waits for room)."""
-        with self._cond:
-            self._cond.wait_for(lambda: self._held_count == 0
-                                or self._held + texels <= self.held_texels)
-            self._held += texels
-            self._held_count += 1
-            self.peak_held = max(self.peak_held, self._held_count)
-        try:
-            yield
-        finally:
-            with self._cond:
-                self._held -= texels
-                self._held_count -= 1
-                self._cond.notify_all()
+        return self._maps.reserve(texels)

@@ -25,6 +25,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from iblkit.budget import Budget
 from iblkit.limits import DEFAULT_MAX_SOURCE_BYTES, ENV_VAR, max_image_bytes
 
 #: The float32 RGB image the bake works on.
@@ -174,18 +175,30 @@ def _file_size(path: Path) -> int:
 
 
 def check_texture(path: str | os.PathLike[str], role: str, fmt: str = "auto",
-                  max_bytes: int | None = None) -> None:
-    """Refuse a texture whose pipeline would need more than the limit (header only)."""
+                  max_bytes: int | None = None) -> Need:
+    """Refuse a texture whose pipeline would need more than the limit (header only); else
+    what it needs."""
     from iblkit.io.ldr import probe_ldr
 
     p = Path(path)
     w, h = probe_ldr(p)
-    check(p, texture(p, role, w, h, fmt), max_bytes)
+    need = texture(p, role, w, h, fmt)
+    check(p, need, max_bytes)
+    return need
 
 
-def check_orm(paths: list[Path], max_bytes: int | None = None) -> None:
-    """Refuse an ORM pack whose inputs together would need more than the limit."""
+def check_orm(paths: list[Path], max_bytes: int | None = None) -> Need:
+    """Refuse an ORM pack whose inputs together would need more than the limit; else what
+    it needs."""
     from iblkit.io.ldr import probe_ldr
 
     sizes = [(p, *probe_ldr(p)) for p in paths]
-    check(" + ".join(str(p) for p in paths), orm_pack(sizes), max_bytes)
+    need = orm_pack(sizes)
+    check(" + ".join(str(p) for p in paths), need, max_bytes)
+    return need
+
+
+#: The texture pipelines of this process (``produce``, on a cache miss: from the load to the
+#: write), each reserving its model's peak within the limit one texture is checked against:
+#: textures on many threads together stay where one alone may go.
+TEXTURES = Budget(limit, wait_stage="memory wait")

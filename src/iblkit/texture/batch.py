@@ -22,7 +22,6 @@ from pathlib import Path
 
 from iblkit.atomic import atomic_write_bytes
 from iblkit.cache import Cache, content_hash
-from iblkit.choices import AlphaPolicy, EncoderChoice, NormalY
 from iblkit.codecs.gpu_batch import GpuBatcher
 from iblkit.errors import InputError, UsageError
 from iblkit.io.files import check_regular
@@ -38,8 +37,16 @@ from iblkit.texture.process import process_texture
 from iblkit.texture.roles import Role, TextureResult, as_role
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tga")
-#: Default parallel textures; each 4096² job holds a few hundred MB of float levels.
-MAX_DEFAULT_JOBS = 4
+#: Most textures in flight by default: one per core up to this. Their memory is bounded by
+#: ``io.memory.TEXTURES`` (a texture waits until its modelled peak fits beside the others'),
+#: not by fewer threads; past this the GIL, not the cores, limits the host's share.
+MAX_DEFAULT_JOBS = 16
+
+
+def default_jobs() -> int:
+    """Textures in flight when the caller does not say: one per core, at most
+    :data:`MAX_DEFAULT_JOBS`."""
+    return min(MAX_DEFAULT_JOBS, os.cpu_count() or 1)
 
 _NAME_ROLES = {
     Role.COLOR: {"basecolor", "albedo", "diffuse", "emissive", "emission", "color", "colour"},
@@ -169,29 +176,20 @@ def process_textures(
     cache: Cache | None = None,
     use_cache: bool = True,
     gpu_batch: GpuBatcher | bool = True,
-    preset: str | None = None,
-    normal_y: NormalY | None = None,
-    format: str | None = None,
-    max_size: int | None = None,
-    mips: bool | None = None,
-    zstd: int | None = None,
-    encoder: EncoderChoice | None = None,
-    alpha: AlphaPolicy | None = None,
 ) -> list[TextureResult]:
     """Process textures in parallel; results come back in the order of ``items``.
 
-    ``options`` (and the keyword settings, as in :func:`process_texture`) apply to every
-    texture. ``gpu_batch``: on the GPU encoders, ``True`` shares
-    submissions between textures (a :class:`GpuBatcher` with the default texel budget),
-    ``False`` gives each texture its own, a :class:`GpuBatcher` is used as it is (shared with
-    other calls, e.g. ORM packs; the caller closes it). The bytes are the same either way.
+    ``options`` (a :class:`TextureOptions`, None: the defaults; as in
+    :func:`process_texture`) apply to every texture. ``gpu_batch``: on the GPU encoders,
+    ``True`` shares submissions between textures (a :class:`GpuBatcher` with the default
+    texel budget), ``False`` gives each texture its own, a :class:`GpuBatcher` is used as it
+    is (shared with other calls, e.g. ORM packs; the caller closes it). The bytes are the
+    same either way.
 
     ``progress`` is called once per finished texture (from worker threads). The first
     failure is raised once the running textures have finished.
     """
-    opts = TextureOptions.merged(options, preset=preset, normal_y=normal_y, format=format,
-                                 max_size=max_size, mips=mips, zstd=zstd, encoder=encoder,
-                                 alpha=alpha)
+    opts = TextureOptions.given(options)
     todo = [
         it if isinstance(it, TextureItem) else TextureItem(Path(it[0]), as_role(it[1]))
         for it in items
@@ -222,7 +220,7 @@ def process_textures(
                 progress(res)
             return res
 
-        workers = jobs or min(MAX_DEFAULT_JOBS, os.cpu_count() or 1)
+        workers = jobs or default_jobs()
         with ThreadPoolExecutor(max_workers=max(1, min(workers, len(unique) or 1))) as pool:
             futures = {i: pool.submit(run_one, i) for i in unique}
             results = {i: f.result() for i, f in futures.items()}
@@ -300,8 +298,8 @@ def process_path(
 ) -> tuple[list[TextureResult], list[str]]:
     """A folder of images or a .gltf/.glb asset: (results, notes about skipped entries).
 
-    ``options`` are passed to :func:`process_textures` (``options=``, output_dir, cache,
-    use_cache, gpu_batch, the keyword settings).
+    ``options`` are passed to :func:`process_textures` (``options=``, a
+    :class:`TextureOptions`; output_dir, cache, use_cache, gpu_batch).
     """
     with collect_items(path) as (items, notes):
         return process_textures(items, jobs, progress, **options), notes  # type: ignore[arg-type]

@@ -1,4 +1,7 @@
-"""One decoded image → its levels (texture/levels.py) → blocks → quality, with no I/O."""
+"""One decoded image → its levels (texture/levels.py) → blocks → quality, with no I/O.
+
+Each step is a stage (``levels``, ``encode``, ``quality``) of the calling thread's clock
+(iblkit.timing), when one is active."""
 
 from __future__ import annotations
 
@@ -28,6 +31,7 @@ from iblkit.texture.levels import (
 from iblkit.texture.options import TextureOptions
 from iblkit.texture.quality import channel_quality, color_quality, normal_quality
 from iblkit.texture.roles import Role
+from iblkit.timing import section
 
 if TYPE_CHECKING:
     from iblkit.codecs.gpu_batch import GpuBatcher
@@ -40,7 +44,8 @@ def encode_levels(encoder: BlockEncoder, levels: list[np.ndarray]) -> list[bytes
     out = []
     # GPU block encoders take the whole chain in one submission.
     batch = getattr(encoder, "encode_levels", None)
-    encoded = batch(levels) if batch is not None else [encoder.encode(lv) for lv in levels]
+    with section("encode"):
+        encoded = batch(levels) if batch is not None else [encoder.encode(lv) for lv in levels]
     for lv, data in zip(levels, encoded, strict=True):
         expected = block_count(lv.shape[1], lv.shape[0]) * encoder.block_bytes
         if len(data) != expected:  # a wrapper bug must not become a corrupt file
@@ -75,38 +80,46 @@ def build_texture(
     size: Sizes = (opts.max_size, opts.mips)
     codec = encoding_for(role.value, opts.format).codec
     if role is Role.NORMAL:
-        levels, true_normals = normal_levels(img, opts.normal_y == "flip", size)
+        with section("levels"):
+            levels, true_normals = normal_levels(img, opts.normal_y == "flip", size)
         blocks = encode_levels(block_encoder("bc5", preset, processor, batcher=batcher), levels)
-        decoded = _decode_all(decode_bc5, blocks, levels)
-        return blocks, levels, normal_quality(levels, decoded, true_normals)
+        with section("quality"):
+            decoded = _decode_all(decode_bc5, blocks, levels)
+            return blocks, levels, normal_quality(levels, decoded, true_normals)
     if role is Role.MASK:
-        levels = mask_levels(img, size)
+        with section("levels"):
+            levels = mask_levels(img, size)
         blocks = encode_levels(block_encoder("bc4", preset), levels)
-        decoded = _decode_all(decode_bc4, blocks, levels)
-        return blocks, levels, channel_quality([lv[..., 0] for lv in levels], decoded)
+        with section("quality"):
+            decoded = _decode_all(decode_bc4, blocks, levels)
+            return blocks, levels, channel_quality([lv[..., 0] for lv in levels], decoded)
     keep = use.policy == "keep"
     make = color_levels if role is Role.COLOR else linear_levels
-    levels, has_alpha = make(img, size, keep)
+    with section("levels"):
+        levels, has_alpha = make(img, size, keep)
     if codec == "bc1":
         if has_alpha:
             raise InputError(img.path, "has transparent texels; BC1 is written opaque (use BC7 "
                              "or --alpha ignore)")
         blocks = encode_levels(block_encoder("bc1", preset), levels)
-        quality = color_quality(levels, _decode_all(decode_bc1, blocks, levels), alpha=False)
         # what BC7 would have given on the base level, for the size/quality trade-off
         (bc7_base,) = encode_levels(
             color_encoder(processor, preset, alpha=False, batcher=batcher), levels[:1])
-        bc7_decoded = _decode_all(decode_bc7, [bc7_base], levels[:1])
-        bc7 = color_quality(levels[:1], bc7_decoded, alpha=False)
-        return blocks, levels, {**quality, "bc7_psnr_rgb": bc7["psnr_rgb"]}
+        with section("quality"):
+            quality = color_quality(levels, _decode_all(decode_bc1, blocks, levels), alpha=False)
+            bc7_decoded = _decode_all(decode_bc7, [bc7_base], levels[:1])
+            bc7 = color_quality(levels[:1], bc7_decoded, alpha=False)
+            return blocks, levels, {**quality, "bc7_psnr_rgb": bc7["psnr_rgb"]}
     encoder = color_encoder(processor, preset, alpha=has_alpha, exact_alpha=keep,
                             batcher=batcher)
     blocks = encode_levels(encoder, levels)
     repaired = None
     if has_alpha and use.cutoffs:
-        blocks, repaired = keep_cutoffs(encoder, levels, blocks, use.cutoffs)
-    decoded = _decode_all(decode_bc7, blocks, levels)
-    quality = color_quality(levels, decoded, alpha=has_alpha)
+        with section("encode"):
+            blocks, repaired = keep_cutoffs(encoder, levels, blocks, use.cutoffs)
+    with section("quality"):
+        decoded = _decode_all(decode_bc7, blocks, levels)
+        quality = color_quality(levels, decoded, alpha=has_alpha)
     if repaired is not None:  # blocks re-encoded to keep a MASK material's cut-out decisions
         quality["cutoff_blocks"] = float(repaired)
     return blocks, levels, quality

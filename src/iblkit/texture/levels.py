@@ -9,6 +9,7 @@ rows at a time and only the floats of the levels below the base are held whole.
 
 from __future__ import annotations
 
+import functools
 import logging
 from collections.abc import Callable
 
@@ -28,6 +29,41 @@ def unit_float(pixels: np.ndarray) -> np.ndarray:
     """uint8 or uint16 texels to float32 in [0, 1]; 16-bit precision is kept."""
     peak = 65535.0 if pixels.dtype == np.uint16 else 255.0
     return pixels.astype(np.float32) / np.float32(peak)
+
+
+@functools.cache
+def srgb_table(dtype: np.dtype) -> np.ndarray:
+    """The linear value of every code of an 8- or 16-bit sRGB channel, as
+    ``srgb_to_linear(unit_float(code))`` gives it: a lookup instead of a power per texel
+    (the same bits; tests compare)."""
+    codes = np.arange(np.iinfo(dtype).max + 1, dtype=dtype)
+    return mips.srgb_to_linear(unit_float(codes))
+
+
+@functools.cache
+def code_table(dtype: np.dtype, curve: str) -> np.ndarray:
+    """The uint8 value a base level that is its source stores for every code of an 8- or
+    16-bit channel: the code to a float and back (``curve`` ``srgb``: decoded and encoded
+    again; ``linear``: as it is), with the ops of the float path (the same bits; tests
+    compare)."""
+    codes = np.arange(np.iinfo(dtype).max + 1, dtype=dtype)
+    if curve == "srgb":
+        return mips.quantize_u8(mips.linear_to_srgb(srgb_table(dtype)))
+    return mips.quantize_u8(unit_float(codes))
+
+
+def _direct(rgb: Callable[[np.ndarray], np.ndarray], curve: str,
+            alpha: Callable[[np.ndarray], np.ndarray] | None) -> Callable[[np.ndarray], np.ndarray]:
+    """Pixel rows to the encoder's RGBA uint8 rows by lookup: ``rgb`` and ``alpha`` pick a
+    band's colour (1 or 3 channels) and alpha codes; no alpha: 255."""
+
+    def direct(band: np.ndarray) -> np.ndarray:
+        out = np.empty((*band.shape[:2], 4), np.uint8)
+        out[..., :3] = code_table(band.dtype, curve)[rgb(band)]
+        out[..., 3] = 255 if alpha is None else code_table(band.dtype, "linear")[alpha(band)]
+        return out
+
+    return direct
 
 
 def _any_band(px: np.ndarray, test: Callable[[np.ndarray], np.ndarray]) -> bool:
@@ -69,14 +105,17 @@ def color_levels(img: LdrImage, size: Sizes,
     alpha = keep_alpha and has_alpha(img)
 
     def linear(band: np.ndarray) -> np.ndarray:
-        f = unit_float(rgba_of(band, img.has_alpha))
-        lin = mips.srgb_to_linear(f[..., :3])
-        return np.concatenate([lin, f[..., 3:4]], axis=2) if alpha else lin
+        rgba = rgba_of(band, img.has_alpha)
+        lin = srgb_table(rgba.dtype)[rgba[..., :3]]
+        return np.concatenate([lin, unit_float(rgba[..., 3:4])], axis=2) if alpha else lin
 
     def srgb(x: np.ndarray) -> np.ndarray:
         return rgba_u8(mips.linear_to_srgb(x[..., :3]), x[..., 3:4] if alpha else None)
 
-    source = PixelRows(img.pixels, linear, 4 if alpha else 3)
+    last = img.pixels.shape[2] - 1
+    direct = _direct(lambda b: b[..., :1] if last < 2 else b[..., :3], "srgb",
+                     (lambda b: b[..., last]) if alpha else None)
+    source = PixelRows(img.pixels, linear, 4 if alpha else 3, direct)
     return stream_levels(source, "color", size, srgb)[0], alpha
 
 
@@ -95,7 +134,10 @@ def linear_levels(img: LdrImage, size: Sizes,
         def quantized(x: np.ndarray) -> np.ndarray:
             return mips.quantize_u8(x) if alpha else rgba_u8(x, None)
 
-        return stream_levels(PixelRows(px, data, n), "linear", size, quantized)[0], alpha
+        direct = _direct(lambda b: b[..., :3], "linear",
+                         (lambda b: b[..., 3]) if alpha else None)
+        return stream_levels(PixelRows(px, data, n, direct), "linear", size,
+                             quantized)[0], alpha
     # Grey (+ alpha): filter the distinct channels only, replicate grey afterwards.
     n = 2 if alpha else 1
 
@@ -105,7 +147,8 @@ def linear_levels(img: LdrImage, size: Sizes,
     def replicated(x: np.ndarray) -> np.ndarray:
         return rgba_u8(np.repeat(x[..., :1], 3, axis=2), x[..., 1:2] if alpha else None)
 
-    return stream_levels(PixelRows(px, grey, n), "linear", size, replicated)[0], alpha
+    direct = _direct(lambda b: b[..., :1], "linear", (lambda b: b[..., 1]) if alpha else None)
+    return stream_levels(PixelRows(px, grey, n, direct), "linear", size, replicated)[0], alpha
 
 
 def mask_levels(img: LdrImage, size: Sizes) -> list[np.ndarray]:
@@ -122,7 +165,8 @@ def mask_levels(img: LdrImage, size: Sizes) -> list[np.ndarray]:
     def replicated(x: np.ndarray) -> np.ndarray:
         return rgba_u8(np.repeat(x, 3, axis=2), None)
 
-    return stream_levels(PixelRows(px, red, 1), "linear", size, replicated)[0]
+    direct = _direct(lambda b: b[..., :1], "linear", None)
+    return stream_levels(PixelRows(px, red, 1, direct), "linear", size, replicated)[0]
 
 
 def normal_levels(

@@ -219,12 +219,15 @@ def linear_chain(
 
 
 def normalize(vectors: np.ndarray) -> np.ndarray:
-    """Unit vectors; zero-length ones become +Z (a flat normal)."""
-    length = np.linalg.norm(vectors, axis=2, keepdims=True)
-    flat = np.zeros_like(vectors)
-    flat[..., 2] = 1.0
+    """Unit vectors (float32, ..., 3); zero-length ones become +Z (a flat normal)."""
+    v = np.asarray(vectors, dtype=np.float32)
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    length = np.sqrt(x * x + y * y + z * z)[..., None]  # np.linalg.norm's sum, in its order
     ok = length > 1e-12
-    return np.where(ok, vectors / np.where(ok, length, 1.0), flat).astype(np.float32)
+    out = v / np.where(ok, length, np.float32(1.0))
+    if not ok.all():
+        out[~ok[..., 0]] = (0.0, 0.0, 1.0)
+    return out
 
 
 def normal_chain(

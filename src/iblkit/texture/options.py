@@ -3,15 +3,17 @@
 :class:`TextureOptions` is what ``iblkit texture``/``textures``/``batch`` build from their
 flags and what :func:`~iblkit.texture.process.process_texture`,
 :func:`~iblkit.texture.pack.pack_orm` and :func:`~iblkit.texture.batch.process_textures`
-take (``options=``); their keyword arguments of the same names are a shortcut that builds
-one (``TextureOptions.merged``). Everything here is a setting a user chooses; where a texture
-goes (output folder, cache) and how the work is shared (jobs, GPU batcher) are not.
+take (``options=``, None for the defaults), the only way they take settings, as
+``bake(..., recipe=BakeRecipe(...))`` takes the IBL ones. A variation is a new object:
+``TextureOptions(preset="fast")`` or ``dataclasses.replace(opts, preset="fast")``.
+Everything here is a setting a user chooses; where a texture goes (output folder, cache) and
+how the work is shared (jobs, GPU batcher) are not.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 
 from iblkit.choices import (
     ALPHA_POLICIES,
@@ -56,14 +58,14 @@ class TextureOptions:
     alpha: AlphaPolicy | None = None
 
     @classmethod
-    def merged(cls, options: TextureOptions | None = None, **given: object) -> TextureOptions:
-        """``options`` (default: the defaults) with the settings in ``given`` that are not
-        None replaced: the keyword shortcuts of the public functions."""
-        base = options if options is not None else cls()
-        if not isinstance(base, TextureOptions):
-            raise UsageError(f"options {base!r}", "expected a TextureOptions")
-        changes = {k: v for k, v in given.items() if v is not None}
-        return replace(base, **changes) if changes else base
+    def given(cls, options: TextureOptions | None) -> TextureOptions:
+        """The ``options`` argument of the public functions: itself, or the defaults for
+        None; anything else (a mapping, say) is a UsageError."""
+        if options is None:
+            return cls()
+        if not isinstance(options, TextureOptions):
+            raise UsageError(f"options {options!r}", "expected a TextureOptions")
+        return options
 
     @classmethod
     def of(cls, value: TextureOptions | Mapping[str, object] | None) -> TextureOptions:
@@ -111,5 +113,5 @@ def check_zstd(zstd: int | None) -> None:
         raise UsageError(f"zstd level {zstd!r}", "expected an integer from 1 to 22")
 
 
-#: The names of the settings, for the keyword shortcuts and the command line.
+#: The names of the settings, for the batch spec's and manifest's mappings and the command line.
 SETTINGS = tuple(f.name for f in fields(TextureOptions))

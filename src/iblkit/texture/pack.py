@@ -14,7 +14,6 @@ is broadcast); the result says which were (``resampled from 16×16``).
 from __future__ import annotations
 
 import logging
-import os
 import re
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -24,13 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from iblkit.cache import Cache, content_hash
-from iblkit.choices import AlphaPolicy, EncoderChoice
 from iblkit.codecs.gpu_batch import GpuBatcher
 from iblkit.errors import InputError, UsageError
 from iblkit.io.ldr import LdrImage, load_ldr
 from iblkit.texture import mips, rows
 from iblkit.texture.alpha import AlphaUse, resolve_alpha
-from iblkit.texture.batch import MAX_DEFAULT_JOBS, TextureItem, shared_submissions
+from iblkit.texture.batch import TextureItem, default_jobs, shared_submissions
 from iblkit.texture.encoders import resolve_encoder
 from iblkit.texture.gltf import load_gltf
 from iblkit.texture.gltf_roles import METALLIC_ROUGHNESS, OCCLUSION, material_maps
@@ -183,22 +181,15 @@ def pack_orm(
     label: str | None = None,
     batcher: GpuBatcher | None = None,
     alpha_use: AlphaUse | None = None,
-    preset: str | None = None,
-    format: str | None = None,
-    max_size: int | None = None,
-    mips: bool | None = None,
-    zstd: int | None = None,
-    encoder: EncoderChoice | None = None,
-    alpha: AlphaPolicy | None = None,
 ) -> TextureResult:
     """Pack separate occlusion / roughness / metallic maps into one ORM texture.
 
     Each source is a path (grey or red channel) or a :class:`PackInput` naming the channel.
     The output is ``output_dir/<name>.ktx2`` (default name: the first input's stem without
-    its channel word, plus ``_orm``), else the cache entry. ``options`` and the keyword
-    settings as in ``process_texture`` (``normal_y`` does not apply; ``batcher``: GPU
-    submissions shared with other textures; ``alpha_use``: what the materials say about the
-    pack's alpha, which it does not have: glTF packs ignore it).
+    its channel word, plus ``_orm``), else the cache entry. ``options``: the settings, a
+    :class:`TextureOptions` or None, as in ``process_texture`` (``normal_y`` does not apply;
+    ``batcher``: GPU submissions shared with other textures; ``alpha_use``: what the
+    materials say about the pack's alpha, which it does not have: glTF packs ignore it).
     """
     t0 = time.perf_counter()
     inputs = {
@@ -209,9 +200,7 @@ def pack_orm(
     if inputs["roughness"] is None and inputs["metallic"] is None:
         raise UsageError("pack orm", "needs a roughness or a metallic map; both are missing")
     # normal_y changes nothing for a linear texture: the default keeps one cache entry
-    opts = replace(TextureOptions.merged(options, preset=preset, format=format,
-                                         max_size=max_size, mips=mips, zstd=zstd,
-                                         encoder=encoder, alpha=alpha), normal_y="keep")
+    opts = replace(TextureOptions.given(options), normal_y="keep")
     opts.check(Role.LINEAR.value)
     processor = resolve_encoder(opts.encoder, opts.preset)
     given = [v for v in inputs.values() if v is not None]
@@ -220,7 +209,7 @@ def pack_orm(
             raise InputError(src.path, "no such file")
     from iblkit.io.memory import check_orm  # all inputs together, from their headers
 
-    check_orm([src.path for src in given])
+    need = check_orm([src.path for src in given])
     for key, src in inputs.items():
         if src is None and key != "occlusion":
             log.warning("pack orm: no %s map, channel set to 1 (the glTF default)", key)
@@ -238,7 +227,7 @@ def pack_orm(
 
     return produce(load, source_hash, Role.LINEAR, opts, processor, out_path=out_path,
                    shown=shown, cache=cache, use_cache=use_cache, t0=t0, batcher=batcher,
-                   alpha=resolve_alpha(opts.alpha, alpha_use))
+                   alpha=resolve_alpha(opts.alpha, alpha_use), need=need.bytes)
 
 
 def inputs_by_name(files: list[Path]) -> dict[str, Path]:
@@ -333,7 +322,7 @@ def run_packs(
     packs have finished."""
     opts = options or TextureOptions()
     names = [job.name for job in jobs]
-    count = workers or min(MAX_DEFAULT_JOBS, os.cpu_count() or 1)
+    count = workers or default_jobs()
     with shared_submissions(gpu_batch, opts.encoder, opts.preset) as batcher:
 
         def run_one(i: int) -> TextureResult:

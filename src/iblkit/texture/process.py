@@ -17,8 +17,9 @@ from typing import TYPE_CHECKING
 
 from iblkit.atomic import atomic_write_bytes
 from iblkit.cache import Cache, content_hash, recipe_digest
-from iblkit.choices import AlphaPolicy, EncoderChoice, NormalY, Processor
+from iblkit.choices import Processor
 from iblkit.errors import FormatError, InputError
+from iblkit.io import memory
 from iblkit.io.ktx2 import Ktx2Texture, encode_ktx2
 from iblkit.io.ldr import LdrImage, load_ldr
 from iblkit.names import safe_stem
@@ -37,6 +38,7 @@ from iblkit.texture.keyvalues import (
 from iblkit.texture.options import TextureOptions
 from iblkit.texture.recipe import CACHE_CATEGORY, cache_key, recipe
 from iblkit.texture.roles import Role, TextureResult, as_role, json_safe
+from iblkit.timing import StageClock
 
 if TYPE_CHECKING:
     from iblkit.codecs.gpu_batch import GpuBatcher
@@ -59,19 +61,12 @@ def process_texture(
     source_hash: str | None = None,
     batcher: GpuBatcher | None = None,
     alpha_use: AlphaUse | None = None,
-    preset: str | None = None,
-    normal_y: NormalY | None = None,
-    format: str | None = None,
-    max_size: int | None = None,
-    mips: bool | None = None,
-    zstd: int | None = None,
-    encoder: EncoderChoice | None = None,
-    alpha: AlphaPolicy | None = None,
 ) -> TextureResult:
     """Process one texture file into a KTX2 file with a full mip chain.
 
-    ``options`` are the encoding settings (:class:`TextureOptions`); the keyword arguments
-    of the same names (``preset`` ... ``encoder``) replace its fields when given.
+    ``options`` are the encoding settings (:class:`TextureOptions`; None: the defaults),
+    the only place they are given: for a variation pass ``TextureOptions(preset="fast")`` or
+    ``dataclasses.replace(opts, preset="fast")``.
     The output is ``output_dir/<name or stem>.ktx2`` when ``output_dir`` is given, else the
     cache entry itself. ``use_cache=False`` skips the lookup and, when an ``output_dir`` is
     given, leaves the cache untouched. ``label`` replaces the path in the result (embedded
@@ -85,9 +80,7 @@ def process_texture(
     t0 = time.perf_counter()
     src = Path(path)
     role = as_role(role)
-    opts = TextureOptions.merged(options, preset=preset, normal_y=normal_y, format=format,
-                                 max_size=max_size, mips=mips, zstd=zstd, encoder=encoder,
-                                 alpha=alpha)
+    opts = TextureOptions.given(options)
     opts.check(role.value)
     processor = resolve_encoder(opts.encoder, opts.preset)
     use = resolve_alpha(opts.alpha, alpha_use)
@@ -95,13 +88,13 @@ def process_texture(
         raise InputError(src, "is a directory, not a file" if src.is_dir() else "no such file")
     from iblkit.io.memory import check_texture  # the pipeline's peak, from the header
 
-    check_texture(src, role.value, opts.format)
+    need = check_texture(src, role.value, opts.format)
     stem = safe_stem(name or src.stem)  # names may come from untrusted assets
     out_path = Path(output_dir) / f"{stem}.ktx2" if output_dir is not None else None
     return produce(
         lambda: (load_ldr(src), {}), source_hash or content_hash(src), role, opts, processor,
         out_path=out_path, shown=label or str(src), cache=cache, use_cache=use_cache, t0=t0,
-        batcher=batcher, alpha=use,
+        batcher=batcher, alpha=use, need=need.bytes,
     )
 
 
@@ -125,55 +118,94 @@ def produce(
     t0: float | None = None,
     batcher: GpuBatcher | None = None,
     alpha: AlphaUse | None = None,
+    need: int = 0,
 ) -> TextureResult:
     """The cached pipeline behind :func:`process_texture`, for any image source: ``load`` is
     called only on a cache miss; ``source_hash`` must identify the image it returns.
     ``processor`` is the resolved encoder choice (``cpu``/``gpu``), ``alpha`` the texture's
-    resolved alpha use (default ``keep``)."""
+    resolved alpha use (default ``keep``). ``need``: the bytes its pipeline peaks at (the
+    memory model's), reserved from ``memory.TEXTURES`` from the load to the write, so that
+    textures on many threads wait rather than together exceed the limit."""
     t0 = time.perf_counter() if t0 is None else t0
-    cache = cache if cache is not None else Cache()
-    use = alpha or AlphaUse()
-    rec = recipe(role, options, processor, use)
-    key = cache_key(source_hash, role, recipe_digest(rec), options.format)
-    codec = encoding_for(role.value, options.format).codec
-    about = {"encoder_reason": encoder_reason(options.encoder, options.preset, processor, codec)}
-    if role.value in ALPHA_ROLES:
-        about.update(alpha=use.policy, alpha_reason=use.reason)
+    clock = StageClock()
 
-    hit = cache.get(CACHE_CATEGORY, key, ".ktx2") if use_cache else None
-    if hit is not None:
-        try:
-            data = hit.read_bytes()
-            target = atomic_write_bytes(out_path, data) if out_path else hit
-            return result_from_file(target, shown, role, time.perf_counter() - t0, True, data,
-                                    **about)
-        except (FormatError, OSError, ValueError) as exc:
-            log.warning("%s: unusable cache entry, rebuilding (%s)", hit, exc)
+    def cached_or_built() -> TextureResult:
+        with clock.stage("lookup"):
+            store = cache if cache is not None else Cache()
+            use = alpha or AlphaUse()
+            rec = recipe(role, options, processor, use)
+            key = cache_key(source_hash, role, recipe_digest(rec), options.format)
+            codec = encoding_for(role.value, options.format).codec
+            about = {"encoder_reason": encoder_reason(options.encoder, options.preset,
+                                                      processor, codec)}
+            if role.value in ALPHA_ROLES:
+                about.update(alpha=use.policy, alpha_reason=use.reason)
+            hit = store.get(CACHE_CATEGORY, key, ".ktx2") if use_cache else None
+        if hit is not None:
+            try:
+                with clock.stage("write"):
+                    data = hit.read_bytes()
+                    target = atomic_write_bytes(out_path, data) if out_path else hit
+                    return result_from_file(target, shown, role, 0.0, True, data, **about)
+            except (FormatError, OSError, ValueError) as exc:
+                log.warning("%s: unusable cache entry, rebuilding (%s)", hit, exc)
+        with memory.TEXTURES.reserve(need):  # the load to the write
+            return _build_and_write(load, role, options, processor, out_path=out_path,
+                                    cache=store, use_cache=use_cache, batcher=batcher,
+                                    use=use, clock=clock, rec=rec, key=key,
+                                    result=dict(source=shown, **about))
 
-    img, facts = load()
+    with clock.active():  # build_texture's stages (levels, encode, quality) report to it
+        done = cached_or_built()
+    done.seconds = time.perf_counter() - t0
+    done.stages_ms = {k: round(v, 3) for k, v in clock.ms.items()}
+    done.stages_cpu_ms = {k: round(v, 3) for k, v in clock.cpu_ms.items()}
+    return done
+
+
+def _build_and_write(
+    load: Callable[[], Loaded],
+    role: Role,
+    options: TextureOptions,
+    processor: Processor,
+    *,
+    out_path: Path | None,
+    cache: Cache,
+    use_cache: bool,
+    batcher: GpuBatcher | None,
+    use: AlphaUse,
+    clock: StageClock,
+    rec: dict[str, object],
+    key: str,
+    result: dict[str, str],
+) -> TextureResult:
+    """A cache miss: load, build_texture's stages, then the file (``result``: the result's
+    fields already known)."""
+    with clock.stage("load"):
+        img, facts = load()
     blocks, levels, quality = build_texture(img, role, options, processor, batcher, use)
-    rec["source_size"] = [int(img.pixels.shape[1]), int(img.pixels.shape[0])]
-    rec.update(facts)
-    h, w = levels[0].shape[:2]
-    vk = encoding_for(role.value, options.format).vk_format
-    key_values = {QUALITY_KEY: kv_json(json_safe(quality)), RECIPE_KEY: kv_json(rec)}
-    if rec.get("alpha") == "ignore":  # so that nobody mistakes the alpha channel for data
-        key_values[ALPHA_KEY] = ALPHA_IGNORED
-    tex = Ktx2Texture(
-        vk_format=vk,
-        width=w,
-        height=h,
-        face_count=1,
-        levels=blocks,
-        key_values=key_values,
-    )
-    data = encode_ktx2(tex, zstd_level=options.zstd)
-    cached = None
-    if use_cache or out_path is None:
-        cached = cache.put(CACHE_CATEGORY, key, ".ktx2", data)
-    target = atomic_write_bytes(out_path, data) if out_path else cached
+    with clock.stage("write"):
+        rec["source_size"] = [int(img.pixels.shape[1]), int(img.pixels.shape[0])]
+        rec.update(facts)
+        h, w = levels[0].shape[:2]
+        vk = encoding_for(role.value, options.format).vk_format
+        key_values = {QUALITY_KEY: kv_json(json_safe(quality)), RECIPE_KEY: kv_json(rec)}
+        if rec.get("alpha") == "ignore":  # so that nobody mistakes the alpha channel for data
+            key_values[ALPHA_KEY] = ALPHA_IGNORED
+        tex = Ktx2Texture(
+            vk_format=vk,
+            width=w,
+            height=h,
+            face_count=1,
+            levels=blocks,
+            key_values=key_values,
+        )
+        data = encode_ktx2(tex, zstd_level=options.zstd)
+        cached = None
+        if use_cache or out_path is None:
+            cached = cache.put(CACHE_CATEGORY, key, ".ktx2", data)
+        target = atomic_write_bytes(out_path, data) if out_path else cached
     return TextureResult(
-        source=shown,
         role=role.value,
         output=target,
         vk_format=vk.name,
@@ -182,10 +214,9 @@ def produce(
         levels=len(blocks),
         bytes=len(data),
         quality=quality,
-        seconds=time.perf_counter() - t0,
         cache_hit=False,
         **supercompression(options.zstd is not None, data),
         encoder=str(rec["encoder"]),
         notes=source_notes(rec),
-        **about,  # type: ignore[arg-type]
+        **result,  # type: ignore[arg-type]
     )

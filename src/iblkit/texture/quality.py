@@ -12,6 +12,7 @@ ones a whole-level ``np.mean`` gives, to the last bit.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Iterable, Sequence
 
@@ -114,18 +115,31 @@ def channel_quality(references: Sequence[np.ndarray],
 
 def decoded_normals(rg_u8: np.ndarray) -> np.ndarray:
     """Unit normals as a shader rebuilds them from BC5 RG: xy = 2c − 1, z = √max(0, 1 − |xy|²)."""
-    xy = rg_u8[..., :2].astype(np.float64) / 255.0 * 2.0 - 1.0
+    return _normal_table()[rg_u8[..., 0].astype(np.intp) * 256 + rg_u8[..., 1]]
+
+
+@functools.cache
+def _normal_table() -> np.ndarray:
+    """:func:`decoded_normals` of every (R, G) pair, R major: a lookup instead of a square
+    root and a normalisation per texel (the same bits: each row is computed on its own)."""
+    r, g = np.divmod(np.arange(65536), 256)
+    xy = np.stack([r, g], axis=-1).astype(np.float64) / 255.0 * 2.0 - 1.0
     z = np.sqrt(np.clip(1.0 - np.sum(xy * xy, axis=-1, keepdims=True), 0.0, None))
     v = np.concatenate([xy, z], axis=-1)
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
 def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Angle between unit vectors in degrees (atan2 form: accurate for tiny angles)."""
-    a = a.astype(np.float64)
-    b = b.astype(np.float64)
-    cross = np.linalg.norm(np.cross(a, b), axis=-1)
-    return np.degrees(np.arctan2(cross, np.sum(a * b, axis=-1)))
+    """Angle between unit vectors (..., 3) in degrees (atan2 form: accurate for tiny angles).
+    Written per component, in the order of ``np.cross`` and ``np.linalg.norm`` (same bits,
+    without their copies)."""
+    a0, a1, a2 = (a[..., i].astype(np.float64) for i in range(3))
+    b0, b1, b2 = (b[..., i].astype(np.float64) for i in range(3))
+    c0 = a1 * b2 - a2 * b1
+    c1 = a2 * b0 - a0 * b2
+    c2 = a0 * b1 - a1 * b0
+    cross = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    return np.degrees(np.arctan2(cross, a0 * b0 + a1 * b1 + a2 * b2))
 
 
 def normal_quality(

@@ -70,12 +70,16 @@ class ArrayRows:
 
 class PixelRows:
     """Decoded pixels (H, W, C) converted band by band by ``convert`` (uint pixels to
-    ``channels`` float32 channels, elementwise along rows)."""
+    ``channels`` float32 channels, elementwise along rows). ``direct``, when given, turns
+    pixel rows straight into the uint8 rows that the chain's ``emit`` gives for their floats
+    (a lookup per code): a base level that is its source is then emitted without them."""
 
     def __init__(self, pixels: np.ndarray, convert: Callable[[np.ndarray], np.ndarray],
-                 channels: int) -> None:
+                 channels: int, direct: Callable[[np.ndarray], np.ndarray] | None = None,
+                 ) -> None:
         self.pixels = pixels
         self.convert = convert
+        self.direct = direct
         self.height, self.width = pixels.shape[:2]
         self.channels = channels
 
@@ -105,10 +109,46 @@ def apply_axis(img: np.ndarray, axis: int, idx: np.ndarray, weights: np.ndarray)
     shape = [1] * img.ndim
     shape[axis] = len(idx)
     out = np.zeros((*img.shape[:axis], len(idx), *img.shape[axis + 1 :]), dtype=np.float32)
+    plan = _strided(idx, weights, img.shape[axis])
+    if plan is not None:
+        # Same products and sums as below, read through strided views of an edge-padded copy
+        # instead of one gathered copy per tap (a 2x reduction has 10 taps).
+        start, step, before, after = plan
+        pad = [(0, 0)] * img.ndim
+        pad[axis] = (before, after)
+        src = np.pad(img, pad, mode="edge") if before or after else img
+        row = weights[0].astype(np.float32)
+        cut: list[slice] = [slice(None)] * img.ndim
+        term = np.empty_like(out)
+        for k in np.flatnonzero(row):  # a zero-weight tap adds zero: skipped (finite texels)
+            first = start + before + int(k)
+            cut[axis] = slice(first, first + step * (len(idx) - 1) + 1, step)
+            out += np.multiply(src[tuple(cut)], row[k], out=term)
+        return out
     for k in range(idx.shape[1]):
         w = weights[:, k].astype(np.float32).reshape(shape)
-        out += w * np.take(img, idx[:, k], axis=axis)
+        if w.any():
+            out += w * np.take(img, idx[:, k], axis=axis)
     return out
+
+
+def _strided(idx: np.ndarray, weights: np.ndarray,
+             size: int) -> tuple[int, int, int, int] | None:
+    """``(start, step, before, after)`` when every output texel has the same weights and
+    ``idx[i, k]`` is ``start + step * i + k`` clamped to ``[0, size)`` (an integer reduction:
+    the edge-padding before and after that makes it unclamped), else None."""
+    n, taps = idx.shape
+    if n < 2 or not np.array_equal(weights, np.broadcast_to(weights[:1], weights.shape)):
+        return None
+    step = int(idx[-1, -1] - idx[0, 0]) // max(n - 1, 1)
+    mid = n // 2
+    start = int(idx[mid, 0]) - step * mid
+    if step < 1:
+        return None
+    raw = start + step * np.arange(n)[:, None] + np.arange(taps)[None, :]
+    if not np.array_equal(np.clip(raw, 0, size - 1), idx):
+        return None
+    return start, step, max(0, -start), max(0, int(raw[-1, -1]) - (size - 1))
 
 
 class ResampledRows:
@@ -195,12 +235,17 @@ class _Emitter:
         self.out: np.ndarray | None = None
         self.done = 0  # rows emitted so far
 
-    def put(self, rows: np.ndarray, start: int) -> None:
-        """Emit the rows of the band ``rows`` (source rows from ``start``) not yet emitted."""
-        end = start + len(rows)
+    def put(self, rows: np.ndarray | None, start: int, end: int) -> None:
+        """Emit source rows ``[start, end)`` not yet emitted: from their float ``rows``, or
+        (a source with ``direct``, when ``rows`` is None) from its pixels."""
         if end <= self.done:
             return
-        u8 = self.emit(rows[self.done - start :])
+        direct = getattr(self.src, "direct", None)
+        if direct is not None:
+            u8 = direct(self.src.pixels[self.done : end])  # type: ignore[attr-defined]
+        else:
+            assert rows is not None
+            u8 = self.emit(rows[self.done - start :])
         if self.out is None:
             self.out = np.empty((self.src.height, self.src.width, u8.shape[2]), u8.dtype)
         self.out[self.done : end] = u8
@@ -209,9 +254,11 @@ class _Emitter:
     def upto(self, end: int) -> None:
         """Emit every row before ``end`` (computing the bands not emitted yet)."""
         src = self.src
+        direct = getattr(src, "direct", None) is not None
         while self.done < end:
             a, b = next(bands(end - self.done, src.width))
-            self.put(src.get(self.done, self.done + b - a), self.done)
+            stop = self.done + b - a
+            self.put(None if direct else src.get(self.done, stop), self.done, stop)
 
 
 def stream_chain(
@@ -240,7 +287,7 @@ def stream_chain(
                 level.upto(lo)
                 window = cur.get(lo, hi)
                 nxt[a:b] = spec.from_window(window, lo, a, b)
-                level.put(window, lo)
+                level.put(window, lo, hi)
                 del window
         level.upto(h)
         assert level.out is not None

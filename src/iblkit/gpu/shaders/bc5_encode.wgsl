@@ -1,16 +1,19 @@
-// BC5 encoder: one workgroup per 4x4 block, its 64 threads over the endpoint candidates of
-// channel R and G, each an independent BC4 block.
+// BC5 encoder: one thread per channel of a 4x4 block (R and G, each an independent BC4
+// block), TPB threads per workgroup, no workgroup memory or barriers (kernel version 2,
+// issue 29; version 1 had one workgroup of 64 threads per block and a serial reduction).
 //
 // One dispatch encodes the blocks of every level (and texture) it is given as one flat list,
-// as bc7_encode.wgsl does (workgroup g: block g, found through `levels`).
+// as bc7_encode.wgsl does: thread g takes channel g & 1 of block g >> 1, found through
+// `levels`.
 //
 // Per channel both BC4 modes are searched: 8 values (e0 > e1) with endpoints within `radius`
 // of the block's max / min, and 6 values plus 0 and 255 (e0 <= e1) with endpoints within
 // `radius` of the min / max of the texels that are not 0 or 255. Every candidate's indices
 // are chosen against its exact palette, decoded as the decoders do it (integer division,
 // truncating: imagecodecs and texture2ddecoder agree on that). The least squared error wins,
-// ties to the earliest candidate in the order (mode, e0, e1): each thread keeps its own best
-// and one thread picks the least (error, candidate) of them, so the bytes are the same on every
+// ties to the earliest candidate in the order (mode, e0, e1): the thread tries them in that
+// order and keeps a later one only when strictly better, so the bytes are those of version 1
+// (which split the candidates over threads and took the least (error, candidate)) on every
 // run, workgroup size and driver (integer arithmetic throughout).
 
 struct Params { blocks: u32, levels: u32, radius: u32, pad0: u32 }
@@ -20,14 +23,11 @@ struct Params { blocks: u32, levels: u32, radius: u32, pad0: u32 }
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> src: array<u32>;  // packed RGBA8, R in the low byte
 @group(0) @binding(2) var<storage, read> levels: array<Level>;
-@group(0) @binding(3) var<storage, read_write> out: array<vec4<u32>>;
+@group(0) @binding(3) var<storage, read_write> out: array<u32>;  // 4 words a block
 
-const THREADS: u32 = 64u;
 const WORST: i32 = 1 << 30;
-
-var<workgroup> v: array<i32, 32>;  // channel c's texel t at 16c + t
-var<workgroup> red_cost: array<i32, 128>;  // per channel c at 64c + thread
-var<workgroup> red_idx: array<u32, 128>;
+// Threads per workgroup (tests run several: same bytes).
+override TPB: u32 = 64u;
 
 fn palette(e0: i32, e1: i32, i: i32) -> i32 {
     if i == 0 { return e0; }
@@ -38,8 +38,7 @@ fn palette(e0: i32, e1: i32, i: i32) -> i32 {
     return (e0 * (6 - i) + e1 * (i - 1)) / 5;
 }
 
-// This thread's copy of the channel being searched (read 324 / 64 times per channel: a
-// private copy keeps CPU drivers from gathering each read from workgroup memory).
+// This thread's channel of its block.
 var<private> cur: array<i32, 16>;
 
 // Squared error of the channel in `cur` for endpoints e0, e1 (indices: nearest entry).
@@ -59,14 +58,14 @@ fn cost(e0: i32, e1: i32) -> i32 {
     return err;
 }
 
-// The 64-bit BC4 block (low, high) of channel c for endpoints e0, e1.
-fn pack(c: u32, e0: i32, e1: i32) -> vec2<u32> {
+// The 64-bit BC4 block (low, high) of the channel in `cur` for endpoints e0, e1.
+fn pack(e0: i32, e1: i32) -> vec2<u32> {
     var pal: array<i32, 8>;
     for (var i = 0; i < 8; i++) { pal[i] = palette(e0, e1, i); }
     var lo = u32(e0) | (u32(e1) << 8u);
     var hi = 0u;
     for (var t = 0u; t < 16u; t++) {
-        let x = v[16u * c + t];
+        let x = cur[t];
         var best = 1 << 20;
         var bi = 0u;
         for (var i = 0; i < 8; i++) {
@@ -81,14 +80,14 @@ fn pack(c: u32, e0: i32, e1: i32) -> vec2<u32> {
     return vec2<u32>(lo, hi);
 }
 
-// Channel c's min, max, and min, max over the texels that are not 0 or 255.
-fn extremes(c: u32) -> vec4<i32> {
+// The channel's min, max, and min, max over the texels that are not 0 or 255.
+fn extremes() -> vec4<i32> {
     var mn = 255;
     var mx = 0;
     var mn6 = 255;
     var mx6 = 0;
     for (var t = 0u; t < 16u; t++) {
-        let x = v[16u * c + t];
+        let x = cur[t];
         mn = min(mn, x);
         mx = max(mx, x);
         if x != 0 && x != 255 { mn6 = min(mn6, x); mx6 = max(mx6, x); }
@@ -113,65 +112,35 @@ fn endpoints(j: u32, ex: vec4<i32>, r: i32) -> vec2<i32> {
     return vec2<i32>(e0, e1);
 }
 
-@compute @workgroup_size(THREADS, 1, 1)
+@compute @workgroup_size(TPB, 1, 1)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) t: u32) {
-    let g = wid.x + nwg.x * (wid.y + nwg.y * wid.z);
-    if g >= params.blocks { return; }
-    let lv = levels[block_level(g, params.levels)];
-    if t < 32u {
-        let i = t & 15u;
-        let b = g - lv.first;
+    let g = (wid.x + nwg.x * (wid.y + nwg.y * wid.z)) * TPB + t;
+    let blk = g >> 1u;
+    let c = g & 1u;
+    if blk >= params.blocks { return; }
+    let lv = levels[block_level(blk, params.levels)];
+    let b = blk - lv.first;
+    for (var i = 0u; i < 16u; i++) {
         let x = min((b % lv.bw) * 4u + (i & 3u), lv.width - 1u);
         let y = min((b / lv.bw) * 4u + (i >> 2u), lv.height - 1u);
-        v[t] = i32((src[lv.texels + y * lv.width + x] >> (8u * (t >> 4u))) & 0xFFu);
+        cur[i] = i32((src[lv.texels + y * lv.width + x] >> (8u * c)) & 0xFFu);
     }
-    workgroupBarrier();
-    let r = i32(params.radius);
-    let side = u32(2 * r + 1);
-    let per = 2u * side * side;  // candidates per channel
-    var ex = array<vec4<i32>, 2>(extremes(0u), extremes(1u));
-    var best = array<i32, 2>(WORST, WORST);
-    var best_j = array<u32, 2>(0u, 0u);
-    for (var c = 0u; c < 2u; c++) {
-        if ex[c].x == ex[c].y { continue; }  // a flat channel is exact with e0 = e1
-        for (var i = 0u; i < 16u; i++) { cur[i] = v[16u * c + i]; }
-        // this thread's candidates k = t, t + THREADS, ... that belong to channel c
-        let skip = select(0u, (c * per - t + THREADS - 1u) / THREADS, c * per > t);
-        let first = t + skip * THREADS;
-        for (var k = first; k < (c + 1u) * per; k += THREADS) {
-            let j = k - c * per;
-            let e = endpoints(j, ex[c], r);
-            if e.x >= 0 {
-                let cc = cost(e.x, e.y);
-                if cc < best[c] { best[c] = cc; best_j[c] = j; }
+    let ex = extremes();
+    var e = vec2<i32>(ex.x, ex.x);  // a flat channel is exact with e0 = e1
+    if ex.x != ex.y {
+        let r = i32(params.radius);
+        let side = u32(2 * r + 1);
+        var best = WORST;
+        for (var j = 0u; j < 2u * side * side; j++) {
+            let cand = endpoints(j, ex, r);
+            if cand.x >= 0 {
+                let cc = cost(cand.x, cand.y);
+                if cc < best { best = cc; e = cand; }
             }
         }
     }
-    for (var c = 0u; c < 2u; c++) {
-        red_cost[64u * c + t] = best[c];
-        red_idx[64u * c + t] = best_j[c];
-    }
-    workgroupBarrier();
-    if t == 0u {
-        // the least (error, candidate) per channel, over the threads' own bests
-        var win = array<u32, 2>(0u, 0u);
-        for (var c = 0u; c < 2u; c++) {
-            var bc = WORST;
-            for (var k = 0u; k < THREADS; k++) {
-                let e = red_cost[64u * c + k];
-                let i = red_idx[64u * c + k];
-                if e < bc || (e == bc && i < win[c]) { bc = e; win[c] = i; }
-            }
-        }
-        var res: vec4<u32>;
-        for (var c = 0u; c < 2u; c++) {
-            var e = vec2<i32>(ex[c].x, ex[c].x);
-            if ex[c].x != ex[c].y { e = endpoints(win[c], ex[c], r); }
-            let blk = pack(c, e.x, e.y);
-            res[2u * c] = blk.x;
-            res[2u * c + 1u] = blk.y;
-        }
-        out[g] = res;
-    }
+    let bits = pack(e.x, e.y);
+    out[4u * blk + 2u * c] = bits.x;
+    out[4u * blk + 2u * c + 1u] = bits.y;
 }

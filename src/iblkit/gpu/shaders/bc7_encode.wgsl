@@ -163,40 +163,36 @@ fn chan_bits(c: u32, cb: u32, ab: u32) -> u32 {
     return select(cb, ab, c == 3u);
 }
 
-fn expand(v: u32, n: u32) -> u32 {
-    if n >= 8u { return v; }
-    return (v << (8u - n)) | (v >> (2u * n - 8u));
+// Per channel: the stored bits (colour `cb`, alpha `ab`).
+fn bits4(cb: u32, ab: u32) -> vec4<u32> {
+    return vec4<u32>(cb, cb, cb, ab);
 }
 
 // The 8-bit values of stored endpoint values q (channel bits cb/ab, plus p-bit p if has_p).
+// Channel-wise vector code, not a loop over channels (lavapipe's loop cap: its callers run
+// thousands of times per block).
 fn dequantize(q: vec4<u32>, cb: u32, ab: u32, has_p: bool, p: u32) -> vec4<u32> {
-    var e: vec4<u32>;
-    for (var c = 0u; c < 4u; c++) {
-        let b = chan_bits(c, cb, ab);
-        if b == 0u {
-            e[c] = 255u;
-        } else if has_p {
-            e[c] = expand((q[c] << 1u) | p, b + 1u);
-        } else {
-            e[c] = expand(q[c], b);
-        }
-    }
-    return e;
+    let b = bits4(cb, ab);
+    let v = select(q, (q << vec4<u32>(1u)) | vec4<u32>(p), has_p);
+    let n = max(b + vec4<u32>(select(0u, 1u, has_p)), vec4<u32>(4u));  // 4..8 where b > 0
+    let wide = n >= vec4<u32>(8u);
+    let m = min(n, vec4<u32>(8u));
+    let e = select((v << (vec4<u32>(8u) - m)) | (v >> (vec4<u32>(2u) * m - vec4<u32>(8u))), v,
+                   wide);
+    return select(e, vec4<u32>(255u), b == vec4<u32>(0u));
 }
 
-// Quantise x (0..255) per channel to the nearest stored value for p-bit p.
+// Quantise x (0..255) per channel to the nearest stored value for p-bit p (vector code, as
+// dequantize).
 fn quantize(x: vec4<f32>, cb: u32, ab: u32, has_p: bool, p: u32) -> vec4<u32> {
-    var q = vec4<u32>(0u);
-    for (var c = 0u; c < 4u; c++) {
-        let b = chan_bits(c, cb, ab);
-        if b > 0u {
-            let n = b + select(0u, 1u, has_p);
-            let v = clamp(x[c], 0.0, 255.0) * f32((1u << n) - 1u) / 255.0;
-            let k = select(v, (v - f32(p)) * 0.5, has_p);
-            q[c] = u32(clamp(round(k), 0.0, f32((1u << b) - 1u)));
-        }
-    }
-    return q;
+    let b = bits4(cb, ab);
+    let n = b + vec4<u32>(select(0u, 1u, has_p));
+    let v = clamp(x, vec4<f32>(0.0), vec4<f32>(255.0))
+        * vec4<f32>((vec4<u32>(1u) << n) - vec4<u32>(1u)) / 255.0;
+    let k = select(v, (v - f32(p)) * 0.5, has_p);
+    let q = vec4<u32>(clamp(round(k), vec4<f32>(0.0),
+                            vec4<f32>((vec4<u32>(1u) << b) - vec4<u32>(1u))));
+    return select(q, vec4<u32>(0u), b == vec4<u32>(0u));
 }
 
 // --- index selection and error ----------------------------------------------------------------
@@ -207,8 +203,10 @@ fn decode_ch(e0: vec4<u32>, e1: vec4<u32>, w: u32) -> vec4<f32> {
 
 // Squared error (channels in `cm`) of the texels of subset `s` against the palette of decoded
 // endpoints e0, e1 with `ib`-bit indices; the chosen indices go to tidx. `exact`: each texel
-// takes the nearest of the projection's entry and its neighbours, else the projection's.
-fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32, exact: bool) -> f32 {
+// takes the nearest of the projection's entry and its neighbours, else the projection's. The
+// sum stops once it reaches `limit` (the caller's best: such a palette is not kept).
+fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32, exact: bool,
+               limit: f32) -> f32 {
     let top = (1u << ib) - 1u;
     let d = (vec4<f32>(e1) - vec4<f32>(e0)) * cm;
     let dd = dot(d, d);
@@ -242,6 +240,7 @@ fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32, exa
             }
             tidx = set4(tidx, i, bi);
             err += best;
+            if err >= limit { break; }
         }
     }
     return err;
@@ -419,7 +418,8 @@ fn fit_subset(s: u32, slot: u32, cm: vec4<f32>, cb: u32, ab: u32, pbt: u32, ib: 
         if live {
             let ev0 = dequantize(c0, cb, ab, has_p, p.x);
             let ev1 = dequantize(c1, cb, ab, has_p, p.y);
-            let err = eval_subset(s, cm, ev0, ev1, ib, full || (params.estimate & 1u) != 0u);
+            let err = eval_subset(s, cm, ev0, ev1, ib, full || (params.estimate & 1u) != 0u,
+                                   best);
             if err < best {
                 best = err;
                 bidx = tidx;
@@ -763,7 +763,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     finals.n = 0u;
     var bound = BIG;
     for (var c = 0u; c < params.early && best > 0.0; c++) {
-        let e = try_candidate(c, BIG, early_full);
+        // (full fits stop once they reach the best so far: they could not replace it)
+        let e = try_candidate(c, select(BIG, best, early_full), early_full);
         if early_full {
             if e < best { best = e; block = cand_block; }
         } else {

@@ -1,0 +1,218 @@
+"""The texture pipeline's faster host paths give the bits of the straightforward ones.
+
+Lookups replace per-texel formulas (sRGB decode of 8/16-bit codes, BC5 normal rebuild), the
+resampler reads strided views for integer reductions instead of gathering, and normals and
+angles are written per component. Each is compared here, bit for bit, with the plain numpy
+formula it replaces (written out below, not taken from src/), on arrays large and odd-shaped
+enough that numpy's vector loops and their tails both run. The stage timings each texture
+result carries are checked at the end.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from iblkit.texture import levels as lv
+from iblkit.texture import mips, quality, rows
+from iblkit.texture.options import TextureOptions
+from iblkit.texture.process import process_texture
+
+RNG = np.random.default_rng(7)
+
+
+def _srgb_decode(c: np.ndarray) -> np.ndarray:
+    c = c.astype(np.float32)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
+def test_srgb_lookup_is_the_formula(dtype):
+    peak = np.iinfo(dtype).max
+    codes = RNG.integers(0, peak + 1, (333, 517, 3), dtype=dtype)
+    codes[0, :3] = [0, peak, 10]
+    want = _srgb_decode(codes.astype(np.float32) / np.float32(peak))
+    got = lv.srgb_table(np.dtype(dtype))[codes]
+    assert got.dtype == np.float32 and np.array_equal(got.view(np.uint32), want.view(np.uint32))
+
+
+def test_bc5_normal_lookup_is_the_formula():
+    rg = RNG.integers(0, 256, (301, 259, 2), dtype=np.uint8)
+    rg[0, 0] = (0, 0)      # |xy| > 1: z clipped to 0
+    rg[0, 1] = (128, 128)  # near the centre
+    xy = rg.astype(np.float64) / 255.0 * 2.0 - 1.0
+    z = np.sqrt(np.clip(1.0 - np.sum(xy * xy, axis=-1, keepdims=True), 0.0, None))
+    v = np.concatenate([xy, z], axis=-1)
+    want = v / np.linalg.norm(v, axis=-1, keepdims=True)
+    assert np.array_equal(quality.decoded_normals(rg), want)
+
+
+def test_angles_are_the_cross_product_formula():
+    a = RNG.normal(size=(70001, 3))
+    a /= np.linalg.norm(a, axis=-1, keepdims=True)
+    b = (a + RNG.normal(scale=1e-3, size=a.shape)).astype(np.float32)
+    b[:5] = a[:5]  # zero angles
+    b64 = b.astype(np.float64)
+    cross = np.linalg.norm(np.cross(a, b64), axis=-1)
+    want = np.degrees(np.arctan2(cross, np.sum(a * b64, axis=-1)))
+    assert np.array_equal(quality.angle_deg(a, b), want)
+
+
+def test_normalize_is_the_norm_formula_and_keeps_flat_for_zero():
+    v = RNG.normal(size=(129, 77, 3)).astype(np.float32)
+    v[3, 4] = 0.0
+    v[5, 6] = (1e-20, 0.0, 0.0)
+    length = np.linalg.norm(v, axis=2, keepdims=True)
+    flat = np.zeros_like(v)
+    flat[..., 2] = 1.0
+    ok = length > 1e-12
+    want = np.where(ok, v / np.where(ok, length, 1.0), flat).astype(np.float32)
+    got = mips.normalize(v)
+    assert got.dtype == np.float32 and np.array_equal(got, want)
+    assert tuple(got[3, 4]) == (0.0, 0.0, 1.0) and tuple(got[5, 6]) == (0.0, 0.0, 1.0)
+
+
+def _gathered(img, axis, idx, weights):
+    """Output texel i = sum over taps k, in order, of float32 weight times texel idx[i, k]."""
+    out = np.zeros((*img.shape[:axis], len(idx), *img.shape[axis + 1 :]), np.float32)
+    shape = [1] * img.ndim
+    shape[axis] = len(idx)
+    for k in range(idx.shape[1]):
+        out += weights[:, k].astype(np.float32).reshape(shape) * np.take(img, idx[:, k], axis)
+    return out
+
+
+@pytest.mark.parametrize(("n_in", "n_out"), [(1024, 512), (96, 48), (12, 6), (64, 16),
+                                             (7, 3), (100, 37), (5, 10)])
+@pytest.mark.parametrize("axis", [0, 1])
+def test_resampling_reads_the_taps_of_a_gather(n_in, n_out, axis):
+    shape = (n_in, 33, 3) if axis == 0 else (29, n_in, 4)
+    img = RNG.normal(size=shape).astype(np.float32)
+    kernel = mips.mitchell if n_out < n_in else mips.catmull_rom
+    idx, w = rows.axis_weights(n_in, n_out, kernel, mips.KERNEL_SUPPORT)
+    got = rows.apply_axis(img, axis, idx, w)
+    assert np.array_equal(got, _gathered(img, axis, idx, w))
+    if n_in == 2 * n_out and n_out >= 6:  # an integer reduction takes the strided path
+        assert rows._strided(idx, w, n_in) is not None
+
+
+def _image(shape, dtype, has_alpha):
+    from iblkit.io.ldr import LdrImage
+
+    peak = np.iinfo(dtype).max
+    px = RNG.integers(0, peak + 1, shape, dtype=dtype)
+    if has_alpha:
+        px[..., -1] = np.where(px[..., -1] > peak // 3, px[..., -1], 0)
+    return LdrImage(px, 8 * np.dtype(dtype).itemsize, Path("t.png"), has_alpha, None)
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
+@pytest.mark.parametrize(("channels", "has_alpha"), [(1, False), (2, True), (3, False),
+                                                     (4, True), (4, False)])
+def test_base_levels_by_lookup_are_the_float_path(dtype, channels, has_alpha, monkeypatch):
+    img = _image((36, 52, channels), dtype, has_alpha)  # 52 x 36: the base is the source
+    makers = {
+        "color": lambda: lv.color_levels(img, (None, True))[0],
+        "color opaque": lambda: lv.color_levels(img, (None, True), keep_alpha=False)[0],
+        "linear": lambda: lv.linear_levels(img, (None, True))[0],
+        "mask": lambda: lv.mask_levels(img, (None, True)),
+    }
+    fast = {k: make() for k, make in makers.items()}
+    monkeypatch.setattr(lv, "_direct", lambda *args: None)  # every level from its floats
+    for name, make in makers.items():
+        plain = make()
+        assert len(plain) == len(fast[name])
+        for a, b in zip(plain, fast[name], strict=True):
+            assert a.dtype == b.dtype == np.uint8 and np.array_equal(a, b), name
+
+
+def test_texture_results_carry_their_stage_times(tmp_path):
+    import imagecodecs
+
+    src = tmp_path / "c.png"
+    imagecodecs.imwrite(src, RNG.integers(0, 256, (64, 48, 3), dtype=np.uint8))
+    opts = TextureOptions(preset="fast", encoder="cpu")
+    first = process_texture(src, "color", opts, output_dir=tmp_path / "o")
+    assert set(first.stages_ms) == {"lookup", "load", "levels", "encode", "quality", "write"}
+    assert set(first.stages_cpu_ms) == set(first.stages_ms)
+    assert all(v >= 0 for v in first.stages_ms.values())
+    assert sum(first.stages_ms.values()) <= first.seconds * 1e3 + 1.0
+    assert first.to_dict()["stages_ms"] == first.stages_ms
+    again = process_texture(src, "color", opts, output_dir=tmp_path / "o2")
+    assert again.cache_hit and set(again.stages_ms) == {"lookup", "write"}
+
+
+def test_memory_gate_waits_for_room_but_always_runs_one(monkeypatch):
+    import threading
+    import time
+
+    from iblkit.io import memory
+
+    monkeypatch.setenv("IBLKIT_MAX_IMAGE_BYTES", "100")
+    from iblkit.budget import Budget
+
+    gate = Budget(memory.limit)
+    with gate.reserve(500):  # alone: runs even above the limit
+        assert gate.held == 500
+    peak, lock = [], threading.Lock()
+
+    def work(n: int) -> None:
+        with gate.reserve(n):
+            with lock:
+                peak.append(gate.held)
+            time.sleep(0.05)
+
+    threads = [threading.Thread(target=work, args=(60,)) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(peak) == 4 and max(peak) == 60  # 60 + 60 > 100: one at a time
+    assert gate.held == 0 and gate.items == 0
+    small = [threading.Thread(target=work, args=(30,)) for _ in range(6)]
+    peak.clear()
+    for t in small:
+        t.start()
+    for t in small:
+        t.join()
+    assert max(peak) <= 90 and max(peak) >= 60  # up to three at a time, more than one
+
+
+def test_textures_on_many_threads_stay_within_the_limit(tmp_path, monkeypatch):
+    import imagecodecs
+
+    from iblkit.io import memory
+    from iblkit.texture.batch import process_textures
+
+    srcs = []
+    for i in range(6):
+        p = tmp_path / f"t{i}.png"
+        imagecodecs.imwrite(p, RNG.integers(0, 256, (64, 64, 3), dtype=np.uint8))
+        srcs.append((p, "color"))
+    need = memory.texture(srcs[0][0], "color", 64, 64).bytes
+    monkeypatch.setenv("IBLKIT_MAX_IMAGE_BYTES", str(int(need * 2.5)))  # room for two
+    seen: list[int] = []
+    real = memory.TEXTURES.reserve
+
+    def spying(nbytes: int):
+        seen.append(nbytes)
+        return real(nbytes)
+
+    held: list[int] = []
+    monkeypatch.setattr(memory.TEXTURES, "reserve", spying)
+    import iblkit.texture.build as build
+
+    encode = build.encode_levels
+
+    def observing(encoder, levels):
+        held.append(memory.TEXTURES.items)
+        return encode(encoder, levels)
+
+    monkeypatch.setattr(build, "encode_levels", observing)
+    results = process_textures(srcs, 6, options=TextureOptions(preset="fast", encoder="cpu"),
+                               output_dir=tmp_path / "o", use_cache=False)
+    assert len(results) == 6 and all(r.output.exists() for r in results)
+    assert seen == [need] * 6  # every texture reserved its modelled peak
+    assert held and 1 <= max(held) <= 2 and memory.TEXTURES.items == 0
