@@ -216,3 +216,34 @@ def test_textures_on_many_threads_stay_within_the_limit(tmp_path, monkeypatch):
     assert len(results) == 6 and all(r.output.exists() for r in results)
     assert seen == [need] * 6  # every texture reserved its modelled peak
     assert held and 1 <= max(held) <= 2 and memory.TEXTURES.items == 0
+
+
+@pytest.mark.parametrize(("cores", "expected"), [(None, 1), (1, 1), (2, 2), (8, 8), (16, 16),
+                                                 (64, 16)])
+def test_textures_in_flight_default_to_one_per_core_at_most_sixteen(tmp_path, monkeypatch,
+                                                                    cores, expected):
+    import concurrent.futures
+
+    import imagecodecs
+
+    import iblkit.texture.batch as batch
+    from iblkit.cli.texture import JOBS_HELP
+
+    srcs = []
+    for i in range(20):
+        p = tmp_path / f"t{i}.png"
+        imagecodecs.imwrite(p, RNG.integers(0, 256, (8, 8, 3), dtype=np.uint8))
+        srcs.append((p, "color"))
+    monkeypatch.setattr(batch.os, "cpu_count", lambda: cores)
+    pools: list[int] = []
+
+    class Recording(concurrent.futures.ThreadPoolExecutor):
+        def __init__(self, max_workers: int) -> None:
+            pools.append(max_workers)
+            super().__init__(max_workers=max_workers)
+
+    monkeypatch.setattr(batch, "ThreadPoolExecutor", Recording)
+    batch.process_textures(srcs, options=TextureOptions(preset="fast", encoder="cpu"),
+                           output_dir=tmp_path / "o", use_cache=False)
+    assert pools == [expected]
+    assert f"min({batch.MAX_DEFAULT_JOBS}, CPU cores)" in JOBS_HELP  # --help says the same
