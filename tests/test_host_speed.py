@@ -180,6 +180,47 @@ def test_memory_gate_waits_for_room_but_always_runs_one(monkeypatch):
     assert max(peak) <= 90 and max(peak) >= 60  # up to three at a time, more than one
 
 
+def test_memory_gate_admits_in_the_order_asked(monkeypatch):
+    """A small reservation that would fit waits behind a larger one already waiting (else a
+    stream of small textures keeps a large one out until it runs last, alone)."""
+    import threading
+    import time
+
+    from iblkit.budget import Budget
+
+    gate = Budget(lambda: 100)
+    admitted: list[int] = []
+    release = {n: threading.Event() for n in (30, 90, 31)}
+
+    def work(n: int) -> None:
+        with gate.reserve(n):
+            admitted.append(n)
+            release[n].wait(5)
+
+    def start(n: int, waiting: int) -> threading.Thread:
+        t = threading.Thread(target=work, args=(n,))
+        t.start()
+        deadline = time.monotonic() + 5
+        while len(admitted) + gate.waiting < waiting and time.monotonic() < deadline:
+            time.sleep(0.001)
+        return t
+
+    threads = [start(30, 1), start(90, 2), start(31, 3)]
+    time.sleep(0.05)
+    assert admitted == [30] and gate.waiting == 2  # 31 fits beside 30 but 90 asked first
+    release[30].set()
+    deadline = time.monotonic() + 5
+    while len(admitted) < 2 and time.monotonic() < deadline:
+        time.sleep(0.001)
+    time.sleep(0.05)
+    assert admitted == [30, 90] and gate.waiting == 1  # 90 + 31 > 100
+    release[90].set()
+    release[31].set()
+    for t in threads:
+        t.join()
+    assert admitted == [30, 90, 31] and gate.held == 0 and gate.waiting == 0
+
+
 def test_textures_on_many_threads_stay_within_the_limit(tmp_path, monkeypatch):
     import imagecodecs
 

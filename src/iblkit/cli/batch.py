@@ -15,7 +15,7 @@ from typing import Any
 from iblkit.cli import progress as stage
 from iblkit.cli.bake import add_recipe_options, recipe_from
 from iblkit.cli.checks import output_folder, positive_int
-from iblkit.cli.texture import add_alpha_option, max_size
+from iblkit.cli.texture import JOBS_HELP, add_alpha_option, max_size
 from iblkit.text import printable
 
 
@@ -54,7 +54,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="Ray cluster address (host:port; default: $RAY_ADDRESS, else a "
                    "local Ray started for this batch)")
     p.add_argument("--jobs", type=positive_int, metavar="N",
-                   help="local: textures in parallel (default: min(4, CPU cores))")
+                   help=f"local: {JOBS_HELP}")
     p.add_argument("--actors", type=positive_int, metavar="N",
                    help="ray: GPU actors, for the bakes and the textures on the GPU "
                    "encoders (default: one per GPU, else 1 on lavapipe)")

@@ -20,6 +20,7 @@ from iblkit.codecs.gpu_levels import (
     flat_blocks,
     submit_recorded,
 )
+from iblkit.errors import UsageError
 from iblkit.gpu.bindings import bind, uniform
 from iblkit.gpu.kernels import PassTimer, record_pass, split_workgroups
 from iblkit.gpu.resources import COPY_SRC, STORAGE
@@ -63,7 +64,9 @@ def record_bc5(
 ) -> Recorded:
     """Record the BC5 dispatch of ``levels`` (one, for all of them) into ``enc`` (shared with
     other work of one submission); ``finish`` gives the blocks per level. ``threads``: block
-    channels per workgroup (the bytes do not depend on it)."""
+    channels per workgroup, 16, 32, 64 or 128 (the bytes do not depend on it)."""
+    if threads not in (16, 32, 64, 128):
+        raise UsageError(f"bc5 threads {threads}", "use 16, 32, 64 or 128")
     flat = flat_blocks(ctx, levels)
     n = flat.blocks
     out = ctx.device.create_buffer(size=max(16, n * BLOCK_BYTES), usage=STORAGE | COPY_SRC)

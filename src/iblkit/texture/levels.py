@@ -37,7 +37,7 @@ def srgb_table(dtype: np.dtype) -> np.ndarray:
     ``srgb_to_linear(unit_float(code))`` gives it: a lookup instead of a power per texel
     (the same bits; tests compare)."""
     codes = np.arange(np.iinfo(dtype).max + 1, dtype=dtype)
-    return mips.srgb_to_linear(unit_float(codes))
+    return _frozen(mips.srgb_to_linear(unit_float(codes)))
 
 
 @functools.cache
@@ -46,10 +46,16 @@ def code_table(dtype: np.dtype, curve: str) -> np.ndarray:
     16-bit channel: the code to a float and back (``curve`` ``srgb``: decoded and encoded
     again; ``linear``: as it is), with the ops of the float path (the same bits; tests
     compare)."""
-    codes = np.arange(np.iinfo(dtype).max + 1, dtype=dtype)
     if curve == "srgb":
-        return mips.quantize_u8(mips.linear_to_srgb(srgb_table(dtype)))
-    return mips.quantize_u8(unit_float(codes))
+        return _frozen(mips.quantize_u8(mips.linear_to_srgb(srgb_table(dtype))))
+    codes = np.arange(np.iinfo(dtype).max + 1, dtype=dtype)
+    return _frozen(mips.quantize_u8(unit_float(codes)))
+
+
+def _frozen(table: np.ndarray) -> np.ndarray:
+    """A cached table, read-only: every later texture and thread reads the same array."""
+    table.flags.writeable = False
+    return table
 
 
 def _direct(rgb: Callable[[np.ndarray], np.ndarray], curve: str,

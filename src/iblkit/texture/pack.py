@@ -320,7 +320,7 @@ def run_packs(
     ``process_textures`` (same ``workers`` default and ``gpu_batch``: on the GPU the packs
     share submissions). Results in job order; the first failure is raised once the running
     packs have finished."""
-    opts = options or TextureOptions()
+    opts = TextureOptions.given(options)
     names = [job.name for job in jobs]
     count = workers or default_jobs()
     with shared_submissions(gpu_batch, opts.encoder, opts.preset) as batcher:

@@ -118,7 +118,7 @@ def produce(
     t0: float | None = None,
     batcher: GpuBatcher | None = None,
     alpha: AlphaUse | None = None,
-    need: int = 0,
+    need: int,
 ) -> TextureResult:
     """The cached pipeline behind :func:`process_texture`, for any image source: ``load`` is
     called only on a cache miss; ``source_hash`` must identify the image it returns.

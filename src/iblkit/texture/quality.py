@@ -126,7 +126,9 @@ def _normal_table() -> np.ndarray:
     xy = np.stack([r, g], axis=-1).astype(np.float64) / 255.0 * 2.0 - 1.0
     z = np.sqrt(np.clip(1.0 - np.sum(xy * xy, axis=-1, keepdims=True), 0.0, None))
     v = np.concatenate([xy, z], axis=-1)
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+    table = v / np.linalg.norm(v, axis=-1, keepdims=True)
+    table.flags.writeable = False  # shared by every texture and thread
+    return table
 
 
 def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:

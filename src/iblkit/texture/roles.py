@@ -63,9 +63,11 @@ class TextureResult:
     #: why: ``default``, ``flag`` (``--alpha``) or the glTF material mode
     alpha: str = ""
     alpha_reason: str = ""
-    #: milliseconds per pipeline stage (``lookup``, ``load``, ``levels``, ``encode``,
-    #: ``quality``, ``write``; each without the stages inside it): wall time, and the CPU
-    #: time of the thread that ran it (the host's share: a GPU encode's wait costs none)
+    #: milliseconds per pipeline stage (``lookup``, ``memory wait`` when it waited for room,
+    #: ``load``, ``levels``, ``encode``, ``pipelines`` when the GPU encode waited for its
+    #: pipelines' compile, ``quality``, ``write``; each without the stages inside it): wall
+    #: time, and the CPU time of the thread that ran it (the host's share: a GPU encode's wait
+    #: costs none)
     stages_ms: dict[str, float] = field(default_factory=dict)
     stages_cpu_ms: dict[str, float] = field(default_factory=dict)
 
