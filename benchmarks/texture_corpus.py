@@ -165,12 +165,14 @@ def material_files(folder: Path, pbr: Path | None, n: int = 256,
                    crop: int | None = 256) -> list[MaterialFile]:
     """The material corpus as files in ``folder``: the shared PBR set as it is stored (base
     colour re-saved as RGBA with alpha 255 everywhere, 16-bit roughness and AO), a 16² constant
-    metallic alone and packed into an ORM beside them, a MASK cut-out (cut-off 0.5), a real
-    16-bit PNG ramp, and the generated cases of :func:`generated` (RGBA where they have
-    alpha, else RGB)."""
+    metallic alone and packed into an ORM beside them (only where ``pbr`` holds all three
+    maps), a MASK cut-out (cut-off 0.5), a real 16-bit PNG ramp, and the generated cases of
+    :func:`generated` (RGBA where they have alpha, else RGB)."""
     folder.mkdir(parents=True, exist_ok=True)
     out: list[MaterialFile] = []
-    if pbr is not None and pbr.is_dir():
+    stems = ("basecolor", "roughness", "ambient_occlusion")
+    # all of the set or none of it (a partial copy, e.g. a GPU host's carry, has only some)
+    if pbr is not None and all((pbr / f"{pbr.name}_{s}.png").is_file() for s in stems):
         def central(px: np.ndarray) -> np.ndarray:
             if crop and px.shape[0] > crop:
                 o = (px.shape[0] - crop) // 2

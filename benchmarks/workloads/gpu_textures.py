@@ -277,11 +277,12 @@ BC7_PARAMS = (
     Param("quality", "fast,default,best", "BC7 qualities (--quality)", smoke="fast"),
     Param("bc5", "yes", "also BC5 (bench_bc7_gpu.py --no-bc5: bc5=no)"),
     Param("threads", "", "also this tree's BC7 with these threads per block (--threads)"),
+    Param("runs", "3", "timed encodes per chain after a warm one (median)", smoke="1"),
 )
 
 #: The child: only the API both trees have (encode_*_levels with a PassTimer).
 _BC7_CHILD = r"""
-import hashlib, json, resource, sys, time
+import hashlib, json, resource, statistics, sys, time
 sys.path.insert(0, sys.argv[2])
 from benchmarks.workloads.gpu_textures import chain
 from iblkit.codecs.bc5_gpu import encode_bc5_levels
@@ -315,25 +316,38 @@ def run(kind, levels, timer=None):
     return encode_bc7_levels(ctx, levels, quality=kind, timer=timer)
 
 
+def timed(kind, levels):
+    timer = PassTimer(ctx, capacity=2048)
+    real = ctx.queue
+    ctx.queue = Counting(real)
+    t0 = time.perf_counter()
+    blocks = run(kind, levels, timer)
+    wall = (time.perf_counter() - t0) * 1e3
+    submissions = ctx.queue.submissions
+    ctx.queue = real
+    names = getattr(timer, "names", None) or timer._names
+    gpu = sum(timer.results().values()) if timer.gpu_timed else None
+    return blocks, wall, gpu, len(names), submissions
+
+
 for size in job["sizes"]:
     levels = chain(size)
     texels = sum(lv.shape[0] * lv.shape[1] for lv in levels)
     for kind in job["kinds"]:
-        run(kind, levels[-3:])  # compile and warm
-        timer = PassTimer(ctx, capacity=2048)
-        real = ctx.queue
-        ctx.queue = Counting(real)
-        t0 = time.perf_counter()
-        blocks = run(kind, levels, timer)
-        wall = (time.perf_counter() - t0) * 1e3
-        submissions = ctx.queue.submissions
-        ctx.queue = real
-        names = getattr(timer, "names", None) or timer._names
-        gpu = sum(timer.results().values()) if timer.gpu_timed else None
+        # compile, allocate and bring the GPU's clocks up (one cold encode measured 2-6x the
+        # steady figure on an H100), then the median of job["runs"] encodes back to back
+        run(kind, levels)
+        runs = [timed(kind, levels) for _ in range(job["runs"])]
+        blocks, _, _, passes, submissions = runs[0]
+        if any(r[0] != blocks for r in runs):
+            raise SystemExit(f"{size} {kind}: the encodes of one chain differ")
+        wall = statistics.median(r[1] for r in runs)
+        gpu = statistics.median(r[2] for r in runs) if runs[0][2] is not None else None
         digest = hashlib.sha256(b"".join(blocks)).hexdigest()
         print(json.dumps({"size": size, "kind": kind, "texels": texels, "levels": len(levels),
-                          "wall_ms": wall, "gpu_ms": gpu, "passes": len(names),
+                          "wall_ms": wall, "gpu_ms": gpu, "passes": passes,
                           "submissions": submissions, "hash": digest,
+                          "gpu_ms_min": min(r[2] for r in runs) if gpu is not None else None,
                           "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}),
               flush=True)
 """
@@ -404,7 +418,7 @@ def run_bc7_gpu(opts: Options) -> dict[str, Any]:
         extra = [f"{q}@{t}" for q in qualities for t in threads] if name == "this" else []
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(
             p for p in (str(src), os.environ.get("PYTHONPATH")) if p))
-        job = json.dumps({"sizes": sizes, "kinds": kinds + extra})
+        job = json.dumps({"sizes": sizes, "kinds": kinds + extra, "runs": int(opts.param("runs"))})
         done = subprocess.run([sys.executable, "-c", _BC7_CHILD, job, str(ROOT)], env=env,
                               capture_output=True, text=True, timeout=3600)
         if done.returncode != 0:
@@ -420,6 +434,7 @@ def run_bc7_gpu(opts: Options) -> dict[str, Any]:
             digests[case] = r["hash"]
             rows.append(row(case, "iblkit", r["wall_ms"] / 1e3,
                             gpu_ms={"encode": r["gpu_ms"]} if r["gpu_ms"] is not None else None,
+                            gpu_ms_min=r["gpu_ms_min"],
                             mtexel=r["texels"] / 1e6, gtexel_per_s=r["texels"] / gpu / 1e6,
                             gpu_busy=gpu / r["wall_ms"], passes=r["passes"],
                             submissions=r["submissions"], child_peak_rss_mb=r["rss_mb"]))
