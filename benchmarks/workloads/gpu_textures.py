@@ -25,12 +25,15 @@ through ``process_textures`` with the GPU encoders, no cache, after a warm-up, t
 alternated: ``batched`` (one GpuBatcher, ``budget`` Mtexel per submission) and ``alone``
 (``gpu_batch=False``, each chain its own submission from its worker thread). Textures/s, wall,
 process CPU, GPU ms (timestamp queries over every submission), GPU busy, submissions and
-textures per submission. Fails unless both modes write the same bytes.
+textures per submission, and the process CPU per thread (``cpu_s_by_thread``: the texture
+workers, which end with their pool, as ``ended threads``; the wgpu poll thread; the driver's
+native threads by name). Fails unless both modes write the same bytes.
 
 ``batch-textures`` (was bench_batch_textures.py): ``run_batch``'s local executor on a library
 of ``count`` textures (tests/batch_data.py: basecolor / normal / roughness / orm, so BC7 sRGB,
 BC5, BC4 on the CPU and BC7 linear mix) with ``encoder="gpu"``: ``shared`` (one GpuBatcher)
-against ``alone`` (``gpu_batch=False``). Fails unless both modes write the same bytes.
+against ``alone`` (``gpu_batch=False``), with the same figures and ``cpu_s_by_thread``.
+Fails unless both modes write the same bytes.
 """
 
 from __future__ import annotations
@@ -59,6 +62,42 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def _thread_cpu() -> dict[int, tuple[str, float]]:
+    """CPU seconds of each live thread of this process by native id, with a label: the
+    Python thread's name (digits dropped) or, for a native thread (a driver's), its comm
+    (Linux /proc; empty elsewhere)."""
+    names = {t.native_id: "".join(c for c in t.name if not c.isdigit()).strip("-_ ")
+             for t in threading.enumerate()}
+    names.update({t.native_id: "wgpu poll" for t in threading.enumerate()
+                  if type(t).__name__ == "PollThread"})
+    tick, out = os.sysconf("SC_CLK_TCK"), {}
+    with contextlib.suppress(OSError):
+        for task in Path("/proc/self/task").iterdir():
+            with contextlib.suppress(OSError, ValueError, IndexError):
+                stat = (task / "stat").read_text()
+                fields = stat[stat.rindex(")") + 2:].split()  # from field 3, the state
+                tid = int(task.name)
+                label = names.get(tid) or f"native {(task / 'comm').read_text().strip()}"
+                out[tid] = (label, (int(fields[11]) + int(fields[12])) / tick)  # utime+stime
+    return out
+
+
+@contextlib.contextmanager
+def _cpu_by_thread(into: dict[str, float]) -> Iterator[None]:
+    """Fill ``into`` with the process CPU seconds spent in the block per thread label; the
+    threads that ended within it (a pool's workers) together as ``ended threads``. Where
+    a batch's CPU goes: its texture threads, the wgpu poll thread, the driver's threads."""
+    before, c0 = _thread_cpu(), time.process_time()
+    yield
+    after, total = _thread_cpu(), time.process_time() - c0
+    for tid, (label, cpu) in after.items():
+        delta = cpu - before.get(tid, (label, 0.0))[1]
+        if delta > 0:
+            into[label] = round(into.get(label, 0.0) + delta, 2)
+    live = sum(into.values())
+    into["ended threads"] = round(max(0.0, total - live), 2)
 
 
 def _alternated(modes: tuple[str, str], rep: int) -> tuple[str, ...]:
@@ -153,17 +192,20 @@ def _batch_once(items: list[Any], out: Path, mode: str, opts: Options,
     budget = float(opts.param("budget") or DEFAULT_BUDGET / 2**20)
     kw = {"options": TextureOptions(preset=preset, encoder="gpu"), "use_cache": False,
           "output_dir": out}
+    threads: dict[str, float] = {}
     c0, t0 = time.process_time(), time.perf_counter()
-    if mode == "batched":
-        with GpuBatcher(int(budget * 2**20), ctx=ctx, on_submit=seen.append,
-                        timed=True) as batcher:
-            process_textures(items, jobs, gpu_batch=batcher, **kw)
-        gpu_ms = [s.gpu_ms or 0.0 for s in seen]
-    else:
-        with _timed_alone(gpu_ms, preset):  # the GPU presets are the GPU qualities
-            process_textures(items, jobs, gpu_batch=False, **kw)
+    with _cpu_by_thread(threads):
+        if mode == "batched":
+            with GpuBatcher(int(budget * 2**20), ctx=ctx, on_submit=seen.append,
+                            timed=True) as batcher:
+                process_textures(items, jobs, gpu_batch=batcher, **kw)
+            gpu_ms = [s.gpu_ms or 0.0 for s in seen]
+        else:
+            with _timed_alone(gpu_ms, preset):  # the GPU presets are the GPU qualities
+                process_textures(items, jobs, gpu_batch=False, **kw)
     wall = time.perf_counter() - t0
     return {"wall": wall, "cpu": time.process_time() - c0, "gpu_ms": sum(gpu_ms),
+            "cpu_by_thread": threads,
             "subs": len(seen) if mode == "batched" else len(gpu_ms),
             "per": statistics.mean(s.textures for s in seen) if seen else 1.0}
 
@@ -186,7 +228,7 @@ def run_gpu_batch(opts: Options) -> dict[str, Any]:
                             gpu_ms={"encode": r["gpu_ms"]}, textures_per_s=count / r["wall"],
                             cpu_s=r["cpu"], gpu_busy=r["gpu_ms"] / 1e3 / r["wall"],
                             submissions=r["subs"], textures_per_submission=r["per"],
-                            peak_rss_mb=_peak_rss_mb()))
+                            peak_rss_mb=_peak_rss_mb(), cpu_s_by_thread=r["cpu_by_thread"]))
             outs[mode] = _digests(root / mode)
     if outs["batched"] != outs["alone"]:
         raise RuntimeError("batched and alone wrote different bytes")
@@ -221,12 +263,14 @@ def _batch_textures_once(lib: Path, out: Path, mode: str, opts: Options) -> dict
     seen: list[Submission] = []
     kw: dict[str, Any] = {"texture_options": {"encoder": "gpu", "preset": opts.param("preset")},
                           "use_cache": False, "jobs": int(opts.param("jobs") or 0) or None}
+    threads: dict[str, float] = {}
     c0, t0 = time.process_time(), time.perf_counter()
-    if mode == "shared":
-        with GpuBatcher(on_submit=seen.append, timed=True) as batcher:
-            report = run_batch(lib, out, gpu_batch=batcher, **kw)
-    else:
-        report = run_batch(lib, out, gpu_batch=False, **kw)
+    with _cpu_by_thread(threads):
+        if mode == "shared":
+            with GpuBatcher(on_submit=seen.append, timed=True) as batcher:
+                report = run_batch(lib, out, gpu_batch=batcher, **kw)
+        else:
+            report = run_batch(lib, out, gpu_batch=False, **kw)
     wall = time.perf_counter() - t0
     if report.failed:
         raise RuntimeError(f"{mode}: {report.failed[0]['error']}")
@@ -234,7 +278,7 @@ def _batch_textures_once(lib: Path, out: Path, mode: str, opts: Options) -> dict
     gpu_ms = sum(s.gpu_ms or 0.0 for s in seen) if seen and seen[0].gpu_ms is not None else None
     return {"wall": wall, "cpu": time.process_time() - c0,
             "subs": len(seen) if mode == "shared" else gpu, "gpu_textures": gpu,
-            "gpu_ms": gpu_ms}
+            "gpu_ms": gpu_ms, "cpu_by_thread": threads}
 
 
 def run_batch_textures(opts: Options) -> dict[str, Any]:
@@ -256,7 +300,8 @@ def run_batch_textures(opts: Options) -> dict[str, Any]:
             r = _batch_textures_once(lib, root / mode, mode, opts)
             figures: dict[str, Any] = {"textures_per_s": count / r["wall"], "cpu_s": r["cpu"],
                                        "gpu_textures": r["gpu_textures"],
-                                       "submissions": r["subs"], "peak_rss_mb": _peak_rss_mb()}
+                                       "submissions": r["subs"], "peak_rss_mb": _peak_rss_mb(),
+                                       "cpu_s_by_thread": r["cpu_by_thread"]}
             if r["gpu_ms"] is not None:  # alone: one submission per texture, not timed
                 figures["gpu_busy"] = r["gpu_ms"] / 1e3 / r["wall"]
             rows.append(row(f"{count} textures of {size}², {mode}", "iblkit", r["wall"],
