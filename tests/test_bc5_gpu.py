@@ -1,4 +1,5 @@
-"""GPU BC5 encoder: layout (two independent decoders), quality against quicktex, determinism."""
+"""GPU BC5 and BC4 encoders: layout (two independent decoders), quality against quicktex (BC5)
+and iblkit's CPU BC4, the search against a numpy reference, determinism."""
 
 from __future__ import annotations
 
@@ -7,8 +8,9 @@ import numpy as np
 import pytest
 import texture2ddecoder
 
+from iblkit.codecs.bc4 import Bc4Encoder
 from iblkit.codecs.bc5 import QuicktexBc5Encoder
-from iblkit.codecs.bc5_gpu import GpuBc5Encoder, encode_bc5_levels
+from iblkit.codecs.bc5_gpu import GpuBc4Encoder, GpuBc5Encoder, encode_bc4_levels, encode_bc5_levels
 from iblkit.codecs.encoder import pad_to_blocks
 from iblkit.texture.quality import angle_deg, decoded_normals
 from reference.mips_ref import psnr
@@ -131,3 +133,59 @@ def test_blocks_are_the_reference_search_for_any_workgroup_size(ctx):
             tile = img[4 * by : 4 * by + 4, 4 * bx : 4 * bx + 4]
             want += _bc4_reference(tile[..., 0].ravel()) + _bc4_reference(tile[..., 1].ravel())
     assert outs[0] == want
+
+
+def _bc4_blocks_of(img: np.ndarray, channel: int) -> bytes:
+    h, w = img.shape[:2]
+    return b"".join(_bc4_reference(img[4 * by : 4 * by + 4, 4 * bx : 4 * bx + 4, channel].ravel())
+                    for by in range(h // 4) for bx in range(w // 4))
+
+
+def test_bc4_blocks_are_the_reference_search_for_any_workgroup_size(ctx):
+    from iblkit.codecs.bc5_gpu import record_bc5
+    from iblkit.codecs.gpu_levels import submit_recorded
+
+    rng = np.random.default_rng(22)
+    img = rng.integers(0, 256, (12, 16, 4), dtype=np.uint8)
+    img[:4, :8, 0] = rng.choice([0, 255, 40, 60], (4, 8))  # the 6-value mode's extremes
+    img[4:8, :4, 0] = 9  # flat
+    img[8:, 8:, 0] = rng.integers(100, 108, (4, 8))  # a narrow range
+    outs = []
+    for threads in (16, 64):
+        enc = ctx.device.create_command_encoder()
+        (blocks,) = submit_recorded(
+            ctx, enc, [record_bc5(ctx, enc, [img], threads=threads, channels=1)], None).wait()
+        outs.append(blocks[0])
+    assert outs[0] == outs[1] == _bc4_blocks_of(img, 0)  # channel R only, 8 bytes a block
+    assert encode_bc4_levels(ctx, [img])[0] == outs[0]
+
+
+def test_bc4_decodes_alike_and_is_deterministic_batched_and_edge_replicated(ctx):
+    rng = np.random.default_rng(6)
+    a = rng.integers(0, 256, (20, 28, 4), dtype=np.uint8)
+    b = rng.integers(0, 256, (10, 7, 4), dtype=np.uint8)
+    one = [encode_bc4_levels(ctx, [a])[0], encode_bc4_levels(ctx, [b])[0]]
+    assert encode_bc4_levels(ctx, [a, b]) == one
+    assert one[1] == encode_bc4_levels(ctx, [pad_to_blocks(b)])[0]
+    assert GpuBc4Encoder(ctx).encode(a) == one[0] and GpuBc4Encoder.block_bytes == 8
+    ours = imagecodecs.bcn_decode(one[0], 4, shape=(20, 28))
+    raw = np.frombuffer(texture2ddecoder.decode_bc4(one[0], 28, 20), np.uint8).reshape(20, 28, 4)
+    np.testing.assert_array_equal(ours, raw[..., 2])
+
+
+def test_bc4_quality_at_least_the_cpu_search_on_the_shared_maps(ctx):
+    """The GPU search (every endpoint pair within 4 of the extremes, both modes) against
+    iblkit's CPU BC4 (quicktex's and ispc-texcomp's blocks refined), on the material's
+    roughness and ambient occlusion (the subset's 256² or the shared 1024² maps)."""
+    from testenv import DATA
+
+    for role in ("roughness", "ambient_occlusion"):
+        px = imagecodecs.imread(DATA.pbr_map(role))
+        px = px[..., 0] if px.ndim == 3 else px
+        grey = (np.round(px / 257.0) if px.dtype == np.uint16 else px).astype(np.uint8)
+        rgba = np.zeros((*grey.shape, 4), np.uint8)
+        rgba[..., 0] = grey
+        h, w = grey.shape
+        gpu = imagecodecs.bcn_decode(encode_bc4_levels(ctx, [rgba])[0], 4, shape=(h, w))
+        cpu = imagecodecs.bcn_decode(Bc4Encoder().encode(rgba), 4, shape=(h, w))
+        assert psnr(grey, gpu) >= psnr(grey, cpu), role

@@ -175,12 +175,14 @@ def png(path: Path, w: int, h: int, seed: int, channels: int = 3) -> Path:
 
 def sources(folder: Path) -> list[TextureItem]:
     folder.mkdir()
-    return [  # BC7_SRGB (alpha), BC7_UNORM, BC5; odd sizes, levels not multiples of 4
+    return [  # BC7_SRGB (alpha), BC7_UNORM, BC5, BC4; odd sizes, levels not multiples of 4
         TextureItem(png(folder / "a_basecolor.png", 37, 22, 1, channels=4), Role.COLOR),
         TextureItem(png(folder / "b_orm.png", 21, 9, 2), Role.LINEAR),
         TextureItem(png(folder / "c_normal.png", 30, 30, 3), Role.NORMAL),
         TextureItem(png(folder / "d_basecolor.png", 6, 5, 4), Role.COLOR),
         TextureItem(png(folder / "e_normal.png", 3, 17, 5), Role.NORMAL),
+        TextureItem(png(folder / "f_roughness.png", 13, 11, 6, channels=1), Role.MASK),
+        TextureItem(png(folder / "g_ao.png", 9, 4, 7, channels=1), Role.MASK),
     ]
 
 

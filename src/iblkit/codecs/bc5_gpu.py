@@ -1,8 +1,10 @@
-"""GPU BC5 encoder: host side of ``shaders/bc5_encode.wgsl`` (channels R and G).
+"""GPU BC5 and BC4 encoders: host side of ``shaders/bc5_encode.wgsl`` (BC5: channels R and
+G; BC4: channel R, the same search on one channel).
 
 Same input and output conventions as :mod:`iblkit.codecs.bc7_gpu`: (H, W, 4) uint8 levels,
-row-major 16-byte blocks per level, every level of a call in one dispatch over one flat block
-list (one thread per channel of a block, :data:`THREADS` a workgroup).
+row-major 16-byte (BC5) or 8-byte (BC4) blocks per level, every level of a call in one
+dispatch over one flat block list (one thread per channel of a block, :data:`THREADS` a
+workgroup).
 """
 
 from __future__ import annotations
@@ -38,7 +40,9 @@ PARAMS = np.dtype([(n, "<u4") for n in ("blocks", "levels", "radius", "pad0")])
 KERNEL_VERSION = 1
 #: Threads (block channels) per workgroup.
 THREADS = 64
+#: Bytes a block: 8 per channel (BC4: 1 channel, BC5: 2).
 BLOCK_BYTES = 16
+BC4_BLOCK_BYTES = 8
 
 
 def encode_bc5_levels(
@@ -46,57 +50,70 @@ def encode_bc5_levels(
 ) -> list[bytes]:
     """BC5 blocks (R, G) of each (H, W, 4) uint8 level: as few submissions as fit a storage
     binding (levels larger than one are cut into strips of block rows; same bytes)."""
-    return encode_in_batches(ctx, levels, lambda c, lv: _encode(c, lv, timer))
+    return encode_in_batches(ctx, levels, lambda c, lv: _encode(c, lv, timer, 2))
 
 
-def _encode(ctx: GpuContext, levels: Sequence[np.ndarray],
-            timer: PassTimer | None) -> list[bytes]:
+def encode_bc4_levels(
+    ctx: GpuContext, levels: Sequence[np.ndarray], *, timer: PassTimer | None = None
+) -> list[bytes]:
+    """BC4 blocks (R) of each (H, W, 4) uint8 level, as :func:`encode_bc5_levels`: each block
+    is the R half of that level's BC5 block."""
+    return encode_in_batches(ctx, levels, lambda c, lv: _encode(c, lv, timer, 1))
+
+
+def _encode(ctx: GpuContext, levels: Sequence[np.ndarray], timer: PassTimer | None,
+            channels: int) -> list[bytes]:
     if not levels:
         return []
     enc = ctx.device.create_command_encoder()
-    (out,) = submit_recorded(ctx, enc, [record_bc5(ctx, enc, levels, timer=timer)], timer).wait()
+    rec = record_bc5(ctx, enc, levels, timer=timer, channels=channels)
+    (out,) = submit_recorded(ctx, enc, [rec], timer).wait()
     return out
 
 
 def record_bc5(
     ctx: GpuContext, enc: Any, levels: Sequence[np.ndarray], *, timer: PassTimer | None = None,
-    threads: int = THREADS,
+    threads: int = THREADS, channels: int = 2,
 ) -> Recorded:
-    """Record the BC5 dispatch of ``levels`` (one, for all of them) into ``enc`` (shared with
-    other work of one submission); ``finish`` gives the blocks per level. ``threads``: block
-    channels per workgroup, 16, 32, 64 or 128 (the bytes do not depend on it)."""
+    """Record the BC5 (``channels`` 2) or BC4 (1) dispatch of ``levels`` (one, for all of
+    them) into ``enc`` (shared with other work of one submission); ``finish`` gives the
+    blocks per level. ``threads``: block channels per workgroup, 16, 32, 64 or 128 (the bytes
+    do not depend on it)."""
     if threads not in (16, 32, 64, 128):
         raise UsageError(f"bc5 threads {threads}", "use 16, 32, 64 or 128")
+    if channels not in (1, 2):
+        raise UsageError(f"bc5 channels {channels}", "use 1 (BC4) or 2 (BC5)")
     flat = flat_blocks(ctx, levels)
-    n = flat.blocks
-    out = ctx.device.create_buffer(size=max(16, n * BLOCK_BYTES), usage=STORAGE | COPY_SRC)
-    pipeline = ctx.pipeline("bc5_encode", TPB=threads)
+    n, block_bytes = flat.blocks, 8 * channels
+    out = ctx.device.create_buffer(size=max(16, n * block_bytes), usage=STORAGE | COPY_SRC)
+    pipeline = ctx.pipeline("bc5_encode", TPB=threads, CHANNELS=channels)
     params = uniform(ctx, "bc5_encode", "params", PARAMS, blocks=n, levels=len(levels),
                      radius=RADIUS, pad0=0)
     group = bind(ctx, pipeline, "bc5_encode", params=params, src=flat.texels, levels=flat.table,
                  out=out)
-    record_pass(enc, pipeline, group, split_workgroups(-(-2 * n // threads)), timer=timer,
-                name="bc5")
-    return Recorded([(out, max(16, n * BLOCK_BYTES))],
-                    lambda raw: flat.split(raw[0], BLOCK_BYTES))
+    record_pass(enc, pipeline, group, split_workgroups(-(-channels * n // threads)),
+                timer=timer, name="bc5" if channels == 2 else "bc4")
+    return Recorded([(out, max(16, n * block_bytes))],
+                    lambda raw: flat.split(raw[0], block_bytes))
 
 
-def bc5_kernel() -> Kernel:
-    """The BC5 kernel as :class:`~iblkit.codecs.gpu_batch.GpuBatcher` takes it."""
+def bc5_kernel(channels: int = 2) -> Kernel:
+    """The BC5 (or, ``channels`` 1, BC4) kernel as :class:`~iblkit.codecs.gpu_batch.GpuBatcher`
+    takes it."""
     from iblkit.codecs.gpu_batch import Kernel
 
     def record(ctx: GpuContext, enc: Any, levels: Sequence[np.ndarray],
                timer: PassTimer | None) -> Recorded:
-        return record_bc5(ctx, enc, levels, timer=timer)
+        return record_bc5(ctx, enc, levels, timer=timer, channels=channels)
 
-    return Kernel(("bc5", RADIUS, KERNEL_VERSION), record)
+    return Kernel(("bc5" if channels == 2 else "bc4", RADIUS, KERNEL_VERSION), record)
 
 
-class GpuBc5Encoder(GpuEncoderBase):
-    """The :class:`~iblkit.codecs.encoder.BlockEncoder` face of the GPU BC5 kernel."""
+class _ChannelSearchEncoder(GpuEncoderBase):
+    """The :class:`~iblkit.codecs.encoder.BlockEncoder` face of the kernel for ``channels``
+    channels a block (BC5: 2, BC4: 1)."""
 
-    block_bytes = BLOCK_BYTES
-    name = f"{GPU_NAME_PREFIX}bc5-r{RADIUS}"
+    channels = 2
     version = str(KERNEL_VERSION)
 
     def __init__(self, ctx: GpuContext | None = None, batcher: Any = None) -> None:
@@ -104,11 +121,28 @@ class GpuBc5Encoder(GpuEncoderBase):
         self.batcher = batcher  # a codecs.gpu_batch.GpuBatcher: share its submissions
 
     def encode(self, rgba_u8: np.ndarray) -> bytes:
-        """Encode channels R and G of (H, W, 4) uint8; edge blocks replicate edge texels."""
-        return encode_bc5_levels(self.ctx, [np.asarray(rgba_u8)])[0]
+        """Encode the channels (R, G or R) of (H, W, 4) uint8; edge blocks replicate edge
+        texels."""
+        return self.encode_levels([np.asarray(rgba_u8)])[0]
 
     def encode_levels(self, levels: Sequence[np.ndarray]) -> list[bytes]:
         """Encode a whole mip chain in one submission (or in the batcher's, shared)."""
         if self.batcher is not None:
-            return self.batcher.encode(bc5_kernel(), levels)
-        return encode_bc5_levels(self.ctx, levels)
+            return self.batcher.encode(bc5_kernel(self.channels), levels)
+        return encode_in_batches(self.ctx, levels,
+                                 lambda c, lv: _encode(c, lv, None, self.channels))
+
+
+class GpuBc5Encoder(_ChannelSearchEncoder):
+    """BC5 (channels R and G) on the GPU."""
+
+    block_bytes = BLOCK_BYTES
+    name = f"{GPU_NAME_PREFIX}bc5-r{RADIUS}"
+
+
+class GpuBc4Encoder(_ChannelSearchEncoder):
+    """BC4 (channel R) on the GPU: the BC5 kernel's channel search on one channel."""
+
+    channels = 1
+    block_bytes = BC4_BLOCK_BYTES
+    name = f"{GPU_NAME_PREFIX}bc4-r{RADIUS}"

@@ -70,7 +70,7 @@ def build_texture(
     alpha: AlphaUse | None = None,
 ) -> Built:
     """Encode a decoded image: (blocks per level, uint8 levels fed to the encoder, quality).
-    ``processor``: where the BC7/BC5 block encoders run (a resolved encoder choice,
+    ``processor``: where the BC7/BC5/BC4 block encoders run (a resolved encoder choice,
     texture/encoders.py); ``batcher`` lets the GPU encoders share submissions with other
     textures (same bytes); ``alpha``: the texture's alpha use (texture/alpha.py; default
     ``keep``)."""
@@ -89,7 +89,7 @@ def build_texture(
     if role is Role.MASK:
         with section("levels"):
             levels = mask_levels(img, size)
-        blocks = encode_levels(block_encoder("bc4", preset), levels)
+        blocks = encode_levels(block_encoder("bc4", preset, processor, batcher=batcher), levels)
         with section("quality"):
             decoded = _decode_all(decode_bc4, blocks, levels)
             return blocks, levels, channel_quality([lv[..., 0] for lv in levels], decoded)

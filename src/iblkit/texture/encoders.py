@@ -10,8 +10,9 @@ Three things are called "encoder" around textures; they are kept apart by name:
 - the **command encoder** (wgpu's ``GPUCommandEncoder``), which only the GPU block encoders
   use to record their passes (codecs/bc7_gpu.py, bc5_gpu.py, gpu_batch.py).
 
-``cpu`` is the preset's CPU encoder (BC7: ispc-texcomp or etcpak; BC5: quicktex). ``gpu`` is
-iblkit's WGSL encoders (codecs/bc7_gpu.py, codecs/bc5_gpu.py); the presets ``fast``,
+``cpu`` is the preset's CPU encoder (BC7: ispc-texcomp or etcpak; BC5: quicktex; BC4: iblkit's
+refined search over quicktex's and ispc-texcomp's blocks). ``gpu`` is iblkit's WGSL encoders
+(codecs/bc7_gpu.py, codecs/bc5_gpu.py, which also encodes BC4); the presets ``fast``,
 ``default`` and ``best`` pick the GPU search effort, the encoder-specific presets
 (``ispc-*``, ``etcpak*``) have no GPU form. ``auto`` takes the GPU encoders on a real GPU and
 the CPU ones on a CPU driver (lavapipe): measured on the 2-core VM, the GPU default needs
@@ -73,8 +74,8 @@ def resolve_encoder(choice: str, preset: str) -> Processor:
 
 def encoder_reason(choice: str, preset: str, processor: Processor, codec: str) -> str:
     """Why a texture got the block encoder it got, in a few words for the table."""
-    if codec in ("bc1", "bc4"):
-        return f"{codec.upper()} is encoded on the CPU"
+    if codec == "bc1":
+        return "BC1 is encoded on the CPU"
     if choice != "auto":
         return "flag"
     if preset not in GPU_PRESETS:
@@ -103,14 +104,24 @@ def normal_encoder(processor: Processor, batcher: GpuBatcher | None = None) -> B
     return BC5_ENCODERS[DEFAULT_BC5]()
 
 
+def mask_encoder(processor: Processor, batcher: GpuBatcher | None = None) -> BlockEncoder:
+    """The BC4 block encoder for a processor: on the GPU the BC5 kernel's channel search on
+    R (``batcher`` as in :func:`color_encoder`), else iblkit's refined CPU search."""
+    if processor == "gpu":
+        from iblkit.codecs.bc5_gpu import GpuBc4Encoder
+
+        return GpuBc4Encoder(batcher=batcher)
+    return Bc4Encoder()
+
+
 def block_encoder(codec: str, preset: str, processor: Processor = "cpu", *, alpha: bool = False,
                   exact_alpha: bool = True, batcher: GpuBatcher | None = None) -> BlockEncoder:
     """The block encoder for a codec (``bc1``, ``bc4``, ``bc5``, ``bc7``); the processor
-    matters for BC7 and BC5, which have GPU encoders; BC4 and BC1 are CPU encoders only."""
+    matters for BC7, BC5 and BC4, which have GPU encoders; BC1 is a CPU encoder only."""
     if codec == "bc5":
         return normal_encoder(processor, batcher)
     if codec == "bc4":
-        return Bc4Encoder()
+        return mask_encoder(processor, batcher)
     if codec == "bc1":
         return bc1_encoder(preset)
     return color_encoder(processor, preset, alpha=alpha, exact_alpha=exact_alpha, batcher=batcher)

@@ -1,10 +1,11 @@
-// BC5 encoder: one thread per channel of a 4x4 block (R and G, each an independent BC4
-// block), TPB threads per workgroup, no workgroup memory or barriers (kernel version 2,
-// issue 29; version 1 had one workgroup of 64 threads per block and a serial reduction).
+// BC5 and BC4 encoder: one thread per channel of a 4x4 block (BC5: R and G, each an
+// independent BC4 block; BC4: R alone, CHANNELS = 1), TPB threads per workgroup, no workgroup
+// memory or barriers (kernel version 2, issue 29; version 1 had one workgroup of 64 threads
+// per block and a serial reduction).
 //
 // One dispatch encodes the blocks of every level (and texture) it is given as one flat list,
-// as bc7_encode.wgsl does: thread g takes channel g & 1 of block g >> 1, found through
-// `levels`.
+// as bc7_encode.wgsl does: thread g takes channel g % CHANNELS of block g / CHANNELS, found
+// through `levels`.
 //
 // Per channel both BC4 modes are searched: 8 values (e0 > e1) with endpoints within `radius`
 // of the block's max / min, and 6 values plus 0 and 255 (e0 <= e1) with endpoints within
@@ -23,11 +24,13 @@ struct Params { blocks: u32, levels: u32, radius: u32, pad0: u32 }
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> src: array<u32>;  // packed RGBA8, R in the low byte
 @group(0) @binding(2) var<storage, read> levels: array<Level>;
-@group(0) @binding(3) var<storage, read_write> out: array<u32>;  // 4 words a block
+@group(0) @binding(3) var<storage, read_write> out: array<u32>;  // 2 words a block channel
 
 const WORST: i32 = 1 << 30;
 // Threads per workgroup (tests run several: same bytes).
 override TPB: u32 = 64u;
+// Channels per block: 2 (BC5, R then G) or 1 (BC4, R).
+override CHANNELS: u32 = 2u;
 
 fn palette(e0: i32, e1: i32, i: i32) -> i32 {
     if i == 0 { return e0; }
@@ -116,8 +119,8 @@ fn endpoints(j: u32, ex: vec4<i32>, r: i32) -> vec2<i32> {
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) t: u32) {
     let g = (wid.x + nwg.x * (wid.y + nwg.y * wid.z)) * TPB + t;
-    let blk = g >> 1u;
-    let c = g & 1u;
+    let blk = g / CHANNELS;
+    let c = g % CHANNELS;
     if blk >= params.blocks { return; }
     let lv = levels[block_level(blk, params.levels)];
     let b = blk - lv.first;
@@ -141,6 +144,6 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         }
     }
     let bits = pack(e.x, e.y);
-    out[4u * blk + 2u * c] = bits.x;
-    out[4u * blk + 2u * c + 1u] = bits.y;
+    out[2u * (CHANNELS * blk + c)] = bits.x;
+    out[2u * (CHANNELS * blk + c) + 1u] = bits.y;
 }
