@@ -86,8 +86,8 @@ def test_bc5_search_stays_under_the_cap(ctx, counted_kernel):
     from iblkit.codecs.bc5_gpu import encode_bc5_levels
 
     # every candidate of both modes is live on noise away from 0 and 255
-    counted_kernel("bc5_encode", "    out[4u * blk + 2u * c] = bits.x;",
-                   "    out[4u * blk + 2u * c] = loop_count | (bits.x & 0u);")
+    counted_kernel("bc5_encode", "    out[2u * (CHANNELS * blk + c)] = bits.x;",
+                   "    out[2u * (CHANNELS * blk + c)] = loop_count | (bits.x & 0u);")
     rng = np.random.default_rng(13)
     img = rng.integers(20, 236, (32, 32, 4), dtype=np.uint8)
     words = np.frombuffer(encode_bc5_levels(ctx, [img])[0], np.uint32).reshape(-1, 4)
