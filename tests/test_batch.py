@@ -100,15 +100,13 @@ def test_ray_executor_without_ray_is_one_clear_error(monkeypatch):
 
 
 def test_local_batch_shares_gpu_submissions_with_the_same_bytes(ctx, tmp_path):
-    """The local executor's textures on the GPU encoders share one batcher: all five GPU
-    textures (BC7 sRGB and linear, BC5) go out in one submission, the BC4 one stays on the
-    CPU, and the files equal those of one submission per texture."""
+    """The local executor's textures on the GPU encoders share one batcher: all six textures
+    (BC7 sRGB and linear, BC5, BC4) go out in one submission, and the files equal those of
+    one submission per texture."""
     from iblkit.batch import run_batch
-    from iblkit.codecs.bc5_gpu import GpuBc5Encoder
+    from iblkit.codecs.bc5_gpu import GpuBc4Encoder, GpuBc5Encoder
     from iblkit.codecs.bc7_gpu import GpuBc7Encoder
     from iblkit.codecs.gpu_batch import GpuBatcher
-    from iblkit.texture.recipe import encoder_id
-    from iblkit.texture.roles import Role
 
     lib = make_library(tmp_path / "lib", envs=0, textures=6, size=16)
     opts = {"encoder": "gpu", "preset": "fast"}
@@ -116,7 +114,7 @@ def test_local_batch_shares_gpu_submissions_with_the_same_bytes(ctx, tmp_path):
                       jobs=6, gpu_batch=False)
     assert not alone.failed, alone.failed
     chain = sum((16 >> i) ** 2 for i in range(5))  # 16² .. 1²
-    gpu_textures = 5  # mat02_roughness is BC4: a CPU encoder
+    gpu_textures = 6
     seen = []
     with GpuBatcher(ctx=ctx, on_submit=seen.append) as batcher:
         holder = hold_until_queued(batcher, gpu_textures * chain)
@@ -133,7 +131,8 @@ def test_local_batch_shares_gpu_submissions_with_the_same_bytes(ctx, tmp_path):
     want = {"basecolor": (f"{bc7.name}@{bc7.version}", "BC7_SRGB_BLOCK", ctx.info.name),
             "normal": (f"{GpuBc5Encoder.name}@{GpuBc5Encoder.version}", "BC5_UNORM_BLOCK",
                        ctx.info.name),
-            "roughness": (encoder_id(Role.MASK, "fast"), "BC4_UNORM_BLOCK", "cpu"),
+            "roughness": (f"{GpuBc4Encoder.name}@{GpuBc4Encoder.version}", "BC4_UNORM_BLOCK",
+                          ctx.info.name),
             "orm": (f"{bc7.name}@{bc7.version}", "BC7_UNORM_BLOCK", ctx.info.name)}
     for report in (alone, shared):
         got = [(r["encoder"], r["format"], r["adapter"]) for r in report.records]

@@ -91,8 +91,8 @@ def test_an_actors_chunks_share_one_batcher_with_the_bytes_of_unshared_runs(ctx,
     tasks = _tasks(lib, tmp_path / "chunks", opts)
     chain = sum((16 >> i) ** 2 for i in range(5))  # 16² .. 1²
     results = []
-    # chunk 1: basecolor, normal, roughness (BC4: a CPU encoder), orm; chunk 2: the next two
-    for part, gpu_textures in ((tasks[:4], 3), (tasks[4:], 2)):
+    # chunk 1: basecolor, normal, roughness (BC4), orm; chunk 2: the next two
+    for part, gpu_textures in ((tasks[:4], 4), (tasks[4:], 2)):
         holder = hold_until_queued(batcher, gpu_textures * chain)  # all in one submission
         out = runner.run(part, [None] * len(part))
         holder.join()
@@ -100,11 +100,11 @@ def test_an_actors_chunks_share_one_batcher_with_the_bytes_of_unshared_runs(ctx,
         results += out["results"]
     batcher.close()
     assert made == [batcher]  # made once, on the first chunk, kept for the second
-    assert [s.textures for s in seen] == [3, 2]
+    assert [s.textures for s in seen] == [4, 2]
     records = [r["record"] for r in results]
     assert [r["error"] for r in records] == [None] * 6
-    assert [r["adapter"] for r in records] == [ctx.info.name] * 2 + ["cpu"] + [ctx.info.name] * 3
-    assert all(r["encoder"].startswith("iblkit-gpu-") for i, r in enumerate(records) if i != 2)
+    assert [r["adapter"] for r in records] == [ctx.info.name] * 6
+    assert all(r["encoder"].startswith("iblkit-gpu-") for r in records)
     assert product_bytes(tmp_path / "chunks" / "textures") == product_bytes(
         tmp_path / "alone" / "textures")
     assert len(product_bytes(tmp_path / "chunks" / "textures")) == 6

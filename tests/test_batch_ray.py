@@ -169,8 +169,8 @@ def test_gpu_textures_run_in_chunks_on_the_actors_with_the_local_bytes(runs, tag
     chunks = {r["chunk"]["id"]: r["chunk"] for r in items}
     # one record per item, from the chunk that finished it
     assert len(items) == len(GPU_SIZES) == sum(c["items"] for c in chunks.values())
-    gpu = [r for r in items if r["adapter"] != "cpu"]  # the roughness maps: BC4 on the CPU
-    assert len(gpu) == 6 and all(r["encoder"].startswith("iblkit-gpu-bc") and
+    gpu = [r for r in items if r["adapter"] != "cpu"]  # all, the roughness maps' BC4 too
+    assert len(gpu) == len(GPU_SIZES) and all(r["encoder"].startswith("iblkit-gpu-bc") and
                                  r["adapter"].startswith("llvmpipe") for r in gpu), gpu
     if tag == "gpu":
         # each chunk an even share of what is queued over the pool of 2: 8, 4, 2, 1 left

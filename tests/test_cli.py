@@ -575,16 +575,17 @@ def test_batch_gpu_encoder_shares_one_batcher(ctx, tmp_path, monkeypatch, capsys
     assert product_bytes(out) == product_bytes(ref) and len(product_bytes(ref)) == 4
     assert len(made) == 1 and made[0].submissions
     gpu_chains = [r for r in singles.values() if is_gpu_encoder(r.encoder)]
-    assert len(gpu_chains) == 3  # BC7 sRGB, BC5, BC7 linear; the roughness map is BC4 (CPU)
-    assert sum(s.textures for s in made[0].submissions) >= 3
-    assert sum(s.texels for s in made[0].submissions) == 3 * sum((16 >> i) ** 2
+    assert len(gpu_chains) == 4  # BC7 sRGB, BC5, BC4 (the roughness map), BC7 linear
+    assert sum(s.textures for s in made[0].submissions) >= 4
+    assert sum(s.texels for s in made[0].submissions) == 4 * sum((16 >> i) ** 2
                                                                 for i in range(5))
     for r in first:
         res = singles[r["name"]]
         gpu = is_gpu_encoder(res.encoder)
         assert (r["encoder"], r["format"], r["adapter"], r["cache_hit"]) == (
             res.encoder, res.vk_format, ctx.info.name if gpu else "cpu", False)
-        assert r["encoder"].startswith(("iblkit-gpu-bc7-fast@", "iblkit-gpu-bc5-")) == gpu
+        assert r["encoder"].startswith(("iblkit-gpu-bc7-fast@", "iblkit-gpu-bc5-",
+                                        "iblkit-gpu-bc4-")) == gpu
     assert main(["batch", str(lib), *flags]) == 0
     again = json.loads(capsys.readouterr().out)["items"]
     assert [(r["cache_hit"], r["adapter"]) for r in again] == [(True, "cpu")] * 4
