@@ -349,11 +349,15 @@ def _bc4_encoders() -> dict[str, Callable[[np.ndarray], bytes]]:
         h, w = g.shape
         return ispc_texcomp.compress_blocks_bc4(ispc_texcomp.RGBASurface(g.tobytes(), w, h, w))
 
-    enc = Bc4Encoder()
+    from iblkit.codecs.bc5_gpu import GpuBc4Encoder
+
+    enc, gpu = Bc4Encoder(), GpuBc4Encoder()
     return {"quicktex": qt, "ispc-texcomp": ispc,
             "etcpak": lambda g: etcpak.compress_bc4(_rgba_of(g).tobytes(), g.shape[1],
                                                     g.shape[0]),
-            "iblkit": lambda g: enc.encode(_rgba_of(g))}
+            "iblkit": lambda g: enc.encode(_rgba_of(g)),
+            # the GPU encoders' BC4 (on a CPU driver its time is not a GPU figure)
+            "iblkit gpu": lambda g: gpu.encode(_rgba_of(g))}
 
 
 def _bc1_encoders() -> dict[str, Callable[[np.ndarray], bytes]]:
