@@ -78,6 +78,7 @@ override EXACT_ALPHA: bool = true;
 
 const MAX_RANK: u32 = 16u;   // ranked partitions kept per list
 const MAX_FINALS: u32 = 8u;  // finalists
+const NEAR_LOSSLESS: f32 = 16.0;
 
 // Per thread (one block): its texels (0..255) and ranked partition lists.
 var<private> tex: array<vec4<f32>, 16>;
@@ -802,9 +803,21 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     // 4. Full fits of the finalists, in order of their estimates (ties to the earlier
     // candidate); one must be strictly better to replace the block so far.
+    var rescue = NONE;
+    if bound <= NEAR_LOSSLESS && list1.n > 0u && list1.cost[0] < bound && cands[params.early] == 1u {
+        rescue = params.early;
+    }
     for (var r = 0u; r < finals.n && best > 0.0; r++) {
         let c = finals.id[r];
+        if c == rescue { rescue = NONE; }
         let e = try_candidate(c, best, true);
+        if e < best {
+            best = e;
+            block = cand_block;
+        }
+    }
+    if rescue != NONE && best > 0.0 {
+        let e = try_candidate(rescue, best, true);
         if e < best {
             best = e;
             block = cand_block;
