@@ -7,7 +7,7 @@
 //
 // A candidate is one fit of one mode: mode 6; mode 5 per channel rotation; mode 4 per
 // rotation and index mode; modes 1, 3, 7, 0, 2 per partition, in the order of `cands` (mode
-// 6, 5, 4, 1, 3, 7, 0, 2; ranks in order). The search (kernel version 2, issue 29):
+// 6, 5, 4, 1, 3, 7, 0, 2; ranks in order). The search (kernel versions 2 and 3, issue 29):
 // 1. Partitions are ranked per block and per index precision by an estimate of their error:
 //    per subset, the variance left off its principal axis (moments of the subset, one pass)
 //    plus the error of rounding each texel's place on that axis to an even ramp of 4 or 8
@@ -15,11 +15,15 @@
 // 2. The unpartitioned candidates (modes 6, 5, 4) get the full fit (estimate bit 2; else
 //    estimates, which may be finalists), the partitioned ones a cheap estimate:
 //    principal-axis endpoints, `iters` least-squares refits, each quantised once with the
-//    p-bits nearest the float endpoints, indices by projection; an estimate stops above
-//    `slack` times the best unpartitioned error (and is dropped).
+//    p-bits nearest the float endpoints (estimate bit 1: with every p-bit combination),
+//    indices by projection; an estimate stops above `slack` times the best unpartitioned
+//    error (and is dropped).
 // 3. The `finalists` least estimates get the full fit: `piters` refits, each quantised with
 //    every allowed p-bit combination, indices against the exact decoded palette, then
 //    `refine` rounds of +-1 steps on each stored endpoint value.
+// 4. Near-lossless blocks (best unpartitioned error <= NEAR_LOSSLESS), with refinement on:
+//    mode 1's best-ranked partition gets the full fit too, if its ranking cost is below
+//    that error (kernel version 3: estimates cannot see the exact fits refinement finds).
 // The least full error wins, ties to the earlier candidate. Opaque blocks decode with alpha
 // exactly 255: modes 6 and 7 keep both p-bits 1 there, the others reach 255 by construction;
 // mode 7 is skipped on blocks of alpha 255 where mode 3 is searched (same index bits, more
@@ -78,6 +82,7 @@ override EXACT_ALPHA: bool = true;
 
 const MAX_RANK: u32 = 16u;   // ranked partitions kept per list
 const MAX_FINALS: u32 = 8u;  // finalists
+// Blocks whose best unpartitioned error is at most this (1 per texel) are near-lossless.
 const NEAR_LOSSLESS: f32 = 16.0;
 
 // Per thread (one block): its texels (0..255) and ranked partition lists.
@@ -803,13 +808,19 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     // 4. Full fits of the finalists, in order of their estimates (ties to the earlier
     // candidate); one must be strictly better to replace the block so far.
+    // 5. Near-lossless blocks, after the finalists: mode 1's best-ranked partition also gets the full fit
+    // when its ranking cost is under the bound, whatever its estimate. There an exact fit needs
+    // the refinement steps, which estimates lack (the 16-bit ramp: estimates 29-42 for fits of
+    // error 0, above slack x bound = 1.5); so only with refinement. Mode 1's rank 0 is the
+    // first candidate after modes 6, 5, 4 (ORDER).
     var rescue = NONE;
-    if bound <= NEAR_LOSSLESS && list1.n > 0u && list1.cost[0] < bound && cands[params.early] == 1u {
+    if bound <= NEAR_LOSSLESS && params.refine > 0u && list1.n > 0u && list1.cost[0] < bound
+       && cands[params.early] == 1u {
         rescue = params.early;
     }
     for (var r = 0u; r < finals.n && best > 0.0; r++) {
         let c = finals.id[r];
-        if c == rescue { rescue = NONE; }
+        if c == rescue { rescue = NONE; }  // fitted already
         let e = try_candidate(c, best, true);
         if e < best {
             best = e;
