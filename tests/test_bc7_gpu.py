@@ -258,6 +258,21 @@ def test_every_preset_writes_the_blocks_it_measured(ctx, quality):
         np.testing.assert_allclose(err, block_sse(img, t2d(data, 32, 32)), rtol=1e-5)
 
 
+# A near-lossless block of the corpus's 16-bit ramp (generated(256), block row 0, column 21):
+# mode 1 on partition 9 decodes it exactly, which only the full fit's refinement finds (its
+# estimate is 29 against the best unpartitioned error, 1).
+_RAMP_BLOCK = np.array([[110, 99, 145], [110, 99, 144], [111, 100, 144], [111, 100, 144],
+                        [110, 99, 145]] + [[111, 100, 144]] * 11, np.uint8)
+
+
+@pytest.mark.parametrize("quality", ["default", "best"])
+def test_near_lossless_block_gets_its_exact_mode1_fit(ctx, quality):
+    img = np.dstack([_RAMP_BLOCK.reshape(4, 4, 3), np.full((4, 4, 1), 255, np.uint8)])
+    (data,), (err,) = encode_bc7_detailed(ctx, [img], quality=quality)
+    assert err[0] == 0.0 and modes_of(data)[0] == 1
+    np.testing.assert_array_equal(t2d(data, 4, 4), img)
+
+
 def test_twice_the_best_search_on_noise_still_writes_the_blocks_it_measured(ctx, monkeypatch):
     """Headroom under lavapipe's loop cap: Mesa's CPU driver ends every loop of an invocation
     once their iterations together pass 65535, silently (a block then packs a few bits of its

@@ -35,21 +35,24 @@ if TYPE_CHECKING:
     from iblkit.codecs.gpu_batch import Kernel
     from iblkit.gpu.device import GpuContext
 
-#: Search effort per quality setting. Every candidate (mode 6; modes 5/4 per rotation and
-#: index mode; modes 1, 3, 7, 0, 2 on their best-ranked ``parts``) gets a cheap estimate
-#: (``iters`` least-squares refits, nearest p-bits, projected indices); the ``finalists``
-#: least estimates get the full fit (``piters`` refits over every p-bit combination, exact
-#: palette search, ``refine`` rounds of +-1 steps). Partitioned estimates stop above ``slack``
-#: times the best unpartitioned one.
+#: Search effort per quality setting. Modes 6, 5, 4 (per rotation and index mode) get the
+#: full fit; every partitioned candidate (modes 1, 3, 7, 0, 2 on their best-ranked ``parts``)
+#: a cheap estimate (``iters`` least-squares refits, projected indices, nearest p-bits or,
+#: ``estimate`` bit 1, every p-bit combination); the ``finalists`` least estimates get the
+#: full fit (``piters`` refits over every p-bit combination, exact palette search, ``refine``
+#: rounds of +-1 steps). Partitioned estimates stop above ``slack`` times the best
+#: unpartitioned error. ``default``/``best`` (kernel version 3): every p-bit combination
+#: and no refit; the nearest p-bits made modes 0 and 3 estimate 2-4x their full fits on
+#: low-error blocks (PBR roughness, near-flat), so their good partitions were dropped.
 GPU_QUALITY: dict[str, dict[str, Any]] = {
     "fast": {"parts": {1: 2, 3: 1, 7: 1, 0: 1, 2: 1}, "n3": 16, "rotations": 1, "iters": 1,
              "piters": 1, "refine": 0, "finalists": 1, "slack": 1.0, "estimate": 4},
     "default": {"parts": {1: 8, 3: 4, 7: 4, 0: 2, 2: 1}, "n3": 64, "rotations": 4,
-                "iters": 1, "piters": 2, "refine": 1, "finalists": 2, "slack": 1.5,
-                "estimate": 4},
+                "iters": 0, "piters": 2, "refine": 1, "finalists": 2, "slack": 1.5,
+                "estimate": 6},
     "best": {"parts": {1: 16, 3: 16, 7: 16, 0: 8, 2: 8}, "n3": 64, "rotations": 4,
-             "iters": 1, "piters": 2, "refine": 2, "finalists": 8, "slack": 1.5,
-             "estimate": 4},
+             "iters": 0, "piters": 2, "refine": 2, "finalists": 8, "slack": 1.5,
+             "estimate": 6},
 }
 #: Blocks per workgroup (one thread each) per quality.
 THREADS = {"fast": 64, "default": 64, "best": 64}
@@ -65,7 +68,7 @@ _PARTITIONS = {0: 16, 1: 64, 2: 64, 3: 64, 7: 64}  # partitions each mode may us
 
 #: Bump when the kernel changes the bytes it writes (the encoder's version also carries
 #: :func:`kernel_digest`, so a WGSL or preset edit changes cache keys even without a bump).
-KERNEL_VERSION = 2
+KERNEL_VERSION = 3
 BLOCK_BYTES = 16
 
 
