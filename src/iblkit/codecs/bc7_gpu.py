@@ -41,18 +41,18 @@ if TYPE_CHECKING:
 #: ``estimate`` bit 1, every p-bit combination); the ``finalists`` least estimates get the
 #: full fit (``piters`` refits over every p-bit combination, exact palette search, ``refine``
 #: rounds of +-1 steps). Partitioned estimates stop above ``slack`` times the best
-#: unpartitioned error. ``default``/``best`` (kernel version 3): every p-bit combination
-#: and no refit; the nearest p-bits made modes 0 and 3 estimate 2-4x their full fits on
-#: low-error blocks (PBR roughness, near-flat), so their good partitions were dropped.
+#: unpartitioned error. (``estimate`` 6 with ``iters`` 0 for ``default``/``best``, every
+#: p-bit combination and no refit, gave +0.02 / +0.01 dB corpus mean at ~1.07x the time:
+#: not taken, docs/benchmarks.md "Kernel version 3".)
 GPU_QUALITY: dict[str, dict[str, Any]] = {
     "fast": {"parts": {1: 2, 3: 1, 7: 1, 0: 1, 2: 1}, "n3": 16, "rotations": 1, "iters": 1,
              "piters": 1, "refine": 0, "finalists": 1, "slack": 1.0, "estimate": 4},
     "default": {"parts": {1: 8, 3: 4, 7: 4, 0: 2, 2: 1}, "n3": 64, "rotations": 4,
-                "iters": 0, "piters": 2, "refine": 1, "finalists": 2, "slack": 1.5,
-                "estimate": 6},
+                "iters": 1, "piters": 2, "refine": 1, "finalists": 2, "slack": 1.5,
+                "estimate": 4},
     "best": {"parts": {1: 16, 3: 16, 7: 16, 0: 8, 2: 8}, "n3": 64, "rotations": 4,
-             "iters": 0, "piters": 2, "refine": 2, "finalists": 8, "slack": 1.5,
-             "estimate": 6},
+             "iters": 1, "piters": 2, "refine": 2, "finalists": 8, "slack": 1.5,
+             "estimate": 4},
 }
 #: Blocks per workgroup (one thread each) per quality.
 THREADS = {"fast": 64, "default": 64, "best": 64}

@@ -23,7 +23,8 @@
 //    `refine` rounds of +-1 steps on each stored endpoint value.
 // 4. Near-lossless blocks (best unpartitioned error <= NEAR_LOSSLESS), with refinement on:
 //    mode 1's best-ranked partition gets the full fit too, if its ranking cost is below
-//    that error (kernel version 3: estimates cannot see the exact fits refinement finds).
+//    a quarter of that error (kernel version 3: estimates cannot see the exact fits that
+//    refinement finds).
 // The least full error wins, ties to the earlier candidate. Opaque blocks decode with alpha
 // exactly 255: modes 6 and 7 keep both p-bits 1 there, the others reach 255 by construction;
 // mode 7 is skipped on blocks of alpha 255 where mode 3 is searched (same index bits, more
@@ -82,8 +83,9 @@ override EXACT_ALPHA: bool = true;
 
 const MAX_RANK: u32 = 16u;   // ranked partitions kept per list
 const MAX_FINALS: u32 = 8u;  // finalists
-// Blocks whose best unpartitioned error is at most this (1 per texel) are near-lossless.
-const NEAR_LOSSLESS: f32 = 16.0;
+// Blocks whose best unpartitioned error is at most this are near-lossless (a looser 16 fired
+// on 39 % of the corpus's blocks, for the same ramp and ~0.002 dB elsewhere).
+const NEAR_LOSSLESS: f32 = 4.0;
 
 // Per thread (one block): its texels (0..255) and ranked partition lists.
 var<private> tex: array<vec4<f32>, 16>;
@@ -808,13 +810,14 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     // 4. Full fits of the finalists, in order of their estimates (ties to the earlier
     // candidate); one must be strictly better to replace the block so far.
-    // 5. Near-lossless blocks, after the finalists: mode 1's best-ranked partition also gets the full fit
-    // when its ranking cost is under the bound, whatever its estimate. There an exact fit needs
+    // 5. Near-lossless blocks, after the finalists: mode 1's best-ranked partition also gets
+    // the full fit when its ranking cost is under a quarter of the bound, whatever its
+    // estimate. There an exact fit needs
     // the refinement steps, which estimates lack (the 16-bit ramp: estimates 29-42 for fits of
     // error 0, above slack x bound = 1.5); so only with refinement. Mode 1's rank 0 is the
     // first candidate after modes 6, 5, 4 (ORDER).
     var rescue = NONE;
-    if bound <= NEAR_LOSSLESS && params.refine > 0u && list1.n > 0u && list1.cost[0] < bound
+    if bound <= NEAR_LOSSLESS && params.refine > 0u && list1.n > 0u && list1.cost[0] < bound * 0.25
        && cands[params.early] == 1u {
         rescue = params.early;
     }
