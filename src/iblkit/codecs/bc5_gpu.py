@@ -50,7 +50,7 @@ def encode_bc5_levels(
 ) -> list[bytes]:
     """BC5 blocks (R, G) of each (H, W, 4) uint8 level: as few submissions as fit a storage
     binding (levels larger than one are cut into strips of block rows; same bytes)."""
-    return encode_in_batches(ctx, levels, lambda c, lv: _encode(c, lv, timer, 2))
+    return _encode_levels(ctx, levels, timer, 2)
 
 
 def encode_bc4_levels(
@@ -58,7 +58,12 @@ def encode_bc4_levels(
 ) -> list[bytes]:
     """BC4 blocks (R) of each (H, W, 4) uint8 level, as :func:`encode_bc5_levels`: each block
     is the R half of that level's BC5 block."""
-    return encode_in_batches(ctx, levels, lambda c, lv: _encode(c, lv, timer, 1))
+    return _encode_levels(ctx, levels, timer, 1)
+
+
+def _encode_levels(ctx: GpuContext, levels: Sequence[np.ndarray], timer: PassTimer | None,
+                   channels: int) -> list[bytes]:
+    return encode_in_batches(ctx, levels, lambda c, lv: _encode(c, lv, timer, channels))
 
 
 def _encode(ctx: GpuContext, levels: Sequence[np.ndarray], timer: PassTimer | None,
@@ -129,8 +134,7 @@ class _ChannelSearchEncoder(GpuEncoderBase):
         """Encode a whole mip chain in one submission (or in the batcher's, shared)."""
         if self.batcher is not None:
             return self.batcher.encode(bc5_kernel(self.channels), levels)
-        return encode_in_batches(self.ctx, levels,
-                                 lambda c, lv: _encode(c, lv, None, self.channels))
+        return _encode_levels(self.ctx, levels, None, self.channels)
 
 
 class GpuBc5Encoder(_ChannelSearchEncoder):
