@@ -339,3 +339,23 @@ def test_batch_on_gltf_takes_the_materials_modes(tmp_path, capsys):
     records = json.loads(capsys.readouterr().out)["items"]
     wall = next(r for r in records if r["input"].endswith("wall.png"))
     assert "iblkit.alpha" not in read_ktx2(tmp_path / "kept" / wall["outputs"][0]).key_values
+
+
+def test_the_material_corpus_takes_the_pbr_set_all_or_nothing(tmp_path):
+    """A partial copy of the PBR set (a GPU host's carry held the base colour alone) leaves
+    the PBR items out instead of failing on the first missing map."""
+    import shutil
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from benchmarks.texture_corpus import material_files
+
+    from testenv import DATA
+
+    part = tmp_path / DATA.material
+    part.mkdir()
+    shutil.copy(DATA.pbr_map("basecolor"), part)
+    names = [m.name for m in material_files(tmp_path / "a", part, 32, 32)]
+    assert names and not any(n.startswith(("pbr", "ORM", "metallic")) for n in names)
+    full = [m.name for m in material_files(tmp_path / "b", DATA.pbr, 32, 32)]
+    assert sum(n.startswith("pbr") for n in full) == 3 and set(names) < set(full)
