@@ -323,7 +323,13 @@ BC7_PARAMS = (
     Param("bc5", "yes", "also BC5 (bench_bc7_gpu.py --no-bc5: bc5=no)"),
     Param("threads", "", "also this tree's BC7 with these threads per block (--threads)"),
     Param("runs", "3", "timed encodes per chain after a warm one (median)", smoke="1"),
+    Param("stages", "no", "also this tree's BC7 search cut after each stage (stages=yes): "
+          "modes 6/5/4 alone, + partition ranking, + estimates; the rest is the finalists"),
 )
+#: The search cut after a stage (bc7-gpu stages=yes): settings that leave the later stages
+#: nothing to do. "early": no partitioned candidates (modes 6, 5, 4 alone); "rank": the
+#: partitions ranked, every estimate stopped at once (slack 0); "estimates": no finalists.
+BC7_STAGES = ("early", "rank", "estimates")
 
 #: The child: only the API both trees have (encode_*_levels with a PassTimer).
 _BC7_CHILD = r"""
@@ -353,6 +359,18 @@ class Counting:
 def run(kind, levels, timer=None):
     if kind == "bc5":
         return encode_bc5_levels(ctx, levels, timer=timer)
+    if "~" in kind:  # quality~stage: the search cut after a stage (this tree's kernel only)
+        from iblkit.codecs import bc7_gpu
+
+        q, stage = kind.split("~")
+        saved = bc7_gpu.GPU_QUALITY[q]
+        cut = {"early": {"parts": {m: 0 for m in saved["parts"]}}, "rank": {"slack": 0.0},
+               "estimates": {"finalists": 0}}[stage]
+        bc7_gpu.GPU_QUALITY[q] = {**saved, **cut}
+        try:
+            return encode_bc7_levels(ctx, levels, quality=q, timer=timer)
+        finally:
+            bc7_gpu.GPU_QUALITY[q] = saved
     if "@" in kind:  # quality@threads per block (this tree's kernel only)
         from iblkit.codecs.bc7_gpu import encode_bc7_detailed
 
@@ -461,6 +479,8 @@ def run_bc7_gpu(opts: Options) -> dict[str, Any]:
     rows, digests = [], {}
     for name, src in trees if opts.rep % 2 == 0 else trees[::-1]:
         extra = [f"{q}@{t}" for q in qualities for t in threads] if name == "this" else []
+        if name == "this" and opts.flag("stages"):
+            extra += [f"{q}~{st}" for q in qualities for st in BC7_STAGES]
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(
             p for p in (str(src), os.environ.get("PYTHONPATH")) if p))
         job = json.dumps({"sizes": sizes, "kinds": kinds + extra, "runs": int(opts.param("runs"))})
@@ -474,7 +494,8 @@ def run_bc7_gpu(opts: Options) -> dict[str, Any]:
                 continue
             r = json.loads(line)
             gpu = r["gpu_ms"] if r["gpu_ms"] is not None else r["wall_ms"]
-            enc = "bc5" if r["kind"] == "bc5" else f"bc7 {r['kind'].replace('@', ', threads ')}"
+            enc = "bc5" if r["kind"] == "bc5" else "bc7 " + r["kind"].replace(
+                "@", ", threads ").replace("~", ", up to ")
             case = f"{r['size']}² + mips, {enc} ({name})"
             digests[case] = r["hash"]
             rows.append(row(case, "iblkit", r["wall_ms"] / 1e3,

@@ -1,7 +1,7 @@
 // BC5 and BC4 encoder: one thread per channel of a 4x4 block (BC5: R and G, each an
 // independent BC4 block; BC4: R alone, CHANNELS = 1), TPB threads per workgroup, no workgroup
 // memory or barriers (kernel version 2, issue 29; version 1 had one workgroup of 64 threads
-// per block and a serial reduction).
+// per block and a serial reduction; version 3 searches in f32, see `cost`, same bytes).
 //
 // One dispatch encodes the blocks of every level (and texture) it is given as one flat list,
 // as bc7_encode.wgsl does: thread g takes channel g % CHANNELS of block g / CHANNELS, found
@@ -15,7 +15,7 @@
 // ties to the earliest candidate in the order (mode, e0, e1): the thread tries them in that
 // order and keeps a later one only when strictly better, so the bytes are those of version 1
 // (which split the candidates over threads and took the least (error, candidate)) on every
-// run, workgroup size and driver (integer arithmetic throughout).
+// run, workgroup size and driver (exact arithmetic throughout: integers, in f32 below 2^24).
 
 struct Params { blocks: u32, levels: u32, radius: u32, pad0: u32 }
 
@@ -41,24 +41,32 @@ fn palette(e0: i32, e1: i32, i: i32) -> i32 {
     return (e0 * (6 - i) + e1 * (i - 1)) / 5;
 }
 
-// This thread's channel of its block.
+// This thread's channel of its block: as integers (extremes, packing) and as four vec4 of
+// floats (the search).
 var<private> cur: array<i32, 16>;
+var<private> v0: vec4<f32>;
+var<private> v1: vec4<f32>;
+var<private> v2: vec4<f32>;
+var<private> v3: vec4<f32>;
 
-// Squared error of the channel in `cur` for endpoints e0, e1 (indices: nearest entry).
-fn cost(e0: i32, e1: i32) -> i32 {
-    var pal: array<i32, 8>;
-    for (var i = 0; i < 8; i++) { pal[i] = palette(e0, e1, i); }
-    var err = 0;
-    for (var t = 0u; t < 16u; t++) {
-        let x = cur[t];
-        var best = 1 << 20;
-        for (var i = 0; i < 8; i++) {
-            let d = pal[i] - x;
-            best = min(best, d * d);
-        }
-        err += best;
+// Squared error of the channel for endpoints e0, e1 (indices: nearest entry). Kernel version
+// 3: in f32 on the texels as vectors, each palette entry an abs and a min per texel (a GPU's
+// float rate is about twice its integer rate; no per-thread array in the loop). Exact: every
+// value is an integer below 2^24 (16 x 255^2 at most), so the sums and their order are the
+// integer version's.
+fn cost(e0: i32, e1: i32) -> f32 {
+    var b0 = vec4<f32>(512.0);
+    var b1 = b0;
+    var b2 = b0;
+    var b3 = b0;
+    for (var i = 0; i < 8; i++) {
+        let p = vec4<f32>(f32(palette(e0, e1, i)));
+        b0 = min(b0, abs(v0 - p));
+        b1 = min(b1, abs(v1 - p));
+        b2 = min(b2, abs(v2 - p));
+        b3 = min(b3, abs(v3 - p));
     }
-    return err;
+    return dot(b0, b0) + dot(b1, b1) + dot(b2, b2) + dot(b3, b3);
 }
 
 // The 64-bit BC4 block (low, high) of the channel in `cur` for endpoints e0, e1.
@@ -99,22 +107,6 @@ fn extremes() -> vec4<i32> {
     return vec4<i32>(mn, mx, mn6, mx6);
 }
 
-// Endpoints of candidate j of a channel: j = (mode * side + a) * side + b; mode 0 is
-// e0 > e1 around (max, min), mode 1 e0 <= e1 around (min6, max6). (-1, -1): not a valid one
-// (an endpoint clamped, or the wrong order for its mode).
-fn endpoints(j: u32, ex: vec4<i32>, r: i32) -> vec2<i32> {
-    let side = u32(2 * r + 1);
-    let mode = j / (side * side);
-    let a = i32((j / side) % side) - r;
-    let b = i32(j % side) - r;
-    let e0 = select(ex.y, ex.z, mode == 1u) + a;
-    let e1 = select(ex.x, ex.w, mode == 1u) + b;
-    let inside = e0 >= 0 && e0 <= 255 && e1 >= 0 && e1 <= 255;
-    let ordered = select(e0 > e1, e0 <= e1, mode == 1u);
-    if !inside || !ordered { return vec2<i32>(-1); }
-    return vec2<i32>(e0, e1);
-}
-
 @compute @workgroup_size(TPB, 1, 1)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) t: u32) {
@@ -129,17 +121,28 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         let y = min((b / lv.bw) * 4u + (i >> 2u), lv.height - 1u);
         cur[i] = i32((src[lv.texels + y * lv.width + x] >> (8u * c)) & 0xFFu);
     }
+    v0 = vec4<f32>(f32(cur[0]), f32(cur[1]), f32(cur[2]), f32(cur[3]));
+    v1 = vec4<f32>(f32(cur[4]), f32(cur[5]), f32(cur[6]), f32(cur[7]));
+    v2 = vec4<f32>(f32(cur[8]), f32(cur[9]), f32(cur[10]), f32(cur[11]));
+    v3 = vec4<f32>(f32(cur[12]), f32(cur[13]), f32(cur[14]), f32(cur[15]));
     let ex = extremes();
     var e = vec2<i32>(ex.x, ex.x);  // a flat channel is exact with e0 = e1
     if ex.x != ex.y {
+        // candidates in the order (mode, e0, e1): mode 0 (e0 > e1) around (max, min), mode 1
+        // (e0 <= e1) around (min6, max6), each endpoint within `radius`, clamped ones skipped
         let r = i32(params.radius);
-        let side = u32(2 * r + 1);
-        var best = WORST;
-        for (var j = 0u; j < 2u * side * side; j++) {
-            let cand = endpoints(j, ex, r);
-            if cand.x >= 0 {
-                let cc = cost(cand.x, cand.y);
-                if cc < best { best = cc; e = cand; }
+        var best = f32(WORST);
+        for (var mode = 0; mode < 2; mode++) {
+            let c0 = select(ex.y, ex.z, mode == 1);
+            let c1 = select(ex.x, ex.w, mode == 1);
+            for (var e0 = max(c0 - r, 0); e0 <= min(c0 + r, 255); e0++) {
+                // e1 within radius of c1 and on the mode's side of e0
+                let lo = max(c1 - r, select(0, e0, mode == 1));
+                let hi = min(c1 + r, select(e0 - 1, 255, mode == 1));
+                for (var e1 = lo; e1 <= hi; e1++) {
+                    let cc = cost(e0, e1);
+                    if cc < best { best = cc; e = vec2<i32>(e0, e1); }
+                }
             }
         }
     }

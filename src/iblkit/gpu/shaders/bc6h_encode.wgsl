@@ -46,6 +46,8 @@ struct Params {
     wide_perturb: u32, // passes of +-1 endpoint-code search on a wide block's best
 }
 
+//!include bc_weights
+
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var src: texture_2d_array<f32>;
 // (mode-1) * 82 + stream bit -> endpoint * 48 + channel * 16 + value bit (0xFFFF: mode bits)
@@ -57,11 +59,13 @@ const PART_MASK = array<u32, 32>(
     0xC800u, 0xFFECu, 0xFE80u, 0xE800u, 0xFFE8u, 0xFF00u, 0xFFF0u, 0xF000u,
     0xF710u, 0x008Eu, 0x7100u, 0x08CEu, 0x008Cu, 0x7310u, 0x3100u, 0x8CCEu,
     0x088Cu, 0x3110u, 0x6666u, 0x366Cu, 0x17E8u, 0x0FF0u, 0x718Eu, 0x399Cu);
-const ANCHOR = array<u32, 32>(
-    15u, 15u, 15u, 15u, 15u, 15u, 15u, 15u, 15u, 15u, 15u, 15u, 15u, 15u, 15u, 15u,
-    15u, 2u, 8u, 2u, 2u, 8u, 8u, 15u, 2u, 8u, 2u, 2u, 8u, 8u, 2u, 2u);
-const W3 = array<i32, 8>(0, 9, 18, 27, 37, 46, 55, 64);
-const W4 = array<i32, 16>(0, 4, 9, 13, 17, 21, 26, 30, 34, 38, 43, 47, 51, 55, 60, 64);
+// The second subset's anchor texel of two-region partition p: 15 for p < 16, else 2 or 8, two
+// bits each (0: 15, 1: 2, 2: 8) in one word; not a constant array indexed by a variable (see
+// bc_weights.wgsl).
+fn anchor_of(p: u32) -> u32 {
+    let c = select(0u, (0x5a592964u >> (2u * (p & 15u))) & 3u, p >= 16u);
+    return select(select(8u, 2u, c == 1u), 15u, c == 0u);
+}
 // Per mode 1..14: mode bits, endpoint bits, delta bits (r | g << 8 | b << 16), transformed.
 const CODE = array<u32, 14>(0u, 1u, 2u, 6u, 10u, 14u, 18u, 22u, 26u, 30u, 3u, 7u, 11u, 15u);
 const EPB = array<u32, 14>(10u, 7u, 11u, 11u, 11u, 9u, 8u, 8u, 8u, 6u, 10u, 11u, 12u, 16u);
@@ -144,8 +148,7 @@ fn project(i: u32, a: vec3<f32>, b: vec3<f32>) -> f32 {
 }
 
 fn level_weight(levels: u32, k: u32) -> f32 {
-    if levels == 16u { return f32(W4[k]) / 64.0; }
-    return f32(W3[k]) / 64.0;
+    return f32(bc_weight(select(3u, 4u, levels == 16u), k)) / 64.0;
 }
 
 // Nearest palette level (by projection) of texel i on a..b.
@@ -316,13 +319,13 @@ fn assign_indices(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
         let fa = vec3<f32>((qa * 31) >> vec3<u32>(6u));
         let fb = vec3<f32>((qb * 31) >> vec3<u32>(6u));
         var top = levels - 1u;
-        if i == 0u || (two && s == 1u && i == ANCHOR[part]) { top = levels / 2u - 1u; }
+        if i == 0u || (two && s == 1u && i == anchor_of(part)) { top = levels / 2u - 1u; }
         let t = project(i, fa, fb) * f32(levels - 1u);
         let k0 = u32(clamp(floor(t), 0.0, f32(top)));
         let k1 = min(k0 + 1u, top);
-        var w0: i32;
-        var w1: i32;
-        if two { w0 = W3[k0]; w1 = W3[k1]; } else { w0 = W4[k0]; w1 = W4[k1]; }
+        let ib = select(4u, 3u, two);
+        let w0 = i32(bc_weight(ib, k0));
+        let w1 = i32(bc_weight(ib, k1));
         let e0 = texel_error(i, decode_texel(qa, qb, w0));
         let e1 = texel_error(i, decode_texel(qa, qb, w1));
         if e1 < e0 { cidx[i] = k1; err += e1; } else { cidx[i] = k0; err += e0; }
@@ -344,7 +347,7 @@ fn assign_indices_exact(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
     for (var e = 0u; e < 16u; e++) {
         let s = e / levels;
         let k = e % levels;
-        let y = unpack_h(decode_texel(ua[2u * s], ua[2u * s + 1u], select(W4[k], W3[k], two)));
+        let y = unpack_h(decode_texel(ua[2u * s], ua[2u * s + 1u], i32(bc_weight(select(4u, 3u, two), k))));
         pal_l[e] = log(vec3<f32>(1.0) + y);
         pal_t[e] = tonemapped(y);
     }
@@ -354,7 +357,7 @@ fn assign_indices_exact(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
         let fa = vec3<f32>((ua[2u * s] * 31) >> vec3<u32>(6u));
         let fb = vec3<f32>((ua[2u * s + 1u] * 31) >> vec3<u32>(6u));
         var top = levels - 1u;
-        if i == 0u || (two && s == 1u && i == ANCHOR[part]) { top = levels / 2u - 1u; }
+        if i == 0u || (two && s == 1u && i == anchor_of(part)) { top = levels / 2u - 1u; }
         let t = project(i, fa, fb) * f32(levels - 1u);
         let k0 = u32(clamp(floor(t), 0.0, f32(top)));
         let k1 = min(k0 + 1u, top);
@@ -374,7 +377,7 @@ fn assign(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
 // Orient each subset of fe so its anchor texel sits in the lower half of the palette.
 fn orient(part: u32, regions: u32) {
     for (var s = 0u; s < regions; s++) {
-        let anchor = select(0u, ANCHOR[part], s == 1u);
+        let anchor = select(0u, anchor_of(part), s == 1u);
         if project(anchor, fe[2u * s], fe[2u * s + 1u]) > 0.5 {
             let t = fe[2u * s];
             fe[2u * s] = fe[2u * s + 1u];
@@ -522,7 +525,7 @@ fn pack_best() -> vec4<u32> {
     let ib = select(4u, 3u, two);
     for (var i = 0u; i < 16u; i++) {
         var n = ib;
-        if i == 0u || (two && i == ANCHOR[best_part]) { n = ib - 1u; }
+        if i == 0u || (two && i == anchor_of(best_part)) { n = ib - 1u; }
         set_bits(&blk, pos, cidx[i], n);
         pos += n;
     }

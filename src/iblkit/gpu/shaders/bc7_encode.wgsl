@@ -55,6 +55,7 @@ struct Params {
 }
 
 //!include block_levels
+//!include bc_weights
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> src: array<u32>;
@@ -68,10 +69,6 @@ struct Params {
 @group(0) @binding(5) var<storage, read_write> out: array<vec4<u32>>;
 @group(0) @binding(6) var<storage, read_write> errs: array<f32>;  // each block's squared error
 
-const W2 = array<u32, 4>(0u, 21u, 43u, 64u);
-const W3 = array<u32, 8>(0u, 9u, 18u, 27u, 37u, 46u, 55u, 64u);
-const W4 = array<u32, 16>(0u, 4u, 9u, 13u, 17u, 21u, 26u, 30u, 34u, 38u, 43u, 47u, 51u, 55u,
-                          60u, 64u);
 const BIG: f32 = 3.0e38;
 const NONE: u32 = 0xFFFFFFFFu;
 
@@ -90,6 +87,7 @@ const NEAR_LOSSLESS: f32 = 4.0;
 // Per thread (one block): its texels (0..255) and ranked partition lists.
 var<private> tex: array<vec4<f32>, 16>;
 var<private> bmean: vec4<f32>;  // the block's mean
+var<private> ctex: array<vec4<f32>, 16>;  // tex - bmean, for the partition ranking
 struct Ranked {
     n: u32,
     id: array<u32, MAX_RANK>,
@@ -136,17 +134,20 @@ var<private> opaque: bool;
 var<private> bits: array<u32, 4>;
 var<private> bitpos: u32;
 
-fn weight(ib: u32, i: u32) -> u32 {
-    if ib == 2u { return W2[i]; }
-    if ib == 3u { return W3[i]; }
-    return W4[i];
+fn px(i: u32) -> vec4<f32> {
+    let v = tex[i];
+    // Rotation r swaps alpha with channel r - 1 (the decoder swaps back); swizzles, not a
+    // component indexed by a variable
+    if rot == 1u { return v.wyzx; }
+    if rot == 2u { return v.xwzy; }
+    if rot == 3u { return v.xywz; }
+    return v;
 }
 
-fn px(i: u32) -> vec4<f32> {
-    var v = tex[i];
-    // Rotation r swaps alpha with channel r - 1 (the decoder swaps back).
-    if rot > 0u { let t = v[rot - 1u]; v[rot - 1u] = v.w; v.w = t; }
-    return v;
+// The component of v in the lane that `lane` sets (exactly one).
+fn pick(v: vec4<u32>, lane: vec4<bool>) -> u32 {
+    let m = select(vec4<u32>(0u), v, lane);
+    return m.x | m.y | m.z | m.w;
 }
 
 fn subset(i: u32) -> u32 {
@@ -231,17 +232,17 @@ fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32, exa
             // the projection's entry, then (exact) its neighbours, lowest index first on ties;
             // written out, not a loop: lavapipe ends every loop of an invocation once their
             // iterations together pass 65535 (docs/textures.md)
-            let dm = (decode_ch(e0, e1, weight(ib, guess)) - p) * cm;
+            let dm = (decode_ch(e0, e1, bc_weight(ib, guess)) - p) * cm;
             var best = dot(dm, dm);
             var bi = guess;
             if exact {
                 if guess > 0u {
-                    let dl = (decode_ch(e0, e1, weight(ib, guess - 1u)) - p) * cm;
+                    let dl = (decode_ch(e0, e1, bc_weight(ib, guess - 1u)) - p) * cm;
                     let el = dot(dl, dl);
                     if el <= best { best = el; bi = guess - 1u; }
                 }
                 if guess < top {
-                    let du = (decode_ch(e0, e1, weight(ib, guess + 1u)) - p) * cm;
+                    let du = (decode_ch(e0, e1, bc_weight(ib, guess + 1u)) - p) * cm;
                     let eu = dot(du, du);
                     if eu < best { best = eu; bi = guess + 1u; }
                 }
@@ -323,7 +324,7 @@ fn refit(s: u32, ib: u32, e1: ptr<function, vec4<f32>>) -> vec4<f32> {
     for (var i = 0u; i < 16u; i++) {
         if subset(i) == s {
             let p = px(i);
-            let b = f32(weight(ib, get4(bidx, i))) / 64.0;
+            let b = f32(bc_weight(ib, get4(bidx, i))) / 64.0;
             let a = 1.0 - b;
             saa += a * a;
             sab += a * b;
@@ -417,11 +418,15 @@ fn fit_subset(s: u32, slot: u32, cm: vec4<f32>, cb: u32, ab: u32, pbt: u32, ib: 
             c1 = bq1;
             p = bp;
             let lim = (1u << chan_bits(ch, cb, ab)) - 1u;
-            var v = select(c0[ch], c1[ch], j >= 8u);
+            // channel ch as a lane mask: selects, not components indexed by a variable
+            let lane = vec4<u32>(0u, 1u, 2u, 3u) == vec4<u32>(ch);
+            let upper = j >= 8u;
+            var v = pick(select(c0, c1, upper), lane);
             let down = (j & 1u) == 0u;
-            live = live && cm[ch] != 0.0 && select((v < lim), (v > 0u), down);
+            live = live && any(lane & (cm != vec4<f32>(0.0))) && select((v < lim), (v > 0u), down);
             v = select(v + 1u, v - 1u, down);
-            if j >= 8u { c1[ch] = v; } else { c0[ch] = v; }
+            c0 = select(c0, vec4<u32>(v), lane & vec4<bool>(!upper));
+            c1 = select(c1, vec4<u32>(v), lane & vec4<bool>(upper));
         }
         if live {
             let ev0 = dequantize(c0, cb, ab, has_p, p.x);
@@ -524,8 +529,8 @@ fn partition_cost(ns: u32, part: u32) -> vec2<f32> {
     var m2 = m1;
     for (var i = 0u; i < 16u; i++) {
         let s = subset(i);
-        if s == 1u { add_texel(&m1, tex[i] - bmean); }
-        if s == 2u { add_texel(&m2, tex[i] - bmean); }
+        if s == 1u { add_texel(&m1, ctex[i]); }
+        if s == 2u { add_texel(&m2, ctex[i]); }
     }
     let m0 = Moments(whole.n - m1.n - m2.n, whole.sum - m1.sum - m2.sum, whole.r0 - m1.r0 - m2.r0,
                      whole.r1 - m1.r1 - m2.r1, whole.r2 - m1.r2 - m2.r2, whole.r3 - m1.r3 - m2.r3);
@@ -539,19 +544,24 @@ fn partition_cost(ns: u32, part: u32) -> vec2<f32> {
     let c2 = m2.sum / max(m2.n, 1.0);
     var lo = vec3<f32>(BIG);
     var hi = vec3<f32>(-BIG);
+    var ts: array<f32, 16>;  // each texel's place on its subset's axis
     for (var i = 0u; i < 16u; i++) {
         let s = subset(i);
-        let v = tex[i] - bmean;
-        let t = select(select(dot(v - c0, a0), dot(v - c1, a1), s == 1u), dot(v - c2, a2), s == 2u);
-        lo[s] = min(lo[s], t);
-        hi[s] = max(hi[s], t);
+        let c = select(select(c0, c1, s == 1u), c2, s == 2u);
+        let a = select(select(a0, a1, s == 1u), a2, s == 2u);
+        let t = dot(ctex[i] - c, a);
+        ts[i] = t;
+        // (lane masks, not components indexed by a variable)
+        let lane = vec3<u32>(0u, 1u, 2u) == vec3<u32>(s);
+        lo = select(lo, min(lo, vec3<f32>(t)), lane);
+        hi = select(hi, max(hi, vec3<f32>(t)), lane);
     }
     var q = vec2<f32>(0.0);
     for (var i = 0u; i < 16u; i++) {
         let s = subset(i);
-        let v = tex[i] - bmean;
-        let t = select(select(dot(v - c0, a0), dot(v - c1, a1), s == 1u), dot(v - c2, a2), s == 2u);
-        q += vec2<f32>(ramp_error(t, lo[s], hi[s], 4.0), ramp_error(t, lo[s], hi[s], 8.0));
+        let l = select(select(lo.x, lo.y, s == 1u), lo.z, s == 2u);
+        let h = select(select(hi.x, hi.y, s == 1u), hi.z, s == 2u);
+        q += vec2<f32>(ramp_error(ts[i], l, h, 4.0), ramp_error(ts[i], l, h, 8.0));
     }
     return vec2<f32>(off) + q;
 }
@@ -761,7 +771,10 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     bmean = mean / 16.0;
     var m = Moments(0.0, vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0),
                     vec4<f32>(0.0));
-    for (var i = 0u; i < 16u; i++) { add_texel(&m, tex[i] - bmean); }
+    for (var i = 0u; i < 16u; i++) {
+        ctex[i] = tex[i] - bmean;
+        add_texel(&m, ctex[i]);
+    }
     whole = m;
     // 1. The candidates without partitions (modes 6, 5, 4): full fits (estimate bit 2) or
     // estimates; the best full one is the block so far, ties to the earlier candidate.

@@ -1,0 +1,13 @@
+// The BC6H/BC7 interpolation weights (of 64) for 2-, 3- and 4-bit indices. Include with
+// `//!include bc_weights`.
+//
+// The format's tables are floor((64 i + top / 2) / top), top = 2^bits - 1; computed here, not
+// looked up: a constant array indexed by a variable is copied into each call's local memory by
+// some compilers (lavapipe: BC7 `default` took 3.6x as long with the tables, same bytes).
+// Exact: each reciprocal below rounds up and 64 i + top / 2 < 2^10 (tests compare with the
+// tables of the format).
+fn bc_weight(bits: u32, i: u32) -> u32 {
+    let top = (1u << bits) - 1u;
+    let r = select(select(0.06666667, 0.14285715, bits == 3u), 0.33333334, bits == 2u);
+    return u32(floor(f32(64u * i + (top >> 1u)) * r));
+}
