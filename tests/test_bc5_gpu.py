@@ -111,7 +111,28 @@ def _bc4_reference(x: np.ndarray, radius: int = 4) -> bytes:
     return bits.to_bytes(8, "little")
 
 
-def test_blocks_are_the_reference_search_for_any_workgroup_size(ctx):
+def _search_types(ctx) -> list[bool]:
+    """f16 search (where the device has shader-f16) and f32: the same bytes."""
+    return [False] + ([True] if ctx.has("shader-f16") else [])
+
+
+def test_palette_reciprocals_floor_every_numerator_exactly():
+    """The kernel's floor(n * R7), floor(n * R5) in f32 (a correctly rounded product, as
+    Vulkan requires) equal n // 7 and n // 5 for every numerator it forms (n <= 7 x 255)."""
+    import re
+
+    from iblkit.gpu.kernels import shader_source
+
+    src = shader_source("bc5_encode")
+    for name, div in (("R7", 7), ("R5", 5)):
+        r = np.float32(re.search(rf"const {name}: f32 = ([0-9.]+);", src).group(1))
+        n = np.arange(7 * 255 + 1)
+        got = np.floor(n.astype(np.float32) * r).astype(np.int64)
+        np.testing.assert_array_equal(got, n // div)
+
+
+@pytest.mark.parametrize("f16", [False, True])
+def test_blocks_are_the_reference_search_for_any_workgroup_size(ctx, f16):
     from iblkit.codecs.bc5_gpu import record_bc5
     from iblkit.codecs.gpu_levels import submit_recorded
 
@@ -121,9 +142,11 @@ def test_blocks_are_the_reference_search_for_any_workgroup_size(ctx):
     img[4:8, :4, :2] = 9  # flat
     img[8:, :, 1] = rng.integers(100, 108, (4, 20))  # a narrow range
     outs = []
+    if f16 not in _search_types(ctx):
+        pytest.skip("no shader-f16 on this device")
     for threads in (16, 64, 128):
         enc = ctx.device.create_command_encoder()
-        rec = record_bc5(ctx, enc, [img], threads=threads)
+        rec = record_bc5(ctx, enc, [img], threads=threads, f16=f16)
         (blocks,) = submit_recorded(ctx, enc, [rec], None).wait()
         outs.append(blocks[0])
     assert outs[0] == outs[1] == outs[2]
@@ -141,7 +164,8 @@ def _bc4_blocks_of(img: np.ndarray, channel: int) -> bytes:
                     for by in range(h // 4) for bx in range(w // 4))
 
 
-def test_bc4_blocks_are_the_reference_search_for_any_workgroup_size(ctx):
+@pytest.mark.parametrize("f16", [False, True])
+def test_bc4_blocks_are_the_reference_search_for_any_workgroup_size(ctx, f16):
     from iblkit.codecs.bc5_gpu import record_bc5
     from iblkit.codecs.gpu_levels import submit_recorded
 
@@ -151,10 +175,13 @@ def test_bc4_blocks_are_the_reference_search_for_any_workgroup_size(ctx):
     img[4:8, :4, 0] = 9  # flat
     img[8:, 8:, 0] = rng.integers(100, 108, (4, 8))  # a narrow range
     outs = []
+    if f16 not in _search_types(ctx):
+        pytest.skip("no shader-f16 on this device")
     for threads in (16, 64):
         enc = ctx.device.create_command_encoder()
         (blocks,) = submit_recorded(
-            ctx, enc, [record_bc5(ctx, enc, [img], threads=threads, channels=1)], None).wait()
+            ctx, enc, [record_bc5(ctx, enc, [img], threads=threads, channels=1, f16=f16)],
+            None).wait()
         outs.append(blocks[0])
     assert outs[0] == outs[1] == _bc4_blocks_of(img, 0)  # channel R only, 8 bytes a block
     assert encode_bc4_levels(ctx, [img])[0] == outs[0]

@@ -259,10 +259,10 @@ def test_textures_on_many_threads_stay_within_the_limit(tmp_path, monkeypatch):
     assert held and 1 <= max(held) <= 2 and memory.TEXTURES.items == 0
 
 
-@pytest.mark.parametrize(("cores", "expected"), [(None, 1), (1, 1), (2, 2), (8, 8), (16, 16),
-                                                 (64, 16)])
-def test_textures_in_flight_default_to_one_per_core_at_most_sixteen(tmp_path, monkeypatch,
-                                                                    cores, expected):
+@pytest.mark.parametrize(("cores", "expected"), [(None, 1), (1, 1), (2, 2), (8, 8), (16, 8),
+                                                 (64, 8)])
+def test_textures_in_flight_default_to_one_per_core_at_most_eight(tmp_path, monkeypatch,
+                                                                  cores, expected):
     import concurrent.futures
 
     import imagecodecs

@@ -342,6 +342,7 @@ from iblkit.gpu import PassTimer, get_context
 
 ctx = get_context()
 job = json.loads(sys.argv[1])
+WARM_S = 0.5  # seconds of warm encodes before each timed case
 
 
 class Counting:
@@ -397,9 +398,14 @@ for size in job["sizes"]:
     levels = chain(size)
     texels = sum(lv.shape[0] * lv.shape[1] for lv in levels)
     for kind in job["kinds"]:
-        # compile, allocate and bring the GPU's clocks up (one cold encode measured 2-6x the
-        # steady figure on an H100), then the median of job["runs"] encodes back to back
+        # compile, allocate and bring the GPU's clocks up: one cold encode measured 2-6x the
+        # steady figure on an H100, and after a single warm one 4096² `fast` (30 ms) still
+        # varied 30-80 ms between repetitions; so warm encodes for WARM_S at least, then the
+        # median of job["runs"] encodes back to back
+        warm_until = time.perf_counter() + WARM_S
         run(kind, levels)
+        while time.perf_counter() < warm_until:
+            run(kind, levels)
         runs = [timed(kind, levels) for _ in range(job["runs"])]
         blocks, _, _, passes, submissions = runs[0]
         if any(r[0] != blocks for r in runs):

@@ -23,7 +23,7 @@ from iblkit.texture.options import PRESETS, TextureOptions
 from iblkit.texture.roles import Role, TextureResult
 
 #: What ``--jobs`` defaults to, as --help says it.
-JOBS_HELP = ("textures processed in parallel (default: min(16, CPU cores); their memory stays "
+JOBS_HELP = ("textures processed in parallel (default: min(8, CPU cores); their memory stays "
              "within the image limit together)")
 
 

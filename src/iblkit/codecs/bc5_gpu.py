@@ -24,7 +24,7 @@ from iblkit.codecs.gpu_levels import (
 )
 from iblkit.errors import UsageError
 from iblkit.gpu.bindings import bind, uniform
-from iblkit.gpu.kernels import PassTimer, record_pass, split_workgroups
+from iblkit.gpu.kernels import PassTimer, record_pass, shader_source, split_workgroups
 from iblkit.gpu.resources import COPY_SRC, STORAGE
 
 if TYPE_CHECKING:
@@ -78,12 +78,12 @@ def _encode(ctx: GpuContext, levels: Sequence[np.ndarray], timer: PassTimer | No
 
 def record_bc5(
     ctx: GpuContext, enc: Any, levels: Sequence[np.ndarray], *, timer: PassTimer | None = None,
-    threads: int = THREADS, channels: int = 2,
+    threads: int = THREADS, channels: int = 2, f16: bool | None = None,
 ) -> Recorded:
     """Record the BC5 (``channels`` 2) or BC4 (1) dispatch of ``levels`` (one, for all of
     them) into ``enc`` (shared with other work of one submission); ``finish`` gives the
-    blocks per level. ``threads``: block channels per workgroup, 16, 32, 64 or 128 (the bytes
-    do not depend on it)."""
+    blocks per level. ``threads``: block channels per workgroup, 16, 32, 64 or 128; ``f16``:
+    the search in f16 (None: :func:`f16_search`). Neither changes the bytes."""
     if threads not in (16, 32, 64, 128):
         raise UsageError(f"bc5 threads {threads}", "use 16, 32, 64 or 128")
     if channels not in (1, 2):
@@ -91,7 +91,9 @@ def record_bc5(
     flat = flat_blocks(ctx, levels)
     n, block_bytes = flat.blocks, 8 * channels
     out = ctx.device.create_buffer(size=max(16, n * block_bytes), usage=STORAGE | COPY_SRC)
-    pipeline = ctx.pipeline("bc5_encode", TPB=threads, CHANNELS=channels)
+    if f16 is None:
+        f16 = f16_search(ctx)
+    pipeline = _pipeline(ctx, f16, TPB=threads, CHANNELS=channels)
     params = uniform(ctx, "bc5_encode", "params", PARAMS, blocks=n, levels=len(levels),
                      radius=RADIUS, pad0=0)
     group = bind(ctx, pipeline, "bc5_encode", params=params, src=flat.texels, levels=flat.table,
@@ -100,6 +102,26 @@ def record_bc5(
                 timer=timer, name="bc5" if channels == 2 else "bc4")
     return Recorded([(out, max(16, n * block_bytes))],
                     lambda raw: flat.split(raw[0], block_bytes))
+
+
+def f16_search(ctx: GpuContext) -> bool:
+    """Whether the search runs in f16 by default: on a GPU with shader-f16 (NVIDIA runs two
+    f16 lanes an instruction), not on a CPU driver (lavapipe emulates f16: 80x slower)."""
+    return ctx.has("shader-f16") and ctx.info.adapter_type != "CPU"
+
+
+def _pipeline(ctx: GpuContext, f16: bool, **constants: float) -> Any:
+    """The kernel's pipeline with its search in f32, or in f16 (the same text with
+    ``enable f16;`` and the search type alias ``SS`` set to f16)."""
+    if not f16:
+        return ctx.pipeline("bc5_encode", **constants)
+    if not ctx.has("shader-f16"):
+        raise UsageError("bc5 f16 search", "this device has no shader-f16; use f16=False")
+    code = shader_source("bc5_encode")
+    if "alias SS = f32;" not in code:
+        raise RuntimeError("bc5_encode.wgsl: no `alias SS = f32;` to switch to f16")
+    return ctx.pipeline("bc5_encode", code="enable f16;\n" + code.replace(
+        "alias SS = f32;", "alias SS = f16;"), **constants)
 
 
 def bc5_kernel(channels: int = 2) -> Kernel:

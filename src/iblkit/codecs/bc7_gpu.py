@@ -54,8 +54,9 @@ GPU_QUALITY: dict[str, dict[str, Any]] = {
              "iters": 1, "piters": 2, "refine": 2, "finalists": 8, "slack": 1.5,
              "estimate": 4},
 }
-#: Blocks per workgroup (one thread each) per quality.
-THREADS = {"fast": 64, "default": 64, "best": 64}
+#: Blocks per workgroup (one thread each) per quality: 128 ran 5-6 % faster than 64 on an
+#: H100 (`fast` and `default`, 4096² chains, 2026-12-24 and 2026-12-25; same bytes).
+THREADS = {"fast": 128, "default": 128, "best": 128}
 #: The kernel's uniform (``struct Params`` in bc7_encode.wgsl; tests compare).
 PARAMS = np.dtype([(n, "<u4") for n in ("blocks", "levels", "candidates", "early", "iters",
                                         "piters", "refine", "finalists", "k1", "k2", "k0",

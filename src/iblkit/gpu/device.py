@@ -27,6 +27,7 @@ OPTIONAL_FEATURES = (
     "timestamp-query",
     "float32-filterable",
     "texture-format16bit-norm",
+    "shader-f16",  # the BC5/BC4 search in f16 (codecs/bc5_gpu.py)
 )
 
 #: Limits raised to the adapter's maximum, because large cubemaps and equirects need them.

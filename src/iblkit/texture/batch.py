@@ -39,8 +39,10 @@ from iblkit.texture.roles import Role, TextureResult, as_role
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tga")
 #: Most textures in flight by default: one per core up to this. Their memory is bounded by
 #: ``io.memory.TEXTURES`` (a texture waits until its modelled peak fits beside the others'),
-#: not by fewer threads; past this the GIL, not the cores, limits the host's share.
-MAX_DEFAULT_JOBS = 16
+#: not by fewer threads; past this the GIL, not the cores, limits the host's share: on a
+#: 16-core H100 host 48 textures of 1024² ran at 15.2 / 19.1 / 20.6 / 13.4 textures/s with
+#: 4 / 6 / 8 / 16 threads (2026-12-25, docs/benchmarks.md).
+MAX_DEFAULT_JOBS = 8
 
 
 def default_jobs() -> int:

@@ -41,32 +41,74 @@ fn palette(e0: i32, e1: i32, i: i32) -> i32 {
     return (e0 * (6 - i) + e1 * (i - 1)) / 5;
 }
 
-// This thread's channel of its block: as integers (extremes, packing) and as four vec4 of
-// floats (the search).
+// The search's number type: f32, or f16 on a GPU with shader-f16 (bc5_gpu.py, `f16_search`,
+// then compiles this text with `enable f16;` and SS = f16: NVIDIA runs two f16 lanes an
+// instruction; lavapipe emulates f16, 80x slower). Either is exact: texels, palette entries and their differences are integers
+// of at most 255 (f16 holds integers to 2048), and the squares are summed in f32.
+alias SS = f32;
+alias SV = vec4<SS>;
+
+// This thread's channel of its block: as integers (extremes, packing) and as four vectors
+// (the search), with each texel's distance to the nearer of 0 and 255 (mode 1's fixed entries,
+// the same for every candidate).
 var<private> cur: array<i32, 16>;
-var<private> v0: vec4<f32>;
-var<private> v1: vec4<f32>;
-var<private> v2: vec4<f32>;
-var<private> v3: vec4<f32>;
+var<private> v0: SV;
+var<private> v1: SV;
+var<private> v2: SV;
+var<private> v3: SV;
+var<private> z0: SV;
+var<private> z1: SV;
+var<private> z2: SV;
+var<private> z3: SV;
+
+// floor(n / 7) and floor(n / 5) for integers n <= 7 x 255 as a product: both reciprocals round
+// up, so multiples land on their quotient and the others stay below the next one (checked
+// over every n in the tests' reference).
+const R7: f32 = 0.14285715;
+const R5: f32 = 0.2;
+
+fn sq(x: SV) -> f32 {
+    let y = vec4<f32>(x);
+    return dot(y, y);
+}
 
 // Squared error of the channel for endpoints e0, e1 (indices: nearest entry). Kernel version
-// 3: in f32 on the texels as vectors, each palette entry an abs and a min per texel (a GPU's
-// float rate is about twice its integer rate; no per-thread array in the loop). Exact: every
-// value is an integer below 2^24 (16 x 255^2 at most), so the sums and their order are the
-// integer version's.
+// 3: in floats on the texels as vectors, each interpolated palette entry an abs and a min per
+// texel (a GPU's float rate is about twice its integer rate; no per-thread array in the loop);
+// mode 1 starts from the distances to 0 and 255. Exact: every value is an integer below 2^24
+// (16 x 255^2 at most), so the sums and their order are the integer version's.
 fn cost(e0: i32, e1: i32) -> f32 {
-    var b0 = vec4<f32>(512.0);
-    var b1 = b0;
-    var b2 = b0;
-    var b3 = b0;
-    for (var i = 0; i < 8; i++) {
-        let p = vec4<f32>(f32(palette(e0, e1, i)));
-        b0 = min(b0, abs(v0 - p));
-        b1 = min(b1, abs(v1 - p));
-        b2 = min(b2, abs(v2 - p));
-        b3 = min(b3, abs(v3 - p));
+    let a = f32(e0);
+    let b = f32(e1);
+    let va = SV(SS(a));
+    let vb = SV(SS(b));
+    var b0 = min(abs(v0 - va), abs(v0 - vb));
+    var b1 = min(abs(v1 - va), abs(v1 - vb));
+    var b2 = min(abs(v2 - va), abs(v2 - vb));
+    var b3 = min(abs(v3 - va), abs(v3 - vb));
+    if e0 > e1 {
+        for (var i = 2; i < 8; i++) {
+            let p = SV(SS(floor((a * f32(8 - i) + b * f32(i - 1)) * R7)));
+            b0 = min(b0, abs(v0 - p));
+            b1 = min(b1, abs(v1 - p));
+            b2 = min(b2, abs(v2 - p));
+            b3 = min(b3, abs(v3 - p));
+        }
+    } else {
+        // mode 1: 6 interpolated values plus 0 and 255
+        b0 = min(b0, z0);
+        b1 = min(b1, z1);
+        b2 = min(b2, z2);
+        b3 = min(b3, z3);
+        for (var i = 2; i < 6; i++) {
+            let p = SV(SS(floor((a * f32(6 - i) + b * f32(i - 1)) * R5)));
+            b0 = min(b0, abs(v0 - p));
+            b1 = min(b1, abs(v1 - p));
+            b2 = min(b2, abs(v2 - p));
+            b3 = min(b3, abs(v3 - p));
+        }
     }
-    return dot(b0, b0) + dot(b1, b1) + dot(b2, b2) + dot(b3, b3);
+    return sq(b0) + sq(b1) + sq(b2) + sq(b3);
 }
 
 // The 64-bit BC4 block (low, high) of the channel in `cur` for endpoints e0, e1.
@@ -121,10 +163,14 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         let y = min((b / lv.bw) * 4u + (i >> 2u), lv.height - 1u);
         cur[i] = i32((src[lv.texels + y * lv.width + x] >> (8u * c)) & 0xFFu);
     }
-    v0 = vec4<f32>(f32(cur[0]), f32(cur[1]), f32(cur[2]), f32(cur[3]));
-    v1 = vec4<f32>(f32(cur[4]), f32(cur[5]), f32(cur[6]), f32(cur[7]));
-    v2 = vec4<f32>(f32(cur[8]), f32(cur[9]), f32(cur[10]), f32(cur[11]));
-    v3 = vec4<f32>(f32(cur[12]), f32(cur[13]), f32(cur[14]), f32(cur[15]));
+    v0 = SV(vec4<f32>(f32(cur[0]), f32(cur[1]), f32(cur[2]), f32(cur[3])));
+    v1 = SV(vec4<f32>(f32(cur[4]), f32(cur[5]), f32(cur[6]), f32(cur[7])));
+    v2 = SV(vec4<f32>(f32(cur[8]), f32(cur[9]), f32(cur[10]), f32(cur[11])));
+    v3 = SV(vec4<f32>(f32(cur[12]), f32(cur[13]), f32(cur[14]), f32(cur[15])));
+    z0 = min(v0, SV(SS(255.0)) - v0);
+    z1 = min(v1, SV(SS(255.0)) - v1);
+    z2 = min(v2, SV(SS(255.0)) - v2);
+    z3 = min(v3, SV(SS(255.0)) - v3);
     let ex = extremes();
     var e = vec2<i32>(ex.x, ex.x);  // a flat channel is exact with e0 = e1
     if ex.x != ex.y {
