@@ -82,7 +82,8 @@ timeout 60 python3 -m benchmarks run --only bake-stages --repeat 2 --timeout 50 
 tar -C /tmp -czf $OUT/i32b.tgz i32b_new1 i32b_new2 i32b_base1 i32b_base2 i32b_stages 2>/dev/null
 fi
 if [ "$part" = 29 ]; then
-# issue 29, call 1 (~200 s): this tree against a copy whose BC5/BC4 search stays in f32
+# issue 29, call 1 (~450 s): every preset, stage and workgroup size; then this tree against a
+# copy whose BC5/BC4 search stays in f32
 # (src/ with codecs/bc5_gpu.py from .devtmp/v; built here, so the carry holds kilobytes),
 # then the tests on this driver. Earlier variants (2026-12-25 01:11 UTC: BC7 texels as packed
 # words or in vec4<u32> registers, 10-47 % slower) are in docs/benchmarks.md.
@@ -90,6 +91,9 @@ if [ "$part" = 29 ]; then
 # (tests that need the other maps are deselected).
 tree() { rm -rf /tmp/tree_$1 && mkdir -p /tmp/tree_$1 && cp -r src/iblkit /tmp/tree_$1/ && cp .devtmp/v/$2 /tmp/tree_$1/iblkit/$3; }
 tree f32 bc5_gpu_f32.py codecs/bc5_gpu.py
+sec bc7 gpu, issue 29: every preset and BC5, the BC7 search stages, 64 and 128 threads
+timeout 280 python3 -m benchmarks run --only bc7-gpu --repeat 2 --timeout 130 --budget 135 --param sizes=512,2048,4096 --param stages=yes --param threads=64,128 --out /tmp/bc7final 2>&1 | tee -a $L; st $?
+tar -C /tmp -czf $OUT/bc7final.tgz bc7final 2>/dev/null
 sec bc7 gpu, issue 29: this tree against the f32 BC5 search, fast/default BC7 and BC5
 timeout 150 python3 -m benchmarks run --only bc7-gpu --repeat 2 --base /tmp/tree_f32 --timeout 70 --budget 75 --param sizes=2048,4096 --param quality=fast,default --out /tmp/bc7f16 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/bc7f16.tgz bc7f16 2>/dev/null
@@ -97,12 +101,11 @@ sec tests on this driver: GPU BC7/BC5/BC4, weights, batches, BC6H, loop budget
 timeout 110 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 100 tests/test_bc7_gpu.py tests/test_bc5_gpu.py tests/test_bc_weights.py tests/test_gpu_batch.py tests/test_bc4_bc1.py tests/test_bc6h.py tests/test_bc6h_stress.py tests/test_gpu_loop_budget.py tests/test_alpha.py --deselect tests/test_alpha.py::test_the_material_corpus_takes_the_pbr_set_all_or_nothing --deselect tests/test_bc5_gpu.py::test_bc4_quality_at_least_the_cpu_search_on_the_shared_maps --deselect tests/test_bc6h.py::test_default_beats_ispc_basic_on_real_faces > $OUT/pytest29.txt 2>&1; st $?; tail -25 $OUT/pytest29.txt >> $L
 fi
 if [ "$part" = 29b ]; then
-# issue 29, call 2 (~130 s), on the same warm machine: batches at the default 8 texture
-# threads (2026-12-25: 4, 6, 8, 16 threads gave 15.2, 19.1, 20.6, 13.4 textures/s)
-for j in 8; do
-  sec gpu batch and batch textures, issue 29 item 3, jobs $j
-  timeout 160 python3 -m benchmarks run --only gpu-batch,batch-textures --repeat 2 --timeout 70 --budget 130 --param count=48 --param sizes=256,512,1024 --param size=1024 --param preset=default --param jobs=$j --out /tmp/gpubatch$j 2>&1 | tee -a $L; st $?
-  tar -C /tmp -czf $OUT/gpubatch$j.tgz gpubatch$j 2>/dev/null
-done
+# issue 29, call 2 (~130 s), on the same warm machine: batches with the default texture
+# threads, min(8, cores) (2026-12-25: 4, 6, 8, 16 threads gave 15.2, 19.1, 20.6, 13.4
+# textures/s)
+sec gpu batch and batch textures, issue 29 item 3, default jobs
+timeout 160 python3 -m benchmarks run --only gpu-batch,batch-textures --repeat 2 --timeout 70 --budget 130 --param count=48 --param sizes=256,512,1024 --param size=1024 --param preset=default --out /tmp/gpubatch 2>&1 | tee -a $L; st $?
+tar -C /tmp -czf $OUT/gpubatch.tgz gpubatch 2>/dev/null
 fi
 sec done

@@ -321,7 +321,8 @@ BC7_PARAMS = (
           smoke="32,64", quick="512,1024"),
     Param("quality", "fast,default,best", "BC7 qualities (--quality)", smoke="fast"),
     Param("bc5", "yes", "also BC5 (bench_bc7_gpu.py --no-bc5: bc5=no)"),
-    Param("threads", "", "also this tree's BC7 with these threads per block (--threads)"),
+    Param("threads", "", "also this tree's BC7 (and BC5) with these threads a workgroup "
+          "(--threads)"),
     Param("runs", "3", "timed encodes per chain after a warm one (median)", smoke="1"),
     Param("stages", "no", "also this tree's BC7 search cut after each stage (stages=yes): "
           "modes 6/5/4 alone, + partition ranking, + estimates; the rest is the finalists"),
@@ -333,7 +334,7 @@ BC7_STAGES = ("early", "rank", "estimates")
 
 #: The child: only the API both trees have (encode_*_levels with a PassTimer).
 _BC7_CHILD = r"""
-import hashlib, json, resource, statistics, sys, time
+import hashlib, json, resource, shutil, statistics, subprocess, sys, time
 sys.path.insert(0, sys.argv[2])
 from benchmarks.workloads.gpu_textures import chain
 from iblkit.codecs.bc5_gpu import encode_bc5_levels
@@ -343,6 +344,15 @@ from iblkit.gpu import PassTimer, get_context
 ctx = get_context()
 job = json.loads(sys.argv[1])
 WARM_S = 0.5  # seconds of warm encodes before each timed case
+PRIME_S = 1.5  # seconds of `default` encodes of the largest chain before the first case
+
+
+def sm_clock():  # the GPU's SM clock in MHz now (NVIDIA: nvidia-smi), else None
+    if shutil.which("nvidia-smi") is None:
+        return None
+    out = subprocess.run(["nvidia-smi", "--query-gpu=clocks.sm", "--format=csv,noheader,nounits"],
+                         capture_output=True, text=True).stdout.split()
+    return float(out[0]) if out and out[0].replace(".", "").isdigit() else None
 
 
 class Counting:
@@ -360,6 +370,13 @@ class Counting:
 def run(kind, levels, timer=None):
     if kind == "bc5":
         return encode_bc5_levels(ctx, levels, timer=timer)
+    if kind.startswith("bc5@"):  # bc5@threads per workgroup (this tree's kernel only)
+        from iblkit.codecs.bc5_gpu import record_bc5
+        from iblkit.codecs.gpu_levels import submit_recorded
+
+        enc = ctx.device.create_command_encoder()
+        rec = record_bc5(ctx, enc, levels, timer=timer, threads=int(kind[4:]))
+        return submit_recorded(ctx, enc, [rec], timer).wait()[0]
     if "~" in kind:  # quality~stage: the search cut after a stage (this tree's kernel only)
         from iblkit.codecs import bc7_gpu
 
@@ -394,8 +411,15 @@ def timed(kind, levels):
     return blocks, wall, gpu, len(names), submissions
 
 
-for size in job["sizes"]:
-    levels = chain(size)
+# An H100's SM clock stays at 0.5-1.1 GHz under light, intermittent load (4096² `fast`:
+# 54 ms at 1125 MHz, 31.5 ms at 1980) and drops while the host builds a chain: every chain is
+# built first, the GPU primed with `default` encodes of the largest, and each case reports
+# the clock after its timed encodes (sm_mhz).
+chains = {size: chain(size) for size in job["sizes"]}
+prime_until = time.perf_counter() + PRIME_S
+while time.perf_counter() < prime_until:
+    encode_bc7_levels(ctx, chains[max(chains)], quality="default")
+for size, levels in chains.items():
     texels = sum(lv.shape[0] * lv.shape[1] for lv in levels)
     for kind in job["kinds"]:
         # compile, allocate and bring the GPU's clocks up: one cold encode measured 2-6x the
@@ -417,6 +441,7 @@ for size in job["sizes"]:
                           "wall_ms": wall, "gpu_ms": gpu, "passes": passes,
                           "submissions": submissions, "hash": digest,
                           "gpu_ms_min": min(r[2] for r in runs) if gpu is not None else None,
+                          "sm_mhz": sm_clock(),
                           "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}),
               flush=True)
 """
@@ -484,7 +509,7 @@ def run_bc7_gpu(opts: Options) -> dict[str, Any]:
         "fast", "default", "best")) if opts.rep == 0 else {}
     rows, digests = [], {}
     for name, src in trees if opts.rep % 2 == 0 else trees[::-1]:
-        extra = [f"{q}@{t}" for q in qualities for t in threads] if name == "this" else []
+        extra = [f"{q}@{t}" for q in kinds for t in threads] if name == "this" else []
         if name == "this" and opts.flag("stages"):
             extra += [f"{q}~{st}" for q in qualities for st in BC7_STAGES]
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(
@@ -500,8 +525,8 @@ def run_bc7_gpu(opts: Options) -> dict[str, Any]:
                 continue
             r = json.loads(line)
             gpu = r["gpu_ms"] if r["gpu_ms"] is not None else r["wall_ms"]
-            enc = "bc5" if r["kind"] == "bc5" else "bc7 " + r["kind"].replace(
-                "@", ", threads ").replace("~", ", up to ")
+            kind = r["kind"].replace("@", ", threads ").replace("~", ", up to ")
+            enc = kind if kind.startswith("bc5") else f"bc7 {kind}"
             case = f"{r['size']}² + mips, {enc} ({name})"
             digests[case] = r["hash"]
             rows.append(row(case, "iblkit", r["wall_ms"] / 1e3,
@@ -509,6 +534,7 @@ def run_bc7_gpu(opts: Options) -> dict[str, Any]:
                             gpu_ms_min=r["gpu_ms_min"],
                             mtexel=r["texels"] / 1e6, gtexel_per_s=r["texels"] / gpu / 1e6,
                             gpu_busy=gpu / r["wall_ms"], passes=r["passes"],
-                            submissions=r["submissions"], child_peak_rss_mb=r["rss_mb"]))
+                            submissions=r["submissions"], child_peak_rss_mb=r["rss_mb"],
+                            **({"sm_mhz": r["sm_mhz"]} if r.get("sm_mhz") else {})))
     same_each_repetition(opts, "bc7-gpu", digests)  # "same bytes each run"
     return {"rows": rows, "info": info}

@@ -23,8 +23,9 @@ from iblkit.codecs.gpu_levels import (
     submit_recorded,
 )
 from iblkit.errors import UsageError
+from iblkit.gpu import kernels
 from iblkit.gpu.bindings import bind, uniform
-from iblkit.gpu.kernels import PassTimer, record_pass, shader_source, split_workgroups
+from iblkit.gpu.kernels import PassTimer, record_pass, split_workgroups
 from iblkit.gpu.resources import COPY_SRC, STORAGE
 
 if TYPE_CHECKING:
@@ -117,7 +118,7 @@ def _pipeline(ctx: GpuContext, f16: bool, **constants: float) -> Any:
         return ctx.pipeline("bc5_encode", **constants)
     if not ctx.has("shader-f16"):
         raise UsageError("bc5 f16 search", "this device has no shader-f16; use f16=False")
-    code = shader_source("bc5_encode")
+    code = kernels.shader_source("bc5_encode")  # (tests swap the module's function)
     if "alias SS = f32;" not in code:
         raise RuntimeError("bc5_encode.wgsl: no `alias SS = f32;` to switch to f16")
     return ctx.pipeline("bc5_encode", code="enable f16;\n" + code.replace(
