@@ -535,6 +535,7 @@ def run_bc7_gpu(opts: Options) -> dict[str, Any]:
                             mtexel=r["texels"] / 1e6, gtexel_per_s=r["texels"] / gpu / 1e6,
                             gpu_busy=gpu / r["wall_ms"], passes=r["passes"],
                             submissions=r["submissions"], child_peak_rss_mb=r["rss_mb"],
+                            sha256=r["hash"][:16],  # same bytes across trees and drivers
                             **({"sm_mhz": r["sm_mhz"]} if r.get("sm_mhz") else {})))
     same_each_repetition(opts, "bc7-gpu", digests)  # "same bytes each run"
     return {"rows": rows, "info": info}
