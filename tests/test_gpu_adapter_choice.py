@@ -16,7 +16,7 @@ class FakeAdapter:
         self.info = {"device": name, "vendor": "v", "backend_type": backend,
                      "adapter_type": adapter_type, "description": f"{name} driver",
                      "vendor_id": 1, "device_id": 2}
-        self.features = {"timestamp-query", "shader-f16"}
+        self.features = {"timestamp-query", "shader-f16", "shader-f64"}
         self.limits = {"max-buffer-size": 1 << 30, "max-compute-workgroups-per-dimension": 65535}
         self.requested_features: list[str] | None = None
 
@@ -117,5 +117,6 @@ def test_the_device_asks_only_for_features_iblkit_uses(fake):
     nvidia = FakeAdapter("NVIDIA H200", "DiscreteGPU")
     fake(nvidia, [nvidia])
     ctx = device.GpuContext(None)
-    assert nvidia.requested_features == ["timestamp-query"]  # shader-f16: available, unused
-    assert ctx.features == {"timestamp-query"}
+    # shader-f64: available, unused (shader-f16: the BC5/BC4 search)
+    assert nvidia.requested_features == ["shader-f16", "timestamp-query"]
+    assert ctx.features == {"shader-f16", "timestamp-query"}
