@@ -9,7 +9,7 @@ import re
 
 import numpy as np
 
-from iblkit.gpu.kernels import shader_source
+from iblkit.gpu.kernels import record_pass, shader_source
 from iblkit.gpu.resources import COPY_SRC, STORAGE, empty_buffer, read_buffer
 
 # Khronos Data Format Specification, BC7 and BC6H: weights of 2-, 3- and 4-bit indices
@@ -44,11 +44,7 @@ def test_computed_weights_and_anchors_are_the_formats_tables(ctx):
     group = ctx.device.create_bind_group(layout=pipe.get_bind_group_layout(0), entries=[
         {"binding": 0, "resource": {"buffer": out, "offset": 0, "size": out.size}}])
     enc = ctx.device.create_command_encoder()
-    cp = enc.begin_compute_pass()
-    cp.set_pipeline(pipe)
-    cp.set_bind_group(0, group)
-    cp.dispatch_workgroups(2, 1, 1)
-    cp.end()
+    record_pass(enc, pipe, group, (2, 1, 1))
     ctx.queue.submit([enc.finish()])
     got = np.frombuffer(read_buffer(ctx, out), np.uint32)
     for bits, table in WEIGHTS.items():
