@@ -60,6 +60,12 @@ var<private> z0: SV;
 var<private> z1: SV;
 var<private> z2: SV;
 var<private> z3: SV;
+// ... and to the nearest of the entries that e0 fixes (e0; mode 1 also 0 and 255): set once
+// per e0 by `fix_e0`, not per candidate.
+var<private> u0: SV;
+var<private> u1: SV;
+var<private> u2: SV;
+var<private> u3: SV;
 
 // floor(n / 7) and floor(n / 5) for integers n <= 7 x 255 as a product: both reciprocals round
 // up, so multiples land on their quotient and the others stay below the next one (checked
@@ -72,20 +78,33 @@ fn sq(x: SV) -> f32 {
     return dot(y, y);
 }
 
-// Squared error of the channel for endpoints e0, e1 (indices: nearest entry). Kernel version
-// 3: in floats on the texels as vectors, each interpolated palette entry an abs and a min per
-// texel (a GPU's float rate is about twice its integer rate; no per-thread array in the loop);
-// mode 1 starts from the distances to 0 and 255. Exact: every value is an integer below 2^24
-// (16 x 255^2 at most), so the sums and their order are the integer version's.
+fn fix_e0(e0: i32, mode1: bool) {
+    let va = SV(SS(f32(e0)));
+    u0 = abs(v0 - va);
+    u1 = abs(v1 - va);
+    u2 = abs(v2 - va);
+    u3 = abs(v3 - va);
+    if mode1 {
+        u0 = min(u0, z0);
+        u1 = min(u1, z1);
+        u2 = min(u2, z2);
+        u3 = min(u3, z3);
+    }
+}
+
+// Squared error of the channel for endpoints e0, e1 (indices: nearest entry; `fix_e0` ran for
+// this e0). Kernel version 3: in floats on the texels as vectors, each palette entry an abs
+// and a min per texel (a GPU's float rate is about twice its integer rate; no per-thread array
+// in the loop). Exact: every value is an integer below 2^24 (16 x 255^2 at most), so the sums
+// and their order are the integer version's.
 fn cost(e0: i32, e1: i32) -> f32 {
     let a = f32(e0);
     let b = f32(e1);
-    let va = SV(SS(a));
     let vb = SV(SS(b));
-    var b0 = min(abs(v0 - va), abs(v0 - vb));
-    var b1 = min(abs(v1 - va), abs(v1 - vb));
-    var b2 = min(abs(v2 - va), abs(v2 - vb));
-    var b3 = min(abs(v3 - va), abs(v3 - vb));
+    var b0 = min(u0, abs(v0 - vb));
+    var b1 = min(u1, abs(v1 - vb));
+    var b2 = min(u2, abs(v2 - vb));
+    var b3 = min(u3, abs(v3 - vb));
     if e0 > e1 {
         for (var i = 2; i < 8; i++) {
             let p = SV(SS(floor((a * f32(8 - i) + b * f32(i - 1)) * R7)));
@@ -95,11 +114,7 @@ fn cost(e0: i32, e1: i32) -> f32 {
             b3 = min(b3, abs(v3 - p));
         }
     } else {
-        // mode 1: 6 interpolated values plus 0 and 255
-        b0 = min(b0, z0);
-        b1 = min(b1, z1);
-        b2 = min(b2, z2);
-        b3 = min(b3, z3);
+        // mode 1: 6 interpolated values (0 and 255 are in u)
         for (var i = 2; i < 6; i++) {
             let p = SV(SS(floor((a * f32(6 - i) + b * f32(i - 1)) * R5)));
             b0 = min(b0, abs(v0 - p));
@@ -185,6 +200,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                 // e1 within radius of c1 and on the mode's side of e0
                 let lo = max(c1 - r, select(0, e0, mode == 1));
                 let hi = min(c1 + r, select(e0 - 1, 255, mode == 1));
+                fix_e0(e0, mode == 1);
                 for (var e1 = lo; e1 <= hi; e1++) {
                     let cc = cost(e0, e1);
                     if cc < best { best = cc; e = vec2<i32>(e0, e1); }
