@@ -60,6 +60,21 @@ def test_angles_are_the_cross_product_formula():
     assert np.array_equal(quality.angle_deg(a, b), want)
 
 
+def test_angles_from_bc5_rg_are_the_decoded_normals_angles():
+    """The quality figures' per-component gather gives the bits of decoding the normals whole
+    and measuring the angle (both from the formulas above)."""
+    rg = RNG.integers(0, 256, (50001, 2), dtype=np.uint8)
+    t = RNG.normal(size=(50001, 3)).astype(np.float32)
+    t /= np.linalg.norm(t, axis=-1, keepdims=True)
+    want = quality.angle_deg(quality.decoded_normals(rg), t)
+    assert np.array_equal(quality.decoded_angle_deg(rg, t), want)
+    # a level's rows, read through strided views
+    rg2 = RNG.integers(0, 256, (40, 60, 3), dtype=np.uint8)[:, ::2, 1:]
+    t2 = RNG.normal(size=(40, 30, 4)).astype(np.float32)[..., :3]
+    assert np.array_equal(quality.decoded_angle_deg(rg2, t2),
+                          quality.angle_deg(quality.decoded_normals(rg2), t2))
+
+
 def test_normalize_is_the_norm_formula_and_keeps_flat_for_zero():
     v = RNG.normal(size=(129, 77, 3)).astype(np.float32)
     v[3, 4] = 0.0

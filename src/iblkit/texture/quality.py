@@ -131,12 +131,35 @@ def _normal_table() -> np.ndarray:
     return table
 
 
+@functools.cache
+def _normal_components() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_normal_table`'s x, y and z columns, each contiguous: a gather per component
+    gives contiguous float64 arrays (no (N, 3) copy to slice and convert)."""
+    cols = tuple(np.ascontiguousarray(_normal_table()[:, i]) for i in range(3))
+    for c in cols:
+        c.flags.writeable = False
+    return cols  # type: ignore[return-value]
+
+
 def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angle between unit vectors (..., 3) in degrees (atan2 form: accurate for tiny angles).
     Written per component, in the order of ``np.cross`` and ``np.linalg.norm`` (same bits,
     without their copies)."""
-    a0, a1, a2 = (a[..., i].astype(np.float64) for i in range(3))
-    b0, b1, b2 = (b[..., i].astype(np.float64) for i in range(3))
+    return _angle_of([a[..., i].astype(np.float64, copy=False) for i in range(3)],
+                     [b[..., i].astype(np.float64, copy=False) for i in range(3)])
+
+
+def decoded_angle_deg(rg_u8: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``angle_deg(decoded_normals(rg_u8), b)``, the same bits, gathering each component of
+    the decoded normals on its own (a third of the host time of a normal map's figures)."""
+    idx = rg_u8[..., 0].astype(np.intp) * 256 + rg_u8[..., 1]
+    return _angle_of([c[idx] for c in _normal_components()],
+                     [b[..., i].astype(np.float64, copy=False) for i in range(3)])
+
+
+def _angle_of(a: Sequence[np.ndarray], b: Sequence[np.ndarray]) -> np.ndarray:
+    a0, a1, a2 = a
+    b0, b1, b2 = b
     c0 = a1 * b2 - a2 * b1
     c1 = a2 * b0 - a0 * b2
     c2 = a0 * b1 - a1 * b0
@@ -163,7 +186,7 @@ def normal_quality(
             first = a - r0 * w
             t = true.get(r0, r1).reshape(-1, 3)[first : first + b - a]
             g = got[r0:r1].reshape(-1, got.shape[2])[first : first + b - a]
-            return angle_deg(decoded_normals(g), t)
+            return decoded_angle_deg(g, t)
 
         level_sum, level_max = pairwise_sum(angles, h * w, max(ANGLE_VALUES, 32 * w))
         if i == 0:
