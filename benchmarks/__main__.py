@@ -28,6 +28,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--only", help="comma-separated workload names (see `list`)")
     run.add_argument("--no-companions", action="store_true",
                      help="with --only: do not add the peers and follow-up steps")
+    run.add_argument("--no-skips", action="store_true",
+                     help="a workload skipped (a package or data missing) is a failure: for "
+                     "runs whose figures are wanted, e.g. on a GPU host")
     run.add_argument("--repeat", type=int, help="repetitions per workload (default 3, quick 1)")
     run.add_argument("--out", type=Path, help="results folder (default benchmarks/results/TAG)")
     run.add_argument("--budget", type=float, metavar="S",
@@ -120,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     with harness.stopped_by_signals() as stop:
         record = suite.run()
     print(harness.markdown(record))
-    failed = harness.failed_workloads(record)
+    failed = harness.failed_workloads(record, skips=args.no_skips)
     if failed:
         # a run whose workloads failed is not a benchmark result: say so and exit non-zero
         print(f"benchmarks: error: {len(failed)} of {len(names)} workload(s) failed: "

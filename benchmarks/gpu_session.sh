@@ -29,7 +29,7 @@ nvidia-smi --query-gpu=name,driver_version --format=csv,noheader 2>&1 | tee -a $
 if [ "$part" = 1 ]; then
 sec bc7 gpu, issue 29: one dispatch per submission against the pass-per-level kernels
 # was bench_bc7_gpu.py --sizes 512,1024,2048,4096 --runs 2 --base ... --time-limit 190
-timeout 200 python3 -m benchmarks run --only bc7-gpu --repeat 2 --base .devtmp/base/src --timeout 90 --budget 100 --param sizes=512,1024,2048,4096 --out /tmp/bc7gpu 2>&1 | tee -a $L; st $?
+timeout 200 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base .devtmp/base/src --timeout 90 --budget 100 --param sizes=512,1024,2048,4096 --out /tmp/bc7gpu 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/bc7gpu.tgz bc7gpu 2>/dev/null
 sec tests on this driver: GPU BC7/BC5, bindings, BC4 decode, BC6H stress, alpha, targets, prefilter
 timeout 170 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 160 tests/test_bc7_gpu.py tests/test_bc5_gpu.py tests/test_gpu_batch.py tests/test_bindings.py tests/test_bc4_bc1.py tests/test_bc6h_stress.py tests/test_alpha.py tests/test_bevy.py tests/test_bake_targets.py tests/test_prefilter.py tests/test_host_speed.py > $OUT/pytest1.txt 2>&1; st $?; tail -25 $OUT/pytest1.txt >> $L
@@ -37,7 +37,7 @@ sec bench bake-1k bake-8k processes, issue 32
 # processes: iblkit bake and glTF-IBL-Sampler (GGX 256²×8, 512²×10, Lambertian 32²) as whole
 # processes, alternated; the harness compiles missing bytecode first and exits non-zero
 # (124 on `timeout`'s SIGTERM, with the record so far saved) when anything ran out of time
-timeout 170 python3 -m benchmarks run --only bake-1k,bake-8k,processes --no-companions --repeat 3 --timeout 50 --out /tmp/after 2>&1 | tee -a $L; st $?
+timeout 170 python3 -m benchmarks run --no-skips --only bake-1k,bake-8k,processes --no-companions --repeat 3 --timeout 50 --out /tmp/after 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/after.tgz after 2>/dev/null
 fi
 
@@ -45,15 +45,15 @@ if [ "$part" = 2 ]; then
 sec pytest, the whole fast suite on this driver
 timeout 150 python3 -m pytest -q -m "not slow" -p no:cacheprovider -n 14 --timeout 100 tests > $OUT/pytest.txt 2>&1; st $?; tail -30 $OUT/pytest.txt >> $L
 sec batch-bake and host stages against the tree before, issue 32
-timeout 130 python3 -m benchmarks run --only bake-stages,batch-bake --repeat 2 --timeout 55 --base .devtmp/base/src --out /tmp/i32 2>&1 | tee -a $L; st $?
+timeout 130 python3 -m benchmarks run --no-skips --only bake-stages,batch-bake --repeat 2 --timeout 55 --base .devtmp/base/src --out /tmp/i32 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/i32.tgz i32 2>/dev/null
 sec gpu batch and batch textures, issue 29 item 3
 # count, preset and jobs go to both workloads; sizes is gpu-batch's, size batch-textures'
-timeout 140 python3 -m benchmarks run --only gpu-batch,batch-textures --repeat 2 --timeout 60 --budget 120 --param count=48 --param sizes=256,512,1024 --param size=1024 --param preset=default --param jobs=8 --out /tmp/gpubatch 2>&1 | tee -a $L; st $?
+timeout 140 python3 -m benchmarks run --no-skips --only gpu-batch,batch-textures --repeat 2 --timeout 60 --budget 120 --param count=48 --param sizes=256,512,1024 --param size=1024 --param preset=default --param jobs=8 --out /tmp/gpubatch 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/gpubatch.tgz gpubatch 2>/dev/null
 sec bc7 gpu threads per block, issue 29
 # was bench_bc7_gpu.py --sizes 2048,4096 --runs 2 --quality fast,default --no-bc5 --threads 32,64,128 --time-limit 70
-timeout 80 python3 -m benchmarks run --only bc7-gpu --repeat 2 --timeout 35 --budget 40 --param sizes=2048,4096 --param quality=fast,default --param bc5=no --param threads=32,64,128 --out /tmp/bc7threads 2>&1 | tee -a $L; st $?
+timeout 80 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --timeout 35 --budget 40 --param sizes=2048,4096 --param quality=fast,default --param bc5=no --param threads=32,64,128 --out /tmp/bc7threads 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/bc7threads.tgz bc7threads 2>/dev/null
 sec every workload twice at smoke sizes, issue 32 item 3
 timeout 100 python3 -m pytest -q -m slow -p no:cacheprovider tests/test_benchmarks_harness.py 2>&1 | tail -15 | tee -a $L; st $?
@@ -61,24 +61,24 @@ fi
 if [ "$part" = 3 ]; then
 sec issue 32 host levers after i32b: opening the GPU per step and per feature
 # was bench_device_open.py --runs 5 --time-limit 60
-timeout 70 python3 -m benchmarks run --only device-open --repeat 5 --timeout 55 --budget 60 --out /tmp/devopen 2>&1 | tee -a $L; st $?
+timeout 70 python3 -m benchmarks run --no-skips --only device-open --repeat 5 --timeout 55 --budget 60 --out /tmp/devopen 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/devopen.tgz devopen 2>/dev/null
 sec does one thread's GPU wait stall another's upload and submit on NVIDIA, issue 32 item 2
 # was bench_queue_lock.py --runs 3 --seconds 0.3
-timeout 40 python3 -m benchmarks run --only queue-lock --repeat 1 --timeout 35 --param runs=3 --param seconds=0.3 --out /tmp/qlock 2>&1 | tee -a $L; st $?
+timeout 40 python3 -m benchmarks run --no-skips --only queue-lock --repeat 1 --timeout 35 --param runs=3 --param seconds=0.3 --out /tmp/qlock 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/qlock.tgz qlock 2>/dev/null
 sec the host per 1024² texture, stage by stage, against the tree before the host paths, issue 29 item 3
 # thread CPU per stage with the GPU encoders (the base tree has no stages: its figure is the
 # call's thread CPU, which with encoder=gpu is the host's share plus the encode's submit)
-timeout 90 python3 -m benchmarks run --only texture-host --repeat 2 --timeout 40 --base .devtmp/host_base/src --param encoder=gpu --param preset=default --param runs=3 --out /tmp/thost 2>&1 | tee -a $L; st $?
+timeout 90 python3 -m benchmarks run --no-skips --only texture-host --repeat 2 --timeout 40 --base .devtmp/host_base/src --param encoder=gpu --param preset=default --param runs=3 --out /tmp/thost 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/thost.tgz thost 2>/dev/null
 sec batch-bake and bake-8k, the tree before i32b and this one alternated, issue 32
 B="PYTHONPATH=$PWD/.devtmp/i32b_base/src:$PYTHONPATH"
 for r in 1 2; do
-  timeout 75 python3 -m benchmarks run --only batch-bake,bake-8k --no-companions --repeat 1 --timeout 60 --out /tmp/i32b_new$r 2>&1 | tee -a $L; st $?
-  env "$B" timeout 75 python3 -m benchmarks run --only batch-bake,bake-8k --no-companions --repeat 1 --timeout 60 --out /tmp/i32b_base$r 2>&1 | tee -a $L; st $?
+  timeout 75 python3 -m benchmarks run --no-skips --only batch-bake,bake-8k --no-companions --repeat 1 --timeout 60 --out /tmp/i32b_new$r 2>&1 | tee -a $L; st $?
+  env "$B" timeout 75 python3 -m benchmarks run --no-skips --only batch-bake,bake-8k --no-companions --repeat 1 --timeout 60 --out /tmp/i32b_base$r 2>&1 | tee -a $L; st $?
 done
-timeout 60 python3 -m benchmarks run --only bake-stages --repeat 2 --timeout 50 --base .devtmp/i32b_base/src --out /tmp/i32b_stages 2>&1 | tee -a $L; st $?
+timeout 60 python3 -m benchmarks run --no-skips --only bake-stages --repeat 2 --timeout 50 --base .devtmp/i32b_base/src --out /tmp/i32b_stages 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/i32b.tgz i32b_new1 i32b_new2 i32b_base1 i32b_base2 i32b_stages 2>/dev/null
 fi
 if [ "$part" = 29 ]; then
@@ -92,10 +92,10 @@ if [ "$part" = 29 ]; then
 tree() { rm -rf /tmp/tree_$1 && mkdir -p /tmp/tree_$1 && cp -r src/iblkit /tmp/tree_$1/ && cp .devtmp/v/$2 /tmp/tree_$1/iblkit/$3; }
 tree f32 bc5_gpu_f32.py codecs/bc5_gpu.py
 sec bc7 gpu, issue 29: every preset and BC5, the BC7 search stages, 64 and 128 threads
-timeout 280 python3 -m benchmarks run --only bc7-gpu --repeat 2 --timeout 130 --budget 135 --param sizes=512,2048,4096 --param stages=yes --param threads=64,128 --out /tmp/bc7final 2>&1 | tee -a $L; st $?
+timeout 280 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --timeout 130 --budget 135 --param sizes=512,2048,4096 --param stages=yes --param threads=64,128 --out /tmp/bc7final 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/bc7final.tgz bc7final 2>/dev/null
 sec bc7 gpu, issue 29: this tree against the f32 BC5 search, fast/default BC7 and BC5
-timeout 150 python3 -m benchmarks run --only bc7-gpu --repeat 2 --base /tmp/tree_f32 --timeout 70 --budget 75 --param sizes=2048,4096 --param quality=fast,default --out /tmp/bc7f16 2>&1 | tee -a $L; st $?
+timeout 150 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_f32 --timeout 70 --budget 75 --param sizes=2048,4096 --param quality=fast,default --out /tmp/bc7f16 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/bc7f16.tgz bc7f16 2>/dev/null
 sec tests on this driver: GPU BC7/BC5/BC4, weights, batches, BC6H, loop budget
 timeout 110 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 100 tests/test_bc7_gpu.py tests/test_bc5_gpu.py tests/test_bc_weights.py tests/test_gpu_batch.py tests/test_bc4_bc1.py tests/test_bc6h.py tests/test_bc6h_stress.py tests/test_gpu_loop_budget.py tests/test_alpha.py --deselect tests/test_alpha.py::test_the_material_corpus_takes_the_pbr_set_all_or_nothing --deselect tests/test_bc5_gpu.py::test_bc4_quality_at_least_the_cpu_search_on_the_shared_maps --deselect tests/test_bc6h.py::test_default_beats_ispc_basic_on_real_faces > $OUT/pytest29.txt 2>&1; st $?; tail -25 $OUT/pytest29.txt >> $L
@@ -105,7 +105,7 @@ if [ "$part" = 29b ]; then
 # threads, min(8, cores) (2026-12-25: 4, 6, 8, 16 threads gave 15.2, 19.1, 20.6, 13.4
 # textures/s)
 sec gpu batch and batch textures, issue 29 item 3, default jobs
-timeout 160 python3 -m benchmarks run --only gpu-batch,batch-textures --repeat 2 --timeout 70 --budget 130 --param count=48 --param sizes=256,512,1024 --param size=1024 --param preset=default --out /tmp/gpubatch 2>&1 | tee -a $L; st $?
+timeout 160 python3 -m benchmarks run --no-skips --only gpu-batch,batch-textures --repeat 2 --timeout 70 --budget 130 --param count=48 --param sizes=256,512,1024 --param size=1024 --param preset=default --out /tmp/gpubatch 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/gpubatch.tgz gpubatch 2>/dev/null
 fi
 sec done

@@ -211,10 +211,16 @@ def markdown(record: dict[str, Any]) -> str:
     return report_markdown(record, derived_markdown(record))
 
 
-def failed_workloads(record: dict[str, Any]) -> list[tuple[str, str]]:
-    """(name, error) of every workload in ``record`` that failed; skips are not failures."""
-    return [(name, str(wl.get("error", "failed")))
-            for name, wl in record.get("workloads", {}).items() if wl.get("status") == "failed"]
+def failed_workloads(record: dict[str, Any], skips: bool = False) -> list[tuple[str, str]]:
+    """(name, error) of every workload in ``record`` that failed; skips are failures only
+    with ``skips`` (``run --no-skips``)."""
+    out = []
+    for name, wl in record.get("workloads", {}).items():
+        if wl.get("status") == "failed":
+            out.append((name, str(wl.get("error", "failed"))))
+        elif skips and wl.get("status") == "skipped":
+            out.append((name, f"skipped: {wl.get('reason', '')}"))
+    return out
 
 
 def _outcome(res: dict[str, Any]) -> dict[str, Any]:

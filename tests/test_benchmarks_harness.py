@@ -77,6 +77,9 @@ def test_run_exits_non_zero_and_names_the_failed_workload(tmp_path, capsys, monk
     monkeypatch.setenv("IBLKIT_BENCH_DATA", str(tmp_path / "absent"))
     assert main(args) == 0
     assert "failed" not in capsys.readouterr().err
+    # ... unless the run wants its figures
+    assert main([*args, "--no-skips"]) == 1
+    assert "alias (skipped: " in capsys.readouterr().err
 
 
 @needs_data
