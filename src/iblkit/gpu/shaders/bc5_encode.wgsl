@@ -1,7 +1,8 @@
 // BC5 and BC4 encoder: one thread per channel of a 4x4 block (BC5: R and G, each an
 // independent BC4 block; BC4: R alone, CHANNELS = 1), TPB threads per workgroup, no workgroup
 // memory or barriers (kernel version 2, issue 29; version 1 had one workgroup of 64 threads
-// per block and a serial reduction; version 3 searches in f32, see `cost`, same bytes).
+// per block and a serial reduction; version 3 searches in floats, f32 or f16, see `cost`;
+// every version writes the same bytes).
 //
 // One dispatch encodes the blocks of every level (and texture) it is given as one flat list,
 // as bc7_encode.wgsl does: thread g takes channel g % CHANNELS of block g / CHANNELS, found
@@ -43,8 +44,9 @@ fn palette(e0: i32, e1: i32, i: i32) -> i32 {
 
 // The search's number type: f32, or f16 on a GPU with shader-f16 (bc5_gpu.py, `f16_search`,
 // then compiles this text with `enable f16;` and SS = f16: NVIDIA runs two f16 lanes an
-// instruction; lavapipe emulates f16, 80x slower). Either is exact: texels, palette entries and their differences are integers
-// of at most 255 (f16 holds integers to 2048), and the squares are summed in f32.
+// instruction; lavapipe emulates f16, 80x slower). Either is exact: texels, palette entries
+// and their differences are integers of at most 255 (f16 holds integers to 2048), and the
+// squares are summed in f32.
 alias SS = f32;
 alias SV = vec4<SS>;
 
@@ -68,8 +70,8 @@ var<private> u2: SV;
 var<private> u3: SV;
 
 // floor(n / 7) and floor(n / 5) for integers n <= 7 x 255 as a product: both reciprocals round
-// up, so multiples land on their quotient and the others stay below the next one (checked
-// over every n in the tests' reference).
+// up, so multiples land on their quotient and the others stay below the next one
+// (tests/test_bc5_gpu.py checks every n).
 const R7: f32 = 0.14285715;
 const R5: f32 = 0.2;
 

@@ -347,7 +347,8 @@ fn assign_indices_exact(mi: u32, mask: u32, part: u32, limit: f32) -> f32 {
     for (var e = 0u; e < 16u; e++) {
         let s = e / levels;
         let k = e % levels;
-        let y = unpack_h(decode_texel(ua[2u * s], ua[2u * s + 1u], i32(bc_weight(select(4u, 3u, two), k))));
+        let w = i32(bc_weight(select(4u, 3u, two), k));
+        let y = unpack_h(decode_texel(ua[2u * s], ua[2u * s + 1u], w));
         pal_l[e] = log(vec3<f32>(1.0) + y);
         pal_t[e] = tonemapped(y);
     }
