@@ -3,8 +3,8 @@
 # limit): `bash benchmarks/gpu_session.sh 1`, then, on the same warm machine when device time
 # is left, `bash benchmarks/gpu_session.sh 2` (and `3`: issue 32's host levers after i32b, about
 # 5 minutes). Sections run in priority order, each with its own time limit, so a call cut short
-# keeps the first ones; every section prints its exit status, and a benchmark that runs out of
-# time says so (and exits non-zero).
+# keeps the first ones; every section prints its exit status, a benchmark that runs out of
+# time says so (and exits non-zero), and the call exits 1 when any section failed.
 # Here, first:
 #   bash benchmarks/gpu_host.sh fetch                       # .whl .gl .devshared
 #   # keep .devshared/data/hdri/blender_sunrise_rgbe.hdr (1.35 MB): the processes workload and
@@ -21,7 +21,9 @@ set -o pipefail
 part=${1:-1}
 L=$OUT/log.txt
 sec() { echo "=== $* ($(date +%T))" | tee -a $L; }
-st() { echo "--- exit status $1" | tee -a $L; }
+# a section that failed or timed out (124) makes the whole call exit 1, after the others ran
+failed=0
+st() { echo "--- exit status $1" | tee -a $L; [ "$1" = 0 ] || failed=1; }
 sec install, part $part
 source benchmarks/gpu_host.sh install >> $L 2>&1; echo "PYTHONPATH=$PYTHONPATH" | tee -a $L
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader 2>&1 | tee -a $L
@@ -109,3 +111,4 @@ timeout 160 python3 -m benchmarks run --no-skips --only gpu-batch,batch-textures
 tar -C /tmp -czf $OUT/gpubatch.tgz gpubatch 2>/dev/null
 fi
 sec done
+exit $failed

@@ -216,3 +216,23 @@ def test_bc4_quality_at_least_the_cpu_search_on_the_shared_maps(ctx):
         gpu = imagecodecs.bcn_decode(encode_bc4_levels(ctx, [rgba])[0], 4, shape=(h, w))
         cpu = imagecodecs.bcn_decode(Bc4Encoder().encode(rgba), 4, shape=(h, w))
         assert psnr(grey, gpu) >= psnr(grey, cpu), role
+
+
+def test_f16_search_only_on_a_gpu_with_shader_f16(ctx):
+    """f16 where the device has shader-f16 and is not a CPU driver (lavapipe emulates f16:
+    ~80x slower); asking for it without the feature is a usage error."""
+    from types import SimpleNamespace
+
+    from iblkit.codecs.bc5_gpu import _pipeline, f16_search
+    from iblkit.errors import UsageError
+
+    def fake(features: set[str], kind: str) -> SimpleNamespace:
+        return SimpleNamespace(has=lambda f: f in features,
+                               info=SimpleNamespace(adapter_type=kind))
+
+    assert f16_search(fake({"shader-f16"}, "DiscreteGPU"))
+    assert f16_search(fake({"shader-f16"}, "IntegratedGPU"))
+    assert not f16_search(fake({"shader-f16"}, "CPU"))
+    assert not f16_search(fake(set(), "DiscreteGPU"))
+    with pytest.raises(UsageError, match="shader-f16"):
+        _pipeline(fake(set(), "DiscreteGPU"), True, TPB=64, CHANNELS=2)

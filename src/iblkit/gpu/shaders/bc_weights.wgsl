@@ -3,7 +3,8 @@
 //
 // The format's tables are floor((64 i + top / 2) / top), top = 2^bits - 1; computed here, not
 // looked up: a constant array indexed by a variable is copied into each call's local memory by
-// some compilers (lavapipe: BC7 `default` took 3.6x as long with the tables, same bytes).
+// some compilers (lavapipe: BC7 `default` ran 3.5x faster without them, same bytes;
+// docs/benchmarks.md, *NVIDIA H100, 2026-12-25*).
 // Exact: each reciprocal below rounds up and 64 i + top / 2 < 2^10 (tests compare with the
 // tables of the format).
 fn bc_weight(bits: u32, i: u32) -> u32 {
