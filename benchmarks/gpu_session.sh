@@ -110,5 +110,20 @@ sec gpu batch and batch textures, issue 29 item 3, default jobs
 timeout 160 python3 -m benchmarks run --no-skips --only gpu-batch,batch-textures --repeat 2 --timeout 70 --budget 130 --param count=48 --param sizes=256,512,1024 --param size=1024 --param preset=default --out /tmp/gpubatch 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/gpubatch.tgz gpubatch 2>/dev/null
 fi
+if [ "$part" = 29c ]; then
+# issue 29 item 3 (~5 min): textures in worker processes (texture/processes.py) against
+# threads, then the processes' textures at once swept
+sec tests on this driver: texture worker processes, batches
+timeout 100 python3 -m pytest -q -p no:cacheprovider -n 4 --timeout 90 tests/test_texture_processes.py tests/test_batch.py tests/test_gpu_batch.py > $OUT/pytest29c.txt 2>&1; st $?; tail -15 $OUT/pytest29c.txt >> $L
+sec batch textures and gpu batch: threads against worker processes, default jobs
+timeout 120 python3 -m benchmarks run --no-skips --only batch-textures --repeat 2 --timeout 55 --budget 115 --param count=48 --param size=1024 --param preset=default --param modes=shared,processes --out /tmp/procs 2>&1 | tee -a $L; st $?
+timeout 120 python3 -m benchmarks run --no-skips --only gpu-batch --repeat 2 --timeout 55 --budget 115 --param count=48 --param sizes=256,512,1024 --param preset=default --param modes=batched,processes --out /tmp/procsb 2>&1 | tee -a $L; st $?
+tar -C /tmp -czf $OUT/procs.tgz procs procsb 2>/dev/null
+for j in 8 24 32; do
+sec batch textures in worker processes, jobs=$j
+timeout 100 python3 -m benchmarks run --no-skips --only batch-textures --repeat 2 --timeout 45 --budget 95 --param count=48 --param size=1024 --param preset=default --param modes=processes --param jobs=$j --out /tmp/procs$j 2>&1 | tee -a $L; st $?
+tar -C /tmp -czf $OUT/procs$j.tgz procs$j 2>/dev/null
+done
+fi
 sec done
 exit $failed

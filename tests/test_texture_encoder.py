@@ -26,9 +26,9 @@ def test_resolve(monkeypatch, ctx):
     assert resolve_encoder("cpu", "default") == "cpu"
     assert resolve_encoder("gpu", "best") == "gpu"
     assert resolve_encoder("auto", "ispc-basic") == "cpu"  # a CPU encoder's own preset
-    monkeypatch.setattr(encoders, "_real_gpu", lambda: True)
+    monkeypatch.setattr(encoders, "real_gpu", lambda: True)
     assert resolve_encoder("auto", "default") == "gpu"
-    monkeypatch.setattr(encoders, "_real_gpu", lambda: False)
+    monkeypatch.setattr(encoders, "real_gpu", lambda: False)
     assert resolve_encoder("auto", "default") == "cpu"
     with pytest.raises(UsageError, match="no GPU encoder"):
         resolve_encoder("gpu", "etcpak")

@@ -21,19 +21,22 @@ level's RGB PSNR on a 512² crop beside ispc-texcomp slow's.
 
 ``gpu-batch`` (was bench_gpu_batch.py): ``count`` PNG sources (sizes cycled from ``sizes``,
 roles cycled colour with alpha / linear / normal: BC7_SRGB, BC7_UNORM and BC5 kernels mix) run
-through ``process_textures`` with the GPU encoders, no cache, after a warm-up, the two modes
-alternated: ``batched`` (one GpuBatcher, ``budget`` Mtexel per submission) and ``alone``
-(``gpu_batch=False``, each chain its own submission from its worker thread). Textures/s, wall,
-process CPU, GPU ms (timestamp queries over every submission), GPU busy, submissions and
-textures per submission, and the process CPU per thread (``cpu_s_by_thread``: the texture
-workers, which end with their pool, as ``ended threads``; the wgpu poll thread; the driver's
-native threads by name). Fails unless both modes write the same bytes.
+through ``process_textures`` with the GPU encoders, no cache, after a warm-up, the ``modes``
+rotated each repetition: ``batched`` (threads sharing one GpuBatcher, ``budget`` Mtexel per
+submission), ``alone`` (threads, ``gpu_batch=False``: each chain its own submission) and
+``processes`` (texture worker processes, texture/processes.py; warmed up on every source so
+that each worker has opened its GPU). Textures/s, wall, CPU (this process and its worker
+processes), GPU ms (timestamp queries over every submission; the threads' modes only), GPU
+busy, submissions and textures per submission, peak RSS (this process plus its workers'), and
+this process' CPU per thread (``cpu_s_by_thread``: the texture threads, which end with their
+pool, as ``ended threads``; the wgpu poll thread; the driver's native threads by name). Fails
+unless every mode writes the same bytes.
 
 ``batch-textures`` (was bench_batch_textures.py): ``run_batch``'s local executor on a library
 of ``count`` textures (tests/batch_data.py: basecolor / normal / roughness / orm, so BC7 sRGB,
-BC5, BC4 on the CPU and BC7 linear mix) with ``encoder="gpu"``: ``shared`` (one GpuBatcher)
-against ``alone`` (``gpu_batch=False``), with the same figures and ``cpu_s_by_thread``.
-Fails unless both modes write the same bytes.
+BC5, BC4 and BC7 linear mix) with ``encoder="gpu"``: ``shared`` (threads, one GpuBatcher),
+``alone`` (threads, ``gpu_batch=False``) and ``processes`` (worker processes), with the same
+figures. Fails unless every mode writes the same bytes.
 """
 
 from __future__ import annotations
@@ -100,8 +103,66 @@ def _cpu_by_thread(into: dict[str, float]) -> Iterator[None]:
     into["ended threads"] = round(max(0.0, total - live), 2)
 
 
-def _alternated(modes: tuple[str, str], rep: int) -> tuple[str, ...]:
-    return modes if rep % 2 == 0 else modes[::-1]
+def _alternated(modes: tuple[str, ...], rep: int) -> tuple[str, ...]:
+    """``modes`` in a different order each repetition (rotated), so none always runs first."""
+    k = rep % len(modes)
+    return modes[k:] + modes[:k]
+
+
+def _modes(opts: Options, known: tuple[str, ...]) -> tuple[str, ...]:
+    """The ``modes`` parameter's modes, in ``known``'s order."""
+    asked = [m for m in str(opts.param("modes")).split(",") if m]
+    if not asked or not set(asked) <= set(known):
+        raise ValueError(f"modes={opts.param('modes')}: one or more of {', '.join(known)}")
+    return tuple(m for m in known if m in asked)
+
+
+def _peak_rss(mode: str) -> float:
+    """Peak RSS in MB: this process', plus its worker processes' in the ``processes`` mode."""
+    return _peak_rss_mb() + (_children_peak_rss_mb() if mode == "processes" else 0.0)
+
+
+def _children() -> list[int]:
+    """Process ids of this process' children (the texture workers; Linux /proc)."""
+    me, out = os.getpid(), []
+    for d in Path("/proc").iterdir():
+        with contextlib.suppress(OSError, ValueError, IndexError):
+            stat = (d / "stat").read_text()
+            if d.name.isdigit() and int(stat[stat.rindex(")") + 2:].split()[1]) == me:
+                out.append(int(d.name))
+    return out
+
+
+def _children_cpu() -> dict[int, float]:
+    """CPU seconds (user + system) of each live child process by pid."""
+    tick, out = os.sysconf("SC_CLK_TCK"), {}
+    for pid in _children():
+        with contextlib.suppress(OSError, ValueError, IndexError):
+            stat = Path(f"/proc/{pid}/stat").read_text()
+            fields = stat[stat.rindex(")") + 2:].split()
+            out[pid] = (int(fields[11]) + int(fields[12])) / tick
+    return out
+
+
+def _children_peak_rss_mb() -> float:
+    """The live children's peak resident sets together (VmHWM), MB."""
+    total = 0.0
+    for pid in _children():
+        with contextlib.suppress(OSError, ValueError):
+            for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+                if line.startswith("VmHWM:"):
+                    total += int(line.split()[1]) / 1024
+    return total
+
+
+@contextlib.contextmanager
+def _workers_cpu(into: dict[str, float]) -> Iterator[None]:
+    """``into["cpu"]``: the CPU seconds this process and its child processes (the texture
+    workers) spent in the block."""
+    c0, k0 = time.process_time(), _children_cpu()
+    yield
+    k1 = _children_cpu()
+    into["cpu"] = time.process_time() - c0 + sum(v - k0.get(pid, 0.0) for pid, v in k1.items())
 
 
 def _digests(folder: Path) -> dict[str, str]:
@@ -115,8 +176,9 @@ BATCH_PARAMS = (
     Param("count", "24", "textures", smoke="3"),
     Param("sizes", "64,128", "texture sizes, cycled", smoke="16,32"),
     Param("preset", "fast", "BC7 effort: fast, default or best"),
-    Param("jobs", "", "worker threads (empty: as iblkit)"),
+    Param("jobs", "", "textures at once (empty: as iblkit)"),
     Param("budget", "", "Mtexel per submission in batched mode (empty: gpu_batch.py's)"),
+    Param("modes", "batched,alone,processes", "modes to run"),
 )
 
 ROLES = ("color", "linear", "normal")
@@ -193,21 +255,30 @@ def _batch_once(items: list[Any], out: Path, mode: str, opts: Options,
     kw = {"options": TextureOptions(preset=preset, encoder="gpu"), "use_cache": False,
           "output_dir": out}
     threads: dict[str, float] = {}
-    c0, t0 = time.process_time(), time.perf_counter()
-    with _cpu_by_thread(threads):
+    cpu: dict[str, float] = {}
+    t0 = time.perf_counter()
+    with _cpu_by_thread(threads), _workers_cpu(cpu):
         if mode == "batched":
             with GpuBatcher(int(budget * 2**20), ctx=ctx, on_submit=seen.append,
                             timed=True) as batcher:
-                process_textures(items, jobs, gpu_batch=batcher, **kw)
+                process_textures(items, jobs, gpu_batch=batcher, processes=False, **kw)
             gpu_ms = [s.gpu_ms or 0.0 for s in seen]
-        else:
+        elif mode == "alone":
             with _timed_alone(gpu_ms, preset):  # the GPU presets are the GPU qualities
-                process_textures(items, jobs, gpu_batch=False, **kw)
+                process_textures(items, jobs, gpu_batch=False, processes=False, **kw)
+        else:  # the workers' GPU time is theirs: not timed
+            process_textures(items, jobs, processes=True, **kw)
     wall = time.perf_counter() - t0
-    return {"wall": wall, "cpu": time.process_time() - c0, "gpu_ms": sum(gpu_ms),
+    return {"wall": wall, "cpu": cpu["cpu"], "gpu_ms": sum(gpu_ms) if gpu_ms else None,
             "cpu_by_thread": threads,
-            "subs": len(seen) if mode == "batched" else len(gpu_ms),
+            "subs": len(seen) if mode == "batched" else len(gpu_ms) or None,
             "per": statistics.mean(s.textures for s in seen) if seen else 1.0}
+
+
+def _warm(mode: str, items: list[Any]) -> list[Any]:
+    """What a mode warms up on: the worker processes all of them (each opens its GPU and
+    compiles the kernels on its first texture), the threads' kernels a few."""
+    return items if mode == "processes" else items[:3]
 
 
 def run_gpu_batch(opts: Options) -> dict[str, Any]:
@@ -220,21 +291,31 @@ def run_gpu_batch(opts: Options) -> dict[str, Any]:
         root = Path(tmp)
         (root / "src").mkdir()
         items = write_sources(root / "src", count, opts.ints("sizes"))
-        for mode in ("batched", "alone"):  # warm-up: compile, worker start
-            _batch_once(items[:3], root / f"warm-{mode}", mode, opts, ctx)
-        for mode in _alternated(("batched", "alone"), opts.rep):
+        modes = _modes(opts, ("batched", "alone", "processes"))
+        for mode in modes:  # warm-up: compile, worker start
+            _batch_once(_warm(mode, items), root / f"warm-{mode}", mode, opts, ctx)
+        for mode in _alternated(modes, opts.rep):
             r = _batch_once(items, root / mode, mode, opts, ctx)
+            timed = {} if r["gpu_ms"] is None else {
+                "gpu_ms": {"encode": r["gpu_ms"]}, "gpu_busy": r["gpu_ms"] / 1e3 / r["wall"],
+                "submissions": r["subs"], "textures_per_submission": r["per"]}
             rows.append(row(f"{count} textures, {mode}", "iblkit", r["wall"],
-                            gpu_ms={"encode": r["gpu_ms"]}, textures_per_s=count / r["wall"],
-                            cpu_s=r["cpu"], gpu_busy=r["gpu_ms"] / 1e3 / r["wall"],
-                            submissions=r["subs"], textures_per_submission=r["per"],
-                            peak_rss_mb=_peak_rss_mb(), cpu_s_by_thread=r["cpu_by_thread"]))
+                            textures_per_s=count / r["wall"], cpu_s=r["cpu"],
+                            peak_rss_mb=_peak_rss(mode),
+                            cpu_s_by_thread=r["cpu_by_thread"], **timed))
             outs[mode] = _digests(root / mode)
-    if outs["batched"] != outs["alone"]:
-        raise RuntimeError("batched and alone wrote different bytes")
-    same_each_repetition(opts, "gpu-batch", outs["batched"])
+    _same_bytes(outs)
+    same_each_repetition(opts, "gpu-batch", outs[modes[0]])
     return {"rows": rows, "info": {"adapter": ctx.info.label, "sizes": opts.param("sizes"),
                                    "preset": opts.param("preset")}}
+
+
+def _same_bytes(outs: dict[str, dict[str, str]]) -> None:
+    """Every mode wrote the same files with the same bytes, or the repetition fails."""
+    (first, ref), *rest = outs.items()
+    for mode, got in rest:
+        if got != ref:
+            raise RuntimeError(f"{first} and {mode} wrote different bytes")
 
 
 # --- batch-textures -------------------------------------------------------------------------
@@ -243,7 +324,8 @@ BATCH_TEXTURE_PARAMS = (
     Param("count", "24", "textures", smoke="4"),
     Param("size", "256", "texture side (px)", smoke="16"),
     Param("preset", "fast", "BC7 effort: fast, default or best"),
-    Param("jobs", "", "texture threads (empty: as iblkit)"),
+    Param("jobs", "", "textures at once (empty: as iblkit)"),
+    Param("modes", "shared,alone,processes", "modes to run"),
 )
 
 
@@ -264,19 +346,20 @@ def _batch_textures_once(lib: Path, out: Path, mode: str, opts: Options) -> dict
     kw: dict[str, Any] = {"texture_options": {"encoder": "gpu", "preset": opts.param("preset")},
                           "use_cache": False, "jobs": int(opts.param("jobs") or 0) or None}
     threads: dict[str, float] = {}
-    c0, t0 = time.process_time(), time.perf_counter()
-    with _cpu_by_thread(threads):
+    cpu: dict[str, float] = {}
+    t0 = time.perf_counter()
+    with _cpu_by_thread(threads), _workers_cpu(cpu):
         if mode == "shared":
             with GpuBatcher(on_submit=seen.append, timed=True) as batcher:
-                report = run_batch(lib, out, gpu_batch=batcher, **kw)
+                report = run_batch(lib, out, gpu_batch=batcher, processes=False, **kw)
         else:
-            report = run_batch(lib, out, gpu_batch=False, **kw)
+            report = run_batch(lib, out, gpu_batch=False, processes=mode == "processes", **kw)
     wall = time.perf_counter() - t0
     if report.failed:
         raise RuntimeError(f"{mode}: {report.failed[0]['error']}")
     gpu = sum(r["adapter"] != "cpu" for r in report.records)
     gpu_ms = sum(s.gpu_ms or 0.0 for s in seen) if seen and seen[0].gpu_ms is not None else None
-    return {"wall": wall, "cpu": time.process_time() - c0,
+    return {"wall": wall, "cpu": cpu["cpu"],
             "subs": len(seen) if mode == "shared" else gpu, "gpu_textures": gpu,
             "gpu_ms": gpu_ms, "cpu_by_thread": threads}
 
@@ -294,13 +377,16 @@ def run_batch_textures(opts: Options) -> dict[str, Any]:
         root = Path(tmp)
         lib = _library(root / "lib", count, size)
         warm = _library(root / "warm", 4, 16)
-        for mode in ("shared", "alone"):  # warm-up: compile, worker start
-            _batch_textures_once(warm, root / f"warm-{mode}", mode, opts)
-        for mode in _alternated(("shared", "alone"), opts.rep):
+        modes = _modes(opts, ("shared", "alone", "processes"))
+        for mode in modes:  # warm-up: compile, worker start (every worker process: the lib)
+            _batch_textures_once(lib if mode == "processes" else warm, root / f"warm-{mode}",
+                                 mode, opts)
+        for mode in _alternated(modes, opts.rep):
             r = _batch_textures_once(lib, root / mode, mode, opts)
             figures: dict[str, Any] = {"textures_per_s": count / r["wall"], "cpu_s": r["cpu"],
                                        "gpu_textures": r["gpu_textures"],
-                                       "submissions": r["subs"], "peak_rss_mb": _peak_rss_mb(),
+                                       "submissions": r["subs"],
+                                       "peak_rss_mb": _peak_rss(mode),
                                        "cpu_s_by_thread": r["cpu_by_thread"]}
             if r["gpu_ms"] is not None:  # alone: one submission per texture, not timed
                 figures["gpu_busy"] = r["gpu_ms"] / 1e3 / r["wall"]
@@ -308,9 +394,8 @@ def run_batch_textures(opts: Options) -> dict[str, Any]:
                             gpu_ms={"encode": r["gpu_ms"]} if r["gpu_ms"] is not None
                             else None, **figures))
             outs[mode] = _digests(root / mode / "textures")
-    if outs["shared"] != outs["alone"]:
-        raise RuntimeError("shared and alone wrote different bytes")
-    same_each_repetition(opts, "batch-textures", outs["shared"])
+    _same_bytes(outs)
+    same_each_repetition(opts, "batch-textures", outs[modes[0]])
     return {"rows": rows, "info": {"adapter": adapter, "preset": opts.param("preset")}}
 
 

@@ -46,6 +46,7 @@ def run_batch(
     use_cache: bool = True,
     jobs: int | None = None,
     gpu_batch: GpuBatcher | bool = True,
+    processes: bool | None = None,
     progress: Callable[[dict[str, Any]], None] | None = None,
     on_items: Callable[[list[BatchItem], list[str]], None] | None = None,
     targets: str | Sequence[str] | None = None,
@@ -60,7 +61,9 @@ def run_batch(
     they are known. ``gpu_batch`` (local executor): on the GPU block encoders the textures
     share submissions (``True``: one new :class:`~iblkit.codecs.gpu_batch.GpuBatcher`;
     ``False``: one per texture; a batcher: used as it is), the bytes are the same either
-    way. ``ray_options`` go to :func:`iblkit.batch.ray_exec.run_ray` (address,
+    way. ``processes`` (local executor): the textures in worker processes or on threads, as
+    in :func:`~iblkit.texture.batch.process_textures` (``None``: in processes when they
+    encode on a real GPU). ``ray_options`` go to :func:`iblkit.batch.ray_exec.run_ray` (address,
     actors, gpus_per_actor, retries, item_timeout, shared_inputs). ``targets``: engine targets
     for every environment map (as ``bake_environment``'s: ``env/<name>/<target>/``). Item
     failures are in the
@@ -73,6 +76,8 @@ def run_batch(
         raise UsageError(", ".join(ray_options), "these options need --executor ray")
     if not isinstance(gpu_batch, bool) and executor != "local":
         raise UsageError("gpu_batch", "a GpuBatcher is shared by the local executor only")
+    if processes is not None and executor != "local":
+        raise UsageError("processes", "the local executor's choice; Ray runs tasks its way")
     chosen = None
     if targets is not None:  # an unknown target stops the batch before any work
         from iblkit.ibl.bake import BakeRecipe, TargetChoice
@@ -116,7 +121,7 @@ def run_batch(
         else:
             from iblkit.batch.local import run_local
 
-            run_local(tasks, done, jobs, gpu_batch)
+            run_local(tasks, done, jobs, gpu_batch, processes)
     except BaseException:
         _clean(out, marker, staging)
         if began and not any(records):  # nothing placed: the old one holds

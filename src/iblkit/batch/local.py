@@ -12,11 +12,13 @@ import contextlib
 import threading
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from functools import partial
 from typing import Any
 
 from iblkit.batch.work import Task, run_task, textures_on_gpu
 from iblkit.codecs.gpu_batch import GpuBatcher
 from iblkit.texture.batch import default_jobs
+from iblkit.texture.processes import default_processes, run_in_worker, texture_need, use_processes
 
 #: Bakes at once on the GPU context. More do not help: with wgpu-native a thread's upload and
 #: submission wait while another waits for the GPU (``iblkit.ibl.bake_gates``), so two already
@@ -25,12 +27,15 @@ BAKES_IN_FLIGHT = 2
 
 
 def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None],
-              jobs: int | None = None, gpu_batch: GpuBatcher | bool = True) -> None:
+              jobs: int | None = None, gpu_batch: GpuBatcher | bool = True,
+              processes: bool | None = None) -> None:
     """Run every task; ``done(index, record)`` is called as each finishes (from threads).
 
-    ``gpu_batch`` as in :func:`iblkit.texture.batch.process_textures`: ``True`` shares the
-    textures' GPU submissions (a new batcher, when their encoder resolves to the GPU),
-    ``False`` gives each its own, a :class:`GpuBatcher` is used as it is (left open)."""
+    ``processes``, ``jobs`` and ``gpu_batch`` as in
+    :func:`iblkit.texture.batch.process_textures`: the textures in worker processes (by
+    default when they encode on a real GPU) or on threads, where ``gpu_batch`` ``True`` shares
+    their GPU submissions (a new batcher, when their encoder resolves to the GPU), ``False``
+    gives each its own, a :class:`GpuBatcher` is used as it is (left open)."""
     env = [i for i, t in enumerate(tasks) if t.item.kind == "env"]
     tex = [i for i, t in enumerate(tasks) if t.item.kind != "env"]
 
@@ -49,13 +54,25 @@ def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None]
     gpu = threading.Thread(target=bakes, name="iblkit-batch-gpu")
     gpu.start()
     try:
-        with _texture_batcher([tasks[i] for i in tex], gpu_batch) as batcher:
+        on_gpu = bool(tex) and textures_on_gpu(tasks[tex[0]].texture_options)
+        in_processes = use_processes(processes, "gpu" if on_gpu else "cpu", len(tex), jobs,
+                                     isinstance(gpu_batch, GpuBatcher))
+        many = jobs or (default_processes() if in_processes else default_jobs())
+        with _texture_batcher([tasks[i] for i in tex],
+                              not in_processes and gpu_batch) as batcher:
 
             def finish(i: int) -> None:
-                done(i, run_task(tasks[i], batcher=batcher)["record"])
+                task = tasks[i]
+                here = partial(run_task, task, batcher=batcher)
+                if in_processes:
+                    need = texture_need(task.item.path, task.item.role or "",
+                                        task.texture_options.format)
+                    out = run_in_worker(many, need, run_task, task, here=here)
+                else:
+                    out = here()
+                done(i, out["record"])
 
-            workers = max(1, min(jobs or default_jobs(),
-                                 len(tex) or 1))
+            workers = max(1, min(many, len(tex) or 1))
             with ThreadPoolExecutor(max_workers=workers,
                                     thread_name_prefix="iblkit-batch") as pool:
                 for f in [pool.submit(finish, i) for i in tex]:

@@ -65,14 +65,12 @@ def run(args: argparse.Namespace) -> int:
         packed = []
         opts = options(args)
         where = {"output_dir": args.output, "use_cache": not args.no_cache}
-        # one GPU queue for packs and textures (when they go to the GPU)
-        with shared_submissions(True, opts.encoder, opts.preset) as batcher:
-            if jobs:  # first: a pack whose inputs do not fit fails before the long encodes
-                from iblkit.texture.pack import run_packs
+        if jobs:  # first: a pack whose inputs do not fit fails before the long encodes
+            from iblkit.texture.pack import run_packs
 
+            with shared_submissions(True, opts.encoder, opts.preset) as batcher:
                 packed = run_packs(jobs, args.jobs, opts, gpu_batch=batcher or False, **where)
-            with progress_bar(len(items), args.json) as bar:
-                results = process_textures(items, args.jobs, bar, opts,
-                                           gpu_batch=batcher or False, **where) + packed
+        with progress_bar(len(items), args.json) as bar:  # on a real GPU: worker processes
+            results = process_textures(items, args.jobs, bar, opts, **where) + packed
     show_results(results, notes, args.json)
     return 0

@@ -15,6 +15,7 @@ import contextlib
 import os
 import pickle
 import queue
+import signal
 import struct
 import subprocess
 import sys
@@ -189,6 +190,9 @@ def discard_shared_pool() -> None:
 def main() -> None:
     """Worker loop: answer frames from stdin until it closes."""
     inp = sys.stdin.buffer
+    # Ctrl-C reaches the whole process group: the caller decides what stops, and a worker
+    # ends when its stdin closes (no traceback from each worker).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     # Answers go to a private copy of stdout; anything a library prints goes to stderr.
     out = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())
@@ -200,8 +204,11 @@ def main() -> None:
             answer = (False, exc)
         try:
             payload = pickle.dumps(answer, protocol=pickle.HIGHEST_PROTOCOL)
+            if not answer[0]:
+                pickle.loads(payload)  # an exception must also unpickle on the other side
         except Exception as exc:  # an unpicklable exception: send its text
-            payload = pickle.dumps((False, RuntimeError(repr(exc))))
+            payload = pickle.dumps((False, RuntimeError(repr(exc) if answer[0]
+                                                        else f"{answer[1]!r}")))
         _write_frame(out, payload)
 
 

@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
+from functools import partial
 from pathlib import Path
 
 from iblkit.atomic import atomic_write_bytes
@@ -34,6 +35,12 @@ from iblkit.texture.gltf import gltf_images, load_gltf
 from iblkit.texture.gltf_roles import single_channel_roles
 from iblkit.texture.options import TextureOptions
 from iblkit.texture.process import process_texture
+from iblkit.texture.processes import (
+    default_processes,
+    run_in_worker,
+    texture_need,
+    use_processes,
+)
 from iblkit.texture.roles import Role, TextureResult, as_role
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tga")
@@ -178,15 +185,20 @@ def process_textures(
     cache: Cache | None = None,
     use_cache: bool = True,
     gpu_batch: GpuBatcher | bool = True,
+    processes: bool | None = None,
 ) -> list[TextureResult]:
     """Process textures in parallel; results come back in the order of ``items``.
 
     ``options`` (a :class:`TextureOptions`, None: the defaults; as in
-    :func:`process_texture`) apply to every texture. ``gpu_batch``: on the GPU encoders,
-    ``True`` shares submissions between textures (a :class:`GpuBatcher` with the default
-    texel budget), ``False`` gives each texture its own, a :class:`GpuBatcher` is used as it
-    is (shared with other calls, e.g. ORM packs; the caller closes it). The bytes are the
-    same either way.
+    :func:`process_texture`) apply to every texture. ``processes``: where the textures
+    run (:mod:`iblkit.texture.processes`): ``None`` in worker processes when they encode on
+    a real GPU (not a CPU driver) and ``gpu_batch`` is not a batcher, else on threads of
+    this process; ``True``/``False`` say so. ``jobs``: textures at once (default: one per
+    core, at most 16 in processes and 8 on threads). ``gpu_batch`` (threads): on the GPU
+    encoders, ``True`` shares submissions between textures (a :class:`GpuBatcher` with the
+    default texel budget), ``False`` gives each texture its own, a :class:`GpuBatcher` is
+    used as it is (shared with other calls, e.g. ORM packs; the caller closes it); in
+    processes each texture has its own. The bytes are the same every way.
 
     ``progress`` is called once per finished texture (from worker threads). The first
     failure is raised once the running textures have finished.
@@ -208,21 +220,27 @@ def process_textures(
     for i, it in enumerate(todo):
         first.setdefault(_identity(it, hashes[i]), i)
     unique = sorted(set(first.values()))
-    with shared_submissions(gpu_batch, opts.encoder, opts.preset) as batcher:
+    in_processes = use_processes(processes, resolve_encoder(opts.encoder, opts.preset),
+                                 len(unique), jobs, isinstance(gpu_batch, GpuBatcher))
+    workers = jobs or (default_processes() if in_processes else default_jobs())
+    with shared_submissions(not in_processes and gpu_batch, opts.encoder,
+                            opts.preset) as batcher:
 
         def run_one(i: int) -> TextureResult:
             it = todo[i]
+            one = partial(process_texture, it.path, it.role, opts, output_dir=output_dir,
+                          cache=cache, use_cache=use_cache, name=names[i], label=it.label,
+                          source_hash=hashes[i], alpha_use=it.alpha)
             with naming_memory_errors(it.label or it.path):
-                res = process_texture(
-                    it.path, it.role, opts, output_dir=output_dir, cache=cache,
-                    use_cache=use_cache, name=names[i], label=it.label, source_hash=hashes[i],
-                    batcher=batcher, alpha_use=it.alpha,
-                )
+                if in_processes:
+                    need = texture_need(it.path, it.role.value, opts.format)
+                    res = run_in_worker(workers, need, one, here=partial(one, batcher=batcher))
+                else:
+                    res = one(batcher=batcher)
             if progress is not None:
                 progress(res)
             return res
 
-        workers = jobs or default_jobs()
         with ThreadPoolExecutor(max_workers=max(1, min(workers, len(unique) or 1))) as pool:
             futures = {i: pool.submit(run_one, i) for i in unique}
             results = {i: f.result() for i, f in futures.items()}

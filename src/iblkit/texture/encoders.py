@@ -43,7 +43,9 @@ ENCODERS = ENCODER_CHOICES
 GPU_PRESETS = {"fast": "fast", "default": "default", "best": "best"}
 
 
-def _real_gpu() -> bool:
+def real_gpu() -> bool:
+    """Whether this process's GPU context is a real GPU (not a CPU driver); False when none
+    opens."""
     try:
         from iblkit.gpu import get_context
 
@@ -69,7 +71,7 @@ def resolve_encoder(choice: str, preset: str) -> Processor:
 
         get_context()  # fail here, once, with the device's own error
         return "gpu"
-    return "gpu" if _real_gpu() else "cpu"
+    return "gpu" if real_gpu() else "cpu"
 
 
 def encoder_reason(choice: str, preset: str, processor: Processor, codec: str) -> str:

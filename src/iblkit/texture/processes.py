@@ -1,0 +1,148 @@
+"""Textures in worker processes, for batches on a real GPU.
+
+There the GPU encodes a 1024² chain in milliseconds and the host's share of a texture (load,
+mip levels, quality figures, file: about 0.2 s of CPU) decides the rate; much of it holds the
+GIL, so threads of one process stopped near 20 textures/s on a 16-core H100 host however many
+ran, while the same textures spread over worker processes ran twice as fast
+(docs/benchmarks.md, *NVIDIA H100, 2026-12-25*). Each worker is a fresh interpreter
+(:mod:`iblkit.codecs.workers`: nothing of the caller's ``__main__`` is imported) that opens
+the GPU on its first texture and then takes one texture at a time; the calling threads keep
+the order, the progress calls and the memory bound (each reserves its texture's modelled peak
+from ``io.memory.TEXTURES`` while its worker runs it). A worker that dies or cannot start
+makes the texture run on the calling thread instead, as the CPU encoders' strips do.
+"""
+
+from __future__ import annotations
+
+import atexit
+import logging
+import os
+import threading
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+from iblkit.codecs.workers import WorkerError, WorkerPool
+from iblkit.errors import IblkitError, UsageError
+from iblkit.io import memory
+
+log = logging.getLogger(__name__)
+T = TypeVar("T")
+
+#: Most worker processes by default: one per core up to this (each holds a GPU device).
+MAX_PROCESSES = 16
+
+
+def default_processes() -> int:
+    """Textures in flight in worker processes when the caller does not say: one per core, at
+    most :data:`MAX_PROCESSES`."""
+    return min(MAX_PROCESSES, os.cpu_count() or 1)
+
+
+def use_processes(choice: bool | None, processor: str, textures: int, jobs: int | None,
+                  batcher: bool = False) -> bool:
+    """Whether ``textures`` go to worker processes: ``choice`` when given (True: whenever
+    more than one runs at once), else (``None``, automatic) when their block encoders run on
+    a GPU that is not a CPU driver (a CPU driver already uses every core for the encode),
+    more than one runs at once and the caller gave no GPU batcher to share (``batcher``: it
+    lives in this process, so its textures stay on threads here)."""
+    if choice and batcher:
+        raise UsageError("processes", "a GpuBatcher is shared by threads of this process; "
+                         "give gpu_batch=True or False with processes")
+    if textures < 2 or jobs == 1 or batcher:
+        return False
+    if choice is not None:
+        return choice
+    if processor != "gpu":
+        return False
+    from iblkit.texture.encoders import real_gpu
+
+    return real_gpu()
+
+
+def texture_need(path: str | os.PathLike[str], role: str, fmt: str) -> int:
+    """The bytes a texture's pipeline peaks at (``io.memory``'s model, from its header); 0
+    when the header cannot tell (the texture itself then reports why)."""
+    try:
+        return memory.check_texture(path, role, fmt).bytes
+    except IblkitError:
+        return 0
+
+
+_lock = threading.Lock()
+_pool: WorkerPool | None = None
+_size = 0
+
+
+def _shared(n: int) -> WorkerPool:
+    """The process-wide texture workers: kept between calls (their GPU devices and compiled
+    kernels with them), started again at another size."""
+    global _pool, _size
+    with _lock:
+        if _pool is None or _size != n:
+            old, _pool, _size = _pool, WorkerPool(n), n
+            if old is not None:
+                threading.Thread(target=old.shutdown, daemon=True).start()
+        return _pool
+
+
+def shutdown() -> None:
+    """Stop the texture workers (at exit; a later batch starts new ones)."""
+    global _pool
+    with _lock:
+        pool, _pool = _pool, None
+    if pool is not None:
+        pool.shutdown()
+
+
+atexit.register(shutdown)
+
+
+def _discard(pool: WorkerPool) -> None:
+    global _pool
+    with _lock:
+        if _pool is pool:
+            _pool = None
+    threading.Thread(target=pool.shutdown, daemon=True).start()
+
+
+def run_in_worker(processes: int, need: int, fn: Callable[..., T], *args: object,
+                  here: Callable[[], T]) -> T:
+    """``fn(*args)`` (a picklable module-level function) in one of ``processes`` texture
+    workers, holding ``need`` bytes of ``io.memory.TEXTURES`` meanwhile; the log records it
+    made are logged here. If no worker can run it, ``here()`` runs it on this thread."""
+    pool = _shared(processes)
+    try:
+        with memory.TEXTURES.reserve(need):
+            value, records = pool.submit(_logged, fn, args).result()
+    except WorkerError as exc:  # not the texture's own errors: those are raised
+        log.warning("texture worker processes unavailable, processing here (%s)", exc)
+        _discard(pool)
+        return here()
+    for name, level, message in records:
+        logging.getLogger(name).log(level, "%s", message)
+    return value
+
+
+class _Records(logging.Handler):
+    def __init__(self) -> None:
+        super().__init__(logging.INFO)
+        self.records: list[tuple[str, int, str]] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.records.append((record.name, record.levelno, record.getMessage()))
+
+
+def _logged(fn: Callable[..., Any], args: tuple[object, ...]
+            ) -> tuple[Any, list[tuple[str, int, str]]]:
+    """In the worker: ``fn(*args)`` and the iblkit log records it made (for the caller's
+    handlers: a worker has none)."""
+    root = logging.getLogger("iblkit")
+    handler = _Records()
+    root.addHandler(handler)
+    level = root.level
+    root.setLevel(logging.INFO)
+    try:
+        return fn(*args), handler.records
+    finally:
+        root.removeHandler(handler)
+        root.setLevel(level)

@@ -1,0 +1,128 @@
+"""Textures in worker processes (iblkit.texture.processes): the same files as on threads, in
+order, with the callers' progress, log notes, errors and memory bound, and a dead worker's
+texture done on the calling thread."""
+
+from __future__ import annotations
+
+import logging
+
+import pytest
+
+from batch_data import make_library, product_bytes
+from iblkit.batch import run_batch
+from iblkit.errors import InputError, UsageError
+from iblkit.io import memory
+from iblkit.texture import processes
+from iblkit.texture.batch import folder_items, process_textures
+from iblkit.texture.options import TextureOptions
+
+CPU = TextureOptions(preset="fast", encoder="cpu")
+
+
+@pytest.fixture(autouse=True)
+def _fresh_workers():
+    """Workers start with the test's environment and end with it."""
+    processes.shutdown()
+    yield
+    processes.shutdown()
+
+
+def _files(folder):
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def test_processes_write_the_threads_files_in_order(tmp_path, caplog):
+    lib = make_library(tmp_path / "lib", envs=0, textures=6, size=32)
+    items, _ = folder_items(lib)
+    runs = {}
+    for mode in (False, True):
+        seen = []
+        with caplog.at_level(logging.WARNING, logger="iblkit"):
+            caplog.clear()
+            runs[mode] = process_textures(items, 3, seen.append, CPU, processes=mode,
+                                          output_dir=tmp_path / f"out{mode}", use_cache=False)
+            notes = sorted(r.getMessage() for r in caplog.records)
+        assert sorted(r.source for r in seen) == sorted(str(it.path) for it in items)
+        runs[mode, "notes"] = notes
+    assert _files(tmp_path / "outTrue") == _files(tmp_path / "outFalse")
+    assert len(_files(tmp_path / "outTrue")) == 6
+    assert [r.source for r in runs[True]] == [str(it.path) for it in items]  # the items' order
+    assert [r.encoder for r in runs[True]] == [r.encoder for r in runs[False]]
+    # a source's notes (the mask role drops G and B) reach this process' log from the worker
+    assert runs[True, "notes"] == runs[False, "notes"] and runs[True, "notes"]
+    assert any("red channel only" in n for n in runs[True, "notes"])
+
+
+def test_gpu_encoders_in_processes_write_the_batched_bytes(ctx, tmp_path):
+    lib = make_library(tmp_path / "lib", envs=0, textures=4, size=16)
+    items, _ = folder_items(lib)
+    opts = TextureOptions(preset="fast", encoder="gpu")
+    threads = process_textures(items, 2, options=opts, processes=False,
+                               output_dir=tmp_path / "threads", use_cache=False)
+    procs = process_textures(items, 2, options=opts, processes=True,
+                             output_dir=tmp_path / "procs", use_cache=False)
+    assert _files(tmp_path / "procs") == _files(tmp_path / "threads")
+    assert [r.encoder for r in procs] == [r.encoder for r in threads]
+    assert all(r.encoder.startswith("iblkit-gpu-") for r in procs)
+
+
+def test_automatic_choice(monkeypatch):
+    from iblkit.texture import encoders
+
+    monkeypatch.setattr(encoders, "real_gpu", lambda: True)
+    assert processes.use_processes(None, "gpu", 8, None)
+    assert processes.use_processes(None, "gpu", 8, 4)
+    assert not processes.use_processes(None, "cpu", 8, None)  # the CPU encoders: threads
+    assert not processes.use_processes(None, "gpu", 1, None)  # one texture: no worker
+    assert not processes.use_processes(None, "gpu", 8, 1)  # one at a time: no worker
+    assert not processes.use_processes(True, "gpu", 8, 1)
+    assert processes.use_processes(True, "cpu", 8, None)
+    assert not processes.use_processes(False, "gpu", 8, None)
+    # a batcher the caller shares lives in this process: its textures stay on threads
+    assert not processes.use_processes(None, "gpu", 8, None, batcher=True)
+    with pytest.raises(UsageError):
+        processes.use_processes(True, "gpu", 8, None, batcher=True)
+    monkeypatch.setattr(encoders, "real_gpu", lambda: False)  # a CPU driver uses every core
+    assert not processes.use_processes(None, "gpu", 8, None)
+
+
+def test_memory_bound_holds_across_worker_processes(tmp_path, monkeypatch):
+    lib = make_library(tmp_path / "lib", envs=0, textures=4, size=64)
+    items, _ = folder_items(lib)
+    needs = [memory.check_texture(it.path, it.role.value).bytes for it in items]
+    # each texture fits the limit alone, no two together: one worker at a time runs one
+    monkeypatch.setenv("IBLKIT_MAX_IMAGE_BYTES", str(max(needs)))
+    assert sorted(needs)[0] + sorted(needs)[1] > max(needs)
+    monkeypatch.setattr(memory.TEXTURES, "peak_items", 0)
+    done = process_textures(items, 4, options=CPU, processes=True, output_dir=tmp_path / "o",
+                            use_cache=False)
+    assert len(done) == 4 and memory.TEXTURES.peak_items == 1
+
+
+def test_a_texture_error_is_raised_as_on_threads(tmp_path):
+    lib = make_library(tmp_path / "lib", envs=0, textures=3, size=32)
+    bad = lib / "mat09_basecolor.png"
+    bad.write_bytes((lib / "mat00_basecolor.png").read_bytes()[:200])
+    items, _ = folder_items(lib)
+    errors = []
+    for mode in (False, True):
+        with pytest.raises(InputError) as err:
+            process_textures(items, 2, options=CPU, processes=mode,
+                             output_dir=tmp_path / f"o{mode}", use_cache=False)
+        errors.append(str(err.value))
+    assert errors[0] == errors[1] and str(bad) in errors[1]
+
+
+def test_a_dead_workers_texture_runs_on_the_calling_thread(tmp_path, monkeypatch, caplog):
+    lib = make_library(tmp_path / "lib", envs=0, textures=4, size=32)
+    threads = run_batch(lib, tmp_path / "threads", texture_options=CPU, use_cache=False,
+                        jobs=2, processes=False)
+    marker = tmp_path / "killed"
+    monkeypatch.setenv("IBLKIT_BATCH_KILL_ONCE", f"texture={marker}")  # the first one dies
+    with caplog.at_level(logging.WARNING, logger="iblkit"):
+        procs = run_batch(lib, tmp_path / "procs", texture_options=CPU, use_cache=False,
+                          jobs=2, processes=True)
+    assert marker.is_file()  # a worker was killed mid-item
+    assert not procs.failed and not threads.failed
+    assert product_bytes(tmp_path / "procs") == product_bytes(tmp_path / "threads")
+    assert any("processing here" in r.getMessage() for r in caplog.records)
