@@ -2,7 +2,7 @@
 # Every GPU figure the open issues need, in two device calls of under 10 minutes each (a call's
 # limit): `bash benchmarks/gpu_session.sh 1`, then, on the same warm machine when device time
 # is left, `bash benchmarks/gpu_session.sh 2` (and `3`: issue 32's host levers after i32b, about
-# 5 minutes). Sections run in priority order, each with its own time limit, so a call cut short
+# 5 minutes; parts 29, 29b, 29c, 29d: issue 29's kernels and batches). Sections run in priority order, each with its own time limit, so a call cut short
 # keeps the first ones; every section prints its exit status, a benchmark that runs out of
 # time says so (and exits non-zero), and the call exits 1 when any section failed.
 # Here, first:
@@ -124,6 +124,21 @@ sec batch textures in worker processes, jobs=$j
 timeout 100 python3 -m benchmarks run --no-skips --only batch-textures --repeat 2 --timeout 45 --budget 95 --param count=48 --param size=1024 --param preset=default --param modes=processes --param jobs=$j --out /tmp/procs$j 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/procs$j.tgz procs$j 2>/dev/null
 done
+fi
+if [ "$part" = 29d ]; then
+# issue 29 item 3, the last call (~6 min): the fast suite on this driver (iblkit textures now
+# runs its textures in worker processes on a real GPU), then threads against processes again
+lscpu | grep -E "^(CPU\(s\)|Thread|Core|Socket|Model name)" | tee -a $L
+sec pytest, the whole fast suite on this driver
+timeout 200 python3 -m pytest -q -m "not slow" -p no:cacheprovider -n 14 --timeout 150 tests > $OUT/pytest.txt 2>&1; st $?; tail -30 $OUT/pytest.txt >> $L
+sec batch textures and gpu batch: threads against worker processes, default jobs
+# the GPU memory the worker processes' devices hold: sampled twice a second meanwhile
+(while :; do nvidia-smi --query-gpu=memory.used --format=csv,noheader,nounits; sleep 0.5; done) > $OUT/gpumem.txt 2>&1 &
+mem=$!
+timeout 130 python3 -m benchmarks run --no-skips --only batch-textures --repeat 2 --timeout 60 --budget 125 --param count=48 --param size=1024 --param preset=default --param modes=shared,processes --out /tmp/procs 2>&1 | tee -a $L; st $?
+kill $mem; echo "GPU memory used, MiB: most $(sort -n $OUT/gpumem.txt | tail -1), least $(sort -n $OUT/gpumem.txt | head -1)" | tee -a $L
+timeout 120 python3 -m benchmarks run --no-skips --only gpu-batch --repeat 2 --timeout 55 --budget 115 --param count=48 --param sizes=256,512,1024 --param preset=default --param modes=batched,processes --out /tmp/procsb 2>&1 | tee -a $L; st $?
+tar -C /tmp -czf $OUT/procs.tgz procs procsb 2>/dev/null
 fi
 sec done
 exit $failed

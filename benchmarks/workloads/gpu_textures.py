@@ -36,7 +36,9 @@ unless every mode writes the same bytes.
 of ``count`` textures (tests/batch_data.py: basecolor / normal / roughness / orm, so BC7 sRGB,
 BC5, BC4 and BC7 linear mix) with ``encoder="gpu"``: ``shared`` (threads, one GpuBatcher),
 ``alone`` (threads, ``gpu_batch=False``) and ``processes`` (worker processes), with the same
-figures. Fails unless every mode writes the same bytes.
+figures; ``processes, first call`` is the warm-up run on the same library, the workers
+starting (interpreter, imports, GPU device, kernels) within it. Fails unless every mode
+writes the same bytes.
 """
 
 from __future__ import annotations
@@ -379,8 +381,12 @@ def run_batch_textures(opts: Options) -> dict[str, Any]:
         warm = _library(root / "warm", 4, 16)
         modes = _modes(opts, ("shared", "alone", "processes"))
         for mode in modes:  # warm-up: compile, worker start (every worker process: the lib)
-            _batch_textures_once(lib if mode == "processes" else warm, root / f"warm-{mode}",
-                                 mode, opts)
+            first = _batch_textures_once(lib if mode == "processes" else warm,
+                                         root / f"warm-{mode}", mode, opts)
+            if mode == "processes":  # what a fresh `iblkit batch` pays for its workers
+                rows.append(row(f"{count} textures of {size}², processes, first call",
+                                "iblkit", first["wall"],
+                                textures_per_s=count / first["wall"], cpu_s=first["cpu"]))
         for mode in _alternated(modes, opts.rep):
             r = _batch_textures_once(lib, root / mode, mode, opts)
             figures: dict[str, Any] = {"textures_per_s": count / r["wall"], "cpu_s": r["cpu"],

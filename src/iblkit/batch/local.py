@@ -61,13 +61,14 @@ def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None]
         with _texture_batcher([tasks[i] for i in tex],
                               not in_processes and gpu_batch) as batcher:
 
+            # the largest first (their modelled peaks), so that a long one does not start last
+            needs = {i: texture_need(tasks[i].item.path, tasks[i].item.role or "",
+                                     tasks[i].texture_options.format) for i in tex}
+
             def finish(i: int) -> None:
-                task = tasks[i]
-                here = partial(run_task, task, batcher=batcher)
+                here = partial(run_task, tasks[i], batcher=batcher)
                 if in_processes:
-                    need = texture_need(task.item.path, task.item.role or "",
-                                        task.texture_options.format)
-                    out = run_in_worker(many, need, run_task, task, here=here)
+                    out = run_in_worker(many, needs[i], run_task, tasks[i], here=here)
                 else:
                     out = here()
                 done(i, out["record"])
@@ -75,7 +76,7 @@ def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None]
             workers = max(1, min(many, len(tex) or 1))
             with ThreadPoolExecutor(max_workers=workers,
                                     thread_name_prefix="iblkit-batch") as pool:
-                for f in [pool.submit(finish, i) for i in tex]:
+                for f in [pool.submit(finish, i) for i in sorted(tex, key=lambda i: -needs[i])]:
                     f.result()
     finally:
         gpu.join()

@@ -223,6 +223,8 @@ def process_textures(
     in_processes = use_processes(processes, resolve_encoder(opts.encoder, opts.preset),
                                  len(unique), jobs, isinstance(gpu_batch, GpuBatcher))
     workers = jobs or (default_processes() if in_processes else default_jobs())
+    # the largest first (their modelled peaks), so that a long one does not start last
+    needs = {i: texture_need(todo[i].path, todo[i].role.value, opts.format) for i in unique}
     with shared_submissions(not in_processes and gpu_batch, opts.encoder,
                             opts.preset) as batcher:
 
@@ -233,8 +235,8 @@ def process_textures(
                           source_hash=hashes[i], alpha_use=it.alpha)
             with naming_memory_errors(it.label or it.path):
                 if in_processes:
-                    need = texture_need(it.path, it.role.value, opts.format)
-                    res = run_in_worker(workers, need, one, here=partial(one, batcher=batcher))
+                    res = run_in_worker(workers, needs[i], one,
+                                        here=partial(one, batcher=batcher))
                 else:
                     res = one(batcher=batcher)
             if progress is not None:
@@ -242,7 +244,7 @@ def process_textures(
             return res
 
         with ThreadPoolExecutor(max_workers=max(1, min(workers, len(unique) or 1))) as pool:
-            futures = {i: pool.submit(run_one, i) for i in unique}
+            futures = {i: pool.submit(run_one, i) for i in sorted(unique, key=lambda i: -needs[i])}
             results = {i: f.result() for i, f in futures.items()}
 
     out = []
