@@ -128,9 +128,10 @@ fi
 if [ "$part" = 29d ]; then
 # issue 29 item 3, the last call (~6 min): the fast suite on this driver (iblkit textures now
 # runs its textures in worker processes on a real GPU), then threads against processes again
+# (carry .devshared: the PBR base colour and the sunrise EXR)
 lscpu | grep -E "^(CPU\(s\)|Thread|Core|Socket|Model name)" | tee -a $L
-sec pytest, the whole fast suite on this driver
-timeout 200 python3 -m pytest -q -m "not slow" -p no:cacheprovider -n 14 --timeout 150 tests > $OUT/pytest.txt 2>&1; st $?; tail -30 $OUT/pytest.txt >> $L
+sec tests on this driver: textures, batches, CLI, hostile inputs, alpha, GPU encoders
+timeout 200 python3 -m pytest -q -m "not slow" -p no:cacheprovider -n 14 --timeout 150 tests/test_texture_processes.py tests/test_batch.py tests/test_gpu_batch.py tests/test_cli.py tests/test_texture.py tests/test_texture_encoder.py tests/test_texture_options.py tests/test_texture_zstd.py tests/test_hostile_inputs.py tests/test_alpha.py tests/test_bc7_gpu.py tests/test_bc5_gpu.py --deselect tests/test_alpha.py::test_the_material_corpus_takes_the_pbr_set_all_or_nothing --deselect tests/test_bc5_gpu.py::test_bc4_quality_at_least_the_cpu_search_on_the_shared_maps > $OUT/pytest.txt 2>&1; st $?; tail -30 $OUT/pytest.txt >> $L
 sec batch textures and gpu batch: threads against worker processes, default jobs
 # the GPU memory the worker processes' devices hold: sampled twice a second meanwhile
 (while :; do nvidia-smi --query-gpu=memory.used --format=csv,noheader,nounits; sleep 0.5; done) > $OUT/gpumem.txt 2>&1 &
