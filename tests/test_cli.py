@@ -552,6 +552,7 @@ def test_batch_gpu_encoder_shares_one_batcher(ctx, tmp_path, monkeypatch, capsys
     from iblkit import TextureOptions, process_texture
     from iblkit.batch import local
     from iblkit.codecs.encoder import is_gpu_encoder
+    from iblkit.texture import encoders
     from iblkit.texture.batch import infer_role
 
     made = []
@@ -562,6 +563,9 @@ def test_batch_gpu_encoder_shares_one_batcher(ctx, tmp_path, monkeypatch, capsys
             made.append(self)
 
     monkeypatch.setattr(local, "GpuBatcher", Counted)
+    # threads, as on a CPU driver (on a real GPU the textures go to worker processes, each
+    # with its own submissions: test_texture_processes.py)
+    monkeypatch.setattr(encoders, "real_gpu", lambda: False)
     lib = make_library(tmp_path / "lib", envs=0, textures=4, size=16)
     out = tmp_path / "out"
     flags = ["--encoder", "gpu", "--preset", "fast", "--jobs", "4", "--json", "-o", str(out)]

@@ -178,8 +178,9 @@ def test_process_textures_dedups_and_keeps_order(tmp_path, cache, monkeypatch):
     monkeypatch.setattr(process_mod, "build_texture", counting)
     seen = []
     items = [TextureItem(a, Role.COLOR), (b, "color"), (c, "color"), (a, "linear")]
+    # threads: the count is kept in this process (test_texture_processes.py: the workers)
     out = process_textures(items, jobs=2, progress=seen.append, output_dir=tmp_path / "o",
-                           cache=cache)
+                           cache=cache, processes=False)
     assert [r.source for r in out] == [str(a), str(b), str(c), str(a)]
     assert len(calls) == 3 and len(seen) == 4
     assert out[1].output.read_bytes() == out[0].output.read_bytes()

@@ -224,7 +224,8 @@ def process_textures(
                                  len(unique), jobs, isinstance(gpu_batch, GpuBatcher))
     workers = jobs or (default_processes() if in_processes else default_jobs())
     # the largest first (their modelled peaks), so that a long one does not start last
-    needs = {i: texture_need(todo[i].path, todo[i].role.value, opts.format) for i in unique}
+    needs = {i: texture_need(todo[i].path, as_role(todo[i].role).value, opts.format)
+             for i in unique}
     with shared_submissions(not in_processes and gpu_batch, opts.encoder,
                             opts.preset) as batcher:
 
