@@ -284,6 +284,7 @@ def test_textures_in_flight_default_to_one_per_core_at_most_eight(tmp_path, monk
 
     import iblkit.texture.batch as batch
     from iblkit.cli.texture import JOBS_HELP
+    from iblkit.texture import processes
 
     srcs = []
     for i in range(20):
@@ -302,4 +303,8 @@ def test_textures_in_flight_default_to_one_per_core_at_most_eight(tmp_path, monk
     batch.process_textures(srcs, options=TextureOptions(preset="fast", encoder="cpu"),
                            output_dir=tmp_path / "o", use_cache=False)
     assert pools == [expected]
-    assert f"min({batch.MAX_DEFAULT_JOBS}, CPU cores)" in JOBS_HELP  # --help says the same
+    # --help says the same, and the worker processes' default (one per core, at most 16)
+    assert f"at most {batch.MAX_DEFAULT_JOBS} on threads" in JOBS_HELP
+    assert f"at most {processes.MAX_PROCESSES} in worker processes" in JOBS_HELP
+    monkeypatch.setattr(processes.os, "cpu_count", lambda: cores)
+    assert processes.default_processes() == min(cores or 1, processes.MAX_PROCESSES)

@@ -23,8 +23,9 @@ from iblkit.texture.options import PRESETS, TextureOptions
 from iblkit.texture.roles import Role, TextureResult
 
 #: What ``--jobs`` defaults to, as --help says it.
-JOBS_HELP = ("textures processed in parallel (default: min(8, CPU cores); their memory stays "
-             "within the image limit together)")
+JOBS_HELP = ("textures processed at once (default: one per CPU core, at most 16 in worker "
+             "processes on a real GPU, at most 8 on threads otherwise); their memory stays "
+             "within the image limit together")
 
 
 def add_common_options(p: argparse.ArgumentParser) -> None:
