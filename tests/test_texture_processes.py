@@ -53,6 +53,18 @@ def test_processes_write_the_threads_files_in_order(tmp_path, caplog):
     assert any("red channel only" in n for n in runs[True, "notes"])
 
 
+def test_relative_paths_mean_the_callers_folder(tmp_path, monkeypatch):
+    make_library(tmp_path / "lib", envs=0, textures=3, size=16)
+    monkeypatch.chdir(tmp_path)
+    items, _ = folder_items("lib")
+    runs = [process_textures(items, 2, options=CPU, processes=mode, output_dir=f"out{mode}",
+                             use_cache=False) for mode in (False, True)]
+    assert _files(tmp_path / "outTrue") == _files(tmp_path / "outFalse")
+    assert [str(r.output) for r in runs[1]] == [str(r.output).replace("False", "True")
+                                                for r in runs[0]]
+    assert all(not r.output.is_absolute() for r in runs[1])
+
+
 def test_gpu_encoders_in_processes_write_the_batched_bytes(ctx, tmp_path):
     lib = make_library(tmp_path / "lib", envs=0, textures=4, size=16)
     items, _ = folder_items(lib)
@@ -126,3 +138,22 @@ def test_a_dead_workers_texture_runs_on_the_calling_thread(tmp_path, monkeypatch
     assert not procs.failed and not threads.failed
     assert product_bytes(tmp_path / "procs") == product_bytes(tmp_path / "threads")
     assert any("processing here" in r.getMessage() for r in caplog.records)
+
+
+def test_idle_workers_stop_and_the_next_batch_starts_new_ones(tmp_path, monkeypatch):
+    import time
+
+    monkeypatch.setattr(processes, "IDLE_S", 0.3)
+    lib = make_library(tmp_path / "lib", envs=0, textures=2, size=16)
+    items, _ = folder_items(lib)
+    process_textures(items, 2, options=CPU, processes=True, output_dir=tmp_path / "a",
+                     use_cache=False)
+    procs = list(processes._pool._procs)
+    assert procs and all(p.poll() is None for p in procs)  # kept for the next call a while
+    deadline = time.monotonic() + 20
+    while any(p.poll() is None for p in procs) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert all(p.poll() is not None for p in procs) and processes._pool is None
+    again = process_textures(items, 2, options=CPU, processes=True, output_dir=tmp_path / "b",
+                             use_cache=False)
+    assert _files(tmp_path / "b") == _files(tmp_path / "a") and len(again) == 2

@@ -6,7 +6,8 @@ GIL, so threads of one process stopped near 20 textures/s on a 16-core H100 host
 ran, while the same textures spread over worker processes ran twice as fast
 (docs/benchmarks.md, *NVIDIA H100, 2026-12-25*). Each worker is a fresh interpreter
 (:mod:`iblkit.codecs.workers`: nothing of the caller's ``__main__`` is imported) that opens
-the GPU on its first texture and then takes one texture at a time; the calling threads keep
+the GPU on its first texture and then takes one texture at a time, until the workers have
+had none for :data:`IDLE_S`; the calling threads keep
 the order, the progress calls and the memory bound (each reserves its texture's modelled peak
 from ``io.memory.TEXTURES`` while its worker runs it). A worker that dies or cannot start
 makes the texture run on the calling thread instead, as the CPU encoders' strips do.
@@ -68,21 +69,50 @@ def texture_need(path: str | os.PathLike[str], role: str, fmt: str) -> int:
         return 0
 
 
+#: Seconds without a texture after which the workers stop (their GPU devices with them); the
+#: next texture starts new ones.
+IDLE_S = 30.0
+
 _lock = threading.Lock()
 _pool: WorkerPool | None = None
 _size = 0
+_busy = 0  # textures in the workers' hands or waiting for them
+_idle: threading.Timer | None = None
 
 
-def _shared(n: int) -> WorkerPool:
-    """The process-wide texture workers: kept between calls (their GPU devices and compiled
-    kernels with them), started again at another size."""
-    global _pool, _size
+def _acquire(n: int) -> WorkerPool:
+    """The process-wide texture workers for one more texture: kept between calls (their GPU
+    devices and compiled kernels with them) until :data:`IDLE_S` without one, started again
+    at another size."""
+    global _pool, _size, _busy
     with _lock:
+        if _idle is not None:
+            _idle.cancel()
         if _pool is None or _size != n:
             old, _pool, _size = _pool, WorkerPool(n), n
             if old is not None:
                 threading.Thread(target=old.shutdown, daemon=True).start()
+        _busy += 1
         return _pool
+
+
+def _release() -> None:
+    global _busy, _idle
+    with _lock:
+        _busy -= 1
+        if _busy == 0 and _pool is not None:
+            _idle = threading.Timer(IDLE_S, _stop_idle, (_pool,))
+            _idle.daemon = True
+            _idle.start()
+
+
+def _stop_idle(pool: WorkerPool) -> None:
+    global _pool
+    with _lock:
+        if _busy or _pool is not pool:
+            return
+        _pool = None
+    pool.shutdown()
 
 
 def shutdown() -> None:
@@ -110,14 +140,16 @@ def run_in_worker(processes: int, need: int, fn: Callable[..., T], *args: object
     """``fn(*args)`` (a picklable module-level function) in one of ``processes`` texture
     workers, holding ``need`` bytes of ``io.memory.TEXTURES`` meanwhile; the log records it
     made are logged here. If no worker can run it, ``here()`` runs it on this thread."""
-    pool = _shared(processes)
+    pool = _acquire(processes)
     try:
         with memory.TEXTURES.reserve(need):
-            value, records = pool.submit(_logged, fn, args).result()
+            value, records = pool.submit(_logged, os.getcwd(), fn, args).result()
     except WorkerError as exc:  # not the texture's own errors: those are raised
         log.warning("texture worker processes unavailable, processing here (%s)", exc)
         _discard(pool)
         return here()
+    finally:
+        _release()
     for name, level, message in records:
         logging.getLogger(name).log(level, "%s", message)
     return value
@@ -132,10 +164,12 @@ class _Records(logging.Handler):
         self.records.append((record.name, record.levelno, record.getMessage()))
 
 
-def _logged(fn: Callable[..., Any], args: tuple[object, ...]
+def _logged(cwd: str, fn: Callable[..., Any], args: tuple[object, ...]
             ) -> tuple[Any, list[tuple[str, int, str]]]:
-    """In the worker: ``fn(*args)`` and the iblkit log records it made (for the caller's
-    handlers: a worker has none)."""
+    """In the worker: ``fn(*args)`` in the caller's working folder (relative inputs, outputs
+    and cache roots mean what they mean there; the worker starts in iblkit's own) and the
+    iblkit log records it made (for the caller's handlers: a worker has none)."""
+    os.chdir(cwd)
     root = logging.getLogger("iblkit")
     handler = _Records()
     root.addHandler(handler)
