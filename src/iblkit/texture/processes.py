@@ -4,13 +4,14 @@ There the GPU encodes a 1024² chain in milliseconds and the host's share of a t
 mip levels, quality figures, file: about 0.2 s of CPU) decides the rate; much of it holds the
 GIL, so threads of one process stopped near 20 textures/s on a 16-core H100 host however many
 ran, while the same textures spread over worker processes ran twice as fast
-(docs/benchmarks.md, *NVIDIA H100, 2026-12-25*). Each worker is a fresh interpreter
+(docs/benchmarks.md, *textures in worker processes*). Each worker is a fresh interpreter
 (:mod:`iblkit.codecs.workers`: nothing of the caller's ``__main__`` is imported) that opens
-the GPU on its first texture and then takes one texture at a time, until the workers have
-had none for :data:`IDLE_S`; the calling threads keep
-the order, the progress calls and the memory bound (each reserves its texture's modelled peak
-from ``io.memory.TEXTURES`` while its worker runs it). A worker that dies or cannot start
-makes the texture run on the calling thread instead, as the CPU encoders' strips do.
+the GPU on its first texture and then takes one texture at a time, in the caller's working
+folder, until the workers have had none for :data:`IDLE_S`; the calling threads keep the
+order, the progress calls, the log notes and the memory bound (each reserves its texture's
+modelled peak from ``io.memory.TEXTURES`` while its worker runs it). A worker that dies or
+cannot start makes the texture run on the calling thread instead, as the CPU encoders'
+strips do.
 """
 
 from __future__ import annotations
