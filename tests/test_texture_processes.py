@@ -82,20 +82,37 @@ def test_automatic_choice(monkeypatch):
     from iblkit.texture import encoders
 
     monkeypatch.setattr(encoders, "real_gpu", lambda: True)
-    assert processes.use_processes(None, "gpu", 8, None)
-    assert processes.use_processes(None, "gpu", 8, 4)
-    assert not processes.use_processes(None, "cpu", 8, None)  # the CPU encoders: threads
-    assert not processes.use_processes(None, "gpu", 1, None)  # one texture: no worker
-    assert not processes.use_processes(None, "gpu", 8, 1)  # one at a time: no worker
-    assert not processes.use_processes(True, "gpu", 8, 1)
-    assert processes.use_processes(True, "cpu", 8, None)
-    assert not processes.use_processes(False, "gpu", 8, None)
+    big = [processes.MIN_TEXELS // 2] * 2  # a batch that pays for the workers' start
+    assert processes.use_processes(None, "gpu", big, None)
+    assert processes.use_processes(None, "gpu", big, 4)
+    assert not processes.use_processes(None, "cpu", big, None)  # the CPU encoders: threads
+    assert not processes.use_processes(None, "gpu", big[:1], None)  # one texture: no worker
+    assert not processes.use_processes(None, "gpu", big, 1)  # one at a time: no worker
+    small = [2**20] * 8  # eight 1024² textures: threads, unless workers are running
+    assert not processes.use_processes(None, "gpu", small, 2)
+    assert not processes.use_processes(True, "gpu", big, 1)
+    assert processes.use_processes(True, "cpu", small, None)
+    assert not processes.use_processes(False, "gpu", big, None)
     # a batcher the caller shares lives in this process: its textures stay on threads
-    assert not processes.use_processes(None, "gpu", 8, None, batcher=True)
+    assert not processes.use_processes(None, "gpu", big, None, batcher=True)
     with pytest.raises(UsageError):
-        processes.use_processes(True, "gpu", 8, None, batcher=True)
+        processes.use_processes(True, "gpu", big, None, batcher=True)
     monkeypatch.setattr(encoders, "real_gpu", lambda: False)  # a CPU driver uses every core
-    assert not processes.use_processes(None, "gpu", 8, None)
+    assert not processes.use_processes(None, "gpu", big, None)
+
+
+def test_running_workers_take_a_small_batch_too(tmp_path, monkeypatch):
+    from iblkit.texture import encoders
+
+    monkeypatch.setattr(encoders, "real_gpu", lambda: True)
+    lib = make_library(tmp_path / "lib", envs=0, textures=2, size=16)
+    items, _ = folder_items(lib)
+    small = [16 * 16] * 2
+    assert not processes.use_processes(None, "gpu", small, 2)
+    process_textures(items, 2, options=CPU, processes=True, output_dir=tmp_path / "a",
+                     use_cache=False)  # the workers start
+    assert processes.use_processes(None, "gpu", small, 2)
+    assert not processes.use_processes(None, "gpu", small, 3)  # another size: start anew
 
 
 def test_memory_bound_holds_across_worker_processes(tmp_path, monkeypatch):

@@ -62,8 +62,8 @@ def run_batch(
     share submissions (``True``: one new :class:`~iblkit.codecs.gpu_batch.GpuBatcher`;
     ``False``: one per texture; a batcher: used as it is), the bytes are the same either
     way. ``processes`` (local executor): the textures in worker processes or on threads, as
-    in :func:`~iblkit.texture.batch.process_textures` (``None``: in processes when they
-    encode on a real GPU). ``ray_options`` go to :func:`iblkit.batch.ray_exec.run_ray` (address,
+    in :func:`~iblkit.texture.batch.process_textures` (``None``: in processes for a large
+    batch on a real GPU). ``ray_options`` go to :func:`iblkit.batch.ray_exec.run_ray` (address,
     actors, gpus_per_actor, retries, item_timeout, shared_inputs). ``targets``: engine targets
     for every environment map (as ``bake_environment``'s: ``env/<name>/<target>/``). Item
     failures are in the

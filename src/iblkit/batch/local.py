@@ -18,7 +18,13 @@ from typing import Any
 from iblkit.batch.work import Task, run_task, textures_on_gpu
 from iblkit.codecs.gpu_batch import GpuBatcher
 from iblkit.texture.batch import default_jobs
-from iblkit.texture.processes import default_processes, run_in_worker, texture_need, use_processes
+from iblkit.texture.processes import (
+    default_processes,
+    run_in_worker,
+    texels_of,
+    texture_need,
+    use_processes,
+)
 
 #: Bakes at once on the GPU context. More do not help: with wgpu-native a thread's upload and
 #: submission wait while another waits for the GPU (``iblkit.ibl.bake_gates``), so two already
@@ -55,7 +61,8 @@ def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None]
     gpu.start()
     try:
         on_gpu = bool(tex) and textures_on_gpu(tasks[tex[0]].texture_options)
-        in_processes = use_processes(processes, "gpu" if on_gpu else "cpu", len(tex), jobs,
+        in_processes = use_processes(processes, "gpu" if on_gpu else "cpu",
+                                     [texels_of(tasks[i].item.path) for i in tex], jobs,
                                      isinstance(gpu_batch, GpuBatcher))
         many = jobs or (default_processes() if in_processes else default_jobs())
         with _texture_batcher([tasks[i] for i in tex],

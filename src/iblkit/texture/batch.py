@@ -38,6 +38,7 @@ from iblkit.texture.process import process_texture
 from iblkit.texture.processes import (
     default_processes,
     run_in_worker,
+    texels_of,
     texture_need,
     use_processes,
 )
@@ -192,8 +193,9 @@ def process_textures(
     ``options`` (a :class:`TextureOptions`, None: the defaults; as in
     :func:`process_texture`) apply to every texture. ``processes``: where the textures
     run (:mod:`iblkit.texture.processes`): ``None`` in worker processes when they encode on
-    a real GPU (not a CPU driver) and ``gpu_batch`` is not a batcher, else on threads of
-    this process; ``True``/``False`` say so. ``jobs``: textures at once (default: one per
+    a real GPU (not a CPU driver), are enough to pay for the workers' start (or the workers
+    run already) and ``gpu_batch`` is not a batcher, else on threads of this process;
+    ``True``/``False`` say so. ``jobs``: textures at once (default: one per
     core, at most 16 in processes and 8 on threads). ``gpu_batch`` (threads): on the GPU
     encoders, ``True`` shares submissions between textures (a :class:`GpuBatcher` with the
     default texel budget), ``False`` gives each texture its own, a :class:`GpuBatcher` is
@@ -221,7 +223,8 @@ def process_textures(
         first.setdefault(_identity(it, hashes[i]), i)
     unique = sorted(set(first.values()))
     in_processes = use_processes(processes, resolve_encoder(opts.encoder, opts.preset),
-                                 len(unique), jobs, isinstance(gpu_batch, GpuBatcher))
+                                 [texels_of(todo[i].path) for i in unique], jobs,
+                                 isinstance(gpu_batch, GpuBatcher))
     workers = jobs or (default_processes() if in_processes else default_jobs())
     # the largest first (their modelled peaks), so that a long one does not start last
     needs = {i: texture_need(todo[i].path, as_role(todo[i].role).value, opts.format)

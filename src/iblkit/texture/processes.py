@@ -20,7 +20,7 @@ import atexit
 import logging
 import os
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
 from iblkit.codecs.workers import WorkerError, WorkerPool
@@ -40,25 +40,49 @@ def default_processes() -> int:
     return min(MAX_PROCESSES, os.cpu_count() or 1)
 
 
-def use_processes(choice: bool | None, processor: str, textures: int, jobs: int | None,
-                  batcher: bool = False) -> bool:
-    """Whether ``textures`` go to worker processes: ``choice`` when given (True: whenever
-    more than one runs at once), else (``None``, automatic) when their block encoders run on
-    a GPU that is not a CPU driver (a CPU driver already uses every core for the encode),
-    more than one runs at once and the caller gave no GPU batcher to share (``batcher``: it
-    lives in this process, so its textures stay on threads here)."""
+#: Base-level texels of a batch from which the automatic choice starts workers: starting 16
+#: took about 3.5 s (their interpreters, GPU devices and kernels; 48 textures of 1024² on a
+#: 16-core H200 host, 2026-12-25), and each 1024² texture then took 26 ms less than on
+#: threads (45.2 against 21.1 textures/s on the H100 host): even from about 130 such textures.
+#: Workers still running from an earlier batch cost nothing to start: they are used for any.
+MIN_TEXELS = 128 * 2**20
+
+
+def use_processes(choice: bool | None, processor: str, texels: Sequence[int],
+                  jobs: int | None, batcher: bool = False) -> bool:
+    """Whether textures of ``texels`` base-level texels each go to worker processes:
+    ``choice`` when given (True: whenever more than one runs at once), else (``None``,
+    automatic) when their block encoders run on a GPU that is not a CPU driver (a CPU driver
+    already uses every core for the encode), more than one runs at once, the caller gave no
+    GPU batcher to share (``batcher``: it lives in this process, so its textures stay on
+    threads here), and the batch is large enough to pay for the workers' start
+    (:data:`MIN_TEXELS`) or they are running already."""
     if choice and batcher:
         raise UsageError("processes", "a GpuBatcher is shared by threads of this process; "
                          "give gpu_batch=True or False with processes")
-    if textures < 2 or jobs == 1 or batcher:
+    if len(texels) < 2 or jobs == 1 or batcher:
         return False
     if choice is not None:
         return choice
     if processor != "gpu":
         return False
+    if sum(texels) < MIN_TEXELS and not _running(jobs or default_processes()):
+        return False
     from iblkit.texture.encoders import real_gpu
 
     return real_gpu()
+
+
+def texels_of(path: str | os.PathLike[str]) -> int:
+    """Width × height from an image's header; 0 when it cannot tell (the texture itself then
+    reports why)."""
+    from iblkit.io.ldr import probe_ldr
+
+    try:
+        w, h = probe_ldr(path)
+    except IblkitError:
+        return 0
+    return w * h
 
 
 def texture_need(path: str | os.PathLike[str], role: str, fmt: str) -> int:
@@ -79,6 +103,12 @@ _pool: WorkerPool | None = None
 _size = 0
 _busy = 0  # textures in the workers' hands or waiting for them
 _idle: threading.Timer | None = None
+
+
+def _running(n: int) -> bool:
+    """Whether ``n`` workers are running (started by an earlier batch, not yet idle long)."""
+    with _lock:
+        return _pool is not None and _size == n
 
 
 def _acquire(n: int) -> WorkerPool:
