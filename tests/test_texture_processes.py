@@ -5,6 +5,8 @@ texture done on the calling thread."""
 from __future__ import annotations
 
 import logging
+import sys
+import threading
 
 import pytest
 
@@ -174,3 +176,26 @@ def test_idle_workers_stop_and_the_next_batch_starts_new_ones(tmp_path, monkeypa
     again = process_textures(items, 2, options=CPU, processes=True, output_dir=tmp_path / "b",
                              use_cache=False)
     assert _files(tmp_path / "b") == _files(tmp_path / "a") and len(again) == 2
+
+
+def test_workers_without_a_gpu_device_leave_the_textures_to_this_ones(ctx, tmp_path,
+                                                                       monkeypatch, caplog):
+    lib = make_library(tmp_path / "lib", envs=0, textures=3, size=16)
+    items, _ = folder_items(lib)
+    opts = TextureOptions(preset="fast", encoder="gpu")
+    threads = process_textures(items, 2, options=opts, processes=False,
+                               output_dir=tmp_path / "threads", use_cache=False)
+    # workers started now find no adapter (this process has its device already)
+    monkeypatch.setenv("IBLKIT_WGPU_BACKENDS", "metal" if sys.platform != "darwin" else "dx12")
+    monkeypatch.setattr(processes, "_no_gpu_in_workers", threading.Event())
+    with caplog.at_level(logging.WARNING, logger="iblkit"):
+        procs = process_textures(items, 2, options=opts, processes=True,
+                                 output_dir=tmp_path / "procs", use_cache=False)
+    assert _files(tmp_path / "procs") == _files(tmp_path / "threads")
+    assert [r.encoder for r in procs] == [r.encoder for r in threads]
+    warned = [r for r in caplog.records if "no usable GPU device" in r.getMessage()]
+    assert len(warned) == 1  # once, then the rest go straight to this process' device
+    from iblkit.texture import encoders
+
+    monkeypatch.setattr(encoders, "real_gpu", lambda: True)  # and later batches stay here
+    assert not processes.use_processes(None, "gpu", [processes.MIN_TEXELS] * 2, None)

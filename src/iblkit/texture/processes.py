@@ -24,7 +24,7 @@ from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
 from iblkit.codecs.workers import WorkerError, WorkerPool
-from iblkit.errors import IblkitError, UsageError
+from iblkit.errors import GpuError, IblkitError, UsageError
 from iblkit.io import memory
 
 log = logging.getLogger(__name__)
@@ -66,6 +66,8 @@ def use_processes(choice: bool | None, processor: str, texels: Sequence[int],
         return choice
     if processor != "gpu":
         return False
+    if _no_gpu_in_workers.is_set():
+        return False
     if sum(texels) < MIN_TEXELS and not _running(jobs or default_processes()):
         return False
     from iblkit.texture.encoders import real_gpu
@@ -93,6 +95,10 @@ def texture_need(path: str | os.PathLike[str], role: str, fmt: str) -> int:
     except IblkitError:
         return 0
 
+
+#: Set once a worker could not open or use a GPU device: from then on this process' own runs
+#: its textures (and the automatic choice stays on threads).
+_no_gpu_in_workers = threading.Event()
 
 #: Seconds without a texture after which the workers stop (their GPU devices with them); the
 #: next texture starts new ones.
@@ -171,12 +177,23 @@ def run_in_worker(processes: int, need: int, fn: Callable[..., T], *args: object
     """``fn(*args)`` (a picklable module-level function) in one of ``processes`` texture
     workers, holding ``need`` bytes of ``io.memory.TEXTURES`` meanwhile; the log records it
     made are logged here. If no worker can run it, ``here()`` runs it on this thread."""
+    if _no_gpu_in_workers.is_set():
+        return here()
     pool = _acquire(processes)
     try:
         with memory.TEXTURES.reserve(need):
             value, records = pool.submit(_logged, os.getcwd(), fn, args).result()
     except WorkerError as exc:  # not the texture's own errors: those are raised
         log.warning("texture worker processes unavailable, processing here (%s)", exc)
+        _discard(pool)
+        return here()
+    except GpuError as exc:
+        # A worker could not open or use its own device (e.g. a small GPU's memory taken by
+        # the other workers' devices): this process' one device does the rest.
+        if not _no_gpu_in_workers.is_set():
+            _no_gpu_in_workers.set()
+            log.warning("texture worker processes have no usable GPU device, processing on "
+                        "this process' (%s)", exc)
         _discard(pool)
         return here()
     finally:
