@@ -336,7 +336,11 @@ def test_every_subcommand_has_a_description(name):
 @pytest.mark.parametrize("name", ["texture", "textures"])
 def test_jobs_help_states_the_default(name):
     text = _subcommands()[name].format_help()
-    assert re.search(r"--jobs N\s+textures processed in parallel \(default:", text)
+    assert re.search(r"--jobs N\s+textures processed at once \(default: one per CPU core,",
+                     text)
+    flat = " ".join(text.split())  # argparse wraps the help
+    assert "at most 16 in worker processes on a real GPU" in flat
+    assert "at most 8 on threads otherwise" in flat
 
 
 def test_help_states_what_best_costs():
