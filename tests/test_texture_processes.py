@@ -67,6 +67,17 @@ def test_relative_paths_mean_the_callers_folder(tmp_path, monkeypatch):
     assert all(not r.output.is_absolute() for r in runs[1])
 
 
+def test_the_log_says_where_textures_run(tmp_path, caplog):
+    lib = make_library(tmp_path / "lib", envs=0, textures=3, size=16)
+    items, _ = folder_items(lib)
+    for mode, where in ((False, "3 at once on threads"), (True, "3 at once on worker processes")):
+        with caplog.at_level(logging.INFO, logger="iblkit.texture.batch"):
+            caplog.clear()
+            process_textures(items, 4, options=CPU, processes=mode,
+                             output_dir=tmp_path / f"o{mode}", use_cache=False)
+        assert any(r.getMessage() == f"3 textures, {where}" for r in caplog.records)
+
+
 def test_gpu_encoders_in_processes_write_the_batched_bytes(ctx, tmp_path):
     lib = make_library(tmp_path / "lib", envs=0, textures=4, size=16)
     items, _ = folder_items(lib)

@@ -11,6 +11,7 @@ write the same cache file at the same time; a duplicate gets a copy of its twin'
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import re
 import tempfile
@@ -43,6 +44,8 @@ from iblkit.texture.processes import (
     use_processes,
 )
 from iblkit.texture.roles import Role, TextureResult, as_role
+
+log = logging.getLogger(__name__)
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tga")
 #: Most textures in flight by default: one per core up to this. Their memory is bounded by
@@ -226,6 +229,8 @@ def process_textures(
                                  [texels_of(todo[i].path) for i in unique], jobs,
                                  isinstance(gpu_batch, GpuBatcher))
     workers = jobs or (default_processes() if in_processes else default_jobs())
+    log.info("%d textures, %d at once on %s", len(unique), min(workers, len(unique)),
+             "worker processes" if in_processes else "threads")
     # the largest first (their modelled peaks), so that a long one does not start last
     needs = {i: texture_need(todo[i].path, as_role(todo[i].role).value, opts.format)
              for i in unique}
