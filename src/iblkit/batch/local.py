@@ -21,8 +21,7 @@ from iblkit.texture.batch import default_jobs
 from iblkit.texture.processes import (
     default_processes,
     run_in_worker,
-    texels_of,
-    texture_need,
+    texture_size,
     use_processes,
 )
 
@@ -61,21 +60,19 @@ def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None]
     gpu.start()
     try:
         on_gpu = bool(tex) and textures_on_gpu(tasks[tex[0]].texture_options)
+        sizes = {i: texture_size(tasks[i].item.path, tasks[i].item.role or "",
+                                 tasks[i].texture_options.format) for i in tex}
         in_processes = use_processes(processes, "gpu" if on_gpu else "cpu",
-                                     [texels_of(tasks[i].item.path) for i in tex], jobs,
+                                     [z.texels for z in sizes.values()], jobs,
                                      isinstance(gpu_batch, GpuBatcher))
         many = jobs or (default_processes() if in_processes else default_jobs())
         with _texture_batcher([tasks[i] for i in tex],
                               not in_processes and gpu_batch) as batcher:
 
-            # the largest first (their modelled peaks), so that a long one does not start last
-            needs = {i: texture_need(tasks[i].item.path, tasks[i].item.role or "",
-                                     tasks[i].texture_options.format) for i in tex}
-
             def finish(i: int) -> None:
                 here = partial(run_task, tasks[i], batcher=batcher)
                 if in_processes:
-                    out = run_in_worker(many, needs[i], run_task, tasks[i], here=here)
+                    out = run_in_worker(many, sizes[i].need, run_task, tasks[i], here=here)
                 else:
                     out = here()
                 done(i, out["record"])
@@ -83,7 +80,9 @@ def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None]
             workers = max(1, min(many, len(tex) or 1))
             with ThreadPoolExecutor(max_workers=workers,
                                     thread_name_prefix="iblkit-batch") as pool:
-                for f in [pool.submit(finish, i) for i in sorted(tex, key=lambda i: -needs[i])]:
+                # the largest first (their modelled peaks): a long one does not start last
+                order = sorted(tex, key=lambda i: -sizes[i].need)
+                for f in [pool.submit(finish, i) for i in order]:
                     f.result()
     finally:
         gpu.join()

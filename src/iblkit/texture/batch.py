@@ -39,8 +39,7 @@ from iblkit.texture.process import process_texture
 from iblkit.texture.processes import (
     default_processes,
     run_in_worker,
-    texels_of,
-    texture_need,
+    texture_size,
     use_processes,
 )
 from iblkit.texture.roles import Role, TextureResult, as_role
@@ -225,15 +224,14 @@ def process_textures(
     for i, it in enumerate(todo):
         first.setdefault(_identity(it, hashes[i]), i)
     unique = sorted(set(first.values()))
+    sizes = {i: texture_size(todo[i].path, as_role(todo[i].role).value, opts.format)
+             for i in unique}
     in_processes = use_processes(processes, resolve_encoder(opts.encoder, opts.preset),
-                                 [texels_of(todo[i].path) for i in unique], jobs,
+                                 [z.texels for z in sizes.values()], jobs,
                                  isinstance(gpu_batch, GpuBatcher))
     workers = jobs or (default_processes() if in_processes else default_jobs())
     log.info("%d textures, %d at once on %s", len(unique), min(workers, len(unique)),
              "worker processes" if in_processes else "threads")
-    # the largest first (their modelled peaks), so that a long one does not start last
-    needs = {i: texture_need(todo[i].path, as_role(todo[i].role).value, opts.format)
-             for i in unique}
     with shared_submissions(not in_processes and gpu_batch, opts.encoder,
                             opts.preset) as batcher:
 
@@ -244,7 +242,7 @@ def process_textures(
                           source_hash=hashes[i], alpha_use=it.alpha)
             with naming_memory_errors(it.label or it.path):
                 if in_processes:
-                    res = run_in_worker(workers, needs[i], one,
+                    res = run_in_worker(workers, sizes[i].need, one,
                                         here=partial(one, batcher=batcher))
                 else:
                     res = one(batcher=batcher)
@@ -253,7 +251,9 @@ def process_textures(
             return res
 
         with ThreadPoolExecutor(max_workers=max(1, min(workers, len(unique) or 1))) as pool:
-            futures = {i: pool.submit(run_one, i) for i in sorted(unique, key=lambda i: -needs[i])}
+            # the largest first (their modelled peaks), so that a long one does not start last
+            order = sorted(unique, key=lambda i: -sizes[i].need)
+            futures = {i: pool.submit(run_one, i) for i in order}
             results = {i: f.result() for i, f in futures.items()}
 
     out = []

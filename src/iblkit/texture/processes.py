@@ -21,6 +21,8 @@ import logging
 import os
 import threading
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, TypeVar
 
 from iblkit.codecs.workers import WorkerError, WorkerPool
@@ -75,25 +77,27 @@ def use_processes(choice: bool | None, processor: str, texels: Sequence[int],
     return real_gpu()
 
 
-def texels_of(path: str | os.PathLike[str]) -> int:
-    """Width × height from an image's header; 0 when it cannot tell (the texture itself then
-    reports why)."""
+@dataclass(frozen=True)
+class TextureSize:
+    """What a texture's header says: the bytes its pipeline peaks at (``io.memory``'s model)
+    and its base level's texels; both 0 when the header cannot tell or the texture is over
+    the limit (the texture itself then reports why)."""
+
+    need: int
+    texels: int
+
+
+def texture_size(path: str | os.PathLike[str], role: str, fmt: str) -> TextureSize:
+    """:class:`TextureSize` of one texture, from one read of its header."""
     from iblkit.io.ldr import probe_ldr
 
     try:
         w, h = probe_ldr(path)
+        need = memory.texture(Path(path), role, w, h, fmt)
+        memory.check(path, need)
     except IblkitError:
-        return 0
-    return w * h
-
-
-def texture_need(path: str | os.PathLike[str], role: str, fmt: str) -> int:
-    """The bytes a texture's pipeline peaks at (``io.memory``'s model, from its header); 0
-    when the header cannot tell (the texture itself then reports why)."""
-    try:
-        return memory.check_texture(path, role, fmt).bytes
-    except IblkitError:
-        return 0
+        return TextureSize(0, 0)
+    return TextureSize(need.bytes, w * h)
 
 
 #: Set once a worker could not open or use a GPU device: from then on this process' own runs
@@ -138,33 +142,37 @@ def _release() -> None:
     with _lock:
         _busy -= 1
         if _busy == 0 and _pool is not None:
-            _idle = threading.Timer(IDLE_S, _stop_idle, (_pool,))
+            _idle = threading.Timer(IDLE_S, _drop, (_pool, True))
             _idle.daemon = True
             _idle.start()
 
 
-def _stop_idle(pool: WorkerPool) -> None:
+def _drop(pool: WorkerPool, only_idle: bool = False) -> None:
+    """Stop ``pool`` and forget it where it is the current one; ``only_idle``: not while a
+    texture is in the workers' hands or another pool has taken its place."""
     global _pool
     with _lock:
-        if _busy or _pool is not pool:
+        if only_idle and (_busy or _pool is not pool):
             return
-        _pool = None
+        if _pool is pool:
+            _pool = None
     pool.shutdown()
 
 
 def shutdown() -> None:
     """Stop the texture workers (at exit; a later batch starts new ones)."""
-    global _pool
     with _lock:
-        pool, _pool = _pool, None
+        pool = _pool
     if pool is not None:
-        pool.shutdown()
+        _drop(pool)
 
 
 atexit.register(shutdown)
 
 
 def _discard(pool: WorkerPool) -> None:
+    """Forget a failed ``pool`` now (the next texture starts new workers) and stop it
+    without waiting for its workers."""
     global _pool
     with _lock:
         if _pool is pool:
