@@ -8,6 +8,7 @@ import logging
 import sys
 import threading
 
+import numpy as np
 import pytest
 
 from batch_data import make_library, product_bytes
@@ -210,3 +211,23 @@ def test_workers_without_a_gpu_device_leave_the_textures_to_this_ones(ctx, tmp_p
 
     monkeypatch.setattr(encoders, "real_gpu", lambda: True)  # and later batches stay here
     assert not processes.use_processes(None, "gpu", [processes.MIN_TEXELS] * 2, None)
+
+
+def test_the_largest_textures_start_first(tmp_path):
+    from PIL import Image
+
+    rng = np.random.default_rng(3)
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    for name, n in (("a_basecolor", 16), ("b_basecolor", 64), ("c_basecolor", 32)):
+        Image.fromarray(rng.integers(0, 256, (n, n, 3), dtype=np.uint8)).save(lib / f"{name}.png")
+    items, _ = folder_items(lib)
+    seen = []
+    done = process_textures(items, 1, seen.append, CPU, output_dir=tmp_path / "o",
+                            use_cache=False)
+    assert [r.width for r in seen] == [64, 32, 16]  # one at a time, largest first
+    assert [r.width for r in done] == [16, 64, 32]  # results in the items' order
+    records = []
+    run_batch(lib, tmp_path / "batch", texture_options=CPU, use_cache=False, jobs=1,
+              progress=records.append)
+    assert [r["name"] for r in records] == ["b_basecolor", "c_basecolor", "a_basecolor"]

@@ -57,3 +57,30 @@ def test_encoder_falls_back_in_process_when_workers_die(monkeypatch, caplog) -> 
     pad = pad_to_blocks(img)
     assert data == encode_etcpak_strip(pad.tobytes(), 72, 136, 0, ())
     assert workers._pool is None  # the broken pool was dropped; the next use starts afresh
+
+
+def test_a_worker_outlives_ctrl_c() -> None:
+    """Ctrl-C reaches the whole process group; a worker ignores it (the caller decides)."""
+    import signal
+
+    pool = WorkerPool(1)
+    try:
+        pid = pool.submit(os.getpid).result(timeout=60)
+        os.kill(pid, signal.SIGINT)
+        assert pool.submit(os.getpid).result(timeout=60) == pid
+    finally:
+        pool.shutdown()
+
+
+def test_an_exception_that_does_not_unpickle_comes_back_as_its_text() -> None:
+    # HTTPError pickles, but its pickle cannot be loaded (its constructor wants five
+    # arguments): the caller would otherwise wait for ever on an answer it cannot read
+    pool = WorkerPool(1)
+    try:
+        fut = pool.submit(exec, "import urllib.error\n"
+                                "raise urllib.error.HTTPError('u', 500, 'no', {}, None)")
+        with pytest.raises(RuntimeError, match="HTTPError"):
+            fut.result(timeout=60)
+        assert pool.submit(math.factorial, 5).result(timeout=60) == 120  # still serving
+    finally:
+        pool.shutdown()
