@@ -231,3 +231,26 @@ def test_the_largest_textures_start_first(tmp_path):
     run_batch(lib, tmp_path / "batch", texture_options=CPU, use_cache=False, jobs=1,
               progress=records.append)
     assert [r["name"] for r in records] == ["b_basecolor", "c_basecolor", "a_basecolor"]
+
+
+def test_the_longest_host_work_starts_first(tmp_path):
+    """Same-size maps start by their role's modelled host time (normal maps first, masks
+    last), and a larger map before a smaller normal map."""
+    from PIL import Image
+
+    rng = np.random.default_rng(4)
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    for name, n in (("a_roughness", 32), ("b_basecolor", 32), ("c_normal", 32),
+                    ("d_basecolor", 64)):
+        Image.fromarray(rng.integers(0, 256, (n, n, 3), dtype=np.uint8)).save(lib / f"{name}.png")
+    items, _ = folder_items(lib)
+    seen = []
+    process_textures(items, 1, seen.append, CPU, output_dir=tmp_path / "o", use_cache=False)
+    assert [(str(r.role), r.width) for r in seen] == [
+        ("color", 64), ("normal", 32), ("color", 32), ("mask", 32)]
+    records = []
+    run_batch(lib, tmp_path / "batch", texture_options=CPU, use_cache=False, jobs=1,
+              progress=records.append)
+    assert [r["name"] for r in records] == ["d_basecolor", "c_normal", "b_basecolor",
+                                            "a_roughness"]

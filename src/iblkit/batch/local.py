@@ -20,6 +20,7 @@ from iblkit.codecs.gpu_batch import GpuBatcher
 from iblkit.texture.batch import default_jobs
 from iblkit.texture.processes import (
     default_processes,
+    longest_first,
     run_in_worker,
     texture_size,
     use_processes,
@@ -80,9 +81,7 @@ def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None]
             workers = max(1, min(many, len(tex) or 1))
             with ThreadPoolExecutor(max_workers=workers,
                                     thread_name_prefix="iblkit-batch") as pool:
-                # the largest first (their modelled peaks): a long one does not start last
-                order = sorted(tex, key=lambda i: -sizes[i].need)
-                for f in [pool.submit(finish, i) for i in order]:
+                for f in [pool.submit(finish, i) for i in longest_first(tex, sizes)]:
                     f.result()
     finally:
         gpu.join()

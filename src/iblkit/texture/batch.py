@@ -38,6 +38,7 @@ from iblkit.texture.options import TextureOptions
 from iblkit.texture.process import process_texture
 from iblkit.texture.processes import (
     default_processes,
+    longest_first,
     run_in_worker,
     texture_size,
     use_processes,
@@ -251,9 +252,7 @@ def process_textures(
             return res
 
         with ThreadPoolExecutor(max_workers=max(1, min(workers, len(unique) or 1))) as pool:
-            # the largest first (their modelled peaks), so that a long one does not start last
-            order = sorted(unique, key=lambda i: -sizes[i].need)
-            futures = {i: pool.submit(run_one, i) for i in order}
+            futures = {i: pool.submit(run_one, i) for i in longest_first(unique, sizes)}
             results = {i: f.result() for i, f in futures.items()}
 
     out = []

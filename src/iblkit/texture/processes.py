@@ -77,14 +77,22 @@ def use_processes(choice: bool | None, processor: str, texels: Sequence[int],
     return real_gpu()
 
 
+#: Host time of a texture per base-level texel by role, relative to colour (1024² maps with
+#: mips on a 16-core H100 host, 2026-12-25: normal maps 396-571 ms, colour 229-288, linear
+#: data 250-289, masks 87-180): the order in which a batch's textures start.
+HOST_COST = {"color": 1.0, "linear": 1.0, "normal": 1.75, "mask": 0.4}
+
+
 @dataclass(frozen=True)
 class TextureSize:
-    """What a texture's header says: the bytes its pipeline peaks at (``io.memory``'s model)
-    and its base level's texels; both 0 when the header cannot tell or the texture is over
-    the limit (the texture itself then reports why)."""
+    """What a texture's header says: the bytes its pipeline peaks at (``io.memory``'s model),
+    its base level's texels and its modelled host time (texels weighted by
+    :data:`HOST_COST`); all 0 when the header cannot tell or the texture is over the limit
+    (the texture itself then reports why)."""
 
     need: int
     texels: int
+    cost: float = 0.0
 
 
 def texture_size(path: str | os.PathLike[str], role: str, fmt: str) -> TextureSize:
@@ -97,7 +105,15 @@ def texture_size(path: str | os.PathLike[str], role: str, fmt: str) -> TextureSi
         memory.check(path, need)
     except IblkitError:
         return TextureSize(0, 0)
-    return TextureSize(need.bytes, w * h)
+    return TextureSize(need.bytes, w * h, w * h * HOST_COST.get(role, 1.0))
+
+
+def longest_first(indices: Sequence[int], sizes: dict[int, TextureSize]) -> list[int]:
+    """The textures ``indices`` in the order they start: the longest modelled host time
+    first (then the largest peak, then as given), so that a long one does not start last
+    while the other workers run out of textures (48 mixed 1024² maps on 16 workers: about
+    16 % less time than by peak alone, in a list-scheduling model of the measured times)."""
+    return sorted(indices, key=lambda i: (-sizes[i].cost, -sizes[i].need))
 
 
 #: Set once a worker could not open or use a GPU device: from then on this process' own runs
