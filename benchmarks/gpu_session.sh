@@ -2,7 +2,7 @@
 # Every GPU figure the open issues need, in two device calls of under 10 minutes each (a call's
 # limit): `bash benchmarks/gpu_session.sh 1`, then, on the same warm machine when device time
 # is left, `bash benchmarks/gpu_session.sh 2` (and `3`: issue 32's host levers after i32b, about
-# 5 minutes; parts 29, 29b, 29c, 29d: issue 29's kernels and batches). Sections run in priority order, each with its own time limit, so a call cut short
+# 5 minutes; parts 29, 29b, 29c, 29d, 29e: issue 29's kernels and batches). Sections run in priority order, each with its own time limit, so a call cut short
 # keeps the first ones; every section prints its exit status, a benchmark that runs out of
 # time says so (and exits non-zero), and the call exits 1 when any section failed.
 # Here, first:
@@ -124,6 +124,19 @@ sec batch textures in worker processes, jobs=$j
 timeout 100 python3 -m benchmarks run --no-skips --only batch-textures --repeat 2 --timeout 45 --budget 95 --param count=48 --param size=1024 --param preset=default --param modes=processes --param jobs=$j --out /tmp/procs$j 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/procs$j.tgz procs$j 2>/dev/null
 done
+fi
+if [ "$part" = 29e ]; then
+# issue 29 item 3 (~6 min): the longest modelled host work first (texture/processes.py
+# longest_first), threads against processes at 48 textures, then a library of 192
+lscpu | grep -E "^(CPU\(s\)|Thread|Core|Socket|Model name)" | tee -a $L
+sec tests on this driver: texture worker processes, batches
+timeout 100 python3 -m pytest -q -p no:cacheprovider -n 4 --timeout 90 tests/test_texture_processes.py tests/test_batch.py tests/test_gpu_batch.py > $OUT/pytest29e.txt 2>&1; st $?; tail -15 $OUT/pytest29e.txt >> $L
+sec batch textures and gpu batch, 48 textures: threads against worker processes
+timeout 120 python3 -m benchmarks run --no-skips --only batch-textures --repeat 2 --timeout 55 --budget 115 --param count=48 --param size=1024 --param preset=default --param modes=shared,processes --out /tmp/procs 2>&1 | tee -a $L; st $?
+timeout 120 python3 -m benchmarks run --no-skips --only gpu-batch --repeat 2 --timeout 55 --budget 115 --param count=48 --param sizes=256,512,1024 --param preset=default --param modes=batched,processes --out /tmp/procsb 2>&1 | tee -a $L; st $?
+sec batch textures, a library of 192 in worker processes
+timeout 130 python3 -m benchmarks run --no-skips --only batch-textures --repeat 2 --timeout 60 --budget 125 --param count=192 --param size=1024 --param preset=default --param modes=processes --out /tmp/procs192 2>&1 | tee -a $L; st $?
+tar -C /tmp -czf $OUT/procs.tgz procs procsb procs192 2>/dev/null
 fi
 if [ "$part" = 29d ]; then
 # issue 29 item 3, the last call (~6 min): the fast suite on this driver (iblkit textures now
