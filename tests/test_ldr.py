@@ -344,3 +344,47 @@ def test_pillows_limit_survives_concurrent_decodes(tmp_path: Path) -> None:
         t.join()
     assert seen_by_second == [None]  # still lifted while the second decodes
     assert limit == Image.MAX_IMAGE_PIXELS
+
+
+def interlaced_png(px: np.ndarray) -> bytes:
+    """An Adam7-interlaced 8-bit PNG of (h, w, c) uint8 pixels (c = 1 to 4), written here
+    (Pillow writes no interlaced PNGs)."""
+    h, w, c = px.shape
+    passes = ((0, 0, 8, 8), (4, 0, 8, 8), (0, 4, 4, 8), (2, 0, 4, 4), (0, 2, 2, 4), (1, 0, 2, 2),
+              (0, 1, 1, 2))
+    raw = b"".join(b"\0" + row.tobytes() for x0, y0, dx, dy in passes
+                   for row in px[y0::dy, x0::dx] if row.size)
+    ihdr = struct.pack(">IIBBBBB", w, h, 8, {1: 0, 2: 4, 3: 2, 4: 6}[c], 0, 0, 1)
+    return (b"\x89PNG\r\n\x1a\n" + png_chunk(b"IHDR", ihdr) + png_chunk(b"IDAT", zlib.compress(raw))
+            + png_chunk(b"IEND", b""))
+
+
+@pytest.mark.parametrize("channels", [1, 2, 3, 4])
+def test_plain_8bit_png_goes_to_libpng_with_pillows_samples(tmp_path, monkeypatch, channels):
+    """Grey, grey + alpha, RGB and RGBA 8-bit PNGs are decoded by libpng (imagecodecs), to
+    the samples Pillow decodes; interlaced ones (libpng warns on each) and keyed transparency
+    stay with Pillow."""
+    rng = np.random.default_rng(channels)
+    px = rng.integers(0, 256, (37, 53, channels), dtype=np.uint8)
+    calls = []
+    real = ldr.imagecodecs.png_decode
+    monkeypatch.setattr(ldr.imagecodecs, "png_decode", lambda d: calls.append(1) or real(d))
+    plain = tmp_path / "plain.png"
+    Image.fromarray(px[..., 0] if channels == 1 else px).save(plain)
+    interlaced = tmp_path / "interlaced.png"
+    interlaced.write_bytes(interlaced_png(px))
+    for path, libpng in ((plain, True), (interlaced, False)):
+        calls.clear()
+        img = load_ldr(path)
+        assert bool(calls) == libpng, path.name
+        want = np.asarray(Image.open(path))
+        assert np.array_equal(img.pixels, want.reshape(px.shape))
+        assert np.array_equal(img.pixels, px)
+        assert img.has_alpha == (channels in (2, 4))
+    if channels in (1, 3):  # a tRNS colour key: Pillow turns it into alpha
+        keyed = tmp_path / "keyed.png"
+        key = int(px[0, 0, 0]) if channels == 1 else tuple(int(v) for v in px[0, 0])
+        Image.fromarray(px[..., 0] if channels == 1 else px).save(keyed, transparency=key)
+        calls.clear()
+        img = load_ldr(keyed)
+        assert not calls and img.has_alpha and img.pixels.shape[2] == channels + 1

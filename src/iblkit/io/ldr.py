@@ -64,8 +64,9 @@ def load_ldr(path: str | os.PathLike[str], *, max_bytes: int | None = None) -> L
         im = _open_image(io.BytesIO(data), p)
         width, height = im.size
         check_image_bytes(p, width * height * BYTES_PER_PIXEL, limit)
-        if im.format == "PNG" and data[12:16] == b"IHDR" and data[24] == 16:  # bit depth
-            pixels = _decode_png16(data, p, width, height)
+        if _plain_png(im, data):
+            pixels = _decode_png(data, p, width, height, np.uint16 if data[24] == 16 else np.uint8,
+                                 len(im.mode) if data[24] == 8 else None)
         else:
             pixels = _decode_pillow(im, p)
     channels = pixels.shape[2]
@@ -148,14 +149,31 @@ def _own_size_limit() -> Iterator[None]:
                 Image.MAX_IMAGE_PIXELS = _limit_saved
 
 
-def _decode_png16(data: bytes, p: Path, width: int, height: int) -> np.ndarray:
+def _plain_png(im: Image.Image, data: bytes) -> bool:
+    """A PNG whose samples libpng (imagecodecs) gives as they are: 16 bits a sample (which
+    Pillow would narrow), or 8 bits of grey, grey + alpha, RGB or RGBA, not interlaced and
+    without a tRNS transparency (about 1.4x faster than Pillow's decoder, the same samples;
+    palettes and keyed transparency go through Pillow's conversions, interlaced 8-bit files
+    through Pillow, where libpng would warn on each)."""
+    if im.format != "PNG" or data[12:16] != b"IHDR":
+        return False
+    depth, interlaced = data[24], data[28] != 0
+    return depth == 16 or (depth == 8 and not interlaced and im.mode in ("L", "LA", "RGB", "RGBA")
+                           and "transparency" not in im.info)
+
+
+def _decode_png(data: bytes, p: Path, width: int, height: int, dtype: type,
+                channels: int | None) -> np.ndarray:
+    """The samples of a :func:`_plain_png` (``channels``: how many its header says, when
+    known), as (height, width, channels)."""
     try:
         pixels = imagecodecs.png_decode(data)
     except Exception as exc:  # imagecodecs.PngError and friends
         raise InputError(p, f"truncated or corrupt png data: {exc}") from exc
     if pixels.ndim == 2:
         pixels = pixels[..., None]
-    if pixels.shape[:2] != (height, width) or pixels.dtype != np.uint16:
+    if (pixels.shape[:2] != (height, width) or pixels.dtype != dtype
+            or (channels is not None and pixels.shape[2] != channels)):
         raise InputError(
             p, f"png decoded to {pixels.shape} {pixels.dtype}, header {width}x{height}"
         )

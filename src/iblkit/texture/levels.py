@@ -111,9 +111,12 @@ def color_levels(img: LdrImage, size: Sizes,
     alpha = keep_alpha and has_alpha(img)
 
     def linear(band: np.ndarray) -> np.ndarray:
+        if not alpha:  # the colour codes as they are (grey replicated): no RGBA copy
+            rgb = band[..., :3] if band.shape[2] >= 3 else np.repeat(band[..., :1], 3, axis=2)
+            return srgb_table(band.dtype)[rgb]
         rgba = rgba_of(band, img.has_alpha)
         lin = srgb_table(rgba.dtype)[rgba[..., :3]]
-        return np.concatenate([lin, unit_float(rgba[..., 3:4])], axis=2) if alpha else lin
+        return np.concatenate([lin, unit_float(rgba[..., 3:4])], axis=2)
 
     def srgb(x: np.ndarray) -> np.ndarray:
         return rgba_u8(mips.linear_to_srgb(x[..., :3]), x[..., 3:4] if alpha else None)
@@ -135,7 +138,7 @@ def linear_levels(img: LdrImage, size: Sizes,
         n = 4 if alpha else 3  # an opaque alpha filters to 255 everywhere: not filtered
 
         def data(band: np.ndarray) -> np.ndarray:
-            return unit_float(rgba_of(band, img.has_alpha)[..., :n])
+            return unit_float(band[..., :n])  # RGB, plus alpha (the last of 4) when kept
 
         def quantized(x: np.ndarray) -> np.ndarray:
             return mips.quantize_u8(x) if alpha else rgba_u8(x, None)

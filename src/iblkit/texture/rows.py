@@ -108,23 +108,30 @@ def apply_axis(img: np.ndarray, axis: int, idx: np.ndarray, weights: np.ndarray)
     ``weights[i, k]`` (as float32) times source texel ``idx[i, k]``."""
     shape = [1] * img.ndim
     shape[axis] = len(idx)
-    out = np.zeros((*img.shape[:axis], len(idx), *img.shape[axis + 1 :]), dtype=np.float32)
+    out_shape = (*img.shape[:axis], len(idx), *img.shape[axis + 1 :])
     plan = _strided(idx, weights, img.shape[axis])
     if plan is not None:
         # Same products and sums as below, read through strided views of an edge-padded copy
-        # instead of one gathered copy per tap (a 2x reduction has 10 taps).
+        # instead of one gathered copy per tap (a 2x reduction has 10 taps). The first
+        # product is written, not added to zeros: the same values (0 + x is x; only a sum
+        # of zeros may keep a negative zero's sign, which no quantised level shows).
         start, step, before, after = plan
         pad = [(0, 0)] * img.ndim
         pad[axis] = (before, after)
         src = np.pad(img, pad, mode="edge") if before or after else img
         row = weights[0].astype(np.float32)
         cut: list[slice] = [slice(None)] * img.ndim
-        term = np.empty_like(out)
+        out = term = None
         for k in np.flatnonzero(row):  # a zero-weight tap adds zero: skipped (finite texels)
             first = start + before + int(k)
             cut[axis] = slice(first, first + step * (len(idx) - 1) + 1, step)
-            out += np.multiply(src[tuple(cut)], row[k], out=term)
-        return out
+            if out is None:
+                out = np.multiply(src[tuple(cut)], row[k], dtype=np.float32)
+                term = np.empty_like(out)
+            else:
+                out += np.multiply(src[tuple(cut)], row[k], out=term)
+        return out if out is not None else np.zeros(out_shape, np.float32)
+    out = np.zeros(out_shape, dtype=np.float32)
     for k in range(idx.shape[1]):
         w = weights[:, k].astype(np.float32).reshape(shape)
         if w.any():
