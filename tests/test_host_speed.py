@@ -89,6 +89,31 @@ def test_normalize_is_the_norm_formula_and_keeps_flat_for_zero():
     assert tuple(got[3, 4]) == (0.0, 0.0, 1.0) and tuple(got[5, 6]) == (0.0, 0.0, 1.0)
 
 
+def _norm_formula(v):
+    length = np.linalg.norm(v, axis=-1, keepdims=True)
+    ok = length > 1e-12
+    flat = np.zeros_like(v)
+    flat[..., 2] = 1.0
+    return np.where(ok, v / np.where(ok, length, 1.0), flat).astype(np.float32)
+
+
+@pytest.mark.parametrize("channels", [2, 3, 4])
+@pytest.mark.parametrize("flip_y", [False, True])
+def test_decoded_normals_are_the_formula(channels, flip_y):
+    c = RNG.integers(0, 65536, (67, 45, channels)).astype(np.float32) / np.float32(65535)
+    c[0, :3, :2] = 1.0  # |xy| > 1: a rebuilt z is clipped to 0
+    c[1, :2, :3] = np.float32(32768 / 65535)  # near zero length
+    for has_z in (True, False) if channels >= 3 else (False,):
+        xy = c[..., :2] * 2.0 - 1.0
+        if flip_y:
+            xy[..., 1] = -xy[..., 1]
+        z = (c[..., 2:3] * 2.0 - 1.0 if has_z
+             else np.sqrt(np.clip(1.0 - np.sum(xy * xy, axis=2, keepdims=True), 0.0, 1.0)))
+        want = _norm_formula(np.concatenate([xy, z], axis=2))
+        got = mips.decode_normals(c, has_z=has_z, flip_y=flip_y)
+        assert got.dtype == np.float32 and np.array_equal(got, want)
+
+
 def _gathered(img, axis, idx, weights):
     """Output texel i = sum over taps k, in order, of float32 weight times texel idx[i, k]."""
     out = np.zeros((*img.shape[:axis], len(idx), *img.shape[axis + 1 :]), np.float32)

@@ -220,13 +220,18 @@ def linear_chain(
 
 def normalize(vectors: np.ndarray) -> np.ndarray:
     """Unit vectors (float32, ..., 3); zero-length ones become +Z (a flat normal)."""
-    v = np.asarray(vectors, dtype=np.float32)
-    x, y, z = v[..., 0], v[..., 1], v[..., 2]
-    length = np.sqrt(x * x + y * y + z * z)[..., None]  # np.linalg.norm's sum, in its order
+    v = np.ascontiguousarray(vectors, dtype=np.float32)
+    sq = np.multiply(v, v)  # one pass over contiguous texels, then the sums per component
+    length = np.empty(v.shape[:-1], np.float32)
+    np.add(sq[..., 0], sq[..., 1], out=length)  # x*x + y*y + z*z: np.linalg.norm's order
+    np.add(length, sq[..., 2], out=length)
+    np.sqrt(length, out=length)
+    length = length[..., None]
     ok = length > 1e-12
-    out = v / np.where(ok, length, np.float32(1.0))
-    if not ok.all():
-        out[~ok[..., 0]] = (0.0, 0.0, 1.0)
+    if ok.all():  # (dividing by 1 where not: the same quotients elsewhere)
+        return np.divide(v, length, out=sq)
+    out = np.divide(v, np.where(ok, length, np.float32(1.0)), out=sq)
+    out[~ok[..., 0]] = (0.0, 0.0, 1.0)
     return out
 
 
@@ -239,14 +244,20 @@ def normal_chain(
 
 def decode_normals(rgb: np.ndarray, *, has_z: bool, flip_y: bool) -> np.ndarray:
     """Texel values in [0, 1] (H, W, ≥2) to unit vectors: xyz = 2c − 1, z rebuilt when absent."""
+    if has_z:  # 2c - 1 on a contiguous copy of the three channels, in place (same values)
+        v = rgb[..., :3].astype(np.float32)
+        v *= 2.0
+        v -= 1.0
+        if flip_y:  # DirectX (green down) to glTF/OpenGL (green up)
+            np.negative(v[..., 1], out=v[..., 1])
+        return normalize(v)
     xy = rgb[..., :2].astype(np.float32) * 2.0 - 1.0
-    if flip_y:  # DirectX (green down) to glTF/OpenGL (green up)
+    if flip_y:
         xy[..., 1] = -xy[..., 1]
-    if has_z:
-        z = rgb[..., 2:3].astype(np.float32) * 2.0 - 1.0
-    else:
-        z = np.sqrt(np.clip(1.0 - np.sum(xy * xy, axis=2, keepdims=True), 0.0, 1.0))
-    return normalize(np.concatenate([xy, z], axis=2))
+    v = np.empty((*rgb.shape[:-1], 3), np.float32)
+    v[..., :2] = xy
+    v[..., 2:] = np.sqrt(np.clip(1.0 - np.sum(xy * xy, axis=-1, keepdims=True), 0.0, 1.0))
+    return normalize(v)
 
 
 def quantize_u8(values: np.ndarray) -> np.ndarray:
