@@ -138,6 +138,24 @@ def test_resampling_reads_the_taps_of_a_gather(n_in, n_out, axis):
         assert rows._strided(idx, w, n_in) is not None
 
 
+@pytest.mark.parametrize("channels", [1, 3, 4])
+@pytest.mark.parametrize(("size", "out"), [((130, 96), (65, 48)), ((37, 50), (18, 25)),
+                                           ((20, 12), (33, 12)), ((16, 16), (16, 7))])
+def test_resampled_rows_are_the_two_gathers(channels, size, out):
+    """Rows resampled band by band (on a channel-planar copy when rows are filtered) give the
+    bits of the horizontal then the vertical gather of the whole image."""
+    img = RNG.normal(size=(*size, channels)).astype(np.float32)
+    (h, w), (oh, ow) = size, out
+    want = img
+    for axis, n_in, n_out in ((1, w, ow), (0, h, oh)):
+        if n_out != n_in:
+            kernel = mips.mitchell if n_out < n_in else mips.catmull_rom
+            want = _gathered(want, axis, *rows.axis_weights(n_in, n_out, kernel,
+                                                            mips.KERNEL_SUPPORT))
+    got = mips.resample(img, ow, oh)
+    assert got.shape == want.shape and np.array_equal(got, want)
+
+
 def _image(shape, dtype, has_alpha):
     from iblkit.io.ldr import LdrImage
 

@@ -195,11 +195,19 @@ class ResampledRows:
     def from_window(self, window: np.ndarray, lo: int, a: int, b: int) -> np.ndarray:
         """Output rows ``[a, b)`` from the source rows ``window`` starting at row ``lo``."""
         x = window if self.pre is None else self.pre(window)
+        # Filtered on a channel-planar copy when rows are resampled: numpy's loops then run
+        # along a row's texels, not over the 3 or 4 channels of each texel of a strided view
+        # (the same products and sums; about twice as fast along rows).
+        planar = self._h is not None and x.shape[2] > 1
+        if planar:
+            x = np.ascontiguousarray(np.moveaxis(x, 2, 0))
         if self._h is not None:
-            x = apply_axis(x, 1, *self._h)
+            x = apply_axis(x, 2 if planar else 1, *self._h)
         if self._v is not None:
             idx, weights = self._v
-            x = apply_axis(x, 0, idx[a:b] - lo, weights[a:b])
+            x = apply_axis(x, 1 if planar else 0, idx[a:b] - lo, weights[a:b])
+        if planar:
+            x = np.ascontiguousarray(np.moveaxis(x, 0, 2))
         return x if self.post is None else self.post(x)
 
     def get(self, a: int, b: int) -> np.ndarray:
