@@ -85,9 +85,12 @@ def has_alpha(img: LdrImage) -> bool:
 
 
 def rgba_u8(rgb: np.ndarray, alpha: np.ndarray | None) -> np.ndarray:
-    """Quantised (H, W, 3) floats plus alpha (opaque when None) as (H, W, 4) uint8."""
-    a8 = np.full((*rgb.shape[:2], 1), 255, np.uint8) if alpha is None else mips.quantize_u8(alpha)
-    return np.concatenate([mips.quantize_u8(rgb), a8], axis=2)
+    """Quantised (H, W, 3) floats (or (H, W, 1) grey, replicated) plus alpha (opaque when
+    None) as (H, W, 4) uint8, written in place."""
+    out = np.empty((*rgb.shape[:2], 4), np.uint8)
+    out[..., :3] = mips.quantize_u8(rgb)
+    out[..., 3:] = 255 if alpha is None else mips.quantize_u8(alpha)
+    return out
 
 
 def stream_levels(source: Rows, kind: str, size: Sizes,
@@ -154,7 +157,7 @@ def linear_levels(img: LdrImage, size: Sizes,
         return unit_float(band[..., :n])
 
     def replicated(x: np.ndarray) -> np.ndarray:
-        return rgba_u8(np.repeat(x[..., :1], 3, axis=2), x[..., 1:2] if alpha else None)
+        return rgba_u8(x[..., :1], x[..., 1:2] if alpha else None)
 
     direct = _direct(lambda b: b[..., :1], "linear", (lambda b: b[..., 1]) if alpha else None)
     return stream_levels(PixelRows(px, grey, n, direct), "linear", size, replicated)[0], alpha
@@ -172,7 +175,7 @@ def mask_levels(img: LdrImage, size: Sizes) -> list[np.ndarray]:
         return unit_float(band[..., :1])
 
     def replicated(x: np.ndarray) -> np.ndarray:
-        return rgba_u8(np.repeat(x, 3, axis=2), None)
+        return rgba_u8(x, None)
 
     direct = _direct(lambda b: b[..., :1], "linear", None)
     return stream_levels(PixelRows(px, red, 1, direct), "linear", size, replicated)[0]
