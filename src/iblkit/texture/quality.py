@@ -153,8 +153,9 @@ def decoded_angle_deg(rg_u8: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``angle_deg(decoded_normals(rg_u8), b)``, the same bits, gathering each component of
     the decoded normals on its own (a third of the host time of a normal map's figures)."""
     idx = rg_u8[..., 0].astype(np.intp) * 256 + rg_u8[..., 1]
-    return _angle_of([c[idx] for c in _normal_components()],
-                     [b[..., i].astype(np.float64, copy=False) for i in range(3)])
+    # b's components as they are: each is multiplied by a float64 one, which numpy computes
+    # in float64, as after a conversion (the same bits; a strided astype cost twice the rest)
+    return _angle_of([c[idx] for c in _normal_components()], [b[..., i] for i in range(3)])
 
 
 def _angle_of(a: Sequence[np.ndarray], b: Sequence[np.ndarray]) -> np.ndarray:
