@@ -351,3 +351,29 @@ def test_textures_in_flight_default_to_one_per_core_at_most_eight(tmp_path, monk
     assert f"at most {processes.MAX_PROCESSES} in worker processes" in JOBS_HELP
     monkeypatch.setattr(processes.os, "cpu_count", lambda: cores)
     assert processes.default_processes() == min(cores or 1, processes.MAX_PROCESSES)
+
+
+@pytest.mark.parametrize("alpha", [False, True])
+def test_colour_figures_are_the_whole_level_means(alpha):
+    """RGB and alpha PSNR, from one pass over the four channels less alpha's, are the plain
+    whole-level float64 means' figures, to the last bit (base level and pooled)."""
+    levels, decoded = [], []
+    for h, w in ((301, 203), (150, 101), (1, 1)):
+        ref = RNG.integers(0, 256, (h, w, 4), dtype=np.uint8)
+        got = np.clip(ref.astype(np.int16) + RNG.integers(-9, 10, ref.shape), 0, 255)
+        levels.append(ref)
+        decoded.append(got.astype(np.uint8))
+    got = quality.color_quality(levels, decoded, alpha=alpha)
+
+    def psnr(errs):
+        mse = float(np.mean(np.concatenate([e.ravel() for e in errs])))
+        return np.inf if mse == 0 else 10.0 * np.log10(255.0**2 / mse)
+
+    sq = [(r.astype(np.float64) - d) ** 2 for r, d in zip(levels, decoded, strict=True)]
+    assert got["psnr_rgb"] == psnr([sq[0][..., :3]])
+    assert got["psnr_rgb_all"] == psnr([s[..., :3] for s in sq])
+    if alpha:
+        assert got["psnr_alpha"] == psnr([sq[0][..., 3]])
+        assert got["psnr_alpha_all"] == psnr([s[..., 3] for s in sq])
+    else:
+        assert "psnr_alpha" not in got

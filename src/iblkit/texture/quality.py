@@ -40,12 +40,28 @@ class _Pool:
         for a, b in bands(*ref.shape[:2]):
             diff = ref[a:b].astype(np.int32) - got[a:b]
             sse += int(np.sum(diff * diff, dtype=np.int64))
+        return self.add_sse(sse, ref.size)
+
+    def add_sse(self, sse: int, count: int) -> float:
+        """Add a squared error summed over ``count`` values; their PSNR."""
         self.sse += sse
-        self.count += ref.size
-        return psnr_from_mse(sse / max(ref.size, 1))
+        self.count += count
+        return psnr_from_mse(sse / max(count, 1))
 
     def psnr(self) -> float:
         return psnr_from_mse(self.sse / max(self.count, 1))
+
+
+def _rgb_alpha_sse(ref: np.ndarray, got: np.ndarray) -> tuple[int, int]:
+    """(RGB, alpha) squared errors of two (H, W, 4) uint8 levels: all four channels' sum over
+    contiguous rows, less alpha's (exact integers; no strided view of three channels)."""
+    total = alpha = 0
+    for a, b in bands(*ref.shape[:2]):
+        diff = ref[a:b].astype(np.int32) - got[a:b]
+        np.multiply(diff, diff, out=diff)
+        total += int(np.sum(diff, dtype=np.int64))
+        alpha += int(np.sum(diff[..., 3], dtype=np.int64))
+    return total - alpha, alpha
 
 
 def psnr_from_mse(mse: float, peak: float = 255.0) -> float:
@@ -88,8 +104,10 @@ def color_quality(
     rgb, a = _Pool(), _Pool()
     out: dict[str, float] = {}
     for i, (ref, got) in enumerate(zip(references, decoded, strict=True)):
-        base_rgb = rgb.add(ref[..., :3], got[..., :3])
-        base_a = a.add(ref[..., 3], got[..., 3]) if alpha else None
+        texels = ref.shape[0] * ref.shape[1]
+        sse_rgb, sse_a = _rgb_alpha_sse(ref, got)
+        base_rgb = rgb.add_sse(sse_rgb, 3 * texels)
+        base_a = a.add_sse(sse_a, texels) if alpha else None
         if i == 0:
             out["psnr_rgb"] = base_rgb
             if base_a is not None:
