@@ -2,7 +2,7 @@
 # Every GPU figure the open issues need, in two device calls of under 10 minutes each (a call's
 # limit): `bash benchmarks/gpu_session.sh 1`, then, on the same warm machine when device time
 # is left, `bash benchmarks/gpu_session.sh 2` (and `3`: issue 32's host levers after i32b, about
-# 5 minutes; parts 29, 29b, 29c, 29d, 29e: issue 29's kernels and batches). Sections run in priority order, each with its own time limit, so a call cut short
+# 5 minutes; parts 29, 29b, 29c, 29d, 29e, 29f: issue 29's kernels and batches). Sections run in priority order, each with its own time limit, so a call cut short
 # keeps the first ones; every section prints its exit status, a benchmark that runs out of
 # time says so (and exits non-zero), and the call exits 1 when any section failed.
 # Here, first:
@@ -137,6 +137,23 @@ timeout 120 python3 -m benchmarks run --no-skips --only gpu-batch --repeat 2 --t
 sec batch textures, a library of 192 in worker processes
 timeout 130 python3 -m benchmarks run --no-skips --only batch-textures --repeat 2 --timeout 60 --budget 125 --param count=192 --param size=1024 --param preset=default --param modes=processes --out /tmp/procs192 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/procs.tgz procs procsb procs192 2>/dev/null
+fi
+if [ "$part" = 29f ]; then
+# issue 29 item 3 (~5 min): the host's share cut (2026-12-25 06:00-06:30) against the tree
+# before it, alternated on one host; first, here:
+#   mkdir -p .devtmp/host29 && git archive bc6105a src | tar -x -C .devtmp/host29
+#   rm -rf .devtmp/host29/src/iblkit/data .devtmp/host29/src/iblkit/web  # the 64 MiB carry
+sec tests on this driver: loaders, rows, host paths, texture processes
+timeout 100 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 90 tests/test_ldr.py tests/test_rows.py tests/test_host_speed.py tests/test_texture_processes.py tests/test_texture.py > $OUT/pytest29f.txt 2>&1; st $?; tail -15 $OUT/pytest29f.txt >> $L
+for round in 1 2; do
+for tree in before after; do
+if [ $tree = before ]; then P=/tmp/site:$PWD/.devtmp/host29/src; else P=$PYTHONPATH; fi
+sec batch textures and gpu batch in worker processes, $tree, round $round
+PYTHONPATH=$P timeout 100 python3 -m benchmarks run --no-skips --only batch-textures --repeat 1 --timeout 55 --budget 95 --param count=48 --param size=1024 --param preset=default --param modes=processes --out /tmp/h29_${tree}_$round 2>&1 | tee -a $L; st $?
+PYTHONPATH=$P timeout 90 python3 -m benchmarks run --no-skips --only gpu-batch --repeat 1 --timeout 55 --budget 85 --param count=48 --param sizes=256,512,1024 --param preset=default --param modes=processes --out /tmp/h29g_${tree}_$round 2>&1 | tee -a $L; st $?
+done
+done
+tar -C /tmp -czf $OUT/h29.tgz $(cd /tmp && ls -d h29_* h29g_*) 2>/dev/null
 fi
 if [ "$part" = 29d ]; then
 # issue 29 item 3, the last call (~6 min): the fast suite on this driver (iblkit textures now

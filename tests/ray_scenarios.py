@@ -200,7 +200,11 @@ def main(work: Path) -> None:
            "IBLKIT_CACHE_DIR": str(work / "ray-cache"), "RAY_USAGE_STATS_ENABLED": "0",
            # the first env and the first texture item SIGKILL their worker once
            "IBLKIT_BATCH_KILL_ONCE": f"env={work / 'killed-env'},"
-                                     f"texture={work / 'killed-texture'}"}
+                                     f"texture={work / 'killed-texture'}",
+           # the timeout scenario's bake is held past its deadline (HOLD_S) once its marker
+           # is removed: a tiny bake may otherwise finish inside 0.5 s
+           "IBLKIT_BATCH_HOLD_ONCE": f"env={work / 'held-timeout'}"}
+    (work / "held-timeout").touch()
     results: dict = {}
     batch = [str(BIN / "iblkit"), "batch", plan["library"], "--executor", "ray",
              "--address", ADDRESS, "-q", "--json", *plan["flags"]]
@@ -227,6 +231,7 @@ def main(work: Path) -> None:
         # an item that cannot finish in time (as on a vanished node) is reported, not awaited
         listed = work / "timeout.txt"
         listed.write_text(f"{plan['library']}/sky00.exr\n{plan['library']}/mat00_basecolor.png\n")
+        (work / "held-timeout").unlink()  # its bake now holds (killed at the deadline)
         results["timeout"] = sh(*batch[:2], str(listed), *batch[3:], "-o", str(work / "out-t"),
                                 "--no-cache", "--item-timeout", "0.5", env=env, timeout=120)
         gpu_textures(work, plan, env, batch, results)
