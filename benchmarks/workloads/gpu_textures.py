@@ -27,10 +27,12 @@ submission), ``alone`` (threads, ``gpu_batch=False``: each chain its own submiss
 ``processes`` (texture worker processes, texture/processes.py; warmed up on every source so
 that each worker has opened its GPU). Textures/s, wall, CPU (this process and its worker
 processes), GPU ms (timestamp queries over every submission; the threads' modes only), GPU
-busy, submissions and textures per submission, peak RSS (this process plus its workers'), and
-this process' CPU per thread (``cpu_s_by_thread``: the texture threads, which end with their
-pool, as ``ended threads``; the wgpu poll thread; the driver's native threads by name). Fails
-unless every mode writes the same bytes.
+busy, submissions and textures per submission, the workers' busy fraction (``processes``:
+the textures' own seconds over wall × workers; their GPU time is the workers', not timed),
+peak RSS (this process plus its workers'), and this process' CPU per thread
+(``cpu_s_by_thread``: the texture threads, which end with their pool, as ``ended threads``;
+the wgpu poll thread; the driver's native threads by name). Fails unless every mode writes
+the same bytes.
 
 ``batch-textures`` (was bench_batch_textures.py): ``run_batch``'s local executor on a library
 of ``count`` textures (tests/batch_data.py: basecolor / normal / roughness / orm, so BC7 sRGB,
@@ -269,12 +271,24 @@ def _batch_once(items: list[Any], out: Path, mode: str, opts: Options,
             with _timed_alone(gpu_ms, preset):  # the GPU presets are the GPU qualities
                 process_textures(items, jobs, gpu_batch=False, processes=False, **kw)
         else:  # the workers' GPU time is theirs: not timed
-            process_textures(items, jobs, processes=True, **kw)
+            done = process_textures(items, jobs, processes=True, **kw)
     wall = time.perf_counter() - t0
+    busy = None
+    if mode == "processes":  # the textures' own time (their stages) over the workers' time
+        busy = _busy([sum(r.stages_ms.values()) / 1e3 for r in done], wall, jobs)
     return {"wall": wall, "cpu": cpu["cpu"], "gpu_ms": sum(gpu_ms) if gpu_ms else None,
-            "cpu_by_thread": threads,
+            "cpu_by_thread": threads, "busy": busy,
             "subs": len(seen) if mode == "batched" else len(gpu_ms) or None,
             "per": statistics.mean(s.textures for s in seen) if seen else 1.0}
+
+
+def _busy(texture_s: list[float], wall: float, jobs: int | None) -> float:
+    """Worker processes' busy fraction: the textures' own seconds over wall x workers (what
+    the start, the end's stragglers and the hand-offs leave idle is the rest)."""
+    from iblkit.texture.processes import default_processes
+
+    workers = min(jobs or default_processes(), len(texture_s))
+    return sum(texture_s) / (wall * max(workers, 1))
 
 
 def _warm(mode: str, items: list[Any]) -> list[Any]:
@@ -301,6 +315,8 @@ def run_gpu_batch(opts: Options) -> dict[str, Any]:
             timed = {} if r["gpu_ms"] is None else {
                 "gpu_ms": {"encode": r["gpu_ms"]}, "gpu_busy": r["gpu_ms"] / 1e3 / r["wall"],
                 "submissions": r["subs"], "textures_per_submission": r["per"]}
+            if r["busy"] is not None:
+                timed["workers_busy"] = r["busy"]
             rows.append(row(f"{count} textures, {mode}", "iblkit", r["wall"],
                             textures_per_s=count / r["wall"], cpu_s=r["cpu"],
                             peak_rss_mb=_peak_rss(mode),
@@ -361,7 +377,9 @@ def _batch_textures_once(lib: Path, out: Path, mode: str, opts: Options) -> dict
         raise RuntimeError(f"{mode}: {report.failed[0]['error']}")
     gpu = sum(r["adapter"] != "cpu" for r in report.records)
     gpu_ms = sum(s.gpu_ms or 0.0 for s in seen) if seen and seen[0].gpu_ms is not None else None
-    return {"wall": wall, "cpu": cpu["cpu"],
+    busy = (_busy([r["seconds"] for r in report.records], wall, kw["jobs"])
+            if mode == "processes" else None)
+    return {"wall": wall, "cpu": cpu["cpu"], "busy": busy,
             "subs": len(seen) if mode == "shared" else gpu, "gpu_textures": gpu,
             "gpu_ms": gpu_ms, "cpu_by_thread": threads}
 
@@ -396,6 +414,8 @@ def run_batch_textures(opts: Options) -> dict[str, Any]:
                                        "cpu_s_by_thread": r["cpu_by_thread"]}
             if r["gpu_ms"] is not None:  # alone: one submission per texture, not timed
                 figures["gpu_busy"] = r["gpu_ms"] / 1e3 / r["wall"]
+            if r["busy"] is not None:  # processes: each worker's GPU is its own, not timed
+                figures["workers_busy"] = r["busy"]
             rows.append(row(f"{count} textures of {size}², {mode}", "iblkit", r["wall"],
                             gpu_ms={"encode": r["gpu_ms"]} if r["gpu_ms"] is not None
                             else None, **figures))
