@@ -18,13 +18,7 @@ from typing import Any
 from iblkit.batch.work import Task, run_task, textures_on_gpu
 from iblkit.codecs.gpu_batch import GpuBatcher
 from iblkit.texture.batch import default_jobs
-from iblkit.texture.processes import (
-    default_processes,
-    longest_first,
-    run_in_worker,
-    texture_size,
-    use_processes,
-)
+from iblkit.texture.processes import plan_textures
 
 #: Bakes at once on the GPU context. More do not help: with wgpu-native a thread's upload and
 #: submission wait while another waits for the GPU (``iblkit.ibl.bake_gates``), so two already
@@ -61,27 +55,21 @@ def run_local(tasks: Sequence[Task], done: Callable[[int, dict[str, Any]], None]
     gpu.start()
     try:
         on_gpu = bool(tex) and textures_on_gpu(tasks[tex[0]].texture_options)
-        sizes = {i: texture_size(tasks[i].item.path, tasks[i].item.role or "",
-                                 tasks[i].texture_options.format) for i in tex}
-        in_processes = use_processes(processes, "gpu" if on_gpu else "cpu",
-                                     [z.texels for z in sizes.values()], jobs,
-                                     isinstance(gpu_batch, GpuBatcher))
-        many = jobs or (default_processes() if in_processes else default_jobs())
+        plan = plan_textures({i: (tasks[i].item.path, tasks[i].item.role or "",
+                                  tasks[i].texture_options.format) for i in tex}, processes,
+                             "gpu" if on_gpu else "cpu", jobs,
+                             isinstance(gpu_batch, GpuBatcher), default_jobs())
         with _texture_batcher([tasks[i] for i in tex],
-                              not in_processes and gpu_batch) as batcher:
+                              not plan.in_processes and gpu_batch) as batcher:
 
             def finish(i: int) -> None:
                 here = partial(run_task, tasks[i], batcher=batcher)
-                if in_processes:
-                    out = run_in_worker(many, sizes[i].need, run_task, tasks[i], here=here)
-                else:
-                    out = here()
-                done(i, out["record"])
+                done(i, plan.run(i, run_task, tasks[i], here=here)["record"])
 
-            workers = max(1, min(many, len(tex) or 1))
+            workers = max(1, min(plan.at_once, len(tex) or 1))
             with ThreadPoolExecutor(max_workers=workers,
                                     thread_name_prefix="iblkit-batch") as pool:
-                for f in [pool.submit(finish, i) for i in longest_first(tex, sizes)]:
+                for f in [pool.submit(finish, i) for i in plan.order()]:
                     f.result()
     finally:
         gpu.join()

@@ -36,13 +36,7 @@ from iblkit.texture.gltf import gltf_images, load_gltf
 from iblkit.texture.gltf_roles import single_channel_roles
 from iblkit.texture.options import TextureOptions
 from iblkit.texture.process import process_texture
-from iblkit.texture.processes import (
-    default_processes,
-    longest_first,
-    run_in_worker,
-    texture_size,
-    use_processes,
-)
+from iblkit.texture.processes import plan_textures
 from iblkit.texture.roles import Role, TextureResult, as_role
 
 log = logging.getLogger(__name__)
@@ -225,15 +219,13 @@ def process_textures(
     for i, it in enumerate(todo):
         first.setdefault(_identity(it, hashes[i]), i)
     unique = sorted(set(first.values()))
-    sizes = {i: texture_size(todo[i].path, as_role(todo[i].role).value, opts.format)
-             for i in unique}
-    in_processes = use_processes(processes, resolve_encoder(opts.encoder, opts.preset),
-                                 [z.texels for z in sizes.values()], jobs,
-                                 isinstance(gpu_batch, GpuBatcher))
-    workers = jobs or (default_processes() if in_processes else default_jobs())
-    log.info("%d textures, %d at once on %s", len(unique), min(workers, len(unique)),
-             "worker processes" if in_processes else "threads")
-    with shared_submissions(not in_processes and gpu_batch, opts.encoder,
+    plan = plan_textures({i: (todo[i].path, as_role(todo[i].role).value, opts.format)
+                          for i in unique}, processes,
+                         resolve_encoder(opts.encoder, opts.preset), jobs,
+                         isinstance(gpu_batch, GpuBatcher), default_jobs())
+    log.info("%d textures, %d at once on %s", len(unique), min(plan.at_once, len(unique)),
+             "worker processes" if plan.in_processes else "threads")
+    with shared_submissions(not plan.in_processes and gpu_batch, opts.encoder,
                             opts.preset) as batcher:
 
         def run_one(i: int) -> TextureResult:
@@ -242,17 +234,13 @@ def process_textures(
                           cache=cache, use_cache=use_cache, name=names[i], label=it.label,
                           source_hash=hashes[i], alpha_use=it.alpha)
             with naming_memory_errors(it.label or it.path):
-                if in_processes:
-                    res = run_in_worker(workers, sizes[i].need, one,
-                                        here=partial(one, batcher=batcher))
-                else:
-                    res = one(batcher=batcher)
+                res = plan.run(i, one, here=partial(one, batcher=batcher))
             if progress is not None:
                 progress(res)
             return res
 
-        with ThreadPoolExecutor(max_workers=max(1, min(workers, len(unique) or 1))) as pool:
-            futures = {i: pool.submit(run_one, i) for i in longest_first(unique, sizes)}
+        with ThreadPoolExecutor(max_workers=max(1, min(plan.at_once, len(unique) or 1))) as pool:
+            futures = {i: pool.submit(run_one, i) for i in plan.order()}
             results = {i: f.result() for i, f in futures.items()}
 
     out = []

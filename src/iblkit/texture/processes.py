@@ -108,12 +108,41 @@ def texture_size(path: str | os.PathLike[str], role: str, fmt: str) -> TextureSi
     return TextureSize(need.bytes, w * h, w * h * HOST_COST.get(role, 1.0))
 
 
-def longest_first(indices: Sequence[int], sizes: dict[int, TextureSize]) -> list[int]:
-    """The textures ``indices`` in the order they start: the longest modelled host time
-    first (then the largest peak, then as given), so that a long one does not start last
-    while the other workers run out of textures (48 mixed 1024² maps on 16 workers: about
-    16 % less time than by peak alone, in a list-scheduling model of the measured times)."""
-    return sorted(indices, key=lambda i: (-sizes[i].cost, -sizes[i].need))
+@dataclass(frozen=True)
+class TexturePlan:
+    """Where a batch's textures run and in which order: their :class:`TextureSize` by index,
+    whether in worker processes, and how many at once."""
+
+    sizes: dict[int, TextureSize]
+    in_processes: bool
+    at_once: int
+
+    def order(self) -> list[int]:
+        """The indices in the order they start: the longest modelled host time first (then
+        the largest peak, then as given), so that a long one does not start last while the
+        other workers run out of textures (48 mixed 1024² maps on 16 workers: about 16 % less
+        time than by peak alone, in a list-scheduling model of the measured times)."""
+        return sorted(self.sizes, key=lambda i: (-self.sizes[i].cost, -self.sizes[i].need))
+
+    def run(self, i: int, fn: Callable[..., T], *args: object, here: Callable[[], T]) -> T:
+        """Texture ``i``: ``fn(*args)`` in a worker process (:func:`run_in_worker`), or
+        ``here()`` on this thread."""
+        if self.in_processes:
+            return run_in_worker(self.at_once, self.sizes[i].need, fn, *args, here=here)
+        return here()
+
+
+def plan_textures(textures: dict[int, tuple[str | os.PathLike[str], str, str]],
+                  choice: bool | None, processor: str, jobs: int | None, batcher: bool,
+                  threads: int) -> TexturePlan:
+    """The :class:`TexturePlan` of ``textures`` (index: path, role, format), each header read
+    once: in processes as :func:`use_processes` decides, ``jobs`` at once (default: one per
+    core up to :data:`MAX_PROCESSES` in processes, else ``threads``)."""
+    sizes = {i: texture_size(*t) for i, t in textures.items()}
+    in_processes = use_processes(choice, processor, [z.texels for z in sizes.values()], jobs,
+                                 batcher)
+    return TexturePlan(sizes, in_processes,
+                       jobs or (default_processes() if in_processes else threads))
 
 
 #: Set once a worker could not open or use a GPU device: from then on this process' own runs
