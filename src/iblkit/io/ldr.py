@@ -64,11 +64,7 @@ def load_ldr(path: str | os.PathLike[str], *, max_bytes: int | None = None) -> L
         im = _open_image(io.BytesIO(data), p)
         width, height = im.size
         check_image_bytes(p, width * height * BYTES_PER_PIXEL, limit)
-        if _plain_png(im, data):
-            pixels = _decode_png(data, p, width, height, np.uint16 if data[24] == 16 else np.uint8,
-                                 len(im.mode) if data[24] == 8 else None)
-        else:
-            pixels = _decode_pillow(im, p)
+        pixels = _decode_png(data, p, im) if _plain_png(im, data) else _decode_pillow(im, p)
     channels = pixels.shape[2]
     return LdrImage(
         pixels=pixels,
@@ -162,10 +158,13 @@ def _plain_png(im: Image.Image, data: bytes) -> bool:
                            and "transparency" not in im.info)
 
 
-def _decode_png(data: bytes, p: Path, width: int, height: int, dtype: type,
-                channels: int | None) -> np.ndarray:
-    """The samples of a :func:`_plain_png` (``channels``: how many its header says, when
-    known), as (height, width, channels)."""
+def _decode_png(data: bytes, p: Path, im: Image.Image) -> np.ndarray:
+    """The samples of a :func:`_plain_png` (``im``: its header), as (height, width,
+    channels), checked against the header."""
+    width, height = im.size
+    sixteen = data[24] == 16
+    dtype = np.uint16 if sixteen else np.uint8
+    channels = None if sixteen else len(im.mode)  # L, LA, RGB, RGBA (Pillow narrows 16 bits)
     try:
         pixels = imagecodecs.png_decode(data)
     except Exception as exc:  # imagecodecs.PngError and friends
