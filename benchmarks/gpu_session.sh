@@ -2,7 +2,7 @@
 # Every GPU figure the open issues need, in two device calls of under 10 minutes each (a call's
 # limit): `bash benchmarks/gpu_session.sh 1`, then, on the same warm machine when device time
 # is left, `bash benchmarks/gpu_session.sh 2` (and `3`: issue 32's host levers after i32b, about
-# 5 minutes; parts 29, 29b, 29c, 29d, 29e, 29f: issue 29's kernels and batches). Sections run in priority order, each with its own time limit, so a call cut short
+# 5 minutes; parts 29, 29b-29h: issue 29's kernels and batches). Sections run in priority order, each with its own time limit, so a call cut short
 # keeps the first ones; every section prints its exit status, a benchmark that runs out of
 # time says so (and exits non-zero), and the call exits 1 when any section failed.
 # Here, first:
@@ -138,16 +138,47 @@ sec batch textures, a library of 192 in worker processes
 timeout 130 python3 -m benchmarks run --no-skips --only batch-textures --repeat 2 --timeout 60 --budget 125 --param count=192 --param size=1024 --param preset=default --param modes=processes --out /tmp/procs192 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/procs.tgz procs procsb procs192 2>/dev/null
 fi
+# The tree before this round's host changes and BC5 kernel (bc6105a): this src/ with the files
+# that changed since put back from .devtmp/host29 (see part 29f).
+before_tree() {
+  rm -rf /tmp/tree_host29 && mkdir -p /tmp/tree_host29 && cp -r src/iblkit /tmp/tree_host29/ \
+    && cp -r .devtmp/host29/src/iblkit/. /tmp/tree_host29/iblkit/ \
+    && echo "tree before: $(cd .devtmp/host29/src && find . -type f | wc -l) files put back" | tee -a $L
+}
+if [ "$part" = 29g ]; then
+# issue 29 (~4 min): BC5/BC4 kernel version 4 (bounds prune the search, a workgroup's block
+# channels sorted by their first candidate's error) against version 3 (bc6105a), alternated by
+# the workload; its tests on this driver first. Carry .devtmp/host29 as part 29f says.
+before_tree
+sec tests on this driver: GPU BC5/BC4, loop budget, bindings
+timeout 100 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 90 tests/test_bc5_gpu.py tests/test_gpu_loop_budget.py tests/test_bindings.py --deselect tests/test_bc5_gpu.py::test_bc4_quality_at_least_the_cpu_search_on_the_shared_maps > $OUT/pytest29g.txt 2>&1; st $?; tail -15 $OUT/pytest29g.txt >> $L
+sec bc7 gpu: BC5 version 4 against version 3, BC7 fast, 64 and 128 threads
+timeout 240 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_host29 --timeout 110 --budget 115 --param sizes=1024,4096 --param quality=fast --param threads=64,128 --out /tmp/bc5v4 2>&1 | tee -a $L; st $?
+tar -C /tmp -czf $OUT/bc5v4.tgz bc5v4 2>/dev/null
+fi
+if [ "$part" = 29h ]; then
+# issue 29 (~4 min): BC5/BC4 kernel version 4 as landed (each mode's own palette loop on a GPU,
+# FIXED_LOOP on CPU drivers) against version 3 (bc6105a, .devtmp/host29 as part 29f says),
+# under sustained load (passes=20: every dispatch 20 times a submission; with idle gaps an
+# H100 ran BC5 at 0.9-2 GHz, 2026-12-25 07:53); the tests on this driver first
+before_tree
+sec tests on this driver: GPU BC5/BC4, loop budget, bindings
+timeout 100 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 90 tests/test_bc5_gpu.py tests/test_gpu_loop_budget.py tests/test_bindings.py --deselect tests/test_bc5_gpu.py::test_bc4_quality_at_least_the_cpu_search_on_the_shared_maps > $OUT/pytest29h.txt 2>&1; st $?; tail -15 $OUT/pytest29h.txt >> $L
+sec bc7 gpu sustained: BC5 version 4 against version 3, BC7 fast and default
+timeout 300 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_host29 --timeout 140 --budget 145 --param sizes=1024,2048,4096 --param quality=fast,default --param passes=20 --out /tmp/bc5h 2>&1 | tee -a $L; st $?
+tar -C /tmp -czf $OUT/bc5h.tgz bc5h 2>/dev/null
+fi
 if [ "$part" = 29f ]; then
 # issue 29 item 3 (~5 min): the host's share cut (2026-12-25 06:00-06:30) against the tree
-# before it, alternated on one host; first, here:
-#   mkdir -p .devtmp/host29 && git archive bc6105a src | tar -x -C .devtmp/host29
-#   rm -rf .devtmp/host29/src/iblkit/data .devtmp/host29/src/iblkit/web  # the 64 MiB carry
+# before it, alternated on one host. The tree before is this src/ with the files that changed
+# since bc6105a put back (built here: a whole copy would not fit the 64 MiB carry); first, here:
+#   mkdir -p .devtmp/host29 && git archive bc6105a $(git diff --name-only bc6105a -- src) | tar -x -C .devtmp/host29
+before_tree
 sec tests on this driver: loaders, rows, host paths, texture processes
 timeout 100 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 90 tests/test_ldr.py tests/test_rows.py tests/test_host_speed.py tests/test_texture_processes.py tests/test_texture.py > $OUT/pytest29f.txt 2>&1; st $?; tail -15 $OUT/pytest29f.txt >> $L
 for round in 1 2; do
 for tree in before after; do
-if [ $tree = before ]; then P=/tmp/site:$PWD/.devtmp/host29/src; else P=$PYTHONPATH; fi
+if [ $tree = before ]; then P=/tmp/site:/tmp/tree_host29; else P=$PYTHONPATH; fi
 sec batch textures and gpu batch in worker processes, $tree, round $round
 PYTHONPATH=$P timeout 100 python3 -m benchmarks run --no-skips --only batch-textures --repeat 1 --timeout 55 --budget 95 --param count=48 --param size=1024 --param preset=default --param modes=processes --out /tmp/h29_${tree}_$round 2>&1 | tee -a $L; st $?
 PYTHONPATH=$P timeout 90 python3 -m benchmarks run --no-skips --only gpu-batch --repeat 1 --timeout 55 --budget 85 --param count=48 --param sizes=256,512,1024 --param preset=default --param modes=processes --out /tmp/h29g_${tree}_$round 2>&1 | tee -a $L; st $?

@@ -131,31 +131,45 @@ def test_palette_reciprocals_floor_every_numerator_exactly():
         np.testing.assert_array_equal(got, n // div)
 
 
+def _search_image() -> np.ndarray:
+    """Blocks of every kind the search meets, over several 256-thread workgroups (the kernel
+    sorts each workgroup's channels): noise, 0/255 with mid values (the 6-value mode), flat,
+    narrow ranges, gradients."""
+    rng = np.random.default_rng(21)
+    img = rng.integers(0, 256, (64, 80, 4), dtype=np.uint8)
+    img[:16, :32, 0] = rng.choice([0, 255, 40, 60], (16, 32))
+    img[16:24, :16, :2] = 9
+    img[24:40, :, 1] = rng.integers(100, 108, (16, 80))
+    y, x = np.mgrid[0:24, 0:80]
+    img[40:, :, 0] = (x * 3 + y) % 256
+    img[40:, :, 1] = np.clip(128 + (x - 40) * 2 + rng.integers(-3, 4, (24, 80)), 0, 255)
+    return img
+
+
+@pytest.fixture(scope="module")
+def search_case() -> tuple[np.ndarray, bytes]:
+    img = _search_image()
+    want = b"".join(
+        _bc4_reference(img[4 * by : 4 * by + 4, 4 * bx : 4 * bx + 4, c].ravel())
+        for by in range(16) for bx in range(20) for c in (0, 1))
+    return img, want
+
+
+@pytest.mark.parametrize("fixed_loop", [True, False])
 @pytest.mark.parametrize("f16", [False, True])
-def test_blocks_are_the_reference_search_for_any_workgroup_size(ctx, f16):
+def test_blocks_are_the_reference_search_for_any_workgroup_size(ctx, f16, fixed_loop,
+                                                                 search_case):
     from iblkit.codecs.bc5_gpu import record_bc5
     from iblkit.codecs.gpu_levels import submit_recorded
 
-    rng = np.random.default_rng(21)
-    img = rng.integers(0, 256, (12, 20, 4), dtype=np.uint8)
-    img[:4, :8, 0] = rng.choice([0, 255, 40, 60], (4, 8))  # the 6-value mode's extremes
-    img[4:8, :4, :2] = 9  # flat
-    img[8:, :, 1] = rng.integers(100, 108, (4, 20))  # a narrow range
-    outs = []
     if f16 not in _search_types(ctx):
         pytest.skip("no shader-f16 on this device")
-    for threads in (16, 64, 128):
+    img, want = search_case
+    for threads in (16, 64, 256):
         enc = ctx.device.create_command_encoder()
-        rec = record_bc5(ctx, enc, [img], threads=threads, f16=f16)
+        rec = record_bc5(ctx, enc, [img], threads=threads, f16=f16, fixed_loop=fixed_loop)
         (blocks,) = submit_recorded(ctx, enc, [rec], None).wait()
-        outs.append(blocks[0])
-    assert outs[0] == outs[1] == outs[2]
-    want = b""
-    for by in range(3):
-        for bx in range(5):
-            tile = img[4 * by : 4 * by + 4, 4 * bx : 4 * bx + 4]
-            want += _bc4_reference(tile[..., 0].ravel()) + _bc4_reference(tile[..., 1].ravel())
-    assert outs[0] == want
+        assert blocks[0] == want, threads
 
 
 def _bc4_blocks_of(img: np.ndarray, channel: int) -> bytes:

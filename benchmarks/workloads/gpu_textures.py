@@ -13,8 +13,11 @@ runs in a child process that compiles and warms the kernels on the chain's last 
 encodes each whole chain once: GPU ms (timestamp queries around each pass, summed; the call's
 wall time where the adapter has none), Gtexel/s over all levels, the call's wall time
 (upload, passes, read-back), GPU busy (GPU over wall), compute passes (dispatches),
-submissions and the child's peak RSS. ``threads=32,64``: this tree's BC7 also with those
-threads per block (``quality@N`` rows; the bytes are the same for every N). Checks (this
+submissions and the child's peak RSS. ``passes=20``: every dispatch recorded 20 times in
+its submission, the figure the median repeat after the first quarter (``repeats`` in the
+row; a short kernel between idle gaps runs at a lower clock). ``threads=32,64``: this tree's
+BC7 also with those threads per block (``quality@N`` rows; the bytes are the same for every
+N). Checks (this
 tree; a miss fails the repetition): every chain gives the bytes of the first repetition, a
 256² crop encodes to the same bytes with 16 and the default threads per block; the base
 level's RGB PSNR on a 512² crop beside ispc-texcomp slow's.
@@ -435,6 +438,10 @@ BC7_PARAMS = (
     Param("threads", "", "also this tree's BC7 (and BC5) with these threads a workgroup "
           "(--threads)"),
     Param("runs", "3", "timed encodes per chain after a warm one (median)", smoke="1"),
+    Param("passes", "1", "each timed encode records every dispatch this many times in its "
+          "submission; the figure is the median repeat after the first quarter (a GPU keeps its "
+          "clock up only under continuous work: an H100 measured BC5 at 5.9 ms between idle "
+          "gaps and 4.3 ms sustained)", smoke="2"),
     Param("stages", "no", "also this tree's BC7 search cut after each stage (stages=yes): "
           "modes 6/5/4 alone, + partition ranking, + estimates; the rest is the finalists"),
 )
@@ -508,18 +515,47 @@ def run(kind, levels, timer=None):
     return encode_bc7_levels(ctx, levels, quality=kind, timer=timer)
 
 
+import iblkit.codecs.bc5_gpu as bc5_module
+import iblkit.codecs.bc7_gpu as bc7_module
+
+REPEATS = job["passes"]
+ONE_PASS = {m: m.record_pass for m in (bc5_module, bc7_module)}
+
+
+def repeating(real_pass):
+    # every dispatch recorded REPEATS times (the same bindings: the same bytes), each repeat
+    # timed under its own name
+    def record(enc, pipeline, group, workgroups, *, timer=None, name="", **kw):
+        for i in range(REPEATS):
+            real_pass(enc, pipeline, group, workgroups, timer=timer, name=f"{name}#{i}", **kw)
+    return record
+
+
 def timed(kind, levels):
-    timer = PassTimer(ctx, capacity=2048)
+    timer = PassTimer(ctx, capacity=2048)  # (queries: twice that, the most a set holds)
     real = ctx.queue
     ctx.queue = Counting(real)
+    if REPEATS > 1:
+        for m, one in ONE_PASS.items():
+            m.record_pass = repeating(one)
     t0 = time.perf_counter()
-    blocks = run(kind, levels, timer)
+    try:
+        blocks = run(kind, levels, timer)
+    finally:
+        for m, one in ONE_PASS.items():
+            m.record_pass = one
     wall = (time.perf_counter() - t0) * 1e3
     submissions = ctx.queue.submissions
     ctx.queue = real
     names = getattr(timer, "names", None) or timer._names
-    gpu = sum(timer.results().values()) if timer.gpu_timed else None
-    return blocks, wall, gpu, len(names), submissions
+    gpu = None
+    if timer.gpu_timed:
+        by_repeat = {}  # repeat -> the chain's passes summed
+        for name, ms in timer.results().items():
+            i = int(name.rsplit("#", 1)[1]) if REPEATS > 1 else 0
+            by_repeat[i] = by_repeat.get(i, 0.0) + ms
+        gpu = statistics.median(v for i, v in by_repeat.items() if i >= REPEATS // 4)
+    return blocks, wall, gpu, len(names) // REPEATS, submissions
 
 
 # An H100's SM clock stays at 0.5-1.1 GHz under light, intermittent load (4096² `fast`:
@@ -610,6 +646,7 @@ def run_bc7_gpu(opts: Options) -> dict[str, Any]:
     sizes, qualities = opts.ints("sizes"), opts.words("quality")
     kinds = qualities + (["bc5"] if opts.flag("bc5") else [])
     threads = opts.ints("threads")
+    repeats = max(1, int(opts.param("passes")))
     trees = [("this", ROOT / "src")]
     if opts.base is not None:
         if not (Path(opts.base) / "iblkit").is_dir():
@@ -625,7 +662,8 @@ def run_bc7_gpu(opts: Options) -> dict[str, Any]:
             extra += [f"{q}~{st}" for q in qualities for st in BC7_STAGES]
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(
             p for p in (str(src), os.environ.get("PYTHONPATH")) if p))
-        job = json.dumps({"sizes": sizes, "kinds": kinds + extra, "runs": int(opts.param("runs"))})
+        job = json.dumps({"sizes": sizes, "kinds": kinds + extra, "runs": int(opts.param("runs")),
+                          "passes": repeats})
         done = subprocess.run([sys.executable, "-c", _BC7_CHILD, job, str(ROOT)], env=env,
                               capture_output=True, text=True, timeout=3600)
         if done.returncode != 0:
@@ -644,7 +682,8 @@ def run_bc7_gpu(opts: Options) -> dict[str, Any]:
                             gpu_ms={"encode": r["gpu_ms"]} if r["gpu_ms"] is not None else None,
                             gpu_ms_min=r["gpu_ms_min"],
                             mtexel=r["texels"] / 1e6, gtexel_per_s=r["texels"] / gpu / 1e6,
-                            gpu_busy=gpu / r["wall_ms"], passes=r["passes"],
+                            gpu_busy=gpu * repeats / r["wall_ms"], passes=r["passes"],
+                            **({"repeats": repeats} if repeats > 1 else {}),
                             submissions=r["submissions"], child_peak_rss_mb=r["rss_mb"],
                             sha256=r["hash"][:16],  # same bytes across trees and drivers
                             **({"sm_mhz": r["sm_mhz"]} if r.get("sm_mhz") else {})))

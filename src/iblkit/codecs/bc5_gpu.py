@@ -40,7 +40,7 @@ PARAMS = np.dtype([(n, "<u4") for n in ("blocks", "levels", "radius", "pad0")])
 #: one thread per block channel, not the bytes; the version stays).
 KERNEL_VERSION = 1
 #: Threads (block channels) per workgroup.
-THREADS = 64
+THREADS = 256
 #: Bytes a block: 8 per channel (BC4: 1 channel, BC5: 2).
 BLOCK_BYTES = 16
 BC4_BLOCK_BYTES = 8
@@ -80,13 +80,16 @@ def _encode(ctx: GpuContext, levels: Sequence[np.ndarray], timer: PassTimer | No
 def record_bc5(
     ctx: GpuContext, enc: Any, levels: Sequence[np.ndarray], *, timer: PassTimer | None = None,
     threads: int = THREADS, channels: int = 2, f16: bool | None = None,
+    fixed_loop: bool | None = None,
 ) -> Recorded:
     """Record the BC5 (``channels`` 2) or BC4 (1) dispatch of ``levels`` (one, for all of
     them) into ``enc`` (shared with other work of one submission); ``finish`` gives the
-    blocks per level. ``threads``: block channels per workgroup, 16, 32, 64 or 128; ``f16``:
-    the search in f16 (None: :func:`f16_search`). Neither changes the bytes."""
-    if threads not in (16, 32, 64, 128):
-        raise UsageError(f"bc5 threads {threads}", "use 16, 32, 64 or 128")
+    blocks per level. ``threads``: block channels per workgroup, 16, 32, 64, 128 or 256
+    (the kernel sorts a workgroup's channels by their work: more a workgroup, less waiting);
+    ``f16``: the search in f16 (None: :func:`f16_search`); ``fixed_loop``: the kernel's
+    ``FIXED_LOOP`` (None: :func:`cpu_driver`). None of them changes the bytes."""
+    if threads not in (16, 32, 64, 128, 256):
+        raise UsageError(f"bc5 threads {threads}", "use 16, 32, 64, 128 or 256")
     if channels not in (1, 2):
         raise UsageError(f"bc5 channels {channels}", "use 1 (BC4) or 2 (BC5)")
     flat = flat_blocks(ctx, levels)
@@ -94,7 +97,9 @@ def record_bc5(
     out = ctx.device.create_buffer(size=max(16, n * block_bytes), usage=STORAGE | COPY_SRC)
     if f16 is None:
         f16 = f16_search(ctx)
-    pipeline = _pipeline(ctx, f16, TPB=threads, CHANNELS=channels)
+    if fixed_loop is None:
+        fixed_loop = cpu_driver(ctx)
+    pipeline = _pipeline(ctx, f16, TPB=threads, CHANNELS=channels, FIXED_LOOP=int(fixed_loop))
     params = uniform(ctx, "bc5_encode", "params", PARAMS, blocks=n, levels=len(levels),
                      radius=RADIUS, pad0=0)
     group = bind(ctx, pipeline, "bc5_encode", params=params, src=flat.texels, levels=flat.table,
@@ -108,7 +113,13 @@ def record_bc5(
 def f16_search(ctx: GpuContext) -> bool:
     """Whether the search runs in f16 by default: on a GPU with shader-f16 (NVIDIA runs two
     f16 lanes an instruction), not on a CPU driver (lavapipe emulates f16: 80x slower)."""
-    return ctx.has("shader-f16") and ctx.info.adapter_type != "CPU"
+    return ctx.has("shader-f16") and not cpu_driver(ctx)
+
+
+def cpu_driver(ctx: GpuContext) -> bool:
+    """Whether the device is a CPU driver (lavapipe): there the kernel's palette loop keeps
+    a fixed count, which it unrolls (``FIXED_LOOP``)."""
+    return ctx.info.adapter_type == "CPU"
 
 
 def _pipeline(ctx: GpuContext, f16: bool, **constants: float) -> Any:
