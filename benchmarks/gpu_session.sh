@@ -165,7 +165,7 @@ before_tree
 sec tests on this driver: GPU BC5/BC4, loop budget, bindings
 timeout 100 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 90 tests/test_bc5_gpu.py tests/test_gpu_loop_budget.py tests/test_bindings.py --deselect tests/test_bc5_gpu.py::test_bc4_quality_at_least_the_cpu_search_on_the_shared_maps > $OUT/pytest29h.txt 2>&1; st $?; tail -15 $OUT/pytest29h.txt >> $L
 sec bc7 gpu sustained: BC5 version 4 against version 3, BC7 fast and default
-timeout 300 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_host29 --timeout 140 --budget 145 --param sizes=1024,2048,4096 --param quality=fast,default --param passes=20 --out /tmp/bc5h 2>&1 | tee -a $L; st $?
+timeout 300 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_host29 --timeout 140 --budget 145 --param sizes=1024,2048,4096 --param quality=fast,default --param bc5-normal=yes --param passes=20 --out /tmp/bc5h 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/bc5h.tgz bc5h 2>/dev/null
 fi
 if [ "$part" = 29f ]; then

@@ -8,7 +8,8 @@ Each repetition is a fresh process (the harness'), so ``--repeat`` is the number
 ``--quality`` -> ``quality=``, ``--no-bc5`` -> ``bc5=no``, ``--threads`` -> ``threads=``,
 ``--runs`` -> ``--repeat``, ``--base`` -> ``--base``, ``--time-limit`` -> ``--budget``): the
 shared PBR base colour tiled to size², its chain built by iblkit's colour filter (all levels
-down to 1×1). Each tree (this one and ``--base SRC``'s, alternated repetition by repetition)
+down to 1×1; ``bc5-normal=yes``: BC5 also on the shared normal map, its normal filter's
+chain). Each tree (this one and ``--base SRC``'s, alternated repetition by repetition)
 runs in a child process that compiles and warms the kernels on the chain's last levels, then
 encodes each whole chain once: GPU ms (timestamp queries around each pass, summed; the call's
 wall time where the adapter has none), Gtexel/s over all levels, the call's wall time
@@ -435,6 +436,9 @@ BC7_PARAMS = (
           smoke="32,64", quick="512,1024"),
     Param("quality", "fast,default,best", "BC7 qualities (--quality)", smoke="fast"),
     Param("bc5", "yes", "also BC5 (bench_bc7_gpu.py --no-bc5: bc5=no)"),
+    Param("bc5-normal", "no", "also BC5 on the shared normal map tiled to size² (its chain by "
+          "iblkit's normal filter; `bc5n` rows): the search prunes less there than on the "
+          "base colour's R and G", smoke="yes"),
     Param("threads", "", "also this tree's BC7 (and BC5) with these threads a workgroup "
           "(--threads)"),
     Param("runs", "3", "timed encodes per chain after a warm one (median)", smoke="1"),
@@ -454,7 +458,7 @@ BC7_STAGES = ("early", "rank", "estimates")
 _BC7_CHILD = r"""
 import hashlib, json, resource, shutil, statistics, subprocess, sys, time
 sys.path.insert(0, sys.argv[2])
-from benchmarks.workloads.gpu_textures import chain
+from benchmarks.workloads.gpu_textures import chain, normal_chain
 from iblkit.codecs.bc5_gpu import encode_bc5_levels
 from iblkit.codecs.bc7_gpu import encode_bc7_levels
 from iblkit.gpu import PassTimer, get_context
@@ -486,6 +490,7 @@ class Counting:
 
 
 def run(kind, levels, timer=None):
+    kind = kind.replace("bc5n", "bc5")  # (the normal map's chain: the same kernel)
     if kind == "bc5":
         return encode_bc5_levels(ctx, levels, timer=timer)
     if kind.startswith("bc5@"):  # bc5@threads per workgroup (this tree's kernel only)
@@ -563,12 +568,15 @@ def timed(kind, levels):
 # built first, the GPU primed with `default` encodes of the largest, and each case reports
 # the clock after its timed encodes (sm_mhz).
 chains = {size: chain(size) for size in job["sizes"]}
+normals = {size: normal_chain(size) for size in job["sizes"]
+           if any(k.startswith("bc5n") for k in job["kinds"])}
 prime_until = time.perf_counter() + PRIME_S
 while time.perf_counter() < prime_until:
     encode_bc7_levels(ctx, chains[max(chains)], quality="default")
-for size, levels in chains.items():
-    texels = sum(lv.shape[0] * lv.shape[1] for lv in levels)
+for size, colour in chains.items():
     for kind in job["kinds"]:
+        levels = normals[size] if kind.startswith("bc5n") else colour
+        texels = sum(lv.shape[0] * lv.shape[1] for lv in levels)
         # compile, allocate and bring the GPU's clocks up: one cold encode measured 2-6x the
         # steady figure on an H100, and after a single warm one 4096² `fast` (30 ms) still
         # varied 30-80 ms between repetitions; so warm encodes for WARM_S at least, then the
@@ -611,6 +619,24 @@ def chain(size: int) -> list[np.ndarray]:
     return out
 
 
+def normal_chain(size: int) -> list[np.ndarray]:
+    """The shared normal map tiled to size², its chain by iblkit's normal filter (unit vectors
+    renormalised at every level), X and Y as R and G of uint8 RGBA."""
+    import imagecodecs
+
+    from iblkit.texture import mips
+
+    pbr = require(data_dir() / "pbr" / "ceramic_small_diamond")
+    px = imagecodecs.imread(pbr / "ceramic_small_diamond_normal.png")[..., :3]
+    reps = -(-size // px.shape[0])
+    tiled = np.tile(px, (reps, reps, 1))[:size, :size].astype(np.float32) / np.iinfo(px.dtype).max
+    out = []
+    for v in mips.normal_chain(mips.decode_normals(tiled, has_z=True, flip_y=False)):
+        a8 = np.full((*v.shape[:2], 1), 255, np.uint8)
+        out.append(np.concatenate([mips.quantize_u8(v * 0.5 + 0.5), a8], axis=2))
+    return out
+
+
 def _u8_psnr(a: np.ndarray, b: np.ndarray) -> float:
     mse = float(np.mean((a.astype(np.float64) - b) ** 2))
     return float("inf") if mse == 0 else 10 * np.log10(255**2 / mse)
@@ -644,7 +670,8 @@ def _bc7_checks(size: int, qualities: tuple[str, ...]) -> dict[str, Any]:
 
 def run_bc7_gpu(opts: Options) -> dict[str, Any]:
     sizes, qualities = opts.ints("sizes"), opts.words("quality")
-    kinds = qualities + (["bc5"] if opts.flag("bc5") else [])
+    kinds = qualities + (["bc5"] if opts.flag("bc5") else []) + (
+        ["bc5n"] if opts.flag("bc5-normal") else [])
     threads = opts.ints("threads")
     repeats = max(1, int(opts.param("passes")))
     trees = [("this", ROOT / "src")]
@@ -674,7 +701,8 @@ def run_bc7_gpu(opts: Options) -> dict[str, Any]:
                 continue
             r = json.loads(line)
             gpu = r["gpu_ms"] if r["gpu_ms"] is not None else r["wall_ms"]
-            kind = r["kind"].replace("@", ", threads ").replace("~", ", up to ")
+            kind = r["kind"].replace("bc5n", "bc5 normal map").replace(
+                "@", ", threads ").replace("~", ", up to ")
             enc = kind if kind.startswith("bc5") else f"bc7 {kind}"
             case = f"{r['size']}² + mips, {enc} ({name})"
             digests[case] = r["hash"]
