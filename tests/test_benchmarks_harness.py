@@ -435,3 +435,26 @@ def test_a_nondeterministic_repetition_fails(tmp_path):
     same_each_repetition(Options(work=tmp_path, rep=1), "x", {"a": "1", "b": "2"})
     with pytest.raises(RuntimeError, match="repetition 3 wrote other bytes than the first: b"):
         same_each_repetition(Options(work=tmp_path, rep=2), "x", {"a": "1", "b": "3"})
+
+
+def test_the_gpu_busy_sampler_averages_nvidia_smi_and_is_absent_without_it(tmp_path,
+                                                                           monkeypatch):
+    # the workers' GPU busy fraction (gpu-batch, batch-textures): nvidia-smi's utilization.gpu
+    # over the block; a stand-in prints 20 and 80 in turn
+    import time
+
+    from benchmarks.workloads.gpu_textures import _smi_busy
+
+    monkeypatch.setenv("PATH", str(tmp_path))
+    got: dict = {}
+    with _smi_busy(got):
+        time.sleep(0.2)
+    assert got == {"smi_busy": None}
+    fake = tmp_path / "nvidia-smi"
+    fake.write_text("#!/bin/sh\nPATH=/usr/bin:/bin\n"
+                    'case "$*" in *loop-ms=100*) ;; *) exit 2;; esac\n'
+                    "while :; do echo 20; sleep 0.05; echo 80; sleep 0.05; done\n")
+    fake.chmod(0o755)
+    with _smi_busy(got):
+        time.sleep(0.6)
+    assert got["smi_busy"] is not None and 0.35 <= got["smi_busy"] <= 0.65

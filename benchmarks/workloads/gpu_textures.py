@@ -33,6 +33,8 @@ that each worker has opened its GPU). Textures/s, wall, CPU (this process and it
 processes), GPU ms (timestamp queries over every submission; the threads' modes only), GPU
 busy, submissions and textures per submission, the workers' busy fraction (``processes``:
 the textures' own seconds over wall × workers; their GPU time is the workers', not timed),
+the GPU's busy fraction by nvidia-smi where it exists (``gpu_busy_smi``, every mode: the mean
+of utilization.gpu sampled every 100 ms, at the resolution of the driver's sample period),
 peak RSS (this process plus its workers'), and this process' CPU per thread
 (``cpu_s_by_thread``: the texture threads, which end with their pool, as ``ended threads``;
 the wgpu poll thread; the driver's native threads by name). Fails unless every mode writes
@@ -54,6 +56,7 @@ import hashlib
 import json
 import os
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -173,6 +176,43 @@ def _workers_cpu(into: dict[str, float]) -> Iterator[None]:
     into["cpu"] = time.process_time() - c0 + sum(v - k0.get(pid, 0.0) for pid, v in k1.items())
 
 
+#: nvidia-smi's sampling interval for the GPU's own busy fraction, ms.
+SMI_MS = 100
+
+
+@contextlib.contextmanager
+def _smi_busy(into: dict[str, float | None]) -> Iterator[None]:
+    """``into["smi_busy"]``: the mean of nvidia-smi's utilization.gpu (the share of its last
+    sample period in which a kernel ran, any process's) over the block, as a fraction; None
+    without nvidia-smi (other vendors, CPU drivers) or with no sample in the block. The worker
+    processes' own devices are not timed by timestamp queries here, so this is their GPU's
+    busy fraction."""
+    into["smi_busy"] = None
+    smi = shutil.which("nvidia-smi")
+    if smi is None:
+        yield
+        return
+    proc = subprocess.Popen([smi, "--query-gpu=utilization.gpu", "--format=csv,noheader,nounits",
+                             f"--loop-ms={SMI_MS}"], stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True)
+    samples: list[float] = []
+
+    def read() -> None:
+        for line in proc.stdout or ():
+            with contextlib.suppress(ValueError):
+                samples.append(float(line.split(",")[0]))
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        yield
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+        reader.join(timeout=10)
+        into["smi_busy"] = sum(samples) / len(samples) / 100 if samples else None
+
+
 def _digests(folder: Path) -> dict[str, str]:
     return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
             for p in sorted(folder.rglob("*")) if p.is_file()}
@@ -264,8 +304,9 @@ def _batch_once(items: list[Any], out: Path, mode: str, opts: Options,
           "output_dir": out}
     threads: dict[str, float] = {}
     cpu: dict[str, float] = {}
+    smi: dict[str, float | None] = {}
     t0 = time.perf_counter()
-    with _cpu_by_thread(threads), _workers_cpu(cpu):
+    with _cpu_by_thread(threads), _workers_cpu(cpu), _smi_busy(smi):
         if mode == "batched":
             with GpuBatcher(int(budget * 2**20), ctx=ctx, on_submit=seen.append,
                             timed=True) as batcher:
@@ -281,7 +322,7 @@ def _batch_once(items: list[Any], out: Path, mode: str, opts: Options,
     if mode == "processes":  # the textures' own time (their stages) over the workers' time
         busy = _busy([sum(r.stages_ms.values()) / 1e3 for r in done], wall, jobs)
     return {"wall": wall, "cpu": cpu["cpu"], "gpu_ms": sum(gpu_ms) if gpu_ms else None,
-            "cpu_by_thread": threads, "busy": busy,
+            "cpu_by_thread": threads, "busy": busy, "smi_busy": smi["smi_busy"],
             "subs": len(seen) if mode == "batched" else len(gpu_ms) or None,
             "per": statistics.mean(s.textures for s in seen) if seen else 1.0}
 
@@ -321,6 +362,8 @@ def run_gpu_batch(opts: Options) -> dict[str, Any]:
                 "submissions": r["subs"], "textures_per_submission": r["per"]}
             if r["busy"] is not None:
                 timed["workers_busy"] = r["busy"]
+            if r["smi_busy"] is not None:
+                timed["gpu_busy_smi"] = r["smi_busy"]
             rows.append(row(f"{count} textures, {mode}", "iblkit", r["wall"],
                             textures_per_s=count / r["wall"], cpu_s=r["cpu"],
                             peak_rss_mb=_peak_rss(mode),
@@ -369,8 +412,9 @@ def _batch_textures_once(lib: Path, out: Path, mode: str, opts: Options) -> dict
                           "use_cache": False, "jobs": int(opts.param("jobs") or 0) or None}
     threads: dict[str, float] = {}
     cpu: dict[str, float] = {}
+    smi: dict[str, float | None] = {}
     t0 = time.perf_counter()
-    with _cpu_by_thread(threads), _workers_cpu(cpu):
+    with _cpu_by_thread(threads), _workers_cpu(cpu), _smi_busy(smi):
         if mode == "shared":
             with GpuBatcher(on_submit=seen.append, timed=True) as batcher:
                 report = run_batch(lib, out, gpu_batch=batcher, processes=False, **kw)
@@ -385,7 +429,7 @@ def _batch_textures_once(lib: Path, out: Path, mode: str, opts: Options) -> dict
             if mode == "processes" else None)
     return {"wall": wall, "cpu": cpu["cpu"], "busy": busy,
             "subs": len(seen) if mode == "shared" else gpu, "gpu_textures": gpu,
-            "gpu_ms": gpu_ms, "cpu_by_thread": threads}
+            "gpu_ms": gpu_ms, "cpu_by_thread": threads, "smi_busy": smi["smi_busy"]}
 
 
 def run_batch_textures(opts: Options) -> dict[str, Any]:
@@ -420,6 +464,8 @@ def run_batch_textures(opts: Options) -> dict[str, Any]:
                 figures["gpu_busy"] = r["gpu_ms"] / 1e3 / r["wall"]
             if r["busy"] is not None:  # processes: each worker's GPU is its own, not timed
                 figures["workers_busy"] = r["busy"]
+            if r["smi_busy"] is not None:  # (by nvidia-smi: every mode, the workers' too)
+                figures["gpu_busy_smi"] = r["smi_busy"]
             rows.append(row(f"{count} textures of {size}², {mode}", "iblkit", r["wall"],
                             gpu_ms={"encode": r["gpu_ms"]} if r["gpu_ms"] is not None
                             else None, **figures))
