@@ -206,8 +206,12 @@ fn quantize(x: vec4<f32>, cb: u32, ab: u32, has_p: bool, p: u32) -> vec4<u32> {
 
 // --- index selection and error ----------------------------------------------------------------
 
-fn decode_ch(e0: vec4<u32>, e1: vec4<u32>, w: u32) -> vec4<f32> {
-    return vec4<f32>((e0 * (64u - w) + e1 * w + vec4<u32>(32u)) >> vec4<u32>(6u));
+// Decoded palette entry of weight w (of 64) between endpoints e0, e1, in floats: the format's
+// (e0 (64 - w) + e1 w + 32) >> 6 exactly (every value an integer below 2^15, the division by
+// 64 exact), without the four integer-to-float conversions per entry of the integer form
+// (NVIDIA runs conversions at an eighth of its float rate, integer products at half).
+fn decode_ch(e0: vec4<f32>, e1: vec4<f32>, w: f32) -> vec4<f32> {
+    return floor((e0 * (64.0 - w) + e1 * w + 32.0) * 0.015625);
 }
 
 // Squared error (channels in `cm`) of the texels of subset `s` against the palette of decoded
@@ -216,38 +220,40 @@ fn decode_ch(e0: vec4<u32>, e1: vec4<u32>, w: u32) -> vec4<f32> {
 // sum stops once it reaches `limit` (the caller's best: such a palette is not kept).
 fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32, exact: bool,
                limit: f32) -> f32 {
-    let top = (1u << ib) - 1u;
-    let d = (vec4<f32>(e1) - vec4<f32>(e0)) * cm;
+    let top = f32((1u << ib) - 1u);
+    let f0 = vec4<f32>(e0);
+    let f1 = vec4<f32>(e1);
+    let d = (f1 - f0) * cm;
     let dd = dot(d, d);
     var err = 0.0;
     for (var i = 0u; i < 16u; i++) {
         if subset(i) == s {
             let p = px(i);
-            var guess = 0u;
+            var guess = 0.0;  // an index, as a float
             if dd > 0.0 {
-                let t = dot((p - vec4<f32>(e0)) * cm, d) / dd;
-                guess = u32(clamp(round(t * f32(top)), 0.0, f32(top)));
+                let t = dot((p - f0) * cm, d) / dd;
+                guess = clamp(round(t * top), 0.0, top);
             }
             // The palette is nearly uniform: the nearest entry is the projection's or a neighbour.
             // the projection's entry, then (exact) its neighbours, lowest index first on ties;
             // written out, not a loop: lavapipe ends every loop of an invocation once their
             // iterations together pass 65535 (docs/textures.md)
-            let dm = (decode_ch(e0, e1, bc_weight(ib, guess)) - p) * cm;
+            let dm = (decode_ch(f0, f1, bc_weight_f(ib, guess)) - p) * cm;
             var best = dot(dm, dm);
             var bi = guess;
             if exact {
-                if guess > 0u {
-                    let dl = (decode_ch(e0, e1, bc_weight(ib, guess - 1u)) - p) * cm;
+                if guess > 0.0 {
+                    let dl = (decode_ch(f0, f1, bc_weight_f(ib, guess - 1.0)) - p) * cm;
                     let el = dot(dl, dl);
-                    if el <= best { best = el; bi = guess - 1u; }
+                    if el <= best { best = el; bi = guess - 1.0; }
                 }
                 if guess < top {
-                    let du = (decode_ch(e0, e1, bc_weight(ib, guess + 1u)) - p) * cm;
+                    let du = (decode_ch(f0, f1, bc_weight_f(ib, guess + 1.0)) - p) * cm;
                     let eu = dot(du, du);
-                    if eu < best { best = eu; bi = guess + 1u; }
+                    if eu < best { best = eu; bi = guess + 1.0; }
                 }
             }
-            tidx = set4(tidx, i, bi);
+            tidx = set4(tidx, i, u32(bi));
             err += best;
             if err >= limit { break; }
         }
@@ -324,7 +330,7 @@ fn refit(s: u32, ib: u32, e1: ptr<function, vec4<f32>>) -> vec4<f32> {
     for (var i = 0u; i < 16u; i++) {
         if subset(i) == s {
             let p = px(i);
-            let b = f32(bc_weight(ib, get4(bidx, i))) / 64.0;
+            let b = bc_weight_f(ib, f32(get4(bidx, i))) / 64.0;
             let a = 1.0 - b;
             saa += a * a;
             sab += a * b;
