@@ -16,10 +16,11 @@ wall time where the adapter has none), Gtexel/s over all levels, the call's wall
 (upload, passes, read-back), GPU busy (GPU over wall), compute passes (dispatches),
 submissions and the child's peak RSS. ``passes=20``: every dispatch recorded 20 times in
 its submission, the figure the median repeat after the first quarter (``repeats`` in the
-row; a short kernel between idle gaps runs at a lower clock). ``threads=32,64``: this tree's
-BC7 also with those threads per block (``quality@N`` rows; the bytes are the same for every
-N). Checks (this
-tree; a miss fails the repetition): every chain gives the bytes of the first repetition, a
+row; a short kernel between idle gaps runs at a lower clock); the default ``auto`` repeats a
+chain whose dispatches took under 25 ms enough times for about 50 ms of GPU work.
+``threads=32,64``: this tree's BC7 also with those threads per block (``quality@N`` rows;
+the bytes are the same for every N). Checks (this tree; a miss fails the repetition): every
+chain gives the bytes of the first repetition, a
 256² crop encodes to the same bytes with 16 and the default threads per block; the base
 level's RGB PSNR on a 512² crop beside ispc-texcomp slow's.
 
@@ -488,10 +489,11 @@ BC7_PARAMS = (
     Param("threads", "", "also this tree's BC7 (and BC5) with these threads a workgroup "
           "(--threads)"),
     Param("runs", "3", "timed encodes per chain after a warm one (median)", smoke="1"),
-    Param("passes", "1", "each timed encode records every dispatch this many times in its "
-          "submission; the figure is the median repeat after the first quarter (a GPU keeps its "
-          "clock up only under continuous work: an H100 measured BC5 at 5.9 ms between idle "
-          "gaps and 4.3 ms sustained)", smoke="2"),
+    Param("passes", "auto", "each timed encode records every dispatch this many times in "
+          "its submission (auto: enough for about 50 ms of GPU work, 1 for long chains); the "
+          "figure is the median repeat after the first quarter (a GPU keeps its clock up only "
+          "under continuous work: an H100 measured BC5 at 5.9 ms between idle gaps and 4.3 ms "
+          "sustained)", smoke="2"),
     Param("stages", "no", "also this tree's BC7 search cut after each stage (stages=yes): "
           "modes 6/5/4 alone, + partition ranking, + estimates; the rest is the finalists"),
 )
@@ -569,26 +571,38 @@ def run(kind, levels, timer=None):
 import iblkit.codecs.bc5_gpu as bc5_module
 import iblkit.codecs.bc7_gpu as bc7_module
 
-REPEATS = job["passes"]
 ONE_PASS = {m: m.record_pass for m in (bc5_module, bc7_module)}
+SUSTAINED_MS = 50.0  # passes=auto: GPU work a submission should hold
+TIMED = 2048  # passes a PassTimer holds (queries: twice that, the most a set holds)
 
 
-def repeating(real_pass):
-    # every dispatch recorded REPEATS times (the same bindings: the same bytes), each repeat
+def repeating(real_pass, repeats):
+    # every dispatch recorded `repeats` times (the same bindings: the same bytes), each repeat
     # timed under its own name
     def record(enc, pipeline, group, workgroups, *, timer=None, name="", **kw):
-        for i in range(REPEATS):
+        for i in range(repeats):
             real_pass(enc, pipeline, group, workgroups, timer=timer, name=f"{name}#{i}", **kw)
     return record
 
 
-def timed(kind, levels):
-    timer = PassTimer(ctx, capacity=2048)  # (queries: twice that, the most a set holds)
+def repeats_for(kind, levels):
+    # job["passes"], or ("auto") as many as make a submission about SUSTAINED_MS of GPU work
+    # (a short dispatch between idle gaps runs at a lower clock), at most what the timer holds
+    if job["passes"] != "auto":
+        return int(job["passes"])
+    _, _, gpu, passes, _ = timed(kind, levels, 1)
+    if not gpu:
+        return 1
+    return max(1, min(64, TIMED // max(passes, 1), int(SUSTAINED_MS // gpu)))
+
+
+def timed(kind, levels, repeats):
+    timer = PassTimer(ctx, capacity=TIMED)
     real = ctx.queue
     ctx.queue = Counting(real)
-    if REPEATS > 1:
+    if repeats > 1:
         for m, one in ONE_PASS.items():
-            m.record_pass = repeating(one)
+            m.record_pass = repeating(one, repeats)
     t0 = time.perf_counter()
     try:
         blocks = run(kind, levels, timer)
@@ -603,10 +617,10 @@ def timed(kind, levels):
     if timer.gpu_timed:
         by_repeat = {}  # repeat -> the chain's passes summed
         for name, ms in timer.results().items():
-            i = int(name.rsplit("#", 1)[1]) if REPEATS > 1 else 0
+            i = int(name.rsplit("#", 1)[1]) if repeats > 1 else 0
             by_repeat[i] = by_repeat.get(i, 0.0) + ms
-        gpu = statistics.median(v for i, v in by_repeat.items() if i >= REPEATS // 4)
-    return blocks, wall, gpu, len(names) // REPEATS, submissions
+        gpu = statistics.median(v for i, v in by_repeat.items() if i >= repeats // 4)
+    return blocks, wall, gpu, len(names) // repeats, submissions
 
 
 # An H100's SM clock stays at 0.5-1.1 GHz under light, intermittent load (4096² `fast`:
@@ -631,7 +645,8 @@ for size, colour in chains.items():
         run(kind, levels)
         while time.perf_counter() < warm_until:
             run(kind, levels)
-        runs = [timed(kind, levels) for _ in range(job["runs"])]
+        repeats = repeats_for(kind, levels)
+        runs = [timed(kind, levels, repeats) for _ in range(job["runs"])]
         blocks, _, _, passes, submissions = runs[0]
         if any(r[0] != blocks for r in runs):
             raise SystemExit(f"{size} {kind}: the encodes of one chain differ")
@@ -639,7 +654,7 @@ for size, colour in chains.items():
         gpu = statistics.median(r[2] for r in runs) if runs[0][2] is not None else None
         digest = hashlib.sha256(b"".join(blocks)).hexdigest()
         print(json.dumps({"size": size, "kind": kind, "texels": texels, "levels": len(levels),
-                          "wall_ms": wall, "gpu_ms": gpu, "passes": passes,
+                          "wall_ms": wall, "gpu_ms": gpu, "passes": passes, "repeats": repeats,
                           "submissions": submissions, "hash": digest,
                           "gpu_ms_min": min(r[2] for r in runs) if gpu is not None else None,
                           "sm_mhz": sm_clock(),
@@ -719,7 +734,9 @@ def run_bc7_gpu(opts: Options) -> dict[str, Any]:
     kinds = qualities + (["bc5"] if opts.flag("bc5") else []) + (
         ["bc5n"] if opts.flag("bc5-normal") else [])
     threads = opts.ints("threads")
-    repeats = max(1, int(opts.param("passes")))
+    passes = opts.param("passes")
+    if passes != "auto" and not (passes.isdigit() and int(passes) >= 1):
+        raise ValueError(f"passes={passes}: auto or a whole number from 1")
     trees = [("this", ROOT / "src")]
     if opts.base is not None:
         if not (Path(opts.base) / "iblkit").is_dir():
@@ -736,7 +753,7 @@ def run_bc7_gpu(opts: Options) -> dict[str, Any]:
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(
             p for p in (str(src), os.environ.get("PYTHONPATH")) if p))
         job = json.dumps({"sizes": sizes, "kinds": kinds + extra, "runs": int(opts.param("runs")),
-                          "passes": repeats})
+                          "passes": passes})
         done = subprocess.run([sys.executable, "-c", _BC7_CHILD, job, str(ROOT)], env=env,
                               capture_output=True, text=True, timeout=3600)
         if done.returncode != 0:
@@ -756,8 +773,8 @@ def run_bc7_gpu(opts: Options) -> dict[str, Any]:
                             gpu_ms={"encode": r["gpu_ms"]} if r["gpu_ms"] is not None else None,
                             gpu_ms_min=r["gpu_ms_min"],
                             mtexel=r["texels"] / 1e6, gtexel_per_s=r["texels"] / gpu / 1e6,
-                            gpu_busy=gpu * repeats / r["wall_ms"], passes=r["passes"],
-                            **({"repeats": repeats} if repeats > 1 else {}),
+                            gpu_busy=gpu * r["repeats"] / r["wall_ms"], passes=r["passes"],
+                            **({"repeats": r["repeats"]} if r["repeats"] > 1 else {}),
                             submissions=r["submissions"], child_peak_rss_mb=r["rss_mb"],
                             sha256=r["hash"][:16],  # same bytes across trees and drivers
                             **({"sm_mhz": r["sm_mhz"]} if r.get("sm_mhz") else {})))
