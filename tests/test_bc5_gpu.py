@@ -250,3 +250,28 @@ def test_f16_search_only_on_a_gpu_with_shader_f16(ctx):
     assert not f16_search(fake(set(), "DiscreteGPU"))
     with pytest.raises(UsageError, match="shader-f16"):
         _pipeline(fake(set(), "DiscreteGPU"), True, TPB=64, CHANNELS=2)
+
+
+def test_the_palette_loop_form_follows_the_driver(ctx, monkeypatch):
+    """CPU drivers get the fixed palette loop (which they unroll), GPUs each mode's own count;
+    the caller may choose either (both give the reference's bytes, above)."""
+    from types import SimpleNamespace
+
+    import iblkit.codecs.bc5_gpu as bc5_gpu
+
+    assert bc5_gpu.cpu_driver(SimpleNamespace(info=SimpleNamespace(adapter_type="CPU")))
+    for kind in ("DiscreteGPU", "IntegratedGPU"):
+        assert not bc5_gpu.cpu_driver(SimpleNamespace(info=SimpleNamespace(adapter_type=kind)))
+    seen = []
+    real = bc5_gpu._pipeline
+
+    def spy(c, f16, **constants):
+        seen.append(constants["FIXED_LOOP"])
+        return real(c, f16, **constants)
+
+    monkeypatch.setattr(bc5_gpu, "_pipeline", spy)
+    img = normal_map(8, 1)
+    for choice in (None, True, False):
+        enc = ctx.device.create_command_encoder()
+        bc5_gpu.record_bc5(ctx, enc, [img], fixed_loop=choice)
+    assert seen == [int(bc5_gpu.cpu_driver(ctx)), 1, 0]
