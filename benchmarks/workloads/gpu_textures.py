@@ -663,39 +663,39 @@ for size, colour in chains.items():
 """
 
 
-def chain(size: int) -> list[np.ndarray]:
-    """The benchmark's mip chain: the shared base colour tiled to size², as uint8 RGBA."""
+def _tiled(name: str, size: int) -> np.ndarray:
+    """The shared PBR map ``name`` (RGB) tiled to size², as floats in [0, 1]."""
     import imagecodecs
 
+    pbr = require(data_dir() / "pbr" / "ceramic_small_diamond")
+    px = imagecodecs.imread(pbr / f"ceramic_small_diamond_{name}.png")[..., :3]
+    reps = -(-size // px.shape[0])
+    return np.tile(px, (reps, reps, 1))[:size, :size].astype(np.float32) / np.iinfo(px.dtype).max
+
+
+def _opaque_u8(rgb: list[np.ndarray]) -> list[np.ndarray]:
+    """Levels of [0, 1] RGB as uint8 RGBA with alpha 255."""
     from iblkit.texture import mips
 
-    pbr = require(data_dir() / "pbr" / "ceramic_small_diamond")
-    base = imagecodecs.imread(pbr / "ceramic_small_diamond_basecolor.png")[..., :3]
-    reps = -(-size // base.shape[0])
-    tiled = np.tile(base, (reps, reps, 1))[:size, :size].astype(np.float32) / 255
-    out = []
-    for rgb, _ in mips.color_chain(mips.srgb_to_linear(tiled), None):
-        a8 = np.full((*rgb.shape[:2], 1), 255, np.uint8)
-        out.append(np.concatenate([mips.quantize_u8(mips.linear_to_srgb(rgb)), a8], axis=2))
-    return out
+    return [np.concatenate([mips.quantize_u8(v), np.full((*v.shape[:2], 1), 255, np.uint8)],
+                           axis=2) for v in rgb]
+
+
+def chain(size: int) -> list[np.ndarray]:
+    """The benchmark's mip chain: the shared base colour tiled to size², as uint8 RGBA."""
+    from iblkit.texture import mips
+
+    linear = mips.srgb_to_linear(_tiled("basecolor", size))
+    return _opaque_u8([mips.linear_to_srgb(rgb) for rgb, _ in mips.color_chain(linear, None)])
 
 
 def normal_chain(size: int) -> list[np.ndarray]:
     """The shared normal map tiled to size², its chain by iblkit's normal filter (unit vectors
     renormalised at every level), X and Y as R and G of uint8 RGBA."""
-    import imagecodecs
-
     from iblkit.texture import mips
 
-    pbr = require(data_dir() / "pbr" / "ceramic_small_diamond")
-    px = imagecodecs.imread(pbr / "ceramic_small_diamond_normal.png")[..., :3]
-    reps = -(-size // px.shape[0])
-    tiled = np.tile(px, (reps, reps, 1))[:size, :size].astype(np.float32) / np.iinfo(px.dtype).max
-    out = []
-    for v in mips.normal_chain(mips.decode_normals(tiled, has_z=True, flip_y=False)):
-        a8 = np.full((*v.shape[:2], 1), 255, np.uint8)
-        out.append(np.concatenate([mips.quantize_u8(v * 0.5 + 0.5), a8], axis=2))
-    return out
+    vectors = mips.decode_normals(_tiled("normal", size), has_z=True, flip_y=False)
+    return _opaque_u8([v * 0.5 + 0.5 for v in mips.normal_chain(vectors)])
 
 
 def _u8_psnr(a: np.ndarray, b: np.ndarray) -> float:
