@@ -84,10 +84,24 @@ const MAX_FINALS: u32 = 8u;  // finalists
 // on 39 % of the corpus's blocks, for the same ramp and ~0.002 dB elsewhere).
 const NEAR_LOSSLESS: f32 = 4.0;
 
-// Per thread (one block): its texels (0..255) and ranked partition lists.
-var<private> tex: array<vec4<f32>, 16>;
-var<private> bmean: vec4<f32>;  // the block's mean
-var<private> ctex: array<vec4<f32>, 16>;  // tex - bmean, for the partition ranking
+// Per thread (one block): its texels and ranked partition lists. The texels stay RGBA8 words
+// (R in the low byte): 16 registers where floats took 64, and registers bound the threads a
+// GPU keeps in flight (an H100 ran `fast` 1.08x faster without the 64 of a centred copy).
+var<private> texw: array<u32, 16>;
+var<private> bmean: vec4<f32>;  // the block's mean (set for the partition ranking)
+
+// Texel i as floats (0..255): each byte put in the mantissa of 2^23, then 2^23 taken off,
+// exactly, without integer-to-float conversions.
+fn texel(i: u32) -> vec4<f32> {
+    let w = texw[i];
+    let b = (vec4<u32>(w, w >> 8u, w >> 16u, w >> 24u) & vec4<u32>(0xFFu)) | vec4<u32>(0x4B000000u);
+    return bitcast<vec4<f32>>(b) - 8388608.0;
+}
+
+// Texel i less the block's mean (the partition ranking's moments).
+fn centred(i: u32) -> vec4<f32> {
+    return texel(i) - bmean;
+}
 struct Ranked {
     n: u32,
     id: array<u32, MAX_RANK>,
@@ -119,7 +133,7 @@ fn rank_insert(l: ptr<private, Ranked>, keep: u32, id: u32, cost: f32) {
 }
 
 // Per thread: the candidate under evaluation. Subsets and indices are bit fields (2 and 4 bits
-// per texel), texels are read from `tex` through the current rotation: no per-thread arrays
+// per texel), texels are read from `texw` through the current rotation: no per-thread arrays
 // in the inner loops.
 var<private> rot: u32;                    // channel rotation of modes 4/5 (0: none)
 var<private> pword: u32;                  // subset of each texel, 2 bits per texel
@@ -135,7 +149,7 @@ var<private> bits: array<u32, 4>;
 var<private> bitpos: u32;
 
 fn px(i: u32) -> vec4<f32> {
-    let v = tex[i];
+    let v = texel(i);
     // Rotation r swaps alpha with channel r - 1 (the decoder swaps back); swizzles, not a
     // component indexed by a variable
     if rot == 1u { return v.wyzx; }
@@ -206,12 +220,13 @@ fn quantize(x: vec4<f32>, cb: u32, ab: u32, has_p: bool, p: u32) -> vec4<u32> {
 
 // --- index selection and error ----------------------------------------------------------------
 
-// Decoded palette entry of weight w (of 64) between endpoints e0, e1, in floats: the format's
-// (e0 (64 - w) + e1 w + 32) >> 6 exactly (every value an integer below 2^15, the division by
-// 64 exact), without the four integer-to-float conversions per entry of the integer form
-// (NVIDIA runs conversions at an eighth of its float rate, integer products at half).
-fn decode_ch(e0: vec4<f32>, e1: vec4<f32>, w: f32) -> vec4<f32> {
-    return floor((e0 * (64.0 - w) + e1 * w + 32.0) * 0.015625);
+// Decoded palette entry of weight w (of 64) between endpoints e0, e1, in floats, from
+// base = 64 e0 + 32 and diff = e1 - e0: the format's (e0 (64 - w) + e1 w + 32) >> 6 exactly
+// (every value an integer below 2^15, the division by 64 exact), without the four
+// integer-to-float conversions per entry of the integer form (NVIDIA runs conversions at an
+// eighth of its float rate, integer products at half) and with one product per channel.
+fn decode_ch(base: vec4<f32>, diff: vec4<f32>, w: f32) -> vec4<f32> {
+    return floor((base + diff * w) * 0.015625);
 }
 
 // Squared error (channels in `cm`) of the texels of subset `s` against the palette of decoded
@@ -222,8 +237,9 @@ fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32, exa
                limit: f32) -> f32 {
     let top = f32((1u << ib) - 1u);
     let f0 = vec4<f32>(e0);
-    let f1 = vec4<f32>(e1);
-    let d = (f1 - f0) * cm;
+    let diff = vec4<f32>(e1) - f0;
+    let base = f0 * 64.0 + 32.0;
+    let d = diff * cm;
     let dd = dot(d, d);
     var err = 0.0;
     for (var i = 0u; i < 16u; i++) {
@@ -231,24 +247,24 @@ fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32, exa
             let p = px(i);
             var guess = 0.0;  // an index, as a float
             if dd > 0.0 {
-                let t = dot((p - f0) * cm, d) / dd;
+                let t = dot(p - f0, d) / dd;  // (d is 0 outside cm)
                 guess = clamp(round(t * top), 0.0, top);
             }
             // The palette is nearly uniform: the nearest entry is the projection's or a neighbour.
             // the projection's entry, then (exact) its neighbours, lowest index first on ties;
             // written out, not a loop: lavapipe ends every loop of an invocation once their
             // iterations together pass 65535 (docs/textures.md)
-            let dm = (decode_ch(f0, f1, bc_weight_f(ib, guess)) - p) * cm;
+            let dm = (decode_ch(base, diff, bc_weight_f(ib, guess)) - p) * cm;
             var best = dot(dm, dm);
             var bi = guess;
             if exact {
                 if guess > 0.0 {
-                    let dl = (decode_ch(f0, f1, bc_weight_f(ib, guess - 1.0)) - p) * cm;
+                    let dl = (decode_ch(base, diff, bc_weight_f(ib, guess - 1.0)) - p) * cm;
                     let el = dot(dl, dl);
                     if el <= best { best = el; bi = guess - 1.0; }
                 }
                 if guess < top {
-                    let du = (decode_ch(f0, f1, bc_weight_f(ib, guess + 1.0)) - p) * cm;
+                    let du = (decode_ch(base, diff, bc_weight_f(ib, guess + 1.0)) - p) * cm;
                     let eu = dot(du, du);
                     if eu < best { best = eu; bi = guess + 1.0; }
                 }
@@ -535,8 +551,8 @@ fn partition_cost(ns: u32, part: u32) -> vec2<f32> {
     var m2 = m1;
     for (var i = 0u; i < 16u; i++) {
         let s = subset(i);
-        if s == 1u { add_texel(&m1, ctex[i]); }
-        if s == 2u { add_texel(&m2, ctex[i]); }
+        if s == 1u { add_texel(&m1, centred(i)); }
+        if s == 2u { add_texel(&m2, centred(i)); }
     }
     let m0 = Moments(whole.n - m1.n - m2.n, whole.sum - m1.sum - m2.sum, whole.r0 - m1.r0 - m2.r0,
                      whole.r1 - m1.r1 - m2.r1, whole.r2 - m1.r2 - m2.r2, whole.r3 - m1.r3 - m2.r3);
@@ -555,7 +571,7 @@ fn partition_cost(ns: u32, part: u32) -> vec2<f32> {
         let s = subset(i);
         let c = select(select(c0, c1, s == 1u), c2, s == 2u);
         let a = select(select(a0, a1, s == 1u), a2, s == 2u);
-        let t = dot(ctex[i] - c, a);
+        let t = dot(centred(i) - c, a);
         ts[i] = t;
         // (lane masks, not components indexed by a variable)
         let lane = vec3<u32>(0u, 1u, 2u) == vec3<u32>(s);
@@ -686,7 +702,7 @@ var<private> cand_block: vec4<u32>;  // the block of the last candidate that bea
 
 fn alpha_fixed_error() -> f32 {
     var e = 0.0;
-    for (var i = 0u; i < 16u; i++) { let d = 255.0 - tex[i].w; e += d * d; }
+    for (var i = 0u; i < 16u; i++) { let d = 255.0 - texel(i).w; e += d * d; }
     return e;
 }
 
@@ -765,23 +781,13 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let lv = levels[block_level(g, params.levels)];
     let b = g - lv.first;
     var all255 = true;
-    var mean = vec4<f32>(0.0);
     for (var i = 0u; i < 16u; i++) {
         let x = min((b % lv.bw) * 4u + (i & 3u), lv.width - 1u);
         let y = min((b / lv.bw) * 4u + (i >> 2u), lv.height - 1u);
-        tex[i] = round(unpack4x8unorm(src[lv.texels + y * lv.width + x]) * 255.0);
-        all255 = all255 && tex[i].w == 255.0;
-        mean += tex[i];
+        texw[i] = src[lv.texels + y * lv.width + x];
+        all255 = all255 && (texw[i] >> 24u) == 255u;
     }
     opaque = EXACT_ALPHA && all255;
-    bmean = mean / 16.0;
-    var m = Moments(0.0, vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0),
-                    vec4<f32>(0.0));
-    for (var i = 0u; i < 16u; i++) {
-        ctex[i] = tex[i] - bmean;
-        add_texel(&m, ctex[i]);
-    }
-    whole = m;
     // 1. The candidates without partitions (modes 6, 5, 4): full fits (estimate bit 2) or
     // estimates; the best full one is the block so far, ties to the earlier candidate.
     let early_full = (params.estimate & 4u) != 0u;
@@ -801,6 +807,16 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     // 2. Rank the partitions by their estimated errors (per index precision).
     if bound > 0.0 {
+        // (the block's mean and moments only now: fewer registers live through the fits above)
+        var mean = vec4<f32>(0.0);
+        for (var i = 0u; i < 16u; i++) { mean += texel(i); }
+        bmean = mean / 16.0;
+        var m = Moments(0.0, vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0),
+                        vec4<f32>(0.0));
+        for (var i = 0u; i < 16u; i++) {
+            add_texel(&m, centred(i));
+        }
+        whole = m;
         list1.n = 0u; list2.n = 0u; list0.n = 0u; list3.n = 0u;
         if params.k1 + params.k2 > 0u {
             for (var p = 0u; p < 64u; p++) {
