@@ -706,13 +706,9 @@ fn alpha_fixed_error() -> f32 {
     return e;
 }
 
-// Candidate (mode, arg) (arg: the partition of modes 0-3, 6, 7; rotation | index mode << 2
-// of modes 4, 5): its error if below `bound`, else at least `bound`. `full`: the full fit, its
-// block in cand_block; else the estimate. Modes with shared indices fit each subset, modes 4
-// and 5 the colour channels and then the scalar one, through one call of fit_subset: every
-// call site is a whole copy of the fit in the compiled kernel.
-fn try_mode(mode: u32, arg: u32, bound: f32, full: bool) -> f32 {
-    let separate = mode == 4u || mode == 5u;
+// A mode with shared indices on one partition: its error if below `bound`, else at least
+// `bound`. `full`: the full fit, its block in cand_block; else the estimate.
+fn try_shared(mode: u32, part: u32, bound: f32, full: bool) -> f32 {
     var ns = 1u; var cb = 7u; var ab = 7u; var pbt = 2u; var ib = 4u; var pb = 0u;
     switch mode {
         case 0u: { ns = 3u; cb = 4u; ab = 0u; pbt = 2u; ib = 3u; pb = 4u; }
@@ -720,40 +716,38 @@ fn try_mode(mode: u32, arg: u32, bound: f32, full: bool) -> f32 {
         case 2u: { ns = 3u; cb = 5u; ab = 0u; pbt = 0u; ib = 2u; pb = 6u; }
         case 3u: { ns = 2u; cb = 7u; ab = 0u; pbt = 2u; ib = 2u; pb = 6u; }
         case 7u: { ns = 2u; cb = 5u; ab = 5u; pbt = 2u; ib = 2u; pb = 6u; }
-        case 4u: { cb = 5u; ab = 6u; }
-        case 5u: { cb = 7u; ab = 8u; }
         default: {}
     }
-    let rgb = vec4<f32>(1.0, 1.0, 1.0, 0.0);
-    let im = arg >> 2u;  // modes 4, 5: colour index bits cib, scalar aib
+    let cm = select(vec4<f32>(1.0, 1.0, 1.0, 0.0), vec4<f32>(1.0), ab > 0u);
+    var err = select(alpha_fixed_error(), 0.0, ab > 0u);
+    if err >= bound { return err; }
+    rot = 0u;
+    pword = partition_word(ns, part);
+    for (var s = 0u; s < ns; s++) {
+        if err < bound { err += fit_subset(s, s, cm, cb, ab, pbt, ib, false, full); }
+    }
+    if full && err < bound { cand_block = pack_shared(mode, ns, part, cb, ab, pbt, ib, pb); }
+    return err;
+}
+
+// Mode 4 or 5 with one rotation and index mode; as try_shared.
+fn try_separate(mode: u32, r: u32, im: u32, bound: f32, full: bool) -> f32 {
+    let cb = select(7u, 5u, mode == 4u);
+    let ab = select(8u, 6u, mode == 4u);
+    rot = r;
+    pword = 0u;
     let cib = select(2u, 3u, im == 1u);
     let aib = select(select(2u, 3u, mode == 4u), 2u, im == 1u);
     var err = 0.0;
-    if !separate {
-        err = select(alpha_fixed_error(), 0.0, ab > 0u);
-        if err >= bound { return err; }
-    }
-    rot = select(0u, arg & 3u, separate);
-    pword = select(partition_word(ns, arg), 0u, separate);
-    let groups = select(ns, 2u, separate);
-    for (var g = 0u; g < groups; g++) {
-        let scalar = separate && g == 1u;
-        var cm = select(rgb, vec4<f32>(1.0), ab > 0u);
-        if separate { cm = select(rgb, vec4<f32>(0.0, 0.0, 0.0, 1.0), scalar); }
+    for (var g = 0u; g < 2u; g++) {
+        let scalar = g == 1u;
+        let cm = select(vec4<f32>(1.0, 1.0, 1.0, 0.0), vec4<f32>(0.0, 0.0, 0.0, 1.0), scalar);
         if err < bound {
-            err += fit_subset(select(g, 0u, separate), g, cm,
-                              select(cb, 0u, scalar), select(ab, select(0u, ab, scalar), separate),
-                              select(pbt, 0u, separate), select(ib, select(cib, aib, scalar), separate),
-                              scalar, full);
+            err += fit_subset(0u, g, cm, select(cb, 0u, scalar), select(0u, ab, scalar), 0u,
+                              select(cib, aib, scalar), scalar, full);
         }
     }
-    if full && err < bound {
-        if separate {
-            cand_block = pack_separate(mode, im, cb, ab, cib, aib);
-        } else {
-            cand_block = pack_shared(mode, ns, arg, cb, ab, pbt, ib, pb);
-        }
-    }
+    if full && err < bound { cand_block = pack_separate(mode, im, cb, ab, cib, aib); }
     rot = 0u;
     return err;
 }
@@ -764,8 +758,10 @@ fn try_candidate(c: u32, bound: f32, full: bool) -> f32 {
     let word = cands[c];
     let mode = word & 15u;
     let arg = (word >> 8u) & 0xFFu;
-    var part = select(arg, 0u, mode == 6u);  // modes 4, 5: rotation | index mode
-    if mode != 6u && mode != 4u && mode != 5u {
+    if mode == 4u || mode == 5u { return try_separate(mode, arg & 3u, arg >> 2u, bound, full); }
+    var part = 0u;
+    if mode != 6u {
+        part = arg;
         if (word & 0x10000u) == 0u {
             if arg >= MAX_RANK { return BIG; }
             if mode == 0u { part = list0.id[arg]; }
@@ -774,36 +770,7 @@ fn try_candidate(c: u32, bound: f32, full: bool) -> f32 {
             else { part = list2.id[arg]; }
         }
     }
-    return try_mode(mode, part, bound, full);
-}
-
-// Rank the partitions by their estimated errors (per index precision) into list0-3.
-fn rank_partitions() {
-    // (the block's mean and moments only now: fewer registers live through the fits before)
-    var mean = vec4<f32>(0.0);
-    for (var i = 0u; i < 16u; i++) { mean += texel(i); }
-    bmean = mean / 16.0;
-    var m = Moments(0.0, vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0),
-                    vec4<f32>(0.0));
-    for (var i = 0u; i < 16u; i++) {
-        add_texel(&m, centred(i));
-    }
-    whole = m;
-    list1.n = 0u; list2.n = 0u; list0.n = 0u; list3.n = 0u;
-    if params.k1 + params.k2 > 0u {
-        for (var p = 0u; p < 64u; p++) {
-            let c = partition_cost(2u, p);
-            if params.k2 > 0u { rank_insert(&list2, params.k2, p, c.x); }
-            if params.k1 > 0u { rank_insert(&list1, params.k1, p, c.y); }
-        }
-    }
-    if params.k0 + params.k3 > 0u {
-        for (var p = 0u; p < params.n3; p++) {
-            let c = partition_cost(3u, p);
-            if params.k3 > 0u { rank_insert(&list3, params.k3, p, c.x); }
-            if params.k0 > 0u && p < 16u { rank_insert(&list0, params.k0, p, c.y); }
-        }
-    }
+    return try_shared(mode, part, bound, full);
 }
 
 @compute @workgroup_size(TPB, 1, 1)
@@ -821,94 +788,86 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         all255 = all255 && (texw[i] >> 24u) == 255u;
     }
     opaque = EXACT_ALPHA && all255;
-    // The stages below run in one loop with one call of try_candidate (each call site is a
-    // whole copy of the search in the compiled kernel):
     // 1. The candidates without partitions (modes 6, 5, 4): full fits (estimate bit 2) or
     // estimates; the best full one is the block so far, ties to the earlier candidate.
-    // 2. The partitions ranked (if no candidate is exact).
-    // 3. Estimates of the partitioned candidates, stopping above slack x the best
-    // unpartitioned error; the least `finalists` estimates get the full fit.
-    // 4. Full fits of the finalists, in order of their estimates (ties to the earlier
-    // candidate); one must be strictly better to replace the block so far.
-    // 5. Near-lossless blocks, after the finalists: mode 1's best-ranked partition also gets
-    // the full fit when its ranking cost is under a quarter of the bound, whatever its
-    // estimate. There an exact fit needs the refinement steps, which estimates lack (the
-    // 16-bit ramp: estimates 29-42 for fits of error 0, above slack x bound = 1.5); so only
-    // with refinement. Mode 1's rank 0 is the first candidate after modes 6, 5, 4 (ORDER).
     let early_full = (params.estimate & 4u) != 0u;
     var best = BIG;
     var block = vec4<u32>(0u);
     finals.n = 0u;
     var bound = BIG;
-    var limit = 0.0;
-    var rescue = NONE;
-    var stage = 1u;
-    var k = 0u;  // the next candidate of stages 1 and 3, the next finalist of stage 4
-    loop {
-        var c = NONE;
-        var lim = BIG;
-        var full = true;
-        if stage == 1u {
-            if k < params.early && best > 0.0 {
-                // (full fits stop once they reach the best so far: they could not replace it)
-                c = k;
-                lim = select(BIG, best, early_full);
-                full = early_full;
-            } else {
-                if bound > 0.0 {
-                    rank_partitions();
-                    limit = bound * params.slack;
-                    k = params.early;
-                    stage = 3u;
-                } else {
-                    k = 0u;
-                    stage = 4u;
-                }
-                if bound <= NEAR_LOSSLESS && params.refine > 0u && list1.n > 0u
-                   && list1.cost[0] < bound * 0.25 && cands[params.early] == 1u {
-                    rescue = params.early;
-                }
-                continue;
-            }
-        } else if stage == 3u {
-            if k >= params.candidates {
-                k = 0u;
-                stage = 4u;
-                continue;
-            }
-            if (cands[k] & 15u) == 7u && all255 && params.skip7 != 0u {
-                k++;
-                continue;
-            }
-            c = k;
-            lim = limit;
-            full = false;
-        } else if stage == 4u {
-            if k >= finals.n || best <= 0.0 {
-                stage = 5u;
-                continue;
-            }
-            c = finals.id[k];
-            if c == rescue { rescue = NONE; }  // fitted already
-            lim = best;
+    for (var c = 0u; c < params.early && best > 0.0; c++) {
+        // (full fits stop once they reach the best so far: they could not replace it)
+        let e = try_candidate(c, select(BIG, best, early_full), early_full);
+        if early_full {
+            if e < best { best = e; block = cand_block; }
         } else {
-            if rescue == NONE || best <= 0.0 { break; }
-            c = rescue;
-            rescue = NONE;
-            lim = best;
+            rank_insert(&finals, params.finalists, c, e);
         }
-        k++;
-        let e = try_candidate(c, lim, full);
-        if stage == 1u {
-            if early_full {
-                if e < best { best = e; block = cand_block; }
-            } else {
-                rank_insert(&finals, params.finalists, c, e);
+        bound = min(bound, e);
+    }
+    // 2. Rank the partitions by their estimated errors (per index precision).
+    if bound > 0.0 {
+        // (the block's mean and moments only now: fewer registers live through the fits above)
+        var mean = vec4<f32>(0.0);
+        for (var i = 0u; i < 16u; i++) { mean += texel(i); }
+        bmean = mean / 16.0;
+        var m = Moments(0.0, vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0),
+                        vec4<f32>(0.0));
+        for (var i = 0u; i < 16u; i++) {
+            add_texel(&m, centred(i));
+        }
+        whole = m;
+        list1.n = 0u; list2.n = 0u; list0.n = 0u; list3.n = 0u;
+        if params.k1 + params.k2 > 0u {
+            for (var p = 0u; p < 64u; p++) {
+                let c = partition_cost(2u, p);
+                if params.k2 > 0u { rank_insert(&list2, params.k2, p, c.x); }
+                if params.k1 > 0u { rank_insert(&list1, params.k1, p, c.y); }
             }
-            bound = min(bound, e);
-        } else if stage == 3u {
-            if e < limit { rank_insert(&finals, params.finalists, c, e); }
-        } else if e < best {
+        }
+        if params.k0 + params.k3 > 0u {
+            for (var p = 0u; p < params.n3; p++) {
+                let c = partition_cost(3u, p);
+                if params.k3 > 0u { rank_insert(&list3, params.k3, p, c.x); }
+                if params.k0 > 0u && p < 16u { rank_insert(&list0, params.k0, p, c.y); }
+            }
+        }
+        // 3. Estimates of the partitioned candidates, stopping above slack x the best
+        // unpartitioned error; the least `finalists` estimates get the full fit.
+        let limit = bound * params.slack;
+        for (var c = params.early; c < params.candidates; c++) {
+            let mode = cands[c] & 15u;
+            if !(mode == 7u && all255 && params.skip7 != 0u) {
+                let e = try_candidate(c, limit, false);
+                if e < limit { rank_insert(&finals, params.finalists, c, e); }
+            }
+        }
+    }
+    // 4. Full fits of the finalists, in order of their estimates (ties to the earlier
+    // candidate); one must be strictly better to replace the block so far.
+    // 5. Near-lossless blocks, after the finalists: mode 1's best-ranked partition also gets
+    // the full fit when its ranking cost is under a quarter of the bound, whatever its
+    // estimate. There an exact fit needs
+    // the refinement steps, which estimates lack (the 16-bit ramp: estimates 29-42 for fits of
+    // error 0, above slack x bound = 1.5); so only with refinement. Mode 1's rank 0 is the
+    // first candidate after modes 6, 5, 4 (ORDER).
+    var rescue = NONE;
+    if bound <= NEAR_LOSSLESS && params.refine > 0u && list1.n > 0u && list1.cost[0] < bound * 0.25
+       && cands[params.early] == 1u {
+        rescue = params.early;
+    }
+    for (var r = 0u; r < finals.n && best > 0.0; r++) {
+        let c = finals.id[r];
+        if c == rescue { rescue = NONE; }  // fitted already
+        let e = try_candidate(c, best, true);
+        if e < best {
+            best = e;
+            block = cand_block;
+        }
+    }
+    if rescue != NONE && best > 0.0 {
+        let e = try_candidate(rescue, best, true);
+        if e < best {
             best = e;
             block = cand_block;
         }
