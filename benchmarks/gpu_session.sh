@@ -2,7 +2,7 @@
 # Every GPU figure the open issues need, in two device calls of under 10 minutes each (a call's
 # limit): `bash benchmarks/gpu_session.sh 1`, then, on the same warm machine when device time
 # is left, `bash benchmarks/gpu_session.sh 2` (and `3`: issue 32's host levers after i32b, about
-# 5 minutes; parts 29, 29b-29h: issue 29's kernels and batches). Sections run in priority order, each with its own time limit, so a call cut short
+# 5 minutes; parts 29, 29b-29h, 29j: issue 29's kernels and batches). Sections run in priority order, each with its own time limit, so a call cut short
 # keeps the first ones; every section prints its exit status, a benchmark that runs out of
 # time says so (and exits non-zero), and the call exits 1 when any section failed.
 # Here, first:
@@ -167,6 +167,23 @@ timeout 100 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 90 tests/tes
 sec bc7 gpu sustained: BC5 version 4 against version 3, BC7 fast and default
 timeout 300 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_host29 --timeout 140 --budget 145 --param sizes=1024,2048,4096 --param quality=fast,default --param bc5-normal=yes --param passes=20 --out /tmp/bc5h 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/bc5h.tgz bc5h 2>/dev/null
+fi
+if [ "$part" = 29j ]; then
+# issue 29 (~6 min): BC7 as landed in 4241819 (texels kept as RGBA8 words, the block's moments
+# only for the ranking: not yet timed on a GPU) against the kernel of 556ee8c, and against the
+# experiment of 3dd0f10 (every stage through one call of the fit), each the same bytes,
+# sustained; then the GPU BC7 tests. The trees are this src/ with that kernel put back; first,
+# here:
+#   mkdir -p .devtmp/bc7 && for r in 556ee8c 3dd0f10; do git show $r:src/iblkit/gpu/shaders/bc7_encode.wgsl > .devtmp/bc7/$r.wgsl; done
+for r in 556ee8c 3dd0f10; do
+  rm -rf /tmp/tree_$r && mkdir -p /tmp/tree_$r && cp -r src/iblkit /tmp/tree_$r/ \
+    && cp .devtmp/bc7/$r.wgsl /tmp/tree_$r/iblkit/gpu/shaders/bc7_encode.wgsl
+  sec bc7 gpu sustained: this kernel against the kernel of $r
+  timeout 200 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_$r --timeout 90 --budget 95 --param sizes=1024,4096 --param quality=fast,default --param bc5=no --param passes=20 --out /tmp/bc7_$r 2>&1 | tee -a $L; st $?
+done
+tar -C /tmp -czf $OUT/bc7j.tgz bc7_556ee8c bc7_3dd0f10 2>/dev/null
+sec tests on this driver: GPU BC7, loop budget
+timeout 90 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 80 tests/test_bc7_gpu.py tests/test_gpu_loop_budget.py > $OUT/pytest29j.txt 2>&1; st $?; tail -15 $OUT/pytest29j.txt >> $L
 fi
 if [ "$part" = 29f ]; then
 # issue 29 item 3 (~5 min): the host's share cut (2026-12-25 06:00-06:30) against the tree
