@@ -241,38 +241,31 @@ fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32, exa
     let base = f0 * 64.0 + 32.0;
     let d = diff * cm;
     let dd = dot(d, d);
-    // The lanes that can differ from 0 (cm is RGB, RGBA or alpha alone): alpha is left out
-    // where it cannot (cm without it; an opaque block unrotated with both alpha endpoints 255,
-    // whose every entry decodes 255), RGB for the scalar channel of modes 4 and 5. The other
-    // lanes' terms are exact zeros, so the sums are the four-lane ones.
-    let rgb = cm.x != 0.0;
-    let alpha = cm.w != 0.0 && !(opaque && rot == 0u && e0.w == 255u && e1.w == 255u);
     var err = 0.0;
     for (var i = 0u; i < 16u; i++) {
         if subset(i) == s {
             let p = px(i);
             var guess = 0.0;  // an index, as a float
             if dd > 0.0 {
-                var t = 0.0;
-                if rgb { t = dot(p.xyz - f0.xyz, d.xyz); }
-                if alpha { t += (p.w - f0.w) * d.w; }
-                guess = clamp(round(t / dd * top), 0.0, top);
+                let t = dot(p - f0, d) / dd;  // (d is 0 outside cm)
+                guess = clamp(round(t * top), 0.0, top);
             }
             // The palette is nearly uniform: the nearest entry is the projection's or a neighbour.
             // the projection's entry, then (exact) its neighbours, lowest index first on ties;
             // written out, not a loop: lavapipe ends every loop of an invocation once their
             // iterations together pass 65535 (docs/textures.md)
-            var best = entry_error(decode_ch(base, diff, bc_weight_f(ib, guess)), p, rgb, alpha);
+            let dm = (decode_ch(base, diff, bc_weight_f(ib, guess)) - p) * cm;
+            var best = dot(dm, dm);
             var bi = guess;
             if exact {
                 if guess > 0.0 {
-                    let el = entry_error(decode_ch(base, diff, bc_weight_f(ib, guess - 1.0)), p,
-                                         rgb, alpha);
+                    let dl = (decode_ch(base, diff, bc_weight_f(ib, guess - 1.0)) - p) * cm;
+                    let el = dot(dl, dl);
                     if el <= best { best = el; bi = guess - 1.0; }
                 }
                 if guess < top {
-                    let eu = entry_error(decode_ch(base, diff, bc_weight_f(ib, guess + 1.0)), p,
-                                         rgb, alpha);
+                    let du = (decode_ch(base, diff, bc_weight_f(ib, guess + 1.0)) - p) * cm;
+                    let eu = dot(du, du);
                     if eu < best { best = eu; bi = guess + 1.0; }
                 }
             }
@@ -282,14 +275,6 @@ fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32, exa
         }
     }
     return err;
-}
-
-// Squared error of palette entry e against texel p over RGB (`rgb`) and alpha (`alpha`).
-fn entry_error(e: vec4<f32>, p: vec4<f32>, rgb: bool, alpha: bool) -> f32 {
-    var r = 0.0;
-    if rgb { let d = e.xyz - p.xyz; r = dot(d, d); }
-    if alpha { let d = e.w - p.w; r += d * d; }
-    return r;
 }
 
 // --- fitting one subset -----------------------------------------------------------------------
