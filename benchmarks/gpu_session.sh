@@ -169,21 +169,21 @@ timeout 300 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --bas
 tar -C /tmp -czf $OUT/bc5h.tgz bc5h 2>/dev/null
 fi
 if [ "$part" = 29j ]; then
-# issue 29 (~6 min): BC7 as landed in 4241819 (texels kept as RGBA8 words, the block's moments
+# issue 29 (~8 min): BC7 as landed in 4241819 (texels kept as RGBA8 words, the block's moments
 # only for the ranking: not yet timed on a GPU) against the kernel of 556ee8c, and against the
-# experiment of 3dd0f10 (every stage through one call of the fit), each the same bytes,
-# sustained; then the GPU BC7 tests. The trees are this src/ with that kernel put back; first,
-# here:
-#   mkdir -p .devtmp/bc7 && for r in 556ee8c 3dd0f10; do git show $r:src/iblkit/gpu/shaders/bc7_encode.wgsl > .devtmp/bc7/$r.wgsl; done
-for r in 556ee8c 3dd0f10; do
+# experiments of 3dd0f10 (every stage through one call of the fit) and 80410b4 (palette errors
+# over the lanes that can differ from 0), each the same bytes (passes=auto: sustained), then
+# the GPU BC7 tests. The trees are this src/ with that kernel put back; first, here:
+#   mkdir -p .devtmp/bc7 && for r in 556ee8c 3dd0f10 80410b4; do git show $r:src/iblkit/gpu/shaders/bc7_encode.wgsl > .devtmp/bc7/$r.wgsl; done
+for r in 556ee8c 3dd0f10 80410b4; do
   rm -rf /tmp/tree_$r && mkdir -p /tmp/tree_$r && cp -r src/iblkit /tmp/tree_$r/ \
     && cp .devtmp/bc7/$r.wgsl /tmp/tree_$r/iblkit/gpu/shaders/bc7_encode.wgsl
   sec bc7 gpu sustained: this kernel against the kernel of $r
-  timeout 200 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_$r --timeout 90 --budget 95 --param sizes=1024,4096 --param quality=fast,default --param bc5=no --param passes=20 --out /tmp/bc7_$r 2>&1 | tee -a $L; st $?
+  timeout 150 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_$r --timeout 70 --budget 145 --param sizes=1024,4096 --param quality=fast,default --param bc5=no --out /tmp/bc7_$r 2>&1 | tee -a $L; st $?
 done
-tar -C /tmp -czf $OUT/bc7j.tgz bc7_556ee8c bc7_3dd0f10 2>/dev/null
-sec tests on this driver: GPU BC7, loop budget
-timeout 90 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 80 tests/test_bc7_gpu.py tests/test_gpu_loop_budget.py > $OUT/pytest29j.txt 2>&1; st $?; tail -15 $OUT/pytest29j.txt >> $L
+tar -C /tmp -czf $OUT/bc7j.tgz bc7_556ee8c bc7_3dd0f10 bc7_80410b4 2>/dev/null
+sec tests on this driver: GPU BC7
+timeout 90 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 80 tests/test_bc7_gpu.py > $OUT/pytest29j.txt 2>&1; st $?; tail -15 $OUT/pytest29j.txt >> $L
 fi
 if [ "$part" = 29f ]; then
 # issue 29 item 3 (~5 min): the host's share cut (2026-12-25 06:00-06:30) against the tree
