@@ -169,11 +169,12 @@ timeout 300 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --bas
 tar -C /tmp -czf $OUT/bc5h.tgz bc5h 2>/dev/null
 fi
 if [ "$part" = 29j ]; then
-# issue 29 (~8 min): BC7 as landed in 4241819 (texels kept as RGBA8 words, the block's moments
-# only for the ranking: not yet timed on a GPU) against the kernel of 556ee8c, and against the
-# experiments of 3dd0f10 (every stage through one call of the fit) and 80410b4 (palette errors
-# over the lanes that can differ from 0), each the same bytes (passes=auto: sustained), then
-# the GPU BC7 tests. The trees are this src/ with that kernel put back; first, here:
+# issue 29 (~8 min): BC7 as landed (4241819: texels kept as RGBA8 words, the block's moments
+# only for the ranking; kernel version 4: unrotated modes 4/5 left out on opaque blocks; not
+# yet timed on a GPU) against the kernel of 556ee8c, and against the experiments of 3dd0f10
+# (every stage through one call of the fit) and 80410b4 (palette errors over the lanes that
+# can differ from 0), which have version 3's bytes (passes=auto: sustained), then the GPU BC7
+# tests. The trees are this src/ with that kernel put back; first, here:
 #   mkdir -p .devtmp/bc7 && for r in 556ee8c 3dd0f10 80410b4; do git show $r:src/iblkit/gpu/shaders/bc7_encode.wgsl > .devtmp/bc7/$r.wgsl; done
 for r in 556ee8c 3dd0f10 80410b4; do
   rm -rf /tmp/tree_$r && mkdir -p /tmp/tree_$r && cp -r src/iblkit /tmp/tree_$r/ \

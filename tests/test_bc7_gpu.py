@@ -11,6 +11,7 @@ import texture2ddecoder
 from iblkit.codecs.bc7 import IspcBc7Encoder, to_blocks
 from iblkit.codecs.bc7_gpu import (
     BLOCK_BYTES,
+    NOT_OPAQUE,
     THREADS,
     GpuBc7Encoder,
     candidates,
@@ -42,6 +43,13 @@ def block_sse(img: np.ndarray, dec: np.ndarray) -> np.ndarray:
 def modes_of(data: bytes) -> np.ndarray:
     first = np.frombuffer(data, np.uint8)[::BLOCK_BYTES].astype(np.int64)
     return np.array([(int(b) & -int(b)).bit_length() - 1 if b else 8 for b in first])
+
+
+def rotations_of(data: bytes) -> np.ndarray:
+    """Each block's rotation (modes 4 and 5; -1 for the others)."""
+    first = np.frombuffer(data, np.uint8)[::BLOCK_BYTES].astype(np.int64)
+    modes = modes_of(data)
+    return np.where(modes == 4, (first >> 5) & 3, np.where(modes == 5, (first >> 6) & 3, -1))
 
 
 def sample_images(n: int = 32) -> dict[str, np.ndarray]:
@@ -225,9 +233,32 @@ def test_candidates_follow_the_search_order_and_effort(quality):
     for m in (0, 1, 2, 3, 7):  # ranks (or partition numbers) 0, 1, ... in order
         args = [(int(w) >> 8) & 0xFF for w in words if int(w) & 15 == m]
         assert args == list(range(len(args)))
+    # rotation 0 of modes 4 and 5 is skipped on opaque blocks only where rotations 1-3 are
+    # searched too
+    flagged = [int(w) & ~NOT_OPAQUE for w in words if int(w) & NOT_OPAQUE]
+    assert flagged == ([5, 4, 4 | 1 << 10] if q["rotations"] > 1 else [])
     # the kernel keeps at most 16 ranked partitions per list and 16 finalists (MAX_RANK)
     assert all(n <= 16 for m, n in q["parts"].items() if n < (16 if m == 0 else 64))
     assert 1 <= q["finalists"] <= 16
+
+
+def test_rotation_0_is_left_out_on_opaque_blocks_where_other_rotations_are_searched(ctx):
+    from benchmarks.texture_corpus import generated
+
+    # the corpus's 16-bit ramp at 128² (opaque): kernel version 3 chose mode 4 or 5 unrotated
+    # for 145 of its blocks with `default`; version 4 leaves that out there (the other
+    # rotations fit those blocks as well), while `fast`, which searches rotation 0 alone, keeps it
+    ramp = next(c.rgba for c in generated(128) if c.name == "16-bit ramp")
+    assert (ramp[..., 3] == 255).all()
+    for quality, unrotated in (("default", False), ("best", False), ("fast", True)):
+        (data,), (err,) = encode_bc7_detailed(ctx, [ramp], quality=quality)
+        r0 = np.isin(modes_of(data), (4, 5)) & (rotations_of(data) == 0)
+        assert r0.any() == unrotated, quality
+        np.testing.assert_allclose(err, block_sse(ramp, t2d(data, 128, 128)), rtol=1e-5)
+    # blocks with alpha below 255 keep it (the corpus's alpha gradient: alpha as the scalar)
+    alpha = next(c.rgba for c in generated(128) if c.name == "alpha gradient")
+    (data,), _ = encode_bc7_detailed(ctx, [alpha], quality="default")
+    assert (np.isin(modes_of(data), (4, 5)) & (rotations_of(data) == 0)).any()
 
 
 def test_one_dispatch_per_chain_and_per_batch(ctx, monkeypatch):

@@ -65,11 +65,16 @@ PARAMS = np.dtype([(n, "<u4") for n in ("blocks", "levels", "candidates", "early
 #: Search order: mode 6 first, then 5, 4, the two-subset modes and the three-subset ones.
 ORDER = (6, 5, 4, 1, 3, 7, 0, 2)
 _BY_NUMBER = 1 << 16  # candidate flag: the argument is a partition number, not a rank
+#: Candidate flag: skipped on blocks of alpha 255. Rotation 0 of modes 4 and 5 there fits RGB
+#: on one set of indices and a constant alpha, which mode 6 and the other rotations cover
+#: (kernel version 4: on the corpus it won only grey blocks, which rotation 1 fits exactly as
+#: well); set only where the preset searches the other rotations.
+NOT_OPAQUE = 1 << 17
 _PARTITIONS = {0: 16, 1: 64, 2: 64, 3: 64, 7: 64}  # partitions each mode may use
 
 #: Bump when the kernel changes the bytes it writes (the encoder's version also carries
 #: :func:`kernel_digest`, so a WGSL or preset edit changes cache keys even without a bump).
-KERNEL_VERSION = 3
+KERNEL_VERSION = 4
 BLOCK_BYTES = 16
 
 
@@ -97,7 +102,8 @@ def rank_counts(quality: str, modes: Collection[int] = ORDER) -> tuple[int, int,
 def candidates(quality: str, modes: Collection[int] = ORDER) -> np.ndarray:
     """The candidates of one block in search order, as the kernel's ``cands`` words (mode in
     bits 0-3; rank, partition number or rotation | index mode << 2 in bits 8-15; bit 16: a
-    partition number). ``modes`` keeps only some modes (tests)."""
+    partition number; bit 17: skipped on blocks of alpha 255, :data:`NOT_OPAQUE`). ``modes``
+    keeps only some modes (tests)."""
     q = GPU_QUALITY[quality]
     out: list[int] = []
     for mode in ORDER:
@@ -106,8 +112,9 @@ def candidates(quality: str, modes: Collection[int] = ORDER) -> np.ndarray:
         if mode == 6:
             out.append(6)
         elif mode in (4, 5):
-            out += [mode | (r | im << 2) << 8 for r in range(q["rotations"])
-                    for im in range(2 if mode == 4 else 1)]
+            skip = NOT_OPAQUE if q["rotations"] > 1 else 0
+            out += [mode | (r | im << 2) << 8 | (skip if r == 0 else 0)
+                    for r in range(q["rotations"]) for im in range(2 if mode == 4 else 1)]
         else:
             count = min(q["parts"][mode], _PARTITIONS[mode])
             flag = _BY_NUMBER if count >= _PARTITIONS[mode] else 0

@@ -28,7 +28,9 @@
 // The least full error wins, ties to the earlier candidate. Opaque blocks decode with alpha
 // exactly 255: modes 6 and 7 keep both p-bits 1 there, the others reach 255 by construction;
 // mode 7 is skipped on blocks of alpha 255 where mode 3 is searched (same index bits, more
-// colour bits).
+// colour bits), and so is rotation 0 of modes 4 and 5 where rotations 1-3 are (kernel
+// version 4: RGB on one set of indices and a constant alpha, covered by mode 6 and the other
+// rotations; on the corpus it won only grey blocks, which rotation 1 fits as well).
 //
 // Determinism: each block's arithmetic runs on one thread in a fixed order; ranks and
 // finalists are kept as (value, order) with ties to the earlier entry, and a later full fit
@@ -61,7 +63,8 @@ struct Params {
 @group(0) @binding(1) var<storage, read> src: array<u32>;
 @group(0) @binding(2) var<storage, read> levels: array<Level>;
 // Candidate c: mode in bits 0-3; bits 8-15 the rank (or, with bit 16, the partition number)
-// of modes 0-3 and 7, or rotation | index mode << 2 of modes 4 and 5.
+// of modes 0-3 and 7, or rotation | index mode << 2 of modes 4 and 5; bit 17: skipped on
+// blocks of alpha 255 (rotation 0 of modes 4 and 5 where the other rotations are searched).
 @group(0) @binding(3) var<storage, read> cands: array<u32>;
 // [0, 64): two-subset partitions, [64, 128): three-subset (2 bits per texel),
 // [128, 192): anchors (byte 0: two-subset subset 1, bytes 1, 2: three-subset subsets 1, 2)
@@ -796,6 +799,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     finals.n = 0u;
     var bound = BIG;
     for (var c = 0u; c < params.early && best > 0.0; c++) {
+        if all255 && (cands[c] & 0x20000u) != 0u { continue; }
         // (full fits stop once they reach the best so far: they could not replace it)
         let e = try_candidate(c, select(BIG, best, early_full), early_full);
         if early_full {
