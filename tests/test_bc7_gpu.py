@@ -261,6 +261,22 @@ def test_rotation_0_is_left_out_on_opaque_blocks_where_other_rotations_are_searc
     assert (np.isin(modes_of(data), (4, 5)) & (rotations_of(data) == 0)).any()
 
 
+def test_grey_blocks_try_one_of_the_three_colour_rotations(ctx):
+    from benchmarks.texture_corpus import generated
+
+    # rotations 2 and 3 of modes 4 and 5 permute rotation 1's channels where R = G = B
+    flat = next(c.rgba for c in generated(64) if c.name == "near-flat")
+    (data,), _ = encode_bc7_detailed(ctx, [flat], quality="default")
+    rot = rotations_of(data)
+    assert (rot == 2).any() and (rot == 3).any()  # colour blocks: every rotation
+    grey = next(c.rgba for c in generated(64) if c.name == "16-bit ramp").copy()
+    grey[..., 1] = grey[..., 2] = grey[..., 0]
+    (data,), (err,) = encode_bc7_detailed(ctx, [grey], quality="default")
+    rot = rotations_of(data)
+    assert (rot == 1).any() and not np.isin(rot, (2, 3)).any()
+    np.testing.assert_allclose(err, block_sse(grey, t2d(data, 64, 64)), rtol=1e-5)
+
+
 def test_one_dispatch_per_chain_and_per_batch(ctx, monkeypatch):
     import iblkit.codecs.bc7_gpu as bc7_gpu
 

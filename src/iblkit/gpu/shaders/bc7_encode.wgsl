@@ -30,7 +30,9 @@
 // mode 7 is skipped on blocks of alpha 255 where mode 3 is searched (same index bits, more
 // colour bits), and so is rotation 0 of modes 4 and 5 where rotations 1-3 are (kernel
 // version 4: RGB on one set of indices and a constant alpha, covered by mode 6 and the other
-// rotations; on the corpus it won only grey blocks, which rotation 1 fits as well).
+// rotations; on the corpus it won only grey blocks, which rotation 1 fits as well). Grey
+// blocks (R = G = B) skip rotations 2 and 3 of modes 4 and 5, which permute rotation 1's
+// channels (the same fits; on the corpus the same bytes).
 //
 // Determinism: each block's arithmetic runs on one thread in a fixed order; ranks and
 // finalists are kept as (value, order) with ties to the earlier entry, and a later full fit
@@ -784,11 +786,14 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let lv = levels[block_level(g, params.levels)];
     let b = g - lv.first;
     var all255 = true;
+    var grey = true;  // R = G = B in every texel
     for (var i = 0u; i < 16u; i++) {
         let x = min((b % lv.bw) * 4u + (i & 3u), lv.width - 1u);
         let y = min((b / lv.bw) * 4u + (i >> 2u), lv.height - 1u);
         texw[i] = src[lv.texels + y * lv.width + x];
         all255 = all255 && (texw[i] >> 24u) == 255u;
+        let w = texw[i];
+        grey = grey && ((w ^ (w >> 8u)) & 0xFFFFu) == 0u;
     }
     opaque = EXACT_ALPHA && all255;
     // 1. The candidates without partitions (modes 6, 5, 4): full fits (estimate bit 2) or
@@ -799,7 +804,12 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     finals.n = 0u;
     var bound = BIG;
     for (var c = 0u; c < params.early && best > 0.0; c++) {
-        if all255 && (cands[c] & 0x20000u) != 0u { continue; }
+        let word = cands[c];
+        if all255 && (word & 0x20000u) != 0u { continue; }
+        // rotations 2 and 3 of modes 4, 5 on a grey block permute rotation 1's channels
+        if grey && ((word & 15u) == 4u || (word & 15u) == 5u) && ((word >> 8u) & 3u) >= 2u {
+            continue;
+        }
         // (full fits stop once they reach the best so far: they could not replace it)
         let e = try_candidate(c, select(BIG, best, early_full), early_full);
         if early_full {
