@@ -11,6 +11,7 @@ import texture2ddecoder
 from iblkit.codecs.bc7 import IspcBc7Encoder, to_blocks
 from iblkit.codecs.bc7_gpu import (
     BLOCK_BYTES,
+    NOT_GREY,
     NOT_OPAQUE,
     THREADS,
     GpuBc7Encoder,
@@ -233,10 +234,15 @@ def test_candidates_follow_the_search_order_and_effort(quality):
     for m in (0, 1, 2, 3, 7):  # ranks (or partition numbers) 0, 1, ... in order
         args = [(int(w) >> 8) & 0xFF for w in words if int(w) & 15 == m]
         assert args == list(range(len(args)))
-    # rotation 0 of modes 4 and 5 is skipped on opaque blocks only where rotations 1-3 are
-    # searched too
-    flagged = [int(w) & ~NOT_OPAQUE for w in words if int(w) & NOT_OPAQUE]
-    assert flagged == ([5, 4, 4 | 1 << 10] if q["rotations"] > 1 else [])
+    # skipped on opaque blocks: mode 7 (mode 3 is searched), rotation 0 of modes 4 and 5 only
+    # where rotations 1-3 are searched too; on grey blocks: rotations 2 and 3
+    opaque = [int(w) & 0xFFFF for w in words if int(w) & NOT_OPAQUE]
+    assert opaque == ([5, 4, 4 | 1 << 10] if q["rotations"] > 1 else []) + [
+        int(w) & 0xFFFF for w in words if int(w) & 15 == 7]
+    grey = [((int(w) & 15), (int(w) >> 8) & 3) for w in words if int(w) & NOT_GREY]
+    assert grey == [(5, r) for r in range(2, q["rotations"])] + [
+        (4, r) for r in range(2, q["rotations"]) for _ in range(2)]
+    assert not any(int(w) & NOT_OPAQUE for w in candidates(quality, modes=(7,)))
     # the kernel keeps at most 16 ranked partitions per list and 16 finalists (MAX_RANK)
     assert all(n <= 16 for m, n in q["parts"].items() if n < (16 if m == 0 else 64))
     assert 1 <= q["finalists"] <= 16

@@ -60,16 +60,20 @@ THREADS = {"fast": 128, "default": 128, "best": 128}
 #: The kernel's uniform (``struct Params`` in bc7_encode.wgsl; tests compare).
 PARAMS = np.dtype([(n, "<u4") for n in ("blocks", "levels", "candidates", "early", "iters",
                                         "piters", "refine", "finalists", "k1", "k2", "k0",
-                                        "k3", "skip7")]
+                                        "k3")]
                   + [("slack", "<f4")] + [(n, "<u4") for n in ("n3", "estimate")])
 #: Search order: mode 6 first, then 5, 4, the two-subset modes and the three-subset ones.
 ORDER = (6, 5, 4, 1, 3, 7, 0, 2)
 _BY_NUMBER = 1 << 16  # candidate flag: the argument is a partition number, not a rank
-#: Candidate flag: skipped on blocks of alpha 255. Rotation 0 of modes 4 and 5 there fits RGB
-#: on one set of indices and a constant alpha, which mode 6 and the other rotations cover
-#: (kernel version 4: on the corpus it won only grey blocks, which rotation 1 fits exactly as
-#: well); set only where the preset searches the other rotations.
+#: Candidate flags: skipped on blocks of alpha 255 (NOT_OPAQUE) or grey ones, R = G = B
+#: (NOT_GREY), set only where the search has the candidates that cover them. Opaque: mode 7,
+#: where mode 3 is searched (same index bits, more colour bits); rotation 0 of modes 4 and 5
+#: where rotations 1-3 are (RGB on one set of indices and a constant alpha, which mode 6 and
+#: the other rotations cover; kernel version 4: on the corpus it won only blocks another
+#: rotation fits as well). Grey: rotations 2 and 3 of modes 4 and 5, which permute rotation
+#: 1's channels.
 NOT_OPAQUE = 1 << 17
+NOT_GREY = 1 << 18
 _PARTITIONS = {0: 16, 1: 64, 2: 64, 3: 64, 7: 64}  # partitions each mode may use
 
 #: Bump when the kernel changes the bytes it writes (the encoder's version also carries
@@ -102,8 +106,8 @@ def rank_counts(quality: str, modes: Collection[int] = ORDER) -> tuple[int, int,
 def candidates(quality: str, modes: Collection[int] = ORDER) -> np.ndarray:
     """The candidates of one block in search order, as the kernel's ``cands`` words (mode in
     bits 0-3; rank, partition number or rotation | index mode << 2 in bits 8-15; bit 16: a
-    partition number; bit 17: skipped on blocks of alpha 255, :data:`NOT_OPAQUE`). ``modes``
-    keeps only some modes (tests)."""
+    partition number; bits 17, 18: :data:`NOT_OPAQUE`, :data:`NOT_GREY`). ``modes`` keeps only
+    some modes (tests)."""
     q = GPU_QUALITY[quality]
     out: list[int] = []
     for mode in ORDER:
@@ -112,14 +116,24 @@ def candidates(quality: str, modes: Collection[int] = ORDER) -> np.ndarray:
         if mode == 6:
             out.append(6)
         elif mode in (4, 5):
-            skip = NOT_OPAQUE if q["rotations"] > 1 else 0
-            out += [mode | (r | im << 2) << 8 | (skip if r == 0 else 0)
+            out += [mode | (r | im << 2) << 8 | _rotation_flags(r, q["rotations"])
                     for r in range(q["rotations"]) for im in range(2 if mode == 4 else 1)]
         else:
             count = min(q["parts"][mode], _PARTITIONS[mode])
             flag = _BY_NUMBER if count >= _PARTITIONS[mode] else 0
+            if mode == 7 and 3 in modes:
+                flag |= NOT_OPAQUE
             out += [mode | p << 8 | flag for p in range(count)]
     return np.array(out, np.uint32)
+
+
+def _rotation_flags(rotation: int, rotations: int) -> int:
+    """The skip flags of modes 4 and 5 at ``rotation`` when ``rotations`` are searched."""
+    if rotations == 1:
+        return 0  # rotation 0 alone stands in for the others
+    if rotation == 0:
+        return NOT_OPAQUE
+    return NOT_GREY if rotation >= 2 else 0
 
 
 _tables: weakref.WeakKeyDictionary[Any, Any] = weakref.WeakKeyDictionary()
@@ -204,7 +218,7 @@ def record_bc7(
     params = uniform(ctx, "bc7_encode", "params", PARAMS, blocks=n, levels=len(levels),
                      candidates=len(cand), early=early, iters=q["iters"], piters=q["piters"],
                      refine=q["refine"], finalists=q["finalists"], k2=k2, k0=k0,
-                     k3=k3, skip7=int(3 in modes), slack=q["slack"], n3=q["n3"],
+                     k3=k3, slack=q["slack"], n3=q["n3"],
                      estimate=q.get("estimate", 0), k1=k1)
     group = bind(ctx, pipeline, "bc7_encode", params=params, src=flat.texels, levels=flat.table,
                  cands=_cached(ctx, ("cands", cand.tobytes()), lambda: cand),

@@ -27,12 +27,10 @@
 //    refinement finds).
 // The least full error wins, ties to the earlier candidate. Opaque blocks decode with alpha
 // exactly 255: modes 6 and 7 keep both p-bits 1 there, the others reach 255 by construction;
-// mode 7 is skipped on blocks of alpha 255 where mode 3 is searched (same index bits, more
-// colour bits), and so is rotation 0 of modes 4 and 5 where rotations 1-3 are (kernel
-// version 4: RGB on one set of indices and a constant alpha, covered by mode 6 and the other
-// rotations; on the corpus it won only grey blocks, which rotation 1 fits as well). Grey
-// blocks (R = G = B) skip rotations 2 and 3 of modes 4 and 5, which permute rotation 1's
-// channels (the same fits; on the corpus the same bytes).
+// candidates flagged by the host are skipped on blocks of alpha 255 (mode 7 where mode 3 is
+// searched: same index bits, more colour bits; kernel version 4: rotation 0 of modes 4 and 5
+// where rotations 1-3 are) or on grey blocks, R = G = B (rotations 2 and 3 of modes 4 and 5,
+// which permute rotation 1's channels).
 //
 // Determinism: each block's arithmetic runs on one thread in a fixed order; ranks and
 // finalists are kept as (value, order) with ties to the earlier entry, and a later full fit
@@ -51,7 +49,6 @@ struct Params {
     k2: u32,         // ... modes 3 and 7 (two-subset), ...
     k0: u32,         // ... mode 0 (three-subset among the first 16), ...
     k3: u32,         // ... mode 2 (three-subset among the first n3)
-    skip7: u32,      // 1: no mode 7 on blocks of alpha 255 (mode 3 is in the list)
     slack: f32,      // partitioned estimates stop above slack x the best unpartitioned one
     n3: u32,         // three-subset partitions ranked (16 or 64)
     estimate: u32,   // bit 0: estimates search the palette exactly; bit 1: every p-bit
@@ -66,7 +63,8 @@ struct Params {
 @group(0) @binding(2) var<storage, read> levels: array<Level>;
 // Candidate c: mode in bits 0-3; bits 8-15 the rank (or, with bit 16, the partition number)
 // of modes 0-3 and 7, or rotation | index mode << 2 of modes 4 and 5; bit 17: skipped on
-// blocks of alpha 255 (rotation 0 of modes 4 and 5 where the other rotations are searched).
+// blocks of alpha 255, bit 18 on grey blocks (the host sets them where the search has the
+// candidates that cover those: bc7_gpu.NOT_OPAQUE, NOT_GREY).
 @group(0) @binding(3) var<storage, read> cands: array<u32>;
 // [0, 64): two-subset partitions, [64, 128): three-subset (2 bits per texel),
 // [128, 192): anchors (byte 0: two-subset subset 1, bytes 1, 2: three-subset subsets 1, 2)
@@ -757,6 +755,11 @@ fn try_separate(mode: u32, r: u32, im: u32, bound: f32, full: bool) -> f32 {
     return err;
 }
 
+// Whether candidate word `word` is left out of a block of alpha 255 (`all255`) or grey one.
+fn skipped(word: u32, all255: bool, grey: bool) -> bool {
+    return (all255 && (word & 0x20000u) != 0u) || (grey && (word & 0x40000u) != 0u);
+}
+
 // Candidate c's error (estimate, or with `full` the fit whose block goes to cand_block) if
 // below `bound`, else at least `bound`.
 fn try_candidate(c: u32, bound: f32, full: bool) -> f32 {
@@ -790,9 +793,9 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     for (var i = 0u; i < 16u; i++) {
         let x = min((b % lv.bw) * 4u + (i & 3u), lv.width - 1u);
         let y = min((b / lv.bw) * 4u + (i >> 2u), lv.height - 1u);
-        texw[i] = src[lv.texels + y * lv.width + x];
-        all255 = all255 && (texw[i] >> 24u) == 255u;
-        let w = texw[i];
+        let w = src[lv.texels + y * lv.width + x];
+        texw[i] = w;
+        all255 = all255 && (w >> 24u) == 255u;
         grey = grey && ((w ^ (w >> 8u)) & 0xFFFFu) == 0u;
     }
     opaque = EXACT_ALPHA && all255;
@@ -804,12 +807,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     finals.n = 0u;
     var bound = BIG;
     for (var c = 0u; c < params.early && best > 0.0; c++) {
-        let word = cands[c];
-        if all255 && (word & 0x20000u) != 0u { continue; }
-        // rotations 2 and 3 of modes 4, 5 on a grey block permute rotation 1's channels
-        if grey && ((word & 15u) == 4u || (word & 15u) == 5u) && ((word >> 8u) & 3u) >= 2u {
-            continue;
-        }
+        if skipped(cands[c], all255, grey) { continue; }
         // (full fits stop once they reach the best so far: they could not replace it)
         let e = try_candidate(c, select(BIG, best, early_full), early_full);
         if early_full {
@@ -850,8 +848,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         // unpartitioned error; the least `finalists` estimates get the full fit.
         let limit = bound * params.slack;
         for (var c = params.early; c < params.candidates; c++) {
-            let mode = cands[c] & 15u;
-            if !(mode == 7u && all255 && params.skip7 != 0u) {
+            if !skipped(cands[c], all255, grey) {
                 let e = try_candidate(c, limit, false);
                 if e < limit { rank_insert(&finals, params.finalists, c, e); }
             }
