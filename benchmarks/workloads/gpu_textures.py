@@ -486,6 +486,8 @@ BC7_PARAMS = (
     Param("bc5-normal", "no", "also BC5 on the shared normal map tiled to size² (its chain by "
           "iblkit's normal filter; `bc5n` rows): the search prunes less there than on the "
           "base colour's R and G", smoke="yes"),
+    Param("grey", "no", "also BC7 on the shared roughness map tiled to size² (R = G = B, as "
+          "roughness, metallic and occlusion maps are; `on the grey map` rows)", smoke="yes"),
     Param("threads", "", "also this tree's BC7 (and BC5) with these threads a workgroup "
           "(--threads)"),
     Param("runs", "3", "timed encodes per chain after a warm one (median)", smoke="1"),
@@ -506,7 +508,7 @@ BC7_STAGES = ("early", "rank", "estimates")
 _BC7_CHILD = r"""
 import hashlib, json, resource, shutil, statistics, subprocess, sys, time
 sys.path.insert(0, sys.argv[2])
-from benchmarks.workloads.gpu_textures import chain, normal_chain
+from benchmarks.workloads.gpu_textures import chain, grey_chain, normal_chain
 from iblkit.codecs.bc5_gpu import encode_bc5_levels
 from iblkit.codecs.bc7_gpu import encode_bc7_levels
 from iblkit.gpu import PassTimer, get_context
@@ -538,7 +540,8 @@ class Counting:
 
 
 def run(kind, levels, timer=None):
-    kind = kind.replace("bc5n", "bc5")  # (the normal map's chain: the same kernel)
+    # (the normal map's and the grey map's chains: the same kernels)
+    kind = kind.replace("bc5n", "bc5").removesuffix("/grey")
     if kind == "bc5":
         return encode_bc5_levels(ctx, levels, timer=timer)
     if kind.startswith("bc5@"):  # bc5@threads per workgroup (this tree's kernel only)
@@ -630,12 +633,15 @@ def timed(kind, levels, repeats):
 chains = {size: chain(size) for size in job["sizes"]}
 normals = {size: normal_chain(size) for size in job["sizes"]
            if any(k.startswith("bc5n") for k in job["kinds"])}
+greys = {size: grey_chain(size) for size in job["sizes"]
+         if any(k.endswith("/grey") for k in job["kinds"])}
 prime_until = time.perf_counter() + PRIME_S
 while time.perf_counter() < prime_until:
     encode_bc7_levels(ctx, chains[max(chains)], quality="default")
 for size, colour in chains.items():
     for kind in job["kinds"]:
-        levels = normals[size] if kind.startswith("bc5n") else colour
+        levels = (normals[size] if kind.startswith("bc5n")
+                  else greys[size] if kind.endswith("/grey") else colour)
         texels = sum(lv.shape[0] * lv.shape[1] for lv in levels)
         # compile, allocate and bring the GPU's clocks up: one cold encode measured 2-6x the
         # steady figure on an H100, and after a single warm one 4096² `fast` (30 ms) still
@@ -664,11 +670,13 @@ for size, colour in chains.items():
 
 
 def _tiled(name: str, size: int) -> np.ndarray:
-    """The shared PBR map ``name`` (RGB) tiled to size², as floats in [0, 1]."""
+    """The shared PBR map ``name`` (RGB; a grey map's one channel as R = G = B) tiled to
+    size², as floats in [0, 1]."""
     import imagecodecs
 
     pbr = require(data_dir() / "pbr" / "ceramic_small_diamond")
-    px = imagecodecs.imread(pbr / f"ceramic_small_diamond_{name}.png")[..., :3]
+    px = imagecodecs.imread(pbr / f"ceramic_small_diamond_{name}.png")
+    px = np.stack([px] * 3, axis=-1) if px.ndim == 2 else px[..., :3]
     reps = -(-size // px.shape[0])
     return np.tile(px, (reps, reps, 1))[:size, :size].astype(np.float32) / np.iinfo(px.dtype).max
 
@@ -687,6 +695,14 @@ def chain(size: int) -> list[np.ndarray]:
 
     linear = mips.srgb_to_linear(_tiled("basecolor", size))
     return _opaque_u8([mips.linear_to_srgb(rgb) for rgb, _ in mips.color_chain(linear, None)])
+
+
+def grey_chain(size: int) -> list[np.ndarray]:
+    """The shared roughness map tiled to size² (grey: R = G = B), its linear chain, as uint8
+    RGBA."""
+    from iblkit.texture import mips
+
+    return _opaque_u8([rgb for rgb, _ in mips.color_chain(_tiled("roughness", size), None)])
 
 
 def normal_chain(size: int) -> list[np.ndarray]:
@@ -732,7 +748,8 @@ def _bc7_checks(size: int, qualities: tuple[str, ...]) -> dict[str, Any]:
 def run_bc7_gpu(opts: Options) -> dict[str, Any]:
     sizes, qualities = opts.ints("sizes"), opts.words("quality")
     kinds = qualities + (["bc5"] if opts.flag("bc5") else []) + (
-        ["bc5n"] if opts.flag("bc5-normal") else [])
+        ["bc5n"] if opts.flag("bc5-normal") else []) + (
+        [f"{q}/grey" for q in qualities] if opts.flag("grey") else [])
     threads = opts.ints("threads")
     passes = opts.param("passes")
     if passes != "auto" and not (passes.isdigit() and int(passes) >= 1):
@@ -765,6 +782,7 @@ def run_bc7_gpu(opts: Options) -> dict[str, Any]:
             r = json.loads(line)
             gpu = r["gpu_ms"] if r["gpu_ms"] is not None else r["wall_ms"]
             kind = r["kind"].replace("bc5n", "bc5 normal map").replace(
+                "/grey", " on the grey map").replace(
                 "@", ", threads ").replace("~", ", up to ")
             enc = kind if kind.startswith("bc5") else f"bc7 {kind}"
             case = f"{r['size']}² + mips, {enc} ({name})"
