@@ -283,6 +283,17 @@ def test_grey_blocks_try_one_of_the_three_colour_rotations(ctx):
     np.testing.assert_allclose(err, block_sse(grey, t2d(data, 64, 64)), rtol=1e-5)
 
 
+def test_the_benchmarks_grey_chain_is_grey_opaque_and_the_colour_chains_shape():
+    from benchmarks.workloads.gpu_textures import chain, grey_chain
+
+    grey = grey_chain(64)  # bc7-gpu grey=yes: the shared roughness map
+    assert [lv.shape for lv in grey] == [lv.shape for lv in chain(64)]
+    for lv in grey:
+        assert lv.dtype == np.uint8 and (lv[..., 3] == 255).all()
+        assert (lv[..., 0] == lv[..., 1]).all() and (lv[..., 1] == lv[..., 2]).all()
+    assert grey[0][..., 0].std() > 1.0  # the map's texture, not a flat fill
+
+
 def test_one_dispatch_per_chain_and_per_batch(ctx, monkeypatch):
     import iblkit.codecs.bc7_gpu as bc7_gpu
 
