@@ -179,6 +179,9 @@ if [ "$part" = 29j ]; then
 for r in 556ee8c 3dd0f10 80410b4; do
   rm -rf /tmp/tree_$r && mkdir -p /tmp/tree_$r && cp -r src/iblkit /tmp/tree_$r/ \
     && cp .devtmp/bc7/$r.wgsl /tmp/tree_$r/iblkit/gpu/shaders/bc7_encode.wgsl
+  # version 3's kernels declare Params.skip7, which the host no longer writes; every preset
+  # searches mode 3, so the host always set it to 1
+  sed -i -e '/skip7: *u32/d' -e 's/params\.skip7/1u/g' /tmp/tree_$r/iblkit/gpu/shaders/bc7_encode.wgsl
   sec bc7 gpu sustained: this kernel against the kernel of $r
   timeout 150 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_$r --timeout 70 --budget 145 --param sizes=1024,4096 --param quality=fast,default --param bc5=no --out /tmp/bc7_$r 2>&1 | tee -a $L; st $?
 done

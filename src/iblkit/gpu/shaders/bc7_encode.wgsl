@@ -87,18 +87,15 @@ const MAX_FINALS: u32 = 8u;  // finalists
 // on 39 % of the corpus's blocks, for the same ramp and ~0.002 dB elsewhere).
 const NEAR_LOSSLESS: f32 = 4.0;
 
-// Per thread (one block): its texels and ranked partition lists. The texels stay RGBA8 words
-// (R in the low byte): 16 registers where floats took 64, and registers bound the threads a
-// GPU keeps in flight (an H100 ran `fast` 1.08x faster without the 64 of a centred copy).
-var<private> texw: array<u32, 16>;
+// Per thread (one block): its texels and ranked partition lists. The texels are floats, read
+// as they are: an H100 ran 1.08x (`fast`) to 1.17x (`default`, `best`) faster with them than
+// with RGBA8 words unpacked on each read (16 registers where these take 64, but the texels are
+// read thousands of times a block), and 1.08x without the 64 registers of a centred copy.
+var<private> tex: array<vec4<f32>, 16>;
 var<private> bmean: vec4<f32>;  // the block's mean (set for the partition ranking)
 
-// Texel i as floats (0..255): each byte put in the mantissa of 2^23, then 2^23 taken off,
-// exactly, without integer-to-float conversions.
 fn texel(i: u32) -> vec4<f32> {
-    let w = texw[i];
-    let b = (vec4<u32>(w, w >> 8u, w >> 16u, w >> 24u) & vec4<u32>(0xFFu)) | vec4<u32>(0x4B000000u);
-    return bitcast<vec4<f32>>(b) - 8388608.0;
+    return tex[i];
 }
 
 // Texel i less the block's mean (the partition ranking's moments).
@@ -136,7 +133,7 @@ fn rank_insert(l: ptr<private, Ranked>, keep: u32, id: u32, cost: f32) {
 }
 
 // Per thread: the candidate under evaluation. Subsets and indices are bit fields (2 and 4 bits
-// per texel), texels are read from `texw` through the current rotation: no per-thread arrays
+// per texel), texels are read from `tex` through the current rotation: no per-thread arrays
 // in the inner loops.
 var<private> rot: u32;                    // channel rotation of modes 4/5 (0: none)
 var<private> pword: u32;                  // subset of each texel, 2 bits per texel
@@ -794,7 +791,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         let x = min((b % lv.bw) * 4u + (i & 3u), lv.width - 1u);
         let y = min((b / lv.bw) * 4u + (i >> 2u), lv.height - 1u);
         let w = src[lv.texels + y * lv.width + x];
-        texw[i] = w;
+        tex[i] = vec4<f32>(vec4<u32>(w, w >> 8u, w >> 16u, w >> 24u) & vec4<u32>(0xFFu));
         all255 = all255 && (w >> 24u) == 255u;
         grey = grey && ((w ^ (w >> 8u)) & 0xFFFFu) == 0u;
     }
