@@ -2,7 +2,7 @@
 # Every GPU figure the open issues need, in two device calls of under 10 minutes each (a call's
 # limit): `bash benchmarks/gpu_session.sh 1`, then, on the same warm machine when device time
 # is left, `bash benchmarks/gpu_session.sh 2` (and `3`: issue 32's host levers after i32b, about
-# 5 minutes; parts 29, 29b-29h, 29j: issue 29's kernels and batches). Sections run in priority order, each with its own time limit, so a call cut short
+# 5 minutes; parts 29, 29b-29h, 29k: issue 29's kernels and batches). Sections run in priority order, each with its own time limit, so a call cut short
 # keeps the first ones; every section prints its exit status, a benchmark that runs out of
 # time says so (and exits non-zero), and the call exits 1 when any section failed.
 # Here, first:
@@ -168,26 +168,25 @@ sec bc7 gpu sustained: BC5 version 4 against version 3, BC7 fast and default
 timeout 300 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_host29 --timeout 140 --budget 145 --param sizes=1024,2048,4096 --param quality=fast,default --param bc5-normal=yes --param passes=20 --out /tmp/bc5h 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/bc5h.tgz bc5h 2>/dev/null
 fi
-if [ "$part" = 29j ]; then
-# issue 29 (~8 min): BC7 as landed (4241819: texels kept as RGBA8 words, the block's moments
-# only for the ranking; kernel version 4: unrotated modes 4/5 left out on opaque blocks; not
-# yet timed on a GPU) against the kernel of 556ee8c, and against the experiments of 3dd0f10
-# (every stage through one call of the fit) and 80410b4 (palette errors over the lanes that
-# can differ from 0), which have version 3's bytes (passes=auto: sustained), then the GPU BC7
-# tests. The trees are this src/ with that kernel put back; first, here:
-#   mkdir -p .devtmp/bc7 && for r in 556ee8c 3dd0f10 80410b4; do git show $r:src/iblkit/gpu/shaders/bc7_encode.wgsl > .devtmp/bc7/$r.wgsl; done
-for r in 556ee8c 3dd0f10 80410b4; do
+if [ "$part" = 29k ]; then
+# issue 29 (~6 min): this tree's BC7 kernel against variants of it, each a tree of this src/ with
+# that kernel put back: head (the kernel before the ranking without divisions and the folded
+# decode), m2 (those without the ranking's scalar rounding and single-normalisation power
+# steps), two (the palette search over the two entries around each place, not three), rot (the
+# texels rotated once per mode 4/5 candidate, not on each read), noest and early (no partitioned
+# estimates; no ranking either: where the time goes, other bytes), sustained; then the GPU BC7
+# tests. First, here: the kernels in .devtmp/bc7k/<name>.wgsl (docs/benchmarks.md says how).
+for r in head m2 two rot noest early; do
   rm -rf /tmp/tree_$r && mkdir -p /tmp/tree_$r && cp -r src/iblkit /tmp/tree_$r/ \
-    && cp .devtmp/bc7/$r.wgsl /tmp/tree_$r/iblkit/gpu/shaders/bc7_encode.wgsl
-  # version 3's kernels declare Params.skip7, which the host no longer writes; every preset
-  # searches mode 3, so the host always set it to 1
-  sed -i -e '/skip7: *u32/d' -e 's/params\.skip7/1u/g' /tmp/tree_$r/iblkit/gpu/shaders/bc7_encode.wgsl
-  sec bc7 gpu sustained: this kernel against the kernel of $r
-  timeout 150 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_$r --timeout 70 --budget 145 --param sizes=1024,4096 --param quality=fast,default --param bc5=no --out /tmp/bc7_$r 2>&1 | tee -a $L; st $?
+    && cp .devtmp/bc7k/$r.wgsl /tmp/tree_$r/iblkit/gpu/shaders/bc7_encode.wgsl
+  q=fast,default; [ $r = head ] && q=fast,default,best
+  sec bc7 gpu sustained: this kernel against $r
+  timeout 100 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_$r --timeout 45 --budget 95 --param sizes=1024,4096 --param quality=$q --param bc5=no --out /tmp/bc7_$r 2>&1 | tee -a $L; st $?
 done
-tar -C /tmp -czf $OUT/bc7j.tgz bc7_556ee8c bc7_3dd0f10 bc7_80410b4 2>/dev/null
+tar -C /tmp -czf $OUT/bc7k.tgz bc7_head bc7_m2 bc7_two bc7_rot bc7_noest bc7_early 2>/dev/null
 sec tests on this driver: GPU BC7
-timeout 90 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 80 tests/test_bc7_gpu.py > $OUT/pytest29j.txt 2>&1; st $?; tail -15 $OUT/pytest29j.txt >> $L
+# (the benchmark's grey-chain test reads the shared roughness map, which the carry lacks)
+timeout 90 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 80 tests/test_bc7_gpu.py -k "not grey_chain" > $OUT/pytest29k.txt 2>&1; st $?; tail -15 $OUT/pytest29k.txt >> $L
 fi
 if [ "$part" = 29f ]; then
 # issue 29 item 3 (~5 min): the host's share cut (2026-12-25 06:00-06:30) against the tree

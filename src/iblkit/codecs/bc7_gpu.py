@@ -78,7 +78,7 @@ _PARTITIONS = {0: 16, 1: 64, 2: 64, 3: 64, 7: 64}  # partitions each mode may us
 
 #: Bump when the kernel changes the bytes it writes (the encoder's version also carries
 #: :func:`kernel_digest`, so a WGSL or preset edit changes cache keys even without a bump).
-KERNEL_VERSION = 4
+KERNEL_VERSION = 5
 BLOCK_BYTES = 16
 
 

@@ -226,7 +226,7 @@ fn quantize(x: vec4<f32>, cb: u32, ab: u32, has_p: bool, p: u32) -> vec4<u32> {
 // integer-to-float conversions per entry of the integer form (NVIDIA runs conversions at an
 // eighth of its float rate, integer products at half) and with one product per channel.
 fn decode_ch(base: vec4<f32>, diff: vec4<f32>, w: f32) -> vec4<f32> {
-    return floor((base + diff * w) * 0.015625);
+    return floor(base + diff * w);
 }
 
 // Squared error (channels in `cm`) of the texels of subset `s` against the palette of decoded
@@ -238,33 +238,34 @@ fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32, exa
     let top = f32((1u << ib) - 1u);
     let f0 = vec4<f32>(e0);
     let diff = vec4<f32>(e1) - f0;
-    let base = f0 * 64.0 + 32.0;
+    let base = f0 + 0.5;
+    let step = diff * 0.015625;
     let d = diff * cm;
     let dd = dot(d, d);
+    // index scale along d: one division per palette, not one per texel (0 where the palette
+    // is one colour: every texel takes index 0)
+    let scale = select(0.0, top / dd, dd > 0.0);
     var err = 0.0;
     for (var i = 0u; i < 16u; i++) {
         if subset(i) == s {
             let p = px(i);
-            var guess = 0.0;  // an index, as a float
-            if dd > 0.0 {
-                let t = dot(p - f0, d) / dd;  // (d is 0 outside cm)
-                guess = clamp(round(t * top), 0.0, top);
-            }
+            // an index, as a float (d is 0 outside cm)
+            let guess = clamp(round(dot(p - f0, d) * scale), 0.0, top);
             // The palette is nearly uniform: the nearest entry is the projection's or a neighbour.
             // the projection's entry, then (exact) its neighbours, lowest index first on ties;
             // written out, not a loop: lavapipe ends every loop of an invocation once their
             // iterations together pass 65535 (docs/textures.md)
-            let dm = (decode_ch(base, diff, bc_weight_f(ib, guess)) - p) * cm;
+            let dm = (decode_ch(base, step, bc_weight_f(ib, guess)) - p) * cm;
             var best = dot(dm, dm);
             var bi = guess;
             if exact {
                 if guess > 0.0 {
-                    let dl = (decode_ch(base, diff, bc_weight_f(ib, guess - 1.0)) - p) * cm;
+                    let dl = (decode_ch(base, step, bc_weight_f(ib, guess - 1.0)) - p) * cm;
                     let el = dot(dl, dl);
                     if el <= best { best = el; bi = guess - 1.0; }
                 }
                 if guess < top {
-                    let du = (decode_ch(base, diff, bc_weight_f(ib, guess + 1.0)) - p) * cm;
+                    let du = (decode_ch(base, step, bc_weight_f(ib, guess + 1.0)) - p) * cm;
                     let eu = dot(du, du);
                     if eu < best { best = eu; bi = guess + 1.0; }
                 }
@@ -313,14 +314,14 @@ fn axis_endpoints(s: u32, cm: vec4<f32>, e1: ptr<function, vec4<f32>>) -> vec4<f
     for (var k = 0u; k < 4u; k++) {
         let m = vec4<f32>(dot(c0, axis), dot(c1, axis), dot(c2, axis), dot(c3, axis));
         let len = length(m);
-        if len > 1e-12 { axis = m / len; }
+        if len > 1e-12 { axis = m * (1.0 / len); }
     }
     let len = length(axis);
     if len <= 1e-12 {
         *e1 = mean;
         return mean;
     }
-    axis = axis / len;
+    axis = axis * (1.0 / len);
     var tmin = BIG;
     var tmax = -BIG;
     for (var i = 0u; i < 16u; i++) {
@@ -511,30 +512,31 @@ fn add_texel(m: ptr<function, Moments>, v: vec4<f32>) {
 // axis goes to `axis`.
 fn off_axis(m: Moments, axis: ptr<function, vec4<f32>>) -> f32 {
     if m.n < 1.0 { return 0.0; }
-    let mean = m.sum / m.n;
+    let mean = m.sum * (1.0 / m.n);
     let c0 = m.r0 - m.sum * mean.x;  // covariance rows (times n)
     let c1 = m.r1 - m.sum * mean.y;
     let c2 = m.r2 - m.sum * mean.z;
     let c3 = m.r3 - m.sum * mean.w;
     let total = c0.x + c1.y + c2.z + c3.w;
+    // Four steps, normalised once after the second (the rows' entries stay below 2^22, so two
+    // steps stay below 2^45 and their squared lengths inside f32), the eigenvalue from the
+    // last step's growth: two square roots, not four plus four reciprocals.
     var a = vec4<f32>(0.577, 0.577, 0.577, 0.1);
-    var lambda = 0.0;
+    var prev = a;
     for (var k = 0u; k < 4u; k++) {
-        let v = vec4<f32>(dot(c0, a), dot(c1, a), dot(c2, a), dot(c3, a));
-        lambda = length(v);
-        if lambda > 1e-12 { a = v / lambda; }
+        if k == 2u {
+            let l2 = dot(a, a);
+            if l2 > 0.0 { a = a * inverseSqrt(l2); }
+        }
+        prev = a;
+        a = vec4<f32>(dot(c0, a), dot(c1, a), dot(c2, a), dot(c3, a));
     }
-    *axis = a;
+    let grown = dot(a, a);
+    let before = dot(prev, prev);
+    let lambda = select(0.0, sqrt(grown / before), before > 0.0);
+    // (no growth: the start stands, as an axis of no variance)
+    *axis = select(vec4<f32>(0.577, 0.577, 0.577, 0.1), a * inverseSqrt(grown), grown > 0.0);
     return max(total - lambda, 0.0);
-}
-
-// Squared distance of position t (on a subset's axis, from lo to hi) to the nearest of
-// `levels` evenly spaced palette entries.
-fn ramp_error(t: f32, lo: f32, hi: f32, levels: f32) -> f32 {
-    let span = max(hi - lo, 1e-6);
-    let u = (t - lo) / span * (levels - 1.0);
-    let d = (u - round(u)) * span / (levels - 1.0);
-    return d * d;
 }
 
 var<private> whole: Moments;  // of all 16 texels (centred on the block's mean)
@@ -561,29 +563,42 @@ fn partition_cost(ns: u32, part: u32) -> vec2<f32> {
     var a2 = vec4<f32>(0.0);
     var off = off_axis(m0, &a0) + off_axis(m1, &a1);
     if ns == 3u { off += off_axis(m2, &a2); }
-    let c0 = m0.sum / max(m0.n, 1.0);
-    let c1 = m1.sum / max(m1.n, 1.0);
-    let c2 = m2.sum / max(m2.n, 1.0);
+    // Each texel's place on its subset's axis; the extremes and the rounding only use
+    // differences of places, so the texels need not be centred on their subset's mean.
     var lo = vec3<f32>(BIG);
     var hi = vec3<f32>(-BIG);
-    var ts: array<f32, 16>;  // each texel's place on its subset's axis
+    var ts: array<f32, 16>;
     for (var i = 0u; i < 16u; i++) {
         let s = subset(i);
-        let c = select(select(c0, c1, s == 1u), c2, s == 2u);
         let a = select(select(a0, a1, s == 1u), a2, s == 2u);
-        let t = dot(centred(i) - c, a);
+        let t = dot(texel(i), a);
         ts[i] = t;
         // (lane masks, not components indexed by a variable)
         let lane = vec3<u32>(0u, 1u, 2u) == vec3<u32>(s);
         lo = select(lo, min(lo, vec3<f32>(t)), lane);
         hi = select(hi, max(hi, vec3<f32>(t)), lane);
     }
+    // Rounding to a ramp of 4 or 8 entries between the extremes: each place in steps of the
+    // ramp, its distance to the nearest entry squared, summed per subset, in place units at
+    // the end (three divisions per partition, none per texel).
+    let span = max(hi - lo, vec3<f32>(1e-6));
+    let k4 = 3.0 / span;
+    let k8 = 7.0 / span;
+    let w4 = span * span * (1.0 / 9.0);
+    let w8 = span * span * (1.0 / 49.0);
     var q = vec2<f32>(0.0);
     for (var i = 0u; i < 16u; i++) {
         let s = subset(i);
-        let l = select(select(lo.x, lo.y, s == 1u), lo.z, s == 2u);
-        let h = select(select(hi.x, hi.y, s == 1u), hi.z, s == 2u);
-        q += vec2<f32>(ramp_error(ts[i], l, h, 4.0), ramp_error(ts[i], l, h, 8.0));
+        let one = s == 1u;
+        let two = s == 2u;
+        // (scalars selected, not components indexed by a variable)
+        let u = ts[i] - select(select(lo.x, lo.y, one), lo.z, two);
+        let f4 = u * select(select(k4.x, k4.y, one), k4.z, two);
+        let f8 = u * select(select(k8.x, k8.y, one), k8.z, two);
+        let d4 = f4 - round(f4);
+        let d8 = f8 - round(f8);
+        q += vec2<f32>(d4 * d4, d8 * d8) * vec2<f32>(select(select(w4.x, w4.y, one), w4.z, two),
+                                                     select(select(w8.x, w8.y, one), w8.z, two));
     }
     return vec2<f32>(off) + q;
 }
