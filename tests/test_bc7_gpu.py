@@ -337,6 +337,28 @@ def test_near_lossless_block_gets_its_exact_mode1_fit(ctx, quality):
     np.testing.assert_array_equal(t2d(data, 4, 4), img)
 
 
+# Two colours whose difference, (56, -56, 0), is orthogonal to the start of the ranking's power
+# steps, (0.577, 0.577, 0.577, 0.1): every step from it is exactly 0. All values even, so of
+# all modes only mode 3 (7 bits and a p-bit per endpoint) stores both exactly, and only on the
+# partition that lays them out.
+_OFF_GREY = ([100, 156, 128, 255], [156, 100, 128, 255])
+
+
+@pytest.mark.parametrize("quality", ["fast", "default", "best"])
+def test_ranking_finds_the_partition_of_colours_off_its_start_axis(ctx, quality):
+    parts = (13, 34, 47, 63)
+    img = np.zeros((4, 4 * len(parts), 4), np.uint8)
+    for b, part in enumerate(parts):
+        for i in range(16):
+            subset = (PARTITIONS2[part] >> (2 * i)) & 3
+            img[i // 4, 4 * b + i % 4] = _OFF_GREY[subset]
+    (data,), (err,) = encode_bc7_detailed(ctx, [img], quality=quality)
+    # (a ranking whose steps from that start gave no axis, or NaN, kept other partitions)
+    np.testing.assert_array_equal(err, 0.0)
+    np.testing.assert_array_equal(modes_of(data), 3)
+    np.testing.assert_array_equal(both_decoders(data, 4 * len(parts), 4), img)
+
+
 def test_twice_the_best_search_on_noise_still_writes_the_blocks_it_measured(ctx, monkeypatch):
     """Headroom under lavapipe's loop cap: Mesa's CPU driver ends every loop of an invocation
     once their iterations together pass 65535, silently (a block then packs a few bits of its
