@@ -92,15 +92,15 @@ const NEAR_LOSSLESS: f32 = 4.0;
 // with RGBA8 words unpacked on each read (16 registers where these take 64, but the texels are
 // read thousands of times a block), and 1.08x without the 64 registers of a centred copy.
 var<private> tex: array<vec4<f32>, 16>;
-var<private> bmean: vec3<f32>;  // the block's mean (set for the partition ranking)
+var<private> bmean: vec4<f32>;  // the block's mean (set for the partition ranking)
 
 fn texel(i: u32) -> vec4<f32> {
     return tex[i];
 }
 
 // Texel i less the block's mean (the partition ranking's moments).
-fn centred(i: u32) -> vec3<f32> {
-    return texel(i).xyz - bmean;
+fn centred(i: u32) -> vec4<f32> {
+    return texel(i) - bmean;
 }
 struct Ranked {
     n: u32,
@@ -492,33 +492,36 @@ fn partition_word(ns: u32, part: u32) -> u32 {
 // sum of outer products.
 struct Moments {
     n: f32,
-    sum: vec3<f32>,
-    r0: vec3<f32>,
-    r1: vec3<f32>,
-    r2: vec3<f32>,
+    sum: vec4<f32>,
+    r0: vec4<f32>,
+    r1: vec4<f32>,
+    r2: vec4<f32>,
+    r3: vec4<f32>,
 }
 
-fn add_texel(m: ptr<function, Moments>, v: vec3<f32>) {
+fn add_texel(m: ptr<function, Moments>, v: vec4<f32>) {
     (*m).n += 1.0;
     (*m).sum += v;
     (*m).r0 += v * v.x;
     (*m).r1 += v * v.y;
     (*m).r2 += v * v.z;
+    (*m).r3 += v * v.w;
 }
 
 // The variance of a set of texels left off its principal axis (power iteration); the
 // axis goes to `axis`.
-fn off_axis(m: Moments, axis: ptr<function, vec3<f32>>) -> f32 {
+fn off_axis(m: Moments, axis: ptr<function, vec4<f32>>) -> f32 {
     if m.n < 1.0 { return 0.0; }
     let mean = m.sum * (1.0 / m.n);
     let c0 = m.r0 - m.sum * mean.x;  // covariance rows (times n)
     let c1 = m.r1 - m.sum * mean.y;
     let c2 = m.r2 - m.sum * mean.z;
-    let total = c0.x + c1.y + c2.z;
+    let c3 = m.r3 - m.sum * mean.w;
+    let total = c0.x + c1.y + c2.z + c3.w;
     // Four steps, normalised once after the second (the rows' entries stay below 2^22, so two
     // steps stay below 2^45 and their squared lengths inside f32), the eigenvalue from the
     // last step's growth: two square roots, not four plus four reciprocals.
-    var a = vec3<f32>(0.577, 0.577, 0.577);
+    var a = vec4<f32>(0.577, 0.577, 0.577, 0.1);
     var prev = a;
     for (var k = 0u; k < 4u; k++) {
         if k == 2u {
@@ -526,13 +529,13 @@ fn off_axis(m: Moments, axis: ptr<function, vec3<f32>>) -> f32 {
             if l2 > 0.0 { a = a * inverseSqrt(l2); }
         }
         prev = a;
-        a = vec3<f32>(dot(c0, a), dot(c1, a), dot(c2, a));
+        a = vec4<f32>(dot(c0, a), dot(c1, a), dot(c2, a), dot(c3, a));
     }
     let grown = dot(a, a);
     let before = dot(prev, prev);
     let lambda = select(0.0, sqrt(grown / before), before > 0.0);
     // (no growth: the start stands, as an axis of no variance)
-    *axis = select(vec3<f32>(0.577, 0.577, 0.577), a * inverseSqrt(grown), grown > 0.0);
+    *axis = select(vec4<f32>(0.577, 0.577, 0.577, 0.1), a * inverseSqrt(grown), grown > 0.0);
     return max(total - lambda, 0.0);
 }
 
@@ -545,7 +548,8 @@ var<private> whole: Moments;  // of all 16 texels (centred on the block's mean)
 // rounding.
 fn partition_cost(ns: u32, part: u32) -> vec2<f32> {
     pword = partition_word(ns, part);
-    var m1 = Moments(0.0, vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
+    var m1 = Moments(0.0, vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0),
+                     vec4<f32>(0.0));
     var m2 = m1;
     for (var i = 0u; i < 16u; i++) {
         let s = subset(i);
@@ -553,10 +557,10 @@ fn partition_cost(ns: u32, part: u32) -> vec2<f32> {
         if s == 2u { add_texel(&m2, centred(i)); }
     }
     let m0 = Moments(whole.n - m1.n - m2.n, whole.sum - m1.sum - m2.sum, whole.r0 - m1.r0 - m2.r0,
-                     whole.r1 - m1.r1 - m2.r1, whole.r2 - m1.r2 - m2.r2);
-    var a0 = vec3<f32>(0.0);
-    var a1 = vec3<f32>(0.0);
-    var a2 = vec3<f32>(0.0);
+                     whole.r1 - m1.r1 - m2.r1, whole.r2 - m1.r2 - m2.r2, whole.r3 - m1.r3 - m2.r3);
+    var a0 = vec4<f32>(0.0);
+    var a1 = vec4<f32>(0.0);
+    var a2 = vec4<f32>(0.0);
     var off = off_axis(m0, &a0) + off_axis(m1, &a1);
     if ns == 3u { off += off_axis(m2, &a2); }
     // Each texel's place on its subset's axis; the extremes and the rounding only use
@@ -567,7 +571,7 @@ fn partition_cost(ns: u32, part: u32) -> vec2<f32> {
     for (var i = 0u; i < 16u; i++) {
         let s = subset(i);
         let a = select(select(a0, a1, s == 1u), a2, s == 2u);
-        let t = dot(texel(i).xyz, a);
+        let t = dot(texel(i), a);
         ts[i] = t;
         // (lane masks, not components indexed by a variable)
         let lane = vec3<u32>(0u, 1u, 2u) == vec3<u32>(s);
@@ -828,10 +832,11 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     // 2. Rank the partitions by their estimated errors (per index precision).
     if bound > 0.0 {
         // (the block's mean and moments only now: fewer registers live through the fits above)
-        var mean = vec3<f32>(0.0);
-        for (var i = 0u; i < 16u; i++) { mean += texel(i).xyz; }
+        var mean = vec4<f32>(0.0);
+        for (var i = 0u; i < 16u; i++) { mean += texel(i); }
         bmean = mean / 16.0;
-        var m = Moments(0.0, vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
+        var m = Moments(0.0, vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0),
+                        vec4<f32>(0.0));
         for (var i = 0u; i < 16u; i++) {
             add_texel(&m, centred(i));
         }
