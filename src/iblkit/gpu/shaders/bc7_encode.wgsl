@@ -249,18 +249,26 @@ fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32, exa
     for (var i = 0u; i < 16u; i++) {
         if subset(i) == s {
             let p = px(i);
-            // the texel's place in index steps (d is 0 outside cm)
-            let u = clamp(dot(p - f0, d) * scale, 0.0, top);
-            // exact: the nearer of the two entries around the place (lower index on ties),
-            // else the nearest place's
-            let k = select(round(u), min(floor(u), top - 1.0), exact);
-            let dm = (decode_ch(base, step, bc_weight_f(ib, k)) - p) * cm;
+            // an index, as a float (d is 0 outside cm)
+            let guess = clamp(round(dot(p - f0, d) * scale), 0.0, top);
+            // The palette is nearly uniform: the nearest entry is the projection's or a neighbour.
+            // the projection's entry, then (exact) its neighbours, lowest index first on ties;
+            // written out, not a loop: lavapipe ends every loop of an invocation once their
+            // iterations together pass 65535 (docs/textures.md)
+            let dm = (decode_ch(base, step, bc_weight_f(ib, guess)) - p) * cm;
             var best = dot(dm, dm);
-            var bi = k;
+            var bi = guess;
             if exact {
-                let du = (decode_ch(base, step, bc_weight_f(ib, k + 1.0)) - p) * cm;
-                let eu = dot(du, du);
-                if eu < best { best = eu; bi = k + 1.0; }
+                if guess > 0.0 {
+                    let dl = (decode_ch(base, step, bc_weight_f(ib, guess - 1.0)) - p) * cm;
+                    let el = dot(dl, dl);
+                    if el <= best { best = el; bi = guess - 1.0; }
+                }
+                if guess < top {
+                    let du = (decode_ch(base, step, bc_weight_f(ib, guess + 1.0)) - p) * cm;
+                    let eu = dot(du, du);
+                    if eu < best { best = eu; bi = guess + 1.0; }
+                }
             }
             tidx = set4(tidx, i, u32(bi));
             err += best;
