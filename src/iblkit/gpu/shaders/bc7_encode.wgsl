@@ -148,10 +148,14 @@ var<private> opaque: bool;
 var<private> bits: array<u32, 4>;
 var<private> bitpos: u32;
 
-fn rotate_texels(r: u32) {
-    if r == 1u { for (var i = 0u; i < 16u; i++) { tex[i] = tex[i].wyzx; } }
-    if r == 2u { for (var i = 0u; i < 16u; i++) { tex[i] = tex[i].xwzy; } }
-    if r == 3u { for (var i = 0u; i < 16u; i++) { tex[i] = tex[i].xywz; } }
+fn px(i: u32) -> vec4<f32> {
+    let v = texel(i);
+    // Rotation r swaps alpha with channel r - 1 (the decoder swaps back); swizzles, not a
+    // component indexed by a variable
+    if rot == 1u { return v.wyzx; }
+    if rot == 2u { return v.xwzy; }
+    if rot == 3u { return v.xywz; }
+    return v;
 }
 
 // The component of v in the lane that `lane` sets (exactly one).
@@ -244,7 +248,7 @@ fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32, exa
     var err = 0.0;
     for (var i = 0u; i < 16u; i++) {
         if subset(i) == s {
-            let p = texel(i);
+            let p = px(i);
             // an index, as a float (d is 0 outside cm)
             let guess = clamp(round(dot(p - f0, d) * scale), 0.0, top);
             // The palette is nearly uniform: the nearest entry is the projection's or a neighbour.
@@ -285,7 +289,7 @@ fn axis_endpoints(s: u32, cm: vec4<f32>, e1: ptr<function, vec4<f32>>) -> vec4<f
     var hi = vec4<f32>(0.0);
     for (var i = 0u; i < 16u; i++) {
         if subset(i) == s {
-            let p = texel(i);
+            let p = px(i);
             n += 1.0;
             mean += p;
             lo = min(lo, p);
@@ -299,7 +303,7 @@ fn axis_endpoints(s: u32, cm: vec4<f32>, e1: ptr<function, vec4<f32>>) -> vec4<f
     var c3 = vec4<f32>(0.0);
     for (var i = 0u; i < 16u; i++) {
         if subset(i) == s {
-            let v = (texel(i) - mean) * cm;
+            let v = (px(i) - mean) * cm;
             c0 += v * v.x;
             c1 += v * v.y;
             c2 += v * v.z;
@@ -322,7 +326,7 @@ fn axis_endpoints(s: u32, cm: vec4<f32>, e1: ptr<function, vec4<f32>>) -> vec4<f
     var tmax = -BIG;
     for (var i = 0u; i < 16u; i++) {
         if subset(i) == s {
-            let t = dot((texel(i) - mean) * cm, axis);
+            let t = dot((px(i) - mean) * cm, axis);
             tmin = min(tmin, t);
             tmax = max(tmax, t);
         }
@@ -342,7 +346,7 @@ fn refit(s: u32, ib: u32, e1: ptr<function, vec4<f32>>) -> vec4<f32> {
     var n = 0.0;
     for (var i = 0u; i < 16u; i++) {
         if subset(i) == s {
-            let p = texel(i);
+            let p = px(i);
             let b = bc_weight_f(ib, f32(get4(bidx, i))) / 64.0;
             let a = 1.0 - b;
             saa += a * a;
@@ -746,7 +750,6 @@ fn try_separate(mode: u32, r: u32, im: u32, bound: f32, full: bool) -> f32 {
     let cb = select(7u, 5u, mode == 4u);
     let ab = select(8u, 6u, mode == 4u);
     rot = r;
-    rotate_texels(r);
     pword = 0u;
     let cib = select(2u, 3u, im == 1u);
     let aib = select(select(2u, 3u, mode == 4u), 2u, im == 1u);
@@ -760,7 +763,6 @@ fn try_separate(mode: u32, r: u32, im: u32, bound: f32, full: bool) -> f32 {
         }
     }
     if full && err < bound { cand_block = pack_separate(mode, im, cb, ab, cib, aib); }
-    rotate_texels(r);
     rot = 0u;
     return err;
 }
