@@ -169,21 +169,29 @@ timeout 300 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --bas
 tar -C /tmp -czf $OUT/bc5h.tgz bc5h 2>/dev/null
 fi
 if [ "$part" = 29k ]; then
-# issue 29 (~6 min): this tree's BC7 kernel against variants of it, each a tree of this src/ with
-# that kernel put back: head (the kernel before the ranking without divisions and the folded
-# decode), m2 (those without the ranking's scalar rounding and single-normalisation power
-# steps), two (the palette search over the two entries around each place, not three), rot (the
-# texels rotated once per mode 4/5 candidate, not on each read), noest and early (no partitioned
-# estimates; no ranking either: where the time goes, other bytes), sustained; then the GPU BC7
-# tests. First, here: the kernels in .devtmp/bc7k/<name>.wgsl (docs/benchmarks.md says how).
-for r in head m2 two rot noest early; do
+# issue 29 (~6 min): this tree's BC7 kernel (version 5: the ranking without divisions per texel,
+# the decode with the 64 folded in; not yet timed on a GPU) against variants, each a tree of this
+# src/ with that kernel put back: head (432cfb4, version 4 with float texels), rgbrank
+# (b0cc8ef: partitions ranked on RGB alone, 3x3 moments), two (1106ed4: the palette search over
+# the two entries around each place, not three), rot (e667ab4: the texels rotated once per mode
+# 4/5 candidate, same bytes), noest and early (this kernel without the partitioned estimates,
+# and without the ranking too: where the time goes; other bytes), sustained; then the GPU BC7
+# tests. First, here:
+#   mkdir -p .devtmp/bc7k && for r in head:432cfb4 rgbrank:b0cc8ef two:1106ed4 rot:e667ab4; do git show ${r#*:}:src/iblkit/gpu/shaders/bc7_encode.wgsl > .devtmp/bc7k/${r%%:*}.wgsl; done
+k=src/iblkit/gpu/shaders/bc7_encode.wgsl
+sed 's/for (var c = params.early; c < params.candidates; c++) {/for (var c = params.candidates; c < params.candidates; c++) {/' $k > /tmp/noest.wgsl
+sed 's/^    if bound > 0.0 {/    if bound < 0.0 {/' $k > /tmp/early.wgsl
+# (a variant the edit missed would time this kernel against itself: say so and stop)
+cmp -s $k /tmp/noest.wgsl || cmp -s $k /tmp/early.wgsl && { echo "29k: a variant edit missed" | tee -a $L; exit 1; }
+cp /tmp/noest.wgsl /tmp/early.wgsl .devtmp/bc7k/
+for r in head rgbrank two rot noest early; do
   rm -rf /tmp/tree_$r && mkdir -p /tmp/tree_$r && cp -r src/iblkit /tmp/tree_$r/ \
     && cp .devtmp/bc7k/$r.wgsl /tmp/tree_$r/iblkit/gpu/shaders/bc7_encode.wgsl
   q=fast,default; [ $r = head ] && q=fast,default,best
   sec bc7 gpu sustained: this kernel against $r
   timeout 100 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_$r --timeout 45 --budget 95 --param sizes=1024,4096 --param quality=$q --param bc5=no --out /tmp/bc7_$r 2>&1 | tee -a $L; st $?
 done
-tar -C /tmp -czf $OUT/bc7k.tgz bc7_head bc7_m2 bc7_two bc7_rot bc7_noest bc7_early 2>/dev/null
+tar -C /tmp -czf $OUT/bc7k.tgz bc7_head bc7_rgbrank bc7_two bc7_rot bc7_noest bc7_early 2>/dev/null
 sec tests on this driver: GPU BC7
 # (the benchmark's grey-chain test reads the shared roughness map, which the carry lacks)
 timeout 90 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 80 tests/test_bc7_gpu.py -k "not grey_chain" > $OUT/pytest29k.txt 2>&1; st $?; tail -15 $OUT/pytest29k.txt >> $L
