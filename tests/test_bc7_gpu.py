@@ -310,6 +310,38 @@ def test_one_dispatch_per_chain_and_per_batch(ctx, monkeypatch):
     assert len(calls) == 1 and calls[0] == (-(-blocks // THREADS["fast"]), 1, 1)
     both = encode_bc7_levels(ctx, chain + chain, quality="fast")  # two textures, one dispatch
     assert len(calls) == 2 and both == one + one
+    # `best`: the search, then its further passes of full fits (kernel version 6), all over
+    # the same flat block list
+    encode_bc7_levels(ctx, chain, quality="best")
+    assert bc7_gpu.passes("best") == 1 + -(-(64 + 64 + 16) // bc7_gpu.PASS_CANDIDATES)
+    assert calls[2:] == [calls[0]] * bc7_gpu.passes("best")
+
+
+def test_best_fits_every_partition_of_modes_1_3_and_0_in_further_passes():
+    import iblkit.codecs.bc7_gpu as bc7_gpu
+
+    words = bc7_gpu.exhaustive_candidates("best")
+    pairs = [(int(w) & 15, (int(w) >> 8) & 0xFF) for w in words]
+    assert pairs == [(1, p) for p in range(64)] + [(3, p) for p in range(64)] + [
+        (0, p) for p in range(16)]
+    assert all(int(w) & (1 << 16) for w in words)  # partition numbers, not ranks
+    assert not any(int(w) & (NOT_OPAQUE | NOT_GREY) for w in words)
+    for quality in ("fast", "default"):
+        assert len(bc7_gpu.exhaustive_candidates(quality)) == 0
+        assert bc7_gpu.passes(quality) == 1
+
+
+def test_best_passes_only_improve_on_its_search(ctx, monkeypatch):
+    import iblkit.codecs.bc7_gpu as bc7_gpu
+
+    imgs = list(sample_images().values())
+    with_passes = encode_bc7_detailed(ctx, imgs, quality="best")[1]
+    search_only = dict(bc7_gpu.GPU_QUALITY["best"], exhaustive={})
+    monkeypatch.setitem(bc7_gpu.GPU_QUALITY, "best", search_only)
+    without = encode_bc7_detailed(ctx, imgs, quality="best")[1]
+    for a, b in zip(with_passes, without, strict=True):
+        assert np.all(a <= b)
+    assert sum(float(a.sum()) for a in with_passes) < sum(float(b.sum()) for b in without)
 
 
 
@@ -364,7 +396,8 @@ def test_twice_the_best_search_on_noise_still_writes_the_blocks_it_measured(ctx,
     once their iterations together pass 65535, silently (a block then packs a few bits of its
     endpoints and nothing else). One thread runs one block's whole search, so the search must
     stay well under it: noise (every refinement step improves, every candidate is live) with
-    `best` at twice its refinement and refits still writes what it measured."""
+    `best` at twice its refinement and refits still writes what it measured, in its search and
+    in each further pass (a pass of 48 candidates breaks the opaque noise here)."""
     import iblkit.codecs.bc7_gpu as bc7_gpu
 
     heavier = dict(bc7_gpu.GPU_QUALITY["best"])

@@ -50,10 +50,16 @@ GPU_QUALITY: dict[str, dict[str, Any]] = {
     "default": {"parts": {1: 8, 3: 4, 7: 4, 0: 2, 2: 1}, "n3": 64, "rotations": 4,
                 "iters": 1, "piters": 2, "refine": 1, "finalists": 2, "slack": 1.5,
                 "estimate": 4},
-    "best": {"parts": {1: 16, 3: 16, 7: 16, 0: 8, 2: 8}, "n3": 64, "rotations": 4,
+    "best": {"parts": {1: 16, 3: 16, 7: 16, 0: 8, 2: 16}, "n3": 64, "rotations": 4,
              "iters": 1, "piters": 2, "refine": 2, "finalists": 8, "slack": 1.5,
-             "estimate": 4},
+             "estimate": 4, "exhaustive": {1: 64, 3: 64, 0: 16}},
 }
+#: ``exhaustive`` (``best``, kernel version 6): after the search, every partition of these
+#: modes (by number, up to the count) gets the full fit, in further passes of at most
+#: PASS_CANDIDATES candidates each, so that one invocation's loops stay under lavapipe's cap
+#: with room for twice the effort (docs/textures.md). Version 1 fitted every two-subset
+#: partition too; without that, `best` stayed 0.03 dB below it on the corpus.
+PASS_CANDIDATES = 12
 #: Blocks per workgroup (one thread each) per quality: 128 ran 5-6 % faster than 64 on an
 #: H100 (`fast` and `default`, 4096² chains, 2026-12-24 and 2026-12-25; same bytes).
 THREADS = {"fast": 128, "default": 128, "best": 128}
@@ -61,7 +67,8 @@ THREADS = {"fast": 128, "default": 128, "best": 128}
 PARAMS = np.dtype([(n, "<u4") for n in ("blocks", "levels", "candidates", "early", "iters",
                                         "piters", "refine", "finalists", "k1", "k2", "k0",
                                         "k3")]
-                  + [("slack", "<f4")] + [(n, "<u4") for n in ("n3", "estimate")])
+                  + [("slack", "<f4")]
+                  + [(n, "<u4") for n in ("n3", "estimate", "pass_first", "pass_count")])
 #: Search order: mode 6 first, then 5, 4, the two-subset modes and the three-subset ones.
 ORDER = (6, 5, 4, 1, 3, 7, 0, 2)
 _BY_NUMBER = 1 << 16  # candidate flag: the argument is a partition number, not a rank
@@ -78,7 +85,7 @@ _PARTITIONS = {0: 16, 1: 64, 2: 64, 3: 64, 7: 64}  # partitions each mode may us
 
 #: Bump when the kernel changes the bytes it writes (the encoder's version also carries
 #: :func:`kernel_digest`, so a WGSL or preset edit changes cache keys even without a bump).
-KERNEL_VERSION = 5
+KERNEL_VERSION = 6
 BLOCK_BYTES = 16
 
 
@@ -125,6 +132,23 @@ def candidates(quality: str, modes: Collection[int] = ORDER) -> np.ndarray:
                 flag |= NOT_OPAQUE
             out += [mode | p << 8 | flag for p in range(count)]
     return np.array(out, np.uint32)
+
+
+def exhaustive_candidates(quality: str, modes: Collection[int] = ORDER) -> np.ndarray:
+    """The further passes' candidates (``exhaustive`` in the quality's settings): each
+    partition by number, as :func:`candidates` words; empty where the quality has none."""
+    counts = GPU_QUALITY[quality].get("exhaustive", {})
+    out = []
+    for mode in ORDER:
+        if mode in counts and mode in modes:
+            flag = _BY_NUMBER | (NOT_OPAQUE if mode == 7 and 3 in modes else 0)
+            out += [mode | p << 8 | flag for p in range(min(counts[mode], _PARTITIONS[mode]))]
+    return np.array(out, np.uint32)
+
+
+def passes(quality: str, modes: Collection[int] = ORDER) -> int:
+    """Dispatches per submission of a quality: the search and its further passes."""
+    return 1 + -(-len(exhaustive_candidates(quality, modes)) // PASS_CANDIDATES)
 
 
 def _rotation_flags(rotation: int, rotations: int) -> int:
@@ -207,6 +231,8 @@ def record_bc7(
         raise UsageError(f"bc7 threads {tpb}", "use 16, 32, 64 or 128")
     q = GPU_QUALITY[quality]
     cand = candidates(quality, modes)
+    more = exhaustive_candidates(quality, modes)
+    words = np.concatenate([cand, more])
     k1, k2, k0, k3 = rank_counts(quality, modes)
     flat = flat_blocks(ctx, levels)
     n = flat.blocks
@@ -215,16 +241,22 @@ def record_bc7(
     free = {} if exact_alpha else {"EXACT_ALPHA": 0}
     pipeline = ctx.pipeline("bc7_encode", TPB=tpb, **free)
     early = int(np.isin(cand & 15, (4, 5, 6)).sum())  # they lead the list (ORDER)
-    params = uniform(ctx, "bc7_encode", "params", PARAMS, blocks=n, levels=len(levels),
-                     candidates=len(cand), early=early, iters=q["iters"], piters=q["piters"],
-                     refine=q["refine"], finalists=q["finalists"], k2=k2, k0=k0,
-                     k3=k3, slack=q["slack"], n3=q["n3"],
-                     estimate=q.get("estimate", 0), k1=k1)
-    group = bind(ctx, pipeline, "bc7_encode", params=params, src=flat.texels, levels=flat.table,
-                 cands=_cached(ctx, ("cands", cand.tobytes()), lambda: cand),
-                 tables=_cached(ctx, "tables", table_words), out=out, errs=errs)
-    record_pass(enc, pipeline, group, split_workgroups(-(-n // tpb)), timer=timer,
-                name="bc7")
+    cands = _cached(ctx, ("cands", words.tobytes()), lambda: words)
+    tables = _cached(ctx, "tables", table_words)
+    # the search, then the further passes (each its own dispatch: barriers between them)
+    slices = [(0, 0)] + [(len(cand) + a, min(PASS_CANDIDATES, len(more) - a))
+                         for a in range(0, len(more), PASS_CANDIDATES)]
+    for first, count in slices:
+        params = uniform(ctx, "bc7_encode", "params", PARAMS, blocks=n, levels=len(levels),
+                         candidates=len(cand), early=early, iters=q["iters"],
+                         piters=q["piters"], refine=q["refine"], finalists=q["finalists"],
+                         k2=k2, k0=k0, k3=k3, slack=q["slack"], n3=q["n3"],
+                         estimate=q.get("estimate", 0), k1=k1, pass_first=first,
+                         pass_count=count)
+        group = bind(ctx, pipeline, "bc7_encode", params=params, src=flat.texels,
+                     levels=flat.table, cands=cands, tables=tables, out=out, errs=errs)
+        record_pass(enc, pipeline, group, split_workgroups(-(-n // tpb)), timer=timer,
+                    name="bc7" if count == 0 else f"bc7 pass {first - len(cand)}")
 
     def finish(raw: list[bytes]) -> Any:
         blocks = flat.split(raw[0], BLOCK_BYTES)

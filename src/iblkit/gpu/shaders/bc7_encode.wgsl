@@ -25,6 +25,9 @@
 //    mode 1's best-ranked partition gets the full fit too, if its ranking cost is below
 //    a quarter of that error (kernel version 3: estimates cannot see the exact fits that
 //    refinement finds).
+// 5. Further passes (kernel version 6, `best`), each a dispatch of its own: full fits of
+//    partitions by number, a slice of them per pass, against the block the passes before
+//    left in `out` and `errs`.
 // The least full error wins, ties to the earlier candidate. Opaque blocks decode with alpha
 // exactly 255: modes 6 and 7 keep both p-bits 1 there, the others reach 255 by construction;
 // candidates flagged by the host are skipped on blocks of alpha 255 (mode 7 where mode 3 is
@@ -53,6 +56,8 @@ struct Params {
     n3: u32,         // three-subset partitions ranked (16 or 64)
     estimate: u32,   // bit 0: estimates search the palette exactly; bit 1: every p-bit
                      // combination; bit 2: modes 6, 5, 4 get full fits, not estimates
+    pass_first: u32, // a further pass (pass_count > 0): full fits of the candidates
+    pass_count: u32, // [pass_first, pass_first + pass_count) from the block `out` holds
 }
 
 //!include block_levels
@@ -811,6 +816,24 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         grey = grey && ((w ^ (w >> 8u)) & 0xFFFFu) == 0u;
     }
     opaque = EXACT_ALPHA && all255;
+    // A further pass (`best`: partitions by number): full fits against the block so far. Its
+    // own invocation, so that the whole search stays under lavapipe's loop cap per invocation.
+    if params.pass_count > 0u {
+        var kept = errs[g];
+        var kept_block = out[g];
+        let last = params.pass_first + params.pass_count;
+        for (var c = params.pass_first; c < last && kept > 0.0; c++) {
+            if skipped(cands[c], all255, grey) { continue; }
+            let e = try_candidate(c, kept, true);
+            if e < kept {
+                kept = e;
+                kept_block = cand_block;
+            }
+        }
+        out[g] = kept_block;
+        errs[g] = kept;
+        return;
+    }
     // 1. The candidates without partitions (modes 6, 5, 4): full fits (estimate bit 2) or
     // estimates; the best full one is the block so far, ties to the earlier candidate.
     let early_full = (params.estimate & 4u) != 0u;
