@@ -170,7 +170,8 @@ tar -C /tmp -czf $OUT/bc5h.tgz bc5h 2>/dev/null
 fi
 if [ "$part" = 29k ]; then
 # issue 29 (~6 min): this tree's BC7 kernel (version 5: the ranking without divisions per texel,
-# the decode with the 64 folded in; not yet timed on a GPU) against variants, each a tree of this
+# the decode with the 64 folded in; version 6: `best`'s further passes; neither yet timed on a
+# GPU) against variants, each a tree of this
 # src/ with that kernel put back: head (432cfb4, version 4 with float texels), rgbrank
 # (b0cc8ef: partitions ranked on RGB alone, 3x3 moments), two (1106ed4: the palette search over
 # the two entries around each place, not three), rot (e667ab4: the texels rotated once per mode
