@@ -169,30 +169,47 @@ timeout 300 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --bas
 tar -C /tmp -czf $OUT/bc5h.tgz bc5h 2>/dev/null
 fi
 if [ "$part" = 29k ]; then
-# issue 29 (~6 min): this tree's BC7 kernel (version 5: the ranking without divisions per texel,
+# issue 29 (~8 min): this tree's BC7 kernel (version 5: the ranking without divisions per texel,
 # the decode with the 64 folded in; version 6: `best`'s further passes; neither yet timed on a
-# GPU) against variants, each a tree of this
-# src/ with that kernel put back: head (432cfb4, version 4 with float texels), rgbrank
-# (b0cc8ef: partitions ranked on RGB alone, 3x3 moments), two (1106ed4: the palette search over
-# the two entries around each place, not three), rot (e667ab4: the texels rotated once per mode
-# 4/5 candidate, same bytes), noest and early (this kernel without the partitioned estimates,
-# and without the ranking too: where the time goes; other bytes), sustained; then the GPU BC7
-# tests. First, here:
+# GPU) against variants, each a tree of this src/ with that kernel put back (`fast`, `default`:
+# one dispatch; the variants get version 6's two Params members, which those presets leave 0):
+# head (432cfb4, version 4 with float texels), rgbrank (b0cc8ef: partitions ranked on RGB
+# alone, 3x3 moments), two (1106ed4: the palette search over the two entries around each place,
+# not three), rot (e667ab4: the texels rotated once per mode 4/5 candidate, same bytes), noest
+# and early (this kernel without the partitioned estimates, and without the ranking too: where
+# the time goes; other bytes), sustained; then `best` against version 5's whole tree (its own
+# host code: one dispatch), then the GPU BC7 tests. First, here:
 #   mkdir -p .devtmp/bc7k && for r in head:432cfb4 rgbrank:b0cc8ef two:1106ed4 rot:e667ab4; do git show ${r#*:}:src/iblkit/gpu/shaders/bc7_encode.wgsl > .devtmp/bc7k/${r%%:*}.wgsl; done
+#   rm -rf /tmp/v5 && mkdir -p /tmp/v5 && git archive e86e57b src | tar -x -C /tmp/v5 && rm -rf /tmp/v5/src/iblkit/data && tar -C /tmp/v5 -czf .devtmp/v5src.tgz src
 k=src/iblkit/gpu/shaders/bc7_encode.wgsl
 sed 's/for (var c = params.early; c < params.candidates; c++) {/for (var c = params.candidates; c < params.candidates; c++) {/' $k > /tmp/noest.wgsl
 sed 's/^    if bound > 0.0 {/    if bound < 0.0 {/' $k > /tmp/early.wgsl
 # (a variant the edit missed would time this kernel against itself: say so and stop)
 cmp -s $k /tmp/noest.wgsl || cmp -s $k /tmp/early.wgsl && { echo "29k: a variant edit missed" | tee -a $L; exit 1; }
 cp /tmp/noest.wgsl /tmp/early.wgsl .devtmp/bc7k/
+for r in head rgbrank two rot; do
+  python3 - .devtmp/bc7k/$r.wgsl <<'PY'
+import sys
+p = sys.argv[1]
+s = open(p).read()
+end = "bit 2: modes 6, 5, 4 get full fits, not estimates\n}"
+if "pass_count" not in s:
+    assert end in s, p
+    s = s.replace(end, end[:-1] + "    pass_first: u32,\n    pass_count: u32,\n}")
+open(p, "w").write(s)
+PY
+  [ $? = 0 ] || { echo "29k: $r: Params not extended" | tee -a $L; exit 1; }
+done
 for r in head rgbrank two rot noest early; do
   rm -rf /tmp/tree_$r && mkdir -p /tmp/tree_$r && cp -r src/iblkit /tmp/tree_$r/ \
     && cp .devtmp/bc7k/$r.wgsl /tmp/tree_$r/iblkit/gpu/shaders/bc7_encode.wgsl
-  q=fast,default; [ $r = head ] && q=fast,default,best
   sec bc7 gpu sustained: this kernel against $r
-  timeout 100 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_$r --timeout 45 --budget 95 --param sizes=1024,4096 --param quality=$q --param bc5=no --out /tmp/bc7_$r 2>&1 | tee -a $L; st $?
+  timeout 100 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_$r --timeout 45 --budget 95 --param sizes=1024,4096 --param quality=fast,default --param bc5=no --out /tmp/bc7_$r 2>&1 | tee -a $L; st $?
 done
-tar -C /tmp -czf $OUT/bc7k.tgz bc7_head bc7_rgbrank bc7_two bc7_rot bc7_noest bc7_early 2>/dev/null
+sec bc7 gpu best: version 6 against version 5 '(e86e57b)'
+rm -rf /tmp/v5 && mkdir -p /tmp/v5 && tar -C /tmp/v5 -xzf .devtmp/v5src.tgz && ln -s $PWD/src/iblkit/data /tmp/v5/src/iblkit/data
+timeout 110 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/v5/src --timeout 50 --budget 105 --param sizes=1024,4096 --param quality=best --param bc5=no --out /tmp/bc7_best 2>&1 | tee -a $L; st $?
+tar -C /tmp -czf $OUT/bc7k.tgz bc7_head bc7_rgbrank bc7_two bc7_rot bc7_noest bc7_early bc7_best 2>/dev/null
 sec tests on this driver: GPU BC7
 # (the benchmark's grey-chain test reads the shared roughness map, which the carry lacks)
 timeout 90 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 80 tests/test_bc7_gpu.py -k "not grey_chain" > $OUT/pytest29k.txt 2>&1; st $?; tail -15 $OUT/pytest29k.txt >> $L
