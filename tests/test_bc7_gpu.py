@@ -326,6 +326,8 @@ def test_best_fits_every_partition_of_modes_1_3_and_0_in_further_passes():
         (0, p) for p in range(16)]
     assert all(int(w) & (1 << 16) for w in words)  # partition numbers, not ranks
     assert not any(int(w) & (NOT_OPAQUE | NOT_GREY) for w in words)
+    # a pass's candidates are its finalists: at most 16 (MAX_RANK) fit the kernel's list
+    assert 1 <= bc7_gpu.PASS_CANDIDATES <= 16
     for quality in ("fast", "default"):
         assert len(bc7_gpu.exhaustive_candidates(quality)) == 0
         assert bc7_gpu.passes(quality) == 1

@@ -56,8 +56,9 @@ GPU_QUALITY: dict[str, dict[str, Any]] = {
 }
 #: ``exhaustive`` (``best``, kernel version 6): after the search, every partition of these
 #: modes (by number, up to the count) gets the full fit, in further passes of at most
-#: PASS_CANDIDATES candidates each, so that one invocation's loops stay under lavapipe's cap
-#: with room for twice the effort (docs/textures.md). Version 1 fitted every two-subset
+#: PASS_CANDIDATES candidates each (the pass's finalists: at most 16), so that one
+#: invocation's loops stay under lavapipe's cap with room for twice the effort
+#: (docs/textures.md). Version 1 fitted every two-subset
 #: partition too; without that, `best` stayed 0.03 dB below it on the corpus.
 PASS_CANDIDATES = 12
 #: Blocks per workgroup (one thread each) per quality: 128 ran 5-6 % faster than 64 on an

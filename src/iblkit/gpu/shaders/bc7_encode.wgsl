@@ -816,24 +816,6 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         grey = grey && ((w ^ (w >> 8u)) & 0xFFFFu) == 0u;
     }
     opaque = EXACT_ALPHA && all255;
-    // A further pass (`best`: partitions by number): full fits against the block so far. Its
-    // own invocation, so that the whole search stays under lavapipe's loop cap per invocation.
-    if params.pass_count > 0u {
-        var kept = errs[g];
-        var kept_block = out[g];
-        let last = params.pass_first + params.pass_count;
-        for (var c = params.pass_first; c < last && kept > 0.0; c++) {
-            if skipped(cands[c], all255, grey) { continue; }
-            let e = try_candidate(c, kept, true);
-            if e < kept {
-                kept = e;
-                kept_block = cand_block;
-            }
-        }
-        out[g] = kept_block;
-        errs[g] = kept;
-        return;
-    }
     // 1. The candidates without partitions (modes 6, 5, 4): full fits (estimate bit 2) or
     // estimates; the best full one is the block so far, ties to the earlier candidate.
     let early_full = (params.estimate & 4u) != 0u;
@@ -841,7 +823,21 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     var block = vec4<u32>(0u);
     finals.n = 0u;
     var bound = BIG;
-    for (var c = 0u; c < params.early && best > 0.0; c++) {
+    // A further pass (`best`: partitions by number) skips the search: its candidates are the
+    // finalists, fitted against the block the passes before left (its own invocation, so that
+    // the whole search stays under lavapipe's loop cap per invocation).
+    let further = params.pass_count > 0u;
+    if further {
+        best = errs[g];
+        block = out[g];
+        for (var c = params.pass_first; c < params.pass_first + params.pass_count; c++) {
+            if !skipped(cands[c], all255, grey) {
+                finals.id[finals.n] = c;
+                finals.n += 1u;
+            }
+        }
+    }
+    for (var c = 0u; c < select(params.early, 0u, further) && best > 0.0; c++) {
         if skipped(cands[c], all255, grey) { continue; }
         // (full fits stop once they reach the best so far: they could not replace it)
         let e = try_candidate(c, select(BIG, best, early_full), early_full);
@@ -853,7 +849,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         bound = min(bound, e);
     }
     // 2. Rank the partitions by their estimated errors (per index precision).
-    if bound > 0.0 {
+    if bound > 0.0 && !further {
         // (the block's mean and moments only now: fewer registers live through the fits above)
         var mean = vec4<f32>(0.0);
         for (var i = 0u; i < 16u; i++) { mean += texel(i); }
