@@ -183,7 +183,7 @@ if [ "$part" = 29k ]; then
 #   rm -rf /tmp/v5 && mkdir -p /tmp/v5 && git archive e86e57b src | tar -x -C /tmp/v5 && rm -rf /tmp/v5/src/iblkit/data && tar -C /tmp/v5 -czf .devtmp/v5src.tgz src
 k=src/iblkit/gpu/shaders/bc7_encode.wgsl
 sed 's/for (var c = params.early; c < params.candidates; c++) {/for (var c = params.candidates; c < params.candidates; c++) {/' $k > /tmp/noest.wgsl
-sed 's/^    if bound > 0.0 {/    if bound < 0.0 {/' $k > /tmp/early.wgsl
+sed 's/^    if bound > 0.0 \&\& !further {/    if bound < 0.0 \&\& !further {/' $k > /tmp/early.wgsl
 # (a variant the edit missed would time this kernel against itself: say so and stop)
 cmp -s $k /tmp/noest.wgsl || cmp -s $k /tmp/early.wgsl && { echo "29k: a variant edit missed" | tee -a $L; exit 1; }
 cp /tmp/noest.wgsl /tmp/early.wgsl .devtmp/bc7k/
