@@ -128,10 +128,7 @@ def candidates(quality: str, modes: Collection[int] = ORDER) -> np.ndarray:
                     for r in range(q["rotations"]) for im in range(2 if mode == 4 else 1)]
         else:
             count = min(q["parts"][mode], _PARTITIONS[mode])
-            flag = _BY_NUMBER if count >= _PARTITIONS[mode] else 0
-            if mode == 7 and 3 in modes:
-                flag |= NOT_OPAQUE
-            out += [mode | p << 8 | flag for p in range(count)]
+            out += _partition_words(mode, count, count >= _PARTITIONS[mode], modes)
     return np.array(out, np.uint32)
 
 
@@ -139,12 +136,19 @@ def exhaustive_candidates(quality: str, modes: Collection[int] = ORDER) -> np.nd
     """The further passes' candidates (``exhaustive`` in the quality's settings): each
     partition by number, as :func:`candidates` words; empty where the quality has none."""
     counts = GPU_QUALITY[quality].get("exhaustive", {})
-    out = []
+    out: list[int] = []
     for mode in ORDER:
         if mode in counts and mode in modes:
-            flag = _BY_NUMBER | (NOT_OPAQUE if mode == 7 and 3 in modes else 0)
-            out += [mode | p << 8 | flag for p in range(min(counts[mode], _PARTITIONS[mode]))]
+            out += _partition_words(mode, min(counts[mode], _PARTITIONS[mode]), True, modes)
     return np.array(out, np.uint32)
+
+
+def _partition_words(mode: int, count: int, by_number: bool, modes: Collection[int]) -> list[int]:
+    """Words of a partitioned mode's first ``count`` ranks (or partition numbers)."""
+    flag = _BY_NUMBER if by_number else 0
+    if mode == 7 and 3 in modes:
+        flag |= NOT_OPAQUE  # mode 3 stands in for it on opaque blocks
+    return [mode | p << 8 | flag for p in range(count)]
 
 
 def passes(quality: str, modes: Collection[int] = ORDER) -> int:

@@ -226,12 +226,13 @@ fn quantize(x: vec4<f32>, cb: u32, ab: u32, has_p: bool, p: u32) -> vec4<u32> {
 // --- index selection and error ----------------------------------------------------------------
 
 // Decoded palette entry of weight w (of 64) between endpoints e0, e1, in floats, from
-// base = 64 e0 + 32 and diff = e1 - e0: the format's (e0 (64 - w) + e1 w + 32) >> 6 exactly
-// (every value an integer below 2^15, the division by 64 exact), without the four
-// integer-to-float conversions per entry of the integer form (NVIDIA runs conversions at an
-// eighth of its float rate, integer products at half) and with one product per channel.
-fn decode_ch(base: vec4<f32>, diff: vec4<f32>, w: f32) -> vec4<f32> {
-    return floor(base + diff * w);
+// base = e0 + 1/2 and step = (e1 - e0) / 64: the format's (e0 (64 - w) + e1 w + 32) >> 6
+// exactly (base + step w is that numerator, an integer below 2^15, over 64: exact in f32,
+// fused or not), without the four integer-to-float conversions per entry of the integer form
+// (NVIDIA runs conversions at an eighth of its float rate, integer products at half) and with
+// one product per channel.
+fn decode_ch(base: vec4<f32>, step: vec4<f32>, w: f32) -> vec4<f32> {
+    return floor(base + step * w);
 }
 
 // Squared error (channels in `cm`) of the texels of subset `s` against the palette of decoded
