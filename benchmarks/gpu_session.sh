@@ -200,7 +200,8 @@ open(p, "w").write(s)
 PY
   [ $? = 0 ] || { echo "29k: $r: Params not extended" | tee -a $L; exit 1; }
 done
-for r in head rgbrank two rot noest early; do
+# the rows that say where the time goes first, then best and the tests; the experiments last
+for r in head noest early; do
   rm -rf /tmp/tree_$r && mkdir -p /tmp/tree_$r && cp -r src/iblkit /tmp/tree_$r/ \
     && cp .devtmp/bc7k/$r.wgsl /tmp/tree_$r/iblkit/gpu/shaders/bc7_encode.wgsl
   sec bc7 gpu sustained: this kernel against $r
@@ -209,10 +210,18 @@ done
 sec bc7 gpu best: version 6 against version 5 '(e86e57b)'
 rm -rf /tmp/v5 && mkdir -p /tmp/v5 && tar -C /tmp/v5 -xzf .devtmp/v5src.tgz && ln -s $PWD/src/iblkit/data /tmp/v5/src/iblkit/data
 timeout 110 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/v5/src --timeout 50 --budget 105 --param sizes=1024,4096 --param quality=best --param bc5=no --out /tmp/bc7_best 2>&1 | tee -a $L; st $?
-tar -C /tmp -czf $OUT/bc7k.tgz bc7_head bc7_rgbrank bc7_two bc7_rot bc7_noest bc7_early bc7_best 2>/dev/null
 sec tests on this driver: GPU BC7
 # (the benchmark's grey-chain test reads the shared roughness map, which the carry lacks)
 timeout 90 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 80 tests/test_bc7_gpu.py -k "not grey_chain" > $OUT/pytest29k.txt 2>&1; st $?; tail -15 $OUT/pytest29k.txt >> $L
+# (the records so far, in case the call's limit cuts the experiments short)
+tar -C /tmp -czf $OUT/bc7k.tgz bc7_head bc7_rgbrank bc7_two bc7_rot bc7_noest bc7_early bc7_best 2>/dev/null
+for r in rot two rgbrank; do
+  rm -rf /tmp/tree_$r && mkdir -p /tmp/tree_$r && cp -r src/iblkit /tmp/tree_$r/ \
+    && cp .devtmp/bc7k/$r.wgsl /tmp/tree_$r/iblkit/gpu/shaders/bc7_encode.wgsl
+  sec bc7 gpu sustained: this kernel against $r
+  timeout 100 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_$r --timeout 45 --budget 95 --param sizes=1024,4096 --param quality=fast,default --param bc5=no --out /tmp/bc7_$r 2>&1 | tee -a $L; st $?
+done
+tar -C /tmp -czf $OUT/bc7k.tgz bc7_head bc7_rgbrank bc7_two bc7_rot bc7_noest bc7_early bc7_best 2>/dev/null
 fi
 if [ "$part" = 29f ]; then
 # issue 29 item 3 (~5 min): the host's share cut (2026-12-25 06:00-06:30) against the tree
