@@ -169,26 +169,28 @@ timeout 300 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --bas
 tar -C /tmp -czf $OUT/bc5h.tgz bc5h 2>/dev/null
 fi
 if [ "$part" = 29k ]; then
-# issue 29 (~8 min): this tree's BC7 kernel (version 5: the ranking without divisions per texel,
-# the decode with the 64 folded in; version 6: `best`'s further passes; neither yet timed on a
-# GPU) against variants, each a tree of this src/ with that kernel put back (`fast`, `default`:
-# one dispatch; the variants get version 6's two Params members, which those presets leave 0):
-# head (432cfb4, version 4 with float texels), rgbrank (b0cc8ef: partitions ranked on RGB
-# alone, 3x3 moments), two (1106ed4: the palette search over the two entries around each place,
-# not three), rot (e667ab4: the texels rotated once per mode 4/5 candidate, same bytes), noest
-# and early (this kernel without the partitioned estimates, and without the ranking too: where
-# the time goes; other bytes), sustained; then `best` against version 5's whole tree (its own
-# host code: one dispatch), then the GPU BC7 tests. First, here:
-#   mkdir -p .devtmp/bc7k && for r in head:432cfb4 rgbrank:b0cc8ef two:1106ed4 rot:e667ab4; do git show ${r#*:}:src/iblkit/gpu/shaders/bc7_encode.wgsl > .devtmp/bc7k/${r%%:*}.wgsl; done
+# issue 29 (~7 min): BC7 kernel variants, all of one tree's host code (kernel version 6),
+# alternated in one process by .devtmp/kt.py (an experiment script, not the harness: the
+# harness times one tree against one base): this tree's kernel (the subsets of a candidate
+# fitted in lockstep, texels outside a fit's channels read as 255), v5 (the kernel before it,
+# 69b254e), fused (lockstep alone), m255nots / m255rank2 / m255nots_wg (this kernel with the
+# ranking's places recomputed, not stored / the ranking by subset masks, other bytes / and the
+# texels in workgroup memory), nots and wg on v5, noest and early (this kernel without the
+# partitioned estimates, and without the ranking too: where the time goes; other bytes),
+# head (432cfb4, version 4 with float texels), rot (e667ab4: the texels rotated once per
+# mode 4/5 candidate); then `best`; then the harness: this tree against head's, `best`
+# against version 5's whole tree (e86e57b), then the GPU BC7 tests. First, here:
+#   mkdir -p .devtmp/bc7k && for r in head:432cfb4 rot:e667ab4 v5:69b254e; do git show ${r#*:}:src/iblkit/gpu/shaders/bc7_encode.wgsl > .devtmp/bc7k/${r%%:*}.wgsl; done
+#   (the other variants: edits of this kernel and v5, made by hand, in .devtmp/bc7k)
 #   rm -rf /tmp/v5 && mkdir -p /tmp/v5 && git archive e86e57b src | tar -x -C /tmp/v5 && rm -rf /tmp/v5/src/iblkit/data && tar -C /tmp/v5 -czf .devtmp/v5src.tgz src
 k=src/iblkit/gpu/shaders/bc7_encode.wgsl
-sed 's/for (var c = params.early; c < params.candidates; c++) {/for (var c = params.candidates; c < params.candidates; c++) {/' $k > /tmp/noest.wgsl
-sed 's/^    if bound > 0.0 \&\& !further {/    if bound < 0.0 \&\& !further {/' $k > /tmp/early.wgsl
+B=.devtmp/bc7k
+sed 's/for (var c = params.early; c < params.candidates; c++) {/for (var c = params.candidates; c < params.candidates; c++) {/' $k > $B/noest.wgsl
+sed 's/^    if bound > 0.0 \&\& !further {/    if bound < 0.0 \&\& !further {/' $k > $B/early.wgsl
 # (a variant the edit missed would time this kernel against itself: say so and stop)
-cmp -s $k /tmp/noest.wgsl || cmp -s $k /tmp/early.wgsl && { echo "29k: a variant edit missed" | tee -a $L; exit 1; }
-cp /tmp/noest.wgsl /tmp/early.wgsl .devtmp/bc7k/
-for r in head rgbrank two rot; do
-  python3 - .devtmp/bc7k/$r.wgsl <<'PY'
+cmp -s $k $B/noest.wgsl || cmp -s $k $B/early.wgsl && { echo "29k: a variant edit missed" | tee -a $L; exit 1; }
+for r in head rot; do
+  python3 - $B/$r.wgsl <<'PY'
 import sys
 p = sys.argv[1]
 s = open(p).read()
@@ -200,28 +202,20 @@ open(p, "w").write(s)
 PY
   [ $? = 0 ] || { echo "29k: $r: Params not extended" | tee -a $L; exit 1; }
 done
-# the rows that say where the time goes first, then best and the tests; the experiments last
-for r in head noest early; do
-  rm -rf /tmp/tree_$r && mkdir -p /tmp/tree_$r && cp -r src/iblkit /tmp/tree_$r/ \
-    && cp .devtmp/bc7k/$r.wgsl /tmp/tree_$r/iblkit/gpu/shaders/bc7_encode.wgsl
-  sec bc7 gpu sustained: this kernel against $r
-  timeout 100 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_$r --timeout 45 --budget 95 --param sizes=1024,4096 --param quality=fast,default --param bc5=no --out /tmp/bc7_$r 2>&1 | tee -a $L; st $?
-done
-sec bc7 gpu best: version 6 against version 5 '(e86e57b)'
-rm -rf /tmp/v5 && mkdir -p /tmp/v5 && tar -C /tmp/v5 -xzf .devtmp/v5src.tgz && ln -s $PWD/src/iblkit/data /tmp/v5/src/iblkit/data
-timeout 110 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/v5/src --timeout 50 --budget 105 --param sizes=1024,4096 --param quality=best --param bc5=no --out /tmp/bc7_best 2>&1 | tee -a $L; st $?
+sec bc7 kernel variants alternated, 4096² chain, fast and default
+timeout 260 python3 .devtmp/kt.py 4096 fast,default 5 240 $k $B/v5.wgsl $B/fused.wgsl $B/m255nots.wgsl $B/m255rank2.wgsl $B/m255nots_wg.wgsl $B/nots.wgsl $B/wg.wgsl $B/noest.wgsl $B/early.wgsl $B/head.wgsl $B/rot.wgsl 2>&1 | tee -a $L; st $?
+sec bc7 kernel variants alternated, 4096² chain, best
+timeout 100 python3 .devtmp/kt.py 4096 best 3 90 $k $B/v5.wgsl $B/m255nots.wgsl 2>&1 | tee -a $L; st $?
+sec bc7 gpu sustained: this tree against head '(432cfb4)'
+rm -rf /tmp/tree_head && mkdir -p /tmp/tree_head && cp -r src/iblkit /tmp/tree_head/ && cp $B/head.wgsl /tmp/tree_head/iblkit/gpu/shaders/bc7_encode.wgsl
+timeout 100 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_head --timeout 45 --budget 95 --param sizes=1024,4096 --param quality=fast,default --param bc5=no --out /tmp/bc7_head 2>&1 | tee -a $L; st $?
 sec tests on this driver: GPU BC7
 # (the benchmark's grey-chain test reads the shared roughness map, which the carry lacks)
 timeout 90 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 80 tests/test_bc7_gpu.py -k "not grey_chain" > $OUT/pytest29k.txt 2>&1; st $?; tail -15 $OUT/pytest29k.txt >> $L
-# (the records so far, in case the call's limit cuts the experiments short)
-tar -C /tmp -czf $OUT/bc7k.tgz bc7_head bc7_rgbrank bc7_two bc7_rot bc7_noest bc7_early bc7_best 2>/dev/null
-for r in rot two rgbrank; do
-  rm -rf /tmp/tree_$r && mkdir -p /tmp/tree_$r && cp -r src/iblkit /tmp/tree_$r/ \
-    && cp .devtmp/bc7k/$r.wgsl /tmp/tree_$r/iblkit/gpu/shaders/bc7_encode.wgsl
-  sec bc7 gpu sustained: this kernel against $r
-  timeout 100 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_$r --timeout 45 --budget 95 --param sizes=1024,4096 --param quality=fast,default --param bc5=no --out /tmp/bc7_$r 2>&1 | tee -a $L; st $?
-done
-tar -C /tmp -czf $OUT/bc7k.tgz bc7_head bc7_rgbrank bc7_two bc7_rot bc7_noest bc7_early bc7_best 2>/dev/null
+sec bc7 gpu best: version 6 against version 5 '(e86e57b)'
+rm -rf /tmp/v5 && mkdir -p /tmp/v5 && tar -C /tmp/v5 -xzf .devtmp/v5src.tgz && ln -s $PWD/src/iblkit/data /tmp/v5/src/iblkit/data
+timeout 110 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/v5/src --timeout 50 --budget 105 --param sizes=1024,4096 --param quality=best --param bc5=no --out /tmp/bc7_best 2>&1 | tee -a $L; st $?
+tar -C /tmp -czf $OUT/bc7k.tgz bc7_head bc7_best 2>/dev/null
 fi
 if [ "$part" = 29f ]; then
 # issue 29 item 3 (~5 min): the host's share cut (2026-12-25 06:00-06:30) against the tree
