@@ -173,9 +173,9 @@ if [ "$part" = 29k ]; then
 # alternated in one process by .devtmp/kt.py (an experiment script, not the harness: the
 # harness times one tree against one base): this tree's kernel (the subsets of a candidate
 # fitted in lockstep, texels outside a fit's channels read as 255), v5 (the kernel before it,
-# 69b254e), fused (lockstep alone), m255nots / m255rank2 / m255nots_wg (this kernel with the
-# ranking's places recomputed, not stored / the ranking by subset masks, other bytes / and the
-# texels in workgroup memory), nots and wg on v5, noest and early (this kernel without the
+# 69b254e), fused (lockstep alone), m255nots / m255rank2 (this kernel with the ranking's places
+# recomputed, not stored / the ranking by subset masks, other bytes), nots (v5 with the places
+# recomputed; texels in workgroup memory ran 2.2x slower on 12-25), noest and early (this kernel without the
 # partitioned estimates, and without the ranking too: where the time goes; other bytes),
 # head (432cfb4, version 4 with float texels), rot (e667ab4: the texels rotated once per
 # mode 4/5 candidate); then `best`; then the harness: this tree against head's, `best`
@@ -203,7 +203,7 @@ PY
   [ $? = 0 ] || { echo "29k: $r: Params not extended" | tee -a $L; exit 1; }
 done
 sec bc7 kernel variants alternated, 4096² chain, fast and default
-timeout 260 python3 .devtmp/kt.py 4096 fast,default 5 240 $k $B/v5.wgsl $B/fused.wgsl $B/m255nots.wgsl $B/m255rank2.wgsl $B/m255nots_wg.wgsl $B/nots.wgsl $B/wg.wgsl $B/noest.wgsl $B/early.wgsl $B/head.wgsl $B/rot.wgsl 2>&1 | tee -a $L; st $?
+timeout 260 python3 .devtmp/kt.py 4096 fast,default 5 240 $k $B/v5.wgsl $B/fused.wgsl $B/m255nots.wgsl $B/m255rank2.wgsl $B/nots.wgsl $B/noest.wgsl $B/early.wgsl $B/head.wgsl $B/rot.wgsl 2>&1 | tee -a $L; st $?
 sec bc7 kernel variants alternated, 4096² chain, best
 timeout 100 python3 .devtmp/kt.py 4096 best 3 90 $k $B/v5.wgsl $B/m255nots.wgsl 2>&1 | tee -a $L; st $?
 sec bc7 gpu sustained: this tree against head '(432cfb4)'
