@@ -204,6 +204,8 @@ PY
 done
 sec bc7 kernel variants alternated, 4096² chain, fast and default
 timeout 260 python3 .devtmp/kt.py 4096 fast,default 5 240 $k $B/v5.wgsl $B/fused.wgsl $B/m255nots.wgsl $B/m255rank2.wgsl $B/nots.wgsl $B/noest.wgsl $B/early.wgsl $B/head.wgsl $B/rot.wgsl 2>&1 | tee -a $L; st $?
+sec bc7 default with less search, 4096² chain: corpus means 51.0582 as it is, piters 1: 51.0537, finalists 1: 51.0369, n3 16: 51.0302, all three: 51.0037 '(version 1: 50.99)'
+timeout 100 python3 .devtmp/kt.py 4096 default 5 90 $k "$k@piters=1" "$k@finalists=1" "$k@n3=16" "$k@piters=1;finalists=1;n3=16" 2>&1 | tee -a $L; st $?
 sec bc7 kernel variants alternated, 4096² chain, best
 timeout 100 python3 .devtmp/kt.py 4096 best 3 90 $k $B/v5.wgsl $B/m255nots.wgsl 2>&1 | tee -a $L; st $?
 sec bc7 gpu sustained: this tree against head '(432cfb4)'
