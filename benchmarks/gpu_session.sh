@@ -173,7 +173,7 @@ if [ "$part" = 29k ]; then
 # alternated in one process by .devtmp/kt.py (an experiment script, not the harness: the
 # harness times one tree against one base): this tree's kernel (the subsets of a candidate
 # fitted in lockstep, texels outside a fit's channels read as 255), v5 (the kernel before it,
-# 69b254e), fused (lockstep alone), m255nots / m255rank2 (this kernel with the ranking's places
+# 69b254e), fused (lockstep alone), sel2 (this kernel with two-subset fits selecting from two), m255nots / m255rank2 (this kernel with the ranking's places
 # recomputed, not stored / the ranking by subset masks, other bytes), nots (v5 with the places
 # recomputed; texels in workgroup memory ran 2.2x slower on 12-25), noest and early (this kernel without the
 # partitioned estimates, and without the ranking too: where the time goes; other bytes),
@@ -203,7 +203,7 @@ PY
   [ $? = 0 ] || { echo "29k: $r: Params not extended" | tee -a $L; exit 1; }
 done
 sec bc7 kernel variants alternated, 4096² chain, fast and default
-timeout 260 python3 .devtmp/kt.py 4096 fast,default 5 240 $k $B/v5.wgsl $B/fused.wgsl $B/m255nots.wgsl $B/m255rank2.wgsl $B/nots.wgsl $B/noest.wgsl $B/early.wgsl $B/head.wgsl $B/rot.wgsl 2>&1 | tee -a $L; st $?
+timeout 260 python3 .devtmp/kt.py 4096 fast,default 5 240 $k $B/v5.wgsl $B/fused.wgsl $B/sel2.wgsl $B/m255nots.wgsl $B/m255rank2.wgsl $B/nots.wgsl $B/noest.wgsl $B/early.wgsl $B/head.wgsl $B/rot.wgsl 2>&1 | tee -a $L; st $?
 sec bc7 default with less search, 4096² chain: corpus means 51.0582 as it is, piters 1: 51.0537, finalists 1: 51.0369, n3 16: 51.0302, all three: 51.0037 '(version 1: 50.99)'
 timeout 100 python3 .devtmp/kt.py 4096 default 5 90 $k "$k@piters=1" "$k@finalists=1" "$k@n3=16" "$k@piters=1;finalists=1;n3=16" 2>&1 | tee -a $L; st $?
 sec bc7 kernel variants alternated, 4096² chain, best
