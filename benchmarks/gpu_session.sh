@@ -2,7 +2,7 @@
 # Every GPU figure the open issues need, in two device calls of under 10 minutes each (a call's
 # limit): `bash benchmarks/gpu_session.sh 1`, then, on the same warm machine when device time
 # is left, `bash benchmarks/gpu_session.sh 2` (and `3`: issue 32's host levers after i32b, about
-# 5 minutes; parts 29, 29b-29h, 29k: issue 29's kernels and batches). Sections run in priority order, each with its own time limit, so a call cut short
+# 5 minutes; parts 29, 29b-29h, 29l: issue 29's kernels and batches). Sections run in priority order, each with its own time limit, so a call cut short
 # keeps the first ones; every section prints its exit status, a benchmark that runs out of
 # time says so (and exits non-zero), and the call exits 1 when any section failed.
 # Here, first:
@@ -168,56 +168,32 @@ sec bc7 gpu sustained: BC5 version 4 against version 3, BC7 fast and default
 timeout 300 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_host29 --timeout 140 --budget 145 --param sizes=1024,2048,4096 --param quality=fast,default --param bc5-normal=yes --param passes=20 --out /tmp/bc5h 2>&1 | tee -a $L; st $?
 tar -C /tmp -czf $OUT/bc5h.tgz bc5h 2>/dev/null
 fi
-if [ "$part" = 29k ]; then
-# issue 29 (~7 min): BC7 kernel variants, all of one tree's host code (kernel version 6),
-# alternated in one process by .devtmp/kt.py (an experiment script, not the harness: the
-# harness times one tree against one base): this tree's kernel (the subsets of a candidate
-# fitted in lockstep, texels outside a fit's channels read as 255), v5 (the kernel before it,
-# 69b254e), fused (lockstep alone), sel2 (this kernel with two-subset fits selecting from two), m255nots / m255rank2 (this kernel with the ranking's places
-# recomputed, not stored / the ranking by subset masks, other bytes), nots (v5 with the places
-# recomputed; texels in workgroup memory ran 2.2x slower on 12-25), noest and early (this kernel without the
-# partitioned estimates, and without the ranking too: where the time goes; other bytes),
-# head (432cfb4, version 4 with float texels), rot (e667ab4: the texels rotated once per
-# mode 4/5 candidate); then `best`; then the harness: this tree against head's, `best`
-# against version 5's whole tree (e86e57b), then the GPU BC7 tests. First, here:
-#   mkdir -p .devtmp/bc7k && for r in head:432cfb4 rot:e667ab4 v5:69b254e; do git show ${r#*:}:src/iblkit/gpu/shaders/bc7_encode.wgsl > .devtmp/bc7k/${r%%:*}.wgsl; done
-#   (the other variants: edits of this kernel and v5, made by hand, in .devtmp/bc7k)
-#   rm -rf /tmp/v5 && mkdir -p /tmp/v5 && git archive e86e57b src | tar -x -C /tmp/v5 && rm -rf /tmp/v5/src/iblkit/data && tar -C /tmp/v5 -czf .devtmp/v5src.tgz src
+if [ "$part" = 29l ]; then
+# issue 29 (~5 min): BC7 kernel version 7 (a subset's axis from its widest channel's where its
+# box diagonal lies across it; `best` 3 refinement rounds) against version 6 (69b254e's
+# kernel), alternated in one process by benchmarks/bc7_variants.py (the harness times one
+# tree against one base), `default` with less search, then the harness against version
+# 6's tree, then the GPU BC7 tests (version 6 failed two of them on an H100, 2026-12-25 15:16).
+# First, here:
+#   mkdir -p .devtmp/bc7k && git show 69b254e:src/iblkit/gpu/shaders/bc7_encode.wgsl > .devtmp/bc7k/v6.wgsl
+#   git show 69b254e:src/iblkit/codecs/bc7_gpu.py > .devtmp/bc7k/v6_bc7_gpu.py
+# (version 6's tree is this src/ with those two files put back: the only ones that differ)
 k=src/iblkit/gpu/shaders/bc7_encode.wgsl
 B=.devtmp/bc7k
-sed 's/for (var c = params.early; c < params.candidates; c++) {/for (var c = params.candidates; c < params.candidates; c++) {/' $k > $B/noest.wgsl
-sed 's/^    if bound > 0.0 \&\& !further {/    if bound < 0.0 \&\& !further {/' $k > $B/early.wgsl
-# (a variant the edit missed would time this kernel against itself: say so and stop)
-cmp -s $k $B/noest.wgsl || cmp -s $k $B/early.wgsl && { echo "29k: a variant edit missed" | tee -a $L; exit 1; }
-for r in head rot; do
-  python3 - $B/$r.wgsl <<'PY'
-import sys
-p = sys.argv[1]
-s = open(p).read()
-end = "bit 2: modes 6, 5, 4 get full fits, not estimates\n}"
-if "pass_count" not in s:
-    assert end in s, p
-    s = s.replace(end, end[:-1] + "    pass_first: u32,\n    pass_count: u32,\n}")
-open(p, "w").write(s)
-PY
-  [ $? = 0 ] || { echo "29k: $r: Params not extended" | tee -a $L; exit 1; }
-done
-sec bc7 kernel variants alternated, 4096² chain, fast and default
-timeout 260 python3 .devtmp/kt.py 4096 fast,default 5 240 $k $B/v5.wgsl $B/fused.wgsl $B/sel2.wgsl $B/m255nots.wgsl $B/m255rank2.wgsl $B/nots.wgsl $B/noest.wgsl $B/early.wgsl $B/head.wgsl $B/rot.wgsl 2>&1 | tee -a $L; st $?
-sec bc7 default with less search, 4096² chain: corpus means 51.0582 as it is, piters 1: 51.0537, finalists 1: 51.0369, n3 16: 51.0302, all three: 51.0037 '(version 1: 50.99)'
-timeout 100 python3 .devtmp/kt.py 4096 default 5 90 $k "$k@piters=1" "$k@finalists=1" "$k@n3=16" "$k@piters=1;finalists=1;n3=16" 2>&1 | tee -a $L; st $?
-sec bc7 kernel variants alternated, 4096² chain, best
-timeout 100 python3 .devtmp/kt.py 4096 best 3 90 $k $B/v5.wgsl $B/m255nots.wgsl 2>&1 | tee -a $L; st $?
-sec bc7 gpu sustained: this tree against head '(432cfb4)'
-rm -rf /tmp/tree_head && mkdir -p /tmp/tree_head && cp -r src/iblkit /tmp/tree_head/ && cp $B/head.wgsl /tmp/tree_head/iblkit/gpu/shaders/bc7_encode.wgsl
-timeout 100 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_head --timeout 45 --budget 95 --param sizes=1024,4096 --param quality=fast,default --param bc5=no --out /tmp/bc7_head 2>&1 | tee -a $L; st $?
 sec tests on this driver: GPU BC7
 # (the benchmark's grey-chain test reads the shared roughness map, which the carry lacks)
-timeout 90 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 80 tests/test_bc7_gpu.py -k "not grey_chain" > $OUT/pytest29k.txt 2>&1; st $?; tail -15 $OUT/pytest29k.txt >> $L
-sec bc7 gpu best: version 6 against version 5 '(e86e57b)'
-rm -rf /tmp/v5 && mkdir -p /tmp/v5 && tar -C /tmp/v5 -xzf .devtmp/v5src.tgz && ln -s $PWD/src/iblkit/data /tmp/v5/src/iblkit/data
-timeout 110 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/v5/src --timeout 50 --budget 105 --param sizes=1024,4096 --param quality=best --param bc5=no --out /tmp/bc7_best 2>&1 | tee -a $L; st $?
-tar -C /tmp -czf $OUT/bc7k.tgz bc7_head bc7_best 2>/dev/null
+timeout 90 python3 -m pytest -q -p no:cacheprovider -n 8 --timeout 80 tests/test_bc7_gpu.py -k "not grey_chain" > $OUT/pytest29l.txt 2>&1; st $?; tail -15 $OUT/pytest29l.txt >> $L
+sec bc7 version 7 against 6 alternated, 4096² and 1024² chains, fast and default
+timeout 130 python3 benchmarks/bc7_variants.py 4096,1024 fast,default 5 120 $k $B/v6.wgsl 2>&1 | tee -a $L; st $?
+sec bc7 version 7 against 6, best
+timeout 60 python3 benchmarks/bc7_variants.py 4096 best 3 50 $k $B/v6.wgsl 2>&1 | tee -a $L; st $?
+sec bc7 default with less search, 4096²
+timeout 70 python3 benchmarks/bc7_variants.py 4096 default 5 60 $k "$k@piters=1;finalists=1;n3=16" 2>&1 | tee -a $L; st $?
+sec bc7 gpu sustained: this tree against version 6 '(69b254e)'
+rm -rf /tmp/tree_v6 && mkdir -p /tmp/tree_v6 && cp -r src/iblkit /tmp/tree_v6/ \
+  && cp $B/v6.wgsl /tmp/tree_v6/iblkit/gpu/shaders/bc7_encode.wgsl && cp $B/v6_bc7_gpu.py /tmp/tree_v6/iblkit/codecs/bc7_gpu.py
+timeout 110 python3 -m benchmarks run --no-skips --only bc7-gpu --repeat 2 --base /tmp/tree_v6 --timeout 50 --budget 105 --param sizes=1024,4096 --param quality=fast,default,best --param bc5=no --out /tmp/bc7_v6 2>&1 | tee -a $L; st $?
+tar -C /tmp -czf $OUT/bc7l.tgz bc7_v6 2>/dev/null
 fi
 if [ "$part" = 29f ]; then
 # issue 29 item 3 (~5 min): the host's share cut (2026-12-25 06:00-06:30) against the tree

@@ -372,9 +372,10 @@ def test_near_lossless_block_gets_its_exact_mode1_fit(ctx, quality):
 
 
 # Two colours whose difference, (56, -56, 0), is orthogonal to the start of the ranking's power
-# steps, (0.577, 0.577, 0.577, 0.1): every step from it is exactly 0. All values even, so of
-# all modes only mode 3 (7 bits and a p-bit per endpoint) stores both exactly, and only on the
-# partition that lays them out.
+# steps, (0.577, 0.577, 0.577, 0.1): every step from it is 0 but for rounding. All values even,
+# so of all modes only mode 3 (7 bits and a p-bit per endpoint) stores both exactly: on the
+# partition that lays them out, and on any other whose subsets' fits find the line between them
+# (kernel version 7).
 _OFF_GREY = ([100, 156, 128, 255], [156, 100, 128, 255])
 
 
@@ -387,10 +388,33 @@ def test_ranking_finds_the_partition_of_colours_off_its_start_axis(ctx, quality)
             subset = (PARTITIONS2[part] >> (2 * i)) & 3
             img[i // 4, 4 * b + i % 4] = _OFF_GREY[subset]
     (data,), (err,) = encode_bc7_detailed(ctx, [img], quality=quality)
-    # (a ranking whose steps from that start gave no axis, or NaN, kept other partitions)
+    # (a ranking whose steps from that start gave NaN kept partitions whose fits then failed;
+    # on NVIDIA the steps grew from rounding, other partitions tied with this one at cost 0,
+    # and version 6's fits of them stayed at their subsets' means: 24 on two blocks)
     np.testing.assert_array_equal(err, 0.0)
     np.testing.assert_array_equal(modes_of(data), 3)
     np.testing.assert_array_equal(both_decoders(data, 4 * len(parts), 4), img)
+
+
+@pytest.mark.parametrize("quality", ["fast", "default", "best"])
+def test_two_colours_against_each_other_fit_exactly_in_any_layout(ctx, quality):
+    """Kernel version 7: the same two colours in layouts that are no partition's (a
+    checkerboard, random halves), so every subset mixes them. Their bounding box's diagonal
+    lies across the line between them (red falls as green rises), where the power steps found
+    no axis: version 6 fitted such subsets at their mean (`fast`: squared error 9,232 on one of
+    these blocks, `default` 24 on three) and NVIDIA's driver, without lavapipe's rounding
+    noise, failed the test above the same way. Mode 3 stores both colours exactly on any
+    partition."""
+    rng = np.random.default_rng(1)
+    masks = [np.indices((4, 4)).sum(axis=0) % 2]
+    for _ in range(5):
+        half = np.zeros(16, int)
+        half[rng.permutation(16)[:8]] = 1
+        masks.append(half.reshape(4, 4))
+    img = np.concatenate([np.array(_OFF_GREY, np.uint8)[m] for m in masks], axis=1)
+    (data,), (err,) = encode_bc7_detailed(ctx, [img], quality=quality)
+    np.testing.assert_array_equal(err, 0.0)
+    np.testing.assert_array_equal(both_decoders(data, img.shape[1], 4), img)
 
 
 def test_twice_the_best_search_on_noise_still_writes_the_blocks_it_measured(ctx, monkeypatch):

@@ -51,7 +51,7 @@ GPU_QUALITY: dict[str, dict[str, Any]] = {
                 "iters": 1, "piters": 2, "refine": 1, "finalists": 2, "slack": 1.5,
                 "estimate": 4},
     "best": {"parts": {1: 16, 3: 16, 7: 16, 0: 8, 2: 16}, "n3": 64, "rotations": 4,
-             "iters": 1, "piters": 2, "refine": 2, "finalists": 8, "slack": 1.5,
+             "iters": 1, "piters": 2, "refine": 3, "finalists": 8, "slack": 1.5,
              "estimate": 4, "exhaustive": {1: 64, 3: 64, 0: 16}},
 }
 #: ``exhaustive`` (``best``, kernel version 6): after the search, every partition of these
@@ -86,7 +86,7 @@ _PARTITIONS = {0: 16, 1: 64, 2: 64, 3: 64, 7: 64}  # partitions each mode may us
 
 #: Bump when the kernel changes the bytes it writes (the encoder's version also carries
 #: :func:`kernel_digest`, so a WGSL or preset edit changes cache keys even without a bump).
-KERNEL_VERSION = 6
+KERNEL_VERSION = 7
 BLOCK_BYTES = 16
 
 

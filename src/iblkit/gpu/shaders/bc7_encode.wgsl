@@ -28,6 +28,10 @@
 // 5. Further passes (kernel version 6, `best`), each a dispatch of its own: full fits of
 //    partitions by number, a slice of them per pass, against the block the passes before
 //    left in `out` and `errs`.
+// Kernel version 7: a subset's principal axis is sought from the axis of its widest channel
+// where its bounding box's diagonal lies across it (two colours whose channels move against
+// each other: the power steps from the diagonal found nothing, or only rounding noise, which
+// NVIDIA's arithmetic lacks).
 // The least full error wins, ties to the earlier candidate. Opaque blocks decode with alpha
 // exactly 255: modes 6 and 7 keep both p-bits 1 there, the others reach 255 by construction;
 // candidates flagged by the host are skipped on blocks of alpha 255 (mode 7 where mode 3 is
@@ -143,7 +147,7 @@ fn rank_insert(l: ptr<private, Ranked>, keep: u32, id: u32, cost: f32) {
 var<private> rot: u32;                    // channel rotation of modes 4/5 (0: none)
 var<private> pword: u32;                  // subset of each texel, 2 bits per texel
 var<private> tidx: vec2<u32>;             // indices of the candidate under evaluation
-var<private> bidx: vec2<u32>;             // indices of the best step of each subset's fit
+var<private> bidx: vec2<u32>;             // indices of the best candidate of a subset fit
 var<private> cidx: vec2<u32>;             // chosen colour (or all-channel) indices
 var<private> aidx: vec2<u32>;             // chosen scalar-channel indices (modes 4/5)
 var<private> q0: array<vec4<u32>, 3>;     // quantised endpoints per subset
@@ -235,44 +239,66 @@ fn decode_ch(base: vec4<f32>, step: vec4<f32>, w: f32) -> vec4<f32> {
     return floor(base + step * w);
 }
 
-// Texel i as a fit over the channels in cm sees it: 255 in the others, which every palette
-// decodes to 255 (the mode stores no bits for them), so that their differences vanish without
-// a mask on each palette entry.
-fn fitted(i: u32, cm: vec4<f32>) -> vec4<f32> {
-    return select(vec4<f32>(255.0), px(i), cm != vec4<f32>(0.0));
-}
-
-// One texel's squared error (p from `fitted`) against a palette and its index, as floats
-// (error, index): the palette's first endpoint e0, its decode base (e0 + 1/2) and step
-// ((e1 - e0) / 64), the difference d = e1 - e0 and the index scale along it. `exact`: the
-// nearest of the projection's entry and its neighbours, else the projection's.
-fn texel_error(p: vec4<f32>, e0: vec4<f32>, base: vec4<f32>, step: vec4<f32>, d: vec4<f32>,
-               scale: f32, ib: u32, top: f32, exact: bool) -> vec2<f32> {
-    // an index, as a float
-    let guess = clamp(round(dot(p - e0, d) * scale), 0.0, top);
-    // The palette is nearly uniform: the nearest entry is the projection's or a neighbour.
-    // the projection's entry, then (exact) its neighbours, lowest index first on ties;
-    // written out, not a loop: lavapipe ends every loop of an invocation once their
-    // iterations together pass 65535 (docs/textures.md)
-    let dm = decode_ch(base, step, bc_weight_f(ib, guess)) - p;
-    var best = dot(dm, dm);
-    var bi = guess;
-    if exact {
-        if guess > 0.0 {
-            let dl = decode_ch(base, step, bc_weight_f(ib, guess - 1.0)) - p;
-            let el = dot(dl, dl);
-            if el <= best { best = el; bi = guess - 1.0; }
-        }
-        if guess < top {
-            let du = decode_ch(base, step, bc_weight_f(ib, guess + 1.0)) - p;
-            let eu = dot(du, du);
-            if eu < best { best = eu; bi = guess + 1.0; }
+// Squared error (channels in `cm`) of the texels of subset `s` against the palette of decoded
+// endpoints e0, e1 with `ib`-bit indices; the chosen indices go to tidx. `exact`: each texel
+// takes the nearest of the projection's entry and its neighbours, else the projection's. The
+// sum stops once it reaches `limit` (the caller's best: such a palette is not kept).
+fn eval_subset(s: u32, cm: vec4<f32>, e0: vec4<u32>, e1: vec4<u32>, ib: u32, exact: bool,
+               limit: f32) -> f32 {
+    let top = f32((1u << ib) - 1u);
+    let f0 = vec4<f32>(e0);
+    let diff = vec4<f32>(e1) - f0;
+    let base = f0 + 0.5;
+    let step = diff * 0.015625;
+    let d = diff * cm;
+    let dd = dot(d, d);
+    // index scale along d: one division per palette, not one per texel (0 where the palette
+    // is one colour: every texel takes index 0)
+    let scale = select(0.0, top / dd, dd > 0.0);
+    var err = 0.0;
+    for (var i = 0u; i < 16u; i++) {
+        if subset(i) == s {
+            let p = px(i);
+            // an index, as a float (d is 0 outside cm)
+            let guess = clamp(round(dot(p - f0, d) * scale), 0.0, top);
+            // The palette is nearly uniform: the nearest entry is the projection's or a neighbour.
+            // the projection's entry, then (exact) its neighbours, lowest index first on ties;
+            // written out, not a loop: lavapipe ends every loop of an invocation once their
+            // iterations together pass 65535 (docs/textures.md)
+            let dm = (decode_ch(base, step, bc_weight_f(ib, guess)) - p) * cm;
+            var best = dot(dm, dm);
+            var bi = guess;
+            if exact {
+                if guess > 0.0 {
+                    let dl = (decode_ch(base, step, bc_weight_f(ib, guess - 1.0)) - p) * cm;
+                    let el = dot(dl, dl);
+                    if el <= best { best = el; bi = guess - 1.0; }
+                }
+                if guess < top {
+                    let du = (decode_ch(base, step, bc_weight_f(ib, guess + 1.0)) - p) * cm;
+                    let eu = dot(du, du);
+                    if eu < best { best = eu; bi = guess + 1.0; }
+                }
+            }
+            tidx = set4(tidx, i, u32(bi));
+            err += best;
+            if err >= limit { break; }
         }
     }
-    return vec2<f32>(best, bi);
+    return err;
 }
 
-// --- fitting ----------------------------------------------------------------------------------
+// --- fitting one subset -----------------------------------------------------------------------
+
+// The covariance row (rows c0..c3) of the channel with the largest variance, the first on ties.
+fn widest_row(c0: vec4<f32>, c1: vec4<f32>, c2: vec4<f32>, c3: vec4<f32>) -> vec4<f32> {
+    var row = c0;
+    var most = c0.x;
+    if c1.y > most { row = c1; most = c1.y; }
+    if c2.z > most { row = c2; most = c2.z; }
+    if c3.w > most { row = c3; }
+    return row;
+}
 
 // Principal-axis endpoints of subset s over the channels in cm (power iteration on the
 // covariance); returns e0 and writes e1.
@@ -305,6 +331,15 @@ fn axis_endpoints(s: u32, cm: vec4<f32>, e1: ptr<function, vec4<f32>>) -> vec4<f
         }
     }
     var axis = (hi - lo) * cm;
+    // The box's diagonal lies across the principal axis where one channel falls as another
+    // rises (red against green): steps from it grow nothing, or only rounding noise, which one
+    // driver's arithmetic has and another's not (the fit stayed at the mean). There, start
+    // from the axis of the channel that varies most (its covariance row: one step from it).
+    let grow = vec4<f32>(dot(c0, axis), dot(c1, axis), dot(c2, axis), dot(c3, axis));
+    let trace = c0.x + c1.y + c2.z + c3.w;
+    if trace > 0.0 && dot(grow, grow) <= 1e-6 * trace * trace * dot(axis, axis) {
+        axis = widest_row(c0, c1, c2, c3);
+    }
     for (var k = 0u; k < 4u; k++) {
         let m = vec4<f32>(dot(c0, axis), dot(c1, axis), dot(c2, axis), dot(c3, axis));
         let len = length(m);
@@ -368,249 +403,110 @@ fn pbit_error(x: vec4<f32>, cm: vec4<f32>, cb: u32, ab: u32, p: u32) -> f32 {
     return dot(d, d);
 }
 
-// One subset's fit in progress. fit_subsets runs the subsets of a candidate in lockstep, so
-// that one pass over the texels evaluates every subset's palette: a pass per subset runs on a
-// GPU for almost every texel of each, since the blocks of a warp have partitions of their own.
-struct Fit {
-    f0: vec4<f32>,      // float endpoints (principal axis, then least-squares refits)
-    f1: vec4<f32>,
-    c0: vec4<u32>,      // this step's stored endpoint values and p-bits
-    c1: vec4<u32>,
-    p: vec2<u32>,
-    live: bool,         // this step is evaluated
-    e0: vec4<f32>,      // its palette, as texel_error takes it
-    base: vec4<f32>,
-    step: vec4<f32>,
-    d: vec4<f32>,
-    scale: f32,
-    err: f32,           // its error (at least `best` where the evaluation stopped early)
-    best: f32,          // the best step so far: error, endpoint values, p-bits
-    bq0: vec4<u32>,
-    bq1: vec4<u32>,
-    bp: vec2<u32>,
-    improved: bool,     // in this refinement round
-    done: bool,         // a refinement round without improvement ends the steps
-    texels: vec2<u32>,  // the subset's texels as a mask of the indices' 4-bit fields
-}
-var<private> subs: array<Fit, 3>;
-
-// Start subset s's fit: principal-axis endpoints, no step yet.
-fn begin_subset(s: u32, cm: vec4<f32>, ns: u32) {
-    let f = &subs[s];
-    var f1: vec4<f32>;
-    (*f).f0 = axis_endpoints(s, cm, &f1);
-    (*f).f1 = f1;
-    (*f).best = BIG;
-    (*f).bq0 = vec4<u32>(0u);
-    (*f).bq1 = vec4<u32>(0u);
-    (*f).bp = vec2<u32>(0u);
-    (*f).improved = false;
-    (*f).done = false;
-    (*f).live = false;
-    var m = vec2<u32>(0xFFFFFFFFu);  // one subset: every texel
-    if ns > 1u {
-        m = vec2<u32>(0u);
-        for (var i = 0u; i < 16u; i++) {
-            if subset(i) == s { m = set4(m, i, 15u); }
-        }
-    }
-    (*f).texels = m;
-}
-
-// Step k of subset s's fit (k < fits: least-squares refit rounds over p-bit combinations,
-// then refinement steps), its palette ready for eval_subsets; whether it is evaluated.
-fn step_subset(s: u32, k: u32, fits: u32, combos: u32, cm: vec4<f32>, cb: u32, ab: u32,
-               pbt: u32, ib: u32, force_p: bool) -> bool {
-    let f = &subs[s];
-    let has_p = pbt != 0u;
-    var live = !(*f).done && (*f).best > 0.0;
-    var c0 = vec4<u32>(0u);
-    var c1 = vec4<u32>(0u);
-    var p = vec2<u32>(0u);
-    if k < fits {
-        let pc = k % combos;
-        if pc == 0u && k > 0u && live {
-            var f1: vec4<f32>;
-            (*f).f0 = refit(s, ib, &f1);
-            (*f).f1 = f1;
-        }
-        let f0 = (*f).f0;
-        let f1 = (*f).f1;
-        if combos > 1u {
-            p = vec2<u32>(pc & 1u, select(pc >> 1u, pc & 1u, pbt == 1u));
-        } else if has_p {
-            // the p-bit(s) whose quantised endpoints lie nearest the float ones
-            let a0 = pbit_error(f0, cm, cb, ab, 0u) - pbit_error(f0, cm, cb, ab, 1u);
-            let a1 = pbit_error(f1, cm, cb, ab, 0u) - pbit_error(f1, cm, cb, ab, 1u);
-            if pbt == 1u {
-                let one = select(0u, 1u, a0 + a1 > 0.0);
-                p = vec2<u32>(one, one);
-            } else {
-                p = vec2<u32>(select(0u, 1u, a0 > 0.0), select(0u, 1u, a1 > 0.0));
-            }
-        }
-        if force_p {
-            live = live && pc == 0u;
-            p = vec2<u32>(1u, 1u);
-        }
-        c0 = quantize(f0, cb, ab, has_p, p.x);
-        c1 = quantize(f1, cb, ab, has_p, p.y);
-    } else {
-        let j = (k - fits) % 16u;
-        if j == 0u {
-            // a round without improvement ends the refinement
-            if k > fits && !(*f).improved { (*f).done = true; live = false; }
-            (*f).improved = false;
-        }
-        // endpoint (j >= 8), channel, direction: +-1 on one stored value of the best so far
-        let ch = (j >> 1u) & 3u;
-        c0 = (*f).bq0;
-        c1 = (*f).bq1;
-        p = (*f).bp;
-        let lim = (1u << chan_bits(ch, cb, ab)) - 1u;
-        // channel ch as a lane mask: selects, not components indexed by a variable
-        let lane = vec4<u32>(0u, 1u, 2u, 3u) == vec4<u32>(ch);
-        let upper = j >= 8u;
-        var v = pick(select(c0, c1, upper), lane);
-        let down = (j & 1u) == 0u;
-        live = live && any(lane & (cm != vec4<f32>(0.0))) && select((v < lim), (v > 0u), down);
-        v = select(v + 1u, v - 1u, down);
-        c0 = select(c0, vec4<u32>(v), lane & vec4<bool>(!upper));
-        c1 = select(c1, vec4<u32>(v), lane & vec4<bool>(upper));
-    }
-    (*f).c0 = c0;
-    (*f).c1 = c1;
-    (*f).p = p;
-    (*f).live = live;
-    if live {
-        let e0 = vec4<f32>(dequantize(c0, cb, ab, has_p, p.x));
-        // (0 outside cm: both endpoints decode to 255 there)
-        let d = vec4<f32>(dequantize(c1, cb, ab, has_p, p.y)) - e0;
-        let dd = dot(d, d);
-        (*f).e0 = e0;
-        (*f).base = e0 + 0.5;
-        (*f).step = d * 0.015625;
-        (*f).d = d;
-        // index scale along d: one division per palette, not one per texel (0 where the
-        // palette is one colour: every texel takes index 0)
-        (*f).scale = select(0.0, f32((1u << ib) - 1u) / dd, dd > 0.0);
-    }
-    return live;
-}
-
-// Each live subset's error (subs[s].err) for this step's palettes, its indices in tidx, in
-// one pass over the texels; a subset's sum stops counting once it reaches its best so far
-// (such a step is not kept), the pass once every live subset's has.
-fn eval_subsets(ns: u32, cm: vec4<f32>, ib: u32, exact: bool) {
-    let top = f32((1u << ib) - 1u);
-    if ns == 1u {
-        // (one subset: its palette as it is, nothing to select per texel)
-        let f = subs[0];
-        var err = 0.0;
-        for (var i = 0u; i < 16u; i++) {
-            let r = texel_error(fitted(i, cm), f.e0, f.base, f.step, f.d, f.scale, ib, top, exact);
-            tidx = set4(tidx, i, u32(r.y));
-            err += r.x;
-            if err >= f.best { break; }
-        }
-        subs[0].err = err;
-        return;
-    }
-    let a = subs[0];
-    let b = subs[1];
-    let c = subs[2];
-    // (subsets not evaluated count as past their limits)
-    let limit = vec3<f32>(select(-1.0, a.best, a.live), select(-1.0, b.best, b.live),
-                          select(-1.0, c.best, c.live && ns > 2u));
-    var err = vec3<f32>(0.0);
-    for (var i = 0u; i < 16u; i++) {
-        let s = subset(i);
-        let one = s == 1u;
-        let two = s == 2u;
-        if select(select(a.live, b.live, one), c.live, two) {
-            let r = texel_error(fitted(i, cm), select(select(a.e0, b.e0, one), c.e0, two),
-                                select(select(a.base, b.base, one), c.base, two),
-                                select(select(a.step, b.step, one), c.step, two),
-                                select(select(a.d, b.d, one), c.d, two),
-                                select(select(a.scale, b.scale, one), c.scale, two),
-                                ib, top, exact);
-            tidx = set4(tidx, i, u32(r.y));
-            err += select(vec3<f32>(0.0), vec3<f32>(r.x), vec3<u32>(0u, 1u, 2u) == vec3<u32>(s));
-            if all(err >= limit) { break; }
-        }
-    }
-    subs[0].err = err.x;
-    subs[1].err = err.y;
-    subs[2].err = err.z;
-}
-
-// Keep subset s's step if it beats the best so far; the mask of its texels if so (their
-// indices in tidx are the new best), else 0.
-fn keep_step(s: u32) -> vec2<u32> {
-    let f = &subs[s];
-    if !(*f).live || !((*f).err < (*f).best) { return vec2<u32>(0u); }
-    (*f).best = (*f).err;
-    (*f).bq0 = (*f).c0;
-    (*f).bq1 = (*f).c1;
-    (*f).bp = (*f).p;
-    (*f).improved = true;
-    return (*f).texels;
-}
-
-// Fit of the `ns` subsets of a candidate (channels cm, colour/alpha bits cb/ab, p-bits pbt:
-// 0 none, 1 shared, 2 unique, ib-bit indices), in lockstep; each subset's error (0 past ns).
+// Fit of subset s (channels cm, colour/alpha bits cb/ab, p-bits pbt: 0 none, 1 shared,
+// 2 unique, ib-bit indices), stopping once its error reaches `bound`.
 // `full` (a finalist): `piters` least-squares refits, each quantised with every allowed p-bit
 // combination, indices against the exact decoded palette, then `refine` rounds of +-1 steps;
-// the result goes to q0/q1/qp[slot + s] and to the indices (aidx when `scalar`, else cidx).
+// the result goes to q0/q1/qp[slot] and to the indices (aidx when `scalar`, else cidx).
 // Else (the estimate of every candidate): `iters` refits, each quantised once with the p-bits
-// nearest the float endpoints, indices from the projection; only the errors are kept.
-// (Subsets by constant index, not a loop over them: per-thread arrays indexed by a variable
-// live in memory, not registers.)
-fn fit_subsets(ns: u32, slot: u32, cm: vec4<f32>, cb: u32, ab: u32, pbt: u32, ib: u32,
-               scalar: bool, full: bool) -> vec3<f32> {
-    begin_subset(0u, cm, ns);
-    if ns > 1u { begin_subset(1u, cm, ns); }
-    if ns > 2u { begin_subset(2u, cm, ns); }
+// nearest the float endpoints, indices from the projection; only the error is kept.
+fn fit_subset(s: u32, slot: u32, cm: vec4<f32>, cb: u32, ab: u32, pbt: u32, ib: u32,
+              scalar: bool, full: bool) -> f32 {
+    var f1: vec4<f32>;
+    var f0 = axis_endpoints(s, cm, &f1);
+    var best = BIG;
+    var bq0 = vec4<u32>(0u);
+    var bq1 = vec4<u32>(0u);
+    var bp = vec2<u32>(0u);
+    let has_p = pbt != 0u;
     let all_combos = select(select(4u, 2u, pbt == 1u), 1u, pbt == 0u);
     let combos = select(1u, all_combos, full || (params.estimate & 2u) != 0u);
     // Opaque blocks: modes with alpha and p-bits (6, 7) need both p-bits 1 to decode 255.
-    let force_p = opaque && ab > 0u && pbt != 0u;
-    // Steps: per refit round every p-bit combination of the float fit, then the refinement
-    // steps (endpoint, channel, direction) around the best so far.
-    let fits = (select(params.iters, params.piters, full) + 1u) * combos;
+    let force_p = opaque && ab > 0u && has_p;
     let steps = select(0u, 16u * params.refine, full);
-    let exact = full || (params.estimate & 1u) != 0u;
-    for (var k = 0u; k < fits + steps; k++) {
-        var live = step_subset(0u, k, fits, combos, cm, cb, ab, pbt, ib, force_p);
-        if ns > 1u { live = step_subset(1u, k, fits, combos, cm, cb, ab, pbt, ib, force_p) || live; }
-        if ns > 2u { live = step_subset(2u, k, fits, combos, cm, cb, ab, pbt, ib, force_p) || live; }
+    // Candidates: per iteration every p-bit combination of the float fit, then the refinement
+    // steps (endpoint e, channel c, direction) around the best so far.
+    let iters = select(params.iters, params.piters, full);
+    let total = (iters + 1u) * combos + steps;
+    var step_improved = false;
+    var done = false;
+    let fits = (iters + 1u) * combos;
+    for (var k = 0u; k < total; k++) {
+        var c0 = vec4<u32>(0u);
+        var c1 = vec4<u32>(0u);
+        var p = vec2<u32>(0u);
+        var live = !done && best > 0.0;
+        if k < fits {
+            let pc = k % combos;
+            if pc == 0u && k > 0u && live { f0 = refit(s, ib, &f1); }
+            if combos > 1u {
+                p = vec2<u32>(pc & 1u, select(pc >> 1u, pc & 1u, pbt == 1u));
+            } else if has_p {
+                // the p-bit(s) whose quantised endpoints lie nearest the float ones
+                let a0 = pbit_error(f0, cm, cb, ab, 0u) - pbit_error(f0, cm, cb, ab, 1u);
+                let a1 = pbit_error(f1, cm, cb, ab, 0u) - pbit_error(f1, cm, cb, ab, 1u);
+                if pbt == 1u {
+                    let one = select(0u, 1u, a0 + a1 > 0.0);
+                    p = vec2<u32>(one, one);
+                } else {
+                    p = vec2<u32>(select(0u, 1u, a0 > 0.0), select(0u, 1u, a1 > 0.0));
+                }
+            }
+            if force_p {
+                live = live && pc == 0u;
+                p = vec2<u32>(1u, 1u);
+            }
+            c0 = quantize(f0, cb, ab, has_p, p.x);
+            c1 = quantize(f1, cb, ab, has_p, p.y);
+        } else {
+            let j = (k - fits) % 16u;
+            if j == 0u {
+                // a round without improvement ends the refinement
+                if k > fits && !step_improved { done = true; live = false; }
+                step_improved = false;
+            }
+            let ch = (j >> 1u) & 3u;
+            c0 = bq0;
+            c1 = bq1;
+            p = bp;
+            let lim = (1u << chan_bits(ch, cb, ab)) - 1u;
+            // channel ch as a lane mask: selects, not components indexed by a variable
+            let lane = vec4<u32>(0u, 1u, 2u, 3u) == vec4<u32>(ch);
+            let upper = j >= 8u;
+            var v = pick(select(c0, c1, upper), lane);
+            let down = (j & 1u) == 0u;
+            live = live && any(lane & (cm != vec4<f32>(0.0))) && select((v < lim), (v > 0u), down);
+            v = select(v + 1u, v - 1u, down);
+            c0 = select(c0, vec4<u32>(v), lane & vec4<bool>(!upper));
+            c1 = select(c1, vec4<u32>(v), lane & vec4<bool>(upper));
+        }
         if live {
-            eval_subsets(ns, cm, ib, exact);
-            var m = keep_step(0u);
-            if ns > 1u { m |= keep_step(1u); }
-            if ns > 2u { m |= keep_step(2u); }
-            bidx = (bidx & ~m) | (tidx & m);
+            let ev0 = dequantize(c0, cb, ab, has_p, p.x);
+            let ev1 = dequantize(c1, cb, ab, has_p, p.y);
+            let err = eval_subset(s, cm, ev0, ev1, ib, full || (params.estimate & 1u) != 0u,
+                                   best);
+            if err < best {
+                best = err;
+                bidx = tidx;
+                bq0 = c0;
+                bq1 = c1;
+                bp = p;
+                step_improved = true;
+            }
         }
     }
     if full {
-        // (every texel is in one of the ns subsets)
-        if scalar { aidx = bidx; } else { cidx = bidx; }
-        q0[slot] = subs[0].bq0;
-        q1[slot] = subs[0].bq1;
-        qp[slot] = subs[0].bp;
-        if ns > 1u {
-            q0[slot + 1u] = subs[1].bq0;
-            q1[slot + 1u] = subs[1].bq1;
-            qp[slot + 1u] = subs[1].bp;
-        }
-        if ns > 2u {
-            q0[slot + 2u] = subs[2].bq0;
-            q1[slot + 2u] = subs[2].bq1;
-            qp[slot + 2u] = subs[2].bp;
+        q0[slot] = bq0;
+        q1[slot] = bq1;
+        qp[slot] = bp;
+        for (var i = 0u; i < 16u; i++) {
+            if subset(i) == s {
+                let v = get4(bidx, i);
+                if scalar { aidx = set4(aidx, i, v); } else { cidx = set4(cidx, i, v); }
+            }
         }
     }
-    return vec3<f32>(subs[0].best, select(0.0, subs[1].best, ns > 1u),
-                     select(0.0, subs[2].best, ns > 2u));
+    return best;
 }
 
 // --- partition ranking ------------------------------------------------------------------------
@@ -700,12 +596,10 @@ fn partition_cost(ns: u32, part: u32) -> vec2<f32> {
     // differences of places, so the texels need not be centred on their subset's mean.
     var lo = vec3<f32>(BIG);
     var hi = vec3<f32>(-BIG);
-    var ts: array<f32, 16>;
     for (var i = 0u; i < 16u; i++) {
         let s = subset(i);
         let a = select(select(a0, a1, s == 1u), a2, s == 2u);
         let t = dot(texel(i), a);
-        ts[i] = t;
         // (lane masks, not components indexed by a variable)
         let lane = vec3<u32>(0u, 1u, 2u) == vec3<u32>(s);
         lo = select(lo, min(lo, vec3<f32>(t)), lane);
@@ -725,7 +619,10 @@ fn partition_cost(ns: u32, part: u32) -> vec2<f32> {
         let one = s == 1u;
         let two = s == 2u;
         // (scalars selected, not components indexed by a variable)
-        let u = ts[i] - select(select(lo.x, lo.y, one), lo.z, two);
+        let a = select(select(a0, a1, one), a2, two);
+        // (the place again, not kept from the pass above: an H100 ran 1.02x faster without
+        // that per-thread array)
+        let u = dot(texel(i), a) - select(select(lo.x, lo.y, one), lo.z, two);
         let f4 = u * select(select(k4.x, k4.y, one), k4.z, two);
         let f8 = u * select(select(k8.x, k8.y, one), k8.z, two);
         let d4 = f4 - round(f4);
@@ -871,9 +768,9 @@ fn try_shared(mode: u32, part: u32, bound: f32, full: bool) -> f32 {
     if err >= bound { return err; }
     rot = 0u;
     pword = partition_word(ns, part);
-    // (the sum in the order of the subsets)
-    let e = fit_subsets(ns, 0u, cm, cb, ab, pbt, ib, false, full);
-    err = err + e.x + e.y + e.z;
+    for (var s = 0u; s < ns; s++) {
+        if err < bound { err += fit_subset(s, s, cm, cb, ab, pbt, ib, false, full); }
+    }
     if full && err < bound { cand_block = pack_shared(mode, ns, part, cb, ab, pbt, ib, pb); }
     return err;
 }
@@ -891,8 +788,8 @@ fn try_separate(mode: u32, r: u32, im: u32, bound: f32, full: bool) -> f32 {
         let scalar = g == 1u;
         let cm = select(vec4<f32>(1.0, 1.0, 1.0, 0.0), vec4<f32>(0.0, 0.0, 0.0, 1.0), scalar);
         if err < bound {
-            err += fit_subsets(1u, g, cm, select(cb, 0u, scalar), select(0u, ab, scalar), 0u,
-                               select(cib, aib, scalar), scalar, full).x;
+            err += fit_subset(0u, g, cm, select(cb, 0u, scalar), select(0u, ab, scalar), 0u,
+                              select(cib, aib, scalar), scalar, full);
         }
     }
     if full && err < bound { cand_block = pack_separate(mode, im, cb, ab, cib, aib); }
