@@ -3,7 +3,7 @@
     python3 benchmarks/bc7_variants.py SIZES QUALITIES RUNS LIMIT_S FILE...
 
 SIZES and QUALITIES are comma-separated. The chain is the bc7-gpu workload's (the shared base
-colour tiled to size², with its mips). Each variant's pipeline is compiled and warmed for 1 s
+colour tiled to size², with its mips). Each variant's pipeline is compiled, then warmed for 1 s
 per case, then RUNS rounds alternate the variants; each encode records its dispatches `rep`
 times in one submission (about 60 ms of GPU work, as the harness's ``passes=auto``), timed by
 timestamp queries: a chain's GPU ms is the median over its repeats, a variant's the median over
@@ -117,6 +117,7 @@ def main(argv: list[str]) -> int:
         for q in qualities:
             rep = {}
             for var in variants:
+                v.encode(var, q, levels)  # (compiles: the second encode is the first warm one)
                 warm_until = time.monotonic() + 1.0
                 _, ms = v.encode(var, q, levels)
                 while time.monotonic() < warm_until:
