@@ -331,17 +331,18 @@ fn axis_endpoints(s: u32, cm: vec4<f32>, e1: ptr<function, vec4<f32>>) -> vec4<f
         }
     }
     var axis = (hi - lo) * cm;
-    // The box's diagonal lies across the principal axis where one channel falls as another
-    // rises (red against green): steps from it grow nothing, or only rounding noise, which one
-    // driver's arithmetic has and another's not (the fit stayed at the mean). There, start
-    // from the axis of the channel that varies most (its covariance row: one step from it).
-    let grow = vec4<f32>(dot(c0, axis), dot(c1, axis), dot(c2, axis), dot(c3, axis));
     let trace = c0.x + c1.y + c2.z + c3.w;
-    if trace > 0.0 && dot(grow, grow) <= 1e-6 * trace * trace * dot(axis, axis) {
-        axis = widest_row(c0, c1, c2, c3);
-    }
     for (var k = 0u; k < 4u; k++) {
-        let m = vec4<f32>(dot(c0, axis), dot(c1, axis), dot(c2, axis), dot(c3, axis));
+        var m = vec4<f32>(dot(c0, axis), dot(c1, axis), dot(c2, axis), dot(c3, axis));
+        // The box's diagonal lies across the principal axis where one channel falls as
+        // another rises (red against green): steps from it grow nothing, or only rounding
+        // noise, which one driver's arithmetic has and another's not (the fit stayed at the
+        // mean). There, start from the axis of the channel that varies most (its covariance
+        // row: one step from it).
+        if k == 0u && trace > 0.0 && dot(m, m) <= 1e-6 * trace * trace * dot(axis, axis) {
+            axis = widest_row(c0, c1, c2, c3);
+            m = vec4<f32>(dot(c0, axis), dot(c1, axis), dot(c2, axis), dot(c3, axis));
+        }
         let len = length(m);
         if len > 1e-12 { axis = m * (1.0 / len); }
     }
