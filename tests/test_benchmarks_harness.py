@@ -458,3 +458,41 @@ def test_the_gpu_busy_sampler_averages_nvidia_smi_and_is_absent_without_it(tmp_p
     with _smi_busy(got):
         time.sleep(0.6)
     assert got["smi_busy"] is not None and 0.35 <= got["smi_busy"] <= 0.65
+
+
+def test_texture_corpus_reports_each_encoders_mean_over_its_lossy_images(monkeypatch):
+    """The `BC7 corpus mean` rows (docs/textures.md compares the presets by them): the mean of
+    that encoder's per-image RGB PSNR, unrounded, without the images it decodes exactly."""
+    import benchmarks.texture_corpus as tc
+    from benchmarks.api import Options
+    from benchmarks.workloads import materials
+
+    rng = np.random.default_rng(3)
+
+    def noise() -> np.ndarray:  # lossy for every encoder
+        return np.dstack([rng.integers(0, 256, (8, 8, 3), dtype=np.uint8),
+                          np.full((8, 8, 1), 255, np.uint8)])
+
+    flat = np.full((8, 8, 4), 255, np.uint8)  # exact for any encoder: PSNR inf
+    images = [tc.CorpusImage("noise", noise(), False), tc.CorpusImage("flat", flat, False),
+              tc.CorpusImage("more noise", noise(), False)]
+    monkeypatch.setattr(tc, "shared_pbr", lambda folder, crop=None: [])
+    monkeypatch.setattr(tc, "generated", lambda n=256: images)
+    monkeypatch.setattr(tc, "normal_cases", lambda n=256: [])
+    monkeypatch.setattr(materials, "_pbr", lambda: Path("."))
+    opts = Options(smoke=True, declared=materials.CORPUS_PARAMS)
+    rows = materials.run_corpus(opts)["rows"]
+    per: dict[str, list[float]] = {}
+    means = {}
+    for r in rows:
+        kind, method = r["name"].split(": ", 1)
+        if kind == "BC7 corpus mean":
+            means[method] = r["metrics"]
+        else:
+            per.setdefault(method, []).append(r["metrics"]["psnr_rgb"])
+    assert means and set(means) == set(per)
+    for method, values in per.items():
+        assert math.isinf(values[1])  # the flat image
+        lossy = [v for v in values if math.isfinite(v)]
+        assert means[method]["images"] == len(lossy) == 2
+        assert means[method]["psnr_rgb_mean"] == f"{np.mean(lossy):.4f}"

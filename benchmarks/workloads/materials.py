@@ -197,6 +197,7 @@ def run_corpus(opts: Options) -> dict[str, Any]:
     corpus = shared_pbr(_pbr(), int(opts.param("pbr-crop"))) + generated(size) + \
         normal_cases(size)
     rows = []
+    bc7_psnr: dict[str, list[float]] = {}  # method -> RGB PSNR of each image it decodes lossily
     for img in corpus:
         h, w = img.rgba.shape[:2]
         if img.kind == "normal":
@@ -212,9 +213,17 @@ def run_corpus(opts: Options) -> dict[str, Any]:
         for method, fn in _corpus_bc7(img, gpu):
             data, secs = median_time(lambda fn=fn, img=img: fn(img.rgba), runs)
             got = _t2d(data, w, h, "bc7")
+            psnr = _psnr(img.rgba[..., :3], got[..., :3])
+            if math.isfinite(psnr):
+                bc7_psnr.setdefault(method, []).append(psnr)
             rows.append(row(f"BC7 {img.name}: {method}", _system(method), secs,
-                            alpha=img.alpha, psnr_rgb=_psnr(img.rgba[..., :3], got[..., :3]),
+                            alpha=img.alpha, psnr_rgb=psnr,
                             psnr_alpha=_psnr(img.rgba[..., 3], got[..., 3])))
+    # The corpus mean per encoder (docs/textures.md compares presets by it), unrounded; images
+    # it decodes exactly (PSNR inf) are left out of it (`images` counts the rest).
+    for method, values in bc7_psnr.items():
+        rows.append(row(f"BC7 corpus mean: {method}", _system(method), None,
+                        images=len(values), psnr_rgb_mean=f"{float(np.mean(values)):.4f}"))
     return {"rows": rows, "info": {"images": len(corpus), "decoder": "texture2ddecoder"}}
 
 
